@@ -1,0 +1,512 @@
+//! The [`Graph`] type: validated undirected simple graphs, their standard constructor
+//! families (complete, cycle, path, star, grid, circulant, Erdős–Rényi, random geometric)
+//! and CSR neighbour storage.
+
+use std::collections::HashSet;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::GraphError;
+
+/// Undirected, unweighted simple graph on nodes `0..n` — the communication graph
+/// 𝒢 = (𝒱, ℰ) of the paper's system model.
+///
+/// Edges are stored once as `(i, j)` with `i < j`, sorted lexicographically; neighbour
+/// lists are kept in CSR form, each sorted ascending. Every graph has `n >= 1` nodes.
+/// All constructors validate their input, so a `Graph` is always simple (no loops, no
+/// repeated edges).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Graph {
+    n: usize,
+    edges: Vec<(usize, usize)>,
+    offsets: Vec<usize>,
+    targets: Vec<usize>,
+}
+
+/// `InvalidParameter` unless `value >= min`.
+fn require_at_least(name: &'static str, value: usize, min: usize) -> Result<(), GraphError> {
+    if value < min {
+        return Err(GraphError::InvalidParameter {
+            name,
+            reason: format!("must be at least {min}, got {value}"),
+        });
+    }
+    Ok(())
+}
+
+impl Graph {
+    /// Builds the graph from edges already known to be valid, in range and unique with
+    /// `i < j`; only used by constructors that generate such edges by construction.
+    fn from_valid_edges(n: usize, mut edges: Vec<(usize, usize)>) -> Graph {
+        debug_assert!(edges.iter().all(|&(i, j)| i < j && j < n));
+        edges.sort_unstable();
+        debug_assert!(edges.windows(2).all(|w| w[0] != w[1]));
+
+        let mut offsets = vec![0usize; n + 1];
+        for &(i, j) in &edges {
+            offsets[i + 1] += 1;
+            offsets[j + 1] += 1;
+        }
+        for v in 0..n {
+            offsets[v + 1] += offsets[v];
+        }
+        let mut fill = offsets[..n].to_vec();
+        let mut targets = vec![0usize; 2 * edges.len()];
+        for &(i, j) in &edges {
+            targets[fill[i]] = j;
+            fill[i] += 1;
+            targets[fill[j]] = i;
+            fill[j] += 1;
+        }
+        // Lexicographic edge order already yields ascending lists; sorting keeps the
+        // invariant independent of that subtlety.
+        for v in 0..n {
+            targets[offsets[v]..offsets[v + 1]].sort_unstable();
+        }
+        Graph {
+            n,
+            edges,
+            offsets,
+            targets,
+        }
+    }
+
+    /// Graph on `n` nodes with the given undirected edges (in any order, either
+    /// orientation).
+    ///
+    /// # Errors
+    /// * [`GraphError::InvalidParameter`] if `n == 0`;
+    /// * [`GraphError::OutOfRange`] if an endpoint is `>= n`;
+    /// * [`GraphError::SelfLoop`] for an edge `(i, i)`;
+    /// * [`GraphError::DuplicateEdge`] if an edge repeats, where `(j, i)` repeats `(i, j)`.
+    ///
+    /// Edges are checked in input order and the first problem found is reported.
+    pub fn from_edges(n: usize, edges: &[(usize, usize)]) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 1)?;
+        let mut seen = HashSet::with_capacity(edges.len());
+        let mut normalised = Vec::with_capacity(edges.len());
+        for &(a, b) in edges {
+            for node in [a, b] {
+                if node >= n {
+                    return Err(GraphError::OutOfRange { node, n });
+                }
+            }
+            if a == b {
+                return Err(GraphError::SelfLoop { node: a });
+            }
+            let (i, j) = (a.min(b), a.max(b));
+            if !seen.insert((i, j)) {
+                return Err(GraphError::DuplicateEdge { i, j });
+            }
+            normalised.push((i, j));
+        }
+        Ok(Graph::from_valid_edges(n, normalised))
+    }
+
+    /// Complete graph K_n: every pair of distinct nodes is adjacent.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n == 0`.
+    pub fn complete(n: usize) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 1)?;
+        let edges = (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .collect();
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Cycle C_n: `i ~ i+1 (mod n)`.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n < 3` (smaller "cycles" would need a loop
+    /// or a doubled edge).
+    pub fn cycle(n: usize) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 3)?;
+        let edges = (0..n).map(|i| ordered(i, (i + 1) % n)).collect();
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Path P_n: `i ~ i+1` for `i < n - 1`.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n == 0`.
+    pub fn path(n: usize) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 1)?;
+        let edges = (1..n).map(|j| (j - 1, j)).collect();
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Star S_n with hub node 0 joined to every other node.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n < 2`.
+    pub fn star(n: usize) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 2)?;
+        let edges = (1..n).map(|j| (0, j)).collect();
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// `rows × cols` 4-neighbour grid; cell `(r, c)` is node `r * cols + c`, matching
+    /// [`Formation::grid`](crate::Formation::grid). Has `2·rows·cols − rows − cols` edges.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `rows == 0` or `cols == 0`.
+    pub fn grid(rows: usize, cols: usize) -> Result<Graph, GraphError> {
+        require_at_least("rows", rows, 1)?;
+        require_at_least("cols", cols, 1)?;
+        let mut edges = Vec::with_capacity(2 * rows * cols);
+        for r in 0..rows {
+            for c in 0..cols {
+                let v = r * cols + c;
+                if c + 1 < cols {
+                    edges.push((v, v + 1));
+                }
+                if r + 1 < rows {
+                    edges.push((v, v + cols));
+                }
+            }
+        }
+        Ok(Graph::from_valid_edges(rows * cols, edges))
+    }
+
+    /// Circulant ring lattice: `i ~ i ± d (mod n)` for `d = 1..=k`, so every node has
+    /// degree `2k`. `k = 1` is the cycle.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] unless `1 <= k` and `2k < n`; beyond that the
+    /// offsets `d` and `n − d` would coincide and produce repeated edges.
+    pub fn circulant(n: usize, k: usize) -> Result<Graph, GraphError> {
+        if k < 1 || 2 * k >= n {
+            return Err(GraphError::InvalidParameter {
+                name: "k",
+                reason: format!("must satisfy 1 <= k and 2k < n, got k = {k} with n = {n}"),
+            });
+        }
+        let edges = (0..n)
+            .flat_map(|i| (1..=k).map(move |d| ordered(i, (i + d) % n)))
+            .collect();
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Erdős–Rényi G(n, p): each pair `i < j` (visited in lexicographic order) is an edge
+    /// independently with probability `p`, using `ChaCha8Rng::seed_from_u64(seed)`, so the
+    /// same `(n, p, seed)` always gives the same graph. `p = 0` gives the empty graph and
+    /// `p = 1` the complete graph exactly.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n == 0` or `p` is not in `[0, 1]` (NaN included).
+    pub fn erdos_renyi(n: usize, p: f64, seed: u64) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 1)?;
+        if !(0.0..=1.0).contains(&p) {
+            return Err(GraphError::InvalidParameter {
+                name: "p",
+                reason: format!("must be in [0, 1], got {p}"),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut edges = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                // Uniform draws lie in [0, 1), so `<` makes p = 0 and p = 1 exact.
+                if rng.random::<f64>() < p {
+                    edges.push((i, j));
+                }
+            }
+        }
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Random geometric graph: `n` points drawn uniformly in `[0, 1]²` (point `i` takes the
+    /// `2i`-th and `2i+1`-th draws of `ChaCha8Rng::seed_from_u64(seed)` as `x`, `y`), with an
+    /// edge whenever the Euclidean distance is `<= radius`.
+    ///
+    /// # Errors
+    /// [`GraphError::InvalidParameter`] if `n == 0` or `radius` is negative or not finite.
+    pub fn random_geometric(n: usize, radius: f64, seed: u64) -> Result<Graph, GraphError> {
+        require_at_least("n", n, 1)?;
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(GraphError::InvalidParameter {
+                name: "radius",
+                reason: format!("must be finite and non-negative, got {radius}"),
+            });
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let points: Vec<(f64, f64)> = (0..n)
+            .map(|_| {
+                let x = rng.random::<f64>();
+                let y = rng.random::<f64>();
+                (x, y)
+            })
+            .collect();
+        let r2 = radius * radius;
+        let mut edges = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let (dx, dy) = (points[i].0 - points[j].0, points[i].1 - points[j].1);
+                // Squared distances avoid a sqrt per pair.
+                if dx * dx + dy * dy <= r2 {
+                    edges.push((i, j));
+                }
+            }
+        }
+        Ok(Graph::from_valid_edges(n, edges))
+    }
+
+    /// Number of nodes N (always `>= 1`).
+    pub fn n_nodes(&self) -> usize {
+        self.n
+    }
+
+    /// Number of undirected edges m = |ℰ|.
+    pub fn n_edges(&self) -> usize {
+        self.edges.len()
+    }
+
+    /// The edges as `(i, j)` with `i < j`, sorted lexicographically. This order fixes the
+    /// row order of [`incidence`](Graph::incidence) and hence of the stacked error in
+    /// eq. `global_error_stack`.
+    pub fn edges(&self) -> &[(usize, usize)] {
+        &self.edges
+    }
+
+    /// Neighbours of node `i`, sorted ascending.
+    ///
+    /// # Panics
+    /// If `i >= n_nodes()`.
+    pub fn neighbors(&self, i: usize) -> &[usize] {
+        assert!(i < self.n, "node {i} out of range for {} nodes", self.n);
+        &self.targets[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Degree of node `i` (the diagonal entry D_ii of eq. `laplacian`).
+    ///
+    /// # Panics
+    /// If `i >= n_nodes()`.
+    pub fn degree(&self, i: usize) -> usize {
+        self.neighbors(i).len()
+    }
+
+    /// Largest node degree (0 for an edgeless graph).
+    pub fn max_degree(&self) -> usize {
+        (0..self.n).map(|i| self.degree(i)).max().unwrap_or(0)
+    }
+
+    /// Whether `i` and `j` are adjacent. Symmetric in its arguments; returns `false`
+    /// (rather than panicking) if either node is out of range, and for `i == j`.
+    pub fn has_edge(&self, i: usize, j: usize) -> bool {
+        i < self.n && j < self.n && self.neighbors(i).binary_search(&j).is_ok()
+    }
+
+    /// Whether the graph is connected; a single node counts as connected.
+    pub fn is_connected(&self) -> bool {
+        self.components() == 1
+    }
+
+    /// Number of connected components (equal to the multiplicity of eigenvalue 0 of L).
+    pub fn components(&self) -> usize {
+        let mut seen = vec![false; self.n];
+        let mut stack = Vec::new();
+        let mut count = 0;
+        for start in 0..self.n {
+            if seen[start] {
+                continue;
+            }
+            count += 1;
+            seen[start] = true;
+            stack.push(start);
+            while let Some(v) = stack.pop() {
+                for &w in self.neighbors(v) {
+                    if !seen[w] {
+                        seen[w] = true;
+                        stack.push(w);
+                    }
+                }
+            }
+        }
+        count
+    }
+
+    /// CSR arrays `(offsets, targets)`: the neighbours of `i` are
+    /// `targets[offsets[i]..offsets[i + 1]]`, sorted ascending. `offsets` has length
+    /// `n + 1` and `targets` length `2m`.
+    pub fn csr(&self) -> (&[usize], &[usize]) {
+        (&self.offsets, &self.targets)
+    }
+}
+
+/// The pair with the smaller node first.
+fn ordered(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn from_edges_normalises_and_sorts() {
+        let g = Graph::from_edges(4, &[(3, 1), (0, 2), (1, 0)]).unwrap();
+        assert_eq!(g.edges(), &[(0, 1), (0, 2), (1, 3)]);
+        assert_eq!(g.neighbors(0), &[1, 2]);
+        assert_eq!(g.neighbors(1), &[0, 3]);
+        assert_eq!(g.neighbors(3), &[1]);
+        assert!(g.has_edge(3, 1) && g.has_edge(1, 3));
+        assert!(!g.has_edge(2, 3));
+        assert!(!g.has_edge(0, 9));
+    }
+
+    #[test]
+    fn rejects_self_loop() {
+        assert_eq!(
+            Graph::from_edges(5, &[(0, 1), (3, 3)]),
+            Err(GraphError::SelfLoop { node: 3 })
+        );
+    }
+
+    #[test]
+    fn rejects_duplicates_including_reversed() {
+        assert_eq!(
+            Graph::from_edges(3, &[(1, 2), (1, 2)]),
+            Err(GraphError::DuplicateEdge { i: 1, j: 2 })
+        );
+        assert_eq!(
+            Graph::from_edges(3, &[(1, 2), (0, 1), (2, 1)]),
+            Err(GraphError::DuplicateEdge { i: 1, j: 2 })
+        );
+    }
+
+    #[test]
+    fn rejects_out_of_range() {
+        let err = Graph::from_edges(5, &[(0, 7)]).unwrap_err();
+        assert_eq!(err, GraphError::OutOfRange { node: 7, n: 5 });
+        assert_eq!(err.to_string(), "node 7 out of range for 5 nodes");
+        // Range is checked before the loop test.
+        assert_eq!(
+            Graph::from_edges(5, &[(5, 5)]),
+            Err(GraphError::OutOfRange { node: 5, n: 5 })
+        );
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        assert!(matches!(
+            Graph::from_edges(0, &[]),
+            Err(GraphError::InvalidParameter { name: "n", .. })
+        ));
+        assert!(Graph::complete(0).is_err());
+        assert!(Graph::cycle(2).is_err());
+        assert!(Graph::path(0).is_err());
+        assert!(Graph::star(1).is_err());
+        assert!(Graph::grid(0, 3).is_err());
+        assert!(Graph::grid(3, 0).is_err());
+        assert!(Graph::circulant(6, 0).is_err());
+        assert!(Graph::circulant(6, 3).is_err());
+        assert!(Graph::circulant(7, 3).is_ok());
+        assert!(Graph::random_geometric(5, -0.1, 0).is_err());
+        assert!(Graph::random_geometric(5, f64::NAN, 0).is_err());
+        for p in [-0.1, 1.5, f64::NAN] {
+            assert!(Graph::erdos_renyi(5, p, 0).is_err(), "p = {p}");
+        }
+        assert_eq!(
+            Graph::erdos_renyi(5, 1.5, 0).unwrap_err().to_string(),
+            "invalid parameter p: must be in [0, 1], got 1.5"
+        );
+    }
+
+    #[test]
+    fn family_edge_counts_and_degrees() {
+        assert_eq!(Graph::complete(6).unwrap().n_edges(), 15);
+        assert_eq!(Graph::complete(1).unwrap().n_edges(), 0);
+        let c = Graph::cycle(7).unwrap();
+        assert_eq!(c.n_edges(), 7);
+        assert!((0..7).all(|i| c.degree(i) == 2));
+        assert!(c.has_edge(0, 6));
+        let p = Graph::path(5).unwrap();
+        assert_eq!(p.edges(), &[(0, 1), (1, 2), (2, 3), (3, 4)]);
+        let s = Graph::star(6).unwrap();
+        assert_eq!(s.degree(0), 5);
+        assert!((1..6).all(|i| s.degree(i) == 1));
+        assert_eq!(s.max_degree(), 5);
+    }
+
+    #[test]
+    fn circulant_degrees_are_2k() {
+        for (n, k) in [(5, 1), (5, 2), (9, 3), (10, 4), (12, 5)] {
+            let g = Graph::circulant(n, k).unwrap();
+            assert!((0..n).all(|i| g.degree(i) == 2 * k), "n = {n}, k = {k}");
+            assert_eq!(g.n_edges(), n * k);
+            assert!(g.has_edge(0, n - k) && g.has_edge(0, k));
+        }
+        assert_eq!(Graph::circulant(6, 1).unwrap(), Graph::cycle(6).unwrap());
+    }
+
+    #[test]
+    fn grid_edge_count_and_numbering() {
+        for (r, c) in [(1, 1), (1, 5), (2, 3), (4, 4), (3, 7)] {
+            let g = Graph::grid(r, c).unwrap();
+            assert_eq!(g.n_nodes(), r * c);
+            assert_eq!(g.n_edges(), 2 * r * c - r - c, "{r}x{c}");
+            assert!(g.is_connected());
+        }
+        let g = Graph::grid(2, 3).unwrap();
+        // Node 4 is (r=1, c=1): neighbours (0,1), (1,0), (1,2).
+        assert_eq!(g.neighbors(4), &[1, 3, 5]);
+        assert!(!g.has_edge(2, 3)); // no wrap-around between rows
+    }
+
+    #[test]
+    fn erdos_renyi_extremes() {
+        let empty = Graph::erdos_renyi(8, 0.0, 42).unwrap();
+        assert_eq!(empty.n_edges(), 0);
+        assert_eq!(empty.components(), 8);
+        let full = Graph::erdos_renyi(8, 1.0, 42).unwrap();
+        assert_eq!(full, Graph::complete(8).unwrap());
+    }
+
+    #[test]
+    fn seeded_random_graphs_are_reproducible() {
+        let a = Graph::erdos_renyi(30, 0.3, 7).unwrap();
+        assert_eq!(a, Graph::erdos_renyi(30, 0.3, 7).unwrap());
+        assert_ne!(a, Graph::erdos_renyi(30, 0.3, 8).unwrap());
+        let g = Graph::random_geometric(30, 0.3, 7).unwrap();
+        assert_eq!(g, Graph::random_geometric(30, 0.3, 7).unwrap());
+        assert_ne!(g, Graph::random_geometric(30, 0.3, 8).unwrap());
+    }
+
+    #[test]
+    fn random_geometric_radius_extremes() {
+        assert_eq!(Graph::random_geometric(10, 0.0, 1).unwrap().n_edges(), 0);
+        // The unit square's diagonal is sqrt(2) < 1.5.
+        assert_eq!(
+            Graph::random_geometric(10, 1.5, 1).unwrap(),
+            Graph::complete(10).unwrap()
+        );
+    }
+
+    #[test]
+    fn components_and_connectivity() {
+        let g = Graph::from_edges(7, &[(0, 1), (1, 2), (3, 4)]).unwrap();
+        assert_eq!(g.components(), 4); // {0,1,2}, {3,4}, {5}, {6}
+        assert!(!g.is_connected());
+        assert!(Graph::path(1).unwrap().is_connected());
+        assert!(Graph::cycle(5).unwrap().is_connected());
+        assert_eq!(Graph::from_edges(3, &[]).unwrap().components(), 3);
+    }
+
+    #[test]
+    fn csr_matches_neighbors() {
+        let g = Graph::from_edges(5, &[(0, 4), (2, 1), (4, 2), (3, 0)]).unwrap();
+        let (offsets, targets) = g.csr();
+        assert_eq!(offsets.len(), 6);
+        assert_eq!(targets.len(), 2 * g.n_edges());
+        assert_eq!(offsets, &[0, 2, 3, 5, 6, 8]);
+        assert_eq!(targets, &[3, 4, 2, 1, 4, 0, 0, 2]);
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn neighbors_panics_out_of_range() {
+        let _ = Graph::path(3).unwrap().neighbors(3);
+    }
+}

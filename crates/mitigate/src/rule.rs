@@ -1,0 +1,65 @@
+//! The traits every method implements: [`Mitigation`] makes one [`AgentRule`] per agent.
+
+use sosh_graph::{Formation, Graph};
+
+use crate::view::{AgentView, Truth};
+
+/// A rule that uses only what its agent receives.
+pub trait LocalRule: Send {
+    /// Writes the consensus input `u_i` (the simulator applies `x_i ← x_i − Δt u_i`).
+    ///
+    /// `u.len()` equals `view.dim()`; `u` arrives zeroed.
+    fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]);
+
+    /// Neighbours this agent currently ignores (disconnected), for reporting; empty by
+    /// default.
+    fn flagged(&self) -> &[usize] {
+        &[]
+    }
+}
+
+/// A rule that also reads the ground truth: an oracle, not implementable by a real agent.
+pub trait OracleRule: Send {
+    /// Writes the consensus input `u_i`, as [`LocalRule::control`].
+    fn control(&mut self, view: &AgentView<'_>, truth: &Truth<'_>, u: &mut [f64]);
+}
+
+/// One agent's rule for one trial. The variant says whether it may see the truth.
+pub enum AgentRule {
+    /// Uses only the agent's own view.
+    Local(Box<dyn LocalRule>),
+    /// Reads the ground truth.
+    Oracle(Box<dyn OracleRule>),
+}
+
+impl AgentRule {
+    /// True for oracle rules.
+    pub fn is_oracle(&self) -> bool {
+        matches!(self, AgentRule::Oracle(_))
+    }
+}
+
+/// What is public when an agent's rule is made: the topology, the formation and Δt.
+#[derive(Debug, Clone, Copy)]
+pub struct AgentContext<'a> {
+    /// Agent index.
+    pub agent: usize,
+    /// Communication graph.
+    pub graph: &'a Graph,
+    /// Desired formation.
+    pub formation: &'a Formation,
+    /// Step size Δt.
+    pub dt: f64,
+}
+
+/// A mitigation method: a factory of per-agent rules.
+pub trait Mitigation: Send + Sync {
+    /// Short identifier used in tables and files, e.g. `huber`.
+    fn name(&self) -> String;
+
+    /// True when the method's rules read the ground truth.
+    fn is_oracle(&self) -> bool;
+
+    /// Makes the rule agent `ctx.agent` runs for one trial.
+    fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule;
+}

@@ -1,0 +1,139 @@
+//! The paper's experimental SOSH: the attacked agent's broadcast replaced by `f(x_j)`.
+
+use crate::error::MitigationError;
+use crate::huber::norm;
+use crate::rule::{AgentContext, AgentRule, Mitigation, OracleRule};
+use crate::view::{AgentView, Truth};
+
+/// The paper's hallucination function `f(x) = γx + Δ(x)` (eq. fsecond) with
+/// `Δ(x) = (M/2)‖x‖² x/‖x‖`, which meets the bound `‖Δ(x)‖ ≤ (M/2)‖x‖²` (eq. DeltaBound)
+/// with equality; `Δ(0) = 0`.
+pub fn hallucinate_oracle(gamma: f64, m: f64, x: &[f64], out: &mut [f64]) {
+    let r = norm(x);
+    let scale = gamma + 0.5 * m * r;
+    for (o, xi) in out.iter_mut().zip(x) {
+        *o = scale * xi;
+    }
+}
+
+/// SOSH as run in the paper's experiment (Simulation Setup, Mitigations 2): every normal
+/// neighbour of an attacked agent `j` uses `ỹ_j = γ x_j + Δ(x_j)` computed from `j`'s
+/// *true* state, from the first step on. It reads the ground truth (who is attacked and
+/// where they really are), so it is an [`OracleRule`].
+///
+/// It is not translation-equivariant: `f` pulls the attacked agent towards the origin, so
+/// the formation settles with that agent at `0` rather than wherever it started.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoshOracle {
+    gamma: f64,
+    m: f64,
+}
+
+impl SoshOracle {
+    /// SOSH oracle with gain `γ > 0` and curvature bound `M ≥ 0`.
+    pub fn new(gamma: f64, m: f64) -> Result<Self, MitigationError> {
+        if !(gamma.is_finite() && gamma > 0.0) {
+            return Err(MitigationError::new(
+                "gamma",
+                format!("must be finite and > 0, got {gamma}"),
+            ));
+        }
+        if !(m.is_finite() && m >= 0.0) {
+            return Err(MitigationError::new(
+                "m",
+                format!("must be finite and >= 0, got {m}"),
+            ));
+        }
+        Ok(Self { gamma, m })
+    }
+
+    /// The gain γ.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// The bound M.
+    pub fn m(&self) -> f64 {
+        self.m
+    }
+}
+
+impl OracleRule for SoshOracle {
+    fn control(&mut self, view: &AgentView<'_>, truth: &Truth<'_>, u: &mut [f64]) {
+        let d = view.dim();
+        let mut y = vec![0.0; d];
+        let mut e = vec![0.0; d];
+        for (s, &j) in view.neighbors.iter().enumerate() {
+            if truth.attacked[j] {
+                hallucinate_oracle(self.gamma, self.m, truth.state(j, d), &mut y);
+                view.link_error_with(s, &y, &mut e);
+            } else {
+                view.link_error_into(s, &mut e);
+            }
+            for c in 0..d {
+                u[c] += e[c];
+            }
+        }
+    }
+}
+
+impl Mitigation for SoshOracle {
+    fn name(&self) -> String {
+        "sosh_oracle".into()
+    }
+    fn is_oracle(&self) -> bool {
+        true
+    }
+    fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
+        AgentRule::Oracle(Box::new(*self))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hallucination_matches_closed_form() {
+        let mut out = [0.0; 2];
+        hallucinate_oracle(0.3, 0.5, &[3.0, 4.0], &mut out);
+        // ‖x‖ = 5: scale = 0.3 + 0.25·5 = 1.55
+        assert!((out[0] - 4.65).abs() < 1e-12 && (out[1] - 6.2).abs() < 1e-12);
+        hallucinate_oracle(0.3, 0.5, &[0.0, 0.0], &mut out);
+        assert_eq!(out, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn delta_meets_the_paper_bound_with_equality() {
+        let x = [0.7, -1.1];
+        let (g, m) = (0.3, 0.5);
+        let mut f = [0.0; 2];
+        hallucinate_oracle(g, m, &x, &mut f);
+        let delta = [f[0] - g * x[0], f[1] - g * x[1]];
+        let r = norm(&x);
+        assert!((norm(&delta) - 0.5 * m * r * r).abs() < 1e-12);
+    }
+
+    #[test]
+    fn only_attacked_neighbours_are_replaced() {
+        let view = AgentView {
+            agent: 0,
+            k: 0,
+            own: &[0.0, 0.0],
+            neighbors: &[1, 2],
+            received: &[1.0, 1.0, 100.0, 100.0],
+            desired: &[0.0; 4],
+        };
+        let states = [0.0, 0.0, 1.0, 1.0, 2.0, 0.0];
+        let truth = Truth {
+            states: &states,
+            attacked: &[false, false, true],
+        };
+        let mut u = [0.0; 2];
+        SoshOracle::new(0.5, 0.0)
+            .unwrap()
+            .control(&view, &truth, &mut u);
+        // neighbour 1 as received: −(1, 1); neighbour 2 hallucinated 0.5·(2, 0): −(1, 0)
+        assert_eq!(u, [-2.0, -1.0]);
+    }
+}

@@ -1,0 +1,284 @@
+//! W-MSR (weighted mean-subsequence-reduced) consensus with `F` trimmed values per side.
+
+use crate::error::MitigationError;
+use crate::huber::norm;
+use crate::rule::{AgentContext, AgentRule, LocalRule, Mitigation};
+use crate::view::AgentView;
+
+/// Which values W-MSR removes before summing the remaining link errors.
+///
+/// The value neighbour `j` proposes for agent `i` is `v_j = y_j + d_ij` (where `j` says `i`
+/// should be); `u_i = Σ_{kept j} (x_i − v_j)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WmsrVariant {
+    /// LeBlanc et al. (2013): per coordinate, among the values strictly above the agent's own
+    /// value drop the `F` largest (all of them if fewer than `F`), likewise below; values equal
+    /// to the own value are kept.
+    Standard,
+    /// The paper's wording ("trim the single highest and lowest neighbor reading"): per
+    /// coordinate drop the `F` largest and `F` smallest values whatever the own value.
+    Trimmed,
+    /// Per neighbour: rank by link-error length `‖x_i − y_j − d_ij‖` and drop the `F`
+    /// nearest and `F` farthest.
+    Distance,
+}
+
+impl WmsrVariant {
+    /// Name as used in configs and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WmsrVariant::Standard => "standard",
+            WmsrVariant::Trimmed => "trimmed",
+            WmsrVariant::Distance => "distance",
+        }
+    }
+}
+
+/// W-MSR with parameter `F` (the number of malicious neighbours tolerated).
+#[derive(Debug, Clone)]
+pub struct Wmsr {
+    f: usize,
+    variant: WmsrVariant,
+    // Scratch reused across steps so the hot loop does not allocate.
+    ranked: Vec<(f64, usize)>,
+    keep: Vec<bool>,
+}
+
+impl Wmsr {
+    /// W-MSR dropping up to `f ≥ 1` values per side.
+    pub fn new(f: usize, variant: WmsrVariant) -> Result<Self, MitigationError> {
+        if f == 0 {
+            return Err(MitigationError::new("f", "must be >= 1, got 0"));
+        }
+        Ok(Self {
+            f,
+            variant,
+            ranked: Vec::new(),
+            keep: Vec::new(),
+        })
+    }
+
+    /// The trimming parameter `F`.
+    pub fn f(&self) -> usize {
+        self.f
+    }
+
+    /// The variant.
+    pub fn variant(&self) -> WmsrVariant {
+        self.variant
+    }
+
+    /// Marks in `self.keep` the neighbour slots kept in coordinate `c`.
+    fn keep_coordinate(&mut self, view: &AgentView<'_>, c: usize) {
+        let deg = view.degree();
+        let own = view.own[c];
+        self.ranked.clear();
+        for s in 0..deg {
+            let v = view.received_from(s)[c] + view.desired_to(s)[c];
+            self.ranked.push((v, s));
+        }
+        // Ties broken by slot so the result never depends on sort internals.
+        self.ranked
+            .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        self.keep.clear();
+        self.keep.resize(deg, true);
+        match self.variant {
+            WmsrVariant::Standard => {
+                let below = self.ranked.iter().take_while(|(v, _)| *v < own).count();
+                let above = self
+                    .ranked
+                    .iter()
+                    .rev()
+                    .take_while(|(v, _)| *v > own)
+                    .count();
+                for &(_, s) in &self.ranked[..below.min(self.f)] {
+                    self.keep[s] = false;
+                }
+                for &(_, s) in &self.ranked[deg - above.min(self.f)..] {
+                    self.keep[s] = false;
+                }
+            }
+            WmsrVariant::Trimmed => self.drop_extremes(),
+            WmsrVariant::Distance => unreachable!("distance trimming is per neighbour"),
+        }
+    }
+
+    /// Drops the first and last `F` entries of `self.ranked` (all when `deg ≤ 2F`).
+    fn drop_extremes(&mut self) {
+        let deg = self.ranked.len();
+        if deg <= 2 * self.f {
+            self.keep.iter_mut().for_each(|k| *k = false);
+            return;
+        }
+        for &(_, s) in self.ranked[..self.f]
+            .iter()
+            .chain(&self.ranked[deg - self.f..])
+        {
+            self.keep[s] = false;
+        }
+    }
+}
+
+impl LocalRule for Wmsr {
+    fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]) {
+        let d = view.dim();
+        if self.variant == WmsrVariant::Distance {
+            let mut e = vec![0.0; d];
+            self.ranked.clear();
+            for s in 0..view.degree() {
+                view.link_error_into(s, &mut e);
+                self.ranked.push((norm(&e), s));
+            }
+            self.ranked
+                .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            self.keep.clear();
+            self.keep.resize(view.degree(), true);
+            self.drop_extremes();
+            for s in 0..view.degree() {
+                if self.keep[s] {
+                    view.link_error_into(s, &mut e);
+                    for c in 0..d {
+                        u[c] += e[c];
+                    }
+                }
+            }
+            return;
+        }
+        for c in 0..d {
+            self.keep_coordinate(view, c);
+            for s in 0..view.degree() {
+                if self.keep[s] {
+                    u[c] += view.own[c] - view.received_from(s)[c] - view.desired_to(s)[c];
+                }
+            }
+        }
+    }
+}
+
+impl Mitigation for Wmsr {
+    fn name(&self) -> String {
+        format!("wmsr_{}", self.variant.as_str())
+    }
+    fn is_oracle(&self) -> bool {
+        false
+    }
+    fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
+        AgentRule::Local(Box::new(self.clone()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1-D view with zero desired displacements, so neighbour values are the broadcasts.
+    fn control_1d(variant: WmsrVariant, f: usize, own: f64, values: &[f64]) -> f64 {
+        let neighbors: Vec<usize> = (1..=values.len()).collect();
+        let desired = vec![0.0; values.len()];
+        let view = AgentView {
+            agent: 0,
+            k: 0,
+            own: &[own],
+            neighbors: &neighbors,
+            received: values,
+            desired: &desired,
+        };
+        let mut u = [0.0];
+        Wmsr::new(f, variant).unwrap().control(&view, &mut u);
+        u[0]
+    }
+
+    #[test]
+    fn standard_drops_largest_above_and_smallest_below() {
+        // own 0; values 5, 1, −1, −7: drop 5 and −7, keep 1 and −1 → u = (0−1)+(0+1) = 0
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 1, 0.0, &[5.0, 1.0, -1.0, -7.0]),
+            0.0
+        );
+        // own 0; values 2, 3, −1: drop 3 and −1, keep 2 → u = −2
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 1, 0.0, &[2.0, 3.0, -1.0]),
+            -2.0
+        );
+    }
+
+    #[test]
+    fn standard_keeps_ties_with_own_value() {
+        // own 1; values 1, 1, 4: nothing below, drop 4, keep both ties → u = 0
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 1, 1.0, &[1.0, 1.0, 4.0]),
+            0.0
+        );
+        // F = 2: ties are never among the dropped even when fewer than F lie above
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 2, 1.0, &[1.0, 4.0, 0.0]),
+            0.0
+        );
+    }
+
+    #[test]
+    fn standard_drops_all_when_fewer_than_f_on_a_side() {
+        // F = 2, own 0; above: 1 (only one → dropped), below: −1, −2, −3 → drop −3, −2, keep −1
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 2, 0.0, &[1.0, -1.0, -2.0, -3.0]),
+            1.0
+        );
+    }
+
+    #[test]
+    fn trimmed_drops_extremes_regardless_of_own_value() {
+        // own 10 (above all); values 1, 2, 3, 4 → keep 2, 3 → u = 8 + 7
+        assert_eq!(
+            control_1d(WmsrVariant::Trimmed, 1, 10.0, &[1.0, 2.0, 3.0, 4.0]),
+            15.0
+        );
+        // the standard variant would drop only below-side 1 → keep 2, 3, 4
+        assert_eq!(
+            control_1d(WmsrVariant::Standard, 1, 10.0, &[1.0, 2.0, 3.0, 4.0]),
+            21.0
+        );
+        // two neighbours with F = 1: nothing survives
+        assert_eq!(control_1d(WmsrVariant::Trimmed, 1, 0.0, &[1.0, 2.0]), 0.0);
+    }
+
+    #[test]
+    fn distance_drops_nearest_and_farthest_neighbour() {
+        let view = AgentView {
+            agent: 0,
+            k: 0,
+            own: &[0.0, 0.0],
+            neighbors: &[1, 2, 3, 4],
+            received: &[0.1, 0.0, 1.0, 0.0, 0.0, -2.0, 9.0, 9.0],
+            desired: &[0.0; 8],
+        };
+        let mut u = [0.0; 2];
+        Wmsr::new(1, WmsrVariant::Distance)
+            .unwrap()
+            .control(&view, &mut u);
+        // keep (1, 0) and (0, −2): u = (−1, 0) + (0, 2)
+        assert_eq!(u, [-1.0, 2.0]);
+    }
+
+    #[test]
+    fn coordinates_are_trimmed_independently() {
+        let view = AgentView {
+            agent: 0,
+            k: 0,
+            own: &[0.0, 0.0],
+            neighbors: &[1, 2, 3],
+            received: &[5.0, -1.0, 1.0, 5.0, -1.0, 1.0],
+            desired: &[0.0; 6],
+        };
+        let mut u = [0.0; 2];
+        Wmsr::new(1, WmsrVariant::Standard)
+            .unwrap()
+            .control(&view, &mut u);
+        // x: drop 5 and −1, keep 1 → −1; y: drop 5 and −1, keep 1 → −1
+        assert_eq!(u, [-1.0, -1.0]);
+    }
+
+    #[test]
+    fn rejects_f_zero() {
+        assert!(Wmsr::new(0, WmsrVariant::Standard).is_err());
+    }
+}

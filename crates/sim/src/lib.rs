@@ -1,0 +1,57 @@
+//! The trial runner: Monte Carlo experiments of formation control under attack.
+//!
+//! - [`ExperimentConfig`] is the TOML config; [`ExperimentConfig::validate`] checks it once
+//!   and builds an [`Experiment`] (graph, formation, attack, metric spec, methods).
+//! - [`run_trial`] simulates one method on one trial; [`run_all`] runs every method on every
+//!   trial in parallel, bit-identically for any thread count.
+//! - [`formation_error`] is the paper's `V[k]`; [`MetricSpec`] reads `V_100`, `V_∞`,
+//!   `AUC_0–100` and `T_1%` off a curve; [`summarize`] gives the trial-mean metrics (the
+//!   paper's Table I), per-trial spreads and bootstrap intervals.
+//!
+//! Dynamics (paper, Simulation Setup): `x_i[k+1] = x_i[k] − Δt Σ_{j∈N_i} w_ij (x_i[k] − y_j[k] − d_ij)`
+//! with `y_j` the broadcast `i` receives from `j`; the mitigation picks `y_j` and `w_ij`.
+//!
+//! ```
+//! use sosh_sim::{ExperimentConfig, run_all, summarize};
+//!
+//! let config = ExperimentConfig::from_toml_str(r#"
+//!     name = "demo"
+//!     seed = 7
+//!     trials = 3
+//!     steps = 200
+//!     dt = 0.05
+//!     [graph]
+//!     kind = "complete"
+//!     n = 5
+//!     [formation]
+//!     kind = "polygon"
+//!     [initial]
+//!     low = -0.5
+//!     high = 1.5
+//!     [attack]
+//!     agents = [2]
+//!     kind = "bias"
+//!     vector = [3.0, 3.0]
+//!     [[method]]
+//!     kind = "none"
+//! "#).unwrap();
+//! let exp = config.validate().unwrap();
+//! let summary = summarize(&exp, &run_all(&exp, &|| {}));
+//! // Without mitigation the formation settles with the spoofed agent offset by b/N:
+//! // V = ½ (N−1) ‖b/N‖² = 1.44.
+//! let v = summary[0].on_mean.unwrap().v_inf;
+//! assert!((v - 1.44).abs() < 1e-9);
+//! ```
+
+pub mod attack;
+pub mod config;
+pub mod metrics;
+pub mod runner;
+pub mod stats;
+pub mod summary;
+
+pub use attack::{Attack, AttackKind};
+pub use config::{ConfigError, Experiment, ExperimentConfig};
+pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
+pub use runner::{TrialOutcome, run_all, run_trial, simulate, trial_rng};
+pub use summary::{MethodSummary, summarize};

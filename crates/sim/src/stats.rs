@@ -1,0 +1,114 @@
+//! Monte Carlo statistics: quantiles, spread across trials and bootstrap intervals.
+
+/// Linear-interpolation quantile (type 7) of an ascending slice.
+///
+/// # Panics
+/// If `sorted` is empty or `q` is outside `[0, 1]`.
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    assert!(!sorted.is_empty(), "quantile of an empty sample");
+    assert!((0.0..=1.0).contains(&q), "quantile level outside [0, 1]");
+    let h = (sorted.len() - 1) as f64 * q;
+    let lo = h.floor() as usize;
+    let hi = h.ceil() as usize;
+    if lo == hi || sorted[lo] == sorted[hi] {
+        return sorted[lo];
+    }
+    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+}
+
+/// Spread of one metric across trials.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// Number of values.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// First quartile.
+    pub q1: f64,
+    /// Third quartile.
+    pub q3: f64,
+    /// Lower end of the 95% confidence interval of the mean (Student t).
+    pub ci_low: f64,
+    /// Upper end of the 95% confidence interval of the mean.
+    pub ci_high: f64,
+}
+
+/// Two-sided 97.5% Student-t quantile for `df` degrees of freedom.
+fn t975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::INFINITY,
+        1..=30 => TABLE[df - 1],
+        _ => 1.96 + 2.4 / df as f64,
+    }
+}
+
+/// Mean, median, IQR and 95% CI of the mean. Infinite values (a `T_1%` never reached)
+/// order above every finite one; the mean and CI are then infinite too.
+///
+/// Returns `None` for an empty sample or one containing NaN.
+pub fn spread(values: &[f64]) -> Option<Spread> {
+    if values.is_empty() || values.iter().any(|v| v.is_nan()) {
+        return None;
+    }
+    let mut s = values.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    let mean = s.iter().sum::<f64>() / n as f64;
+    let half = if n > 1 && mean.is_finite() {
+        let var = s.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64;
+        t975(n - 1) * (var / n as f64).sqrt()
+    } else if mean.is_finite() {
+        0.0
+    } else {
+        f64::INFINITY
+    };
+    Some(Spread {
+        n,
+        mean,
+        median: quantile(&s, 0.5),
+        q1: quantile(&s, 0.25),
+        q3: quantile(&s, 0.75),
+        ci_low: if mean.is_finite() { mean - half } else { mean },
+        ci_high: if mean.is_finite() { mean + half } else { mean },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_of_a_known_sample() {
+        let s = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(quantile(&s, 0.5), 3.0);
+        assert_eq!(quantile(&s, 0.25), 2.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.5), 2.5);
+        assert_eq!(quantile(&[7.0], 0.9), 7.0);
+    }
+
+    #[test]
+    fn spread_of_a_known_sample() {
+        let sp = spread(&[2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0]).unwrap();
+        assert_eq!(sp.mean, 5.0);
+        assert_eq!(sp.median, 4.5);
+        // sample sd = sqrt(32/7); half-width = t(7) sd/sqrt(8)
+        let half = 2.365 * (32.0f64 / 7.0).sqrt() / 8f64.sqrt();
+        assert!((sp.ci_high - 5.0 - half).abs() < 1e-12);
+        assert!(spread(&[]).is_none());
+        assert!(spread(&[1.0, f64::NAN]).is_none());
+    }
+
+    #[test]
+    fn never_reached_orders_last() {
+        let sp = spread(&[3.0, f64::INFINITY, 5.0]).unwrap();
+        assert_eq!(sp.median, 5.0);
+        assert!(sp.mean.is_infinite() && !sp.ci_low.is_nan());
+    }
+}
