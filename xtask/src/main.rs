@@ -4,6 +4,9 @@
 //! printed as one chain of causes on stderr with a non-zero exit, never a panic.
 
 mod calibrate;
+mod detection;
+mod export;
+mod report;
 mod plot;
 mod reproduce;
 mod stability;

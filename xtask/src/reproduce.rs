@@ -1,6 +1,16 @@
-//! `cargo xtask reproduce` and `cargo xtask run` (being written).
+//! `cargo xtask reproduce` (the paper's Table I) and `cargo xtask run` (any experiment config).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use polars::prelude::Column;
+use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialOutcome};
+
+use crate::export::{Staging, parquet_columns, write_parquet};
+use crate::plot::{self, Series};
+use crate::report;
 
 /// Arguments of `cargo xtask reproduce`.
 #[derive(Debug, clap::Args)]
@@ -8,21 +18,326 @@ pub struct ReproduceArgs {
     /// Experiment config.
     #[arg(long, default_value = "configs/paper.toml")]
     config: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "results/paper")]
+    out: PathBuf,
+    /// The paper's Table I, for the comparison.
+    #[arg(long, default_value = "configs/table1.toml")]
+    paper_table: PathBuf,
+    #[command(flatten)]
+    overrides: Overrides,
 }
 
 /// Arguments of `cargo xtask run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Experiment config.
+    /// Experiment config (TOML).
     config: PathBuf,
+    /// Output folder [default: results/<config name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Compare with a reference table in the format of configs/table1.toml.
+    #[arg(long)]
+    paper_table: Option<PathBuf>,
+    #[command(flatten)]
+    overrides: Overrides,
+}
+
+/// Command-line overrides of config values.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Overrides {
+    /// Number of Monte Carlo trials (overrides `trials`).
+    #[arg(long)]
+    trials: Option<usize>,
+    /// Master seed (overrides `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 /// Runs `reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not yet: {}", args.config.display())
+    execute(&args.config, &args.out, Some(&args.paper_table), &args.overrides)
 }
 
 /// Runs `run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not yet: {}", args.config.display())
+    let config = ExperimentConfig::load(&args.config)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("results").join(&config.name));
+    execute(&args.config, &out, args.paper_table.as_deref(), &args.overrides)
+}
+
+/// Loads and validates a config with command-line overrides applied.
+pub fn load_experiment(path: &Path, overrides: &Overrides) -> anyhow::Result<Experiment> {
+    let mut config = ExperimentConfig::load(path)?;
+    if let Some(t) = overrides.trials {
+        config.trials = t;
+    }
+    if let Some(s) = overrides.seed {
+        config.seed = s;
+    }
+    Ok(config.validate()?)
+}
+
+fn execute(
+    config: &Path,
+    out: &Path,
+    paper_table: Option<&Path>,
+    overrides: &Overrides,
+) -> anyhow::Result<()> {
+    // Everything that can fail on bad input is checked before anything is written.
+    let exp = load_experiment(config, overrides)?;
+    let paper = paper_table.map(report::load_paper_table).transpose()?;
+
+    let outcomes = run_with_progress(&exp);
+    let summaries = sosh_sim::summarize(&exp, &outcomes);
+
+    let staging = Staging::new(out)?;
+    write_curves(&staging.path("curves.parquet"), &exp, &outcomes)?;
+    write_trials(&staging.path("trials.parquet"), &exp, &outcomes, &summaries)?;
+    write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
+    report::write_table(&staging.path("table.md"), &exp, &summaries, paper.as_ref())?;
+    plot_auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
+    plot_error_curves(&staging.path("error_curves"), &exp, &summaries)?;
+    crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
+    for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
+        let (cols, rows) = parquet_columns(&staging.path(name))?;
+        eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
+    }
+    let written = staging.commit()?;
+    for sm in &summaries {
+        let line = match &sm.on_mean {
+            Some(m) => m
+                .values()
+                .iter()
+                .enumerate()
+                .map(|(q, v)| format!("{}={}", METRIC_NAMES[q], report::fmt_metric(q, *v)))
+                .collect::<Vec<_>>()
+                .join("  "),
+            None => "all trials diverged".into(),
+        };
+        println!(
+            "{:<16} {line}  diverged={}/{}",
+            sm.name, sm.diverged, sm.trials
+        );
+    }
+    println!("wrote {} files to {}", written.len(), out.display());
+    Ok(())
+}
+
+/// Runs all trials, printing progress on stderr at most a few times a second.
+fn run_with_progress(exp: &Experiment) -> Vec<TrialOutcome> {
+    let total = exp.methods.len() * exp.config.trials;
+    let done = AtomicUsize::new(0);
+    let start = Instant::now();
+    let last = std::sync::Mutex::new(Instant::now());
+    let outcomes = sosh_sim::run_all(exp, &|| {
+        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Ok(mut last) = last.try_lock() {
+            if last.elapsed() > Duration::from_millis(250) {
+                *last = Instant::now();
+                eprint!("\r{}: {d}/{total} trials", exp.config.name);
+            }
+        }
+    });
+    eprintln!(
+        "\r{}: {total}/{total} trials in {:.1} s",
+        exp.config.name,
+        start.elapsed().as_secs_f64()
+    );
+    outcomes
+}
+
+fn method_names(exp: &Experiment) -> Vec<String> {
+    exp.methods.iter().map(|m| m.name()).collect()
+}
+
+/// `curves.parquet`: one row per (method, trial, k) with `V`.
+fn write_curves(path: &Path, exp: &Experiment, outcomes: &[TrialOutcome]) -> anyhow::Result<()> {
+    let names = method_names(exp);
+    let rows: usize = outcomes.iter().map(|o| o.curve.len()).sum();
+    let mut method = Vec::with_capacity(rows);
+    let mut trial = Vec::with_capacity(rows);
+    let mut k = Vec::with_capacity(rows);
+    let mut v = Vec::with_capacity(rows);
+    for o in outcomes {
+        for (step, val) in o.curve.iter().enumerate() {
+            method.push(names[o.method].as_str());
+            trial.push(o.trial as u32);
+            k.push(step as u32);
+            v.push(*val);
+        }
+    }
+    write_parquet(
+        path,
+        vec![
+            Column::new("method".into(), method),
+            Column::new("trial".into(), trial),
+            Column::new("k".into(), k),
+            Column::new("V".into(), v),
+        ],
+    )
+}
+
+/// `trials.parquet`: per-trial metrics; null where a trial diverged or never settled.
+fn write_trials(
+    path: &Path,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let names = method_names(exp);
+    let mut cols: (Vec<&str>, Vec<u32>, Vec<bool>, Vec<Option<u32>>) = Default::default();
+    let mut metrics: [Vec<Option<f64>>; 3] = Default::default();
+    let mut t1: Vec<Option<u32>> = Vec::new();
+    for o in outcomes {
+        cols.0.push(names[o.method].as_str());
+        cols.1.push(o.trial as u32);
+        cols.2.push(o.diverged());
+        cols.3.push(o.diverged_at.map(|s| s as u32));
+        let m = summaries[o.method]
+            .per_trial
+            .iter()
+            .find(|(t, _)| *t == o.trial)
+            .map(|(_, m)| m);
+        metrics[0].push(m.map(|m| m.v_at));
+        metrics[1].push(m.map(|m| m.v_inf));
+        metrics[2].push(m.map(|m| m.auc));
+        t1.push(m.and_then(|m| m.t_settle.map(|t| t as u32)));
+    }
+    let [v100, vinf, auc] = metrics;
+    write_parquet(
+        path,
+        vec![
+            Column::new("method".into(), cols.0),
+            Column::new("trial".into(), cols.1),
+            Column::new("diverged".into(), cols.2),
+            Column::new("diverged_at".into(), cols.3),
+            Column::new("V100".into(), v100),
+            Column::new("Vinf".into(), vinf),
+            Column::new("AUC".into(), auc),
+            Column::new("T1".into(), t1),
+        ],
+    )
+}
+
+/// `summary.parquet`: one row per (method, metric), long format; `T1` never reached is null.
+fn write_summary(
+    path: &Path,
+    summaries: &[MethodSummary],
+    paper: Option<&std::collections::BTreeMap<String, [f64; 4]>>,
+) -> anyhow::Result<()> {
+    let finite = |v: f64| v.is_finite().then_some(v);
+    let mut method = Vec::new();
+    let mut oracle = Vec::new();
+    let mut trials = Vec::new();
+    let mut diverged = Vec::new();
+    let mut metric = Vec::new();
+    let mut cols: [Vec<Option<f64>>; 10] = Default::default();
+    let mut consistent: Vec<Option<bool>> = Vec::new();
+    for sm in summaries {
+        for (q, name) in METRIC_NAMES.iter().enumerate() {
+            method.push(sm.name.clone());
+            oracle.push(sm.oracle);
+            trials.push(sm.trials as u32);
+            diverged.push(sm.diverged as u32);
+            metric.push(*name);
+            let est = sm.on_mean.map(|m| m.values()[q]);
+            let boot = sm.bootstrap.map(|b| b[q]);
+            let sp = sm.spread.map(|s| s[q]);
+            let pv = paper
+                .and_then(|p| report::paper_row_for(&sm.name).and_then(|r| p.get(r)))
+                .map(|v| v[q]);
+            let vals = [
+                est,
+                boot.map(|b| b.0),
+                boot.map(|b| b.1),
+                sp.map(|s| s.median),
+                sp.map(|s| s.q1),
+                sp.map(|s| s.q3),
+                sp.map(|s| s.mean),
+                sp.map(|s| s.ci_low),
+                sp.map(|s| s.ci_high),
+                pv,
+            ];
+            for (c, v) in cols.iter_mut().zip(vals) {
+                c.push(v.and_then(finite));
+            }
+            consistent.push(match (pv, est, boot) {
+                (Some(p), Some(e), Some(b)) => {
+                    Some(report::verdict(p, e, b) == report::Verdict::Consistent)
+                }
+                _ => None,
+            });
+        }
+    }
+    let names = [
+        "on_mean", "mc_low", "mc_high", "median", "q1", "q3", "mean", "ci_low", "ci_high", "paper",
+    ];
+    let mut columns = vec![
+        Column::new("method".into(), method),
+        Column::new("oracle".into(), oracle),
+        Column::new("trials".into(), trials),
+        Column::new("diverged".into(), diverged),
+        Column::new("metric".into(), metric),
+    ];
+    for (n, c) in names.iter().zip(cols) {
+        columns.push(Column::new((*n).into(), c));
+    }
+    columns.push(Column::new("consistent".into(), consistent));
+    write_parquet(path, columns)
+}
+
+/// The paper's Figure 2: per-trial AUC per method.
+fn plot_auc_violin(
+    stem: &Path,
+    exp: &Experiment,
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let groups: Vec<(String, Vec<f64>)> = summaries
+        .iter()
+        .map(|s| (s.name.clone(), s.per_trial.iter().map(|(_, m)| m.auc).collect()))
+        .collect();
+    plot::violin(
+        stem,
+        &format!(
+            "AUC 0–{} per trial ({} trials)",
+            exp.metrics.auc_end, exp.config.trials
+        ),
+        "AUC = Σ V[k] Δt",
+        &groups,
+    )
+    .context("drawing the AUC violin plot")
+}
+
+/// Trial-mean formation error per method, log scale.
+fn plot_error_curves(
+    stem: &Path,
+    exp: &Experiment,
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let series: Vec<Series> = summaries
+        .iter()
+        .map(|s| Series {
+            label: s.name.clone(),
+            points: s
+                .mean_curve
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k as f64, *v))
+                .collect(),
+        })
+        .collect();
+    plot::line_chart(
+        stem,
+        &format!("Trial-mean formation error ({})", exp.config.name),
+        "step k",
+        "mean V[k]",
+        &series,
+        true,
+        &[],
+    )
+    .context("drawing the error curves")
 }

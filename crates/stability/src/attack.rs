@@ -126,6 +126,9 @@ impl AttackedSystem {
     /// (ρ = 1 for every γ) or the scan finds no instability up to γ_max. Returns values close to
     /// 0 when the system is unstable for every γ > 0 (e.g. Δt ≥ 2/λ_max(L)).
     pub fn gamma_star(&self, opts: SearchOptions) -> Result<Option<f64>, StabilityError> {
+        if self.attacked.is_empty() {
+            return Ok(None);
+        }
         first_instability(|g| self.rho_linear(g), opts)
     }
 
@@ -198,7 +201,7 @@ pub fn first_instability(
     rho: impl Fn(f64) -> Result<f64, StabilityError>,
     opts: SearchOptions,
 ) -> Result<Option<f64>, StabilityError> {
-    if !(opts.gamma_max > 0.0) || opts.scan_points == 0 {
+    if opts.gamma_max.is_nan() || opts.gamma_max <= 0.0 || opts.scan_points == 0 {
         return Err(StabilityError::InvalidParameter {
             name: "search",
             reason: "gamma_max must be > 0 and scan_points >= 1".into(),

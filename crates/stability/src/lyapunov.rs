@@ -50,7 +50,7 @@ pub fn solve_discrete_lyapunov(
 ) -> Result<LyapunovSolution, StabilityError> {
     let n = check_shapes(a, c)?;
     let rho = spectral_radius(a)?;
-    if !(rho < 1.0) {
+    if rho.is_nan() || rho >= 1.0 {
         return Err(StabilityError::NotSchur { rho });
     }
     if n == 0 {
@@ -98,7 +98,7 @@ pub fn solve_discrete_lyapunov_kronecker(
     use faer::prelude::Solve;
     let n = check_shapes(a, c)?;
     let rho = spectral_radius(a)?;
-    if !(rho < 1.0) {
+    if rho.is_nan() || rho >= 1.0 {
         return Err(StabilityError::NotSchur { rho });
     }
     // vec is column-major: vec(AᵀQA)[i + n j] = Σ_{k,l} A[k,i] A[l,j] Q[k,l].
