@@ -6,6 +6,10 @@ use sosh_sim::{Experiment, TrialOutcome};
 
 /// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
 /// that use detection; does nothing otherwise.
-pub fn write_outputs(_exp: &Experiment, _outcomes: &[TrialOutcome], _out: &Path) -> anyhow::Result<()> {
+pub fn write_outputs(
+    _exp: &Experiment,
+    _outcomes: &[TrialOutcome],
+    _out: &Path,
+) -> anyhow::Result<()> {
     Ok(())
 }

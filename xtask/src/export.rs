@@ -10,8 +10,7 @@ use polars::prelude::{Column, DataFrame, ParquetReader, ParquetWriter, SerReader
 pub fn write_parquet(path: &Path, columns: Vec<Column>) -> anyhow::Result<()> {
     let mut df = DataFrame::new_infer_height(columns)
         .with_context(|| format!("building table for {}", path.display()))?;
-    let file =
-        fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
     ParquetWriter::new(file)
         .finish(&mut df)
         .with_context(|| format!("writing {}", path.display()))?;
@@ -24,7 +23,11 @@ pub fn parquet_columns(path: &Path) -> anyhow::Result<(Vec<String>, usize)> {
     let df = ParquetReader::new(file)
         .finish()
         .with_context(|| format!("reading {}", path.display()))?;
-    let names = df.get_column_names().iter().map(|s| s.to_string()).collect();
+    let names = df
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     Ok((names, df.height()))
 }
 

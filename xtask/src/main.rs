@@ -6,8 +6,8 @@
 mod calibrate;
 mod detection;
 mod export;
-mod report;
 mod plot;
+mod report;
 mod reproduce;
 mod stability;
 mod sweep;

@@ -1,7 +1,9 @@
 //! Report figures (violin plots and line charts), each written as SVG and PNG with an embedded font.
 //!
 //! The PNG backend rasterises text itself, so the DejaVu Sans file is compiled into the
-//! binary: figures then render identically on machines without any system fonts.
+//! binary: figures render identically on machines without any system fonts. All text is
+//! placed by this module (not by plotters' mesh or legend) because plotters 0.3.7's ab_glyph
+//! renderer drops each glyph's left side bearing; see [`Pen`].
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -25,9 +27,13 @@ const FONT: &str = "DejaVu Sans, sans-serif";
 /// Figure size in pixels (SVG user units and PNG pixels alike).
 const SIZE: (u32, u32) = (900, 600);
 
-const TITLE_PX: u32 = 24;
-const LABEL_PX: u32 = 15;
-const AXIS_DESC_PX: u32 = 17;
+/// Text sizes in plotters' unit (line height in pixels).
+const TITLE_PX: f64 = 24.0;
+const LABEL_PX: f64 = 15.0;
+const AXIS_DESC_PX: f64 = 17.0;
+/// Length of the axis tick marks, and the gap between a tick and its label.
+const TICK_PX: i32 = 5;
+const GAP_PX: i32 = 5;
 
 /// Matplotlib's "tab10": ten colours that stay distinguishable for most colour-blind readers.
 const PALETTE: [RGBColor; 10] = [
@@ -52,11 +58,13 @@ const MARKER: RGBColor = RGBColor(60, 60, 60);
 const VIOLIN_HALF_WIDTH: f64 = 0.4;
 /// Number of density evaluations along each violin.
 const KDE_STEPS: usize = 200;
+/// Series with at most this many points also get a dot per point.
+const DOT_LIMIT: usize = 40;
 
 /// One named curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
-    /// Legend text.
+    /// Legend text (an empty label keeps the series out of the legend).
     pub label: String,
     /// `(x, y)` points, drawn in the given order.
     pub points: Vec<(f64, f64)>,
@@ -75,8 +83,10 @@ pub struct Marker {
 /// bandwidth, mirrored), with the median marked by a white dot and the IQR by a thick central
 /// bar, like the classic seaborn/matplotlib violin. Writes `{stem}.svg` and `{stem}.png`.
 ///
-/// Non-finite values are ignored. A group without values keeps its slot on the axis (labelled
-/// "no data"); a group whose values are all equal is drawn as a flat line.
+/// Non-finite values are ignored. Each violin spans its group's observed range and is scaled
+/// to the same maximum width; thin whiskers reach the last values within 1.5 IQR. A group
+/// without values keeps its slot (labelled "no data"); a group whose values are all equal is
+/// drawn as a flat line.
 pub fn violin(
     stem: &Path,
     title: &str,
@@ -99,8 +109,9 @@ pub fn violin(
 /// (non-positive or non-finite points are skipped on log scale, and NaN/inf always), optional
 /// vertical markers. Writes `{stem}.svg` and `{stem}.png`.
 ///
-/// Series are drawn in the given point order; short series (at most 40 points) also get a dot
-/// per point so that sweeps with few values stay readable.
+/// Points are joined in the given order; series of at most 40 points also get a dot per
+/// point so sweeps with few values stay readable. The x range includes the markers; the
+/// legend goes to the corner of the plot that covers the least data.
 pub fn line_chart(
     stem: &Path,
     title: &str,
@@ -118,9 +129,9 @@ pub fn line_chart(
 // Rendering to both backends
 
 /// A figure's drawing routine, generic over the backend. Closures cannot be generic, so each
-/// figure is a small struct; `render` then draws it once per backend.
+/// figure is a small struct that `render` draws once per backend.
 trait Figure {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, pen: Pen) -> Result<()>
     where
         DB::ErrorType: 'static;
 }
@@ -137,9 +148,7 @@ fn ensure_font() -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(anyhow!(
-            "embedded font assets/DejaVuSans.ttf is not a valid font"
-        ))
+        Err(anyhow!("embedded font assets/DejaVuSans.ttf is not a valid font"))
     }
 }
 
@@ -163,7 +172,7 @@ fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
     {
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
         figure
-            .draw(&root)
+            .draw(&root, Pen { per_glyph: false })
             .and_then(|()| Ok(root.present()?))
             .with_context(|| format!("writing {}", svg.display()))?;
     }
@@ -172,11 +181,438 @@ fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
     {
         let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
         figure
-            .draw(&root)
+            .draw(&root, Pen { per_glyph: true })
             .and_then(|()| Ok(root.present()?))
             .with_context(|| format!("writing {}", png.display()))?;
     }
     Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Text
+
+/// Vertical meaning of a text anchor point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum VAlign {
+    /// Top of the capital letters.
+    Top,
+    /// Half the capital height.
+    Middle,
+}
+
+/// How one piece of text looks and where it hangs from its anchor point.
+#[derive(Clone, Copy)]
+struct TextSpec {
+    size: f64,
+    color: RGBColor,
+    h: HPos,
+    v: VAlign,
+    /// Reads bottom to top (y-axis titles).
+    rotated: bool,
+}
+
+impl TextSpec {
+    fn new(size: f64, h: HPos, v: VAlign) -> Self {
+        Self {
+            size,
+            color: BLACK,
+            h,
+            v,
+            rotated: false,
+        }
+    }
+}
+
+/// Draws text identically placed on both backends.
+///
+/// SVG text is laid out by the viewer, so it is emitted as whole strings. For PNG, plotters
+/// 0.3.7's ab_glyph renderer puts each glyph's ink box at the pen position, dropping the left
+/// side bearing: letters jitter by a pixel or two ("con stant") and combining marks such as
+/// the bar of V̄ land after their base letter. The PNG pen therefore draws glyph by glyph at
+/// pen + bearing, with bearings read from the embedded font ([`FontMetrics`]).
+#[derive(Debug, Clone, Copy)]
+struct Pen {
+    per_glyph: bool,
+}
+
+impl Pen {
+    fn text<DB: DrawingBackend>(
+        self,
+        area: &DrawingArea<DB, Shift>,
+        text: &str,
+        at: (i32, i32),
+        spec: TextSpec,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        if text.is_empty() {
+            return Ok(());
+        }
+        let m = FontMetrics::get();
+        let font = FontDesc::new(FontFamily::Name(FONT), spec.size, FontStyle::Normal);
+        let rotation = if spec.rotated {
+            FontTransform::Rotate270
+        } else {
+            FontTransform::None
+        };
+        // Offsets are computed along the text (x) and across it (y, down) and then turned
+        // into screen offsets; rotated text reads upwards.
+        let place = |lx: i32, ly: i32| {
+            if spec.rotated {
+                (at.0 + ly, at.1 - lx)
+            } else {
+                (at.0 + lx, at.1 + ly)
+            }
+        };
+        // The two backends size the em differently: SVG writes font-size = size / 1.24,
+        // ab_glyph scales the font's ascent-to-descent height to `size`.
+        let em = if self.per_glyph {
+            spec.size * m.units_per_em / m.units_height
+        } else {
+            spec.size / 1.24
+        };
+        let cap = m.cap_height * em;
+        let to_baseline = match spec.v {
+            VAlign::Top => cap,
+            VAlign::Middle => cap / 2.0,
+        };
+
+        if !self.per_glyph {
+            // With VPos::Top the SVG backend sets dy = 0.76 em, i.e. the baseline sits
+            // 0.76 em below the given point.
+            let ly = (to_baseline - 0.76 * em).round() as i32;
+            let style = font
+                .color(&spec.color)
+                .pos(Pos::new(spec.h, VPos::Top))
+                .transform(rotation);
+            area.draw(&Text::new(text, place(0, ly), style))?;
+            return Ok(());
+        }
+
+        // Widths measured at 64× size give the pen position to 1/64 px: plotters truncates
+        // layout widths to whole pixels, which would add its own jitter.
+        const FINE: f64 = 64.0;
+        let fine = FontDesc::new(FontFamily::Name(FONT), spec.size * FINE, FontStyle::Normal);
+        let advance = |s: &str| -> Result<f64> { Ok(f64::from(fine.box_size(s)?.0) / FINE) };
+        let width = advance(text)?;
+        let x0 = match spec.h {
+            HPos::Left => 0.0,
+            HPos::Center => -width / 2.0,
+            HPos::Right => -width,
+        };
+        // ab_glyph puts the baseline size / 2 below the point it draws at.
+        let ly = (to_baseline - spec.size / 2.0).round() as i32;
+        let px_per_unit = spec.size / m.units_height;
+        let style = font.color(&spec.color).transform(rotation);
+        let mut prev: Option<char> = None;
+        for (i, c) in text.char_indices() {
+            let glyph = &text[i..i + c.len_utf8()];
+            // Pen position of this glyph including its kerning with the previous one.
+            let pen = advance(&text[..i + glyph.len()])? - advance(glyph)?;
+            let bearing = (f64::from(m.left_bearing(c)) * px_per_unit).floor() as i32;
+            // DejaVu's combining marks sit just above lowercase letters; the font's own
+            // (GPOS) lift over capitals is not applied by ab_glyph, so do it here.
+            let lift = if is_combining(c) && prev.is_some_and(is_tall) {
+                ((m.cap_height - m.x_height) * m.units_per_em * px_per_unit).round() as i32
+            } else {
+                0
+            };
+            let lx = (x0 + pen).round() as i32 + bearing;
+            area.draw(&Text::new(glyph, place(lx, ly - lift), style.clone()))?;
+            if !is_combining(c) {
+                prev = Some(c);
+            }
+        }
+        Ok(())
+    }
+
+    /// Advance width of `text` in pixels at `size`.
+    fn width(text: &str, size: f64) -> Result<i32> {
+        let font = FontDesc::new(FontFamily::Name(FONT), size, FontStyle::Normal);
+        Ok(i32::try_from(font.box_size(text)?.0).unwrap_or(i32::MAX))
+    }
+}
+
+/// Combining diacritical marks (U+0300–U+036F), e.g. the overline of V̄.
+fn is_combining(c: char) -> bool {
+    ('\u{300}'..='\u{36f}').contains(&c)
+}
+
+/// Letters reaching cap height, over which combining marks must be lifted.
+fn is_tall(c: char) -> bool {
+    c.is_uppercase() || c.is_ascii_digit() || "bdfhklt".contains(c)
+}
+
+/// The few metrics of the embedded font the PNG pen needs, read straight from its tables
+/// (plotters does not expose them). Heights are fractions of the em.
+#[derive(Debug)]
+struct FontMetrics {
+    units_per_em: f64,
+    /// hhea ascender − descender: the height ab_glyph scales to the requested size.
+    units_height: f64,
+    cap_height: f64,
+    x_height: f64,
+    /// The Unicode BMP `cmap` subtable (format 4).
+    cmap: Option<&'static [u8]>,
+    hmtx: &'static [u8],
+    long_metrics: usize,
+}
+
+impl FontMetrics {
+    fn get() -> &'static FontMetrics {
+        static METRICS: OnceLock<FontMetrics> = OnceLock::new();
+        METRICS.get_or_init(|| {
+            Self::parse(FONT_BYTES).unwrap_or(FontMetrics {
+                // DejaVu Sans' values, so a broken table only loses the bearing correction.
+                units_per_em: 2048.0,
+                units_height: 2384.0,
+                cap_height: 0.729,
+                x_height: 0.547,
+                cmap: None,
+                hmtx: &[],
+                long_metrics: 0,
+            })
+        })
+    }
+
+    fn parse(font: &'static [u8]) -> Option<FontMetrics> {
+        let head = table(font, b"head")?;
+        let hhea = table(font, b"hhea")?;
+        let units_per_em = f64::from(be_u16(head, 18)?);
+        let ascender = f64::from(be_i16(hhea, 4)?);
+        let descender = f64::from(be_i16(hhea, 6)?);
+        let cmap = table(font, b"cmap")?;
+        let bmp = (0..usize::from(be_u16(cmap, 2)?)).find_map(|i| {
+            let rec = 4 + 8 * i;
+            let (platform, encoding) = (be_u16(cmap, rec)?, be_u16(cmap, rec + 2)?);
+            let sub = cmap.get(usize::try_from(be_u32(cmap, rec + 4)?).ok()?..)?;
+            let unicode_bmp = (platform, encoding) == (3, 1) || (platform, encoding) == (0, 3);
+            (unicode_bmp && be_u16(sub, 0)? == 4).then_some(sub)
+        });
+        let mut metrics = FontMetrics {
+            units_per_em,
+            units_height: ascender - descender,
+            cap_height: 0.0,
+            x_height: 0.0,
+            cmap: bmp,
+            hmtx: table(font, b"hmtx")?,
+            long_metrics: usize::from(be_u16(hhea, 34)?),
+        };
+        // DejaVu's OS/2 table predates sCapHeight/sxHeight, so measure the tops of H and x.
+        let top = |c| glyph_top(font, head, metrics.glyph(c)).map(|y| f64::from(y) / units_per_em);
+        let (cap_height, x_height) = (top('H')?, top('x')?);
+        metrics.cap_height = cap_height;
+        metrics.x_height = x_height;
+        Some(metrics)
+    }
+
+    /// Glyph index of `c` via the format-4 cmap; 0 (`.notdef`) when unmapped.
+    fn glyph(&self, c: char) -> u16 {
+        let lookup = || -> Option<u16> {
+            let sub = self.cmap?;
+            let code = u16::try_from(u32::from(c)).ok()?;
+            let seg2 = usize::from(be_u16(sub, 6)?);
+            for i in (0..seg2).step_by(2) {
+                if code > be_u16(sub, 14 + i)? {
+                    continue;
+                }
+                let start = be_u16(sub, 16 + seg2 + i)?;
+                if code < start {
+                    return None;
+                }
+                let delta = be_u16(sub, 16 + 2 * seg2 + i)?;
+                let range_at = 16 + 3 * seg2 + i;
+                let range = usize::from(be_u16(sub, range_at)?);
+                if range == 0 {
+                    return Some(code.wrapping_add(delta));
+                }
+                let g = be_u16(sub, range_at + range + 2 * usize::from(code - start))?;
+                return (g != 0).then(|| g.wrapping_add(delta));
+            }
+            None
+        };
+        lookup().unwrap_or(0)
+    }
+
+    /// Left side bearing of `c` in font units (0 when unknown).
+    fn left_bearing(&self, c: char) -> i16 {
+        let g = usize::from(self.glyph(c));
+        let at = if g < self.long_metrics {
+            4 * g + 2
+        } else {
+            4 * self.long_metrics + 2 * (g - self.long_metrics)
+        };
+        be_i16(self.hmtx, at).unwrap_or(0)
+    }
+}
+
+/// The table tagged `tag` of an OpenType file.
+fn table<'f>(font: &'f [u8], tag: &[u8; 4]) -> Option<&'f [u8]> {
+    (0..usize::from(be_u16(font, 4)?)).find_map(|i| {
+        let rec = 12 + 16 * i;
+        if font.get(rec..rec + 4)? != tag {
+            return None;
+        }
+        let start = usize::try_from(be_u32(font, rec + 8)?).ok()?;
+        let len = usize::try_from(be_u32(font, rec + 12)?).ok()?;
+        font.get(start..start.checked_add(len)?)
+    })
+}
+
+/// Top (yMax, font units) of glyph `glyph`'s outline, from the `loca` and `glyf` tables.
+fn glyph_top(font: &[u8], head: &[u8], glyph: u16) -> Option<i16> {
+    let loca = table(font, b"loca")?;
+    let g = usize::from(glyph);
+    // indexToLocFormat: 0 = u16 offsets / 2, 1 = u32 offsets.
+    let start = match be_i16(head, 50)? {
+        0 => 2 * usize::from(be_u16(loca, 2 * g)?),
+        _ => usize::try_from(be_u32(loca, 4 * g)?).ok()?,
+    };
+    be_i16(table(font, b"glyf")?, start + 8)
+}
+
+fn be_u16(data: &[u8], at: usize) -> Option<u16> {
+    Some(u16::from_be_bytes(data.get(at..at + 2)?.try_into().ok()?))
+}
+
+fn be_i16(data: &[u8], at: usize) -> Option<i16> {
+    be_u16(data, at).map(|v| i16::from_be_bytes(v.to_be_bytes()))
+}
+
+fn be_u32(data: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_be_bytes(data.get(at..at + 4)?.try_into().ok()?))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Axes frame shared by both chart types
+
+/// A linear `f64` axis whose ticks we choose ourselves (category positions, nice steps,
+/// decades in log space). Plotters' `with_key_points` wrapper cannot be used: it drops the
+/// value formatter the mesh insists on.
+struct TickedAxis {
+    inner: RangedCoordf64,
+    major: Vec<f64>,
+    minor: Vec<f64>,
+}
+
+impl Ranged for TickedAxis {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        self.inner.map(value, limit)
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.minor.clone()
+        } else {
+            self.major.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.inner.range()
+    }
+}
+
+/// Everything around the data: title, axes, grid, tick labels and axis titles.
+struct Frame<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    x_ticks: Vec<(f64, String)>,
+    y_ticks: Vec<(f64, String)>,
+    y_minor: Vec<f64>,
+    /// Vertical grid lines (off for categorical axes).
+    x_grid: bool,
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<TickedAxis, TickedAxis>>;
+
+impl Frame<'_> {
+    /// Draws the frame on `root` and returns the chart to draw the data into.
+    fn draw<'r, DB: DrawingBackend>(
+        &self,
+        root: &'r DrawingArea<DB, Shift>,
+        pen: Pen,
+    ) -> Result<Chart<'r, DB>>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE)?;
+        let (width, _) = root.dim_in_pixel();
+        let centre = i32::try_from(width / 2).unwrap_or(0);
+        pen.text(
+            root,
+            self.title,
+            (centre, 16),
+            TextSpec::new(TITLE_PX, HPos::Center, VAlign::Top),
+        )?;
+
+        let mut tick_w = 0;
+        for (_, label) in &self.y_ticks {
+            tick_w = tick_w.max(Pen::width(label, LABEL_PX)?);
+        }
+        let desc_w = if self.y_label.is_empty() { 0 } else { 30 };
+        let mut chart = ChartBuilder::on(root)
+            .margin_top(55)
+            .margin_right(25)
+            .margin_left(12)
+            .margin_bottom(10)
+            .x_label_area_size(if self.x_label.is_empty() { 32 } else { 58 })
+            .y_label_area_size(tick_w + TICK_PX + GAP_PX + desc_w + 6)
+            .build_cartesian_2d(
+                TickedAxis {
+                    inner: (self.x_range.0..self.x_range.1).into(),
+                    major: self.x_ticks.iter().map(|t| t.0).collect(),
+                    minor: Vec::new(),
+                },
+                TickedAxis {
+                    inner: (self.y_range.0..self.y_range.1).into(),
+                    major: self.y_ticks.iter().map(|t| t.0).collect(),
+                    minor: self.y_minor.clone(),
+                },
+            )?;
+        // Plotters draws the axes, ticks and grid; the labels are ours (see `Pen`).
+        let blank = |_: &f64| String::new();
+        let mut mesh = chart.configure_mesh();
+        mesh.bold_line_style(BLACK.mix(0.15))
+            .light_line_style(BLACK.mix(0.05))
+            .set_all_tick_mark_size(TICK_PX)
+            .x_label_formatter(&blank)
+            .y_label_formatter(&blank);
+        if !self.x_grid {
+            mesh.disable_x_mesh();
+        }
+        mesh.draw()?;
+
+        let (xs, ys) = chart.plotting_area().get_pixel_range();
+        let label = TextSpec::new(LABEL_PX, HPos::Center, VAlign::Top);
+        for (x, text) in &self.x_ticks {
+            let px = chart.backend_coord(&(*x, self.y_range.0)).0;
+            pen.text(root, text, (px, ys.end + TICK_PX + GAP_PX), label)?;
+        }
+        let label = TextSpec::new(LABEL_PX, HPos::Right, VAlign::Middle);
+        for (y, text) in &self.y_ticks {
+            let py = chart.backend_coord(&(self.x_range.0, *y)).1;
+            pen.text(root, text, (xs.start - TICK_PX - GAP_PX, py), label)?;
+        }
+        let desc = TextSpec::new(AXIS_DESC_PX, HPos::Center, VAlign::Top);
+        let x_mid = (xs.start + xs.end) / 2;
+        pen.text(root, self.x_label, (x_mid, ys.end + 36), desc)?;
+        let desc = TextSpec {
+            rotated: true,
+            ..desc
+        };
+        let y_mid = (ys.start + ys.end) / 2;
+        let y_desc_x = xs.start - TICK_PX - GAP_PX - tick_w - desc_w;
+        pen.text(root, self.y_label, (y_desc_x, y_mid), desc)?;
+        Ok(chart)
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -245,56 +681,39 @@ struct ViolinFigure<'a> {
 }
 
 impl Figure for ViolinFigure<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, pen: Pen) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let n = self.shapes.len();
         let extent = extent(
             self.shapes
                 .iter()
                 .filter_map(|s| s.stats)
                 .flat_map(|s| [s.min, s.max]),
         );
-        let (y_lo, y_hi) = padded(extent.unwrap_or((0.0, 1.0)), 0.05);
-        let y_ticks = nice_ticks(y_lo, y_hi, 8);
+        let y_range = padded(extent.unwrap_or((0.0, 1.0)), 0.05);
+        let y_ticks = nice_ticks(y_range.0, y_range.1, 8);
         let y_step = tick_step(&y_ticks);
-        let x_keys: Vec<f64> = (0..n).map(|i| i as f64).collect();
-        let x_hi = n.max(1) as f64 - 0.5;
-
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.title, (FONT, TITLE_PX))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(85)
-            .build_cartesian_2d(
-                TickedAxis::new(-0.5, x_hi, x_keys, Vec::new()),
-                TickedAxis::new(y_lo, y_hi, y_ticks, Vec::new()),
-            )?;
-
-        let x_fmt = |x: &f64| {
-            let i = x.round();
-            if i >= 0.0 {
-                self.shapes
-                    .get(i as usize)
-                    .map(|s| s.label.clone())
-                    .unwrap_or_default()
-            } else {
-                String::new()
-            }
+        let frame = Frame {
+            title: self.title,
+            x_label: "",
+            y_label: self.y_label,
+            x_range: (-0.5, self.shapes.len().max(1) as f64 - 0.5),
+            y_range,
+            x_ticks: self
+                .shapes
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (i as f64, s.label.clone()))
+                .collect(),
+            y_ticks: y_ticks
+                .iter()
+                .map(|&y| (y, format_linear(y, y_step)))
+                .collect(),
+            y_minor: Vec::new(),
+            x_grid: false,
         };
-        let y_fmt = |y: &f64| format_linear(*y, y_step);
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .bold_line_style(BLACK.mix(0.12))
-            .y_desc(self.y_label)
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, AXIS_DESC_PX))
-            .draw()?;
+        let mut chart = frame.draw(root, pen)?;
 
         for (i, shape) in self.shapes.iter().enumerate() {
             let Some(s) = shape.stats else { continue };
@@ -324,8 +743,7 @@ impl Figure for ViolinFigure<'_> {
                     color.stroke_width(2),
                 )))?;
             }
-            // Zero-length thick segments are skipped: their normal is undefined and they would
-            // render as nothing (or garbage) anyway.
+            // Zero-length thick segments are skipped: their direction is undefined.
             if s.whisker_hi > s.whisker_lo {
                 chart.draw_series(std::iter::once(PathElement::new(
                     vec![(c, s.whisker_lo), (c, s.whisker_hi)],
@@ -336,6 +754,14 @@ impl Figure for ViolinFigure<'_> {
                 chart.draw_series(std::iter::once(PathElement::new(
                     vec![(c, s.q1), (c, s.q3)],
                     INNER.stroke_width(9),
+                )))?;
+            }
+            if s.q3 <= s.q1 {
+                // No IQR bar to sit on: give the white median dot a dark ring to stay visible.
+                chart.draw_series(std::iter::once(Circle::new(
+                    (c, s.median),
+                    6,
+                    INNER.filled(),
                 )))?;
             }
             chart.draw_series(std::iter::once(Circle::new(
@@ -351,24 +777,12 @@ impl Figure for ViolinFigure<'_> {
 // ---------------------------------------------------------------------------------------------
 // Line chart
 
-/// Minimum number of points above which per-point dots are no longer drawn.
-const DOT_LIMIT: usize = 40;
-
 struct LineFigure<'a> {
-    title: &'a str,
-    x_label: &'a str,
-    y_label: &'a str,
-    /// Finite points only; on a log axis `y` is already `log10(y)` because the chart is drawn
-    /// on a linear axis in exponent space (one coordinate type for both modes).
+    frame: Frame<'a>,
+    /// Finite points only; on a log axis `y` is already `log10(y)`: the chart is drawn on a
+    /// linear axis in exponent space so both modes share one coordinate type.
     series: Vec<(&'a str, Vec<(f64, f64)>)>,
     markers: Vec<&'a Marker>,
-    log_y: bool,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-    x_ticks: Vec<f64>,
-    y_ticks: Vec<f64>,
-    y_minor: Vec<f64>,
-    legend: Corner,
 }
 
 impl<'a> LineFigure<'a> {
@@ -400,108 +814,69 @@ impl<'a> LineFigure<'a> {
         let x_ext = extent(all().map(|p| p.0).chain(markers.iter().map(|m| m.x)));
         let x_range = padded(x_ext.unwrap_or((0.0, 1.0)), 0.02);
         let x_ticks = nice_ticks(x_range.0, x_range.1, 9);
+        let x_step = tick_step(&x_ticks);
 
         let (y_range, y_ticks, y_minor) = if log_y {
             let (lo, hi) = log_decades(all().map(|p| p.1)).unwrap_or((0, 1));
             let (major, minor) = log_ticks(lo, hi);
-            ((f64::from(lo), f64::from(hi)), major, minor)
+            let labelled = major.iter().map(|&e| (e, format_log(e))).collect();
+            ((f64::from(lo), f64::from(hi)), labelled, minor)
         } else {
             let r = padded(extent(all().map(|p| p.1)).unwrap_or((0.0, 1.0)), 0.05);
-            (r, nice_ticks(r.0, r.1, 8), Vec::new())
-        };
-
-        let legend = {
-            let labelled: Vec<&str> = series
-                .iter()
-                .map(|(l, _)| *l)
-                .filter(|l| !l.is_empty())
-                .collect();
-            // Rough legend box in pixels (swatch + text + padding) over the plotting area
-            // (figure minus margins, caption and label areas).
-            let chars = labelled
-                .iter()
-                .map(|l| l.chars().count())
-                .max()
-                .unwrap_or(0);
-            let box_w = (45.0 + 8.5 * chars as f64) / 785.0;
-            let box_h = (14.0 + 20.0 * labelled.len() as f64) / 480.0;
-            let norm = |(x, y): (f64, f64)| {
-                (
-                    (x - x_range.0) / (x_range.1 - x_range.0),
-                    (y - y_range.0) / (y_range.1 - y_range.0),
-                )
-            };
-            let mut occupied: Vec<(f64, f64)> = Vec::new();
-            for (_, pts) in &series {
-                occupied.extend(densify(pts).into_iter().map(norm));
-            }
-            // Marker labels sit at the top edge, right of their line.
-            for (i, m) in markers.iter().enumerate() {
-                let x = norm((m.x, y_range.1)).0;
-                let y = 1.0 - (8.0 + 18.0 * i as f64) / 480.0;
-                let w = (8.0 * m.label.chars().count() as f64) / 785.0;
-                occupied.extend((0..=10).map(|k| (x + w * f64::from(k) / 10.0, y)));
-            }
-            legend_corner(&occupied, box_w, box_h)
+            let ticks = nice_ticks(r.0, r.1, 8);
+            let step = tick_step(&ticks);
+            let labelled = ticks.iter().map(|&y| (y, format_linear(y, step))).collect();
+            (r, labelled, Vec::new())
         };
 
         Self {
-            title,
-            x_label,
-            y_label,
+            frame: Frame {
+                title,
+                x_label,
+                y_label,
+                x_range,
+                y_range,
+                x_ticks: x_ticks
+                    .iter()
+                    .map(|&x| (x, format_linear(x, x_step)))
+                    .collect(),
+                y_ticks,
+                y_minor,
+                x_grid: true,
+            },
             series,
             markers,
-            log_y,
-            x_range,
-            y_range,
-            x_ticks,
-            y_ticks,
-            y_minor,
-            legend,
         }
     }
 }
 
 impl Figure for LineFigure<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, pen: Pen) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let (x_lo, x_hi) = self.x_range;
-        let (y_lo, y_hi) = self.y_range;
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.title, (FONT, TITLE_PX))
-            .margin(15)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .build_cartesian_2d(
-                TickedAxis::new(x_lo, x_hi, self.x_ticks.clone(), Vec::new()),
-                TickedAxis::new(y_lo, y_hi, self.y_ticks.clone(), self.y_minor.clone()),
-            )?;
+        let mut chart = self.frame.draw(root, pen)?;
+        let (y_lo, y_hi) = self.frame.y_range;
+        let (xs, ys) = chart.plotting_area().get_pixel_range();
+        let plot_w = f64::from(xs.end - xs.start);
+        let plot_h = f64::from(ys.end - ys.start);
 
-        let x_step = tick_step(&self.x_ticks);
-        let y_step = tick_step(&self.y_ticks);
-        let x_fmt = |x: &f64| format_linear(*x, x_step);
-        let y_fmt = |y: &f64| {
-            if self.log_y {
-                format_log(*y)
-            } else {
-                format_linear(*y, y_step)
+        for (i, (_, pts)) in self.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
+            if pts.len() <= DOT_LIMIT {
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
             }
-        };
-        chart
-            .configure_mesh()
-            .bold_line_style(BLACK.mix(0.15))
-            .light_line_style(BLACK.mix(0.05))
-            .x_desc(self.x_label)
-            .y_desc(self.y_label)
-            .x_label_formatter(&x_fmt)
-            .y_label_formatter(&y_fmt)
-            .label_style((FONT, LABEL_PX))
-            .axis_desc_style((FONT, AXIS_DESC_PX))
-            .draw()?;
+        }
 
+        // Pixel boxes of the marker labels, so the legend can avoid them too.
+        let mut occupied: Vec<(f64, f64)> = Vec::new();
+        let to_unit = |(px, py): (i32, i32)| {
+            (
+                f64::from(px - xs.start) / plot_w,
+                f64::from(ys.end - py) / plot_h,
+            )
+        };
         for (i, m) in self.markers.iter().enumerate() {
             chart.draw_series(DashedLineSeries::new(
                 vec![(m.x, y_lo), (m.x, y_hi)],
@@ -509,47 +884,76 @@ impl Figure for LineFigure<'_> {
                 5,
                 MARKER.stroke_width(2),
             ))?;
-            // Labels near the right edge go left of their line so they are not clipped;
-            // successive labels step down so close markers do not overprint each other.
-            let right_side = (m.x - x_lo) / (x_hi - x_lo) < 0.8;
-            let (dx, h) = if right_side {
-                (5, HPos::Left)
+            // Labels near the right edge go left of their line so they stay inside; each
+            // further label steps down so close markers do not overprint each other.
+            let (px, _) = chart.backend_coord(&(m.x, y_hi));
+            let w = Pen::width(&m.label, LABEL_PX)?;
+            let (h, dx) = if f64::from(px - xs.start) < 0.8 * plot_w {
+                (HPos::Left, 5)
             } else {
-                (-5, HPos::Right)
+                (HPos::Right, -5)
             };
-            let style = TextStyle::from((FONT, LABEL_PX).into_font())
-                .color(&MARKER)
-                .pos(Pos::new(h, VPos::Top));
-            let dy = 4 + 18 * i32::try_from(i).unwrap_or(0);
-            chart.draw_series(std::iter::once(
-                EmptyElement::at((m.x, y_hi)) + Text::new(m.label.clone(), (dx, dy), style),
+            let top = ys.start + 6 + 18 * i32::try_from(i).unwrap_or(0);
+            let spec = TextSpec {
+                color: MARKER,
+                ..TextSpec::new(LABEL_PX, h, VAlign::Top)
+            };
+            pen.text(root, &m.label, (px + dx, top), spec)?;
+            let x0 = if dx > 0 { px + dx } else { px + dx - w };
+            occupied.extend((0..=10).map(|k| to_unit((x0 + w * k / 10, top + 6))));
+        }
+
+        let entries: Vec<(&str, RGBColor)> = self
+            .series
+            .iter()
+            .enumerate()
+            .filter(|(_, (label, _))| !label.is_empty())
+            .map(|(i, (label, _))| (*label, PALETTE[i % PALETTE.len()]))
+            .collect();
+        if entries.is_empty() {
+            return Ok(());
+        }
+        let mut text_w = 0;
+        for (label, _) in &entries {
+            text_w = text_w.max(Pen::width(label, LABEL_PX)?);
+        }
+        const ROW: i32 = 21;
+        const PAD: i32 = 8;
+        const SWATCH: i32 = 24;
+        let box_w = PAD + SWATCH + 8 + text_w + PAD;
+        let box_h = PAD + ROW * i32::try_from(entries.len()).unwrap_or(1) + PAD / 2;
+        for (_, pts) in &self.series {
+            occupied.extend(
+                densify(pts)
+                    .into_iter()
+                    .map(|p| to_unit(chart.backend_coord(&p))),
+            );
+        }
+        const INSET: i32 = 10;
+        let corner = legend_corner(
+            &occupied,
+            f64::from(box_w + INSET) / plot_w,
+            f64::from(box_h + INSET) / plot_h,
+        );
+        let x0 = match corner {
+            Corner::UpperLeft | Corner::LowerLeft => xs.start + INSET,
+            Corner::UpperRight | Corner::LowerRight => xs.end - INSET - box_w,
+        };
+        let y0 = match corner {
+            Corner::UpperLeft | Corner::UpperRight => ys.start + INSET,
+            Corner::LowerLeft | Corner::LowerRight => ys.end - INSET - box_h,
+        };
+        let (x1, y1) = (x0 + box_w, y0 + box_h);
+        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], WHITE.mix(0.9).filled()))?;
+        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.mix(0.4)))?;
+        for (k, (label, color)) in entries.iter().enumerate() {
+            let yc = y0 + PAD + ROW * i32::try_from(k).unwrap_or(0) + ROW / 2 - 2;
+            root.draw(&PathElement::new(
+                vec![(x0 + PAD, yc), (x0 + PAD + SWATCH, yc)],
+                color.stroke_width(3),
             ))?;
-        }
-
-        let mut labelled = false;
-        for (i, (label, pts)) in self.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let drawn = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
-            if !label.is_empty() {
-                labelled = true;
-                drawn.label(*label).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 22, y)], color.stroke_width(3))
-                });
-            }
-            if pts.len() <= DOT_LIMIT {
-                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
-            }
-        }
-
-        if labelled {
-            chart
-                .configure_series_labels()
-                .position(self.legend.position())
-                .margin(12)
-                .label_font((FONT, LABEL_PX))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .draw()?;
+            let spec = TextSpec::new(LABEL_PX, HPos::Left, VAlign::Middle);
+            pen.text(root, label, (x0 + PAD + SWATCH + 8, yc), spec)?;
         }
         Ok(())
     }
@@ -562,17 +966,6 @@ enum Corner {
     UpperLeft,
     LowerRight,
     LowerLeft,
-}
-
-impl Corner {
-    fn position(self) -> SeriesLabelPosition {
-        match self {
-            Corner::UpperRight => SeriesLabelPosition::UpperRight,
-            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
-            Corner::LowerRight => SeriesLabelPosition::LowerRight,
-            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
-        }
-    }
 }
 
 /// The corner whose `box_w` × `box_h` box (fractions of the plotting area) covers the fewest
@@ -717,46 +1110,6 @@ fn kde_profile(samples: &[f64], h: f64, lo: f64, hi: f64, steps: usize) -> Vec<(
 
 // ---------------------------------------------------------------------------------------------
 // Axes
-
-/// A linear `f64` axis whose ticks we choose ourselves (category positions, nice steps,
-/// decades in log space). Plotters' own `with_key_points` wrapper cannot be used: it drops
-/// the value formatter the mesh requires, even when a custom label formatter is given.
-struct TickedAxis {
-    inner: RangedCoordf64,
-    major: Vec<f64>,
-    minor: Vec<f64>,
-}
-
-impl TickedAxis {
-    fn new(lo: f64, hi: f64, major: Vec<f64>, minor: Vec<f64>) -> Self {
-        Self {
-            inner: (lo..hi).into(),
-            major,
-            minor,
-        }
-    }
-}
-
-impl Ranged for TickedAxis {
-    type FormatOption = DefaultFormatting;
-    type ValueType = f64;
-
-    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
-        self.inner.map(value, limit)
-    }
-
-    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
-        if hint.weight().allow_light_points() {
-            self.minor.clone()
-        } else {
-            self.major.clone()
-        }
-    }
-
-    fn range(&self) -> std::ops::Range<f64> {
-        self.inner.range()
-    }
-}
 
 /// `(min, max)` of the finite values, or `None` if there are none.
 fn extent(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
@@ -1038,6 +1391,25 @@ mod tests {
         assert_eq!(legend_corner(&[], 0.2, 0.2), Corner::UpperRight);
         // A segment crossing a corner without a sample there still counts.
         assert_eq!(densify(&[(0.0, 0.0), (1.0, 1.0)]).len(), 17);
+    }
+
+    #[test]
+    fn font_metrics_match_ab_glyph() {
+        // Expected values as reported by ab_glyph 0.2 (the renderer plotters uses) for the
+        // committed DejaVu Sans.
+        let m = FontMetrics::get();
+        assert!(m.cmap.is_some());
+        assert_eq!(m.units_height, 2384.0);
+        for (c, id) in [('V', 57), ('\u{304}', 693), ('₁', 2909), ('γ', 840), ('n', 81)] {
+            assert_eq!(m.glyph(c), id, "glyph of {c:?}");
+        }
+        assert_eq!(m.glyph('\u{10FFFF}'), 0);
+        let px = |c| f64::from(m.left_bearing(c)) * 24.0 / m.units_height;
+        assert!(close(px('n'), 1.872_483, 1e-3));
+        assert!(close(px('\u{304}'), -8.124_161, 1e-3));
+        // DejaVu Sans: capitals 1493 and lowercase 1120 units tall (of 2048).
+        assert!(close(m.cap_height, 1493.0 / 2048.0, 0.01), "{}", m.cap_height);
+        assert!(close(m.x_height, 1120.0 / 2048.0, 0.01), "{}", m.x_height);
     }
 
     #[test]

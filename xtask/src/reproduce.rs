@@ -24,6 +24,10 @@ pub struct ReproduceArgs {
     /// The paper's Table I, for the comparison.
     #[arg(long, default_value = "configs/table1.toml")]
     paper_table: PathBuf,
+    /// Document whose generated Table I block is refreshed from the new table.md (only when
+    /// writing to the default output folder with the config's own trials and seed).
+    #[arg(long, default_value = "docs/reproduction.md")]
+    docs: PathBuf,
     #[command(flatten)]
     overrides: Overrides,
 }
@@ -44,7 +48,7 @@ pub struct RunArgs {
 }
 
 /// Command-line overrides of config values.
-#[derive(Debug, Clone, clap::Args)]
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct Overrides {
     /// Number of Monte Carlo trials (overrides `trials`).
     #[arg(long)]
@@ -56,7 +60,14 @@ pub struct Overrides {
 
 /// Runs `reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
-    execute(&args.config, &args.out, Some(&args.paper_table), &args.overrides)
+    let table = execute(&args.config, &args.out, Some(&args.paper_table), &args.overrides)?;
+    let canonical = args.out == Path::new("results/paper")
+        && args.overrides.trials.is_none()
+        && args.overrides.seed.is_none();
+    if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {
+        println!("refreshed the Table I block of {}", args.docs.display());
+    }
+    Ok(())
 }
 
 /// Runs `run`.
@@ -66,7 +77,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&config.name));
-    execute(&args.config, &out, args.paper_table.as_deref(), &args.overrides)
+    execute(&args.config, &out, args.paper_table.as_deref(), &args.overrides).map(|_| ())
 }
 
 /// Loads and validates a config with command-line overrides applied.
@@ -81,12 +92,13 @@ pub fn load_experiment(path: &Path, overrides: &Overrides) -> anyhow::Result<Exp
     Ok(config.validate()?)
 }
 
-fn execute(
+/// Runs an experiment and writes all its outputs to `out`; returns the Markdown table.
+pub fn execute(
     config: &Path,
     out: &Path,
     paper_table: Option<&Path>,
     overrides: &Overrides,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<String> {
     // Everything that can fail on bad input is checked before anything is written.
     let exp = load_experiment(config, overrides)?;
     let paper = paper_table.map(report::load_paper_table).transpose()?;
@@ -98,7 +110,8 @@ fn execute(
     write_curves(&staging.path("curves.parquet"), &exp, &outcomes)?;
     write_trials(&staging.path("trials.parquet"), &exp, &outcomes, &summaries)?;
     write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
-    report::write_table(&staging.path("table.md"), &exp, &summaries, paper.as_ref())?;
+    let table = report::render_table(&exp, &summaries, paper.as_ref())?;
+    std::fs::write(staging.path("table.md"), &table).context("writing table.md")?;
     plot_auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
     plot_error_curves(&staging.path("error_curves"), &exp, &summaries)?;
     crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
@@ -124,7 +137,7 @@ fn execute(
         );
     }
     println!("wrote {} files to {}", written.len(), out.display());
-    Ok(())
+    Ok(table)
 }
 
 /// Runs all trials, printing progress on stderr at most a few times a second.
@@ -298,7 +311,12 @@ fn plot_auc_violin(
 ) -> anyhow::Result<()> {
     let groups: Vec<(String, Vec<f64>)> = summaries
         .iter()
-        .map(|s| (s.name.clone(), s.per_trial.iter().map(|(_, m)| m.auc).collect()))
+        .map(|s| {
+            (
+                s.name.clone(),
+                s.per_trial.iter().map(|(_, m)| m.auc).collect(),
+            )
+        })
         .collect();
     plot::violin(
         stem,
@@ -340,4 +358,59 @@ fn plot_error_curves(
         &[],
     )
     .context("drawing the error curves")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    /// The committed results/paper/table.md is what the code produces today, and the docs
+    /// quote it verbatim.
+    #[test]
+    fn committed_paper_results_are_current() {
+        let out = std::env::temp_dir().join(format!("sosh-paper-{}", std::process::id()));
+        let table = execute(
+            &root().join("configs/paper.toml"),
+            &out,
+            Some(&root().join("configs/table1.toml")),
+            &Overrides::default(),
+        )
+        .unwrap();
+        let committed = std::fs::read_to_string(root().join("results/paper/table.md")).unwrap();
+        assert!(table == committed, "results/paper is stale: run `cargo xtask reproduce`");
+        let docs = std::fs::read_to_string(root().join("docs/reproduction.md")).unwrap();
+        assert!(
+            docs.contains(&report::docs_excerpt(&table)),
+            "docs/reproduction.md is stale: run `cargo xtask reproduce`"
+        );
+        let (cols, rows) = parquet_columns(&out.join("trials.parquet")).unwrap();
+        assert_eq!(
+            cols,
+            ["method", "trial", "diverged", "diverged_at", "V100", "Vinf", "AUC", "T1"]
+        );
+        assert_eq!(rows, 6 * 30);
+        std::fs::remove_dir_all(&out).ok();
+    }
+
+    /// Bad input fails before anything is written.
+    #[test]
+    fn bad_config_writes_nothing() {
+        let dir = std::env::temp_dir().join(format!("sosh-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = dir.join("bad.toml");
+        let text = std::fs::read_to_string(root().join("configs/paper.toml"))
+            .unwrap()
+            .replace("kind = \"complete\"", "kind = \"ring\"");
+        std::fs::write(&cfg, text).unwrap();
+        let out = dir.join("out");
+        let err = execute(&cfg, &out, None, &Overrides::default()).unwrap_err();
+        let msg = format!("{err:#}");
+        assert!(msg.starts_with("graph.kind:") && msg.contains("complete"), "{msg}");
+        assert!(!out.exists());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

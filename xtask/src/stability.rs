@@ -93,7 +93,10 @@ impl Theory {
     /// Checks the domains, naming the offending key under `prefix`.
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let finite_nonneg = |name: &str, v: f64| -> Result<()> {
-            anyhow::ensure!(v.is_finite() && v >= 0.0, "{prefix}.{name}: must be finite and >= 0, got {v}");
+            anyhow::ensure!(
+                v.is_finite() && v >= 0.0,
+                "{prefix}.{name}: must be finite and >= 0, got {v}"
+            );
             Ok(())
         };
         finite_nonneg("gamma", self.gamma)?;
@@ -108,9 +111,16 @@ impl Theory {
             "{prefix}.initial_norm: must be finite and > 0, got {}",
             self.initial_norm
         );
-        anyhow::ensure!(self.steps >= 2, "{prefix}.steps: must be >= 2, got {}", self.steps);
+        anyhow::ensure!(
+            self.steps >= 2,
+            "{prefix}.steps: must be >= 2, got {}",
+            self.steps
+        );
         if let Some(f) = self.dt_fraction {
-            anyhow::ensure!(f.is_finite() && f > 0.0, "{prefix}.dt_fraction: must be finite and > 0, got {f}");
+            anyhow::ensure!(
+                f.is_finite() && f > 0.0,
+                "{prefix}.dt_fraction: must be finite and > 0, got {f}"
+            );
         }
         Ok(())
     }
@@ -136,22 +146,47 @@ impl Case {
         let graph = cfg.graph.build()?;
         let formation = cfg.formation.build(graph.n_nodes())?;
         let network = Network::from_graph(&graph, formation.dim()).context("graph")?;
-        let attacked = cfg.attack.as_ref().map(|a| a.agents.clone()).unwrap_or_default();
+        let attacked = cfg
+            .attack
+            .as_ref()
+            .map(|a| a.agents.clone())
+            .unwrap_or_default();
         if let Some(&a) = attacked.iter().find(|&&a| a >= graph.n_nodes()) {
-            anyhow::bail!("attack.agents: agent {a} out of range for {} agents", graph.n_nodes());
+            anyhow::bail!(
+                "attack.agents: agent {a} out of range for {} agents",
+                graph.n_nodes()
+            );
         }
-        anyhow::ensure!(graph.is_connected(), "graph: {} is disconnected", cfg.graph.label());
+        anyhow::ensure!(
+            graph.is_connected(),
+            "graph: {} is disconnected",
+            cfg.graph.label()
+        );
         let dt = match theory.dt_fraction {
             Some(f) => f * network.step_size_limit()?,
             None => cfg.dt,
         };
-        anyhow::ensure!(dt.is_finite() && dt > 0.0, "dt: must be finite and > 0, got {dt}");
-        Ok(Case { graph: cfg.graph.label(), network, dt, attacked })
+        anyhow::ensure!(
+            dt.is_finite() && dt > 0.0,
+            "dt: must be finite and > 0, got {dt}"
+        );
+        Ok(Case {
+            graph: cfg.graph.label(),
+            network,
+            dt,
+            attacked,
+        })
     }
 
     /// The full analysis (certificates and γ*) of this case.
     pub fn analyse(&self, alpha: f64) -> Result<Analysis> {
-        Ok(analyse(&self.network, self.dt, &self.attacked, alpha, SearchOptions::default())?)
+        Ok(analyse(
+            &self.network,
+            self.dt,
+            &self.attacked,
+            alpha,
+            SearchOptions::default(),
+        )?)
     }
 
     /// ρ(Γ − γP) and the simulated decay of the nonlinear attacked dynamics at (γ, M).
@@ -170,7 +205,12 @@ impl Case {
         );
         let final_norm = sim.v.last().copied().unwrap_or(f64::NAN).sqrt();
         let stable_sim = !sim.diverged && sim.decay_rate < 1.0 && final_norm < theory.initial_norm;
-        Ok(AtGamma { rho_linear, decay_rate_sim: sim.decay_rate, diverged_sim: sim.diverged, stable_sim })
+        Ok(AtGamma {
+            rho_linear,
+            decay_rate_sim: sim.decay_rate,
+            diverged_sim: sim.diverged,
+            stable_sim,
+        })
     }
 }
 
@@ -202,7 +242,13 @@ pub fn run(args: StabilityArgs) -> Result<()> {
     let case = Case::from_config(&cfg, &theory)?;
     let analysis = case.analyse(theory.alpha)?;
     let at = case.at_gamma(&theory)?;
-    let report = to_json(&args.config.display().to_string(), &case, &theory, &analysis, &at);
+    let report = to_json(
+        &args.config.display().to_string(),
+        &case,
+        &theory,
+        &analysis,
+        &at,
+    );
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -244,7 +290,11 @@ pub fn to_json(config: &str, case: &Case, theory: &Theory, a: &Analysis, at: &At
     }
     let default = a.coordinate(Coordinates::Disagreement);
     let cert = default.certificate.as_ref().ok();
-    let tree = a.coordinate(Coordinates::SpanningTree).certificate.as_ref().ok();
+    let tree = a
+        .coordinate(Coordinates::SpanningTree)
+        .certificate
+        .as_ref()
+        .ok();
     let gamma_cert = cert.map(|c| c.gamma_cert);
     json!({
         "config": config,
@@ -286,7 +336,10 @@ fn num(v: &Value) -> String {
 }
 
 fn print_text(r: &Value) {
-    println!("config                  {}", r["config"].as_str().unwrap_or(""));
+    println!(
+        "config                  {}",
+        r["config"].as_str().unwrap_or("")
+    );
     println!(
         "graph                   {} (N = {}, n = {}), dt = {}, attacked {}",
         r["graph"].as_str().unwrap_or(""),
@@ -300,12 +353,22 @@ fn print_text(r: &Value) {
         num(&r["lambda_max_l"]),
         num(&r["step_size_limit"])
     );
-    println!("rho(Gamma) full state   {}   (consensus mode, marginal)", num(&r["rho_full_state"]));
+    println!(
+        "rho(Gamma) full state   {}   (consensus mode, marginal)",
+        num(&r["rho_full_state"])
+    );
     println!("alpha                   {}", num(&r["alpha"]));
     println!();
     println!(
         "{:<14}{:>5}{:>14}{:>14}{:>14}{:>14}{:>16}{:>12}",
-        "coordinates", "dim", "rho_nominal", "lambda_max_q", "lambda_min_q", "gamma_cert", "cert_cross_term", "residual"
+        "coordinates",
+        "dim",
+        "rho_nominal",
+        "lambda_max_q",
+        "lambda_min_q",
+        "gamma_cert",
+        "cert_cross_term",
+        "residual"
     );
     for c in Coordinates::ALL {
         let e = &r["coordinates"][c.name()];
@@ -313,26 +376,32 @@ fn print_text(r: &Value) {
             println!(
                 "{:<14}{:>5}{:>14}{:>14}{:>14}{:>14}{:>16}{:>12}",
                 c.name(),
-                e["error_dim"],
+                e["error_dim"].to_string(),
                 num(&e["rho_nominal"]),
                 num(&e["lambda_max_q"]),
                 num(&e["lambda_min_q"]),
                 num(&e["gamma_cert"]),
                 num(&e["gamma_cert_cross_term"]),
-                format!("{:.1e}", e["lyapunov_residual"].as_f64().unwrap_or(f64::NAN)),
+                format!(
+                    "{:.1e}",
+                    e["lyapunov_residual"].as_f64().unwrap_or(f64::NAN)
+                ),
             );
         } else {
             println!(
                 "{:<14}{:>5}{:>14}   not Schur: {}",
                 c.name(),
-                e["error_dim"],
+                e["error_dim"].to_string(),
                 num(&e["rho_nominal"]),
                 e["reason"].as_str().unwrap_or("")
             );
         }
     }
     println!();
-    println!("gamma_star              {}   (rho(Gamma - gamma P) reaches 1)", num(&r["gamma_star"]));
+    println!(
+        "gamma_star              {}   (rho(Gamma - gamma P) reaches 1)",
+        num(&r["gamma_star"])
+    );
     println!(
         "gamma_star_error_model  {}   (rho(Gamma_e - gamma U^T P U) reaches 1)",
         num(&r["gamma_star_error_model"])

@@ -1,16 +1,644 @@
-//! `cargo xtask sweep` (placeholder: filled by its own issue).
+//! `cargo xtask sweep`: evaluates the stability analysis over the Cartesian product of config
+//! values and writes one parquet row per point plus one plot per case.
+//!
+//! A sweep file names a base experiment config, an optional `[theory]` table (parameters of the
+//! attacked theory dynamics, see [`Theory`]) and a list of `[[axis]]`. Each axis sets one dotted
+//! path (`path = "dt"`) or several zipped paths (`paths = ["graph", "attack.agents"]`, each value
+//! a list with one entry per path) to a list of `values` or a numeric `range = {start, stop,
+//! num}`; optional `labels` name the values. The product is taken in axis order, first axis
+//! outermost, so rows are deterministic. Any path of the merged document (the experiment
+//! config plus `theory`) can be swept: overrides go through [`set_dotted`] and every point is
+//! validated by the experiment schema before anything is computed or written.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use polars::prelude::Column;
+use rayon::prelude::*;
+use serde::Deserialize;
+use sosh_sim::config::ExperimentConfig;
+use sosh_stability::{Analysis, Coordinates};
+
+use crate::export::{Staging, write_parquet};
+use crate::plot::{Marker, Series, line_chart};
+use crate::stability::{Case, Theory};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Debug, clap::Args)]
 pub struct SweepArgs {
-    /// Config file.
-    config: std::path::PathBuf,
+    /// Sweep file (e.g. configs/gamma_sweep.toml).
+    config: PathBuf,
+    /// Output folder (default: the sweep file's `output`, else results/gamma).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    /// Base experiment config, relative to the sweep file.
+    base: String,
+    /// Output folder, relative to the current directory.
+    #[serde(default)]
+    output: Option<String>,
+    /// Defaults of the `theory` table.
+    #[serde(default)]
+    theory: Option<toml::Table>,
+    /// The axes, outermost first.
+    axis: Vec<AxisSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisSpec {
+    path: Option<String>,
+    paths: Option<Vec<String>>,
+    values: Option<Vec<toml::Value>>,
+    range: Option<RangeSpec>,
+    labels: Option<Vec<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RangeSpec {
+    start: f64,
+    stop: f64,
+    num: usize,
+}
+
+/// One axis after expansion: the paths it sets and, per value, the new values and a label.
+#[derive(Debug, Clone)]
+pub struct Axis {
+    /// Dotted paths set together.
+    pub paths: Vec<String>,
+    /// For each value: one TOML value per path.
+    pub values: Vec<Vec<toml::Value>>,
+    /// Optional label per value.
+    pub labels: Option<Vec<String>>,
+}
+
+/// One point of the product: its index, the assignments and the labels of labelled axes.
+#[derive(Debug, Clone)]
+pub struct Point {
+    /// Position in the deterministic product order.
+    pub index: usize,
+    /// (path, value) in axis order.
+    pub assignments: Vec<(String, toml::Value)>,
+    /// Labels of the labelled axes, in axis order.
+    pub labels: Vec<String>,
+}
+
+/// Sets the value at a dotted `path` (table keys, or decimal indices into arrays) of `value`.
+///
+/// Every intermediate segment must exist; the last may be new inside an existing table (the
+/// schema check that follows rejects unknown keys). Replacing an existing value with one of a
+/// different TOML type is an error, except integer ↔ float.
+pub fn set_dotted(value: &mut toml::Value, path: &str, new: toml::Value) -> Result<()> {
+    let segments: Vec<&str> = path.split('.').collect();
+    if path.is_empty() || segments.iter().any(|s| s.is_empty()) {
+        bail!("{path:?}: empty path segment");
+    }
+    let mut cur = value;
+    for (depth, seg) in segments.iter().enumerate() {
+        let here = segments[..=depth].join(".");
+        let last = depth + 1 == segments.len();
+        cur = match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    if let Some(old) = t.get(*seg) {
+                        check_same_type(&here, old, &new)?;
+                    }
+                    t.insert((*seg).to_string(), new);
+                    return Ok(());
+                }
+                t.get_mut(*seg).ok_or_else(|| anyhow!("{here}: unknown key"))?
+            }
+            toml::Value::Array(a) => {
+                let i: usize = seg.parse().map_err(|_| anyhow!("{here}: expected an array index"))?;
+                let len = a.len();
+                let slot = a.get_mut(i).ok_or_else(|| anyhow!("{here}: index {i} out of range (len {len})"))?;
+                if last {
+                    check_same_type(&here, slot, &new)?;
+                    *slot = new;
+                    return Ok(());
+                }
+                slot
+            }
+            other => bail!("{here}: cannot index into a {}", other.type_str()),
+        };
+    }
+    unreachable!("the loop returns at the last segment")
+}
+
+fn check_same_type(path: &str, old: &toml::Value, new: &toml::Value) -> Result<()> {
+    let numeric = |v: &toml::Value| matches!(v, toml::Value::Integer(_) | toml::Value::Float(_));
+    if old.type_str() != new.type_str() && !(numeric(old) && numeric(new)) {
+        bail!("{path}: expected {}, got {}", old.type_str(), new.type_str());
+    }
+    Ok(())
+}
+
+fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
+    let key = format!("axis[{i}]");
+    let paths = match (spec.path, spec.paths) {
+        (Some(p), None) => vec![p],
+        (None, Some(ps)) if !ps.is_empty() => ps,
+        _ => bail!("{key}: needs exactly one of path or paths (non-empty)"),
+    };
+    let zipped = paths.len() > 1;
+    let values: Vec<Vec<toml::Value>> = match (spec.values, spec.range) {
+        (Some(vs), None) => vs
+            .into_iter()
+            .enumerate()
+            .map(|(j, v)| {
+                if !zipped {
+                    return Ok(vec![v]);
+                }
+                match v {
+                    toml::Value::Array(a) if a.len() == paths.len() => Ok(a),
+                    _ => bail!("{key}.values[{j}]: expected a list of {} values (one per path)", paths.len()),
+                }
+            })
+            .collect::<Result<_>>()?,
+        (None, Some(r)) => {
+            if zipped {
+                bail!("{key}.range: only for a single path");
+            }
+            if !(r.start.is_finite() && r.stop.is_finite()) || r.num == 0 {
+                bail!("{key}.range: needs finite start, stop and num >= 1");
+            }
+            (0..r.num)
+                .map(|k| {
+                    let t = if r.num == 1 { 0.0 } else { k as f64 / (r.num - 1) as f64 };
+                    // Round to 12 significant digits so grid values print as typed (0.1, not 0.10000000000000002).
+                    let v = r.start + t * (r.stop - r.start);
+                    vec![toml::Value::Float(format!("{v:.12e}").parse().unwrap_or(v))]
+                })
+                .collect()
+        }
+        _ => bail!("{key}: needs exactly one of values or range"),
+    };
+    if values.is_empty() {
+        bail!("{key}.values: empty");
+    }
+    if let Some(l) = &spec.labels {
+        if l.len() != values.len() {
+            bail!("{key}.labels: {} labels for {} values", l.len(), values.len());
+        }
+    }
+    Ok(Axis { paths, values, labels: spec.labels })
+}
+
+/// The Cartesian product of the axes, first axis outermost.
+pub fn product(axes: &[Axis]) -> Vec<Point> {
+    let total: usize = axes.iter().map(|a| a.values.len()).product();
+    (0..total)
+        .map(|index| {
+            let mut rem = index;
+            let mut picks = vec![0; axes.len()];
+            for (k, a) in axes.iter().enumerate().rev() {
+                picks[k] = rem % a.values.len();
+                rem /= a.values.len();
+            }
+            let mut assignments = Vec::new();
+            let mut labels = Vec::new();
+            for (a, &j) in axes.iter().zip(&picks) {
+                for (p, v) in a.paths.iter().zip(&a.values[j]) {
+                    assignments.push((p.clone(), v.clone()));
+                }
+                if let Some(l) = &a.labels {
+                    labels.push(l[j].clone());
+                }
+            }
+            Point { index, assignments, labels }
+        })
+        .collect()
+}
+
+/// A validated point: the experiment config, the theory parameters and the built case.
+struct Resolved {
+    point: Point,
+    theory: Theory,
+    case: Case,
+    /// Key of everything the certificate depends on (the document without γ, M and the
+    /// simulation settings), so certificates are computed once per distinct system.
+    analysis_key: String,
+}
+
+fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
+    let mut v = doc.clone();
+    for (path, new) in &point.assignments {
+        set_dotted(&mut v, path, new.clone())?;
+    }
+    let toml::Value::Table(mut table) = v else { bail!("base config is not a table") };
+    let theory_v = table.remove("theory").unwrap_or(toml::Value::Table(toml::Table::new()));
+    let theory: Theory = theory_v
+        .try_into()
+        .map_err(|e: toml::de::Error| anyhow!("theory: {}", e.message().replace('\n', " ")))?;
+    theory.validate("theory")?;
+    let cfg = ExperimentConfig::from_value(toml::Value::Table(table.clone()))?;
+    let case = Case::from_config(&cfg, &theory)?;
+    let mut key_table = table;
+    let mut key_theory = toml::Table::new();
+    key_theory.insert("alpha".into(), toml::Value::Float(theory.alpha));
+    key_table.insert("theory".into(), toml::Value::Table(key_theory));
+    let mut analysis_key = toml::to_string(&key_table)?;
+    analysis_key.push_str(&format!("dt_used = {:e}\n", case.dt));
+    Ok(Resolved { point, theory, case, analysis_key })
+}
+
+fn point_name(p: &Point) -> String {
+    if p.labels.is_empty() {
+        format!("point {}", p.index)
+    } else {
+        format!("point {} ({})", p.index, p.labels.join(", "))
+    }
+}
+
+/// One output row.
+struct Row {
+    index: usize,
+    case: String,
+    graph: String,
+    attacked: String,
+    n_agents: u32,
+    dt: f64,
+    dt_fraction: f64,
+    m: f64,
+    gamma: f64,
+    rho_linear: f64,
+    decay_rate_sim: f64,
+    stable_linear: bool,
+    stable_sim: bool,
+    diverged_sim: bool,
+    rho_nominal: f64,
+    certs: BTreeMap<&'static str, (f64, f64)>,
+    lambda_max_q: f64,
+    lyapunov_residual: f64,
+    gamma_star: f64,
+    gamma_star_error_model: f64,
+    lambda_max_l: f64,
+    swept: Vec<String>,
+}
+
+fn case_label(r: &Resolved) -> String {
+    if r.point.labels.is_empty() {
+        let a: Vec<String> = r.case.attacked.iter().map(|a| a.to_string()).collect();
+        format!("{}_a{}", r.case.graph, a.join("-"))
+    } else {
+        // Labels of axes other than the γ, M and Δt axes identify the case (the plot file).
+        r.point.labels.join("_")
+    }
 }
 
 /// Runs the subcommand.
-pub fn run(args: SweepArgs) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "`sweep` is not available yet (config {})",
-        args.config.display()
-    )
+pub fn run(args: SweepArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    let file: SweepFile = toml::from_str(&text)
+        .map_err(|e| anyhow!("{}: {}", args.config.display(), e.message().replace('\n', " ")))?;
+    let base_path = args.config.parent().unwrap_or(Path::new(".")).join(&file.base);
+    let base_text = std::fs::read_to_string(&base_path)
+        .with_context(|| format!("base: reading {}", base_path.display()))?;
+    let mut doc: toml::Value = toml::from_str::<toml::Table>(&base_text)
+        .map(toml::Value::Table)
+        .map_err(|e| anyhow!("base {}: {}", base_path.display(), e.message().replace('\n', " ")))?;
+    if let toml::Value::Table(t) = &mut doc {
+        t.insert("theory".into(), toml::Value::Table(file.theory.clone().unwrap_or_default()));
+    }
+    let axes = file.axis.into_iter().enumerate().map(|(i, a)| expand_axis(i, a)).collect::<Result<Vec<_>>>()?;
+    let swept_paths: Vec<String> = axes.iter().flat_map(|a| a.paths.clone()).collect();
+    let mut seen = std::collections::HashSet::new();
+    if let Some(p) = swept_paths.iter().find(|p| !seen.insert(p.as_str())) {
+        bail!("axis: path {p:?} is swept twice");
+    }
+    let points = product(&axes);
+    // Validate every point before computing or writing anything.
+    let resolved: Vec<Resolved> = points
+        .into_iter()
+        .map(|p| {
+            let name = point_name(&p);
+            resolve(&doc, p).with_context(|| name)
+        })
+        .collect::<Result<_>>()?;
+    let out = args
+        .out
+        .or(file.output.map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("results/gamma"));
+
+    // Certificates and γ*, once per distinct system.
+    let mut keys: Vec<(&String, &Resolved)> = Vec::new();
+    let mut key_index: BTreeMap<&String, usize> = BTreeMap::new();
+    for r in &resolved {
+        if !key_index.contains_key(&r.analysis_key) {
+            key_index.insert(&r.analysis_key, keys.len());
+            keys.push((&r.analysis_key, r));
+        }
+    }
+    let analyses: Vec<Analysis> = keys
+        .par_iter()
+        .map(|(_, r)| r.case.analyse(r.theory.alpha).with_context(|| point_name(&r.point)))
+        .collect::<Result<_>>()?;
+    eprintln!("sweep: {} points, {} distinct systems", resolved.len(), analyses.len());
+
+    let rows: Vec<Row> = resolved
+        .par_iter()
+        .map(|r| {
+            let a = &analyses[key_index[&r.analysis_key]];
+            let at = r.case.at_gamma(&r.theory).with_context(|| point_name(&r.point))?;
+            Ok(make_row(r, a, at, &swept_paths))
+        })
+        .collect::<Result<_>>()?;
+
+    let staging = Staging::new(&out)?;
+    write_parquet(&staging.path("sweep.parquet"), columns(&rows, &swept_paths))?;
+    plot_cases(&rows, &staging)?;
+    let written = staging.commit()?;
+    for p in &written {
+        println!("wrote {}", p.display());
+    }
+    print_summary(&rows);
+    Ok(())
+}
+
+fn make_row(r: &Resolved, a: &Analysis, at: crate::stability::AtGamma, swept: &[String]) -> Row {
+    let mut certs = BTreeMap::new();
+    for c in Coordinates::ALL {
+        let rep = a.coordinate(c);
+        let v = rep
+            .certificate
+            .as_ref()
+            .map(|c| (c.gamma_cert, c.gamma_cert_cross_term))
+            .unwrap_or((f64::NAN, f64::NAN));
+        certs.insert(c.name(), v);
+    }
+    let dis = a.coordinate(Coordinates::Disagreement);
+    let residual = a
+        .coordinates
+        .iter()
+        .filter_map(|c| c.certificate.as_ref().ok().map(|c| c.residual))
+        .fold(0.0, f64::max);
+    let swept_values = swept
+        .iter()
+        .map(|p| {
+            r.point
+                .assignments
+                .iter()
+                .find(|(q, _)| q == p)
+                .map(|(_, v)| inline(v))
+                .unwrap_or_default()
+        })
+        .collect();
+    Row {
+        index: r.point.index,
+        case: case_label(r),
+        graph: r.case.graph.clone(),
+        attacked: r.case.attacked.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(","),
+        n_agents: r.case.network.n_agents() as u32,
+        dt: r.case.dt,
+        dt_fraction: r.case.dt / a.step_size_limit,
+        m: r.theory.m,
+        gamma: r.theory.gamma,
+        rho_linear: at.rho_linear,
+        decay_rate_sim: at.decay_rate_sim,
+        stable_linear: at.rho_linear < 1.0,
+        stable_sim: at.stable_sim,
+        diverged_sim: at.diverged_sim,
+        rho_nominal: dis.rho_nominal,
+        certs,
+        lambda_max_q: dis.certificate.as_ref().map(|c| c.lambda_max_q).unwrap_or(f64::NAN),
+        lyapunov_residual: residual,
+        gamma_star: a.gamma_star.unwrap_or(f64::NAN),
+        gamma_star_error_model: a.gamma_star_error_model.unwrap_or(f64::NAN),
+        lambda_max_l: a.lambda_max_l,
+        swept: swept_values,
+    }
+}
+
+/// Compact one-line TOML rendering of a swept value.
+fn inline(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string().replace('\n', " "),
+    }
+}
+
+fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
+    let f = |name: &str, get: &dyn Fn(&Row) -> f64| Column::new(name.into(), rows.iter().map(get).collect::<Vec<f64>>());
+    let b = |name: &str, get: &dyn Fn(&Row) -> bool| Column::new(name.into(), rows.iter().map(get).collect::<Vec<bool>>());
+    let s = |name: &str, get: &dyn Fn(&Row) -> String| {
+        Column::new(name.into(), rows.iter().map(get).collect::<Vec<String>>())
+    };
+    let mut cols = vec![
+        Column::new("point".into(), rows.iter().map(|r| r.index as u32).collect::<Vec<u32>>()),
+        s("case", &|r| r.case.clone()),
+        s("graph", &|r| r.graph.clone()),
+        s("attacked", &|r| r.attacked.clone()),
+        Column::new("n_agents".into(), rows.iter().map(|r| r.n_agents).collect::<Vec<u32>>()),
+        f("dt", &|r| r.dt),
+        f("dt_fraction", &|r| r.dt_fraction),
+        f("m", &|r| r.m),
+        f("gamma", &|r| r.gamma),
+        f("rho_linear", &|r| r.rho_linear),
+        f("decay_rate_sim", &|r| r.decay_rate_sim),
+        b("stable_linear", &|r| r.stable_linear),
+        b("stable_sim", &|r| r.stable_sim),
+        b("diverged_sim", &|r| r.diverged_sim),
+        f("rho_nominal", &|r| r.rho_nominal),
+        f("lambda_max_q", &|r| r.lambda_max_q),
+        f("lambda_max_l", &|r| r.lambda_max_l),
+    ];
+    for c in Coordinates::ALL {
+        let n = c.name();
+        cols.push(f(&format!("gamma_cert_{n}"), &|r| r.certs[n].0));
+        cols.push(f(&format!("gamma_cert_cross_term_{n}"), &|r| r.certs[n].1));
+    }
+    cols.push(f("lyapunov_residual", &|r| r.lyapunov_residual));
+    cols.push(f("gamma_star", &|r| r.gamma_star));
+    cols.push(f("gamma_star_error_model", &|r| r.gamma_star_error_model));
+    cols.push(b("within_cert_but_unstable", &|r| {
+        r.gamma < r.certs["disagreement"].0 && !r.stable_linear && r.gamma > 0.0
+    }));
+    for (k, p) in swept.iter().enumerate() {
+        cols.push(s(&format!("sweep.{p}"), &|r| r.swept[k].clone()));
+    }
+    cols
+}
+
+/// One chart per case: ρ(Γ − γP) and the simulated decay against γ for each Δt, at the first
+/// M of the sweep, with γ_cert and γ* marked.
+fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
+    let first_m = match rows.first() {
+        Some(r) => r.m,
+        None => return Ok(()),
+    };
+    let mut cases: Vec<&str> = Vec::new();
+    for r in rows {
+        if !cases.contains(&r.case.as_str()) {
+            cases.push(&r.case);
+        }
+    }
+    for case in cases {
+        let mut groups: Vec<(f64, Vec<&Row>)> = Vec::new();
+        for r in rows.iter().filter(|r| r.case == case && r.m == first_m) {
+            match groups.iter_mut().find(|(dt, _)| *dt == r.dt) {
+                Some((_, g)) => g.push(r),
+                None => groups.push((r.dt, vec![r])),
+            }
+        }
+        let mut series = Vec::new();
+        let mut markers = Vec::new();
+        for (dt, g) in &groups {
+            if g.len() < 2 {
+                continue;
+            }
+            let mut g = g.clone();
+            g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
+            series.push(Series {
+                label: format!("rho(Gamma - gamma P), dt={dt:.4}"),
+                points: g.iter().map(|r| (r.gamma, r.rho_linear)).collect(),
+            });
+            series.push(Series {
+                label: format!("sim decay rate, dt={dt:.4}"),
+                points: g.iter().filter(|r| r.decay_rate_sim.is_finite()).map(|r| (r.gamma, r.decay_rate_sim.min(2.0))).collect(),
+            });
+            let r0 = g[0];
+            let gc = r0.certs["disagreement"].0;
+            if gc.is_finite() {
+                markers.push(Marker { x: gc, label: format!("gamma_cert dt={dt:.3}") });
+            }
+            if r0.gamma_star.is_finite() {
+                markers.push(Marker { x: r0.gamma_star, label: format!("gamma* dt={dt:.3}") });
+            }
+        }
+        if series.is_empty() {
+            continue;
+        }
+        let stem = staging.path(&sanitize(case));
+        line_chart(
+            &stem,
+            &format!("{case}: linearised and simulated decay (M = {first_m})"),
+            "gamma",
+            "per-step factor of ||z||",
+            &series,
+            false,
+            &markers,
+        )?;
+    }
+    Ok(())
+}
+
+fn sanitize(s: &str) -> String {
+    s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
+}
+
+/// Prints, per case and Δt, γ_cert beside γ* (the comparison table in docs/theory.md).
+fn print_summary(rows: &[Row]) {
+    println!();
+    println!(
+        "| case | graph | attacked | dt | dt/(2/lambda_max) | rho_nominal | gamma_cert (disagreement) | gamma_cert (tree) | gamma_cert (cross term) | gamma* | gamma* (error model) | unstable with gamma < gamma_cert |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut seen: Vec<(String, u64)> = Vec::new();
+    for r in rows {
+        let key = (r.case.clone(), r.dt.to_bits());
+        if seen.contains(&key) {
+            continue;
+        }
+        seen.push(key);
+        let counter = rows
+            .iter()
+            .filter(|q| q.case == r.case && q.dt == r.dt)
+            .filter(|q| q.gamma > 0.0 && q.gamma < q.certs["disagreement"].0 && !q.stable_linear)
+            .count();
+        println!(
+            "| {} | {} | {} | {:.4} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {} |",
+            r.case,
+            r.graph,
+            r.attacked,
+            r.dt,
+            r.dt_fraction,
+            r.rho_nominal,
+            r.certs["disagreement"].0,
+            r.certs["tree"].0,
+            r.certs["disagreement"].1,
+            r.gamma_star,
+            r.gamma_star_error_model,
+            if counter > 0 { format!("yes ({counter} grid points)") } else { "no".into() }
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn doc() -> toml::Value {
+        toml::from_str::<toml::Table>("dt = 0.05\n[graph]\nkind = \"complete\"\nn = 5\n[[method]]\nkind = \"x\"\ngamma = 0.3\n")
+            .map(toml::Value::Table)
+            .unwrap()
+    }
+
+    #[test]
+    fn set_dotted_replaces_nested_and_indexed_values() {
+        let mut d = doc();
+        set_dotted(&mut d, "graph.n", toml::Value::Integer(7)).unwrap();
+        set_dotted(&mut d, "method.0.gamma", toml::Value::Float(0.9)).unwrap();
+        set_dotted(&mut d, "dt", toml::Value::Integer(1)).unwrap();
+        assert_eq!(d["graph"]["n"].as_integer(), Some(7));
+        assert_eq!(d["method"][0]["gamma"].as_float(), Some(0.9));
+        assert_eq!(d["dt"].as_integer(), Some(1));
+    }
+
+    #[test]
+    fn set_dotted_names_the_key_on_bad_input() {
+        let mut d = doc();
+        let e = set_dotted(&mut d, "grph.n", toml::Value::Integer(7)).unwrap_err().to_string();
+        assert_eq!(e, "grph: unknown key");
+        let e = set_dotted(&mut d, "dt", toml::Value::String("x".into())).unwrap_err().to_string();
+        assert_eq!(e, "dt: expected float, got string");
+        let e = set_dotted(&mut d, "method.3.gamma", toml::Value::Float(1.0)).unwrap_err().to_string();
+        assert!(e.starts_with("method.3: index 3 out of range"), "{e}");
+        let e = set_dotted(&mut d, "dt.x", toml::Value::Float(1.0)).unwrap_err().to_string();
+        assert_eq!(e, "dt.x: cannot index into a float");
+    }
+
+    #[test]
+    fn product_is_deterministic_first_axis_outermost() {
+        let a = Axis { paths: vec!["a".into()], values: vec![vec![1.into()], vec![2.into()]], labels: None };
+        let b = Axis {
+            paths: vec!["b".into(), "c".into()],
+            values: vec![vec![10.into(), 11.into()], vec![20.into(), 21.into()], vec![30.into(), 31.into()]],
+            labels: Some(vec!["x".into(), "y".into(), "z".into()]),
+        };
+        let pts = product(&[a, b]);
+        assert_eq!(pts.len(), 6);
+        let flat: Vec<(i64, i64, i64)> = pts
+            .iter()
+            .map(|p| {
+                let g = |k: usize| p.assignments[k].1.as_integer().unwrap();
+                (g(0), g(1), g(2))
+            })
+            .collect();
+        assert_eq!(flat[0], (1, 10, 11));
+        assert_eq!(flat[1], (1, 20, 21));
+        assert_eq!(flat[3], (2, 10, 11));
+        assert_eq!(pts[4].labels, vec!["y".to_string()]);
+    }
+
+    #[test]
+    fn range_axis_expands_endpoints() {
+        let spec = AxisSpec {
+            path: Some("theory.gamma".into()),
+            paths: None,
+            values: None,
+            range: Some(RangeSpec { start: 0.0, stop: 1.0, num: 11 }),
+            labels: None,
+        };
+        let ax = expand_axis(0, spec).unwrap();
+        assert_eq!(ax.values.len(), 11);
+        assert_eq!(ax.values[1][0].as_float(), Some(0.1));
+        assert_eq!(ax.values[10][0].as_float(), Some(1.0));
+    }
 }

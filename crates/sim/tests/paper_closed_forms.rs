@@ -3,13 +3,19 @@
 use sosh_sim::{ExperimentConfig, run_all, summarize};
 
 fn paper_with(methods: &str, steps: usize, trials: usize) -> sosh_sim::Experiment {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/paper.toml"))
-        .unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper.toml"
+    ))
+    .unwrap();
     let head = text.split("[[method]]").next().unwrap();
     let head = head
         .replace("steps = 200", &format!("steps = {steps}"))
         .replace("trials = 30", &format!("trials = {trials}"))
-        .replace("steady_window = [150, 199]", &format!("steady_window = [{}, {}]", steps - 10, steps - 1))
+        .replace(
+            "steady_window = [150, 199]",
+            &format!("steady_window = [{}, {}]", steps - 10, steps - 1),
+        )
         .replace("bootstrap = 2000", "bootstrap = 10");
     ExperimentConfig::from_toml_str(&format!("{head}{methods}"))
         .unwrap()

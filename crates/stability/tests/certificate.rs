@@ -4,8 +4,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sosh_graph::Graph;
 use sosh_stability::{
-    AttackedSystem, Coordinates, Mat, Network, SearchOptions, SimulationOptions, StabilityError, analyse, certify,
-    lyapunov_residual, solve_discrete_lyapunov, solve_discrete_lyapunov_kronecker, spectral_radius,
+    AttackedSystem, Coordinates, Mat, Network, SearchOptions, SimulationOptions, StabilityError,
+    analyse, certify, lyapunov_residual, solve_discrete_lyapunov,
+    solve_discrete_lyapunov_kronecker, spectral_radius,
 };
 
 fn identity(n: usize, s: f64) -> Mat<f64> {
@@ -40,7 +41,11 @@ fn lyapunov_residual_small_on_random_stable_matrices() {
         let a = random_stable(n, rho, seed);
         let c = identity(n, 1.0);
         let sol = solve_discrete_lyapunov(a.as_ref(), c.as_ref()).unwrap();
-        assert!(sol.residual < 1e-10, "seed {seed}: residual {}", sol.residual);
+        assert!(
+            sol.residual < 1e-10,
+            "seed {seed}: residual {}",
+            sol.residual
+        );
         // Independent check: recompute the residual and compare with the Kronecker solve.
         assert!(lyapunov_residual(a.as_ref(), sol.q.as_ref(), c.as_ref()) < 1e-10);
         let qk = solve_discrete_lyapunov_kronecker(a.as_ref(), c.as_ref()).unwrap();
@@ -87,7 +92,10 @@ fn gamma_cert_does_not_depend_on_alpha() {
     let base = certify(a.as_ref(), 1.0).unwrap();
     for alpha in [1e-6, 0.1, 3.0, 1e4] {
         let c = certify(a.as_ref(), alpha).unwrap();
-        assert!((c.gamma_cert - base.gamma_cert).abs() < 1e-12, "alpha {alpha}");
+        assert!(
+            (c.gamma_cert - base.gamma_cert).abs() < 1e-12,
+            "alpha {alpha}"
+        );
         assert!((c.gamma_cert_cross_term - base.gamma_cert_cross_term).abs() < 1e-12);
         assert!((c.lambda_max_q / alpha - base.lambda_max_q).abs() < 1e-9 * base.lambda_max_q);
     }
@@ -105,7 +113,11 @@ fn error_coordinates_intertwine_with_gamma() {
             let rhs = &ed.gamma_e * &ed.map;
             assert!(max_abs_diff(&lhs, &rhs) < 1e-12, "{name} {c:?}");
             // The consensus direction is invisible in every error coordinate.
-            let one = Mat::from_fn(net.state_dim(), 1, |r, _| if r % 2 == 0 { 1.0 } else { 0.0 });
+            let one = Mat::from_fn(
+                net.state_dim(),
+                1,
+                |r, _| if r % 2 == 0 { 1.0 } else { 0.0 },
+            );
             assert!((&ed.map * &one).norm_max() < 1e-12, "{name} {c:?}");
         }
     }
@@ -125,16 +137,25 @@ fn disagreement_basis_is_orthonormal_complement_of_consensus() {
 
 #[test]
 fn full_edge_coordinates_fail_on_cycles() {
-    for (name, g) in [("cycle5", Graph::cycle(5).unwrap()), ("complete5", Graph::complete(5).unwrap())] {
+    for (name, g) in [
+        ("cycle5", Graph::cycle(5).unwrap()),
+        ("complete5", Graph::complete(5).unwrap()),
+    ] {
         let net = Network::from_graph(&g, 2).unwrap();
         let ed = net.error_dynamics(0.05, Coordinates::FullEdge).unwrap();
         let rho = spectral_radius(ed.gamma_e.as_ref()).unwrap();
         assert!((rho - 1.0).abs() < 1e-12, "{name}: rho {rho}");
-        assert!(matches!(certify(ed.gamma_e.as_ref(), 1.0), Err(StabilityError::NotSchur { .. })));
+        assert!(matches!(
+            certify(ed.gamma_e.as_ref(), 1.0),
+            Err(StabilityError::NotSchur { .. })
+        ));
         // The reduced coordinates are Schur on the same graph and step.
         for c in [Coordinates::Disagreement, Coordinates::SpanningTree] {
             let ed = net.error_dynamics(0.05, c).unwrap();
-            assert!(spectral_radius(ed.gamma_e.as_ref()).unwrap() < 1.0, "{name} {c:?}");
+            assert!(
+                spectral_radius(ed.gamma_e.as_ref()).unwrap() < 1.0,
+                "{name} {c:?}"
+            );
         }
     }
     // On a tree the full edge set is the spanning tree, so it is Schur.
@@ -155,7 +176,12 @@ fn reduced_coordinates_are_schur_iff_step_below_two_over_lambda_max() {
         let limit = net.step_size_limit().unwrap();
         assert!((limit - 2.0 / g.lambda_max()).abs() < 1e-12);
         for c in [Coordinates::Disagreement, Coordinates::SpanningTree] {
-            for (dt, schur) in [(0.5 * limit, true), (0.99 * limit, true), (1.01 * limit, false), (1.5 * limit, false)] {
+            for (dt, schur) in [
+                (0.5 * limit, true),
+                (0.99 * limit, true),
+                (1.01 * limit, false),
+                (1.5 * limit, false),
+            ] {
                 let ed = net.error_dynamics(dt, c).unwrap();
                 let rho = spectral_radius(ed.gamma_e.as_ref()).unwrap();
                 assert_eq!(rho < 1.0, schur, "{name} {c:?} dt={dt} rho={rho}");
@@ -210,12 +236,19 @@ fn gamma_star_is_a_stability_boundary() {
 fn simulated_decay_matches_linearisation_for_small_deviations() {
     let net = Network::from_graph(&Graph::cycle(5).unwrap(), 2).unwrap();
     let sys = AttackedSystem::new(&net, 0.1, &[0]).unwrap();
-    let opts = SimulationOptions { initial_norm: 1e-4, ..SimulationOptions::default() };
+    let opts = SimulationOptions {
+        initial_norm: 1e-4,
+        ..SimulationOptions::default()
+    };
     for gamma in [0.2, 0.8] {
         let sim = sys.simulate(gamma, 0.5, opts);
         let rho = sys.rho_linear(gamma).unwrap();
         assert!(!sim.diverged);
-        assert!((sim.decay_rate - rho).abs() < 1e-3, "gamma {gamma}: {} vs {rho}", sim.decay_rate);
+        assert!(
+            (sim.decay_rate - rho).abs() < 1e-3,
+            "gamma {gamma}: {} vs {rho}",
+            sim.decay_rate
+        );
     }
     let gs = sys.gamma_star(SearchOptions::default()).unwrap().unwrap();
     let sim = sys.simulate(gs + 0.05, 0.5, opts);
@@ -228,9 +261,17 @@ fn certificate_fails_near_the_step_size_limit() {
     // disagreement eigenvalue 1 − NΔt = −0.95 is pushed below −1 by any γ > ~0.06 on agent 0.
     let net = Network::from_graph(&Graph::complete(5).unwrap(), 2).unwrap();
     let a = analyse(&net, 0.39, &[0], 1.0, SearchOptions::default()).unwrap();
-    let cert = a.coordinate(Coordinates::Disagreement).certificate.as_ref().unwrap();
+    let cert = a
+        .coordinate(Coordinates::Disagreement)
+        .certificate
+        .as_ref()
+        .unwrap();
     let gs = a.gamma_star.unwrap();
-    assert!(gs < cert.gamma_cert, "gamma* {gs} vs gamma_cert {}", cert.gamma_cert);
+    assert!(
+        gs < cert.gamma_cert,
+        "gamma* {gs} vs gamma_cert {}",
+        cert.gamma_cert
+    );
     // Also in the paper's own error model (the mean of z dropped).
     assert!(a.gamma_star_error_model.unwrap() < cert.gamma_cert);
     // The corrected bound that keeps the cross term is below γ* (it is sufficient).
@@ -238,5 +279,9 @@ fn certificate_fails_near_the_step_size_limit() {
     let sys = AttackedSystem::new(&net, 0.39, &[0]).unwrap();
     let g = 0.5 * (gs + cert.gamma_cert);
     let sim = sys.simulate(g, 0.5, SimulationOptions::default());
-    assert!(sim.diverged || sim.decay_rate > 1.0, "gamma {g}: rate {}", sim.decay_rate);
+    assert!(
+        sim.diverged || sim.decay_rate > 1.0,
+        "gamma {g}: rate {}",
+        sim.decay_rate
+    );
 }

@@ -1,0 +1,352 @@
+//! Threshold calibration `δ = r̄ + κσ` (paper, "Threshold Selection") from attack-free runs.
+//!
+//! A [`Calibrator`] accumulates residuals per directed link `(i, j)` and per agent `i`
+//! (`r_i = Σ_j r_ij`, eq. residual) after the predictor's warm-up; [`Calibrator::finish`]
+//! gives the [`Thresholds`] (mean and standard deviation of each) and keeps the samples so the
+//! in-sample false-alarm rate of any `κ` can be read off.
+
+use sosh_graph::Graph;
+
+use crate::error::DetectError;
+
+/// Welford's running mean and variance, mergeable (Chan et al.).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunningStats {
+    count: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl RunningStats {
+    /// Adds one sample.
+    pub fn push(&mut self, x: f64) {
+        self.count += 1;
+        let d = x - self.mean;
+        self.mean += d / self.count as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    /// Merges another accumulator into this one.
+    pub fn merge(&mut self, o: &RunningStats) {
+        if o.count == 0 {
+            return;
+        }
+        if self.count == 0 {
+            *self = *o;
+            return;
+        }
+        let n = (self.count + o.count) as f64;
+        let d = o.mean - self.mean;
+        self.mean += d * o.count as f64 / n;
+        self.m2 += o.m2 + d * d * self.count as f64 * o.count as f64 / n;
+        self.count += o.count;
+    }
+
+    /// The summary: count, mean and sample standard deviation (`n − 1` denominator; `0`
+    /// below two samples).
+    pub fn stats(&self) -> Stats {
+        let std = if self.count > 1 {
+            (self.m2 / (self.count - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        Stats {
+            count: self.count,
+            mean: self.mean,
+            std,
+        }
+    }
+}
+
+/// Mean `r̄` and standard deviation `σ` of a residual under nominal conditions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stats {
+    /// Samples.
+    pub count: u64,
+    /// `r̄`.
+    pub mean: f64,
+    /// `σ_r` (sample standard deviation).
+    pub std: f64,
+}
+
+impl Stats {
+    /// `δ = max(r̄ + κσ, floor)`. The floor keeps noise-free runs from flagging round-off.
+    pub fn threshold(&self, kappa: f64, floor: f64) -> f64 {
+        (self.mean + kappa * self.std).max(floor)
+    }
+}
+
+/// Statistics of one directed link: agent `agent` watching neighbour `neighbor`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkStats {
+    /// Watching agent `i`.
+    pub agent: usize,
+    /// Watched neighbour `j`.
+    pub neighbor: usize,
+    /// Statistics of `r_ij`.
+    pub stats: Stats,
+}
+
+/// Calibrated residual statistics of a whole network.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Thresholds {
+    /// Predictor the residuals were computed with (`nominal`, `taylor2`, ...).
+    pub predictor: String,
+    /// First step whose residuals were used.
+    pub warm_up: usize,
+    /// Per directed link, sorted by `(agent, neighbor)`.
+    pub links: Vec<LinkStats>,
+    /// Per agent, statistics of `r_i = Σ_j r_ij`, indexed by agent.
+    pub agents: Vec<Stats>,
+}
+
+impl Thresholds {
+    /// Statistics of link `(i, j)`.
+    pub fn link(&self, i: usize, j: usize) -> Option<&Stats> {
+        self.links
+            .binary_search_by(|l| (l.agent, l.neighbor).cmp(&(i, j)))
+            .ok()
+            .map(|p| &self.links[p].stats)
+    }
+
+    /// Checks that every directed link of `graph` (and only those) is present.
+    pub fn check_graph(&self, graph: &Graph) -> Result<(), DetectError> {
+        let n = graph.n_nodes();
+        if self.agents.len() != n {
+            return Err(DetectError::new(
+                "agents",
+                format!("thresholds for {} agents, graph has {n}", self.agents.len()),
+            ));
+        }
+        let (off, tgt) = graph.csr();
+        if self.links.len() != tgt.len() {
+            return Err(DetectError::new(
+                "links",
+                format!(
+                    "thresholds for {} directed links, graph has {}",
+                    self.links.len(),
+                    tgt.len()
+                ),
+            ));
+        }
+        for i in 0..n {
+            for &j in &tgt[off[i]..off[i + 1]] {
+                if self.link(i, j).is_none() {
+                    return Err(DetectError::new(
+                        "links",
+                        format!("no threshold for link ({i}, {j})"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Accumulates attack-free residuals per link and agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibrator {
+    offsets: Vec<usize>,
+    targets: Vec<usize>,
+    links: Vec<RunningStats>,
+    agents: Vec<RunningStats>,
+    /// Per agent, rows of `degree` link residuals (one row per agent-step).
+    samples: Vec<Vec<f64>>,
+}
+
+impl Calibrator {
+    /// An empty calibrator for `graph`.
+    pub fn new(graph: &Graph) -> Self {
+        let (off, tgt) = graph.csr();
+        Self {
+            offsets: off.to_vec(),
+            targets: tgt.to_vec(),
+            links: vec![RunningStats::default(); tgt.len()],
+            agents: vec![RunningStats::default(); graph.n_nodes()],
+            samples: vec![Vec::new(); graph.n_nodes()],
+        }
+    }
+
+    /// Records one step of agent `i`: `residuals[s]` is `r_ij` for its `s`-th neighbour
+    /// (CSR order). Steps where some link has no prediction are skipped whole.
+    ///
+    /// # Panics
+    /// If `residuals.len()` is not agent `i`'s degree.
+    pub fn record(&mut self, agent: usize, residuals: &[Option<f64>]) {
+        let (a, b) = (self.offsets[agent], self.offsets[agent + 1]);
+        assert_eq!(residuals.len(), b - a, "one residual per neighbour");
+        if residuals.iter().any(Option::is_none) {
+            return;
+        }
+        let mut sum = 0.0;
+        for (s, r) in residuals.iter().flatten().enumerate() {
+            self.links[a + s].push(*r);
+            self.samples[agent].push(*r);
+            sum += r;
+        }
+        self.agents[agent].push(sum);
+    }
+
+    /// Merges another calibrator of the same graph (e.g. another trial), in call order.
+    pub fn merge(&mut self, other: &Calibrator) {
+        for (a, b) in self.links.iter_mut().zip(&other.links) {
+            a.merge(b);
+        }
+        for (a, b) in self.agents.iter_mut().zip(&other.agents) {
+            a.merge(b);
+        }
+        for (a, b) in self.samples.iter_mut().zip(&other.samples) {
+            a.extend_from_slice(b);
+        }
+    }
+
+    /// The statistics, labelled with the predictor and warm-up used.
+    pub fn finish(self, predictor: &str, warm_up: usize) -> Calibration {
+        let n = self.agents.len();
+        let mut links = Vec::with_capacity(self.targets.len());
+        for i in 0..n {
+            for l in self.offsets[i]..self.offsets[i + 1] {
+                links.push(LinkStats {
+                    agent: i,
+                    neighbor: self.targets[l],
+                    stats: self.links[l].stats(),
+                });
+            }
+        }
+        Calibration {
+            thresholds: Thresholds {
+                predictor: predictor.to_string(),
+                warm_up,
+                links,
+                agents: self.agents.iter().map(RunningStats::stats).collect(),
+            },
+            offsets: self.offsets,
+            samples: self.samples,
+        }
+    }
+}
+
+/// Calibrated thresholds together with the samples they came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The statistics.
+    pub thresholds: Thresholds,
+    offsets: Vec<usize>,
+    samples: Vec<Vec<f64>>,
+}
+
+/// In-sample exceedance rates of a threshold choice on the calibration samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FalseAlarmRates {
+    /// Fraction of link-steps with `r_ij > δ_ij`.
+    pub per_link_step: f64,
+    /// Fraction of agent-steps in which some link exceeds its threshold.
+    pub per_agent_step: f64,
+    /// Fraction of agent-steps with `r_i > δ_i` (the paper's agent-level test).
+    pub agent_sum_per_agent_step: f64,
+    /// Link-steps in the sample.
+    pub link_steps: u64,
+    /// Agent-steps in the sample.
+    pub agent_steps: u64,
+}
+
+impl Calibration {
+    /// In-sample false-alarm rates at `κ` (and threshold floor).
+    pub fn false_alarm_rates(&self, kappa: f64, floor: f64) -> FalseAlarmRates {
+        let th = &self.thresholds;
+        let (mut link_hits, mut links, mut agent_any, mut agent_sum, mut steps) = (0u64, 0u64, 0u64, 0u64, 0u64);
+        for (i, rows) in self.samples.iter().enumerate() {
+            let deg = self.offsets[i + 1] - self.offsets[i];
+            if deg == 0 {
+                continue;
+            }
+            let delta: Vec<f64> = th.links[self.offsets[i]..self.offsets[i + 1]]
+                .iter()
+                .map(|l| l.stats.threshold(kappa, floor))
+                .collect();
+            let agent_delta = th.agents[i].threshold(kappa, floor);
+            for row in rows.chunks(deg) {
+                let hits = row.iter().zip(&delta).filter(|(r, d)| r > d).count() as u64;
+                link_hits += hits;
+                links += deg as u64;
+                agent_any += u64::from(hits > 0);
+                agent_sum += u64::from(row.iter().sum::<f64>() > agent_delta);
+                steps += 1;
+            }
+        }
+        let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+        FalseAlarmRates {
+            per_link_step: frac(link_hits, links),
+            per_agent_step: frac(agent_any, steps),
+            agent_sum_per_agent_step: frac(agent_sum, steps),
+            link_steps: links,
+            agent_steps: steps,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn running_stats_match_the_textbook_sample() {
+        let xs = [2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0];
+        let mut s = RunningStats::default();
+        xs.iter().for_each(|&x| s.push(x));
+        let st = s.stats();
+        assert_eq!(st.count, 8);
+        assert!((st.mean - 5.0).abs() < 1e-15);
+        // Σ(x − 5)² = 32, sample variance 32/7.
+        assert!((st.std - (32.0f64 / 7.0).sqrt()).abs() < 1e-14);
+        assert!((st.threshold(3.0, 0.0) - (5.0 + 3.0 * (32.0f64 / 7.0).sqrt())).abs() < 1e-13);
+        assert_eq!(st.threshold(-100.0, 0.25), 0.25);
+    }
+
+    #[test]
+    fn merging_equals_pushing_everything() {
+        let (mut a, mut b, mut all) = (RunningStats::default(), RunningStats::default(), RunningStats::default());
+        for i in 0..50 {
+            let x = (i as f64 * 0.37).sin() * 3.0 + i as f64 * 0.01;
+            if i < 17 { a.push(x) } else { b.push(x) }
+            all.push(x);
+        }
+        a.merge(&b);
+        let (m, w) = (a.stats(), all.stats());
+        assert_eq!(m.count, w.count);
+        assert!((m.mean - w.mean).abs() < 1e-13 && (m.std - w.std).abs() < 1e-13);
+    }
+
+    #[test]
+    fn thresholds_are_per_link_and_per_agent() {
+        // Path 0 – 1 – 2: agent 1 watches 0 and 2.
+        let g = Graph::path(3).unwrap();
+        let mut c = Calibrator::new(&g);
+        for k in 0..4 {
+            let k = k as f64;
+            c.record(0, &[Some(1.0 + k)]); // 1, 2, 3, 4
+            c.record(1, &[Some(10.0), Some(2.0 * k)]); // 10 always; 0, 2, 4, 6
+            c.record(2, &[Some(0.5)]);
+        }
+        c.record(1, &[Some(100.0), None]); // skipped: not all links predicted
+        let cal = c.finish("nominal", 3);
+        let th = &cal.thresholds;
+        assert!(th.check_graph(&g).is_ok());
+        let l10 = th.link(1, 0).unwrap();
+        assert_eq!((l10.count, l10.mean, l10.std), (4, 10.0, 0.0));
+        let l12 = th.link(1, 2).unwrap();
+        assert!((l12.mean - 3.0).abs() < 1e-15);
+        assert!((l12.std - (20.0f64 / 3.0).sqrt()).abs() < 1e-14);
+        let l01 = th.link(0, 1).unwrap();
+        assert!((l01.mean - 2.5).abs() < 1e-15);
+        assert!(th.link(0, 2).is_none());
+        // Agent 1's sum: 10, 12, 14, 16.
+        assert!((th.agents[1].mean - 13.0).abs() < 1e-15);
+        // κ = 0: link (0,1) exceeds its mean 2.5 at 3 and 4; (1,2) at 4 and 6; others never.
+        let r = cal.false_alarm_rates(0.0, 0.0);
+        assert_eq!((r.link_steps, r.agent_steps), (16, 12));
+        assert!((r.per_link_step - 4.0 / 16.0).abs() < 1e-15);
+        assert!((r.per_agent_step - 4.0 / 12.0).abs() < 1e-15);
+        assert!(th.check_graph(&Graph::complete(3).unwrap()).is_err());
+    }
+}
