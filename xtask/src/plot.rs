@@ -1,4 +1,4 @@
-//! Report figures (violin plots and line charts), each written as SVG and PNG with an embedded font.
+//! Report figures (violin plots, line charts), each written as SVG and PNG with an embedded font.
 //!
 //! The PNG backend rasterises text itself, so the DejaVu Sans file is compiled into the
 //! binary: figures render identically on machines without any system fonts. All text is
@@ -148,7 +148,9 @@ fn ensure_font() -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(anyhow!("embedded font assets/DejaVuSans.ttf is not a valid font"))
+        Err(anyhow!(
+            "embedded font assets/DejaVuSans.ttf is not a valid font"
+        ))
     }
 }
 
@@ -583,6 +585,8 @@ impl Frame<'_> {
         mesh.bold_line_style(BLACK.mix(0.15))
             .light_line_style(BLACK.mix(0.05))
             .set_all_tick_mark_size(TICK_PX)
+            // Transparent text is skipped by both backends, so no empty <text> clutter.
+            .label_style((FONT, LABEL_PX).into_font().color(&TRANSPARENT))
             .x_label_formatter(&blank)
             .y_label_formatter(&blank);
         if !self.x_grid {
@@ -819,7 +823,8 @@ impl<'a> LineFigure<'a> {
         let (y_range, y_ticks, y_minor) = if log_y {
             let (lo, hi) = log_decades(all().map(|p| p.1)).unwrap_or((0, 1));
             let (major, minor) = log_ticks(lo, hi);
-            let labelled = major.iter().map(|&e| (e, format_log(e))).collect();
+            let plain = lo >= -3 && hi <= 4;
+            let labelled = major.iter().map(|&e| (e, format_log(e, plain))).collect();
             ((f64::from(lo), f64::from(hi)), labelled, minor)
         } else {
             let r = padded(extent(all().map(|p| p.1)).unwrap_or((0.0, 1.0)), 0.05);
@@ -944,7 +949,10 @@ impl Figure for LineFigure<'_> {
             Corner::LowerLeft | Corner::LowerRight => ys.end - INSET - box_h,
         };
         let (x1, y1) = (x0 + box_w, y0 + box_h);
-        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], WHITE.mix(0.9).filled()))?;
+        root.draw(&Rectangle::new(
+            [(x0, y0), (x1, y1)],
+            WHITE.mix(0.9).filled(),
+        ))?;
         root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.mix(0.4)))?;
         for (k, (label, color)) in entries.iter().enumerate() {
             let yc = y0 + PAD + ROW * i32::try_from(k).unwrap_or(0) + ROW / 2 - 2;
@@ -1236,13 +1244,14 @@ fn format_linear(v: f64, step: f64) -> String {
     format!("{v:.decimals$}")
 }
 
-/// Tick label on a log axis for exponent `e` (the tick is at 10^e): plain numbers for
-/// 10⁻³…10⁴, otherwise `m×10ⁿ` with superscript exponents.
-fn format_log(e: f64) -> String {
+/// Tick label on a log axis for exponent `e` (the tick is at 10^e): a plain number when
+/// `plain` (axes within 10⁻³…10⁴, chosen per axis so labels stay uniform), otherwise
+/// `m×10ⁿ` with superscript exponents.
+fn format_log(e: f64, plain: bool) -> String {
     let n = (e + 1e-9).floor();
     let m = 10f64.powf(e - n).round();
     let n = n as i32;
-    if (-3..=4).contains(&n) {
+    if plain {
         let decimals = usize::try_from(-n).unwrap_or(0);
         return format!("{:.decimals$}", m * 10f64.powi(n));
     }
@@ -1359,11 +1368,14 @@ mod tests {
         assert!(minor.len() == 12);
         let (major, _) = log_ticks(-30, 0);
         assert!(major.len() <= 11);
-        assert_eq!(format_log(-2.0), "0.01");
-        assert_eq!(format_log(3.0), "1000");
-        assert_eq!(format_log(2f64.log10()), "2");
-        assert_eq!(format_log(-6.0), "10⁻⁶");
-        assert_eq!(format_log(-6.0 + 5f64.log10()), "5×10⁻⁶");
+        assert_eq!(format_log(-2.0, true), "0.01");
+        assert_eq!(format_log(3.0, true), "1000");
+        assert_eq!(format_log(2f64.log10(), true), "2");
+        assert_eq!(format_log(-2.0 + 5f64.log10(), true), "0.05");
+        assert_eq!(format_log(-6.0, false), "10⁻⁶");
+        assert_eq!(format_log(0.0, false), "10⁰");
+        assert_eq!(format_log(12.0, false), "10¹²");
+        assert_eq!(format_log(-6.0 + 5f64.log10(), false), "5×10⁻⁶");
     }
 
     #[test]
@@ -1400,7 +1412,13 @@ mod tests {
         let m = FontMetrics::get();
         assert!(m.cmap.is_some());
         assert_eq!(m.units_height, 2384.0);
-        for (c, id) in [('V', 57), ('\u{304}', 693), ('₁', 2909), ('γ', 840), ('n', 81)] {
+        for (c, id) in [
+            ('V', 57),
+            ('\u{304}', 693),
+            ('₁', 2909),
+            ('γ', 840),
+            ('n', 81),
+        ] {
             assert_eq!(m.glyph(c), id, "glyph of {c:?}");
         }
         assert_eq!(m.glyph('\u{10FFFF}'), 0);
@@ -1408,7 +1426,11 @@ mod tests {
         assert!(close(px('n'), 1.872_483, 1e-3));
         assert!(close(px('\u{304}'), -8.124_161, 1e-3));
         // DejaVu Sans: capitals 1493 and lowercase 1120 units tall (of 2048).
-        assert!(close(m.cap_height, 1493.0 / 2048.0, 0.01), "{}", m.cap_height);
+        assert!(
+            close(m.cap_height, 1493.0 / 2048.0, 0.01),
+            "{}",
+            m.cap_height
+        );
         assert!(close(m.x_height, 1120.0 / 2048.0, 0.01), "{}", m.x_height);
     }
 
@@ -1416,6 +1438,18 @@ mod tests {
     fn suffix_keeps_dots_in_stem() {
         let p = with_suffix(Path::new("out/gamma_0.5"), "svg");
         assert_eq!(p, PathBuf::from("out/gamma_0.5.svg"));
+    }
+
+    #[test]
+    fn errors_name_the_path() {
+        // A regular file where the output directory should be: creating it must fail.
+        let blocker = std::env::temp_dir().join(format!("sosh-plot-block-{}", std::process::id()));
+        std::fs::write(&blocker, b"").unwrap();
+        let stem = blocker.join("fig");
+        let err = violin(&stem, "t", "y", &[]).unwrap_err();
+        let chain = format!("{err:#}");
+        std::fs::remove_file(&blocker).unwrap();
+        assert!(chain.contains(&blocker.display().to_string()), "{chain}");
     }
 
     /// Renders both chart types, with the awkward inputs (empty, single, constant groups;

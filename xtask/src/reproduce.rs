@@ -60,7 +60,12 @@ pub struct Overrides {
 
 /// Runs `reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
-    let table = execute(&args.config, &args.out, Some(&args.paper_table), &args.overrides)?;
+    let table = execute(
+        &args.config,
+        &args.out,
+        Some(&args.paper_table),
+        &args.overrides,
+    )?;
     let canonical = args.out == Path::new("results/paper")
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
@@ -77,7 +82,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&config.name));
-    execute(&args.config, &out, args.paper_table.as_deref(), &args.overrides).map(|_| ())
+    execute(
+        &args.config,
+        &out,
+        args.paper_table.as_deref(),
+        &args.overrides,
+    )
+    .map(|_| ())
 }
 
 /// Loads and validates a config with command-line overrides applied.
@@ -202,14 +213,17 @@ fn write_trials(
     summaries: &[MethodSummary],
 ) -> anyhow::Result<()> {
     let names = method_names(exp);
-    let mut cols: (Vec<&str>, Vec<u32>, Vec<bool>, Vec<Option<u32>>) = Default::default();
+    let mut method: Vec<&str> = Vec::new();
+    let mut trial: Vec<u32> = Vec::new();
+    let mut diverged: Vec<bool> = Vec::new();
+    let mut diverged_at: Vec<Option<u32>> = Vec::new();
     let mut metrics: [Vec<Option<f64>>; 3] = Default::default();
     let mut t1: Vec<Option<u32>> = Vec::new();
     for o in outcomes {
-        cols.0.push(names[o.method].as_str());
-        cols.1.push(o.trial as u32);
-        cols.2.push(o.diverged());
-        cols.3.push(o.diverged_at.map(|s| s as u32));
+        method.push(names[o.method].as_str());
+        trial.push(o.trial as u32);
+        diverged.push(o.diverged());
+        diverged_at.push(o.diverged_at.map(|s| s as u32));
         let m = summaries[o.method]
             .per_trial
             .iter()
@@ -224,10 +238,10 @@ fn write_trials(
     write_parquet(
         path,
         vec![
-            Column::new("method".into(), cols.0),
-            Column::new("trial".into(), cols.1),
-            Column::new("diverged".into(), cols.2),
-            Column::new("diverged_at".into(), cols.3),
+            Column::new("method".into(), method),
+            Column::new("trial".into(), trial),
+            Column::new("diverged".into(), diverged),
+            Column::new("diverged_at".into(), diverged_at),
             Column::new("V100".into(), v100),
             Column::new("Vinf".into(), vinf),
             Column::new("AUC".into(), auc),
@@ -381,7 +395,10 @@ mod tests {
         )
         .unwrap();
         let committed = std::fs::read_to_string(root().join("results/paper/table.md")).unwrap();
-        assert!(table == committed, "results/paper is stale: run `cargo xtask reproduce`");
+        assert!(
+            table == committed,
+            "results/paper is stale: run `cargo xtask reproduce`"
+        );
         let docs = std::fs::read_to_string(root().join("docs/reproduction.md")).unwrap();
         assert!(
             docs.contains(&report::docs_excerpt(&table)),
@@ -390,7 +407,16 @@ mod tests {
         let (cols, rows) = parquet_columns(&out.join("trials.parquet")).unwrap();
         assert_eq!(
             cols,
-            ["method", "trial", "diverged", "diverged_at", "V100", "Vinf", "AUC", "T1"]
+            [
+                "method",
+                "trial",
+                "diverged",
+                "diverged_at",
+                "V100",
+                "Vinf",
+                "AUC",
+                "T1"
+            ]
         );
         assert_eq!(rows, 6 * 30);
         std::fs::remove_dir_all(&out).ok();
@@ -409,7 +435,10 @@ mod tests {
         let out = dir.join("out");
         let err = execute(&cfg, &out, None, &Overrides::default()).unwrap_err();
         let msg = format!("{err:#}");
-        assert!(msg.starts_with("graph.kind:") && msg.contains("complete"), "{msg}");
+        assert!(
+            msg.starts_with("graph.kind:") && msg.contains("complete"),
+            "{msg}"
+        );
         assert!(!out.exists());
         std::fs::remove_dir_all(&dir).ok();
     }

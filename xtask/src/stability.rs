@@ -25,6 +25,9 @@ pub struct StabilityArgs {
     /// Override M (default: the first `sosh_oracle` method's m, else 0.5).
     #[arg(long)]
     m: Option<f64>,
+    /// Override the config's step size Δt.
+    #[arg(long)]
+    dt: Option<f64>,
     /// Scale α of the Lyapunov right-hand side −αI (γ_cert does not depend on it).
     #[arg(long, default_value_t = 1.0)]
     alpha: f64,
@@ -53,13 +56,20 @@ pub struct Theory {
     /// Seed of the initial direction.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// ‖z‖ above this counts as diverged (keep it O(1): beyond it Δ dominates and the fitted
+    /// rate no longer measures the local dynamics).
+    #[serde(default = "default_divergence_norm")]
+    pub divergence_norm: f64,
 }
 
 fn default_alpha() -> f64 {
     1.0
 }
 fn default_initial_norm() -> f64 {
-    0.1
+    1e-3
+}
+fn default_divergence_norm() -> f64 {
+    1.0
 }
 fn default_steps() -> usize {
     2000
@@ -87,6 +97,7 @@ impl Theory {
             initial_norm: default_initial_norm(),
             steps: default_steps(),
             seed: default_seed(),
+            divergence_norm: default_divergence_norm(),
         }
     }
 
@@ -200,7 +211,7 @@ impl Case {
                 steps: theory.steps,
                 initial_norm: theory.initial_norm,
                 seed: theory.seed,
-                ..SimulationOptions::default()
+                divergence_bound: theory.divergence_norm,
             },
         );
         let final_norm = sim.v.last().copied().unwrap_or(f64::NAN).sqrt();
@@ -229,7 +240,10 @@ pub struct AtGamma {
 
 /// Runs the subcommand.
 pub fn run(args: StabilityArgs) -> Result<()> {
-    let cfg = ExperimentConfig::load(&args.config)?;
+    let mut cfg = ExperimentConfig::load(&args.config)?;
+    if let Some(dt) = args.dt {
+        cfg.dt = dt;
+    }
     let mut theory = Theory::from_config(&cfg);
     if let Some(g) = args.gamma {
         theory.gamma = g;

@@ -20,7 +20,7 @@ use serde::Deserialize;
 use sosh_sim::config::ExperimentConfig;
 use sosh_stability::{Analysis, Coordinates};
 
-use crate::export::{Staging, write_parquet};
+use crate::export::{Staging, parquet_columns, write_parquet};
 use crate::plot::{Marker, Series, line_chart};
 use crate::stability::{Case, Theory};
 
@@ -112,12 +112,17 @@ pub fn set_dotted(value: &mut toml::Value, path: &str, new: toml::Value) -> Resu
                     t.insert((*seg).to_string(), new);
                     return Ok(());
                 }
-                t.get_mut(*seg).ok_or_else(|| anyhow!("{here}: unknown key"))?
+                t.get_mut(*seg)
+                    .ok_or_else(|| anyhow!("{here}: unknown key"))?
             }
             toml::Value::Array(a) => {
-                let i: usize = seg.parse().map_err(|_| anyhow!("{here}: expected an array index"))?;
+                let i: usize = seg
+                    .parse()
+                    .map_err(|_| anyhow!("{here}: expected an array index"))?;
                 let len = a.len();
-                let slot = a.get_mut(i).ok_or_else(|| anyhow!("{here}: index {i} out of range (len {len})"))?;
+                let slot = a
+                    .get_mut(i)
+                    .ok_or_else(|| anyhow!("{here}: index {i} out of range (len {len})"))?;
                 if last {
                     check_same_type(&here, slot, &new)?;
                     *slot = new;
@@ -134,7 +139,11 @@ pub fn set_dotted(value: &mut toml::Value, path: &str, new: toml::Value) -> Resu
 fn check_same_type(path: &str, old: &toml::Value, new: &toml::Value) -> Result<()> {
     let numeric = |v: &toml::Value| matches!(v, toml::Value::Integer(_) | toml::Value::Float(_));
     if old.type_str() != new.type_str() && !(numeric(old) && numeric(new)) {
-        bail!("{path}: expected {}, got {}", old.type_str(), new.type_str());
+        bail!(
+            "{path}: expected {}, got {}",
+            old.type_str(),
+            new.type_str()
+        );
     }
     Ok(())
 }
@@ -157,7 +166,10 @@ fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
                 }
                 match v {
                     toml::Value::Array(a) if a.len() == paths.len() => Ok(a),
-                    _ => bail!("{key}.values[{j}]: expected a list of {} values (one per path)", paths.len()),
+                    _ => bail!(
+                        "{key}.values[{j}]: expected a list of {} values (one per path)",
+                        paths.len()
+                    ),
                 }
             })
             .collect::<Result<_>>()?,
@@ -170,7 +182,11 @@ fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
             }
             (0..r.num)
                 .map(|k| {
-                    let t = if r.num == 1 { 0.0 } else { k as f64 / (r.num - 1) as f64 };
+                    let t = if r.num == 1 {
+                        0.0
+                    } else {
+                        k as f64 / (r.num - 1) as f64
+                    };
                     // Round to 12 significant digits so grid values print as typed (0.1, not 0.10000000000000002).
                     let v = r.start + t * (r.stop - r.start);
                     vec![toml::Value::Float(format!("{v:.12e}").parse().unwrap_or(v))]
@@ -184,10 +200,18 @@ fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
     }
     if let Some(l) = &spec.labels {
         if l.len() != values.len() {
-            bail!("{key}.labels: {} labels for {} values", l.len(), values.len());
+            bail!(
+                "{key}.labels: {} labels for {} values",
+                l.len(),
+                values.len()
+            );
         }
     }
-    Ok(Axis { paths, values, labels: spec.labels })
+    Ok(Axis {
+        paths,
+        values,
+        labels: spec.labels,
+    })
 }
 
 /// The Cartesian product of the axes, first axis outermost.
@@ -211,7 +235,11 @@ pub fn product(axes: &[Axis]) -> Vec<Point> {
                     labels.push(l[j].clone());
                 }
             }
-            Point { index, assignments, labels }
+            Point {
+                index,
+                assignments,
+                labels,
+            }
         })
         .collect()
 }
@@ -231,13 +259,28 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     for (path, new) in &point.assignments {
         set_dotted(&mut v, path, new.clone())?;
     }
-    let toml::Value::Table(mut table) = v else { bail!("base config is not a table") };
-    let theory_v = table.remove("theory").unwrap_or(toml::Value::Table(toml::Table::new()));
-    let theory: Theory = theory_v
+    let toml::Value::Table(mut table) = v else {
+        bail!("base config is not a table")
+    };
+    let theory_v = table
+        .remove("theory")
+        .unwrap_or(toml::Value::Table(toml::Table::new()));
+    let cfg = ExperimentConfig::from_value(toml::Value::Table(table.clone()))?;
+    // γ and M default to the base config's first sosh_oracle method, like `xtask stability`.
+    let toml::Value::Table(mut theory_t) = theory_v else {
+        bail!("theory: expected a table")
+    };
+    let defaults = Theory::from_config(&cfg);
+    theory_t
+        .entry("gamma")
+        .or_insert(toml::Value::Float(defaults.gamma));
+    theory_t
+        .entry("m")
+        .or_insert(toml::Value::Float(defaults.m));
+    let theory: Theory = toml::Value::Table(theory_t)
         .try_into()
         .map_err(|e: toml::de::Error| anyhow!("theory: {}", e.message().replace('\n', " ")))?;
     theory.validate("theory")?;
-    let cfg = ExperimentConfig::from_value(toml::Value::Table(table.clone()))?;
     let case = Case::from_config(&cfg, &theory)?;
     let mut key_table = table;
     let mut key_theory = toml::Table::new();
@@ -245,7 +288,12 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     key_table.insert("theory".into(), toml::Value::Table(key_theory));
     let mut analysis_key = toml::to_string(&key_table)?;
     analysis_key.push_str(&format!("dt_used = {:e}\n", case.dt));
-    Ok(Resolved { point, theory, case, analysis_key })
+    Ok(Resolved {
+        point,
+        theory,
+        case,
+        analysis_key,
+    })
 }
 
 fn point_name(p: &Point) -> String {
@@ -296,18 +344,41 @@ fn case_label(r: &Resolved) -> String {
 pub fn run(args: SweepArgs) -> Result<()> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
-    let file: SweepFile = toml::from_str(&text)
-        .map_err(|e| anyhow!("{}: {}", args.config.display(), e.message().replace('\n', " ")))?;
-    let base_path = args.config.parent().unwrap_or(Path::new(".")).join(&file.base);
+    let file: SweepFile = toml::from_str(&text).map_err(|e| {
+        anyhow!(
+            "{}: {}",
+            args.config.display(),
+            e.message().replace('\n', " ")
+        )
+    })?;
+    let base_path = args
+        .config
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(&file.base);
     let base_text = std::fs::read_to_string(&base_path)
         .with_context(|| format!("base: reading {}", base_path.display()))?;
     let mut doc: toml::Value = toml::from_str::<toml::Table>(&base_text)
         .map(toml::Value::Table)
-        .map_err(|e| anyhow!("base {}: {}", base_path.display(), e.message().replace('\n', " ")))?;
+        .map_err(|e| {
+            anyhow!(
+                "base {}: {}",
+                base_path.display(),
+                e.message().replace('\n', " ")
+            )
+        })?;
     if let toml::Value::Table(t) = &mut doc {
-        t.insert("theory".into(), toml::Value::Table(file.theory.clone().unwrap_or_default()));
+        t.insert(
+            "theory".into(),
+            toml::Value::Table(file.theory.clone().unwrap_or_default()),
+        );
     }
-    let axes = file.axis.into_iter().enumerate().map(|(i, a)| expand_axis(i, a)).collect::<Result<Vec<_>>>()?;
+    let axes = file
+        .axis
+        .into_iter()
+        .enumerate()
+        .map(|(i, a)| expand_axis(i, a))
+        .collect::<Result<Vec<_>>>()?;
     let swept_paths: Vec<String> = axes.iter().flat_map(|a| a.paths.clone()).collect();
     let mut seen = std::collections::HashSet::new();
     if let Some(p) = swept_paths.iter().find(|p| !seen.insert(p.as_str())) {
@@ -338,15 +409,26 @@ pub fn run(args: SweepArgs) -> Result<()> {
     }
     let analyses: Vec<Analysis> = keys
         .par_iter()
-        .map(|(_, r)| r.case.analyse(r.theory.alpha).with_context(|| point_name(&r.point)))
+        .map(|(_, r)| {
+            r.case
+                .analyse(r.theory.alpha)
+                .with_context(|| point_name(&r.point))
+        })
         .collect::<Result<_>>()?;
-    eprintln!("sweep: {} points, {} distinct systems", resolved.len(), analyses.len());
+    eprintln!(
+        "sweep: {} points, {} distinct systems",
+        resolved.len(),
+        analyses.len()
+    );
 
     let rows: Vec<Row> = resolved
         .par_iter()
         .map(|r| {
             let a = &analyses[key_index[&r.analysis_key]];
-            let at = r.case.at_gamma(&r.theory).with_context(|| point_name(&r.point))?;
+            let at = r
+                .case
+                .at_gamma(&r.theory)
+                .with_context(|| point_name(&r.point))?;
             Ok(make_row(r, a, at, &swept_paths))
         })
         .collect::<Result<_>>()?;
@@ -358,6 +440,14 @@ pub fn run(args: SweepArgs) -> Result<()> {
     for p in &written {
         println!("wrote {}", p.display());
     }
+    // Read the table back so the summary below is known to describe what was written.
+    let (names, height) = parquet_columns(&out.join("sweep.parquet"))?;
+    anyhow::ensure!(
+        height == rows.len(),
+        "sweep.parquet: {height} rows read back, {} written",
+        rows.len()
+    );
+    println!("sweep.parquet: {height} rows, {} columns", names.len());
     print_summary(&rows);
     Ok(())
 }
@@ -394,7 +484,13 @@ fn make_row(r: &Resolved, a: &Analysis, at: crate::stability::AtGamma, swept: &[
         index: r.point.index,
         case: case_label(r),
         graph: r.case.graph.clone(),
-        attacked: r.case.attacked.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(","),
+        attacked: r
+            .case
+            .attacked
+            .iter()
+            .map(|a| a.to_string())
+            .collect::<Vec<_>>()
+            .join(","),
         n_agents: r.case.network.n_agents() as u32,
         dt: r.case.dt,
         dt_fraction: r.case.dt / a.step_size_limit,
@@ -407,7 +503,11 @@ fn make_row(r: &Resolved, a: &Analysis, at: crate::stability::AtGamma, swept: &[
         diverged_sim: at.diverged_sim,
         rho_nominal: dis.rho_nominal,
         certs,
-        lambda_max_q: dis.certificate.as_ref().map(|c| c.lambda_max_q).unwrap_or(f64::NAN),
+        lambda_max_q: dis
+            .certificate
+            .as_ref()
+            .map(|c| c.lambda_max_q)
+            .unwrap_or(f64::NAN),
         lyapunov_residual: residual,
         gamma_star: a.gamma_star.unwrap_or(f64::NAN),
         gamma_star_error_model: a.gamma_star_error_model.unwrap_or(f64::NAN),
@@ -425,17 +525,27 @@ fn inline(v: &toml::Value) -> String {
 }
 
 fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
-    let f = |name: &str, get: &dyn Fn(&Row) -> f64| Column::new(name.into(), rows.iter().map(get).collect::<Vec<f64>>());
-    let b = |name: &str, get: &dyn Fn(&Row) -> bool| Column::new(name.into(), rows.iter().map(get).collect::<Vec<bool>>());
+    let f = |name: &str, get: &dyn Fn(&Row) -> f64| {
+        Column::new(name.into(), rows.iter().map(get).collect::<Vec<f64>>())
+    };
+    let b = |name: &str, get: &dyn Fn(&Row) -> bool| {
+        Column::new(name.into(), rows.iter().map(get).collect::<Vec<bool>>())
+    };
     let s = |name: &str, get: &dyn Fn(&Row) -> String| {
         Column::new(name.into(), rows.iter().map(get).collect::<Vec<String>>())
     };
     let mut cols = vec![
-        Column::new("point".into(), rows.iter().map(|r| r.index as u32).collect::<Vec<u32>>()),
+        Column::new(
+            "point".into(),
+            rows.iter().map(|r| r.index as u32).collect::<Vec<u32>>(),
+        ),
         s("case", &|r| r.case.clone()),
         s("graph", &|r| r.graph.clone()),
         s("attacked", &|r| r.attacked.clone()),
-        Column::new("n_agents".into(), rows.iter().map(|r| r.n_agents).collect::<Vec<u32>>()),
+        Column::new(
+            "n_agents".into(),
+            rows.iter().map(|r| r.n_agents).collect::<Vec<u32>>(),
+        ),
         f("dt", &|r| r.dt),
         f("dt_fraction", &|r| r.dt_fraction),
         f("m", &|r| r.m),
@@ -465,6 +575,9 @@ fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
     }
     cols
 }
+
+/// Upper end of the plotted y range: beyond it every curve just says "diverges".
+const Y_CLIP: f64 = 1.5;
 
 /// One chart per case: ρ(Γ − γP) and the simulated decay against γ for each Δt, at the first
 /// M of the sweep, with γ_cert and γ* marked.
@@ -497,19 +610,32 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
             g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
             series.push(Series {
                 label: format!("rho(Gamma - gamma P), dt={dt:.4}"),
-                points: g.iter().map(|r| (r.gamma, r.rho_linear)).collect(),
+                points: g
+                    .iter()
+                    .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
+                    .collect(),
             });
             series.push(Series {
                 label: format!("sim decay rate, dt={dt:.4}"),
-                points: g.iter().filter(|r| r.decay_rate_sim.is_finite()).map(|r| (r.gamma, r.decay_rate_sim.min(2.0))).collect(),
+                points: g
+                    .iter()
+                    .filter(|r| r.decay_rate_sim.is_finite())
+                    .map(|r| (r.gamma, r.decay_rate_sim.min(Y_CLIP)))
+                    .collect(),
             });
             let r0 = g[0];
             let gc = r0.certs["disagreement"].0;
             if gc.is_finite() {
-                markers.push(Marker { x: gc, label: format!("gamma_cert dt={dt:.3}") });
+                markers.push(Marker {
+                    x: gc,
+                    label: format!("cert {dt:.3}"),
+                });
             }
             if r0.gamma_star.is_finite() {
-                markers.push(Marker { x: r0.gamma_star, label: format!("gamma* dt={dt:.3}") });
+                markers.push(Marker {
+                    x: r0.gamma_star,
+                    label: format!("star {dt:.3}"),
+                });
             }
         }
         if series.is_empty() {
@@ -518,9 +644,9 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
         let stem = staging.path(&sanitize(case));
         line_chart(
             &stem,
-            &format!("{case}: linearised and simulated decay (M = {first_m})"),
+            &format!("{case}: rho(Gamma - gamma P) and simulated rate, M = {first_m}"),
             "gamma",
-            "per-step factor of ||z||",
+            &format!("per-step factor of ||z|| (clipped at {Y_CLIP})"),
             &series,
             false,
             &markers,
@@ -530,16 +656,24 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
 }
 
 fn sanitize(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect()
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// Prints, per case and Δt, γ_cert beside γ* (the comparison table in docs/theory.md).
 fn print_summary(rows: &[Row]) {
     println!();
     println!(
-        "| case | graph | attacked | dt | dt/(2/lambda_max) | rho_nominal | gamma_cert (disagreement) | gamma_cert (tree) | gamma_cert (cross term) | gamma* | gamma* (error model) | unstable with gamma < gamma_cert |"
+        "| case | graph | attacked | dt | dt/(2/lambda_max) | rho_nominal | gamma_cert (disagreement) | gamma_cert (tree) | gamma_cert (cross term) | gamma* | gamma* (error model) | first unstable grid gamma in simulation | unstable with gamma < gamma_cert |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut seen: Vec<(String, u64)> = Vec::new();
     for r in rows {
         let key = (r.case.clone(), r.dt.to_bits());
@@ -547,13 +681,41 @@ fn print_summary(rows: &[Row]) {
             continue;
         }
         seen.push(key);
-        let counter = rows
+        // Grid points (at the first M) with 0 < γ < γ_cert where the linearisation is unstable,
+        // and how many of them the nonlinear simulation confirms.
+        let bad: Vec<&Row> = rows
             .iter()
-            .filter(|q| q.case == r.case && q.dt == r.dt)
+            .filter(|q| q.case == r.case && q.dt == r.dt && q.m == r.m)
             .filter(|q| q.gamma > 0.0 && q.gamma < q.certs["disagreement"].0 && !q.stable_linear)
-            .count();
+            .collect();
+        let confirmed = bad.iter().filter(|q| !q.stable_sim).count();
+        // Empirical boundary from simulation, per M: first grid γ > 0 that is not stable.
+        let mut ms: Vec<f64> = Vec::new();
+        for q in rows.iter().filter(|q| q.case == r.case && q.dt == r.dt) {
+            if !ms.contains(&q.m) {
+                ms.push(q.m);
+            }
+        }
+        let sim_star = ms
+            .iter()
+            .map(|&m| {
+                let mut grid: Vec<&Row> = rows
+                    .iter()
+                    .filter(|q| q.case == r.case && q.dt == r.dt && q.m == m)
+                    .collect();
+                grid.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
+                let first = grid
+                    .iter()
+                    .filter(|q| q.gamma > 0.0)
+                    .find(|q| !q.stable_sim)
+                    .map(|q| format!("{:.2}", q.gamma))
+                    .unwrap_or_else(|| "none".into());
+                format!("M={m}: {first}")
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
         println!(
-            "| {} | {} | {} | {:.4} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {} |",
+            "| {} | {} | {} | {:.4} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |",
             r.case,
             r.graph,
             r.attacked,
@@ -565,7 +727,15 @@ fn print_summary(rows: &[Row]) {
             r.certs["disagreement"].1,
             r.gamma_star,
             r.gamma_star_error_model,
-            if counter > 0 { format!("yes ({counter} grid points)") } else { "no".into() }
+            sim_star,
+            if bad.is_empty() {
+                "no".to_string()
+            } else {
+                format!(
+                    "yes: {} gamma values, {confirmed} diverge in simulation",
+                    bad.len()
+                )
+            }
         );
     }
 }
@@ -594,22 +764,38 @@ mod tests {
     #[test]
     fn set_dotted_names_the_key_on_bad_input() {
         let mut d = doc();
-        let e = set_dotted(&mut d, "grph.n", toml::Value::Integer(7)).unwrap_err().to_string();
+        let e = set_dotted(&mut d, "grph.n", toml::Value::Integer(7))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "grph: unknown key");
-        let e = set_dotted(&mut d, "dt", toml::Value::String("x".into())).unwrap_err().to_string();
+        let e = set_dotted(&mut d, "dt", toml::Value::String("x".into()))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "dt: expected float, got string");
-        let e = set_dotted(&mut d, "method.3.gamma", toml::Value::Float(1.0)).unwrap_err().to_string();
+        let e = set_dotted(&mut d, "method.3.gamma", toml::Value::Float(1.0))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("method.3: index 3 out of range"), "{e}");
-        let e = set_dotted(&mut d, "dt.x", toml::Value::Float(1.0)).unwrap_err().to_string();
+        let e = set_dotted(&mut d, "dt.x", toml::Value::Float(1.0))
+            .unwrap_err()
+            .to_string();
         assert_eq!(e, "dt.x: cannot index into a float");
     }
 
     #[test]
     fn product_is_deterministic_first_axis_outermost() {
-        let a = Axis { paths: vec!["a".into()], values: vec![vec![1.into()], vec![2.into()]], labels: None };
+        let a = Axis {
+            paths: vec!["a".into()],
+            values: vec![vec![1.into()], vec![2.into()]],
+            labels: None,
+        };
         let b = Axis {
             paths: vec!["b".into(), "c".into()],
-            values: vec![vec![10.into(), 11.into()], vec![20.into(), 21.into()], vec![30.into(), 31.into()]],
+            values: vec![
+                vec![10.into(), 11.into()],
+                vec![20.into(), 21.into()],
+                vec![30.into(), 31.into()],
+            ],
             labels: Some(vec!["x".into(), "y".into(), "z".into()]),
         };
         let pts = product(&[a, b]);
@@ -633,7 +819,11 @@ mod tests {
             path: Some("theory.gamma".into()),
             paths: None,
             values: None,
-            range: Some(RangeSpec { start: 0.0, stop: 1.0, num: 11 }),
+            range: Some(RangeSpec {
+                start: 0.0,
+                stop: 1.0,
+                num: 11,
+            }),
             labels: None,
         };
         let ax = expand_axis(0, spec).unwrap();

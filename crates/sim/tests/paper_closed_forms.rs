@@ -97,3 +97,33 @@ fn bit_identical_across_thread_counts() {
     let alone = sosh_sim::run_trial(&exp, 1, 5);
     assert_eq!(alone, one[8 + 5]);
 }
+
+/// Δt beyond the step-size bound 2/λ_max(L) = 2/5 makes the loop unstable: every trial is
+/// stopped and reported as diverged, and the summary has no curve rather than NaN.
+#[test]
+fn unstable_step_size_is_reported_as_diverged() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../configs/paper.toml"
+    ))
+    .unwrap()
+    .replace("dt = 0.05", "dt = 0.5")
+    .replace("trials = 30", "trials = 3");
+    let exp = ExperimentConfig::from_toml_str(&text)
+        .unwrap()
+        .validate()
+        .unwrap();
+    let outcomes = run_all(&exp, &|| {});
+    assert!(outcomes.iter().all(|o| o.diverged()));
+    for o in &outcomes {
+        let at = o.diverged_at.unwrap();
+        assert!(at > 0 && at <= 200);
+        assert_eq!(o.curve.len(), at, "V recorded up to the last finite step");
+        assert!(o.curve.iter().all(|v| v.is_finite()));
+    }
+    for s in summarize(&exp, &outcomes) {
+        assert_eq!((s.diverged, s.trials), (3, 3));
+        assert!(s.spread.is_none() && s.bootstrap.is_none());
+        assert!(s.on_mean.is_none() && s.mean_curve.is_empty());
+    }
+}

@@ -37,8 +37,8 @@ impl Default for SearchOptions {
 pub struct Simulation {
     /// V[k] = ‖z[k]‖² for the steps simulated.
     pub v: Vec<f64>,
-    /// Per-step contraction factor of ‖z‖ fitted on the second half of the run,
-    /// (V[K]/V[K₀])^{1/(2(K−K₀))}; comparable with ρ(Γ − γP).
+    /// Per-step contraction factor of ‖z‖, (V[K]/V[K₀])^{1/(2(K−K₀))} with K the last step
+    /// (or the first with ‖z‖ > 10‖z[0]‖) and K₀ = K/2; comparable with ρ(Γ − γP).
     pub decay_rate: f64,
     /// Whether ‖z‖ left the divergence bound (or became non-finite).
     pub diverged: bool,
@@ -61,9 +61,9 @@ impl Default for SimulationOptions {
     fn default() -> Self {
         SimulationOptions {
             steps: 2000,
-            initial_norm: 1e-2,
+            initial_norm: 1e-3,
             seed: 1,
-            divergence_bound: 1e3,
+            divergence_bound: 1.0,
         }
     }
 }
@@ -72,6 +72,8 @@ impl Default for SimulationOptions {
 #[derive(Debug, Clone)]
 pub struct AttackedSystem {
     gamma: Mat<f64>,
+    /// Γ row-major, for the simulation's matrix–vector products.
+    gamma_rows: Vec<f64>,
     selector: Mat<f64>,
     attacked: Vec<usize>,
     dim: usize,
@@ -88,8 +90,12 @@ impl AttackedSystem {
         let mut attacked = attacked.to_vec();
         attacked.sort_unstable();
         attacked.dedup();
+        let gamma = network.nominal_closed_loop(dt);
+        let n = gamma.nrows();
+        let gamma_rows = (0..n * n).map(|k| gamma[(k / n, k % n)]).collect();
         Ok(AttackedSystem {
-            gamma: network.nominal_closed_loop(dt),
+            gamma,
+            gamma_rows,
             selector,
             attacked,
             dim: network.dim(),
@@ -139,8 +145,10 @@ impl AttackedSystem {
     pub fn step(&self, z: &[f64], gamma: f64, m: f64) -> Vec<f64> {
         let n = self.gamma.nrows();
         assert_eq!(z.len(), n, "state length");
-        let mut out: Vec<f64> = (0..n)
-            .map(|r| (0..n).map(|s| self.gamma[(r, s)] * z[s]).sum())
+        let mut out: Vec<f64> = self
+            .gamma_rows
+            .chunks_exact(n)
+            .map(|row| row.iter().zip(z).map(|(g, x)| g * x).sum())
             .collect();
         for &a in &self.attacked {
             let block = &z[a * self.dim..(a + 1) * self.dim];
@@ -177,7 +185,14 @@ impl AttackedSystem {
                 break;
             }
         }
-        let k = v.len() - 1;
+        // Fit on the second half of the run, but only while ‖z‖ ≤ 10‖z[0]‖: a growing run is
+        // soon dominated by Δ, and the rate should describe the local dynamics.
+        let k = v
+            .iter()
+            .position(|&x| x > 100.0 * v0)
+            .unwrap_or(v.len() - 1)
+            .max(1)
+            .min(v.len() - 1);
         let k0 = k / 2;
         let decay_rate = if k > k0 && v[k0] > 0.0 && v[k].is_finite() {
             (v[k] / v[k0]).powf(1.0 / (2.0 * (k - k0) as f64))
