@@ -1,16 +1,78 @@
-//! `cargo xtask calibrate` (placeholder: filled by its own issue).
+//! `cargo xtask calibrate <config> --out <file>`: residual thresholds `δ = r̄ + κσ` per link
+//! and per agent from attack-free Monte Carlo runs of the config's own scenario (paper,
+//! "Threshold Selection"), written as a readable TOML file that a config names with
+//! `[detection] thresholds = "<file>"`.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use sosh_sim::config::MethodSpec;
+use sosh_sim::{ExperimentConfig, ThresholdsFile};
 
 /// Arguments of `cargo xtask calibrate`.
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
-    /// Config file.
-    config: std::path::PathBuf,
+    /// Config file (needs a `[detection]` section).
+    config: PathBuf,
+    /// Thresholds file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Attack-free trials [default: detection.calibration_trials].
+    #[arg(long)]
+    trials: Option<usize>,
+    /// κ of the `delta` columns and of the reported in-sample rates [default: detection.kappa].
+    #[arg(long)]
+    kappa: Option<f64>,
 }
 
 /// Runs the subcommand.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "`calibrate` is not available yet (config {})",
-        args.config.display()
-    )
+    let mut config = ExperimentConfig::load(&args.config)?;
+    let spec = config.detection.take().with_context(|| {
+        format!(
+            "{}: calibration needs a [detection] section",
+            args.config.display()
+        )
+    })?;
+    let predictor = spec.predictor()?;
+    let warm_up = spec.warm_up_for(&predictor);
+    let trials = args.trials.unwrap_or(spec.calibration_trials);
+    let kappa = args.kappa.unwrap_or(spec.kappa);
+    anyhow::ensure!(trials >= 1, "--trials: must be >= 1");
+    anyhow::ensure!(
+        kappa.is_finite() && kappa >= 0.0,
+        "--kappa: must be finite and >= 0"
+    );
+    // The scenario without attack or methods: calibration runs its own monitoring rule.
+    config.attack = None;
+    config.method = vec![MethodSpec::None];
+    let name = config.name.clone();
+    let exp = config.validate()?;
+    let cal = sosh_sim::calibrate(&exp, &predictor, warm_up, trials);
+    let file = ThresholdsFile::new(&name, &cal, trials, kappa, spec.floor);
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let tmp = args.out.with_extension("toml.tmp");
+    std::fs::write(&tmp, file.to_toml()).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    let r = cal.false_alarm_rates(kappa, spec.floor);
+    let deltas: Vec<f64> = file.link.iter().map(|l| l.delta).collect();
+    let (lo, hi) = deltas
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+            (a.min(*d), b.max(*d))
+        });
+    println!(
+        "calibrated {} links of {name} ({} predictor, warm-up {warm_up}, {trials} attack-free trials)",
+        file.link.len(),
+        predictor.name()
+    );
+    println!("link thresholds at kappa = {kappa}: delta in [{lo:.6}, {hi:.6}]");
+    println!(
+        "in-sample false alarms at kappa = {kappa}: {:.6} per link-step ({} link-steps), {:.6} per agent-step (any link), {:.6} per agent-step (r_i > delta_i)",
+        r.per_link_step, r.link_steps, r.per_agent_step, r.agent_sum_per_agent_step
+    );
+    println!("wrote {}", args.out.display());
+    Ok(())
 }

@@ -1,15 +1,721 @@
-//! Detection outputs of `cargo xtask run` (placeholder: filled by the detection issue).
+//! Detection outputs of `cargo xtask run` for configs with a `[detection]` section: detection
+//! delays, false alarms and missed detections per scenario and method, formation error over
+//! time with the attack onset marked, and a κ sweep (ROC: false-alarm rate against detection
+//! delay).
+//!
+//! Files (next to the standard outputs): `detection.parquet` (one row per scenario × method),
+//! `detection_events.parquet` (one row per trial × attacked agent × normal neighbour),
+//! `scenario_curves.parquet` (trial-mean `V[k]` per scenario × method), `roc.parquet`,
+//! `detection.md`, `formation_error_<scenario>.{svg,png}` and `roc.{svg,png}`. When the output
+//! folder is `results/detect`, the generated block of `docs/detection.md` is refreshed.
 
+use std::fmt::Write as _;
 use std::path::Path;
 
-use sosh_sim::{Experiment, TrialOutcome};
+use anyhow::Context;
+use polars::prelude::Column;
+use sosh_sim::config::{AttackSpec, DetectionSpec, MethodSpec};
+use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
+
+use crate::export::write_parquet;
+use crate::plot::{self, Marker, Series};
+
+/// One evaluated scenario.
+struct Scenario {
+    label: String,
+    kind: String,
+    onset: Option<usize>,
+    names: Vec<String>,
+    oracle: Vec<bool>,
+    outcomes: Vec<TrialOutcome>,
+    summaries: Vec<MethodSummary>,
+}
+
+/// Detection metrics of one method in one scenario.
+struct Row {
+    scenario: String,
+    kind: String,
+    method: String,
+    detecting: bool,
+    oracle: bool,
+    pairs: usize,
+    detected: usize,
+    within_one: usize,
+    delay_mean: f64,
+    delay_median: f64,
+    delay_max: f64,
+    fa_link: f64,
+    fa_agent: f64,
+    fa_pre_onset: f64,
+    v100: f64,
+    vinf: f64,
+    auc: f64,
+    diverged: usize,
+}
+
+fn label_of(attack: Option<&AttackSpec>) -> String {
+    match attack {
+        None => "attack_free".into(),
+        Some(a) => format!("{}_k{}", a.kind, a.start),
+    }
+}
 
 /// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
 /// that use detection; does nothing otherwise.
 pub fn write_outputs(
-    _exp: &Experiment,
-    _outcomes: &[TrialOutcome],
-    _out: &Path,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    out: &Path,
 ) -> anyhow::Result<()> {
+    let (Some(info), Some(spec)) = (&exp.detection, &exp.config.detection) else {
+        return Ok(());
+    };
+    let thresholds = info
+        .setup
+        .thresholds
+        .as_deref()
+        .context("detection without thresholds")?
+        .clone();
+    // Build (validate) every derived experiment before running or writing anything.
+    let derive = |attack: Option<AttackSpec>, kappa: f64, methods: Option<Vec<MethodSpec>>| {
+        let mut cfg: ExperimentConfig = exp.config.clone();
+        cfg.attack = attack;
+        let d = cfg.detection.as_mut().expect("has detection");
+        d.kappa = kappa;
+        d.scenario.clear();
+        d.kappa_sweep.clear();
+        if let Some(m) = methods {
+            cfg.method = m;
+        }
+        cfg.validate_with_thresholds(Some(thresholds.clone()))
+    };
+    let mut extra = Vec::new();
+    for (q, sc) in spec.scenario.iter().enumerate() {
+        let e = derive(sc.attack.clone(), spec.kappa, None)
+            .with_context(|| format!("detection.scenario[{q}] ({})", sc.label))?;
+        extra.push((sc.label.clone(), sc.attack.clone(), e));
+    }
+    let roc_method = outcomes
+        .iter()
+        .find(|o| o.alarms.agent_steps > 0 && !exp.methods[o.method].is_oracle())
+        .map(|o| o.method);
+    let mut roc_exps = Vec::new();
+    if let Some(m) = roc_method {
+        let method = vec![exp.config.method[m].clone()];
+        let mut attacks: Vec<(String, Option<AttackSpec>)> = vec![(
+            label_of(exp.config.attack.as_ref()),
+            exp.config.attack.clone(),
+        )];
+        attacks.extend(
+            spec.scenario
+                .iter()
+                .map(|s| (s.label.clone(), s.attack.clone())),
+        );
+        if !attacks.iter().any(|(_, a)| a.is_none()) {
+            attacks.push(("attack_free".into(), None));
+        }
+        for &kappa in &spec.kappa_sweep {
+            for (label, attack) in &attacks {
+                let e = derive(attack.clone(), kappa, Some(method.clone()))
+                    .with_context(|| format!("detection.kappa_sweep ({kappa})"))?;
+                roc_exps.push((kappa, label.clone(), e));
+            }
+        }
+    }
+
+    let main_label = label_of(exp.config.attack.as_ref());
+    let mut scenarios = vec![scenario(&main_label, exp, outcomes.to_vec())];
+    for (label, _, e) in &extra {
+        eprintln!("detection scenario {label}");
+        let o = run_all(e, &|| {});
+        scenarios.push(scenario(label, e, o));
+    }
+    let rows: Vec<Row> = scenarios.iter().flat_map(rows_of).collect();
+
+    // κ sweep.
+    let mut roc: Vec<(f64, String, AlarmsOrDelays)> = Vec::new();
+    for (kappa, label, e) in &roc_exps {
+        let o = run_all(e, &|| {});
+        roc.push((*kappa, label.clone(), roc_point(&o)));
+    }
+    let predictor = spec.predictor()?;
+    let cal = (!spec.kappa_sweep.is_empty()).then(|| {
+        sosh_sim::calibrate(
+            exp,
+            &predictor,
+            spec.warm_up_for(&predictor),
+            spec.calibration_trials,
+        )
+    });
+
+    write_detection_table(&out.join("detection.parquet"), &rows)?;
+    write_events(&out.join("detection_events.parquet"), &scenarios)?;
+    write_scenario_curves(&out.join("scenario_curves.parquet"), &scenarios)?;
+    let roc_method_name = roc_method
+        .map(|m| exp.methods[m].name())
+        .unwrap_or_default();
+    write_roc(
+        &out.join("roc.parquet"),
+        &roc,
+        &roc_method_name,
+        cal.as_ref(),
+        spec,
+    )?;
+    for s in &scenarios {
+        let series: Vec<Series> = s
+            .summaries
+            .iter()
+            .filter(|m| !m.mean_curve.is_empty())
+            .map(|m| Series {
+                label: m.name.clone(),
+                points: m
+                    .mean_curve
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k as f64, *v))
+                    .collect(),
+            })
+            .collect();
+        let markers: Vec<Marker> = s
+            .onset
+            .map(|k| Marker {
+                x: k as f64,
+                label: format!("attack onset k = {k}"),
+            })
+            .into_iter()
+            .collect();
+        plot::line_chart(
+            &out.join(format!("formation_error_{}", s.label)),
+            &format!(
+                "Formation error, {} ({} trials)",
+                s.label, exp.config.trials
+            ),
+            "step k",
+            "trial-mean V[k]",
+            &series,
+            true,
+            &markers,
+        )?;
+    }
+    plot_roc(&out.join("roc"), &roc, &roc_method_name)?;
+    let md = render_markdown(exp, info, spec, &rows, &roc, &roc_method_name, cal.as_ref());
+    std::fs::write(out.join("detection.md"), &md).context("writing detection.md")?;
+    let dest_is_results_detect = out.parent().is_some_and(|p| p.ends_with("results/detect"));
+    if dest_is_results_detect {
+        let doc = Path::new("docs/detection.md");
+        if doc.exists() && crate::report::sync_doc_block(doc, "detection", &demote(&md))? {
+            eprintln!("refreshed the generated block of {}", doc.display());
+        }
+    }
+    print!("{}", summary_lines(&rows));
     Ok(())
+}
+
+fn demote(md: &str) -> String {
+    md.lines()
+        .map(|l| {
+            if l.starts_with('#') {
+                format!("#{l}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
+}
+
+fn scenario(label: &str, exp: &Experiment, outcomes: Vec<TrialOutcome>) -> Scenario {
+    let summaries = summarize(exp, &outcomes);
+    Scenario {
+        label: label.to_string(),
+        kind: exp.attack.kind().map_or("none", |k| k.as_str()).to_string(),
+        onset: exp.attack.kind().map(|_| exp.attack.start()),
+        names: exp.methods.iter().map(|m| m.name()).collect(),
+        oracle: exp.methods.iter().map(|m| m.is_oracle()).collect(),
+        outcomes,
+        summaries,
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn rows_of(s: &Scenario) -> Vec<Row> {
+    s.names
+        .iter()
+        .enumerate()
+        .map(|(m, name)| {
+            let mine: Vec<&TrialOutcome> = s.outcomes.iter().filter(|o| o.method == m).collect();
+            let mut counts = sosh_sim::AlarmCounts::default();
+            mine.iter().for_each(|o| counts.add(&o.alarms));
+            let dets: Vec<_> = mine.iter().flat_map(|o| o.detections.iter()).collect();
+            let mut delays: Vec<f64> = dets
+                .iter()
+                .filter_map(|d| d.delay())
+                .map(|d| d as f64)
+                .collect();
+            let sm = &s.summaries[m];
+            let metric =
+                |f: fn(&sosh_sim::CurveMetrics) -> f64| sm.on_mean.as_ref().map_or(f64::NAN, f);
+            Row {
+                scenario: s.label.clone(),
+                kind: s.kind.clone(),
+                method: name.clone(),
+                detecting: counts.agent_steps > 0,
+                oracle: s.oracle[m],
+                pairs: dets.len(),
+                detected: delays.len(),
+                within_one: delays.iter().filter(|&&d| d <= 1.0).count(),
+                delay_mean: if delays.is_empty() {
+                    f64::NAN
+                } else {
+                    delays.iter().sum::<f64>() / delays.len() as f64
+                },
+                delay_max: delays.iter().copied().fold(f64::NAN, f64::max),
+                delay_median: median(&mut delays),
+                fa_link: counts.per_link_step(),
+                fa_agent: counts.per_agent_step(),
+                fa_pre_onset: counts.pre_onset_per_agent_step(),
+                v100: metric(|c| c.v_at),
+                vinf: metric(|c| c.v_inf),
+                auc: metric(|c| c.auc),
+                diverged: sm.diverged,
+            }
+        })
+        .collect()
+}
+
+/// Attack-free false alarms or detection delays of one κ-sweep run.
+struct AlarmsOrDelays {
+    fa_link: f64,
+    fa_agent: f64,
+    pairs: usize,
+    detected: usize,
+    delay_mean: f64,
+    delay_max: f64,
+}
+
+fn roc_point(o: &[TrialOutcome]) -> AlarmsOrDelays {
+    let mut counts = sosh_sim::AlarmCounts::default();
+    o.iter().for_each(|t| counts.add(&t.alarms));
+    let delays: Vec<f64> = o
+        .iter()
+        .flat_map(|t| t.detections.iter())
+        .filter_map(|d| d.delay())
+        .map(|d| d as f64)
+        .collect();
+    AlarmsOrDelays {
+        fa_link: counts.per_link_step(),
+        fa_agent: counts.per_agent_step(),
+        pairs: o.iter().map(|t| t.detections.len()).sum(),
+        detected: delays.len(),
+        delay_mean: if delays.is_empty() {
+            f64::NAN
+        } else {
+            delays.iter().sum::<f64>() / delays.len() as f64
+        },
+        delay_max: delays.iter().copied().fold(f64::NAN, f64::max),
+    }
+}
+
+fn write_detection_table(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    let s = |f: fn(&Row) -> String| rows.iter().map(f).collect::<Vec<String>>();
+    let f = |f: fn(&Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    let u = |f: fn(&Row) -> usize| rows.iter().map(|r| f(r) as u32).collect::<Vec<u32>>();
+    write_parquet(
+        path,
+        vec![
+            Column::new("scenario".into(), s(|r| r.scenario.clone())),
+            Column::new("attack_kind".into(), s(|r| r.kind.clone())),
+            Column::new("method".into(), s(|r| r.method.clone())),
+            Column::new(
+                "detecting".into(),
+                rows.iter().map(|r| r.detecting).collect::<Vec<bool>>(),
+            ),
+            Column::new(
+                "oracle".into(),
+                rows.iter().map(|r| r.oracle).collect::<Vec<bool>>(),
+            ),
+            Column::new("pairs".into(), u(|r| r.pairs)),
+            Column::new("detected".into(), u(|r| r.detected)),
+            Column::new("missed".into(), u(|r| r.pairs - r.detected)),
+            Column::new("within_one_step".into(), u(|r| r.within_one)),
+            Column::new("delay_mean".into(), f(|r| r.delay_mean)),
+            Column::new("delay_median".into(), f(|r| r.delay_median)),
+            Column::new("delay_max".into(), f(|r| r.delay_max)),
+            Column::new("false_alarms_per_link_step".into(), f(|r| r.fa_link)),
+            Column::new("false_alarms_per_agent_step".into(), f(|r| r.fa_agent)),
+            Column::new(
+                "false_alarms_per_agent_step_pre_onset".into(),
+                f(|r| r.fa_pre_onset),
+            ),
+            Column::new("V100".into(), f(|r| r.v100)),
+            Column::new("Vinf".into(), f(|r| r.vinf)),
+            Column::new("AUC".into(), f(|r| r.auc)),
+            Column::new("diverged".into(), u(|r| r.diverged)),
+        ],
+    )
+}
+
+fn write_events(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
+    let (mut sc, mut me, mut tr, mut at, mut ob, mut on, mut de) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    for s in scenarios {
+        for o in &s.outcomes {
+            for d in &o.detections {
+                sc.push(s.label.clone());
+                me.push(s.names[o.method].clone());
+                tr.push(o.trial as u32);
+                at.push(d.attacker as u32);
+                ob.push(d.observer as u32);
+                on.push(d.onset as u32);
+                de.push(d.detected_at.map(|k| k as u32));
+            }
+        }
+    }
+    write_parquet(
+        path,
+        vec![
+            Column::new("scenario".into(), sc),
+            Column::new("method".into(), me),
+            Column::new("trial".into(), tr),
+            Column::new("attacker".into(), at),
+            Column::new("observer".into(), ob),
+            Column::new("onset".into(), on),
+            Column::new("detected_at".into(), de),
+        ],
+    )
+}
+
+fn write_scenario_curves(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
+    let (mut sc, mut me, mut ks, mut vs) = (vec![], vec![], vec![], vec![]);
+    for s in scenarios {
+        for m in &s.summaries {
+            for (k, v) in m.mean_curve.iter().enumerate() {
+                sc.push(s.label.clone());
+                me.push(m.name.clone());
+                ks.push(k as u32);
+                vs.push(*v);
+            }
+        }
+    }
+    write_parquet(
+        path,
+        vec![
+            Column::new("scenario".into(), sc),
+            Column::new("method".into(), me),
+            Column::new("k".into(), ks),
+            Column::new("V_mean".into(), vs),
+        ],
+    )
+}
+
+fn write_roc(
+    path: &Path,
+    roc: &[(f64, String, AlarmsOrDelays)],
+    method: &str,
+    cal: Option<&sosh_detect::Calibration>,
+    spec: &DetectionSpec,
+) -> anyhow::Result<()> {
+    let in_sample = |k: f64| {
+        cal.map_or(f64::NAN, |c| {
+            c.false_alarm_rates(k, spec.floor).per_link_step
+        })
+    };
+    write_parquet(
+        path,
+        vec![
+            Column::new(
+                "kappa".into(),
+                roc.iter().map(|r| r.0).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "scenario".into(),
+                roc.iter().map(|r| r.1.clone()).collect::<Vec<String>>(),
+            ),
+            Column::new("method".into(), vec![method.to_string(); roc.len()]),
+            Column::new(
+                "in_sample_false_alarms_per_link_step".into(),
+                roc.iter().map(|r| in_sample(r.0)).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "false_alarms_per_link_step".into(),
+                roc.iter().map(|r| r.2.fa_link).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "false_alarms_per_agent_step".into(),
+                roc.iter().map(|r| r.2.fa_agent).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "pairs".into(),
+                roc.iter().map(|r| r.2.pairs as u32).collect::<Vec<u32>>(),
+            ),
+            Column::new(
+                "detected".into(),
+                roc.iter()
+                    .map(|r| r.2.detected as u32)
+                    .collect::<Vec<u32>>(),
+            ),
+            Column::new(
+                "delay_mean".into(),
+                roc.iter().map(|r| r.2.delay_mean).collect::<Vec<f64>>(),
+            ),
+            Column::new(
+                "delay_max".into(),
+                roc.iter().map(|r| r.2.delay_max).collect::<Vec<f64>>(),
+            ),
+        ],
+    )
+}
+
+/// ROC: attack-free false alarms per agent-step (x) against mean detection delay (y), one
+/// curve per attack scenario, one point per κ.
+fn plot_roc(
+    stem: &Path,
+    roc: &[(f64, String, AlarmsOrDelays)],
+    method: &str,
+) -> anyhow::Result<()> {
+    if roc.is_empty() {
+        return Ok(());
+    }
+    let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
+    kappas.dedup();
+    let free = |k: f64| {
+        roc.iter()
+            .find(|r| r.0 == k && r.1 == "attack_free")
+            .map_or(f64::NAN, |r| r.2.fa_agent)
+    };
+    let mut labels: Vec<String> = Vec::new();
+    for r in roc {
+        if r.1 != "attack_free" && !labels.contains(&r.1) {
+            labels.push(r.1.clone());
+        }
+    }
+    let series: Vec<Series> = labels
+        .iter()
+        .map(|l| Series {
+            label: l.clone(),
+            points: roc
+                .iter()
+                .filter(|r| &r.1 == l && r.2.detected > 0)
+                .map(|r| (free(r.0), r.2.delay_mean))
+                .collect(),
+        })
+        .collect();
+    plot::line_chart(
+        stem,
+        &format!("Detection ROC over kappa ({method})"),
+        "false alarms per agent-step (attack-free)",
+        "mean detection delay (steps, detected pairs)",
+        &series,
+        false,
+        &[],
+    )
+}
+
+fn fmt_v(v: f64) -> String {
+    if v.is_nan() {
+        "—".into()
+    } else {
+        format!("{v:.3e}")
+    }
+}
+fn fmt_r(v: f64) -> String {
+    if v.is_nan() {
+        "—".into()
+    } else {
+        format!("{v:.5}")
+    }
+}
+fn fmt_d(v: f64) -> String {
+    if v.is_nan() {
+        "—".into()
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+fn render_markdown(
+    exp: &Experiment,
+    info: &sosh_sim::config::DetectionInfo,
+    spec: &DetectionSpec,
+    rows: &[Row],
+    roc: &[(f64, String, AlarmsOrDelays)],
+    roc_method: &str,
+    cal: Option<&sosh_detect::Calibration>,
+) -> String {
+    let mut s = String::new();
+    let c = &exp.config;
+    let _ = writeln!(s, "# Detection results: {}\n", c.name);
+    let _ = writeln!(
+        s,
+        "{} trials per scenario, {} steps, seed {}; predictor `{}`, κ = {}, flag rule `{}`, warm-up {}, reconnect {}; thresholds: {}.\n",
+        c.trials,
+        c.steps,
+        c.seed,
+        spec.predictor,
+        spec.kappa,
+        spec.flag_rule,
+        info.setup.warm_up,
+        spec.reconnect
+            .map_or("never (latching)".into(), |m| format!(
+                "after {m} agreeing steps"
+            )),
+        info.source
+    );
+    let _ = writeln!(s, "## Calibration\n");
+    if let Some(r) = info.in_sample {
+        let _ = writeln!(
+            s,
+            "In-sample false alarms of the calibration at κ = {}: {} per link-step ({} link-steps), {} per agent-step (any link), {} per agent-step for the paper's agent-sum test r_i > δ_i.\n",
+            spec.kappa,
+            fmt_r(r.per_link_step),
+            r.link_steps,
+            fmt_r(r.per_agent_step),
+            fmt_r(r.agent_sum_per_agent_step)
+        );
+    }
+    if let Some(th) = info.setup.thresholds.as_deref() {
+        let d: Vec<f64> = th
+            .links
+            .iter()
+            .map(|l| l.stats.threshold(spec.kappa, spec.floor))
+            .collect();
+        let lo = d.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let _ = writeln!(
+            s,
+            "Link thresholds δ_ij at κ = {}: {} to {}.\n",
+            spec.kappa,
+            fmt_r(lo),
+            fmt_r(hi)
+        );
+    }
+    let mut labels: Vec<&str> = Vec::new();
+    for r in rows {
+        if !labels.contains(&r.scenario.as_str()) {
+            labels.push(&r.scenario);
+        }
+    }
+    let _ = writeln!(s, "## Scenarios\n");
+    let _ = writeln!(
+        s,
+        "Detected: normal neighbours of an attacked agent that flagged it at or after onset, out of all such pairs; delay = steps from onset to the flag (0 = at the onset step). False alarms: alarms on broadcasts that were not spoofed at that step, per tested agent-step (any link) and per tested link-step; \"pre-onset\" counts only steps before the onset. Oracles are marked †.\n"
+    );
+    for l in labels {
+        let _ = writeln!(s, "### {l}\n");
+        let _ = writeln!(
+            s,
+            "| method | V100 | Vinf | AUC | detected | within 1 step | delay mean | delay max | FA/agent-step pre-onset | FA/agent-step | FA/link-step | diverged |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for r in rows.iter().filter(|r| r.scenario == l) {
+            let name = if r.oracle {
+                format!("{} †", r.method)
+            } else {
+                r.method.clone()
+            };
+            let det = |x: String| if r.detecting { x } else { "—".into() };
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                fmt_v(r.v100),
+                fmt_v(r.vinf),
+                fmt_d(r.auc),
+                det(format!("{}/{}", r.detected, r.pairs)),
+                det(format!("{}/{}", r.within_one, r.pairs)),
+                det(fmt_d(r.delay_mean)),
+                det(fmt_d(r.delay_max)),
+                det(fmt_r(r.fa_pre_onset)),
+                det(fmt_r(r.fa_agent)),
+                det(fmt_r(r.fa_link)),
+                r.diverged
+            );
+        }
+        let _ = writeln!(s);
+    }
+    if !roc.is_empty() {
+        let _ = writeln!(s, "## κ sweep ({roc_method})\n");
+        let _ = writeln!(
+            s,
+            "Attack-free false alarms (in-sample calibration rate beside the observed one) and, per attack scenario, detected pairs and mean delay.\n"
+        );
+        let mut scen: Vec<&str> = Vec::new();
+        for r in roc {
+            if r.1 != "attack_free" && !scen.contains(&r.1.as_str()) {
+                scen.push(&r.1);
+            }
+        }
+        let _ = write!(
+            s,
+            "| κ | in-sample FA/link-step | FA/link-step | FA/agent-step |"
+        );
+        for l in &scen {
+            let _ = write!(s, " {l} |");
+        }
+        let _ = writeln!(s);
+        let _ = writeln!(s, "|{}", "---|".repeat(4 + scen.len()));
+        let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
+        kappas.dedup();
+        for k in kappas {
+            let free = roc.iter().find(|r| r.0 == k && r.1 == "attack_free");
+            let ins = cal.map_or(f64::NAN, |c| {
+                c.false_alarm_rates(k, spec.floor).per_link_step
+            });
+            let _ = write!(
+                s,
+                "| {k} | {} | {} | {} |",
+                fmt_r(ins),
+                free.map_or("—".into(), |r| fmt_r(r.2.fa_link)),
+                free.map_or("—".into(), |r| fmt_r(r.2.fa_agent))
+            );
+            for l in &scen {
+                let p = roc.iter().find(|r| r.0 == k && r.1 == *l);
+                let _ = write!(
+                    s,
+                    " {} |",
+                    p.map_or("—".into(), |r| format!(
+                        "{}/{}, {}",
+                        r.2.detected,
+                        r.2.pairs,
+                        fmt_d(r.2.delay_mean)
+                    ))
+                );
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s);
+    }
+    s
+}
+
+fn summary_lines(rows: &[Row]) -> String {
+    let mut s = String::new();
+    for r in rows.iter().filter(|r| r.detecting) {
+        let _ = writeln!(
+            s,
+            "{:<18} {:<20} Vinf={}  detected={}/{}  within1={}/{}  delay_mean={}  FA/link-step={}",
+            r.scenario,
+            r.method,
+            fmt_v(r.vinf),
+            r.detected,
+            r.pairs,
+            r.within_one,
+            r.pairs,
+            fmt_d(r.delay_mean),
+            fmt_r(r.fa_link)
+        );
+    }
+    s
 }

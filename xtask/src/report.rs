@@ -248,7 +248,13 @@ pub fn docs_excerpt(table: &str) -> String {
     let end = table.find("## Per-trial spread").unwrap_or(table.len());
     table[start..end]
         .lines()
-        .map(|l| if l.starts_with("## ") { format!("#{l}") } else { l.to_string() })
+        .map(|l| {
+            if l.starts_with("## ") {
+                format!("#{l}")
+            } else {
+                l.to_string()
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n")
         .trim_end()
@@ -293,7 +299,8 @@ mod tests {
         // est 1, interval [0.9, 1.1]: √2 widening admits 1.14 but not 1.15
         assert_eq!(verdict(1.14, 1.0, (0.9, 1.1)), Verdict::Consistent);
         assert_eq!(verdict(1.15, 1.0, (0.9, 1.1)), Verdict::Inconsistent);
-        assert_eq!(verdict(0.85, 1.0, (0.9, 1.1)), Verdict::Consistent);
+        assert_eq!(verdict(0.86, 1.0, (0.9, 1.1)), Verdict::Consistent);
+        assert_eq!(verdict(0.85, 1.0, (0.9, 1.1)), Verdict::Inconsistent);
         // exact cells: a degenerate interval still admits the printed rounding
         assert_eq!(
             verdict(1.44, 1.4400000001, (1.44, 1.44)),

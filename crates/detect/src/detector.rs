@@ -112,7 +112,11 @@ impl Detector {
                 if sum > self.agent_delta {
                     let z = |s: usize, r: f64| {
                         let e = r - self.mean[s];
-                        if self.std[s] > 0.0 { e / self.std[s] } else { e * 1e12 }
+                        if self.std[s] > 0.0 {
+                            e / self.std[s]
+                        } else {
+                            e * 1e12
+                        }
                     };
                     let best = residuals
                         .iter()
@@ -134,13 +138,25 @@ mod tests {
     use crate::threshold::{LinkStats, Stats};
 
     fn thresholds() -> Thresholds {
-        let st = |mean, std| Stats { count: 10, mean, std };
+        let st = |mean, std| Stats {
+            count: 10,
+            mean,
+            std,
+        };
         Thresholds {
             predictor: "nominal".into(),
             warm_up: 1,
             links: vec![
-                LinkStats { agent: 0, neighbor: 1, stats: st(1.0, 0.1) },
-                LinkStats { agent: 0, neighbor: 2, stats: st(2.0, 1.0) },
+                LinkStats {
+                    agent: 0,
+                    neighbor: 1,
+                    stats: st(1.0, 0.1),
+                },
+                LinkStats {
+                    agent: 0,
+                    neighbor: 2,
+                    stats: st(2.0, 1.0),
+                },
             ],
             agents: vec![st(3.0, 0.5), st(0.0, 0.0), st(0.0, 0.0)],
         }

@@ -119,7 +119,10 @@ mod tests {
         assert_eq!(a.random::<u64>(), b.random::<u64>());
         let mut c = ChaCha8Rng::seed_from_u64(1);
         assert_eq!(Noise::None.sample(&mut c), 0.0);
-        assert_eq!(c.random::<u64>(), ChaCha8Rng::seed_from_u64(1).random::<u64>());
+        assert_eq!(
+            c.random::<u64>(),
+            ChaCha8Rng::seed_from_u64(1).random::<u64>()
+        );
     }
 
     #[test]

@@ -325,10 +325,16 @@ mod tests {
     #[test]
     fn finite_difference_weights_for_minimal_windows() {
         let w1 = TaylorFit::new(1, 2).unwrap().weights(1.0);
-        assert!((w1[0] + 1.0).abs() < 1e-12 && (w1[1] - 2.0).abs() < 1e-12, "{w1:?}");
+        assert!(
+            (w1[0] + 1.0).abs() < 1e-12 && (w1[1] - 2.0).abs() < 1e-12,
+            "{w1:?}"
+        );
         let w2 = TaylorFit::new(2, 3).unwrap().weights(1.0);
         let want = [1.0, -3.0, 3.0];
-        assert!(w2.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-10), "{w2:?}");
+        assert!(
+            w2.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-10),
+            "{w2:?}"
+        );
     }
 
     #[test]
@@ -349,8 +355,9 @@ mod tests {
             assert!(predicts(2, w, quad) < 1e-9, "w = {w}");
             assert!(predicts(2, w, cubic) > 1e-3, "w = {w}");
         }
-        // Second order with W = 3 on the cubic misses by exactly the third difference 6·0.01.
-        assert!((predicts(2, 3, cubic) - 0.06).abs() < 1e-9);
+        // Second order with W = 3 on the cubic misses by exactly the third difference 6·0.01
+        // (times 2 in the second coordinate).
+        assert!((predicts(2, 3, cubic) - 0.12).abs() < 1e-9);
     }
 
     #[test]

@@ -254,7 +254,8 @@ impl Calibration {
     /// In-sample false-alarm rates at `κ` (and threshold floor).
     pub fn false_alarm_rates(&self, kappa: f64, floor: f64) -> FalseAlarmRates {
         let th = &self.thresholds;
-        let (mut link_hits, mut links, mut agent_any, mut agent_sum, mut steps) = (0u64, 0u64, 0u64, 0u64, 0u64);
+        let (mut link_hits, mut links, mut agent_any, mut agent_sum, mut steps) =
+            (0u64, 0u64, 0u64, 0u64, 0u64);
         for (i, rows) in self.samples.iter().enumerate() {
             let deg = self.offsets[i + 1] - self.offsets[i];
             if deg == 0 {
@@ -305,10 +306,18 @@ mod tests {
 
     #[test]
     fn merging_equals_pushing_everything() {
-        let (mut a, mut b, mut all) = (RunningStats::default(), RunningStats::default(), RunningStats::default());
+        let (mut a, mut b, mut all) = (
+            RunningStats::default(),
+            RunningStats::default(),
+            RunningStats::default(),
+        );
         for i in 0..50 {
             let x = (i as f64 * 0.37).sin() * 3.0 + i as f64 * 0.01;
-            if i < 17 { a.push(x) } else { b.push(x) }
+            if i < 17 {
+                a.push(x)
+            } else {
+                b.push(x)
+            }
             all.push(x);
         }
         a.merge(&b);

@@ -12,8 +12,10 @@
 //! - [`Mitigation`] is a method (a factory): it makes one [`AgentRule`] per agent and trial,
 //!   so rules may keep per-agent history.
 //!
-//! Methods here: [`NoMitigation`], [`Wmsr`] (three trimming variants), [`Huber`] and the
-//! paper's experimental SOSH, [`SoshOracle`].
+//! Methods here: [`NoMitigation`], [`Wmsr`] (three trimming variants), [`Huber`], the
+//! paper's experimental SOSH, [`SoshOracle`], and the full decentralized pipeline
+//! [`SoshPipeline`] (residual detection from `sosh-detect` → disconnect → [`Hallucination`] →
+//! control), whose rules are local unless the hallucination model is the oracle.
 //!
 //! ```
 //! use sosh_mitigate::{AgentView, Huber, LocalRule};
@@ -36,6 +38,7 @@
 mod error;
 mod huber;
 mod none;
+mod pipeline;
 mod rule;
 mod sosh_oracle;
 mod view;
@@ -44,7 +47,8 @@ mod wmsr;
 pub use error::MitigationError;
 pub use huber::Huber;
 pub use none::NoMitigation;
-pub use rule::{AgentContext, AgentRule, LocalRule, Mitigation, OracleRule};
+pub use pipeline::{DetectionSetup, Hallucination, SoshPipeline};
+pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};
 pub use sosh_oracle::{SoshOracle, hallucinate_oracle};
 pub use view::{AgentView, Truth};
 pub use wmsr::{Wmsr, WmsrVariant};

@@ -16,12 +16,38 @@ pub trait LocalRule: Send {
     fn flagged(&self) -> &[usize] {
         &[]
     }
+
+    /// The detector's view of every neighbour slot at the last step (residual, alarm,
+    /// flagged); empty for rules that do not detect.
+    fn links(&self) -> &[LinkStatus] {
+        &[]
+    }
+}
+
+/// What a detecting rule did on one link `(i, j)` at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkStatus {
+    /// The neighbour `j`.
+    pub neighbor: usize,
+    /// `r_ij[k] = ‖y_j[k] − x̂_j[k]‖` (eq. residual), `None` before the predictor has warmed up.
+    pub residual: Option<f64>,
+    /// Whether the residual was tested against `δ_ij` (warmed up and `j` still trusted).
+    pub tested: bool,
+    /// Whether the test raised an alarm (`r_ij > δ_ij`, or the agent-level rule picked `j`).
+    pub alarm: bool,
+    /// Whether `j` is disconnected (hallucinated) after this step.
+    pub flagged: bool,
 }
 
 /// A rule that also reads the ground truth: an oracle, not implementable by a real agent.
 pub trait OracleRule: Send {
     /// Writes the consensus input `u_i`, as [`LocalRule::control`].
     fn control(&mut self, view: &AgentView<'_>, truth: &Truth<'_>, u: &mut [f64]);
+
+    /// As [`LocalRule::links`].
+    fn links(&self) -> &[LinkStatus] {
+        &[]
+    }
 }
 
 /// One agent's rule for one trial. The variant says whether it may see the truth.
@@ -36,6 +62,14 @@ impl AgentRule {
     /// True for oracle rules.
     pub fn is_oracle(&self) -> bool {
         matches!(self, AgentRule::Oracle(_))
+    }
+
+    /// The rule's per-link detection status at the last step (empty if it does not detect).
+    pub fn links(&self) -> &[LinkStatus] {
+        match self {
+            AgentRule::Local(r) => r.links(),
+            AgentRule::Oracle(r) => r.links(),
+        }
     }
 }
 

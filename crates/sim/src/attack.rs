@@ -1,4 +1,18 @@
 //! Attacks on broadcasts: which agents are spoofed, when, and what receivers get.
+//!
+//! Kinds (`attack.kind`): `bias` (`y = x + b`, the paper's `b = [3, 3]`), `ramp` (stealthy:
+//! `y = x + (k − start + 1)·b`, growing by `b` per step), `noise` (`y = x + n`, `n ~ N(0,
+//! scale²)` per coordinate), `replay` (the agent's own honest broadcasts of an earlier window,
+//! looped), `frozen` (the honest broadcast of the step before onset, held) and `two_faced`
+//! (`x + b` to even-numbered receivers, `x − b` to odd-numbered ones).
+//!
+//! The attacked set is a fixed list or drawn per trial from the trial's random stream
+//! ([`Attack::for_trial`]): `F`-total (`F` agents uniformly at random) or `F`-local (agents
+//! added in random order while every agent keeps at most `F` attacked neighbours).
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use sosh_graph::Graph;
 
 use crate::config::{AttackSpec, ConfigError};
 
@@ -10,6 +24,57 @@ pub enum AttackKind {
         /// The bias `b`.
         vector: Vec<f64>,
     },
+    /// `y_a[k] = x_a[k] + (k − start + 1)·b`: grows by `b` per step.
+    Ramp {
+        /// Increment per step `b`.
+        vector: Vec<f64>,
+    },
+    /// `y_a = x_a + n`, `n` Gaussian with standard deviation `scale` per coordinate, drawn
+    /// from the trial stream.
+    Noise {
+        /// Standard deviation.
+        scale: f64,
+    },
+    /// `y_a[k]` = the honest broadcast of step `from + (k − start) mod (to − from + 1)`.
+    Replay {
+        /// First replayed step.
+        from: usize,
+        /// Last replayed step (inclusive, before `start`).
+        to: usize,
+    },
+    /// `y_a[k]` = the honest broadcast of step `max(start, 1) − 1`.
+    Frozen,
+    /// `x_a + b` to receivers with an even index, `x_a − b` to odd ones.
+    TwoFaced {
+        /// The bias `b`.
+        vector: Vec<f64>,
+    },
+}
+
+impl AttackKind {
+    /// Name as used in configs: `bias`, `ramp`, `noise`, `replay`, `frozen`, `two_faced`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            AttackKind::Bias { .. } => "bias",
+            AttackKind::Ramp { .. } => "ramp",
+            AttackKind::Noise { .. } => "noise",
+            AttackKind::Replay { .. } => "replay",
+            AttackKind::Frozen => "frozen",
+            AttackKind::TwoFaced { .. } => "two_faced",
+        }
+    }
+}
+
+/// Allowed values of `attack.kind`.
+pub const ATTACK_KINDS: &str = "bias, ramp, noise, replay, frozen, two_faced";
+
+/// How the attacked set is drawn per trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RandomAttackers {
+    /// `count` agents uniformly at random.
+    Total(usize),
+    /// A maximal random set in which no agent has more than `count` attacked neighbours.
+    Local(usize),
 }
 
 /// A validated attack: attacked set, active window and kind.
@@ -20,6 +85,21 @@ pub struct Attack {
     kind: Option<AttackKind>,
     start: usize,
     end: Option<usize>,
+    random: Option<RandomAttackers>,
+}
+
+/// Honest broadcasts so far (step-major, `n·dim` per step) and this step's injected noise,
+/// for the kinds that need them.
+#[derive(Debug, Clone, Copy)]
+pub struct BroadcastLog<'a> {
+    /// Honest broadcasts of steps `0..=k`, step-major.
+    pub honest: &'a [f64],
+    /// Agents.
+    pub n: usize,
+    /// State dimension.
+    pub dim: usize,
+    /// Injected noise of this step for the sender (`noise` kind), `dim` values.
+    pub injected: &'a [f64],
 }
 
 impl Attack {
@@ -31,6 +111,7 @@ impl Attack {
             kind: None,
             start: 0,
             end: None,
+            random: None,
         }
     }
 
@@ -39,25 +120,40 @@ impl Attack {
     /// # Panics
     /// If an agent index is `>= n`.
     pub fn bias(n: usize, agents: &[usize], vector: Vec<f64>, start: usize) -> Self {
+        Self::new(n, agents, AttackKind::Bias { vector }, start, None)
+    }
+
+    /// Any kind on a fixed set of agents.
+    ///
+    /// # Panics
+    /// If an agent index is `>= n`.
+    pub fn new(
+        n: usize,
+        agents: &[usize],
+        kind: AttackKind,
+        start: usize,
+        end: Option<usize>,
+    ) -> Self {
+        let mut agents = agents.to_vec();
+        agents.sort_unstable();
+        agents.dedup();
         let mut is_attacked = vec![false; n];
-        for &a in agents {
+        for &a in &agents {
             is_attacked[a] = true;
         }
         Self {
-            agents: agents.to_vec(),
+            agents,
             is_attacked,
-            kind: Some(AttackKind::Bias { vector }),
+            kind: Some(kind),
             start,
-            end: None,
+            end,
+            random: None,
         }
     }
 
     /// Validates an [`AttackSpec`] for `n` agents in dimension `dim`.
     pub fn from_spec(spec: &AttackSpec, n: usize, dim: usize) -> Result<Self, ConfigError> {
-        let mut agents = spec.agents.clone();
-        agents.sort_unstable();
-        agents.dedup();
-        if let Some(&a) = agents.iter().find(|&&a| a >= n) {
+        if let Some(&a) = spec.agents.iter().find(|&&a| a >= n) {
             return Err(ConfigError::new(
                 "attack.agents",
                 format!(
@@ -74,40 +170,124 @@ impl Attack {
                 ));
             }
         }
-        let kind = match spec.kind.as_str() {
-            "bias" => {
-                let vector = spec.vector.clone().ok_or_else(|| {
-                    ConfigError::new("attack.vector", "required for kind \"bias\"")
-                })?;
-                if vector.len() != dim || vector.iter().any(|v| !v.is_finite()) {
+        let random = match &spec.random {
+            None => {
+                if spec.agents.is_empty() {
                     return Err(ConfigError::new(
-                        "attack.vector",
-                        format!("needs {dim} finite entries, got {vector:?}"),
+                        "attack.agents",
+                        "required (a non-empty list) unless [attack.random] is given",
                     ));
                 }
-                AttackKind::Bias { vector }
+                None
+            }
+            Some(r) => {
+                if !spec.agents.is_empty() {
+                    return Err(ConfigError::new(
+                        "attack.random",
+                        "give either attack.agents or [attack.random], not both",
+                    ));
+                }
+                if r.count == 0 || r.count >= n {
+                    return Err(ConfigError::new(
+                        "attack.random.count",
+                        format!("must be in 1..={}, got {}", n - 1, r.count),
+                    ));
+                }
+                Some(match r.model.as_str() {
+                    "total" => RandomAttackers::Total(r.count),
+                    "local" => RandomAttackers::Local(r.count),
+                    other => {
+                        return Err(ConfigError::new(
+                            "attack.random.model",
+                            format!("unknown value \"{other}\", expected one of total, local"),
+                        ));
+                    }
+                })
+            }
+        };
+        let vector = |kind: &str| -> Result<Vec<f64>, ConfigError> {
+            let v = spec.vector.clone().ok_or_else(|| {
+                ConfigError::new("attack.vector", format!("required for kind \"{kind}\""))
+            })?;
+            if v.len() != dim || v.iter().any(|x| !x.is_finite()) {
+                return Err(ConfigError::new(
+                    "attack.vector",
+                    format!("needs {dim} finite entries, got {v:?}"),
+                ));
+            }
+            Ok(v)
+        };
+        let unused = |key: &str, present: bool, kind: &str| -> Result<(), ConfigError> {
+            if present {
+                Err(ConfigError::new(
+                    format!("attack.{key}"),
+                    format!("not used by kind \"{kind}\""),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        let kind = match spec.kind.as_str() {
+            k @ ("bias" | "ramp" | "two_faced") => {
+                unused("scale", spec.scale.is_some(), k)?;
+                unused("window", spec.window.is_some(), k)?;
+                let vector = vector(k)?;
+                match k {
+                    "bias" => AttackKind::Bias { vector },
+                    "ramp" => AttackKind::Ramp { vector },
+                    _ => AttackKind::TwoFaced { vector },
+                }
+            }
+            "noise" => {
+                unused("vector", spec.vector.is_some(), "noise")?;
+                unused("window", spec.window.is_some(), "noise")?;
+                let scale = spec.scale.ok_or_else(|| {
+                    ConfigError::new("attack.scale", "required for kind \"noise\"")
+                })?;
+                if !(scale.is_finite() && scale > 0.0) {
+                    return Err(ConfigError::new(
+                        "attack.scale",
+                        format!("must be finite and > 0, got {scale}"),
+                    ));
+                }
+                AttackKind::Noise { scale }
+            }
+            "replay" => {
+                unused("vector", spec.vector.is_some(), "replay")?;
+                unused("scale", spec.scale.is_some(), "replay")?;
+                let [from, to] = spec.window.ok_or_else(|| {
+                    ConfigError::new("attack.window", "required for kind \"replay\" ([from, to])")
+                })?;
+                if from > to || to >= spec.start {
+                    return Err(ConfigError::new(
+                        "attack.window",
+                        format!(
+                            "needs from <= to < attack.start = {}, got [{from}, {to}]",
+                            spec.start
+                        ),
+                    ));
+                }
+                AttackKind::Replay { from, to }
+            }
+            "frozen" => {
+                unused("vector", spec.vector.is_some(), "frozen")?;
+                unused("scale", spec.scale.is_some(), "frozen")?;
+                unused("window", spec.window.is_some(), "frozen")?;
+                AttackKind::Frozen
             }
             other => {
                 return Err(ConfigError::new(
                     "attack.kind",
-                    format!("unknown value \"{other}\", expected one of bias"),
+                    format!("unknown value \"{other}\", expected one of {ATTACK_KINDS}"),
                 ));
             }
         };
-        let mut is_attacked = vec![false; n];
-        for &a in &agents {
-            is_attacked[a] = true;
-        }
-        Ok(Self {
-            agents,
-            is_attacked,
-            kind: Some(kind),
-            start: spec.start,
-            end: spec.end,
-        })
+        let mut attack = Self::new(n, &spec.agents, kind, spec.start, spec.end);
+        attack.random = random;
+        Ok(attack)
     }
 
-    /// Attacked agents, ascending.
+    /// Attacked agents, ascending (empty for a random set before [`Attack::for_trial`]).
     pub fn agents(&self) -> &[usize] {
         &self.agents
     }
@@ -117,31 +297,127 @@ impl Attack {
         self.kind.as_ref()
     }
 
+    /// First attacked step.
+    pub fn start(&self) -> usize {
+        self.start
+    }
+
+    /// Last attacked step, if bounded.
+    pub fn end(&self) -> Option<usize> {
+        self.end
+    }
+
+    /// How the set is drawn per trial, if random.
+    pub fn random(&self) -> Option<RandomAttackers> {
+        self.random
+    }
+
+    /// The attack of one trial: a random set is drawn from `rng` (nothing is drawn for a fixed
+    /// set, so fixed-set configs consume no random numbers here).
+    pub fn for_trial(&self, graph: &Graph, rng: &mut ChaCha8Rng) -> Attack {
+        let Some(random) = self.random else {
+            return self.clone();
+        };
+        let n = graph.n_nodes();
+        // Fisher–Yates with a fixed number of draws (n − 1).
+        let mut order: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            let j = rng.random_range(0..=i);
+            order.swap(i, j);
+        }
+        let agents: Vec<usize> = match random {
+            RandomAttackers::Total(f) => order[..f].to_vec(),
+            RandomAttackers::Local(f) => {
+                let mut count = vec![0usize; n];
+                let mut chosen = Vec::new();
+                for &a in &order {
+                    if graph.neighbors(a).iter().all(|&v| count[v] < f) {
+                        chosen.push(a);
+                        for &v in graph.neighbors(a) {
+                            count[v] += 1;
+                        }
+                    }
+                }
+                chosen
+            }
+        };
+        let kind = self.kind.clone().expect("random sets only for attacks");
+        Attack::new(n, &agents, kind, self.start, self.end)
+    }
+
     /// Whether agent `a`'s broadcast is spoofed at step `k`.
     pub fn is_active(&self, a: usize, k: usize) -> bool {
         self.is_attacked[a] && k >= self.start && self.end.is_none_or(|e| k <= e)
     }
 
     /// Writes what `receiver` gets from `sender` at step `k` into `out`, given the honest
-    /// broadcast `honest`.
+    /// broadcast `honest`. Kinds that need the broadcast history or random draws (`replay`,
+    /// `frozen`, `noise`) pass the honest value through here; use [`Attack::received_in`].
     pub fn received(
         &self,
         sender: usize,
-        _receiver: usize,
+        receiver: usize,
         k: usize,
         honest: &[f64],
+        out: &mut [f64],
+    ) {
+        let log = BroadcastLog {
+            honest: &[],
+            n: 0,
+            dim: honest.len(),
+            injected: &[],
+        };
+        self.received_in(sender, receiver, k, honest, &log, out);
+    }
+
+    /// As [`Attack::received`], with the honest broadcast history and this step's injected
+    /// noise available.
+    pub fn received_in(
+        &self,
+        sender: usize,
+        receiver: usize,
+        k: usize,
+        honest: &[f64],
+        log: &BroadcastLog<'_>,
         out: &mut [f64],
     ) {
         out.copy_from_slice(honest);
         if !self.is_active(sender, k) {
             return;
         }
+        let past = |step: usize, out: &mut [f64]| {
+            let at = (step * log.n + sender) * log.dim;
+            if let Some(v) = log.honest.get(at..at + log.dim) {
+                out.copy_from_slice(v);
+            }
+        };
         match &self.kind {
             Some(AttackKind::Bias { vector }) => {
                 for (o, b) in out.iter_mut().zip(vector) {
                     *o += b;
                 }
             }
+            Some(AttackKind::Ramp { vector }) => {
+                let t = (k - self.start + 1) as f64;
+                for (o, b) in out.iter_mut().zip(vector) {
+                    *o += t * b;
+                }
+            }
+            Some(AttackKind::TwoFaced { vector }) => {
+                let sign = if receiver % 2 == 0 { 1.0 } else { -1.0 };
+                for (o, b) in out.iter_mut().zip(vector) {
+                    *o += sign * b;
+                }
+            }
+            Some(AttackKind::Noise { .. }) => {
+                for (o, n) in out.iter_mut().zip(log.injected) {
+                    *o += n;
+                }
+            }
+            Some(AttackKind::Replay { from, to }) => {
+                past(from + (k - self.start) % (to - from + 1), out);
+            }
+            Some(AttackKind::Frozen) => past(self.start.max(1) - 1, out),
             None => {}
         }
     }
@@ -150,17 +426,42 @@ impl Attack {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
 
-    #[test]
-    fn bias_is_added_inside_the_window_only() {
-        let spec = AttackSpec {
+    fn spec(kind: &str) -> AttackSpec {
+        AttackSpec {
             agents: vec![1],
-            kind: "bias".into(),
+            kind: kind.into(),
             vector: Some(vec![3.0, -1.0]),
             start: 2,
             end: Some(4),
+            ..AttackSpec::default()
+        }
+    }
+
+    /// Honest broadcasts of 3 agents in 2-D: agent a at step k sends (10k + a, −k).
+    fn log_for(steps: usize) -> Vec<f64> {
+        (0..steps)
+            .flat_map(|k| (0..3).flat_map(move |a| [10.0 * k as f64 + a as f64, -(k as f64)]))
+            .collect()
+    }
+
+    fn get(a: &Attack, receiver: usize, k: usize, log: &[f64], injected: &[f64]) -> [f64; 2] {
+        let honest = [10.0 * k as f64 + 1.0, -(k as f64)];
+        let l = BroadcastLog {
+            honest: &log[..(k + 1) * 6],
+            n: 3,
+            dim: 2,
+            injected,
         };
-        let a = Attack::from_spec(&spec, 3, 2).unwrap();
+        let mut out = [0.0; 2];
+        a.received_in(1, receiver, k, &honest, &l, &mut out);
+        out
+    }
+
+    #[test]
+    fn bias_is_added_inside_the_window_only() {
+        let a = Attack::from_spec(&spec("bias"), 3, 2).unwrap();
         let mut out = [0.0; 2];
         a.received(1, 0, 1, &[1.0, 1.0], &mut out);
         assert_eq!(out, [1.0, 1.0]);
@@ -170,5 +471,131 @@ mod tests {
         assert_eq!(out, [1.0, 1.0]);
         a.received(0, 1, 3, &[1.0, 1.0], &mut out);
         assert_eq!(out, [1.0, 1.0]);
+    }
+
+    #[test]
+    fn ramp_grows_by_the_vector_each_step() {
+        let a = Attack::from_spec(&spec("ramp"), 3, 2).unwrap();
+        let log = log_for(6);
+        assert_eq!(get(&a, 0, 1, &log, &[]), [11.0, -1.0]);
+        assert_eq!(get(&a, 0, 2, &log, &[]), [21.0 + 3.0, -2.0 - 1.0]);
+        assert_eq!(get(&a, 0, 4, &log, &[]), [41.0 + 9.0, -4.0 - 3.0]);
+        assert_eq!(get(&a, 0, 5, &log, &[]), [51.0, -5.0]);
+    }
+
+    #[test]
+    fn two_faced_tells_even_and_odd_receivers_opposite_stories() {
+        let a = Attack::from_spec(&spec("two_faced"), 3, 2).unwrap();
+        let log = log_for(4);
+        assert_eq!(get(&a, 0, 3, &log, &[]), [34.0, -4.0]);
+        assert_eq!(get(&a, 2, 3, &log, &[]), [34.0, -4.0]);
+        let mut s = spec("two_faced");
+        s.agents = vec![0];
+        let a = Attack::from_spec(&s, 3, 2).unwrap();
+        let mut out = [0.0; 2];
+        a.received(0, 1, 3, &[0.0, 0.0], &mut out);
+        assert_eq!(out, [-3.0, 1.0]);
+        a.received(0, 2, 3, &[0.0, 0.0], &mut out);
+        assert_eq!(out, [3.0, -1.0]);
+    }
+
+    #[test]
+    fn noise_adds_the_injected_draw() {
+        let mut s = spec("noise");
+        s.vector = None;
+        s.scale = Some(0.5);
+        let a = Attack::from_spec(&s, 3, 2).unwrap();
+        let log = log_for(4);
+        assert_eq!(get(&a, 0, 3, &log, &[0.25, -0.5]), [31.25, -3.5]);
+        assert_eq!(get(&a, 0, 1, &log, &[0.25, -0.5]), [11.0, -1.0]);
+    }
+
+    #[test]
+    fn replay_loops_an_earlier_window_and_frozen_holds_the_pre_onset_value() {
+        let mut s = spec("replay");
+        s.vector = None;
+        s.window = Some([0, 1]);
+        s.end = None;
+        let a = Attack::from_spec(&s, 3, 2).unwrap();
+        let log = log_for(7);
+        // k = 2, 3, 4, 5 replay steps 0, 1, 0, 1 of agent 1.
+        assert_eq!(get(&a, 0, 2, &log, &[]), [1.0, 0.0]);
+        assert_eq!(get(&a, 0, 3, &log, &[]), [11.0, -1.0]);
+        assert_eq!(get(&a, 0, 4, &log, &[]), [1.0, 0.0]);
+        assert_eq!(get(&a, 0, 5, &log, &[]), [11.0, -1.0]);
+        let mut s = spec("frozen");
+        s.vector = None;
+        let a = Attack::from_spec(&s, 3, 2).unwrap();
+        assert_eq!(get(&a, 0, 3, &log, &[]), [11.0, -1.0]);
+        assert_eq!(get(&a, 0, 4, &log, &[]), [11.0, -1.0]);
+    }
+
+    #[test]
+    fn each_kind_requires_its_fields() {
+        let mut s = spec("noise");
+        s.vector = None;
+        assert_eq!(Attack::from_spec(&s, 3, 2).unwrap_err().key, "attack.scale");
+        let mut s = spec("replay");
+        s.vector = None;
+        assert_eq!(
+            Attack::from_spec(&s, 3, 2).unwrap_err().key,
+            "attack.window"
+        );
+        s.window = Some([1, 2]);
+        assert_eq!(
+            Attack::from_spec(&s, 3, 2).unwrap_err().key,
+            "attack.window"
+        );
+        let e = Attack::from_spec(&spec("zigzag"), 3, 2).unwrap_err();
+        assert!(
+            e.key == "attack.kind" && e.message.contains("two_faced"),
+            "{e}"
+        );
+        let mut s = spec("frozen");
+        s.vector = Some(vec![1.0, 1.0]);
+        assert_eq!(
+            Attack::from_spec(&s, 3, 2).unwrap_err().key,
+            "attack.vector"
+        );
+    }
+
+    #[test]
+    fn random_sets_are_f_total_or_f_local() {
+        let g = Graph::cycle(8).unwrap();
+        let mut s = spec("bias");
+        s.agents = vec![];
+        s.random = Some(crate::config::RandomAttackSpec {
+            model: "total".into(),
+            count: 3,
+        });
+        let a = Attack::from_spec(&s, 8, 2).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let t = a.for_trial(&g, &mut rng);
+        assert_eq!(t.agents().len(), 3);
+        s.random = Some(crate::config::RandomAttackSpec {
+            model: "local".into(),
+            count: 1,
+        });
+        let a = Attack::from_spec(&s, 8, 2).unwrap();
+        for _ in 0..20 {
+            let t = a.for_trial(&g, &mut rng);
+            assert!(!t.agents().is_empty());
+            for v in 0..8 {
+                let hit = g
+                    .neighbors(v)
+                    .iter()
+                    .filter(|&&u| t.is_active(u, 2))
+                    .count();
+                assert!(hit <= 1);
+            }
+        }
+        s.random = Some(crate::config::RandomAttackSpec {
+            model: "odd".into(),
+            count: 1,
+        });
+        assert_eq!(
+            Attack::from_spec(&s, 8, 2).unwrap_err().key,
+            "attack.random.model"
+        );
     }
 }

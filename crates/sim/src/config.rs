@@ -4,10 +4,15 @@
 //! `graph.kind: unknown variant "ring", expected one of complete, cycle, ...`.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
+use sosh_detect::{FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds};
 use sosh_graph::{Formation, Graph};
-use sosh_mitigate::{Huber, Mitigation, NoMitigation, SoshOracle, Wmsr, WmsrVariant};
+use sosh_mitigate::{
+    DetectionSetup, Hallucination, Huber, Mitigation, NoMitigation, SoshOracle, SoshPipeline, Wmsr,
+    WmsrVariant,
+};
 
 use crate::attack::Attack;
 use crate::metrics::MetricSpec;
@@ -61,6 +66,12 @@ pub struct ExperimentConfig {
     /// Metric definitions.
     #[serde(default)]
     pub metrics: MetricsSpec,
+    /// Process and broadcast noise; absent means noise-free.
+    #[serde(default, skip_serializing_if = "NoiseSpec::is_none")]
+    pub noise: NoiseSpec,
+    /// Residual detection settings, required by `kind = "sosh"` methods.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection: Option<DetectionSpec>,
     /// Methods compared, in table order.
     pub method: Vec<MethodSpec>,
 }
@@ -253,22 +264,233 @@ pub struct InitialSpec {
 }
 
 /// Attack as written in TOML. Which fields are required depends on `kind`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttackSpec {
-    /// Attacked (spoofed) agents.
+    /// Attacked (spoofed) agents; empty when `random` draws them per trial.
+    #[serde(default)]
     pub agents: Vec<usize>,
-    /// Attack kind; one of `bias`.
+    /// Attacked set drawn per trial from the trial stream instead of `agents`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomAttackSpec>,
+    /// Attack kind; one of `bias`, `ramp`, `noise`, `replay`, `frozen`, `two_faced`.
     pub kind: String,
-    /// Bias vector added to the broadcast (`bias`).
+    /// Bias vector (`bias`, `two_faced`) or increment per step (`ramp`).
     #[serde(default)]
     pub vector: Option<Vec<f64>>,
+    /// Standard deviation of the injected noise (`noise`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Replayed window `[from, to]` of the agent's own honest broadcasts (`replay`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<[usize; 2]>,
     /// First attacked step.
     #[serde(default)]
     pub start: usize,
     /// Last attacked step (inclusive); absent means to the end.
     #[serde(default)]
     pub end: Option<usize>,
+}
+
+/// A random attacked set: `model = "total"` (`count` agents) or `"local"` (at most `count`
+/// attacked neighbours per agent).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomAttackSpec {
+    /// `total` or `local`.
+    pub model: String,
+    /// `F`.
+    pub count: usize,
+}
+
+/// One noise term: `kind = "none" | "gaussian" | "uniform"`, `scale` = standard deviation.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseTermSpec {
+    /// `none`, `gaussian` or `uniform`.
+    pub kind: String,
+    /// Standard deviation per coordinate.
+    pub scale: f64,
+}
+
+impl Default for NoiseTermSpec {
+    fn default() -> Self {
+        Self {
+            kind: "none".into(),
+            scale: 0.0,
+        }
+    }
+}
+
+impl NoiseTermSpec {
+    fn build(&self, key: &str) -> Result<Noise, ConfigError> {
+        let r = match self.kind.as_str() {
+            "none" => Ok(Noise::None),
+            "gaussian" => Noise::gaussian(self.scale),
+            "uniform" => Noise::uniform(self.scale),
+            other => {
+                return Err(ConfigError::new(
+                    format!("{key}.kind"),
+                    format!("unknown value \"{other}\", expected one of none, gaussian, uniform"),
+                ));
+            }
+        };
+        r.map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+    }
+}
+
+/// `[noise]`: process noise `w_i[k]` added to every update and broadcast noise `v_i[k]` added
+/// to every broadcast (one value per sender and step, heard by all its neighbours).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseSpec {
+    /// `x_i[k+1] = x_i[k] − Δt u_i[k] + w_i[k]`.
+    pub process: NoiseTermSpec,
+    /// `y_i[k] = x_i[k] + v_i[k]` (before any attack).
+    pub broadcast: NoiseTermSpec,
+}
+
+impl NoiseSpec {
+    fn is_none(&self) -> bool {
+        *self == NoiseSpec::default()
+    }
+}
+
+/// Validated noise models.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NoiseModels {
+    /// Process noise.
+    pub process: Noise,
+    /// Broadcast noise.
+    pub broadcast: Noise,
+}
+
+/// `[detection]`: residual predictor, thresholds and response policy of the SOSH pipeline.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectionSpec {
+    /// `nominal`, `taylor1` or `taylor2`.
+    #[serde(default = "nominal")]
+    pub predictor: String,
+    /// Least-squares window of a Taylor predictor (default order + 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<usize>,
+    /// `κ` in `δ = r̄ + κσ`.
+    #[serde(default = "three")]
+    pub kappa: f64,
+    /// `"inline"` (calibrate while validating) or the path of a thresholds file written by
+    /// `cargo xtask calibrate`.
+    #[serde(default = "inline")]
+    pub thresholds: String,
+    /// Attack-free trials of inline calibration.
+    #[serde(default = "two_hundred")]
+    pub calibration_trials: usize,
+    /// First tested step (default: the predictor's history length).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_up: Option<usize>,
+    /// Reconnect after this many agreeing steps; absent latches.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reconnect: Option<usize>,
+    /// `link` (r_ij > δ_ij flags j) or `agent` (r_i > δ_i flags the most outlying j).
+    #[serde(default = "link")]
+    pub flag_rule: String,
+    /// Lower bound of every threshold.
+    #[serde(default = "tiny")]
+    pub floor: f64,
+    /// κ values of the ROC sweep written by `cargo xtask run`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kappa_sweep: Vec<f64>,
+    /// Extra attack scenarios evaluated by `cargo xtask run` (besides the main `[attack]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scenario: Vec<ScenarioSpec>,
+}
+
+fn nominal() -> String {
+    "nominal".into()
+}
+fn three() -> f64 {
+    3.0
+}
+fn inline() -> String {
+    "inline".into()
+}
+fn two_hundred() -> usize {
+    200
+}
+fn link() -> String {
+    "link".into()
+}
+fn tiny() -> f64 {
+    1e-9
+}
+
+/// A labelled attack scenario; no `attack` means attack-free.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSpec {
+    /// Label used in tables and file names.
+    pub label: String,
+    /// The attack.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attack: Option<AttackSpec>,
+}
+
+impl DetectionSpec {
+    /// The predictor (`detection.predictor`, `detection.window`).
+    pub fn predictor(&self) -> Result<Predictor, ConfigError> {
+        let taylor = |order: usize| {
+            TaylorFit::new(order, self.window.unwrap_or(order + 1))
+                .map(Predictor::Taylor)
+                .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))
+        };
+        match self.predictor.as_str() {
+            "nominal" => {
+                if self.window.is_some() {
+                    return Err(ConfigError::new(
+                        "detection.window",
+                        "only used by the taylor1 and taylor2 predictors",
+                    ));
+                }
+                Ok(Predictor::Nominal)
+            }
+            "taylor1" => taylor(1),
+            "taylor2" => taylor(2),
+            other => Err(ConfigError::new(
+                "detection.predictor",
+                format!("unknown value \"{other}\", expected one of nominal, taylor1, taylor2"),
+            )),
+        }
+    }
+
+    /// Warm-up actually used: the configured one, at least the predictor's history length.
+    pub fn warm_up_for(&self, predictor: &Predictor) -> usize {
+        self.warm_up
+            .unwrap_or(predictor.min_history())
+            .max(predictor.min_history())
+    }
+
+    fn flag_rule(&self) -> Result<FlagRule, ConfigError> {
+        match self.flag_rule.as_str() {
+            "link" => Ok(FlagRule::Link),
+            "agent" => Ok(FlagRule::Agent),
+            other => Err(ConfigError::new(
+                "detection.flag_rule",
+                format!("unknown value \"{other}\", expected one of link, agent"),
+            )),
+        }
+    }
+}
+
+/// Where an experiment's thresholds came from and their in-sample false-alarm rates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectionInfo {
+    /// The shared detection settings (with thresholds).
+    pub setup: Arc<DetectionSetup>,
+    /// `inline` or the thresholds file path.
+    pub source: String,
+    /// In-sample false-alarm rates of the calibration at the experiment's κ, when known
+    /// (always for inline calibration; for a file written at the same κ).
+    pub in_sample: Option<FalseAlarmRates>,
 }
 
 /// Metric definitions (paper, Simulation Setup: Trials & Metrics).
@@ -325,6 +547,24 @@ pub enum MethodSpec {
         /// Threshold c.
         c: f64,
     },
+    /// The full SOSH pipeline (needs `[detection]`): detect → disconnect → hallucinate →
+    /// control.
+    Sosh {
+        /// `taylor2`, `taylor1`, `nominal` or `oracle`.
+        hallucination: String,
+        /// Least-squares window of a Taylor hallucination (default order + 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        window: Option<usize>,
+        /// Gain γ of the oracle hallucination.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gamma: Option<f64>,
+        /// Bound M of the oracle hallucination.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        m: Option<f64>,
+        /// Name in tables (default `sosh_<hallucination>`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        name: Option<String>,
+    },
 }
 
 fn standard() -> String {
@@ -332,12 +572,90 @@ fn standard() -> String {
 }
 
 impl MethodSpec {
-    /// Builds the method; `key` is the config path used in errors.
+    /// Builds the method; `key` is the config path used in errors. `kind = "sosh"` needs
+    /// detection settings, see [`MethodSpec::build_with`].
     pub fn build(&self, key: &str) -> Result<Box<dyn Mitigation>, ConfigError> {
+        self.build_with(key, None)
+    }
+
+    /// Builds the method with the experiment's detection settings (if any).
+    pub fn build_with(
+        &self,
+        key: &str,
+        detection: Option<&Arc<DetectionSetup>>,
+    ) -> Result<Box<dyn Mitigation>, ConfigError> {
         let err = |e: sosh_mitigate::MitigationError| {
             ConfigError::new(format!("{key}.{}", e.name), e.reason)
         };
         Ok(match self {
+            MethodSpec::Sosh {
+                hallucination,
+                window,
+                gamma,
+                m,
+                name,
+            } => {
+                let det = detection.ok_or_else(|| {
+                    ConfigError::new(
+                        format!("{key}.kind"),
+                        "\"sosh\" needs a [detection] section",
+                    )
+                })?;
+                let taylor = |order: usize| {
+                    TaylorFit::new(order, window.unwrap_or(order + 1))
+                        .map(Hallucination::Taylor)
+                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+                };
+                let only = |field: &str, present: bool, what: &str| {
+                    if present {
+                        Err(ConfigError::new(
+                            format!("{key}.{field}"),
+                            format!("only used by hallucination = \"{what}\""),
+                        ))
+                    } else {
+                        Ok(())
+                    }
+                };
+                let h = match hallucination.as_str() {
+                    "taylor2" | "taylor1" => {
+                        only("gamma", gamma.is_some(), "oracle")?;
+                        only("m", m.is_some(), "oracle")?;
+                        taylor(if hallucination == "taylor2" { 2 } else { 1 })?
+                    }
+                    "nominal" | "oracle" => {
+                        only("window", window.is_some(), "taylor1\" or \"taylor2")?;
+                        if hallucination == "nominal" {
+                            only("gamma", gamma.is_some(), "oracle")?;
+                            only("m", m.is_some(), "oracle")?;
+                            Hallucination::Nominal
+                        } else {
+                            Hallucination::Oracle {
+                                gamma: gamma.ok_or_else(|| {
+                                    ConfigError::new(
+                                        format!("{key}.gamma"),
+                                        "required for hallucination = \"oracle\"",
+                                    )
+                                })?,
+                                m: m.ok_or_else(|| {
+                                    ConfigError::new(
+                                        format!("{key}.m"),
+                                        "required for hallucination = \"oracle\"",
+                                    )
+                                })?,
+                            }
+                        }
+                    }
+                    other => {
+                        return Err(ConfigError::new(
+                            format!("{key}.hallucination"),
+                            format!(
+                                "unknown value \"{other}\", expected one of taylor2, taylor1, nominal, oracle"
+                            ),
+                        ));
+                    }
+                };
+                Box::new(SoshPipeline::new(det.clone(), h, name.clone()).map_err(err)?)
+            }
             MethodSpec::None => Box::new(NoMitigation),
             MethodSpec::SoshOracle { gamma, m } => {
                 Box::new(SoshOracle::new(*gamma, *m).map_err(err)?)
@@ -377,6 +695,10 @@ pub struct Experiment {
     pub metrics: MetricSpec,
     /// Methods in table order.
     pub methods: Vec<Box<dyn Mitigation>>,
+    /// Process and broadcast noise.
+    pub noise: NoiseModels,
+    /// Detection settings and calibration, when the config has `[detection]`.
+    pub detection: Option<DetectionInfo>,
 }
 
 impl std::fmt::Debug for Experiment {
@@ -422,8 +744,18 @@ impl ExperimentConfig {
         Self::from_toml_str(&text)
     }
 
-    /// Checks every value and builds the [`Experiment`].
+    /// Checks every value and builds the [`Experiment`]. With `[detection]` and
+    /// `thresholds = "inline"` this runs the attack-free calibration.
     pub fn validate(self) -> Result<Experiment, ConfigError> {
+        self.validate_with_thresholds(None)
+    }
+
+    /// As [`ExperimentConfig::validate`], but with given thresholds instead of those named by
+    /// `detection.thresholds` (e.g. to run variants of a config on one calibration).
+    pub fn validate_with_thresholds(
+        self,
+        thresholds: Option<Thresholds>,
+    ) -> Result<Experiment, ConfigError> {
         if self.trials == 0 {
             return Err(ConfigError::new("trials", "must be >= 1, got 0"));
         }
@@ -453,17 +785,36 @@ impl ExperimentConfig {
             Some(spec) => Attack::from_spec(spec, graph.n_nodes(), formation.dim())?,
         };
         let metrics = MetricSpec::from_spec(&self.metrics, self.steps, self.dt)?;
+        let noise = NoiseModels {
+            process: self.noise.process.build("noise.process")?,
+            broadcast: self.noise.broadcast.build("noise.broadcast")?,
+        };
         if self.method.is_empty() {
             return Err(ConfigError::new(
                 "method",
-                "at least one [[method]] is required (kinds: none, sosh_oracle, wmsr, huber)",
+                "at least one [[method]] is required (kinds: none, sosh_oracle, wmsr, huber, sosh)",
             ));
         }
-        let methods = self
+        let mut exp = Experiment {
+            config: self,
+            graph,
+            formation,
+            attack,
+            metrics,
+            methods: Vec::new(),
+            noise,
+            detection: None,
+        };
+        if let Some(spec) = exp.config.detection.clone() {
+            exp.detection = Some(crate::calibrate::detection_info(&exp, &spec, thresholds)?);
+        }
+        let setup = exp.detection.as_ref().map(|d| &d.setup);
+        let methods = exp
+            .config
             .method
             .iter()
             .enumerate()
-            .map(|(i, m)| m.build(&format!("method[{i}]")))
+            .map(|(i, m)| m.build_with(&format!("method[{i}]"), setup))
             .collect::<Result<Vec<_>, _>>()?;
         let mut names: Vec<String> = methods.iter().map(|m| m.name()).collect();
         names.sort();
@@ -473,14 +824,8 @@ impl ExperimentConfig {
                 format!("method \"{}\" is listed twice", w[0]),
             ));
         }
-        Ok(Experiment {
-            config: self,
-            graph,
-            formation,
-            attack,
-            metrics,
-            methods,
-        })
+        exp.methods = methods;
+        Ok(exp)
     }
 }
 
@@ -499,6 +844,29 @@ impl Experiment {
 /// serde's messages quote with backticks; configs are TOML, so use plain quotes.
 fn tidy_serde_message(m: &str) -> String {
     m.replace('`', "\"").replace('\n', " ")
+}
+
+impl DetectionSpec {
+    /// Builds the shared detection settings around given thresholds.
+    pub fn setup(
+        &self,
+        thresholds: Option<Arc<Thresholds>>,
+    ) -> Result<DetectionSetup, ConfigError> {
+        let predictor = self.predictor()?;
+        let setup = DetectionSetup {
+            warm_up: self.warm_up_for(&predictor),
+            predictor,
+            thresholds,
+            kappa: self.kappa,
+            floor: self.floor,
+            rule: self.flag_rule()?,
+            reconnect: self.reconnect,
+        };
+        setup
+            .validate()
+            .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))?;
+        Ok(setup)
+    }
 }
 
 #[cfg(test)]
@@ -585,6 +953,74 @@ f = 1
         let e = err_of(&PAPER.replace("f = 1", "f = 1\nvariant = \"odd\""));
         assert_eq!(e.key, "method[1].variant");
         assert!(e.message.contains("trimmed"));
+    }
+
+    #[test]
+    fn detection_keys_are_validated_with_their_allowed_values() {
+        let sosh = "[[method]]\nkind = \"sosh\"\nhallucination = \"taylor2\"\n";
+        let with = |extra: &str, method: &str| {
+            PAPER.replace(
+                "[[method]]\nkind = \"none\"",
+                &format!("{extra}\n{method}\n[[method]]\nkind = \"none\""),
+            )
+        };
+        let e = err_of(&with("", sosh));
+        assert_eq!(e.key, "method[0].kind");
+        assert!(e.message.contains("[detection]"), "{e}");
+        let det = "[detection]\ncalibration_trials = 2\nwarm_up = 2";
+        let e = err_of(&with(det, &sosh.replace("taylor2", "taylor3")));
+        assert_eq!(e.key, "method[0].hallucination");
+        assert!(
+            e.message.contains("nominal") && e.message.contains("oracle"),
+            "{e}"
+        );
+        let e = err_of(&with(
+            &det.replace("[detection]", "[detection]\npredictor = \"magic\""),
+            sosh,
+        ));
+        assert_eq!(e.key, "detection.predictor");
+        let e = err_of(&with(
+            &det.replace("[detection]", "[detection]\nflag_rule = \"any\""),
+            sosh,
+        ));
+        assert_eq!(e.key, "detection.flag_rule");
+        let e = err_of(&with(
+            det,
+            "[[method]]\nkind = \"sosh\"\nhallucination = \"oracle\"\ngamma = 0.3",
+        ));
+        assert_eq!(e.key, "method[0].m");
+        let e = err_of(&with(
+            "[noise]\nbroadcast = { kind = \"cauchy\", scale = 1.0 }",
+            "",
+        ));
+        assert_eq!(e.key, "noise.broadcast.kind");
+        assert!(e.message.contains("uniform"), "{e}");
+        let e = err_of(&with(
+            "[noise]\nprocess = { kind = \"gaussian\", scale = -1.0 }",
+            "",
+        ));
+        assert_eq!(e.key, "noise.process.scale");
+        let e = err_of(&PAPER.replace("kind = \"bias\"", "kind = \"ramp\"\nscale = 1.0"));
+        assert_eq!(e.key, "attack.scale");
+        // Valid: two SOSH methods with distinct names, inline calibration.
+        let ok = with(
+            det,
+            &format!("{sosh}[[method]]\nkind = \"sosh\"\nhallucination = \"taylor1\""),
+        );
+        let exp = ExperimentConfig::from_toml_str(&ok)
+            .unwrap()
+            .validate()
+            .unwrap();
+        let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
+        assert_eq!(
+            names,
+            ["sosh_taylor2", "sosh_taylor1", "none", "wmsr_standard"]
+        );
+        let e = err_of(&with(det, &format!("{sosh}{sosh}")));
+        assert!(
+            e.message.contains("sosh_taylor2") && e.message.contains("twice"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -4,6 +4,9 @@
 //!   and builds an [`Experiment`] (graph, formation, attack, metric spec, methods).
 //! - [`run_trial`] simulates one method on one trial; [`run_all`] runs every method on every
 //!   trial in parallel, bit-identically for any thread count.
+//! - Noise (`[noise]`), attack kinds (`[attack]`) and residual detection (`[detection]`, with
+//!   [`calibrate`] for `δ = r̄ + κσ` and [`ThresholdsFile`]) extend the paper's setup; the
+//!   SOSH pipeline is `kind = "sosh"` and reports flags in [`TrialOutcome`].
 //! - [`formation_error`] is the paper's `V[k]`; [`MetricSpec`] reads `V_100`, `V_∞`,
 //!   `AUC_0–100` and `T_1%` off a curve; [`summarize`] gives the trial-mean metrics (the
 //!   paper's Table I), per-trial spreads and bootstrap intervals.
@@ -44,14 +47,20 @@
 //! ```
 
 pub mod attack;
+pub mod calibrate;
 pub mod config;
 pub mod metrics;
+pub mod noise;
 pub mod runner;
 pub mod stats;
 pub mod summary;
 
 pub use attack::{Attack, AttackKind};
+pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
 pub use config::{ConfigError, Experiment, ExperimentConfig};
 pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
-pub use runner::{TrialOutcome, run_all, run_trial, simulate, trial_rng};
+pub use runner::{
+    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, run_all, run_trial, simulate,
+    simulate_with, trial_rng, trial_setup,
+};
 pub use summary::{MethodSummary, summarize};

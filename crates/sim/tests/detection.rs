@@ -2,7 +2,9 @@
 //! pipeline holding the formation, translation equivariance and determinism.
 
 use sosh_sim::config::FormationSpec;
-use sosh_sim::{Experiment, ExperimentConfig, ThresholdsFile, run_all, simulate, summarize, trial_setup};
+use sosh_sim::{
+    Experiment, ExperimentConfig, ThresholdsFile, run_all, simulate, summarize, trial_setup,
+};
 
 /// configs/detect.toml's scenario (pentagon, noise, bias [3, 3] on agent 2) at test size.
 fn config(attack: &str, trials: usize, methods: &str) -> ExperimentConfig {
@@ -85,7 +87,13 @@ const NOMINAL: &str = "[[method]]\nkind = \"sosh\"\nhallucination = \"nominal\"\
 #[test]
 fn attack_free_false_alarm_rate_matches_the_calibration() {
     let exp = config("", 20, NOMINAL).validate().unwrap();
-    let expected = exp.detection.as_ref().unwrap().in_sample.unwrap().per_link_step;
+    let expected = exp
+        .detection
+        .as_ref()
+        .unwrap()
+        .in_sample
+        .unwrap()
+        .per_link_step;
     // Rayleigh-like residuals: P(r > r̄ + 3σ) is about half a percent.
     assert!(expected > 0.002 && expected < 0.01, "{expected}");
     let out = run_all(&exp, &|| {});
@@ -93,8 +101,14 @@ fn attack_free_false_alarm_rate_matches_the_calibration() {
     let alarms: u64 = out.iter().map(|o| o.alarms.false_alarms).sum();
     let rate = alarms as f64 / tests as f64;
     assert!(tests > 70_000, "{tests}");
-    assert!((rate - expected).abs() < 0.3 * expected, "rate {rate} vs calibration {expected}");
-    assert!(out.iter().all(|o| o.detections.is_empty() && o.attackers.is_empty()));
+    assert!(
+        (rate - expected).abs() < 0.3 * expected,
+        "rate {rate} vs calibration {expected}"
+    );
+    assert!(
+        out.iter()
+            .all(|o| o.detections.is_empty() && o.attackers.is_empty())
+    );
 }
 
 /// The residual at the onset step already contains the bias, so every normal neighbour flags
@@ -129,7 +143,12 @@ fn sosh_taylor2_holds_the_formation_without_oracle() {
     assert!(v("sosh_taylor2") < 0.1 * v("none"), "{}", v("sosh_taylor2"));
     assert!(v("sosh_nominal") < 1e-3, "{}", v("sosh_nominal"));
     assert!(!s.iter().find(|m| m.name == "sosh_taylor2").unwrap().oracle);
-    assert!(s.iter().find(|m| m.name == "sosh_detect_oracle").unwrap().oracle);
+    assert!(
+        s.iter()
+            .find(|m| m.name == "sosh_detect_oracle")
+            .unwrap()
+            .oracle
+    );
 }
 
 /// Shifting the initial states and the formation by a constant vector changes no curve of a
@@ -139,8 +158,19 @@ fn sosh_taylor2_holds_the_formation_without_oracle() {
 fn non_oracle_methods_are_translation_equivariant() {
     let base = config(BIAS50, 3, ALL_METHODS);
     let exp = base.clone().validate().unwrap();
-    let th = exp.detection.as_ref().unwrap().setup.thresholds.as_deref().unwrap().clone();
-    let exp = base.clone().validate_with_thresholds(Some(th.clone())).unwrap();
+    let th = exp
+        .detection
+        .as_ref()
+        .unwrap()
+        .setup
+        .thresholds
+        .as_deref()
+        .unwrap()
+        .clone();
+    let exp = base
+        .clone()
+        .validate_with_thresholds(Some(th.clone()))
+        .unwrap();
     let c = [7.0, -3.0];
     let mut shifted = base;
     let moved = exp.formation.translated(&c);
@@ -173,12 +203,19 @@ fn non_oracle_methods_are_translation_equivariant() {
             format!("{}: diverges", method.name())
         });
         if method.is_oracle() {
-            assert!(worst > 1e-3, "{} is not expected to be equivariant", method.name());
+            assert!(
+                worst > 1e-3,
+                "{} is not expected to be equivariant",
+                method.name()
+            );
         } else {
             assert!(worst < 1e-9, "{}: {worst}", method.name());
         }
     }
-    println!("max relative change of V[k] under a shift by {c:?}: {}", report.join(", "));
+    println!(
+        "max relative change of V[k] under a shift by {c:?}: {}",
+        report.join(", ")
+    );
 }
 
 /// With noise, random attacker sets and every method, results are bit-identical for any
@@ -199,11 +236,18 @@ fn noisy_runs_are_bit_identical_across_thread_counts() {
     let bits = |c: &[f64]| c.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
     for (a, b) in one.iter().zip(&three) {
         assert_eq!(bits(&a.curve), bits(&b.curve));
-        assert_eq!((&a.flags, &a.detections, a.alarms), (&b.flags, &b.detections, b.alarms));
+        assert_eq!(
+            (&a.flags, &a.detections, a.alarms),
+            (&b.flags, &b.detections, b.alarms)
+        );
     }
     // Common random numbers: every method of a trial faces the same attacker.
     for t in 0..6 {
-        let sets: Vec<_> = one.iter().filter(|o| o.trial == t).map(|o| o.attackers.clone()).collect();
+        let sets: Vec<_> = one
+            .iter()
+            .filter(|o| o.trial == t)
+            .map(|o| o.attackers.clone())
+            .collect();
         assert!(sets.iter().all(|s| s == &sets[0] && s.len() == 1));
     }
     let alone = sosh_sim::run_trial(&exp, 7, 4);
@@ -248,7 +292,11 @@ fn paper_config_is_untouched_by_detection() {
         "/../../configs/paper.toml"
     )))
     .unwrap();
-    assert!(exp.detection.is_none() && !exp.noise.process.is_active() && !exp.noise.broadcast.is_active());
+    assert!(
+        exp.detection.is_none()
+            && !exp.noise.process.is_active()
+            && !exp.noise.broadcast.is_active()
+    );
     let o = sosh_sim::run_trial(&exp, 0, 0);
     assert!(o.flags.is_empty() && o.detections.is_empty() && o.attackers == vec![2]);
 }

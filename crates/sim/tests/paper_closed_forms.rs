@@ -109,7 +109,8 @@ fn unstable_step_size_is_reported_as_diverged() {
     .unwrap()
     .replace("dt = 0.05", "dt = 0.5")
     .replace("trials = 30", "trials = 3");
-    let exp = ExperimentConfig::from_toml_str(&text)
+    let head = text.split("[[method]]").next().unwrap();
+    let exp = ExperimentConfig::from_toml_str(&format!("{head}[[method]]\nkind = \"none\"\n"))
         .unwrap()
         .validate()
         .unwrap();
