@@ -581,72 +581,66 @@ const Y_CLIP: f64 = 1.5;
 
 /// One chart per case: ρ(Γ − γP) and the simulated decay against γ for each Δt, at the first
 /// M of the sweep, with γ_cert and γ* marked.
+/// One plot per (case, Δt): ρ(Γ − γP) and the simulated rate against γ, with γ_cert and γ*
+/// marked. Separate files keep each figure to two curves and two markers.
 fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
     let first_m = match rows.first() {
         Some(r) => r.m,
         None => return Ok(()),
     };
-    let mut cases: Vec<&str> = Vec::new();
-    for r in rows {
-        if !cases.contains(&r.case.as_str()) {
-            cases.push(&r.case);
+    let mut keys: Vec<(&str, f64)> = Vec::new();
+    for r in rows.iter().filter(|r| r.m == first_m) {
+        if !keys.iter().any(|(c, dt)| *c == r.case && *dt == r.dt) {
+            keys.push((&r.case, r.dt));
         }
     }
-    for case in cases {
-        let mut groups: Vec<(f64, Vec<&Row>)> = Vec::new();
-        for r in rows.iter().filter(|r| r.case == case && r.m == first_m) {
-            match groups.iter_mut().find(|(dt, _)| *dt == r.dt) {
-                Some((_, g)) => g.push(r),
-                None => groups.push((r.dt, vec![r])),
-            }
+    for (case, dt) in keys {
+        let mut g: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.case == case && r.dt == dt && r.m == first_m)
+            .collect();
+        if g.len() < 2 {
+            continue;
         }
-        let mut series = Vec::new();
-        let mut markers = Vec::new();
-        for (dt, g) in &groups {
-            if g.len() < 2 {
-                continue;
-            }
-            let mut g = g.clone();
-            g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
-            series.push(Series {
-                label: format!("rho(Gamma - gamma P), dt={dt:.4}"),
+        g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
+        let series = vec![
+            Series {
+                label: "ρ(Γ − γP), linearised".into(),
                 points: g
                     .iter()
                     .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
                     .collect(),
-            });
-            series.push(Series {
-                label: format!("sim decay rate, dt={dt:.4}"),
+            },
+            Series {
+                label: "simulated rate of ‖z‖".into(),
                 points: g
                     .iter()
                     .filter(|r| r.decay_rate_sim.is_finite())
                     .map(|r| (r.gamma, r.decay_rate_sim.min(Y_CLIP)))
                     .collect(),
+            },
+        ];
+        let r0 = g[0];
+        let mut markers = Vec::new();
+        let gc = r0.certs["disagreement"].0;
+        if gc.is_finite() {
+            markers.push(Marker {
+                x: gc,
+                label: format!("γ_cert = {gc:.3}"),
             });
-            let r0 = g[0];
-            let gc = r0.certs["disagreement"].0;
-            if gc.is_finite() {
-                markers.push(Marker {
-                    x: gc,
-                    label: format!("cert {dt:.3}"),
-                });
-            }
-            if r0.gamma_star.is_finite() {
-                markers.push(Marker {
-                    x: r0.gamma_star,
-                    label: format!("star {dt:.3}"),
-                });
-            }
         }
-        if series.is_empty() {
-            continue;
+        if r0.gamma_star.is_finite() {
+            markers.push(Marker {
+                x: r0.gamma_star,
+                label: format!("γ* = {:.3}", r0.gamma_star),
+            });
         }
-        let stem = staging.path(&sanitize(case));
+        let stem = staging.path(&sanitize(&format!("{case}_dt{dt:.4}")));
         line_chart(
             &stem,
-            &format!("{case}: rho(Gamma - gamma P) and simulated rate, M = {first_m}"),
-            "gamma",
-            &format!("per-step factor of ||z|| (clipped at {Y_CLIP})"),
+            &format!("{case}, Δt = {dt:.4}, M = {first_m}"),
+            "γ",
+            &format!("per-step factor (clipped at {Y_CLIP})"),
             &series,
             false,
             &markers,

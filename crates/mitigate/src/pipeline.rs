@@ -41,7 +41,17 @@ pub enum Hallucination {
     /// order 1: its "first-order" alternative) of the polynomial fitted to `j`'s last `W`
     /// held values, evaluated `k − k_last` steps ahead; with fewer than `W` values held at
     /// the flag, the newest value is held.
-    Taylor(TaylorFit),
+    ///
+    /// With a `horizon` H the polynomial is followed for at most H steps past the last trusted
+    /// value and then held: a fit over W noisy samples says nothing about motion far beyond
+    /// them, and an order-2 polynomial drifts quadratically in time. Without one (the literal
+    /// reading) it is extrapolated for as long as `j` stays disconnected.
+    Taylor {
+        /// The polynomial fit.
+        fit: TaylorFit,
+        /// Steps the polynomial is followed before its value is held.
+        horizon: Option<usize>,
+    },
     /// Rollout of `j`'s nominal update from the values `i` holds (see
     /// [`sosh_detect::nominal_predict`]).
     Nominal,
@@ -59,7 +69,11 @@ impl Hallucination {
     /// Name used in configs and tables: `taylor2`, `taylor1`, `nominal`, `oracle`.
     pub fn name(&self) -> String {
         match self {
-            Hallucination::Taylor(t) => format!("taylor{}", t.order()),
+            Hallucination::Taylor { fit, horizon: None } => format!("taylor{}", fit.order()),
+            Hallucination::Taylor {
+                fit,
+                horizon: Some(h),
+            } => format!("taylor{}_h{h}", fit.order()),
             Hallucination::Nominal => "nominal".into(),
             Hallucination::Oracle { .. } => "oracle".into(),
         }
@@ -250,7 +264,7 @@ impl PipelineCore {
             .predictor
             .min_history()
             .max(match &hallucination {
-                Hallucination::Taylor(t) => t.window(),
+                Hallucination::Taylor { fit, .. } => fit.window(),
                 _ => 1,
             })
             .max(1);
@@ -336,7 +350,7 @@ impl PipelineCore {
                     st.flagged = true;
                     self.agree[s] = 0;
                     self.fit[s] = match &self.hallucination {
-                        Hallucination::Taylor(t) => {
+                        Hallucination::Taylor { fit: t, .. } => {
                             // Until `W` values are held the fit is not made and the newest
                             // value is held instead: fits of a few early, transient samples
                             // extrapolate badly and turn false alarms into cascades.
@@ -369,9 +383,10 @@ impl PipelineCore {
                 b.copy_from_slice(view.received_from(s));
             } else {
                 match &self.hallucination {
-                    Hallucination::Taylor(_) => {
+                    Hallucination::Taylor { horizon, .. } => {
                         let (coef, at) = self.fit[s].as_ref().expect("fitted when flagged");
-                        TaylorFit::evaluate(coef, (k - at) as f64, &mut b);
+                        let ahead = horizon.map_or(k - at, |h| (k - at).min(h));
+                        TaylorFit::evaluate(coef, ahead as f64, &mut b);
                     }
                     Hallucination::Nominal => self.nominal(s, self.beliefs[s].back(0), &mut b),
                     Hallucination::Oracle { gamma, m } => {
@@ -514,7 +529,10 @@ mod tests {
         let g = Graph::path(2).unwrap();
         let p = SoshPipeline::new(
             setup(&g, Predictor::Taylor(TaylorFit::new(2, 3).unwrap()), None),
-            Hallucination::Taylor(TaylorFit::new(2, 3).unwrap()),
+            Hallucination::Taylor {
+                fit: TaylorFit::new(2, 3).unwrap(),
+                horizon: None,
+            },
             None,
         )
         .unwrap();
@@ -537,11 +555,41 @@ mod tests {
     }
 
     #[test]
+    fn taylor2_with_horizon_follows_the_parabola_then_holds() {
+        let g = Graph::path(2).unwrap();
+        let p = SoshPipeline::new(
+            setup(&g, Predictor::Taylor(TaylorFit::new(2, 3).unwrap()), None),
+            Hallucination::Taylor {
+                fit: TaylorFit::new(2, 3).unwrap(),
+                horizon: Some(2),
+            },
+            None,
+        )
+        .unwrap();
+        assert_eq!(p.name(), "sosh_taylor2_h2");
+        let ys: Vec<f64> = (0..10)
+            .map(|k| {
+                let t = k as f64;
+                t * t + if k >= 5 { 10.0 } else { 0.0 }
+            })
+            .collect();
+        let (us, _) = drive(&p, &[0.0; 10], &ys);
+        // Last trusted value at k = 4; the parabola is followed to k = 6 and then held at 36.
+        for k in 0..10 {
+            let t = (k.min(6)) as f64;
+            assert!((us[k] + t * t).abs() < 1e-9, "k = {k}: {}", us[k]);
+        }
+    }
+
+    #[test]
     fn taylor1_hallucination_is_a_line_and_latches() {
         let g = Graph::path(2).unwrap();
         let p = SoshPipeline::new(
             setup(&g, Predictor::Taylor(TaylorFit::new(1, 2).unwrap()), None),
-            Hallucination::Taylor(TaylorFit::new(1, 2).unwrap()),
+            Hallucination::Taylor {
+                fit: TaylorFit::new(1, 2).unwrap(),
+                horizon: None,
+            },
             None,
         )
         .unwrap();
@@ -565,7 +613,10 @@ mod tests {
                 Predictor::Taylor(TaylorFit::new(1, 2).unwrap()),
                 Some(2),
             ),
-            Hallucination::Taylor(TaylorFit::new(1, 2).unwrap()),
+            Hallucination::Taylor {
+                fit: TaylorFit::new(1, 2).unwrap(),
+                horizon: None,
+            },
             None,
         )
         .unwrap();

@@ -555,6 +555,9 @@ pub enum MethodSpec {
         /// Least-squares window of a Taylor hallucination (default order + 1).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         window: Option<usize>,
+        /// Steps a Taylor hallucination is extrapolated before it is held (default: no limit).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        horizon: Option<usize>,
         /// Gain γ of the oracle hallucination.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         gamma: Option<f64>,
@@ -591,6 +594,7 @@ impl MethodSpec {
             MethodSpec::Sosh {
                 hallucination,
                 window,
+                horizon,
                 gamma,
                 m,
                 name,
@@ -603,7 +607,10 @@ impl MethodSpec {
                 })?;
                 let taylor = |order: usize| {
                     TaylorFit::new(order, window.unwrap_or(order + 1))
-                        .map(Hallucination::Taylor)
+                        .map(|fit| Hallucination::Taylor {
+                            fit,
+                            horizon: *horizon,
+                        })
                         .map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
                 };
                 let only = |field: &str, present: bool, what: &str| {
@@ -624,6 +631,7 @@ impl MethodSpec {
                     }
                     "nominal" | "oracle" => {
                         only("window", window.is_some(), "taylor1\" or \"taylor2")?;
+                        only("horizon", horizon.is_some(), "taylor1\" or \"taylor2")?;
                         if hallucination == "nominal" {
                             only("gamma", gamma.is_some(), "oracle")?;
                             only("m", m.is_some(), "oracle")?;

@@ -71,6 +71,12 @@ hallucination = "taylor2"
 name = "sosh_taylor2_fd"
 [[method]]
 kind = "sosh"
+hallucination = "taylor2"
+window = 10
+horizon = 10
+name = "sosh_taylor2_w10_h10"
+[[method]]
+kind = "sosh"
 hallucination = "nominal"
 [[method]]
 kind = "sosh"
@@ -129,7 +135,8 @@ fn every_normal_neighbour_flags_the_bias_at_onset() {
 }
 
 /// Second-order hallucination without oracle access keeps the error far below the
-/// unmitigated 1.44; the nominal rollout recovers the noise floor.
+/// unmitigated 1.44; with a bounded horizon it, like the nominal rollout, recovers the noise
+/// floor (attack-free V∞ ≈ 6e-5 at this noise).
 #[test]
 fn sosh_taylor2_holds_the_formation_without_oracle() {
     let exp = config(BIAS50, 8, ALL_METHODS).validate().unwrap();
@@ -142,6 +149,11 @@ fn sosh_taylor2_holds_the_formation_without_oracle() {
     assert!((v("none") - 1.44).abs() < 0.01);
     assert!(v("sosh_taylor2") < 0.1 * v("none"), "{}", v("sosh_taylor2"));
     assert!(v("sosh_nominal") < 1e-3, "{}", v("sosh_nominal"));
+    assert!(
+        v("sosh_taylor2_w10_h10") < 1e-3,
+        "{}",
+        v("sosh_taylor2_w10_h10")
+    );
     assert!(!s.iter().find(|m| m.name == "sosh_taylor2").unwrap().oracle);
     assert!(
         s.iter()
