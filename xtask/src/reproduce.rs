@@ -159,11 +159,11 @@ fn run_with_progress(exp: &Experiment) -> Vec<TrialOutcome> {
     let last = std::sync::Mutex::new(Instant::now());
     let outcomes = sosh_sim::run_all(exp, &|| {
         let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-        if let Ok(mut last) = last.try_lock() {
-            if last.elapsed() > Duration::from_millis(250) {
-                *last = Instant::now();
-                eprint!("\r{}: {d}/{total} trials", exp.config.name);
-            }
+        if let Ok(mut last) = last.try_lock()
+            && last.elapsed() > Duration::from_millis(250)
+        {
+            *last = Instant::now();
+            eprint!("\r{}: {d}/{total} trials", exp.config.name);
         }
     });
     eprintln!(

@@ -240,6 +240,17 @@ pub struct AtGamma {
 
 /// Runs the subcommand.
 pub fn run(args: StabilityArgs) -> Result<()> {
+    let report = build_report(&args)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", render_text(&report));
+    }
+    Ok(())
+}
+
+/// Computes the report for the arguments' config and overrides.
+fn build_report(args: &StabilityArgs) -> Result<Value> {
     let mut cfg = ExperimentConfig::load(&args.config)?;
     if let Some(dt) = args.dt {
         cfg.dt = dt;
@@ -256,19 +267,13 @@ pub fn run(args: StabilityArgs) -> Result<()> {
     let case = Case::from_config(&cfg, &theory)?;
     let analysis = case.analyse(theory.alpha)?;
     let at = case.at_gamma(&theory)?;
-    let report = to_json(
+    Ok(to_json(
         &args.config.display().to_string(),
         &case,
         &theory,
         &analysis,
         &at,
-    );
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        print_text(&report);
-    }
-    Ok(())
+    ))
 }
 
 /// The report as one JSON object: top-level keys for the default (disagreement) coordinates
@@ -349,31 +354,43 @@ fn num(v: &Value) -> String {
     }
 }
 
-fn print_text(r: &Value) {
-    println!(
+/// The human-readable report.
+fn render_text(r: &Value) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    writeln!(
+        s,
         "config                  {}",
         r["config"].as_str().unwrap_or("")
-    );
-    println!(
+    )
+    .unwrap();
+    writeln!(
+        s,
         "graph                   {} (N = {}, n = {}), dt = {}, attacked {}",
         r["graph"].as_str().unwrap_or(""),
         r["n_agents"],
         r["dim"],
         num(&r["dt"]),
         r["attacked"]
-    );
-    println!(
+    )
+    .unwrap();
+    writeln!(
+        s,
         "lambda_max(L)           {}   step-size limit 2/lambda_max(L) = {}",
         num(&r["lambda_max_l"]),
         num(&r["step_size_limit"])
-    );
-    println!(
+    )
+    .unwrap();
+    writeln!(
+        s,
         "rho(Gamma) full state   {}   (consensus mode, marginal)",
         num(&r["rho_full_state"])
-    );
-    println!("alpha                   {}", num(&r["alpha"]));
-    println!();
-    println!(
+    )
+    .unwrap();
+    writeln!(s, "alpha                   {}", num(&r["alpha"])).unwrap();
+    writeln!(s).unwrap();
+    writeln!(
+        s,
         "{:<14}{:>5}{:>14}{:>14}{:>14}{:>14}{:>16}{:>12}",
         "coordinates",
         "dim",
@@ -383,11 +400,13 @@ fn print_text(r: &Value) {
         "gamma_cert",
         "cert_cross_term",
         "residual"
-    );
+    )
+    .unwrap();
     for c in Coordinates::ALL {
         let e = &r["coordinates"][c.name()];
         if e["schur"].as_bool() == Some(true) {
-            println!(
+            writeln!(
+                s,
                 "{:<14}{:>5}{:>14}{:>14}{:>14}{:>14}{:>16}{:>12}",
                 c.name(),
                 e["error_dim"].to_string(),
@@ -400,27 +419,35 @@ fn print_text(r: &Value) {
                     "{:.1e}",
                     e["lyapunov_residual"].as_f64().unwrap_or(f64::NAN)
                 ),
-            );
+            )
+            .unwrap();
         } else {
-            println!(
+            writeln!(
+                s,
                 "{:<14}{:>5}{:>14}   not Schur: {}",
                 c.name(),
                 e["error_dim"].to_string(),
                 num(&e["rho_nominal"]),
                 e["reason"].as_str().unwrap_or("")
-            );
+            )
+            .unwrap();
         }
     }
-    println!();
-    println!(
+    writeln!(s).unwrap();
+    writeln!(
+        s,
         "gamma_star              {}   (rho(Gamma - gamma P) reaches 1)",
         num(&r["gamma_star"])
-    );
-    println!(
+    )
+    .unwrap();
+    writeln!(
+        s,
         "gamma_star_error_model  {}   (rho(Gamma_e - gamma U^T P U) reaches 1)",
         num(&r["gamma_star_error_model"])
-    );
-    println!(
+    )
+    .unwrap();
+    writeln!(
+        s,
         "at gamma = {}, M = {}: rho_linear = {}, decay_rate_sim = {}, stable_sim = {}, certified = {}",
         num(&r["gamma"]),
         num(&r["m"]),
@@ -428,5 +455,39 @@ fn print_text(r: &Value) {
         num(&r["decay_rate_sim"]),
         r["stable_sim"],
         r["certified"]
-    );
+    ).unwrap();
+    s
+}
+
+#[cfg(test)]
+mod doc_tests {
+    use super::*;
+
+    /// docs/theory.md quotes the command's output for the paper's setup and the Δt = 0.38
+    /// counterexample; this fails when the numbers change and the page was not updated.
+    #[test]
+    fn theory_doc_quotes_the_current_output() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let doc = std::fs::read_to_string(root.join("docs/theory.md")).unwrap();
+        for (dt, gamma) in [(None, None), (Some(0.38), Some(0.3))] {
+            let args = StabilityArgs {
+                config: "configs/paper.toml".into(),
+                json: false,
+                gamma,
+                m: None,
+                dt,
+                alpha: 1.0,
+            };
+            let args_abs = StabilityArgs {
+                config: root.join("configs/paper.toml"),
+                ..args
+            };
+            let mut report = build_report(&args_abs).unwrap();
+            // The page shows the path as typed from the repository root.
+            report["config"] = Value::from("configs/paper.toml");
+            for line in render_text(&report).lines().filter(|l| !l.is_empty()) {
+                assert!(doc.contains(line), "docs/theory.md is missing: {line}");
+            }
+        }
+    }
 }

@@ -198,14 +198,14 @@ fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
     if values.is_empty() {
         bail!("{key}.values: empty");
     }
-    if let Some(l) = &spec.labels {
-        if l.len() != values.len() {
-            bail!(
-                "{key}.labels: {} labels for {} values",
-                l.len(),
-                values.len()
-            );
-        }
+    if let Some(l) = &spec.labels
+        && l.len() != values.len()
+    {
+        bail!(
+            "{key}.labels: {} labels for {} values",
+            l.len(),
+            values.len()
+        );
     }
     Ok(Axis {
         paths,

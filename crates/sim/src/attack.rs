@@ -162,13 +162,13 @@ impl Attack {
                 ),
             ));
         }
-        if let Some(end) = spec.end {
-            if end < spec.start {
-                return Err(ConfigError::new(
-                    "attack.end",
-                    format!("must be >= attack.start = {}, got {end}", spec.start),
-                ));
-            }
+        if let Some(end) = spec.end
+            && end < spec.start
+        {
+            return Err(ConfigError::new(
+                "attack.end",
+                format!("must be >= attack.start = {}, got {end}", spec.start),
+            ));
         }
         let random = match &spec.random {
             None => {
@@ -404,7 +404,11 @@ impl Attack {
                 }
             }
             Some(AttackKind::TwoFaced { vector }) => {
-                let sign = if receiver % 2 == 0 { 1.0 } else { -1.0 };
+                let sign = if receiver.is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                };
                 for (o, b) in out.iter_mut().zip(vector) {
                     *o += sign * b;
                 }
