@@ -851,7 +851,13 @@ impl Experiment {
 
 /// serde's messages quote with backticks; configs are TOML, so use plain quotes.
 fn tidy_serde_message(m: &str) -> String {
-    m.replace('`', "\"").replace('\n', " ")
+    let m = m.replace('`', "\"").replace('\n', " ");
+    let m = m.trim_end();
+    // toml repeats the key at the end (`... in "seed"`); the key already leads the message.
+    match m.rfind(" in \"") {
+        Some(i) if m.ends_with('"') => m[..i].to_string(),
+        _ => m.to_string(),
+    }
 }
 
 impl DetectionSpec {
