@@ -58,20 +58,29 @@ impl SoshOracle {
     }
 }
 
-impl OracleRule for SoshOracle {
+/// One agent's SOSH-oracle rule, with scratch reused across steps.
+#[derive(Debug, Clone)]
+struct SoshOracleRule {
+    method: SoshOracle,
+    y: Vec<f64>,
+    e: Vec<f64>,
+}
+
+impl OracleRule for SoshOracleRule {
     fn control(&mut self, view: &AgentView<'_>, truth: &Truth<'_>, u: &mut [f64]) {
         let d = view.dim();
-        let mut y = vec![0.0; d];
-        let mut e = vec![0.0; d];
+        self.y.resize(d, 0.0);
+        self.e.resize(d, 0.0);
         for (s, &j) in view.neighbors.iter().enumerate() {
             if truth.attacked[j] {
-                hallucinate_oracle(self.gamma, self.m, truth.state(j, d), &mut y);
-                view.link_error_with(s, &y, &mut e);
+                let SoshOracle { gamma, m } = self.method;
+                hallucinate_oracle(gamma, m, truth.state(j, d), &mut self.y);
+                view.link_error_with(s, &self.y, &mut self.e);
             } else {
-                view.link_error_into(s, &mut e);
+                view.link_error_into(s, &mut self.e);
             }
             for c in 0..d {
-                u[c] += e[c];
+                u[c] += self.e[c];
             }
         }
     }
@@ -85,7 +94,11 @@ impl Mitigation for SoshOracle {
         true
     }
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
-        AgentRule::Oracle(Box::new(*self))
+        AgentRule::Oracle(Box::new(SoshOracleRule {
+            method: *self,
+            y: Vec::new(),
+            e: Vec::new(),
+        }))
     }
 }
 
@@ -114,6 +127,23 @@ mod tests {
         assert!((norm(&delta) - 0.5 * m * r * r).abs() < 1e-12);
     }
 
+    fn ctx() -> AgentContext<'static> {
+        use std::sync::OnceLock;
+        static G: OnceLock<(sosh_graph::Graph, sosh_graph::Formation)> = OnceLock::new();
+        let (g, f) = G.get_or_init(|| {
+            (
+                sosh_graph::Graph::complete(3).unwrap(),
+                sosh_graph::Formation::regular_polygon(3, 1.0).unwrap(),
+            )
+        });
+        AgentContext {
+            agent: 0,
+            graph: g,
+            formation: f,
+            dt: 0.05,
+        }
+    }
+
     #[test]
     fn only_attacked_neighbours_are_replaced() {
         let view = AgentView {
@@ -130,9 +160,11 @@ mod tests {
             attacked: &[false, false, true],
         };
         let mut u = [0.0; 2];
-        SoshOracle::new(0.5, 0.0)
-            .unwrap()
-            .control(&view, &truth, &mut u);
+        let AgentRule::Oracle(mut rule) = SoshOracle::new(0.5, 0.0).unwrap().agent_rule(&ctx())
+        else {
+            panic!("the SOSH oracle must be an oracle rule")
+        };
+        rule.control(&view, &truth, &mut u);
         // neighbour 1 as received: −(1, 1); neighbour 2 hallucinated 0.5·(2, 0): −(1, 0)
         assert_eq!(u, [-2.0, -1.0]);
     }

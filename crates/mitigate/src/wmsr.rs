@@ -42,6 +42,7 @@ pub struct Wmsr {
     // Scratch reused across steps so the hot loop does not allocate.
     ranked: Vec<(f64, usize)>,
     keep: Vec<bool>,
+    e: Vec<f64>,
 }
 
 impl Wmsr {
@@ -55,6 +56,7 @@ impl Wmsr {
             variant,
             ranked: Vec::new(),
             keep: Vec::new(),
+            e: Vec::new(),
         })
     }
 
@@ -123,7 +125,8 @@ impl LocalRule for Wmsr {
     fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]) {
         let d = view.dim();
         if self.variant == WmsrVariant::Distance {
-            let mut e = vec![0.0; d];
+            let mut e = std::mem::take(&mut self.e);
+            e.resize(d, 0.0);
             self.ranked.clear();
             for s in 0..view.degree() {
                 view.link_error_into(s, &mut e);
@@ -142,6 +145,7 @@ impl LocalRule for Wmsr {
                     }
                 }
             }
+            self.e = e;
             return;
         }
         for c in 0..d {
