@@ -70,7 +70,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
     if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {
-        println!("refreshed the Table I block of {}", args.docs.display());
+        println!("Table I block of {} is up to date", args.docs.display());
     }
     Ok(())
 }
