@@ -35,8 +35,9 @@ const AXIS_DESC_PX: f64 = 17.0;
 const TICK_PX: i32 = 5;
 const GAP_PX: i32 = 5;
 
-/// Matplotlib's "tab10": ten colours that stay distinguishable for most colour-blind readers.
-const PALETTE: [RGBColor; 10] = [
+/// Matplotlib's "tab10" (ten colours that stay distinguishable for most colour-blind readers),
+/// then ten darker, saturated ones so that figures with up to twenty series repeat no colour.
+const PALETTE: [RGBColor; 20] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -47,6 +48,16 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 0),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 128, 0),
+    RGBColor(0, 128, 128),
+    RGBColor(128, 0, 0),
+    RGBColor(230, 171, 2),
+    RGBColor(102, 166, 30),
+    RGBColor(117, 112, 179),
+    RGBColor(231, 41, 138),
+    RGBColor(166, 118, 29),
 ];
 
 /// Colour of the IQR bar and whiskers inside violins.
