@@ -729,7 +729,7 @@ impl ExperimentConfig {
 
     /// Deserializes an already parsed TOML value (used by sweeps that edit the value).
     pub fn from_value(value: toml::Value) -> Result<ExperimentConfig, ConfigError> {
-        serde_path_to_error::deserialize(value).map_err(|e| {
+        serde_path_to_error::deserialize(value.clone()).map_err(|e| {
             let path = e.path().to_string();
             let message = tidy_serde_message(&e.inner().to_string());
             let key =
@@ -738,6 +738,8 @@ impl ExperimentConfig {
                     format!("{path}.kind")
                 } else if path == "." {
                     "config".to_string()
+                } else if let Some(field) = mistyped_field(&value, &path, &message) {
+                    format!("{path}.{field}")
                 } else {
                     path
                 };
@@ -846,6 +848,41 @@ impl Experiment {
     /// Agents attacked at some step.
     pub fn attacked_agents(&self) -> &[usize] {
         self.attack.agents()
+    }
+}
+
+/// Tables with a `kind` tag are buffered by serde, so a type error inside one is reported at
+/// the table. Finds the one field of that table whose value the message describes
+/// (`invalid type: string "a", expected f64`), if it is unambiguous.
+fn mistyped_field(root: &toml::Value, path: &str, message: &str) -> Option<String> {
+    let found = message
+        .strip_prefix("invalid type: ")?
+        .split(", expected")
+        .next()?;
+    let mut node = root;
+    for segment in path.split('.') {
+        let (name, index) = match segment.split_once('[') {
+            Some((n, i)) => (n, i.trim_end_matches(']').parse::<usize>().ok()),
+            None => (segment, None),
+        };
+        node = node.get(name)?;
+        if let Some(i) = index {
+            node = node.get(i)?;
+        }
+    }
+    let describes = |v: &toml::Value| match v {
+        toml::Value::String(x) => found == format!("string \"{x}\""),
+        toml::Value::Integer(x) => found == format!("integer \"{x}\""),
+        toml::Value::Float(x) => found == format!("floating point \"{x}\""),
+        toml::Value::Boolean(x) => found == format!("boolean \"{x}\""),
+        toml::Value::Array(_) => found == "sequence",
+        toml::Value::Table(_) => found == "map",
+        toml::Value::Datetime(_) => false,
+    };
+    let mut hits = node.as_table()?.iter().filter(|(_, v)| describes(v));
+    match (hits.next(), hits.next()) {
+        (Some((k, _)), None) => Some(k.clone()),
+        _ => None,
     }
 }
 
@@ -1035,6 +1072,16 @@ f = 1
             e.message.contains("sosh_taylor2") && e.message.contains("twice"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn type_errors_inside_tagged_tables_name_the_field() {
+        let e = err_of(&PAPER.replace("kind = \"polygon\"", "kind = \"polygon\"\nradius = \"a\""));
+        assert_eq!(e.key, "formation.radius", "{e}");
+        let e = err_of(&PAPER.replace("f = 1", "f = true"));
+        assert_eq!(e.key, "method[1].f", "{e}");
+        let e = err_of(&PAPER.replace("seed = 1", "seed = \"x\""));
+        assert_eq!(e.key, "seed", "{e}");
     }
 
     #[test]
