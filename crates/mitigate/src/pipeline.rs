@@ -230,6 +230,7 @@ struct PipelineCore {
     tested: Vec<Option<f64>>,
     alarms: Vec<bool>,
     held: Vec<f64>,
+    scratch: Vec<f64>,
 }
 
 impl PipelineCore {
@@ -299,6 +300,7 @@ impl PipelineCore {
             tested: vec![None; deg],
             alarms: vec![false; deg],
             held: vec![0.0; deg * dim],
+            scratch: vec![0.0; dim],
         }
     }
 
@@ -321,8 +323,10 @@ impl PipelineCore {
         // 1–2. Predict and form residuals. `j`'s own past comes from what it broadcast (equal
         // to the held values while trusted), so a disconnected `j` is tested on whether its
         // broadcasts are consistent again, not on whether they match the hallucination.
+        // One per-agent buffer instead of an allocation per link and step.
+        let mut p = std::mem::take(&mut self.scratch);
         for s in 0..deg {
-            let mut p = vec![0.0; d];
+            p.iter_mut().for_each(|v| *v = 0.0);
             let ok = warm
                 && self.raw[s].len() >= self.predictor.min_history()
                 && match &self.predictor {
@@ -377,8 +381,9 @@ impl PipelineCore {
             }
         }
         // Values used for control: broadcasts, or hallucinations advanced to step k.
+        let mut b = p;
         for s in 0..deg {
-            let mut b = vec![0.0; d];
+            b.iter_mut().for_each(|v| *v = 0.0);
             if !self.status[s].flagged {
                 b.copy_from_slice(view.received_from(s));
             } else {
@@ -397,6 +402,7 @@ impl PipelineCore {
             }
             self.held[s * d..(s + 1) * d].copy_from_slice(&b);
         }
+        self.scratch = b;
         // 4. Control on the held values.
         for s in 0..deg {
             let b = &self.held[s * d..(s + 1) * d];
