@@ -4,10 +4,19 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use polars::prelude::{Column, DataFrame, ParquetReader, ParquetWriter, SerReader};
+use polars::prelude::{
+    Column, DataFrame, DataType, Float64Chunked, IntoColumn, ParquetReader, ParquetWriter,
+    PolarsResult, SerReader,
+};
 
-/// Writes `columns` as one parquet file.
+/// Writes `columns` as one parquet file. NaN in a float column is written as null, so no
+/// reader ever sees NaN as a result (an undefined value is missing, not a number).
 pub fn write_parquet(path: &Path, columns: Vec<Column>) -> anyhow::Result<()> {
+    let columns = columns
+        .into_iter()
+        .map(nan_to_null)
+        .collect::<PolarsResult<Vec<_>>>()
+        .with_context(|| format!("preparing {}", path.display()))?;
     let mut df = DataFrame::new_infer_height(columns)
         .with_context(|| format!("building table for {}", path.display()))?;
     let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
@@ -15,6 +24,18 @@ pub fn write_parquet(path: &Path, columns: Vec<Column>) -> anyhow::Result<()> {
         .finish(&mut df)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+fn nan_to_null(column: Column) -> PolarsResult<Column> {
+    if column.dtype() != &DataType::Float64 {
+        return Ok(column);
+    }
+    let ca = column.f64()?;
+    if !ca.iter().any(|v| v.is_some_and(f64::is_nan)) {
+        return Ok(column);
+    }
+    let cleaned: Float64Chunked = ca.iter().map(|v| v.filter(|x| !x.is_nan())).collect();
+    Ok(cleaned.with_name(column.name().clone()).into_column())
 }
 
 /// Reads a parquet file back and returns its column names and row count.
@@ -92,5 +113,28 @@ impl Drop for Staging {
                 fs::remove_dir(&self.dest).ok();
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nan_is_written_as_null() {
+        let dir = std::env::temp_dir().join(format!("sosh-export-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.parquet");
+        write_parquet(
+            &path,
+            vec![Column::new("v".into(), vec![1.0, f64::NAN, 3.0])],
+        )
+        .unwrap();
+        let df = ParquetReader::new(fs::File::open(&path).unwrap())
+            .finish()
+            .unwrap();
+        let v: Vec<Option<f64>> = df.column("v").unwrap().f64().unwrap().iter().collect();
+        assert_eq!(v, [Some(1.0), None, Some(3.0)]);
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -141,14 +141,14 @@ pub fn render_table(
         m.auc_end,
         m.settle_fraction
     )?;
-    writeln!(
-        s,
-        "The MC interval is the 95% bootstrap interval of each trial-mean metric ({} resamples of the trials). \
-         A paper value is *consistent* when it lies within √2 times that interval around our value \
-         (both tables are one Monte Carlo run each).\n",
-        m.bootstrap
-    )?;
     if let Some(paper) = paper {
+        writeln!(
+            s,
+            "The MC interval is the 95% bootstrap interval of each trial-mean metric ({} resamples of the trials). \
+             A paper value is *consistent* when it lies within √2 times that interval around our value \
+             (both tables are one Monte Carlo run each).\n",
+            m.bootstrap
+        )?;
         writeln!(s, "## Table I: ours beside the paper's\n")?;
         writeln!(
             s,

@@ -418,7 +418,7 @@ mod tests {
                 "T1"
             ]
         );
-        assert_eq!(rows, 6 * 30);
+        assert_eq!(rows, 7 * 30);
         std::fs::remove_dir_all(&out).ok();
     }
 

@@ -18,9 +18,12 @@ pub enum WmsrVariant {
     /// The paper's wording ("trim the single highest and lowest neighbor reading"): per
     /// coordinate drop the `F` largest and `F` smallest values whatever the own value.
     Trimmed,
-    /// Per neighbour: rank by link-error length `‖x_i − y_j − d_ij‖` and drop the `F`
-    /// nearest and `F` farthest.
+    /// Per neighbour: rank by the distance `‖x_i − y_j‖` between the agent and the received
+    /// position and drop the `F` nearest and `F` farthest.
     Distance,
+    /// Per neighbour: rank by link-error length `‖x_i − y_j − d_ij‖` (the distance corrected
+    /// by the desired displacement) and drop the `F` smallest and `F` largest.
+    Residual,
 }
 
 impl WmsrVariant {
@@ -30,6 +33,7 @@ impl WmsrVariant {
             WmsrVariant::Standard => "standard",
             WmsrVariant::Trimmed => "trimmed",
             WmsrVariant::Distance => "distance",
+            WmsrVariant::Residual => "residual",
         }
     }
 }
@@ -101,7 +105,9 @@ impl Wmsr {
                 }
             }
             WmsrVariant::Trimmed => self.drop_extremes(),
-            WmsrVariant::Distance => unreachable!("distance trimming is per neighbour"),
+            WmsrVariant::Distance | WmsrVariant::Residual => {
+                unreachable!("distance and residual trimming are per neighbour")
+            }
         }
     }
 
@@ -124,13 +130,24 @@ impl Wmsr {
 impl LocalRule for Wmsr {
     fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]) {
         let d = view.dim();
-        if self.variant == WmsrVariant::Distance {
+        if matches!(self.variant, WmsrVariant::Distance | WmsrVariant::Residual) {
             let mut e = std::mem::take(&mut self.e);
             e.resize(d, 0.0);
             self.ranked.clear();
             for s in 0..view.degree() {
-                view.link_error_into(s, &mut e);
-                self.ranked.push((norm(&e), s));
+                let rank = if self.variant == WmsrVariant::Distance {
+                    let y = view.received_from(s);
+                    view.own
+                        .iter()
+                        .zip(y)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>()
+                        .sqrt()
+                } else {
+                    view.link_error_into(s, &mut e);
+                    norm(&e)
+                };
+                self.ranked.push((rank, s));
             }
             self.ranked
                 .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -261,6 +278,29 @@ mod tests {
             .control(&view, &mut u);
         // keep (1, 0) and (0, −2): u = (−1, 0) + (0, 2)
         assert_eq!(u, [-1.0, 2.0]);
+    }
+
+    #[test]
+    fn distance_ranks_raw_positions_residual_ranks_link_errors() {
+        // Received on a line at 1, 2, 3, 4; desired displacements make the link errors
+        // e = −y − d = 0, −2, −3, −0.5.
+        let view = AgentView {
+            agent: 0,
+            k: 0,
+            own: &[0.0],
+            neighbors: &[1, 2, 3, 4],
+            received: &[1.0, 2.0, 3.0, 4.0],
+            desired: &[-1.0, 0.0, 0.0, -3.5],
+        };
+        let run = |variant| {
+            let mut u = [0.0];
+            Wmsr::new(1, variant).unwrap().control(&view, &mut u);
+            u[0]
+        };
+        // distance: drop 1 (nearest) and 4 (farthest), keep e = −2, −3
+        assert_eq!(run(WmsrVariant::Distance), -5.0);
+        // residual: drop ‖e‖ = 0 and 3, keep e = −2, −0.5
+        assert_eq!(run(WmsrVariant::Residual), -2.5);
     }
 
     #[test]

@@ -538,7 +538,7 @@ pub enum MethodSpec {
     Wmsr {
         /// Values trimmed per side.
         f: usize,
-        /// `standard`, `trimmed` or `distance`.
+        /// `standard`, `trimmed`, `distance` or `residual`.
         #[serde(default = "standard")]
         variant: String,
     },
@@ -674,11 +674,12 @@ impl MethodSpec {
                     "standard" => WmsrVariant::Standard,
                     "trimmed" => WmsrVariant::Trimmed,
                     "distance" => WmsrVariant::Distance,
+                    "residual" => WmsrVariant::Residual,
                     other => {
                         return Err(ConfigError::new(
                             format!("{key}.variant"),
                             format!(
-                                "unknown value \"{other}\", expected one of standard, trimmed, distance"
+                                "unknown value \"{other}\", expected one of standard, trimmed, distance, residual"
                             ),
                         ));
                     }
@@ -783,6 +784,32 @@ impl ExperimentConfig {
         }
         let graph = self.graph.build()?;
         let formation = self.formation.build(graph.n_nodes())?;
+        check_file_stem("name", &self.name)?;
+        if let Some(det) = &self.detection {
+            let mut labels = std::collections::BTreeSet::new();
+            for (i, sc) in det.scenario.iter().enumerate() {
+                let key = format!("detection.scenario[{i}]");
+                check_file_stem(&format!("{key}.label"), &sc.label)?;
+                if !labels.insert(sc.label.as_str()) {
+                    return Err(ConfigError::new(
+                        format!("{key}.label"),
+                        format!("\"{}\" is used twice", sc.label),
+                    ));
+                }
+                if let Some(a) = &sc.attack {
+                    Attack::from_spec(a, graph.n_nodes(), formation.dim())
+                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.key), e.message))?;
+                }
+            }
+            for (i, &kappa) in det.kappa_sweep.iter().enumerate() {
+                if !(kappa.is_finite() && kappa >= 0.0) {
+                    return Err(ConfigError::new(
+                        format!("detection.kappa_sweep[{i}]"),
+                        format!("must be finite and >= 0, got {kappa}"),
+                    ));
+                }
+            }
+        }
         let InitialSpec { low, high } = self.initial;
         if !(low.is_finite() && high.is_finite() && low <= high) {
             return Err(ConfigError::new(
@@ -848,6 +875,26 @@ impl Experiment {
     /// Agents attacked at some step.
     pub fn attacked_agents(&self) -> &[usize] {
         self.attack.agents()
+    }
+}
+
+/// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
+/// with a dot, so no name can reach outside its output folder.
+fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+    let ok = !value.is_empty()
+        && !value.starts_with('.')
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            key,
+            format!(
+                "\"{value}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)"
+            ),
+        ))
     }
 }
 
@@ -1082,6 +1129,18 @@ f = 1
         assert_eq!(e.key, "method[1].f", "{e}");
         let e = err_of(&PAPER.replace("seed = 1", "seed = \"x\""));
         assert_eq!(e.key, "seed", "{e}");
+    }
+
+    #[test]
+    fn names_that_become_paths_are_checked() {
+        let e = err_of(&PAPER.replace("name = \"t\"", "name = \"../x\""));
+        assert_eq!(e.key, "name", "{e}");
+        assert!(check_file_stem("k", "bias_k20.v2-a").is_ok());
+        for bad in ["", ".hidden", "a/b", "..", "a b"] {
+            assert!(check_file_stem("k", bad).is_err(), "{bad:?}");
+        }
+        let e = err_of(&PAPER.replace("[metrics]", "[metrics]\nbootstrap = 1"));
+        assert_eq!(e.key, "metrics.bootstrap", "{e}");
     }
 
     #[test]

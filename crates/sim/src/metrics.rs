@@ -103,6 +103,12 @@ impl MetricSpec {
                 format!("must be <= steps = {steps}, got {}", spec.auc_end),
             ));
         }
+        if spec.bootstrap < 2 {
+            return Err(ConfigError::new(
+                "metrics.bootstrap",
+                format!("must be >= 2 resamples, got {}", spec.bootstrap),
+            ));
+        }
         if !(spec.settle_fraction > 0.0 && spec.settle_fraction < 1.0) {
             return Err(ConfigError::new(
                 "metrics.settle_fraction",
@@ -174,7 +180,7 @@ mod tests {
                 steady_window: [3, 4],
                 auc_end: 2,
                 settle_fraction: 0.01,
-                bootstrap: 0,
+                bootstrap: 2,
             },
             5,
             0.5,

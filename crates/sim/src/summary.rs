@@ -46,7 +46,7 @@ fn mean_curve(curves: &[&[f64]], len: usize) -> Vec<f64> {
 
 /// Bootstrap interval of the trial-mean metrics: resample trials with replacement.
 fn bootstrap(curves: &[&[f64]], spec: &MetricSpec, rng: &mut ChaCha8Rng) -> [(f64, f64); 4] {
-    let b = spec.bootstrap.max(1);
+    let b = spec.bootstrap;
     let mut samples: [Vec<f64>; 4] = Default::default();
     let mut pick: Vec<&[f64]> = Vec::with_capacity(curves.len());
     for _ in 0..b {

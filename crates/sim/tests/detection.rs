@@ -51,6 +51,18 @@ kind = "none"
 kind = "wmsr"
 f = 1
 [[method]]
+kind = "wmsr"
+f = 1
+variant = "trimmed"
+[[method]]
+kind = "wmsr"
+f = 1
+variant = "distance"
+[[method]]
+kind = "wmsr"
+f = 1
+variant = "residual"
+[[method]]
 kind = "huber"
 c = 1.0
 [[method]]
@@ -75,6 +87,16 @@ hallucination = "taylor2"
 window = 10
 horizon = 10
 name = "sosh_taylor2_w10_h10"
+[[method]]
+kind = "sosh"
+hallucination = "taylor1"
+window = 10
+horizon = 10
+name = "sosh_taylor1_w10_h10"
+[[method]]
+kind = "sosh"
+hallucination = "taylor1"
+name = "sosh_taylor1_fd"
 [[method]]
 kind = "sosh"
 hallucination = "nominal"

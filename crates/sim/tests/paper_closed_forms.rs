@@ -60,7 +60,8 @@ fn wmsr_and_sosh_oracle_converge_to_the_formation() {
     let methods = "[[method]]\nkind = \"sosh_oracle\"\ngamma = 0.3\nm = 0.5\n\
         [[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"standard\"\n\
         [[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"trimmed\"\n\
-        [[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"distance\"\n";
+        [[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"distance\"\n\
+        [[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"residual\"\n";
     let exp = paper_with(methods, 400, 3);
     for s in summarize(&exp, &run_all(&exp, &|| {})) {
         assert_eq!(s.diverged, 0);
