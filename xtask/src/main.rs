@@ -7,6 +7,7 @@ mod calibrate;
 mod detection;
 mod export;
 mod plot;
+mod progress;
 mod report;
 mod reproduce;
 mod stability;

@@ -1,8 +1,6 @@
 //! `cargo xtask reproduce` (the paper's Table I) and `cargo xtask run` (any experiment config).
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use polars::prelude::Column;
@@ -10,6 +8,7 @@ use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialO
 
 use crate::export::{Staging, parquet_columns, write_parquet};
 use crate::plot::{self, Series};
+use crate::progress::Progress;
 use crate::report;
 
 /// Arguments of `cargo xtask reproduce`.
@@ -153,24 +152,12 @@ pub fn execute(
 
 /// Runs all trials, printing progress on stderr at most a few times a second.
 fn run_with_progress(exp: &Experiment) -> Vec<TrialOutcome> {
-    let total = exp.methods.len() * exp.config.trials;
-    let done = AtomicUsize::new(0);
-    let start = Instant::now();
-    let last = std::sync::Mutex::new(Instant::now());
-    let outcomes = sosh_sim::run_all(exp, &|| {
-        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-        if let Ok(mut last) = last.try_lock()
-            && last.elapsed() > Duration::from_millis(250)
-        {
-            *last = Instant::now();
-            eprint!("\r{}: {d}/{total} trials", exp.config.name);
-        }
-    });
-    eprintln!(
-        "\r{}: {total}/{total} trials in {:.1} s",
-        exp.config.name,
-        start.elapsed().as_secs_f64()
+    let progress = Progress::new(
+        format!("{}: trials", exp.config.name),
+        exp.methods.len() * exp.config.trials,
     );
+    let outcomes = sosh_sim::run_all(exp, &|| progress.tick());
+    progress.finish();
     outcomes
 }
 

@@ -22,6 +22,7 @@ use sosh_stability::{Analysis, Coordinates};
 
 use crate::export::{Staging, parquet_columns, write_parquet};
 use crate::plot::{Marker, Series, line_chart};
+use crate::progress::Progress;
 use crate::stability::{Case, Theory};
 
 /// Arguments of `cargo xtask sweep`.
@@ -421,6 +422,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         analyses.len()
     );
 
+    let progress = Progress::new("sweep: points", resolved.len());
     let rows: Vec<Row> = resolved
         .par_iter()
         .map(|r| {
@@ -429,9 +431,11 @@ pub fn run(args: SweepArgs) -> Result<()> {
                 .case
                 .at_gamma(&r.theory)
                 .with_context(|| point_name(&r.point))?;
+            progress.tick();
             Ok(make_row(r, a, at, &swept_paths))
         })
         .collect::<Result<_>>()?;
+    progress.finish();
 
     let staging = Staging::new(&out)?;
     write_parquet(&staging.path("sweep.parquet"), columns(&rows, &swept_paths))?;
