@@ -102,6 +102,15 @@ pub fn fmt_metric(metric: usize, v: f64) -> String {
     }
 }
 
+/// Like [`fmt_metric`], but a mean of steps keeps one decimal (it is not a step).
+fn fmt_spread(metric: usize, v: f64) -> String {
+    if metric == 3 && v.is_finite() {
+        format!("{v:.1}")
+    } else {
+        fmt_metric(metric, v)
+    }
+}
+
 /// `1.440000e+00`, the paper's notation (Rust's `{:e}` would print `1.44e0`).
 fn sci(v: f64) -> String {
     let s = format!("{v:.6e}");
@@ -232,9 +241,9 @@ pub fn render_table(
                 fmt_metric(q, p.median),
                 fmt_metric(q, p.q1),
                 fmt_metric(q, p.q3),
-                fmt_metric(q, p.mean),
-                fmt_metric(q, p.ci_low),
-                fmt_metric(q, p.ci_high)
+                fmt_spread(q, p.mean),
+                fmt_spread(q, p.ci_low),
+                fmt_spread(q, p.ci_high)
             )?;
         }
     }

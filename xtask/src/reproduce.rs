@@ -66,6 +66,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         &args.overrides,
     )?;
     let canonical = args.out == Path::new("results/paper")
+        && args.config == Path::new("configs/paper.toml")
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
     if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {

@@ -381,9 +381,15 @@ fn render_text(r: &Value) -> String {
         num(&r["step_size_limit"])
     )
     .unwrap();
+    let rho_full = r["rho_full_state"].as_f64().unwrap_or(f64::NAN);
+    let why = if (rho_full - 1.0).abs() < 1e-9 {
+        "(consensus mode, marginal)"
+    } else {
+        "(beyond the step-size limit: unstable)"
+    };
     writeln!(
         s,
-        "rho(Gamma) full state   {}   (consensus mode, marginal)",
+        "rho(Gamma) full state   {}   {why}",
         num(&r["rho_full_state"])
     )
     .unwrap();
