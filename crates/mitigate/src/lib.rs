@@ -12,7 +12,7 @@
 //! - [`Mitigation`] is a method (a factory): it makes one [`AgentRule`] per agent and trial,
 //!   so rules may keep per-agent history.
 //!
-//! Methods here: [`NoMitigation`], [`Wmsr`] (three trimming variants), [`Huber`], the
+//! Methods here: [`NoMitigation`], [`Wmsr`] (four trimming variants), [`Huber`], the
 //! paper's experimental SOSH, [`SoshOracle`], and the full decentralized pipeline
 //! [`SoshPipeline`] (residual detection from `sosh-detect` → disconnect → [`Hallucination`] →
 //! control), whose rules are local unless the hallucination model is the oracle.
