@@ -251,6 +251,25 @@ pub fn run(args: StabilityArgs) -> Result<()> {
 
 /// Computes the report for the arguments' config and overrides.
 fn build_report(args: &StabilityArgs) -> Result<Value> {
+    for (flag, value) in [("--gamma", args.gamma), ("--m", args.m)] {
+        if let Some(v) = value {
+            anyhow::ensure!(
+                v.is_finite() && v >= 0.0,
+                "{flag}: must be finite and >= 0, got {v}"
+            );
+        }
+    }
+    if let Some(dt) = args.dt {
+        anyhow::ensure!(
+            dt.is_finite() && dt > 0.0,
+            "--dt: must be finite and > 0, got {dt}"
+        );
+    }
+    anyhow::ensure!(
+        args.alpha.is_finite() && args.alpha > 0.0,
+        "--alpha: must be finite and > 0, got {}",
+        args.alpha
+    );
     let mut cfg = ExperimentConfig::load(&args.config)?;
     if let Some(dt) = args.dt {
         cfg.dt = dt;
@@ -263,7 +282,7 @@ fn build_report(args: &StabilityArgs) -> Result<Value> {
         theory.m = m;
     }
     theory.alpha = args.alpha;
-    theory.validate("flags")?;
+    theory.validate("theory")?;
     let case = Case::from_config(&cfg, &theory)?;
     let analysis = case.analyse(theory.alpha)?;
     let at = case.at_gamma(&theory)?;
