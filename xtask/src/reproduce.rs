@@ -112,6 +112,12 @@ pub fn execute(
 ) -> anyhow::Result<String> {
     // Everything that can fail on bad input is checked before anything is written.
     let exp = load_experiment(config, overrides)?;
+    if !exp.graph.is_connected() {
+        eprintln!(
+            "warning: graph has {} components; the formation can only be held within each",
+            exp.graph.components()
+        );
+    }
     let paper = paper_table.map(report::load_paper_table).transpose()?;
 
     let outcomes = run_with_progress(&exp);
