@@ -67,6 +67,9 @@ impl Mitigation for Huber {
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
         AgentRule::Local(Box::new(*self))
     }
+    fn kernel(&self) -> Option<crate::Kernel> {
+        Some(crate::Kernel::Huber { c: self.c })
+    }
 }
 
 pub(crate) fn norm(v: &[f64]) -> f64 {

@@ -37,6 +37,7 @@
 
 mod error;
 mod huber;
+pub mod kernel;
 mod none;
 mod pipeline;
 mod rule;
@@ -46,6 +47,7 @@ mod wmsr;
 
 pub use error::MitigationError;
 pub use huber::Huber;
+pub use kernel::Kernel;
 pub use none::NoMitigation;
 pub use pipeline::{DetectionSetup, Hallucination, SoshPipeline};
 pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};

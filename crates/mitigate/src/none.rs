@@ -30,6 +30,9 @@ impl Mitigation for NoMitigation {
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
         AgentRule::Local(Box::new(NoMitigation))
     }
+    fn kernel(&self) -> Option<crate::Kernel> {
+        Some(crate::Kernel::None)
+    }
 }
 
 #[cfg(test)]

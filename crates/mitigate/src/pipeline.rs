@@ -440,6 +440,9 @@ impl LocalRule for PipelineRule {
     fn links(&self) -> &[LinkStatus] {
         &self.0.status
     }
+    fn used(&self) -> &[f64] {
+        &self.0.held
+    }
 }
 
 /// The pipeline with the oracle hallucination `f(x_j)` on true states.
@@ -452,6 +455,9 @@ impl OracleRule for OraclePipelineRule {
     }
     fn links(&self) -> &[LinkStatus] {
         &self.0.status
+    }
+    fn used(&self) -> &[f64] {
+        &self.0.held
     }
 }
 

@@ -2,6 +2,7 @@
 
 use sosh_graph::{Formation, Graph};
 
+use crate::kernel::Kernel;
 use crate::view::{AgentView, Truth};
 
 /// A rule that uses only what its agent receives.
@@ -20,6 +21,13 @@ pub trait LocalRule: Send {
     /// The detector's view of every neighbour slot at the last step (residual, alarm,
     /// flagged); empty for rules that do not detect.
     fn links(&self) -> &[LinkStatus] {
+        &[]
+    }
+
+    /// The value used in place of each neighbour slot at the last step (`degree·dim` values,
+    /// e.g. a hallucination), for trajectories; empty when every broadcast was used as
+    /// received.
+    fn used(&self) -> &[f64] {
         &[]
     }
 }
@@ -48,6 +56,11 @@ pub trait OracleRule: Send {
     fn links(&self) -> &[LinkStatus] {
         &[]
     }
+
+    /// As [`LocalRule::used`].
+    fn used(&self) -> &[f64] {
+        &[]
+    }
 }
 
 /// One agent's rule for one trial. The variant says whether it may see the truth.
@@ -69,6 +82,14 @@ impl AgentRule {
         match self {
             AgentRule::Local(r) => r.links(),
             AgentRule::Oracle(r) => r.links(),
+        }
+    }
+
+    /// The values used in place of the neighbours at the last step (see [`LocalRule::used`]).
+    pub fn used(&self) -> &[f64] {
+        match self {
+            AgentRule::Local(r) => r.used(),
+            AgentRule::Oracle(r) => r.used(),
         }
     }
 }
@@ -96,4 +117,11 @@ pub trait Mitigation: Send + Sync {
 
     /// Makes the rule agent `ctx.agent` runs for one trial.
     fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule;
+
+    /// The monomorphised kernel the simulator may run instead of the per-agent rules, for
+    /// built-in methods; `None` (the default) runs [`Mitigation::agent_rule`]'s rules. A
+    /// kernel must compute what the rules compute (up to floating-point rounding).
+    fn kernel(&self) -> Option<Kernel> {
+        None
+    }
 }

@@ -64,20 +64,28 @@ struct SoshOracleRule {
     method: SoshOracle,
     y: Vec<f64>,
     e: Vec<f64>,
+    used: Vec<f64>,
 }
 
 impl OracleRule for SoshOracleRule {
+    fn used(&self) -> &[f64] {
+        &self.used
+    }
+
     fn control(&mut self, view: &AgentView<'_>, truth: &Truth<'_>, u: &mut [f64]) {
         let d = view.dim();
         self.y.resize(d, 0.0);
         self.e.resize(d, 0.0);
+        self.used.clear();
         for (s, &j) in view.neighbors.iter().enumerate() {
             if truth.attacked[j] {
                 let SoshOracle { gamma, m } = self.method;
                 hallucinate_oracle(gamma, m, truth.state(j, d), &mut self.y);
                 view.link_error_with(s, &self.y, &mut self.e);
+                self.used.extend_from_slice(&self.y);
             } else {
                 view.link_error_into(s, &mut self.e);
+                self.used.extend_from_slice(view.received_from(s));
             }
             for c in 0..d {
                 u[c] += self.e[c];
@@ -98,7 +106,14 @@ impl Mitigation for SoshOracle {
             method: *self,
             y: Vec::new(),
             e: Vec::new(),
+            used: Vec::new(),
         }))
+    }
+    fn kernel(&self) -> Option<crate::Kernel> {
+        Some(crate::Kernel::SoshOracle {
+            gamma: self.gamma,
+            m: self.m,
+        })
     }
 }
 

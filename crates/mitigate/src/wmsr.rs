@@ -186,6 +186,12 @@ impl Mitigation for Wmsr {
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
         AgentRule::Local(Box::new(self.clone()))
     }
+    fn kernel(&self) -> Option<crate::Kernel> {
+        Some(crate::Kernel::Wmsr {
+            f: self.f,
+            variant: self.variant,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -88,18 +88,76 @@ pub struct Attack {
     random: Option<RandomAttackers>,
 }
 
-/// Honest broadcasts so far (step-major, `n·dim` per step) and this step's injected noise,
-/// for the kinds that need them.
-#[derive(Debug, Clone, Copy)]
-pub struct BroadcastLog<'a> {
-    /// Honest broadcasts of steps `0..=k`, step-major.
-    pub honest: &'a [f64],
-    /// Agents.
-    pub n: usize,
-    /// State dimension.
-    pub dim: usize,
-    /// Injected noise of this step for the sender (`noise` kind), `dim` values.
-    pub injected: &'a [f64],
+/// The honest broadcasts of attacked agents that `replay` and `frozen` read back: only the
+/// steps they replay, so memory does not grow with the horizon.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttackMemory {
+    /// First kept step.
+    first: usize,
+    /// Number of kept steps.
+    len: usize,
+    dim: usize,
+    /// Attacked agents (ascending), the memory's rows.
+    agents: Vec<usize>,
+    /// `len × agents × dim`, step-major.
+    values: Vec<f64>,
+    /// Steps `first..first + recorded` hold values.
+    recorded: usize,
+}
+
+impl AttackMemory {
+    /// The memory `attack` needs in dimension `dim` (empty for kinds without one).
+    pub fn new(attack: &Attack, dim: usize) -> Self {
+        let (first, len) = match attack.kind {
+            Some(AttackKind::Replay { from, to }) if to >= from => (from, to - from + 1),
+            Some(AttackKind::Frozen) => (attack.start.max(1) - 1, 1),
+            _ => (0, 0),
+        };
+        let agents = if len == 0 {
+            Vec::new()
+        } else {
+            attack.agents.clone()
+        };
+        Self {
+            first,
+            len,
+            dim,
+            values: vec![0.0; len * agents.len() * dim],
+            agents,
+            recorded: 0,
+        }
+    }
+
+    /// Whether step `k`'s honest broadcasts must be passed to [`AttackMemory::record`].
+    pub fn wants(&self, k: usize) -> bool {
+        self.len > 0 && k >= self.first && k < self.first + self.len
+    }
+
+    /// Keeps step `k`'s honest broadcasts of the attacked agents; `honest(a)` gives agent
+    /// `a`'s. Steps must be recorded in order.
+    pub fn record<'h>(&mut self, k: usize, honest: impl Fn(usize) -> &'h [f64]) {
+        if !self.wants(k) {
+            return;
+        }
+        let row = k - self.first;
+        let width = self.agents.len() * self.dim;
+        for (r, &a) in self.agents.iter().enumerate() {
+            let at = row * width + r * self.dim;
+            self.values[at..at + self.dim].copy_from_slice(honest(a));
+        }
+        self.recorded = row + 1;
+    }
+
+    /// Agent `a`'s honest broadcast of step `step`, if kept.
+    fn get(&self, step: usize, a: usize) -> Option<&[f64]> {
+        let row = step.checked_sub(self.first)?;
+        if row >= self.recorded {
+            return None;
+        }
+        let r = self.agents.binary_search(&a).ok()?;
+        let at = row * self.agents.len() * self.dim + r * self.dim;
+        Some(&self.values[at..at + self.dim])
+    }
 }
 
 impl Attack {
@@ -361,24 +419,21 @@ impl Attack {
         honest: &[f64],
         out: &mut [f64],
     ) {
-        let log = BroadcastLog {
-            honest: &[],
-            n: 0,
-            dim: honest.len(),
-            injected: &[],
-        };
-        self.received_in(sender, receiver, k, honest, &log, out);
+        let memory = AttackMemory::new(&Attack::none(0), honest.len());
+        self.received_in(sender, receiver, k, honest, &memory, &[], out);
     }
 
-    /// As [`Attack::received`], with the honest broadcast history and this step's injected
-    /// noise available.
+    /// As [`Attack::received`], with the kept honest broadcasts and this step's injected
+    /// noise of `sender` (`noise` kind, `dim` values) available.
+    #[allow(clippy::too_many_arguments)]
     pub fn received_in(
         &self,
         sender: usize,
         receiver: usize,
         k: usize,
         honest: &[f64],
-        log: &BroadcastLog<'_>,
+        memory: &AttackMemory,
+        injected: &[f64],
         out: &mut [f64],
     ) {
         out.copy_from_slice(honest);
@@ -386,8 +441,7 @@ impl Attack {
             return;
         }
         let past = |step: usize, out: &mut [f64]| {
-            let at = (step * log.n + sender) * log.dim;
-            if let Some(v) = log.honest.get(at..at + log.dim) {
+            if let Some(v) = memory.get(step, sender) {
                 out.copy_from_slice(v);
             }
         };
@@ -414,7 +468,7 @@ impl Attack {
                 }
             }
             Some(AttackKind::Noise { .. }) => {
-                for (o, n) in out.iter_mut().zip(log.injected) {
+                for (o, n) in out.iter_mut().zip(injected) {
                     *o += n;
                 }
             }
@@ -452,14 +506,12 @@ mod tests {
 
     fn get(a: &Attack, receiver: usize, k: usize, log: &[f64], injected: &[f64]) -> [f64; 2] {
         let honest = [10.0 * k as f64 + 1.0, -(k as f64)];
-        let l = BroadcastLog {
-            honest: &log[..(k + 1) * 6],
-            n: 3,
-            dim: 2,
-            injected,
-        };
+        let mut memory = AttackMemory::new(a, 2);
+        for step in 0..=k {
+            memory.record(step, |j| &log[(step * 3 + j) * 2..(step * 3 + j + 1) * 2]);
+        }
         let mut out = [0.0; 2];
-        a.received_in(1, receiver, k, &honest, &l, &mut out);
+        a.received_in(1, receiver, k, &honest, &memory, injected, &mut out);
         out
     }
 

@@ -21,7 +21,7 @@ use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
 
 use crate::attack::Attack;
 use crate::config::{ConfigError, DetectionInfo, DetectionSpec, Experiment};
-use crate::runner::{draws_after_initial, initial_states, simulate_with};
+use crate::runner::{TrialSetup, simulate_with};
 
 /// The random stream of calibration trial `trial`: stream `2⁶² + trial` of `seed`.
 pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {
@@ -45,27 +45,16 @@ pub fn calibrate(
     let parts: Vec<Calibrator> = (0..trials)
         .into_par_iter()
         .map(|t| {
-            let mut rng = calibration_rng(exp.config.seed, t);
-            let x0 = initial_states(exp, &mut rng);
-            let (attack, draws) = draws_after_initial(exp, &none, &mut rng);
+            let setup = TrialSetup::draw(exp, &none, calibration_rng(exp.config.seed, t));
             let mut cal = Calibrator::new(&exp.graph);
             let mut row: Vec<Option<f64>> = Vec::new();
-            simulate_with(
-                exp,
-                &monitor,
-                0,
-                t,
-                x0,
-                &attack,
-                &draws,
-                &mut |k, i, links| {
-                    if k >= warm_up {
-                        row.clear();
-                        row.extend(links.iter().map(|l| l.residual));
-                        cal.record(i, &row);
-                    }
-                },
-            );
+            simulate_with(exp, &monitor, 0, t, setup, &mut |k, i, links| {
+                if k >= warm_up {
+                    row.clear();
+                    row.extend(links.iter().map(|l| l.residual));
+                    cal.record(i, &row);
+                }
+            });
             cal
         })
         .collect();

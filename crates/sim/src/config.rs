@@ -72,8 +72,31 @@ pub struct ExperimentConfig {
     /// Residual detection settings, required by `kind = "sosh"` methods.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detection: Option<DetectionSpec>,
+    /// Per-agent trajectories to record (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectories: Option<TrajectoriesSpec>,
     /// Methods compared, in table order.
     pub method: Vec<MethodSpec>,
+}
+
+/// `[trajectories]`: record per-agent states, broadcasts and used values of some trials.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoriesSpec {
+    /// Record every `stride`-th step.
+    #[serde(default = "one_usize")]
+    pub stride: usize,
+    /// Trials to record.
+    #[serde(default = "trial_zero")]
+    pub trials: Vec<usize>,
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+fn trial_zero() -> Vec<usize> {
+    vec![0]
 }
 
 fn default_divergence_bound() -> f64 {
@@ -708,6 +731,8 @@ pub struct Experiment {
     pub noise: NoiseModels,
     /// Detection settings and calibration, when the config has `[detection]`.
     pub detection: Option<DetectionInfo>,
+    /// Trajectories to record, when the config has `[trajectories]`.
+    pub trajectories: Option<crate::trajectory::TrajectorySpec>,
 }
 
 impl std::fmt::Debug for Experiment {
@@ -826,6 +851,27 @@ impl ExperimentConfig {
             process: self.noise.process.build("noise.process")?,
             broadcast: self.noise.broadcast.build("noise.broadcast")?,
         };
+        let trajectories = match &self.trajectories {
+            None => None,
+            Some(t) => {
+                if t.stride == 0 {
+                    return Err(ConfigError::new(
+                        "trajectories.stride",
+                        "must be >= 1, got 0",
+                    ));
+                }
+                if let Some(&bad) = t.trials.iter().find(|&&x| x >= self.trials) {
+                    return Err(ConfigError::new(
+                        "trajectories.trials",
+                        format!("trial {bad} out of range (allowed 0..={})", self.trials - 1),
+                    ));
+                }
+                Some(crate::trajectory::TrajectorySpec {
+                    stride: t.stride,
+                    trials: t.trials.clone(),
+                })
+            }
+        };
         if self.method.is_empty() {
             return Err(ConfigError::new(
                 "method",
@@ -841,6 +887,7 @@ impl ExperimentConfig {
             methods: Vec::new(),
             noise,
             detection: None,
+            trajectories,
         };
         if let Some(spec) = exp.config.detection.clone() {
             exp.detection = Some(crate::calibrate::detection_info(&exp, &spec, thresholds)?);

@@ -49,18 +49,22 @@
 pub mod attack;
 pub mod calibrate;
 pub mod config;
+pub mod kernel;
 pub mod metrics;
-pub mod noise;
+mod noise;
 pub mod runner;
 pub mod stats;
 pub mod summary;
+pub mod trajectory;
 
 pub use attack::{Attack, AttackKind};
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
 pub use config::{ConfigError, Experiment, ExperimentConfig};
+pub use kernel::Parallelism;
 pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
 pub use runner::{
-    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, run_all, run_trial, simulate,
-    simulate_with, trial_rng, trial_setup,
+    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, run_all, run_trial,
+    run_trial_rules, run_trial_with, simulate, simulate_with, trial_rng, trial_setup,
 };
 pub use summary::{MethodSummary, summarize};
+pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};

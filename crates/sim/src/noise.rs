@@ -1,12 +1,13 @@
-//! Per-trial random draws (process noise, broadcast noise, injected attack noise), taken from
-//! the trial's stream in a fixed order that does not depend on the method.
+//! Per-step random draws of a trial (process noise, broadcast noise, injected attack noise),
+//! taken from the trial's stream as the trial runs, in a fixed order that does not depend
+//! on the method.
 //!
 //! Draw order of a trial: the initial states ([`crate::runner::initial_states`]), the attacked
 //! set if it is random ([`crate::Attack::for_trial`]), then for every step `k = 0..steps`:
 //! process noise of all agents (`n·dim` values, agent-major), broadcast noise of all agents,
 //! and for a `noise` attack one `dim`-vector per attacked agent. A term that is off draws
-//! nothing, so a noise-free config with a fixed attacked set draws exactly what it did before
-//! noise existed.
+//! nothing. Drawing step by step takes the same numbers in the same order as drawing every
+//! step up front, while memory stays `O(n·dim)` whatever the horizon.
 
 use rand_chacha::ChaCha8Rng;
 use sosh_detect::Noise;
@@ -14,76 +15,80 @@ use sosh_detect::Noise;
 use crate::attack::{Attack, AttackKind};
 use crate::config::NoiseModels;
 
-/// All random numbers one trial needs after its initial states.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct TrialDraws {
-    block: usize,
+/// The random stream of one trial after its initial states and attacked set, with the
+/// current step's draws.
+#[derive(Debug, Clone)]
+pub(crate) struct TrialNoise {
+    rng: ChaCha8Rng,
+    models: NoiseModels,
+    injection: Option<Noise>,
+    attackers: Vec<usize>,
+    dim: usize,
     process: Vec<f64>,
     broadcast: Vec<f64>,
     injected: Vec<f64>,
-    attackers: Vec<usize>,
-    dim: usize,
 }
 
-impl TrialDraws {
-    /// Draws everything for `steps` steps of `n` agents in dimension `dim`.
-    pub fn draw(
-        noise: &NoiseModels,
+impl TrialNoise {
+    /// The noise of a trial of `n` agents in dimension `dim`, drawn from `rng`.
+    pub(crate) fn new(
+        models: NoiseModels,
         attack: &Attack,
         n: usize,
         dim: usize,
-        steps: usize,
-        rng: &mut ChaCha8Rng,
+        rng: ChaCha8Rng,
     ) -> Self {
-        let block = n * dim;
         let injection = match attack.kind() {
             Some(AttackKind::Noise { scale }) => Some(Noise::Gaussian { scale: *scale }),
             _ => None,
         };
-        let mut d = Self {
-            block,
-            attackers: attack.agents().to_vec(),
+        let attackers = attack.agents().to_vec();
+        let size = |on: bool, len: usize| if on { vec![0.0; len] } else { Vec::new() };
+        Self {
+            rng,
+            process: size(models.process.is_active(), n * dim),
+            broadcast: size(models.broadcast.is_active(), n * dim),
+            injected: size(injection.is_some(), attackers.len() * dim),
+            models,
+            injection,
+            attackers,
             dim,
-            ..Self::default()
-        };
-        let per_step_inj = d.attackers.len() * dim;
-        let mut buf = vec![0.0; block];
-        let mut inj = vec![0.0; per_step_inj];
-        for _ in 0..steps {
-            if noise.process.is_active() {
-                noise.process.fill(rng, &mut buf);
-                d.process.extend_from_slice(&buf);
-            }
-            if noise.broadcast.is_active() {
-                noise.broadcast.fill(rng, &mut buf);
-                d.broadcast.extend_from_slice(&buf);
-            }
-            if let Some(n) = injection {
-                n.fill(rng, &mut inj);
-                d.injected.extend_from_slice(&inj);
-            }
         }
-        d
     }
 
-    /// Process noise `w[k]` of all agents (`None` when off).
-    pub fn process(&self, k: usize) -> Option<&[f64]> {
-        self.process.get(k * self.block..(k + 1) * self.block)
+    /// Draws the next step's values; call once per simulated step, in order.
+    pub(crate) fn draw_step(&mut self) {
+        if self.models.process.is_active() {
+            self.models.process.fill(&mut self.rng, &mut self.process);
+        }
+        if self.models.broadcast.is_active() {
+            self.models
+                .broadcast
+                .fill(&mut self.rng, &mut self.broadcast);
+        }
+        if let Some(n) = self.injection {
+            n.fill(&mut self.rng, &mut self.injected);
+        }
     }
 
-    /// Broadcast noise `v[k]` of all agents (`None` when off).
-    pub fn broadcast(&self, k: usize) -> Option<&[f64]> {
-        self.broadcast.get(k * self.block..(k + 1) * self.block)
+    /// This step's process noise `w[k]` of all agents (`None` when off).
+    pub(crate) fn process(&self) -> Option<&[f64]> {
+        (!self.process.is_empty()).then_some(&self.process[..])
     }
 
-    /// Injected attack noise of attacked agent `a` at step `k` (empty when not a `noise`
+    /// This step's broadcast noise `v[k]` of all agents (`None` when off).
+    pub(crate) fn broadcast(&self) -> Option<&[f64]> {
+        (!self.broadcast.is_empty()).then_some(&self.broadcast[..])
+    }
+
+    /// This step's injected attack noise of attacked agent `a` (empty when not a `noise`
     /// attack or `a` is not attacked).
-    pub fn injected(&self, k: usize, a: usize) -> &[f64] {
-        let Some(r) = self.attackers.iter().position(|&x| x == a) else {
-            return &[];
-        };
-        let per = self.attackers.len() * self.dim;
-        let at = k * per + r * self.dim;
-        self.injected.get(at..at + self.dim).unwrap_or(&[])
+    pub(crate) fn injected(&self, a: usize) -> &[f64] {
+        match self.attackers.iter().position(|&x| x == a) {
+            Some(r) if !self.injected.is_empty() => {
+                &self.injected[r * self.dim..(r + 1) * self.dim]
+            }
+            _ => &[],
+        }
     }
 }

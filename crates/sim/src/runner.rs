@@ -1,15 +1,17 @@
 //! The trial loop: broadcasts (with noise), attack, each agent's rule, the update, `V[k]`,
-//! divergence, and the detectors' flags.
+//! divergence, and the detectors' flags; and the choice between the per-agent rules and a
+//! method's monomorphised kernel ([`crate::kernel`]).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use sosh_mitigate::{AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, Truth};
 
-use crate::attack::{Attack, BroadcastLog};
+use crate::attack::{Attack, AttackMemory};
 use crate::config::Experiment;
+use crate::kernel::{self, Parallelism};
 use crate::metrics::formation_error;
-use crate::noise::TrialDraws;
+use crate::noise::TrialNoise;
 
 /// The random stream of trial `trial`: ChaCha8 seeded with `seed`, stream `trial`.
 ///
@@ -143,41 +145,40 @@ pub fn initial_states(exp: &Experiment, rng: &mut ChaCha8Rng) -> Vec<f64> {
         .collect()
 }
 
-/// Everything random about one trial.
-#[derive(Debug, Clone, PartialEq)]
+/// Everything random about one trial: initial states, the attacked set, and the stream the
+/// per-step noise is drawn from as the trial runs.
+#[derive(Debug, Clone)]
 pub struct TrialSetup {
-    /// Initial states.
+    /// Initial states, agent-major.
     pub x0: Vec<f64>,
     /// The trial's attack (random sets resolved).
     pub attack: Attack,
-    /// Noise draws.
-    pub draws: TrialDraws,
+    rng: ChaCha8Rng,
 }
 
-/// Draws trial `trial`'s initial states, attacked set and noise, in that order.
+impl TrialSetup {
+    /// Draws the initial states, then the attacked set of `template`, from `rng`; the noise
+    /// comes from the rest of the stream.
+    pub fn draw(exp: &Experiment, template: &Attack, mut rng: ChaCha8Rng) -> Self {
+        let x0 = initial_states(exp, &mut rng);
+        let attack = template.for_trial(&exp.graph, &mut rng);
+        Self { x0, attack, rng }
+    }
+
+    pub(crate) fn noise(&self, exp: &Experiment) -> TrialNoise {
+        TrialNoise::new(
+            exp.noise,
+            &self.attack,
+            exp.graph.n_nodes(),
+            exp.formation.dim(),
+            self.rng.clone(),
+        )
+    }
+}
+
+/// Trial `trial`'s setup: its stream's initial states and attacked set.
 pub fn trial_setup(exp: &Experiment, trial: usize) -> TrialSetup {
-    let mut rng = trial_rng(exp.config.seed, trial);
-    let x0 = initial_states(exp, &mut rng);
-    let (attack, draws) = draws_after_initial(exp, &exp.attack, &mut rng);
-    TrialSetup { x0, attack, draws }
-}
-
-/// The attacked set and noise drawn after the initial states, for a given attack template.
-pub fn draws_after_initial(
-    exp: &Experiment,
-    template: &Attack,
-    rng: &mut ChaCha8Rng,
-) -> (Attack, TrialDraws) {
-    let attack = template.for_trial(&exp.graph, rng);
-    let draws = TrialDraws::draw(
-        &exp.noise,
-        &attack,
-        exp.graph.n_nodes(),
-        exp.formation.dim(),
-        exp.config.steps,
-        rng,
-    );
-    (attack, draws)
+    TrialSetup::draw(exp, &exp.attack, trial_rng(exp.config.seed, trial))
 }
 
 /// Runs trial `trial` of method `method` (an index into `exp.methods`).
@@ -185,49 +186,73 @@ pub fn draws_after_initial(
 /// # Panics
 /// If `method` is out of range.
 pub fn run_trial(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome {
-    let s = trial_setup(exp, trial);
-    simulate_with(
+    run_setup(
         exp,
-        exp.methods[method].as_ref(),
         method,
         trial,
-        s.x0,
-        &s.attack,
-        &s.draws,
-        &mut |_, _, _| {},
+        trial_setup(exp, trial),
+        Parallelism::Serial,
     )
 }
 
 /// Runs one trial from given initial states (attacked set and noise as in [`run_trial`]).
 pub fn simulate(exp: &Experiment, method: usize, trial: usize, x: Vec<f64>) -> TrialOutcome {
-    let mut rng = trial_rng(exp.config.seed, trial);
-    let _ = initial_states(exp, &mut rng);
-    let (attack, draws) = draws_after_initial(exp, &exp.attack, &mut rng);
-    simulate_with(
-        exp,
-        exp.methods[method].as_ref(),
-        method,
-        trial,
-        x,
-        &attack,
-        &draws,
-        &mut |_, _, _| {},
-    )
+    let mut setup = trial_setup(exp, trial);
+    setup.x0 = x;
+    run_setup(exp, method, trial, setup, Parallelism::Serial)
 }
 
-/// The trial loop for any mitigation, attack and draws. `observer(k, i, links)` sees every
-/// agent's detection status after its step-`k` control.
-#[allow(clippy::too_many_arguments)]
+/// One trial of `exp.methods[method]`: its kernel when it has one, else its rules.
+pub(crate) fn run_setup(
+    exp: &Experiment,
+    method: usize,
+    trial: usize,
+    setup: TrialSetup,
+    par: Parallelism,
+) -> TrialOutcome {
+    let m = exp.methods[method].as_ref();
+    if let Some(out) = m
+        .kernel()
+        .and_then(|k| kernel::simulate(exp, k, method, trial, &setup, par))
+    {
+        return out;
+    }
+    simulate_with(exp, m, method, trial, setup, &mut |_, _, _| {})
+}
+
+/// What the per-agent loop shows a recorder after every agent's step-`k` control.
+pub(crate) struct StepView<'a> {
+    pub k: usize,
+    pub v: f64,
+    pub states: &'a [f64],
+    pub received: &'a [f64],
+    pub rules: &'a [AgentRule],
+}
+
+/// The trial loop through the per-agent rules of any mitigation (the way a user's own
+/// method runs). `observer(k, i, links)` sees every agent's detection status after its
+/// step-`k` control.
 pub fn simulate_with(
     exp: &Experiment,
     mitigation: &dyn Mitigation,
     method: usize,
     trial: usize,
-    mut x: Vec<f64>,
-    attack: &Attack,
-    draws: &TrialDraws,
+    setup: TrialSetup,
     observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
 ) -> TrialOutcome {
+    simulate_rules(exp, mitigation, method, trial, setup, observer, &mut |_| {}).0
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn simulate_rules(
+    exp: &Experiment,
+    mitigation: &dyn Mitigation,
+    method: usize,
+    trial: usize,
+    setup: TrialSetup,
+    observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
+    recorder: &mut dyn FnMut(&StepView<'_>),
+) -> (TrialOutcome, Vec<f64>) {
     let g = &exp.graph;
     let f = &exp.formation;
     let n = g.n_nodes();
@@ -236,8 +261,13 @@ pub fn simulate_with(
     let steps = exp.config.steps;
     let bound = exp.config.divergence_bound;
     let (offsets, targets) = g.csr();
+    let mut noise = setup.noise(exp);
+    let attack = &setup.attack;
+    let mut x = setup.x0;
+    let mut memory = AttackMemory::new(attack, dim);
 
-    // Desired displacements per directed link, laid out like the CSR neighbour lists.
+    // Desired displacements per directed link, laid out like the CSR neighbour lists: the
+    // public setup an `AgentView` carries.
     let mut desired = vec![0.0; targets.len() * dim];
     for i in 0..n {
         for l in offsets[i]..offsets[i + 1] {
@@ -256,26 +286,13 @@ pub fn simulate_with(
         .collect();
 
     let attackers = attack.agents().to_vec();
-    let mut detections: Vec<Detection> = attackers
-        .iter()
-        .flat_map(|&a| {
-            g.neighbors(a)
-                .iter()
-                .filter(|i| !attackers.contains(i))
-                .map(move |&i| Detection {
-                    attacker: a,
-                    observer: i,
-                    onset: attack.start(),
-                    detected_at: None,
-                })
-        })
-        .collect();
+    let mut detections = new_detections(exp, attack);
     let mut flags = Vec::new();
     let mut alarms = AlarmCounts::default();
     let mut was_flagged = vec![false; targets.len()];
 
     let mut received = vec![0.0; targets.len() * dim];
-    let mut honest_log: Vec<f64> = Vec::with_capacity((steps + 1) * n * dim);
+    let mut honest = vec![0.0; n * dim];
     let mut next = vec![0.0; n * dim];
     let mut attacked = vec![false; n];
     let mut u = vec![0.0; dim];
@@ -283,36 +300,33 @@ pub fn simulate_with(
     let mut diverged_at = None;
 
     for k in 0..=steps {
-        curve.push(formation_error(&x, f));
+        let v = formation_error(&x, f);
+        curve.push(v);
         if k == steps {
             break;
         }
+        noise.draw_step();
         for (a, flag) in attacked.iter_mut().enumerate() {
             *flag = attack.is_active(a, k);
         }
         // Honest broadcasts y_j = x_j + v_j (no addition at all when noise-free).
-        let base = honest_log.len();
-        honest_log.extend_from_slice(&x);
-        if let Some(v) = draws.broadcast(k) {
-            for (h, e) in honest_log[base..].iter_mut().zip(v) {
+        honest.copy_from_slice(&x);
+        if let Some(v) = noise.broadcast() {
+            for (h, e) in honest.iter_mut().zip(v) {
                 *h += e;
             }
         }
+        memory.record(k, |j| &honest[j * dim..(j + 1) * dim]);
         for i in 0..n {
             for l in offsets[i]..offsets[i + 1] {
                 let j = targets[l];
-                let log = BroadcastLog {
-                    honest: &honest_log,
-                    n,
-                    dim,
-                    injected: draws.injected(k, j),
-                };
                 attack.received_in(
                     j,
                     i,
                     k,
-                    &honest_log[base + j * dim..base + (j + 1) * dim],
-                    &log,
+                    &honest[j * dim..(j + 1) * dim],
+                    &memory,
+                    noise.injected(j),
                     &mut received[l * dim..(l + 1) * dim],
                 );
             }
@@ -379,7 +393,14 @@ pub fn simulate_with(
                 }
             }
         }
-        if let Some(w) = draws.process(k) {
+        recorder(&StepView {
+            k,
+            v,
+            states: &x,
+            received: &received,
+            rules: &rules,
+        });
+        if let Some(w) = noise.process() {
             for (v, e) in next.iter_mut().zip(w) {
                 *v += e;
             }
@@ -394,7 +415,7 @@ pub fn simulate_with(
     if !detecting {
         detections.clear();
     }
-    TrialOutcome {
+    let out = TrialOutcome {
         method,
         trial,
         curve,
@@ -403,23 +424,81 @@ pub fn simulate_with(
         flags,
         detections,
         alarms,
-    }
+    };
+    (out, x)
 }
+
+/// One pending [`Detection`] per attacked agent and normal neighbour of it.
+fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection> {
+    let attackers = attack.agents();
+    attackers
+        .iter()
+        .flat_map(|&a| {
+            exp.graph
+                .neighbors(a)
+                .iter()
+                .filter(|i| !attackers.contains(i))
+                .map(move |&i| Detection {
+                    attacker: a,
+                    observer: i,
+                    onset: attack.start(),
+                    detected_at: None,
+                })
+        })
+        .collect()
+}
+
+/// Agents from which a single trial runs its steps agent-parallel when there are fewer
+/// jobs than threads (below it a step is too short to split).
+pub const AGENT_PARALLEL_MIN: usize = 20_000;
 
 /// Runs every method on every trial, in parallel on the current rayon pool.
 ///
 /// Outcomes are ordered by (method, trial) and bit-identical for any thread count, because
-/// each trial owns its random stream. `progress` is called once per finished trial.
+/// each trial owns its random stream and a step's arithmetic does not depend on how it is
+/// split. With at least as many (method, trial) jobs as threads, or small graphs, jobs run in
+/// parallel; otherwise jobs run one after another, each splitting its steps across agents.
+/// `progress` is called once per finished trial.
 pub fn run_all(exp: &Experiment, progress: &(dyn Fn() + Sync)) -> Vec<TrialOutcome> {
     let trials = exp.config.trials;
     let jobs: Vec<(usize, usize)> = (0..exp.methods.len())
         .flat_map(|m| (0..trials).map(move |t| (m, t)))
         .collect();
-    jobs.par_iter()
-        .map(|&(m, t)| {
-            let out = run_trial(exp, m, t);
-            progress();
-            out
-        })
-        .collect()
+    let agent_parallel =
+        jobs.len() < rayon::current_num_threads() && exp.graph.n_nodes() >= AGENT_PARALLEL_MIN;
+    let run = |&(m, t): &(usize, usize), par| {
+        let out = run_setup(exp, m, t, trial_setup(exp, t), par);
+        progress();
+        out
+    };
+    if agent_parallel {
+        jobs.iter().map(|j| run(j, Parallelism::Agents)).collect()
+    } else {
+        jobs.par_iter()
+            .map(|j| run(j, Parallelism::Serial))
+            .collect()
+    }
+}
+
+/// Runs one trial with an explicit parallelism (benchmarks and tests; [`run_all`] picks one).
+pub fn run_trial_with(
+    exp: &Experiment,
+    method: usize,
+    trial: usize,
+    par: Parallelism,
+) -> TrialOutcome {
+    run_setup(exp, method, trial, trial_setup(exp, trial), par)
+}
+
+/// Runs one trial through the method's per-agent rules even when it has a kernel (the
+/// reference the kernels are tested against).
+pub fn run_trial_rules(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome {
+    simulate_with(
+        exp,
+        exp.methods[method].as_ref(),
+        method,
+        trial,
+        trial_setup(exp, trial),
+        &mut |_, _, _| {},
+    )
 }

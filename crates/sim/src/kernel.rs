@@ -1,0 +1,442 @@
+//! The trial loop of the built-in methods: struct-of-arrays state in deviation coordinates
+//! `z = x − p`, CSR neighbour lists, one monomorphised kernel per method chosen once per
+//! trial, no allocation per step, and optionally the agents of a step split across threads.
+//!
+//! Only what differs from the honest broadcasts is materialised per step: the received
+//! values on links from attacked agents (a few links), kept beside the agents that read
+//! them. Everything else an agent reads straight from the broadcast array. The arithmetic of
+//! a step is the same however it is split (fixed chunks, reduced in chunk order), so the
+//! output does not depend on [`Parallelism`] or the thread count.
+
+use rayon::prelude::*;
+use sosh_mitigate::Kernel;
+use sosh_mitigate::kernel::{
+    HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, WmsrKernel,
+    hallucinate_oracle_deviation,
+};
+
+use crate::attack::AttackMemory;
+use crate::config::Experiment;
+use crate::runner::{TrialOutcome, TrialSetup};
+
+/// How one trial's steps use the thread pool.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parallelism {
+    /// Every step on the calling thread.
+    Serial,
+    /// Each step's agents split into fixed chunks run in parallel.
+    Agents,
+}
+
+/// Agents per chunk: the unit of the agent-parallel split and of the `V[k]` reduction. Fixed,
+/// so sums are taken in the same order for any thread count.
+pub const CHUNK: usize = 4096;
+
+/// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the
+/// per-agent rules run).
+pub(crate) fn simulate(
+    exp: &Experiment,
+    kernel: Kernel,
+    method: usize,
+    trial: usize,
+    setup: &TrialSetup,
+    par: Parallelism,
+) -> Option<TrialOutcome> {
+    match exp.formation.dim() {
+        1 => Some(dispatch::<1>(exp, kernel, method, trial, setup, par)),
+        2 => Some(dispatch::<2>(exp, kernel, method, trial, setup, par)),
+        3 => Some(dispatch::<3>(exp, kernel, method, trial, setup, par)),
+        _ => None,
+    }
+}
+
+fn dispatch<const D: usize>(
+    exp: &Experiment,
+    kernel: Kernel,
+    method: usize,
+    trial: usize,
+    setup: &TrialSetup,
+    par: Parallelism,
+) -> TrialOutcome {
+    match kernel {
+        Kernel::None => run::<D, _>(exp, &NoneKernel, None, method, trial, setup, par),
+        Kernel::Huber { c } => {
+            run::<D, _>(exp, &HuberKernel { c }, None, method, trial, setup, par)
+        }
+        Kernel::Wmsr { f, variant } => run::<D, _>(
+            exp,
+            &WmsrKernel { f, variant },
+            None,
+            method,
+            trial,
+            setup,
+            par,
+        ),
+        Kernel::SoshOracle { gamma, m } => run::<D, _>(
+            exp,
+            &NoneKernel,
+            Some((gamma, m)),
+            method,
+            trial,
+            setup,
+            par,
+        ),
+    }
+}
+
+fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
+    flat.chunks_exact(D)
+        .map(|c| std::array::from_fn(|k| c[k]))
+        .collect()
+}
+
+/// Neighbour slots read straight from the broadcast array.
+struct Direct<'a, const D: usize> {
+    targets: &'a [usize],
+    y: &'a [[f64; D]],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize> Received<D> for Direct<'_, D> {
+    #[inline(always)]
+    fn degree(&self) -> usize {
+        self.targets.len()
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [f64; D] {
+        self.y[self.targets[s]]
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [f64; D] {
+        self.p[self.targets[s]]
+    }
+}
+
+/// Neighbour slots of an agent with spoofed (or substituted) links: the honest broadcast,
+/// except on the links listed in `special` (sorted by slot).
+struct Patched<'a, const D: usize> {
+    direct: Direct<'a, D>,
+    special: &'a [(usize, [f64; D])],
+}
+
+impl<const D: usize> Received<D> for Patched<'_, D> {
+    #[inline]
+    fn degree(&self) -> usize {
+        self.direct.degree()
+    }
+    #[inline]
+    fn get(&self, s: usize) -> [f64; D] {
+        match self.special.binary_search_by_key(&s, |e| e.0) {
+            Ok(at) => self.special[at].1,
+            Err(_) => self.direct.get(s),
+        }
+    }
+    #[inline]
+    fn position(&self, s: usize) -> [f64; D] {
+        self.direct.position(s)
+    }
+}
+
+/// A link into an attacked agent: receiver `i`, slot `s`, sender `j`.
+#[derive(Debug, Clone, Copy)]
+struct AttackedLink {
+    i: usize,
+    slot: usize,
+    j: usize,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run<const D: usize, K: LocalKernel>(
+    exp: &Experiment,
+    kernel: &K,
+    oracle: Option<(f64, f64)>,
+    method: usize,
+    trial: usize,
+    setup: &TrialSetup,
+    par: Parallelism,
+) -> TrialOutcome {
+    let g = &exp.graph;
+    let n = g.n_nodes();
+    let dt = exp.config.dt;
+    let steps = exp.config.steps;
+    let bound = exp.config.divergence_bound;
+    let (offsets, targets) = g.csr();
+    let attack = &setup.attack;
+    let mut noise = setup.noise(exp);
+    let mut memory = AttackMemory::new(attack, D);
+
+    let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
+    let mut z: Vec<[f64; D]> = to_arrays(&setup.x0);
+    for (zi, pi) in z.iter_mut().zip(&p) {
+        for c in 0..D {
+            zi[c] -= pi[c];
+        }
+    }
+    let mut next = z.clone();
+    let noisy_broadcast = noise.broadcast().is_some();
+    let mut y: Vec<[f64; D]> = if noisy_broadcast {
+        z.clone()
+    } else {
+        Vec::new()
+    };
+
+    // Links from attacked agents, grouped by receiver; per agent its range in that list.
+    let mut links: Vec<AttackedLink> = Vec::new();
+    for i in 0..n {
+        for l in offsets[i]..offsets[i + 1] {
+            let j = targets[l];
+            if attack.agents().binary_search(&j).is_ok() {
+                links.push(AttackedLink {
+                    i,
+                    slot: l - offsets[i],
+                    j,
+                });
+            }
+        }
+    }
+    let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
+    let mut first_special = vec![0usize; n + 1];
+    for l in &links {
+        first_special[l.i + 1] += 1;
+    }
+    for i in 0..n {
+        first_special[i + 1] += first_special[i];
+    }
+
+    let chunks = n.div_ceil(CHUNK).max(1);
+    let mut scratch: Vec<KernelScratch> = vec![KernelScratch::default(); chunks];
+    let mut partial = vec![0.0f64; chunks];
+    let mut partial_sums = vec![[0.0f64; D]; chunks];
+    let mut diverged_chunk = vec![false; chunks];
+    let mut curve = Vec::with_capacity(steps + 1);
+    let mut diverged_at = None;
+    let mut honest_abs = [0.0; D];
+    let mut out_abs = [0.0; D];
+
+    for k in 0..=steps {
+        curve.push(formation_error_chunked(
+            &z,
+            &mut partial_sums,
+            &mut partial,
+            par,
+        ));
+        if k == steps {
+            break;
+        }
+        noise.draw_step();
+        // Honest broadcasts ζ_j = z_j + v_j.
+        if let Some(v) = noise.broadcast() {
+            for (j, yj) in y.iter_mut().enumerate() {
+                for c in 0..D {
+                    yj[c] = z[j][c] + v[j * D + c];
+                }
+            }
+        }
+        let honest: &[[f64; D]] = if noisy_broadcast { &y } else { &z };
+        if memory.wants(k) {
+            let abs: Vec<[f64; D]> = attack
+                .agents()
+                .iter()
+                .map(|&a| std::array::from_fn(|c| honest[a][c] + p[a][c]))
+                .collect();
+            memory.record(k, |a| {
+                let r = attack.agents().binary_search(&a).expect("attacked agent");
+                &abs[r][..]
+            });
+        }
+        // What each receiver gets on a link from an attacked agent: the spoofed broadcast, or
+        // for the oracle the hallucination of the sender's true state while it is attacked.
+        let mut any_active = false;
+        for (e, l) in special.iter_mut().zip(&links) {
+            let active = attack.is_active(l.j, k);
+            any_active |= active;
+            e.0 = l.slot;
+            e.1 = match (oracle, active) {
+                (Some((gamma, m)), true) => {
+                    hallucinate_oracle_deviation(gamma, m, &z[l.j], &p[l.j])
+                }
+                (Some(_), false) => honest[l.j],
+                (None, _) => {
+                    for c in 0..D {
+                        honest_abs[c] = honest[l.j][c] + p[l.j][c];
+                    }
+                    attack.received_in(
+                        l.j,
+                        l.i,
+                        k,
+                        &honest_abs,
+                        &memory,
+                        noise.injected(l.j),
+                        &mut out_abs,
+                    );
+                    std::array::from_fn(|c| out_abs[c] - p[l.j][c])
+                }
+            };
+        }
+        let process = noise.process();
+        let ctx = StepCtx {
+            kernel,
+            offsets,
+            targets,
+            honest,
+            z: &z,
+            p: &p,
+            special: if any_active { &special } else { &[] },
+            first_special: &first_special,
+            process,
+            dt,
+            bound,
+        };
+        match par {
+            Parallelism::Serial => {
+                for (c, ((out, s), d)) in next
+                    .chunks_mut(CHUNK)
+                    .zip(scratch.iter_mut())
+                    .zip(diverged_chunk.iter_mut())
+                    .enumerate()
+                {
+                    *d = ctx.update(c * CHUNK, out, s);
+                }
+            }
+            Parallelism::Agents => {
+                next.par_chunks_mut(CHUNK)
+                    .zip(scratch.par_iter_mut())
+                    .zip(diverged_chunk.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(c, ((out, s), d))| *d = ctx.update(c * CHUNK, out, s));
+            }
+        }
+        std::mem::swap(&mut z, &mut next);
+        if diverged_chunk.iter().any(|&d| d) {
+            diverged_at = Some(k + 1);
+            break;
+        }
+    }
+    TrialOutcome {
+        method,
+        trial,
+        curve,
+        diverged_at,
+        attackers: attack.agents().to_vec(),
+        flags: Vec::new(),
+        detections: Vec::new(),
+        alarms: Default::default(),
+    }
+}
+
+/// Read-only inputs of one step's update.
+struct StepCtx<'a, const D: usize, K> {
+    kernel: &'a K,
+    offsets: &'a [usize],
+    targets: &'a [usize],
+    honest: &'a [[f64; D]],
+    z: &'a [[f64; D]],
+    p: &'a [[f64; D]],
+    /// Patched links of this step, grouped by receiver (empty when no attack is active).
+    special: &'a [(usize, [f64; D])],
+    first_special: &'a [usize],
+    process: Option<&'a [f64]>,
+    dt: f64,
+    bound: f64,
+}
+
+impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
+    /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`; returns whether
+    /// any of them left the divergence bound (on the absolute state `x = z + p`).
+    #[inline]
+    fn update(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
+        let mut diverged = false;
+        for (r, o) in out.iter_mut().enumerate() {
+            let i = first + r;
+            let direct = Direct {
+                targets: &self.targets[self.offsets[i]..self.offsets[i + 1]],
+                y: self.honest,
+                p: self.p,
+            };
+            let (zi, pi) = (&self.z[i], &self.p[i]);
+            let special = if self.special.is_empty() {
+                &[][..]
+            } else {
+                &self.special[self.first_special[i]..self.first_special[i + 1]]
+            };
+            let u = if special.is_empty() {
+                self.kernel.control(zi, pi, &direct, scratch)
+            } else {
+                let patched = Patched { direct, special };
+                self.kernel.control(zi, pi, &patched, scratch)
+            };
+            for c in 0..D {
+                let mut v = zi[c] - self.dt * u[c];
+                if let Some(w) = self.process {
+                    v += w[i * D + c];
+                }
+                o[c] = v;
+                let x = v + pi[c];
+                diverged |= !x.is_finite() || x.abs() > self.bound;
+            }
+        }
+        diverged
+    }
+}
+
+/// `V[k] = ½ N Σ_i ‖z_i − z̄‖²` (the paper's formation error, as
+/// [`crate::formation_error`]), reduced over fixed chunks in order.
+fn formation_error_chunked<const D: usize>(
+    z: &[[f64; D]],
+    sums: &mut [[f64; D]],
+    partial: &mut [f64],
+    par: Parallelism,
+) -> f64 {
+    let n = z.len();
+    let chunk_sum = |c: &[[f64; D]]| {
+        let mut s = [0.0; D];
+        for zi in c {
+            for k in 0..D {
+                s[k] += zi[k];
+            }
+        }
+        s
+    };
+    match par {
+        Parallelism::Serial => {
+            for (s, c) in sums.iter_mut().zip(z.chunks(CHUNK)) {
+                *s = chunk_sum(c);
+            }
+        }
+        Parallelism::Agents => sums
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sum(c)),
+    }
+    let mut mean = [0.0; D];
+    for s in sums.iter() {
+        for k in 0..D {
+            mean[k] += s[k];
+        }
+    }
+    for m in mean.iter_mut() {
+        *m /= n as f64;
+    }
+    let chunk_sq = |c: &[[f64; D]]| {
+        let mut s = 0.0;
+        for zi in c {
+            for k in 0..D {
+                let w = zi[k] - mean[k];
+                s += w * w;
+            }
+        }
+        s
+    };
+    match par {
+        Parallelism::Serial => {
+            for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
+                *s = chunk_sq(c);
+            }
+        }
+        Parallelism::Agents => partial
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sq(c)),
+    }
+    0.5 * n as f64 * partial.iter().sum::<f64>()
+}

@@ -1,0 +1,169 @@
+//! The monomorphised kernels against the per-agent rules of the same methods, and the
+//! independence of the output from thread count and agent-parallel splitting.
+
+use sosh_sim::{
+    Experiment, ExperimentConfig, Parallelism, TrialOutcome, run_all, run_trial_rules,
+    run_trial_with,
+};
+
+const METHODS: &str = r#"
+[[method]]
+kind = "none"
+[[method]]
+kind = "huber"
+c = 0.5
+[[method]]
+kind = "wmsr"
+f = 1
+variant = "standard"
+[[method]]
+kind = "wmsr"
+f = 2
+variant = "trimmed"
+[[method]]
+kind = "wmsr"
+f = 1
+variant = "distance"
+[[method]]
+kind = "wmsr"
+f = 1
+variant = "residual"
+[[method]]
+kind = "sosh_oracle"
+gamma = 0.3
+m = 0.5
+"#;
+
+fn experiment(graph: &str, attack: &str, noise: &str, steps: usize) -> Experiment {
+    let text = format!(
+        r#"
+name = "kernels"
+seed = 11
+trials = 2
+steps = {steps}
+dt = 0.05
+[graph]
+{graph}
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[attack]
+{attack}
+[metrics]
+v_at = 10
+steady_window = [{a}, {b}]
+auc_end = 10
+bootstrap = 10
+{noise}
+{METHODS}
+"#,
+        a = steps - 5,
+        b = steps - 1,
+    );
+    ExperimentConfig::from_toml_str(&text)
+        .unwrap()
+        .validate()
+        .unwrap()
+}
+
+/// Curves agree to rounding: the kernels work in deviation coordinates, the rules in
+/// absolute ones.
+fn assert_close(a: &TrialOutcome, b: &TrialOutcome, what: &str) {
+    assert_eq!(a.diverged_at, b.diverged_at, "{what}");
+    assert_eq!(a.curve.len(), b.curve.len(), "{what}");
+    for (k, (x, y)) in a.curve.iter().zip(&b.curve).enumerate() {
+        let tol = 1e-9 * x.abs().max(y.abs()) + 1e-13;
+        assert!((x - y).abs() <= tol, "{what}: V[{k}] = {x} vs {y}");
+    }
+}
+
+#[test]
+fn kernels_match_the_rules_for_every_attack_kind_and_graph() {
+    let graphs = [
+        "kind = \"complete\"\nn = 5",
+        "kind = \"circulant\"\nn = 12\nk = 3",
+        "kind = \"random_geometric\"\nn = 15\nradius = 0.5\nseed = 3",
+    ];
+    let attacks = [
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "agents = [1]\nkind = \"ramp\"\nvector = [0.1, -0.05]\nstart = 3",
+        "agents = [2]\nkind = \"two_faced\"\nvector = [1.0, 2.0]\nstart = 2\nend = 20",
+        "agents = [0]\nkind = \"noise\"\nscale = 0.5",
+        "agents = [3]\nkind = \"replay\"\nwindow = [0, 4]\nstart = 6",
+        "agents = [3]\nkind = \"frozen\"\nstart = 5",
+    ];
+    let noises = [
+        "",
+        "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.02",
+    ];
+    for g in graphs {
+        for a in attacks {
+            for noise in noises {
+                let exp = experiment(g, a, noise, 40);
+                for m in 0..exp.methods.len() {
+                    for t in 0..exp.config.trials {
+                        let fast = run_trial_with(&exp, m, t, Parallelism::Serial);
+                        let slow = run_trial_rules(&exp, m, t);
+                        let what = format!(
+                            "{} / {g} / {a} / noise {}",
+                            exp.methods[m].name(),
+                            !noise.is_empty()
+                        );
+                        assert_close(&fast, &slow, &what);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn agent_parallel_steps_equal_serial_ones_bit_for_bit() {
+    // More agents than one chunk, so the split and the chunked V[k] reduction are exercised.
+    let exp = experiment(
+        "kind = \"circulant\"\nn = 9000\nk = 2",
+        "agents = [2, 4000]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01",
+        12,
+    );
+    for m in 0..exp.methods.len() {
+        let serial = run_trial_with(&exp, m, 1, Parallelism::Serial);
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let par = pool.install(|| run_trial_with(&exp, m, 1, Parallelism::Agents));
+            assert_eq!(
+                serial,
+                par,
+                "{} with {threads} threads",
+                exp.methods[m].name()
+            );
+        }
+    }
+}
+
+#[test]
+fn run_all_is_identical_for_any_thread_count() {
+    let exp = experiment(
+        "kind = \"circulant\"\nn = 30\nk = 2",
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "[noise.process]\nkind = \"gaussian\"\nscale = 0.01",
+        30,
+    );
+    let runs: Vec<Vec<TrialOutcome>> = [1, 2, 4]
+        .iter()
+        .map(|&t| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+                .install(|| run_all(&exp, &|| {}))
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1]);
+    assert_eq!(runs[0], runs[2]);
+}
