@@ -3,6 +3,7 @@
 //! `main` only parses arguments and hands them to a subcommand's `run`; every error is
 //! printed as one chain of causes on stderr with a non-zero exit, never a panic.
 
+mod bench;
 mod calibrate;
 mod detection;
 mod export;
@@ -37,6 +38,8 @@ enum Command {
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),
+    /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
+    Bench(bench::BenchArgs),
 }
 
 fn run() -> anyhow::Result<()> {
@@ -47,6 +50,7 @@ fn run() -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 

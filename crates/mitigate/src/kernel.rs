@@ -9,11 +9,14 @@
 //! per-agent trait stays the way to write a new method, and every kernel is checked against
 //! the trait implementation of the same method in the simulator's tests.
 
+use std::sync::Arc;
+
+use crate::pipeline::DetectionSetup;
 use crate::wmsr::WmsrVariant;
 
 /// The fast kernel of a built-in method, returned by
 /// [`Mitigation::kernel`](crate::Mitigation::kernel).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Kernel {
     /// No mitigation: `u_i = Σ_j (z_i − ζ_j)`.
     None,
@@ -36,6 +39,14 @@ pub enum Kernel {
         gamma: f64,
         /// Curvature bound M.
         m: f64,
+    },
+    /// The SOSH pipeline with the nominal predictor and a nominal or oracle hallucination
+    /// (other predictors and the Taylor hallucinations run as per-agent rules).
+    Pipeline {
+        /// Detection settings (predictor, thresholds, κ, flag rule, reconnection).
+        detection: Arc<DetectionSetup>,
+        /// `None`: nominal rollout; `Some((γ, M))`: the oracle `f(x_j)` on true states.
+        oracle: Option<(f64, f64)>,
     },
 }
 
@@ -180,6 +191,89 @@ fn offer_high(high: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
 }
 
 impl WmsrKernel {
+    /// `F = 1`, the common case: one pass finds the extremes (per coordinate, or by rank),
+    /// a second sums the kept link errors in slot order.
+    #[inline]
+    fn control_f1<const D: usize, R: Received<D>>(
+        &self,
+        z: &[f64; D],
+        p: &[f64; D],
+        received: &R,
+    ) -> [f64; D] {
+        const NONE: usize = usize::MAX;
+        let deg = received.degree();
+        let mut u = [0.0; D];
+        match self.variant {
+            WmsrVariant::Standard | WmsrVariant::Trimmed => {
+                let standard = self.variant == WmsrVariant::Standard;
+                if !standard && deg <= 2 {
+                    return u;
+                }
+                let (mut lo, mut lo_s) = ([f64::INFINITY; D], [NONE; D]);
+                let (mut hi, mut hi_s) = ([f64::NEG_INFINITY; D], [NONE; D]);
+                for s in 0..deg {
+                    let y = received.get(s);
+                    for c in 0..D {
+                        let v = y[c];
+                        // Strict `<` keeps the lowest slot among equal minima, `>=` the
+                        // highest among equal maxima: the rules' (value, slot) order.
+                        if (!standard || v < z[c]) && (v < lo[c] || lo_s[c] == NONE) {
+                            lo[c] = v;
+                            lo_s[c] = s;
+                        }
+                        if (!standard || v > z[c]) && (v >= hi[c] || hi_s[c] == NONE) {
+                            hi[c] = v;
+                            hi_s[c] = s;
+                        }
+                    }
+                }
+                for s in 0..deg {
+                    let y = received.get(s);
+                    for c in 0..D {
+                        if s != lo_s[c] && s != hi_s[c] {
+                            u[c] += z[c] - y[c];
+                        }
+                    }
+                }
+            }
+            WmsrVariant::Distance | WmsrVariant::Residual => {
+                if deg <= 2 {
+                    return u;
+                }
+                let distance = self.variant == WmsrVariant::Distance;
+                let (mut lo, mut lo_s) = (f64::INFINITY, NONE);
+                let (mut hi, mut hi_s) = (f64::NEG_INFINITY, NONE);
+                for s in 0..deg {
+                    let y = received.get(s);
+                    let q = if distance { received.position(s) } else { *p };
+                    let mut sq = 0.0;
+                    for c in 0..D {
+                        let v = z[c] - y[c] + (p[c] - q[c]);
+                        sq += v * v;
+                    }
+                    let key = sq.sqrt();
+                    if key < lo || lo_s == NONE {
+                        lo = key;
+                        lo_s = s;
+                    }
+                    if key >= hi || hi_s == NONE {
+                        hi = key;
+                        hi_s = s;
+                    }
+                }
+                for s in 0..deg {
+                    if s != lo_s && s != hi_s {
+                        let y = received.get(s);
+                        for c in 0..D {
+                            u[c] += z[c] - y[c];
+                        }
+                    }
+                }
+            }
+        }
+        u
+    }
+
     /// Marks in `scratch.dropped` the `F` smallest and `F` largest of `scratch.keys` (all
     /// slots when `deg ≤ 2F`), restricted to keys below / above `pivot` when given.
     fn mark_extremes(&self, scratch: &mut KernelScratch, pivot: Option<f64>) {
@@ -223,6 +317,9 @@ impl LocalKernel for WmsrKernel {
         received: &R,
         scratch: &mut KernelScratch,
     ) -> [f64; D] {
+        if self.f == 1 {
+            return self.control_f1(z, p, received);
+        }
         let deg = received.degree();
         let mut u = [0.0; D];
         match self.variant {

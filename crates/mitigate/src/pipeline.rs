@@ -182,6 +182,17 @@ impl Mitigation for SoshPipeline {
     fn is_oracle(&self) -> bool {
         matches!(self.hallucination, Hallucination::Oracle { .. })
     }
+    fn kernel(&self) -> Option<crate::Kernel> {
+        let oracle = match (&self.detection.predictor, &self.hallucination) {
+            (Predictor::Nominal, Hallucination::Nominal) => None,
+            (Predictor::Nominal, Hallucination::Oracle { gamma, m }) => Some((*gamma, *m)),
+            _ => return None,
+        };
+        Some(crate::Kernel::Pipeline {
+            detection: self.detection.clone(),
+            oracle,
+        })
+    }
     fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule {
         let core = PipelineCore::new(ctx, &self.detection, self.hallucination.clone());
         if self.is_oracle() {

@@ -43,9 +43,9 @@ pub(crate) fn simulate(
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     match exp.formation.dim() {
-        1 => Some(dispatch::<1>(exp, kernel, method, trial, setup, par)),
-        2 => Some(dispatch::<2>(exp, kernel, method, trial, setup, par)),
-        3 => Some(dispatch::<3>(exp, kernel, method, trial, setup, par)),
+        1 => dispatch::<1>(exp, kernel, method, trial, setup, par),
+        2 => dispatch::<2>(exp, kernel, method, trial, setup, par),
+        3 => dispatch::<3>(exp, kernel, method, trial, setup, par),
         _ => None,
     }
 }
@@ -57,41 +57,31 @@ fn dispatch<const D: usize>(
     trial: usize,
     setup: &TrialSetup,
     par: Parallelism,
-) -> TrialOutcome {
-    match kernel {
-        Kernel::None => run::<D, _>(exp, &NoneKernel, None, method, trial, setup, par),
-        Kernel::Huber { c } => {
-            run::<D, _>(exp, &HuberKernel { c }, None, method, trial, setup, par)
+) -> Option<TrialOutcome> {
+    let (m, t) = (method, trial);
+    Some(match kernel {
+        Kernel::Pipeline { detection, oracle } => {
+            return crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, setup, par);
         }
-        Kernel::Wmsr { f, variant } => run::<D, _>(
-            exp,
-            &WmsrKernel { f, variant },
-            None,
-            method,
-            trial,
-            setup,
-            par,
-        ),
-        Kernel::SoshOracle { gamma, m } => run::<D, _>(
-            exp,
-            &NoneKernel,
-            Some((gamma, m)),
-            method,
-            trial,
-            setup,
-            par,
-        ),
-    }
+        Kernel::None => run::<D, _>(exp, &NoneKernel, None, m, t, setup, par),
+        Kernel::Huber { c } => run::<D, _>(exp, &HuberKernel { c }, None, m, t, setup, par),
+        Kernel::Wmsr { f, variant } => {
+            run::<D, _>(exp, &WmsrKernel { f, variant }, None, m, t, setup, par)
+        }
+        Kernel::SoshOracle { gamma, m: mm } => {
+            run::<D, _>(exp, &NoneKernel, Some((gamma, mm)), m, t, setup, par)
+        }
+    })
 }
 
-fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
+pub(crate) fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
     flat.chunks_exact(D)
         .map(|c| std::array::from_fn(|k| c[k]))
         .collect()
 }
 
 /// Neighbour slots read straight from the broadcast array.
-struct Direct<'a, const D: usize> {
+pub(crate) struct Direct<'a, const D: usize> {
     targets: &'a [usize],
     y: &'a [[f64; D]],
     p: &'a [[f64; D]],
@@ -381,7 +371,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
 
 /// `V[k] = ½ N Σ_i ‖z_i − z̄‖²` (the paper's formation error, as
 /// [`crate::formation_error`]), reduced over fixed chunks in order.
-fn formation_error_chunked<const D: usize>(
+pub(crate) fn formation_error_chunked<const D: usize>(
     z: &[[f64; D]],
     sums: &mut [[f64; D]],
     partial: &mut [f64],

@@ -50,6 +50,7 @@ pub mod attack;
 pub mod calibrate;
 pub mod config;
 pub mod kernel;
+mod kernel_pipeline;
 pub mod metrics;
 mod noise;
 pub mod runner;

@@ -429,7 +429,7 @@ pub(crate) fn simulate_rules(
 }
 
 /// One pending [`Detection`] per attacked agent and normal neighbour of it.
-fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection> {
+pub(crate) fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection> {
     let attackers = attack.agents();
     attackers
         .iter()

@@ -167,3 +167,86 @@ fn run_all_is_identical_for_any_thread_count() {
     assert_eq!(runs[0], runs[1]);
     assert_eq!(runs[0], runs[2]);
 }
+
+fn pipeline_experiment(graph: &str, attack: &str, flag_rule: &str, reconnect: &str) -> Experiment {
+    let text = format!(
+        r#"
+name = "pipeline"
+seed = 5
+trials = 3
+steps = 80
+dt = 0.05
+[graph]
+{graph}
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[noise]
+process = {{ kind = "gaussian", scale = 0.001 }}
+broadcast = {{ kind = "gaussian", scale = 0.01 }}
+[attack]
+{attack}
+[metrics]
+v_at = 10
+steady_window = [70, 79]
+auc_end = 10
+bootstrap = 10
+[detection]
+predictor = "nominal"
+kappa = 2.5
+thresholds = "inline"
+calibration_trials = 4
+warm_up = 3
+flag_rule = "{flag_rule}"
+{reconnect}
+[[method]]
+kind = "sosh"
+hallucination = "nominal"
+[[method]]
+kind = "sosh"
+hallucination = "oracle"
+gamma = 0.3
+m = 0.5
+"#
+    );
+    ExperimentConfig::from_toml_str(&text)
+        .unwrap()
+        .validate()
+        .unwrap()
+}
+
+#[test]
+fn pipeline_kernel_matches_the_rules_flags_detections_and_alarms() {
+    let graphs = [
+        "kind = \"complete\"\nn = 6",
+        "kind = \"circulant\"\nn = 14\nk = 3",
+    ];
+    let attacks = [
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]\nstart = 20",
+        "agents = [1]\nkind = \"ramp\"\nvector = [0.05, 0.0]\nstart = 10",
+        "agents = [3]\nkind = \"frozen\"\nstart = 15",
+    ];
+    let mut flagged_any = false;
+    for g in graphs {
+        for a in attacks {
+            for (rule, reconnect) in [("link", "reconnect = 3"), ("agent", "")] {
+                let exp = pipeline_experiment(g, a, rule, reconnect);
+                for m in 0..exp.methods.len() {
+                    for t in 0..exp.config.trials {
+                        let fast = run_trial_with(&exp, m, t, Parallelism::Serial);
+                        let slow = run_trial_rules(&exp, m, t);
+                        let what = format!("{} / {g} / {a} / {rule}", exp.methods[m].name());
+                        assert_close(&fast, &slow, &what);
+                        assert_eq!(fast.flags, slow.flags, "{what}");
+                        assert_eq!(fast.detections, slow.detections, "{what}");
+                        assert_eq!(fast.alarms, slow.alarms, "{what}");
+                        flagged_any |= !fast.flags.is_empty();
+                    }
+                }
+            }
+        }
+    }
+    assert!(flagged_any, "the scenarios must exercise flagging");
+}

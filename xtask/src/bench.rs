@@ -1,0 +1,452 @@
+//! `cargo xtask bench`: the simulator against the NumPy peer (`bench/numpy_peer.py`) on
+//! identical work in one invocation, per-core throughput at 10⁵ agents, parallel efficiency
+//! and peak memory.
+//!
+//! Work is counted in edge-updates: one per directed link and step (agent `i` using
+//! neighbour `j`'s value once), so `trials × steps × links` per method; for the SOSH pipeline
+//! the same count is called link-steps (each also predicts, tests and may hallucinate).
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with};
+
+/// Arguments of `cargo xtask bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// A representative subset in well under a minute.
+    #[arg(long)]
+    quick: bool,
+    /// Skip the NumPy peer.
+    #[arg(long)]
+    no_peer: bool,
+    /// Internal: run one memory workload in this process and print its peak RSS.
+    #[arg(long, hide = true)]
+    child: Option<String>,
+}
+
+/// A generated experiment: a bias attack on agent 2, the polygon formation, no noise.
+fn config(graph: &str, steps: usize, trials: usize, methods: &str) -> String {
+    let half = (steps / 2).max(1);
+    let lo = steps.saturating_sub(10).max(half);
+    format!(
+        r#"name = "bench"
+seed = 1
+trials = {trials}
+steps = {steps}
+dt = 0.05
+divergence_bound = 1e12
+[graph]
+{graph}
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[attack]
+agents = [2]
+kind = "bias"
+vector = [3.0, 3.0]
+[metrics]
+v_at = {half}
+steady_window = [{lo}, {hi}]
+auc_end = {half}
+bootstrap = 10
+{methods}"#,
+        hi = steps - 1,
+    )
+}
+
+fn method_table(name: &str) -> &'static str {
+    match name {
+        "none" => "[[method]]\nkind = \"none\"\n",
+        "huber" => "[[method]]\nkind = \"huber\"\nc = 1.0\n",
+        "wmsr_standard" => "[[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"standard\"\n",
+        "sosh_nominal" => {
+            "[detection]\npredictor = \"nominal\"\nkappa = 3.0\nthresholds = \"inline\"\n\
+             calibration_trials = 1\nwarm_up = 5\n\
+             [[method]]\nkind = \"sosh\"\nhallucination = \"nominal\"\n"
+        }
+        other => panic!("no bench method {other}"),
+    }
+}
+
+fn experiment(graph: &str, steps: usize, trials: usize, methods: &[&str]) -> Result<Experiment> {
+    let m: String = methods.iter().map(|m| method_table(m)).collect();
+    Ok(ExperimentConfig::from_toml_str(&config(graph, steps, trials, &m))?.validate()?)
+}
+
+fn ring(n: usize, k: usize) -> String {
+    format!("kind = \"circulant\"\nn = {n}\nk = {k}")
+}
+
+/// A random geometric graph of mean degree about 10 away from the border.
+fn rgg(n: usize) -> String {
+    let radius = (10.0 / (std::f64::consts::PI * n as f64)).sqrt();
+    format!("kind = \"random_geometric\"\nn = {n}\nradius = {radius}\nseed = 7")
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+}
+
+/// Edge-updates actually simulated (diverged trials count the steps they ran).
+fn edge_updates(exp: &Experiment, outcomes: &[sosh_sim::TrialOutcome]) -> f64 {
+    let links = exp.graph.csr().1.len() as f64;
+    outcomes
+        .iter()
+        .map(|o| (o.curve.len() - 1) as f64 * links)
+        .sum()
+}
+
+/// Median of `reps` wall times of `f`.
+fn median_time(reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+struct Peer {
+    python: Option<PathBuf>,
+    script: PathBuf,
+}
+
+impl Peer {
+    fn find(disabled: bool) -> Self {
+        let script = PathBuf::from("bench/numpy_peer.py");
+        let python = (!disabled && script.exists())
+            .then(|| {
+                Command::new("python3")
+                    .args(["-c", "import numpy"])
+                    .output()
+                    .ok()
+                    .filter(|o| o.status.success())
+                    .map(|_| PathBuf::from("python3"))
+            })
+            .flatten();
+        if python.is_none() && !disabled {
+            println!(
+                "note: NumPy peer skipped (needs python3 with numpy: `pip install -r bench/requirements.txt`)"
+            );
+        }
+        Self { python, script }
+    }
+
+    /// Seconds per method of the peer on a workload, or `None` when skipped.
+    fn run(&self, args: &[String]) -> Result<Option<Vec<(String, f64, f64)>>> {
+        let Some(py) = &self.python else {
+            return Ok(None);
+        };
+        let out = Command::new(py)
+            .arg(&self.script)
+            .args(args)
+            .output()
+            .context("running the NumPy peer")?;
+        if !out.status.success() {
+            bail!(
+                "NumPy peer failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        let mut rows = Vec::new();
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let v: serde_json::Value = serde_json::from_str(line).context("peer output")?;
+            rows.push((
+                v["method"].as_str().unwrap_or("?").to_string(),
+                v["seconds"].as_f64().unwrap_or(f64::NAN),
+                v["edge_updates"].as_f64().unwrap_or(f64::NAN),
+            ));
+        }
+        Ok(Some(rows))
+    }
+}
+
+fn rate(x: f64) -> String {
+    format!("{x:.2e}")
+}
+
+fn header(title: &str) {
+    println!("\n## {title}\n");
+}
+
+/// Runs `cargo xtask bench`.
+pub fn run(args: BenchArgs) -> Result<()> {
+    if let Some(spec) = &args.child {
+        return child(spec);
+    }
+    let quick = args.quick;
+    let peer = Peer::find(args.no_peer);
+    let threads = rayon::current_num_threads();
+    println!(
+        "# sosh bench{} ({threads} threads available)",
+        if quick { " --quick" } else { "" }
+    );
+
+    // 1. The documented command on the 10⁴-agent ring lattice, whole process.
+    let (steps, trials) = if quick { (50, 1) } else { (200, 4) };
+    header(&format!(
+        "`cargo xtask run`, ring lattice n = 10⁴ (k = 5, degree 10), {steps} steps, {trials} trials × {{none, huber, wmsr_standard}}"
+    ));
+    let methods = ["none", "huber", "wmsr_standard"];
+    let ms: String = methods.iter().map(|m| method_table(m)).collect();
+    let dir = std::env::temp_dir().join(format!("sosh-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let cfg = dir.join("ring10k.toml");
+    std::fs::write(&cfg, config(&ring(10_000, 5), steps, trials, &ms))?;
+    let exe = std::env::current_exe()?;
+    let ours = median_time(1, || {
+        let st = Command::new(&exe)
+            .arg("run")
+            .arg(&cfg)
+            .arg("--out")
+            .arg(dir.join("out"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status();
+        assert!(st.is_ok_and(|s| s.success()), "bench run failed");
+    });
+    let work = (trials * steps * 100_000 * methods.len()) as f64;
+    let peer_rows = peer.run(&[
+        "ring10k".into(),
+        "--n".into(),
+        "10000".into(),
+        "--k".into(),
+        "5".into(),
+        "--steps".into(),
+        steps.to_string(),
+        "--trials".into(),
+        trials.to_string(),
+        "--methods".into(),
+        methods.join(","),
+    ])?;
+    println!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
+    println!(
+        "| sosh (whole process, writes parquet + figures) | {ours:.3} | {} | |",
+        rate(work / ours)
+    );
+    if let Some(rows) = &peer_rows {
+        let t: f64 = rows.iter().map(|r| r.1).sum();
+        println!(
+            "| NumPy peer (simulation only) | {t:.3} | {} | {:.1}× |",
+            rate(work / t),
+            t / ours
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // 2. The paper's whole experiment (Table I): 7 methods × 30 trials.
+    header(
+        "The paper's experiment: configs/paper.toml, 7 methods × 30 trials × 200 steps (simulation)",
+    );
+    let paper = ExperimentConfig::load(Path::new("configs/paper.toml"))?.validate()?;
+    let reps = if quick { 5 } else { 21 };
+    let ours = median_time(reps, || {
+        std::hint::black_box(run_all(&paper, &|| {}));
+    });
+    let names: Vec<String> = paper.methods.iter().map(|m| m.name()).collect();
+    let peer_rows = peer.run(&[
+        "paper".into(),
+        "--graph".into(),
+        "complete".into(),
+        "--n".into(),
+        "5".into(),
+        "--steps".into(),
+        "200".into(),
+        "--trials".into(),
+        "30".into(),
+        "--methods".into(),
+        names.join(","),
+    ])?;
+    let work = (30 * 200 * 20 * names.len()) as f64;
+    println!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
+    println!(
+        "| sosh run_all (median of {reps}) | {ours:.5} | {} | |",
+        rate(work / ours)
+    );
+    if let Some(rows) = &peer_rows {
+        let t: f64 = rows.iter().map(|r| r.1).sum();
+        println!(
+            "| NumPy peer | {t:.3} | {} | {:.0}× |",
+            rate(work / t),
+            t / ours
+        );
+    }
+
+    // 3. Per-core throughput at 10⁵ agents.
+    let steps = if quick { 50 } else { 200 };
+    header(&format!(
+        "Per core: n = 10⁵, degree ≈ 10, {steps} steps, formation error every step, 1 thread"
+    ));
+    println!(
+        "| graph | method | wall [s] | edge-updates/s | NumPy peer edge-updates/s | ratio |\n|---|---|---|---|---|---|"
+    );
+    let one = pool(1);
+    let graphs: Vec<(&str, String)> = if quick {
+        vec![("ring", ring(100_000, 5))]
+    } else {
+        vec![("ring", ring(100_000, 5)), ("rgg", rgg(100_000))]
+    };
+    let bench_methods: &[&str] = if quick {
+        &["none", "wmsr_standard", "sosh_nominal"]
+    } else {
+        &["none", "huber", "wmsr_standard", "sosh_nominal"]
+    };
+    for (gname, g) in &graphs {
+        for &m in bench_methods {
+            let exp = experiment(g, steps, 1, &[m])?;
+            let mut out = Vec::new();
+            let t = median_time(if quick { 1 } else { 3 }, || {
+                out = one.install(|| run_all(&exp, &|| {}));
+            });
+            let work = edge_updates(&exp, &out);
+            let peer_rate = if *gname == "ring" && m != "sosh_nominal" {
+                peer.run(&[
+                    "ring1e5".into(),
+                    "--n".into(),
+                    "100000".into(),
+                    "--k".into(),
+                    "5".into(),
+                    "--steps".into(),
+                    "10".into(),
+                    "--trials".into(),
+                    "1".into(),
+                    "--methods".into(),
+                    m.into(),
+                ])?
+                .map(|r| r[0].2 / r[0].1)
+            } else {
+                None
+            };
+            let ours_rate = work / t;
+            println!(
+                "| {gname} | {m} | {t:.3} | {} | {} | {} |",
+                rate(ours_rate),
+                peer_rate.map_or("–".into(), rate),
+                peer_rate.map_or("–".into(), |p| format!("{:.0}×", ours_rate / p)),
+            );
+        }
+    }
+
+    // 4. Parallel efficiency on the available threads.
+    header(&format!("Parallel efficiency (1 vs {threads} threads)"));
+    println!(
+        "| split | workload | 1 thread [s] | {threads} threads [s] | speed-up | efficiency |\n|---|---|---|---|---|---|"
+    );
+    let many = pool(threads);
+    let trials = if quick { 4 } else { 8 };
+    let tp = experiment(
+        &ring(10_000, 5),
+        if quick { 50 } else { 200 },
+        trials,
+        &["none"],
+    )?;
+    let t1 = median_time(3, || {
+        std::hint::black_box(one.install(|| run_all(&tp, &|| {})));
+    });
+    let tn = median_time(3, || {
+        std::hint::black_box(many.install(|| run_all(&tp, &|| {})));
+    });
+    println!(
+        "| trials | ring n = 10⁴, {trials} trials, none | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
+        t1 / tn,
+        100.0 * t1 / tn / threads as f64
+    );
+    let ap = experiment(
+        &ring(100_000, 5),
+        if quick { 50 } else { 200 },
+        1,
+        &["none", "wmsr_standard"],
+    )?;
+    for m in 0..ap.methods.len() {
+        let t1 = median_time(3, || {
+            std::hint::black_box(one.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)));
+        });
+        let tn = median_time(3, || {
+            std::hint::black_box(many.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)));
+        });
+        println!(
+            "| agents | ring n = 10⁵, 1 trial, {} | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
+            ap.methods[m].name(),
+            t1 / tn,
+            100.0 * t1 / tn / threads as f64
+        );
+    }
+
+    // 5. Peak memory, each in a fresh process.
+    header("Peak memory of one trial (fresh process, VmHWM)");
+    println!("| workload | peak RSS [MB] |\n|---|---|");
+    let cases: &[&str] = if quick {
+        &["ring:100000:1000:none"]
+    } else {
+        &[
+            "ring:10000:1000:none",
+            "ring:10000:10000:none",
+            "ring:100000:1000:none",
+            "ring:100000:10000:none",
+            "ring:100000:10000:wmsr_standard",
+            "ring:100000:200:sosh_nominal",
+            "complete:500:3:sosh_nominal",
+            "complete:2000:3:sosh_nominal",
+        ]
+    };
+    for case in cases {
+        let out = Command::new(&exe)
+            .args(["bench", "--child", case])
+            .output()
+            .context("memory child")?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        let mb = text.trim();
+        if !out.status.success() || mb.is_empty() {
+            println!(
+                "| {case} | failed: {} |",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        } else {
+            println!("| {case} | {mb} |");
+        }
+        std::io::stdout().flush()?;
+    }
+    Ok(())
+}
+
+/// One memory workload `graph:n:steps:method` in this process; prints peak RSS in MB.
+fn child(spec: &str) -> Result<()> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let [graph, n, steps, method] = parts[..] else {
+        bail!("--child: expected graph:n:steps:method, got {spec}");
+    };
+    let n: usize = n.parse()?;
+    let steps: usize = steps.parse()?;
+    let g = match graph {
+        "ring" => ring(n, 5),
+        "complete" => format!("kind = \"complete\"\nn = {n}"),
+        other => bail!("--child: unknown graph {other}"),
+    };
+    let mut text = config(&g, steps, 1, method_table(method));
+    if method == "sosh_nominal" {
+        text = text.replace("warm_up = 5", &format!("warm_up = {}", (steps / 2).min(5)));
+    }
+    let exp = ExperimentConfig::from_toml_str(&text)?.validate()?;
+    std::hint::black_box(pool(1).install(|| run_all(&exp, &|| {})));
+    let status = std::fs::read_to_string("/proc/self/status").context("/proc/self/status")?;
+    let kb: f64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .context("VmHWM")?;
+    println!("{:.1}", kb / 1024.0);
+    Ok(())
+}
