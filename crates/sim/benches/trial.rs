@@ -1,9 +1,31 @@
-//! Criterion benchmarks of one trial: the paper's setup and larger ring lattices.
+//! Criterion benchmarks per kernel: one step and whole trials, on the paper's graph and on
+//! ring lattices and random geometric graphs of 10², 10⁴ and 10⁵ agents (degree about 10).
+//!
+//! Ids encode the parameters: `step/<graph>/n=<n>/<method>` times one step (a trial of one
+//! step minus nothing: setup is a few allocations of the state), `trial/<graph>/n=<n>/
+//! steps=<s>/<method>` a whole trial. `cargo bench -p sosh-sim --bench trial -- step/` runs
+//! the step group only.
 
-use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use sosh_sim::{ExperimentConfig, run_trial};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with};
 
-fn config(graph: &str, n: usize, method: &str, steps: usize) -> sosh_sim::Experiment {
+const METHODS: [(&str, &str); 5] = [
+    ("none", "[[method]]\nkind = \"none\""),
+    ("huber", "[[method]]\nkind = \"huber\"\nc = 1.0"),
+    ("wmsr_standard", "[[method]]\nkind = \"wmsr\"\nf = 1"),
+    (
+        "sosh_oracle",
+        "[[method]]\nkind = \"sosh_oracle\"\ngamma = 0.3\nm = 0.5",
+    ),
+    (
+        "sosh_nominal",
+        "[detection]\npredictor = \"nominal\"\nthresholds = \"inline\"\ncalibration_trials = 1\n\
+         warm_up = 1\n[[method]]\nkind = \"sosh\"\nhallucination = \"nominal\"",
+    ),
+];
+
+fn experiment(graph: &str, method: &str, steps: usize) -> Experiment {
+    let v = (steps / 2).max(1);
     let text = format!(
         r#"
 name = "bench"
@@ -11,11 +33,11 @@ seed = 1
 trials = 1
 steps = {steps}
 dt = 0.05
+divergence_bound = 1e12
 [graph]
 {graph}
 [formation]
 kind = "polygon"
-radius = {radius}
 [initial]
 low = -0.5
 high = 1.5
@@ -27,11 +49,9 @@ vector = [3.0, 3.0]
 v_at = {v}
 steady_window = [{v}, {v}]
 auc_end = {v}
-[[method]]
+bootstrap = 10
 {method}
-"#,
-        radius = n as f64 / 6.0,
-        v = steps / 2,
+"#
     );
     ExperimentConfig::from_toml_str(&text)
         .unwrap()
@@ -39,38 +59,56 @@ auc_end = {v}
         .unwrap()
 }
 
-fn bench_trials(c: &mut Criterion) {
-    let methods = [
-        ("none", "kind = \"none\""),
-        ("wmsr_standard", "kind = \"wmsr\"\nf = 1"),
-        ("huber", "kind = \"huber\"\nc = 1.0"),
+fn graphs(n: usize) -> [(&'static str, String); 2] {
+    let radius = (10.0 / (std::f64::consts::PI * n as f64)).sqrt();
+    [
+        ("ring", format!("kind = \"circulant\"\nn = {n}\nk = 5")),
         (
-            "sosh_oracle",
-            "kind = \"sosh_oracle\"\ngamma = 0.3\nm = 0.5",
+            "rgg",
+            format!("kind = \"random_geometric\"\nn = {n}\nradius = {radius}\nseed = 7"),
         ),
-    ];
-    let mut group = c.benchmark_group("trial");
-    for (name, spec) in methods {
-        let exp = config("kind = \"complete\"\nn = 5", 5, spec, 200);
-        group.bench_function(
-            BenchmarkId::new(format!("complete/n=5/steps=200/{name}"), 5),
-            |b| b.iter(|| run_trial(&exp, 0, 0)),
-        );
-    }
-    for n in [1_000usize, 10_000] {
-        let exp = config(
-            &format!("kind = \"circulant\"\nn = {n}\nk = 2"),
-            n,
-            methods[1].1,
-            20,
-        );
-        group.bench_function(
-            BenchmarkId::new("circulant/k=2/steps=20/wmsr_standard", n),
-            |b| b.iter(|| run_trial(&exp, 0, 0)),
-        );
-    }
-    group.finish();
+    ]
 }
 
-criterion_group!(benches, bench_trials);
+fn bench(c: &mut Criterion) {
+    let mut paper = c.benchmark_group("trial/complete/n=5/steps=200");
+    for (name, spec) in METHODS {
+        let exp = experiment("kind = \"complete\"\nn = 5", spec, 200);
+        paper.throughput(Throughput::Elements(200 * 20));
+        paper.bench_function(name, |b| {
+            b.iter(|| run_trial_with(&exp, 0, 0, Parallelism::Serial))
+        });
+    }
+    paper.finish();
+
+    for n in [100usize, 10_000, 100_000] {
+        for (gname, g) in graphs(n) {
+            // One step: a trial of a single update (the state setup is O(n), a tenth of a step).
+            let steps = if n >= 100_000 { 10 } else { 100 };
+            for (group, len) in [("step", 1usize), ("trial", steps)] {
+                let mut grp = c.benchmark_group(format!("{group}/{gname}"));
+                for (name, spec) in METHODS {
+                    let exp = experiment(&g, spec, len);
+                    let links = exp.graph.csr().1.len() as u64;
+                    grp.throughput(Throughput::Elements(links * len as u64));
+                    let id = if len == 1 {
+                        format!("n={n}")
+                    } else {
+                        format!("n={n}/steps={len}")
+                    };
+                    grp.bench_with_input(BenchmarkId::new(name, id), &exp, |b, e| {
+                        b.iter(|| run_trial_with(e, 0, 0, Parallelism::Serial))
+                    });
+                }
+                grp.finish();
+            }
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10);
+    targets = bench
+}
 criterion_main!(benches);

@@ -21,7 +21,7 @@ use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
 
 use crate::attack::Attack;
 use crate::config::{ConfigError, DetectionInfo, DetectionSpec, Experiment};
-use crate::runner::{TrialSetup, simulate_with};
+use crate::runner::{TrialSetup, simulate_observed};
 
 /// The random stream of calibration trial `trial`: stream `2⁶² + trial` of `seed`.
 pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {
@@ -48,7 +48,7 @@ pub fn calibrate(
             let setup = TrialSetup::draw(exp, &none, calibration_rng(exp.config.seed, t));
             let mut cal = Calibrator::new(&exp.graph);
             let mut row: Vec<Option<f64>> = Vec::new();
-            simulate_with(exp, &monitor, 0, t, setup, &mut |k, i, links| {
+            simulate_observed(exp, &monitor, 0, t, setup, &mut |k, i, links| {
                 if k >= warm_up {
                     row.clear();
                     row.extend(links.iter().map(|l| l.residual));

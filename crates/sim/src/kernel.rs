@@ -61,7 +61,9 @@ fn dispatch<const D: usize>(
     let (m, t) = (method, trial);
     Some(match kernel {
         Kernel::Pipeline { detection, oracle } => {
-            return crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, setup, par);
+            return crate::kernel_pipeline::run::<D>(
+                exp, &detection, oracle, m, t, setup, par, None,
+            );
         }
         Kernel::None => run::<D, _>(exp, &NoneKernel, None, m, t, setup, par),
         Kernel::Huber { c } => run::<D, _>(exp, &HuberKernel { c }, None, m, t, setup, par),
@@ -72,6 +74,28 @@ fn dispatch<const D: usize>(
             run::<D, _>(exp, &NoneKernel, Some((gamma, mm)), m, t, setup, par)
         }
     })
+}
+
+/// The pipeline kernel with an observer of every agent's link statuses (calibration).
+pub(crate) fn pipeline_observed<const D: usize>(
+    exp: &Experiment,
+    detection: &std::sync::Arc<sosh_mitigate::DetectionSetup>,
+    oracle: Option<(f64, f64)>,
+    method: usize,
+    trial: usize,
+    setup: &TrialSetup,
+    observer: &mut dyn FnMut(usize, usize, &[sosh_mitigate::LinkStatus]),
+) -> Option<TrialOutcome> {
+    crate::kernel_pipeline::run::<D>(
+        exp,
+        detection,
+        oracle,
+        method,
+        trial,
+        setup,
+        Parallelism::Serial,
+        Some(observer),
+    )
 }
 
 pub(crate) fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {

@@ -12,8 +12,8 @@
 
 use std::sync::Arc;
 
-use sosh_mitigate::DetectionSetup;
 use sosh_mitigate::kernel::hallucinate_oracle_deviation;
+use sosh_mitigate::{DetectionSetup, LinkStatus};
 
 use crate::attack::AttackMemory;
 use crate::config::Experiment;
@@ -36,6 +36,9 @@ fn mix(i: usize) -> u64 {
     x ^ (x >> 31)
 }
 
+/// Sees every agent's link statuses after its step-`k` control, as in `simulate_with`.
+pub(crate) type Observer<'a> = &'a mut dyn FnMut(usize, usize, &[LinkStatus]);
+
 /// Runs one trial; `None` when the per-link lists would exceed [`COMMON_BUDGET`] or the
 /// thresholds do not cover the graph (the per-agent rules then run and report it).
 #[allow(clippy::too_many_arguments)]
@@ -47,6 +50,7 @@ pub(crate) fn run<const D: usize>(
     trial: usize,
     setup: &TrialSetup,
     _par: Parallelism,
+    mut observer: Option<Observer<'_>>,
 ) -> Option<TrialOutcome> {
     let g = &exp.graph;
     let n = g.n_nodes();
@@ -177,6 +181,7 @@ pub(crate) fn run<const D: usize>(
     let mut diverged_at = None;
     let (mut honest_abs, mut out_abs) = ([0.0; D], [0.0; D]);
     let onset = attack.start();
+    let mut status: Vec<LinkStatus> = Vec::new();
 
     for k in 0..=steps {
         curve.push(formation_error_chunked(
@@ -308,6 +313,7 @@ pub(crate) fn run<const D: usize>(
             // 3. Disconnect or reconnect; 4. control on the held values; accounting.
             let mut u = [0.0; D];
             let (mut any_tested, mut any_false) = (false, false);
+            status.clear();
             for l in range.clone() {
                 let j = targets[l];
                 let tested = warm && !flagged[l];
@@ -330,6 +336,15 @@ pub(crate) fn run<const D: usize>(
                     } else {
                         agree[l] = 0;
                     }
+                }
+                if observer.is_some() {
+                    status.push(LinkStatus {
+                        neighbor: j,
+                        residual: warm.then_some(residual[l]),
+                        tested,
+                        alarm,
+                        flagged: flagged[l],
+                    });
                 }
                 let y = received(l);
                 let b = if !flagged[l] {
@@ -367,6 +382,9 @@ pub(crate) fn run<const D: usize>(
                         d.detected_at = Some(k);
                     }
                 }
+            }
+            if let Some(obs) = observer.as_mut() {
+                obs(k, i, &status);
             }
             if !range.is_empty() {
                 alarms.agent_steps += u64::from(any_tested);

@@ -220,6 +220,36 @@ pub(crate) fn run_setup(
     simulate_with(exp, m, method, trial, setup, &mut |_, _, _| {})
 }
 
+/// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the
+/// mitigation has one (same statuses, far less memory on dense graphs), else the rules.
+pub(crate) fn simulate_observed(
+    exp: &Experiment,
+    mitigation: &dyn Mitigation,
+    method: usize,
+    trial: usize,
+    setup: TrialSetup,
+    observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
+) -> TrialOutcome {
+    if let Some(sosh_mitigate::Kernel::Pipeline { detection, oracle }) = mitigation.kernel() {
+        let out = match exp.formation.dim() {
+            1 => kernel::pipeline_observed::<1>(
+                exp, &detection, oracle, method, trial, &setup, observer,
+            ),
+            2 => kernel::pipeline_observed::<2>(
+                exp, &detection, oracle, method, trial, &setup, observer,
+            ),
+            3 => kernel::pipeline_observed::<3>(
+                exp, &detection, oracle, method, trial, &setup, observer,
+            ),
+            _ => None,
+        };
+        if let Some(out) = out {
+            return out;
+        }
+    }
+    simulate_with(exp, mitigation, method, trial, setup, observer)
+}
+
 /// What the per-agent loop shows a recorder after every agent's step-`k` control.
 pub(crate) struct StepView<'a> {
     pub k: usize,

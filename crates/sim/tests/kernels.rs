@@ -250,3 +250,49 @@ fn pipeline_kernel_matches_the_rules_flags_detections_and_alarms() {
     }
     assert!(flagged_any, "the scenarios must exercise flagging");
 }
+
+#[test]
+fn calibration_through_the_kernel_equals_calibration_through_the_rules() {
+    use sosh_detect::{Calibrator, Predictor};
+    use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
+    use sosh_sim::{TrialSetup, calibrate, calibration_rng, simulate_with};
+    use std::sync::Arc;
+
+    let exp = pipeline_experiment(
+        "kind = \"circulant\"\nn = 10\nk = 2",
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "link",
+        "",
+    );
+    let (warm_up, trials) = (3, 3);
+    let fast = calibrate(&exp, &Predictor::Nominal, warm_up, trials);
+    let monitor = SoshPipeline::new(
+        Arc::new(DetectionSetup::monitor(Predictor::Nominal, warm_up)),
+        Hallucination::Nominal,
+        None,
+    )
+    .unwrap();
+    let none = sosh_sim::Attack::none(exp.graph.n_nodes());
+    let mut all = Calibrator::new(&exp.graph);
+    for t in 0..trials {
+        let setup = TrialSetup::draw(&exp, &none, calibration_rng(exp.config.seed, t));
+        let mut cal = Calibrator::new(&exp.graph);
+        simulate_with(&exp, &monitor, 0, t, setup, &mut |k, i, links| {
+            if k >= warm_up {
+                let row: Vec<Option<f64>> = links.iter().map(|l| l.residual).collect();
+                cal.record(i, &row);
+            }
+        });
+        all.merge(&cal);
+    }
+    let slow = all.finish("nominal", warm_up);
+    assert_eq!(fast.thresholds.links.len(), slow.thresholds.links.len());
+    for (a, b) in fast.thresholds.links.iter().zip(&slow.thresholds.links) {
+        assert_eq!(
+            (a.agent, a.neighbor, a.stats.count),
+            (b.agent, b.neighbor, b.stats.count)
+        );
+        assert!((a.stats.mean - b.stats.mean).abs() <= 1e-9 * b.stats.mean.abs());
+        assert!((a.stats.std - b.stats.std).abs() <= 1e-7 * b.stats.std.abs() + 1e-15);
+    }
+}
