@@ -403,6 +403,11 @@ impl Attack {
         Attack::new(n, &agents, kind, self.start, self.end)
     }
 
+    /// Whether what a receiver gets depends on who it is (`two_faced`: on its parity).
+    pub fn depends_on_receiver(&self) -> bool {
+        matches!(self.kind, Some(AttackKind::TwoFaced { .. }))
+    }
+
     /// Whether agent `a`'s broadcast is spoofed at step `k`.
     pub fn is_active(&self, a: usize, k: usize) -> bool {
         self.is_attacked[a] && k >= self.start && self.end.is_none_or(|e| k <= e)

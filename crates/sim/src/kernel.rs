@@ -151,13 +151,40 @@ impl<const D: usize> Received<D> for Patched<'_, D> {
     }
 }
 
-/// A link into an attacked agent: receiver `i`, slot `s`, sender `j`.
+/// A link into an attacked agent: receiver `i`, slot `s`, rank `r` of the sender among the
+/// attacked agents.
 #[derive(Debug, Clone, Copy)]
 struct AttackedLink {
     i: usize,
     slot: usize,
-    j: usize,
+    r: usize,
 }
+
+/// Neighbour slots of an agent with patched links, copied once into a stack buffer (the
+/// common case of a small degree).
+struct Gathered<'a, const D: usize> {
+    y: &'a [[f64; D]],
+    targets: &'a [usize],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize> Received<D> for Gathered<'_, D> {
+    #[inline(always)]
+    fn degree(&self) -> usize {
+        self.y.len()
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [f64; D] {
+        self.y[s]
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [f64; D] {
+        self.p[self.targets[s]]
+    }
+}
+
+/// Largest degree gathered on the stack.
+const GATHER: usize = 32;
 
 #[allow(clippy::too_many_arguments)]
 fn run<const D: usize, K: LocalKernel>(
@@ -199,16 +226,18 @@ fn run<const D: usize, K: LocalKernel>(
     for i in 0..n {
         for l in offsets[i]..offsets[i + 1] {
             let j = targets[l];
-            if attack.agents().binary_search(&j).is_ok() {
+            if let Ok(r) = attack.agents().binary_search(&j) {
                 links.push(AttackedLink {
                     i,
                     slot: l - offsets[i],
-                    j,
+                    r,
                 });
             }
         }
     }
     let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
+    let parities = if attack.depends_on_receiver() { 2 } else { 1 };
+    let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
     let mut first_special = vec![0usize; n + 1];
     for l in &links {
         first_special[l.i + 1] += 1;
@@ -260,32 +289,40 @@ fn run<const D: usize, K: LocalKernel>(
         }
         // What each receiver gets on a link from an attacked agent: the spoofed broadcast, or
         // for the oracle the hallucination of the sender's true state while it is attacked.
+        // Computed once per attacked agent (and receiver parity for `two_faced`).
         let mut any_active = false;
-        for (e, l) in special.iter_mut().zip(&links) {
-            let active = attack.is_active(l.j, k);
+        for (r, &j) in attack.agents().iter().enumerate() {
+            let active = attack.is_active(j, k);
             any_active |= active;
-            e.0 = l.slot;
-            e.1 = match (oracle, active) {
-                (Some((gamma, m)), true) => {
-                    hallucinate_oracle_deviation(gamma, m, &z[l.j], &p[l.j])
-                }
-                (Some(_), false) => honest[l.j],
-                (None, _) => {
-                    for c in 0..D {
-                        honest_abs[c] = honest[l.j][c] + p[l.j][c];
+            for parity in 0..parities {
+                per_sender[r][parity] = match (oracle, active) {
+                    (Some((gamma, m)), true) => {
+                        hallucinate_oracle_deviation(gamma, m, &z[j], &p[j])
                     }
-                    attack.received_in(
-                        l.j,
-                        l.i,
-                        k,
-                        &honest_abs,
-                        &memory,
-                        noise.injected(l.j),
-                        &mut out_abs,
-                    );
-                    std::array::from_fn(|c| out_abs[c] - p[l.j][c])
-                }
-            };
+                    (_, false) => honest[j],
+                    (None, true) => {
+                        for c in 0..D {
+                            honest_abs[c] = honest[j][c] + p[j][c];
+                        }
+                        attack.received_in(
+                            j,
+                            parity,
+                            k,
+                            &honest_abs,
+                            &memory,
+                            noise.injected(j),
+                            &mut out_abs,
+                        );
+                        std::array::from_fn(|c| out_abs[c] - p[j][c])
+                    }
+                };
+            }
+        }
+        if any_active {
+            for (e, l) in special.iter_mut().zip(&links) {
+                e.0 = l.slot;
+                e.1 = per_sender[l.r][if parities == 2 { l.i % 2 } else { 0 }];
+            }
         }
         let process = noise.process();
         let ctx = StepCtx {
@@ -302,6 +339,9 @@ fn run<const D: usize, K: LocalKernel>(
             bound,
         };
         match par {
+            Parallelism::Serial if chunks == 1 => {
+                diverged_chunk[0] = ctx.update(0, &mut next, &mut scratch[0]);
+            }
             Parallelism::Serial => {
                 for (c, ((out, s), d)) in next
                     .chunks_mut(CHUNK)
@@ -373,8 +413,23 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
             } else {
                 &self.special[self.first_special[i]..self.first_special[i + 1]]
             };
+            let deg = direct.targets.len();
             let u = if special.is_empty() {
                 self.kernel.control(zi, pi, &direct, scratch)
+            } else if deg <= GATHER {
+                let mut buf = [[0.0; D]; GATHER];
+                for (b, &j) in buf.iter_mut().zip(direct.targets) {
+                    *b = self.honest[j];
+                }
+                for &(s, v) in special {
+                    buf[s] = v;
+                }
+                let g = Gathered {
+                    y: &buf[..deg],
+                    targets: direct.targets,
+                    p: self.p,
+                };
+                self.kernel.control(zi, pi, &g, scratch)
             } else {
                 let patched = Patched { direct, special };
                 self.kernel.control(zi, pi, &patched, scratch)
