@@ -90,14 +90,15 @@ pub fn nominal_predict<'a>(
     dt: f64,
     out: &mut [f64],
 ) {
-    let mut u = vec![0.0; prev_j.len()];
+    // The input sum is accumulated in `out` itself: no allocation per link and step.
+    out.iter_mut().for_each(|o| *o = 0.0);
     for (b_l, d_jl) in seen {
         for c in 0..prev_j.len() {
-            u[c] += prev_j[c] - b_l[c] - d_jl[c];
+            out[c] += prev_j[c] - b_l[c] - d_jl[c];
         }
     }
     for c in 0..prev_j.len() {
-        out[c] = prev_j[c] - dt * u[c];
+        out[c] = prev_j[c] - dt * out[c];
     }
 }
 

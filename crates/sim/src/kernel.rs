@@ -76,6 +76,27 @@ fn dispatch<const D: usize>(
     })
 }
 
+/// Keeps step `k`'s honest broadcasts (absolute coordinates) of the attacked agents when the
+/// attack's memory wants them; `buf` holds one value per attacked agent.
+pub(crate) fn record_memory<const D: usize>(
+    memory: &mut AttackMemory,
+    k: usize,
+    attacked: &[usize],
+    honest: &[[f64; D]],
+    p: &[[f64; D]],
+    buf: &mut [[f64; D]],
+) {
+    if !memory.wants(k) {
+        return;
+    }
+    for (b, &a) in buf.iter_mut().zip(attacked) {
+        *b = std::array::from_fn(|c| honest[a][c] + p[a][c]);
+    }
+    memory.record(k, |a| {
+        &buf[attacked.binary_search(&a).expect("attacked agent")][..]
+    });
+}
+
 /// The pipeline kernel with an observer of every agent's link statuses (calibration).
 pub(crate) fn pipeline_observed<const D: usize>(
     exp: &Experiment,
@@ -238,6 +259,7 @@ fn run<const D: usize, K: LocalKernel>(
     let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
     let parities = if attack.depends_on_receiver() { 2 } else { 1 };
     let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
+    let mut abs_buf = vec![[0.0; D]; attack.agents().len()];
     let mut first_special = vec![0usize; n + 1];
     for l in &links {
         first_special[l.i + 1] += 1;
@@ -276,17 +298,7 @@ fn run<const D: usize, K: LocalKernel>(
             }
         }
         let honest: &[[f64; D]] = if noisy_broadcast { &y } else { &z };
-        if memory.wants(k) {
-            let abs: Vec<[f64; D]> = attack
-                .agents()
-                .iter()
-                .map(|&a| std::array::from_fn(|c| honest[a][c] + p[a][c]))
-                .collect();
-            memory.record(k, |a| {
-                let r = attack.agents().binary_search(&a).expect("attacked agent");
-                &abs[r][..]
-            });
-        }
+        record_memory(&mut memory, k, attack.agents(), honest, &p, &mut abs_buf);
         // What each receiver gets on a link from an attacked agent: the spoofed broadcast, or
         // for the oracle the hallucination of the sender's true state while it is attacked.
         // Computed once per attacked agent (and receiver parity for `two_faced`).

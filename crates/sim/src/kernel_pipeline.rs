@@ -17,7 +17,7 @@ use sosh_mitigate::{DetectionSetup, LinkStatus};
 
 use crate::attack::AttackMemory;
 use crate::config::Experiment;
-use crate::kernel::{CHUNK, Parallelism, formation_error_chunked, to_arrays};
+use crate::kernel::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
 use crate::runner::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
 use sosh_detect::FlagRule;
 
@@ -151,6 +151,7 @@ pub(crate) fn run<const D: usize>(
 
     // Links out of attacked agents, whose received value is the attack's.
     let attacked_set = attack.agents();
+    let mut abs_buf = vec![[0.0; D]; attacked_set.len()];
     let mut spoof_at = vec![u32::MAX; links];
     let mut spoofed: Vec<(usize, usize, [f64; D])> = Vec::new();
     for i in 0..n {
@@ -202,15 +203,7 @@ pub(crate) fn run<const D: usize>(
             }
         }
         let honest: &[[f64; D]] = if noisy_broadcast { &honest_buf } else { &z };
-        if memory.wants(k) {
-            let abs: Vec<[f64; D]> = attacked_set
-                .iter()
-                .map(|&a| std::array::from_fn(|c| honest[a][c] + p[a][c]))
-                .collect();
-            memory.record(k, |a| {
-                &abs[attacked_set.binary_search(&a).expect("attacked agent")][..]
-            });
-        }
+        record_memory(&mut memory, k, attacked_set, honest, &p, &mut abs_buf);
         for &a in attacked_set {
             attacked_now[a] = attack.is_active(a, k);
         }
