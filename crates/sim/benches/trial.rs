@@ -1,13 +1,14 @@
 //! Criterion benchmarks per kernel: one step and whole trials, on the paper's graph and on
 //! ring lattices and random geometric graphs of 10², 10⁴ and 10⁵ agents (degree about 10).
 //!
-//! Ids encode the parameters: `step/<graph>/n=<n>/<method>` times one step (a trial of one
-//! step minus nothing: setup is a few allocations of the state), `trial/<graph>/n=<n>/
-//! steps=<s>/<method>` a whole trial. `cargo bench -p sosh-sim --bench trial -- step/` runs
-//! the step group only.
+//! Ids encode the parameters: `step/<graph>/<method>/n=<n>` times one step (a trial of a
+//! single update; its setup is a few O(n) allocations), `trial/<graph>/<method>/n=<n>/
+//! steps=<s>` a whole trial, and `rules/<graph>/n=<n>/steps=<s>/<method>` the same trials
+//! through the per-agent rules (the path before kernels, and a user's own method's).
+//! `cargo bench -p sosh-sim --bench trial -- step/` runs one group.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with};
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
 
 const METHODS: [(&str, &str); 5] = [
     ("none", "[[method]]\nkind = \"none\""),
@@ -80,6 +81,21 @@ fn bench(c: &mut Criterion) {
         });
     }
     paper.finish();
+
+    // The same trials through the per-agent rules: the path every method took before it had
+    // a kernel, and the one a user's own method takes.
+    let mut rules = c.benchmark_group("rules");
+    for (name, spec) in METHODS {
+        let exp = experiment("kind = \"complete\"\nn = 5", spec, 200);
+        rules.bench_function(format!("complete/n=5/steps=200/{name}"), |b| {
+            b.iter(|| run_trial_rules(&exp, 0, 0))
+        });
+        let exp = experiment(&graphs(10_000)[0].1, spec, 20);
+        rules.bench_function(format!("ring/n=10000/steps=20/{name}"), |b| {
+            b.iter(|| run_trial_rules(&exp, 0, 0))
+        });
+    }
+    rules.finish();
 
     for n in [100usize, 10_000, 100_000] {
         for (gname, g) in graphs(n) {
