@@ -384,7 +384,22 @@ pub fn run(args: BenchArgs) -> Result<()> {
         );
     }
 
-    // 5. Peak memory, each in a fresh process.
+    // 5. The machine's limit: streaming read bandwidth, and what a kernel must move.
+    header("Limit: streaming read bandwidth of this machine (one thread)");
+    let words = if quick { 1 << 24 } else { 1 << 25 };
+    let buf: Vec<f64> = (0..words).map(|i| i as f64).collect();
+    let t = median_time(5, || {
+        std::hint::black_box(buf.iter().sum::<f64>());
+    });
+    let gbs = (words * 8) as f64 / t / 1e9;
+    drop(buf);
+    println!(
+        "{gbs:.1} GB/s read over {} MB; at the 12 bytes a no-mitigation edge-update streams          (4 B neighbour index + 16 B state per 10-neighbour agent read, 16 B written, amortised)          the bound is {} edge-updates/s per core",
+        words * 8 / (1 << 20),
+        rate(gbs * 1e9 / 12.0)
+    );
+
+    // 6. Peak memory, each in a fresh process.
     header("Peak memory of one trial (fresh process, VmHWM)");
     println!("| workload | peak RSS [MB] |\n|---|---|");
     let cases: &[&str] = if quick {

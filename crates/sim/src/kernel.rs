@@ -59,11 +59,9 @@ fn dispatch<const D: usize>(
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     let (m, t) = (method, trial);
-    Some(match kernel {
+    match kernel {
         Kernel::Pipeline { detection, oracle } => {
-            return crate::kernel_pipeline::run::<D>(
-                exp, &detection, oracle, m, t, setup, par, None,
-            );
+            crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, setup, par, None)
         }
         Kernel::None => run::<D, _>(exp, &NoneKernel, None, m, t, setup, par),
         Kernel::Huber { c } => run::<D, _>(exp, &HuberKernel { c }, None, m, t, setup, par),
@@ -73,7 +71,7 @@ fn dispatch<const D: usize>(
         Kernel::SoshOracle { gamma, m: mm } => {
             run::<D, _>(exp, &NoneKernel, Some((gamma, mm)), m, t, setup, par)
         }
-    })
+    }
 }
 
 /// Keeps step `k`'s honest broadcasts (absolute coordinates) of the attacked agents when the
@@ -127,7 +125,7 @@ pub(crate) fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
 
 /// Neighbour slots read straight from the broadcast array.
 pub(crate) struct Direct<'a, const D: usize> {
-    targets: &'a [usize],
+    targets: &'a [u32],
     y: &'a [[f64; D]],
     p: &'a [[f64; D]],
 }
@@ -139,11 +137,11 @@ impl<const D: usize> Received<D> for Direct<'_, D> {
     }
     #[inline(always)]
     fn get(&self, s: usize) -> [f64; D] {
-        self.y[self.targets[s]]
+        self.y[self.targets[s] as usize]
     }
     #[inline(always)]
     fn position(&self, s: usize) -> [f64; D] {
-        self.p[self.targets[s]]
+        self.p[self.targets[s] as usize]
     }
 }
 
@@ -185,7 +183,7 @@ struct AttackedLink {
 /// common case of a small degree).
 struct Gathered<'a, const D: usize> {
     y: &'a [[f64; D]],
-    targets: &'a [usize],
+    targets: &'a [u32],
     p: &'a [[f64; D]],
 }
 
@@ -200,7 +198,7 @@ impl<const D: usize> Received<D> for Gathered<'_, D> {
     }
     #[inline(always)]
     fn position(&self, s: usize) -> [f64; D] {
-        self.p[self.targets[s]]
+        self.p[self.targets[s] as usize]
     }
 }
 
@@ -216,13 +214,21 @@ fn run<const D: usize, K: LocalKernel>(
     trial: usize,
     setup: &TrialSetup,
     par: Parallelism,
-) -> TrialOutcome {
+) -> Option<TrialOutcome> {
     let g = &exp.graph;
     let n = g.n_nodes();
     let dt = exp.config.dt;
     let steps = exp.config.steps;
     let bound = exp.config.divergence_bound;
     let (offsets, targets) = g.csr();
+    // Neighbour indices as u32 halve the bytes the hot loop streams per link.
+    let Ok(targets32) = targets
+        .iter()
+        .map(|&j| u32::try_from(j))
+        .collect::<Result<Vec<u32>, _>>()
+    else {
+        return None;
+    };
     let attack = &setup.attack;
     let mut noise = setup.noise(exp);
     let mut memory = AttackMemory::new(attack, D);
@@ -340,7 +346,7 @@ fn run<const D: usize, K: LocalKernel>(
         let ctx = StepCtx {
             kernel,
             offsets,
-            targets,
+            targets: &targets32,
             honest,
             z: &z,
             p: &p,
@@ -378,7 +384,7 @@ fn run<const D: usize, K: LocalKernel>(
             break;
         }
     }
-    TrialOutcome {
+    Some(TrialOutcome {
         method,
         trial,
         curve,
@@ -387,14 +393,14 @@ fn run<const D: usize, K: LocalKernel>(
         flags: Vec::new(),
         detections: Vec::new(),
         alarms: Default::default(),
-    }
+    })
 }
 
 /// Read-only inputs of one step's update.
 struct StepCtx<'a, const D: usize, K> {
     kernel: &'a K,
     offsets: &'a [usize],
-    targets: &'a [usize],
+    targets: &'a [u32],
     honest: &'a [[f64; D]],
     z: &'a [[f64; D]],
     p: &'a [[f64; D]],
@@ -431,7 +437,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
             } else if deg <= GATHER {
                 let mut buf = [[0.0; D]; GATHER];
                 for (b, &j) in buf.iter_mut().zip(direct.targets) {
-                    *b = self.honest[j];
+                    *b = self.honest[j as usize];
                 }
                 for &(s, v) in special {
                     buf[s] = v;
