@@ -5,10 +5,10 @@
 //! "Response Mechanism": predict → residual → test → disconnect → hallucinate → control) and
 //! reports the same flags, detections and false-alarm counts, with two changes of layout:
 //! per-link state lives in arrays indexed by the link, and the neighbours of `j` that `i`
-//! sees (the terms of the nominal prediction) are a precomputed list per link, or, where
-//! `i` and `j` have the same closed neighbourhood (every link of a complete graph), the
-//! agent's total minus one term, so a complete graph costs `O(links)` per step and memory
-//! `O(links)`, not `O(links · degree)`.
+//! sees (the terms of the nominal prediction) are a precomputed list per link, or its
+//! complement taken off the agent's total when that is shorter. Where `i` and `j` have the
+//! same closed neighbourhood (every link of a complete graph) the complement is `j` alone, so
+//! a complete graph costs `O(links)` per step and memory `O(links)`, not `O(links · degree)`.
 
 use std::sync::Arc;
 
@@ -90,7 +90,10 @@ pub(crate) fn run<const D: usize>(
     };
     let warm_up = det.warm_up.max(1);
 
-    // Seen neighbours per link: `same[l]` when N_j ∪ {j} = N_i ∪ {i}, else a list.
+    // Seen neighbours per link, as the shorter of two lists: the terms N_j ∩ (N_i ∪ {i}) to
+    // add, or (`subtract[l]`) the complement (N_i ∪ {i}) \ N_j to take off the agent's total.
+    // Where the closed neighbourhoods agree (fingerprints, so a complete graph never merges
+    // lists) the complement is j alone.
     let print: Vec<u64> = (0..n)
         .map(|i| {
             targets[offsets[i]..offsets[i + 1]]
@@ -99,28 +102,44 @@ pub(crate) fn run<const D: usize>(
         })
         .collect();
     let deg = |i: usize| offsets[i + 1] - offsets[i];
-    let mut same = vec![false; links];
-    let mut common_off = vec![0usize; links + 1];
-    let mut common: Vec<u32> = Vec::new();
+    let mut subtract = vec![false; links];
+    let mut list_off = vec![0usize; links + 1];
+    let mut list: Vec<u32> = Vec::new();
+    let (mut add, mut take) = (Vec::new(), Vec::new());
     for i in 0..n {
         let mine = &targets[offsets[i]..offsets[i + 1]];
         for l in offsets[i]..offsets[i + 1] {
             let j = targets[l];
+            let theirs = &targets[offsets[j]..offsets[j + 1]];
             if deg(i) == deg(j) && print[i] == print[j] {
-                same[l] = true;
+                subtract[l] = true;
+                list.push(l as u32);
             } else {
-                for &m in &targets[offsets[j]..offsets[j + 1]] {
+                add.clear();
+                take.clear();
+                for &m in theirs {
                     if m == i {
-                        common.push(OWN);
+                        add.push(OWN);
                     } else if let Ok(t) = mine.binary_search(&m) {
-                        common.push((offsets[i] + t) as u32);
+                        add.push((offsets[i] + t) as u32);
                     }
                 }
-                if common.len() > COMMON_BUDGET {
+                for (t, m) in mine.iter().enumerate() {
+                    if theirs.binary_search(m).is_err() {
+                        take.push((offsets[i] + t) as u32);
+                    }
+                }
+                if take.len() < add.len() {
+                    subtract[l] = true;
+                    list.extend_from_slice(&take);
+                } else {
+                    list.extend_from_slice(&add);
+                }
+                if list.len() > COMMON_BUDGET {
                     return None;
                 }
             }
-            common_off[l + 1] = common.len();
+            list_off[l + 1] = list.len();
         }
     }
 
@@ -243,28 +262,29 @@ pub(crate) fn run<const D: usize>(
                     total[c] += belief_prev[l][c];
                 }
             }
-            // Nominal update of `j` (link l) from `from` and i's held values at k − 1.
+            // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
+            // `from − Δt Σ_seen (from − b_l)`.
+            let closed = (range.len() + 1) as f64;
             let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
-                let mut u = [0.0; D];
-                if same[l] {
-                    let cnt = (range.len()) as f64;
+                let terms = &list[list_off[l]..list_off[l + 1]];
+                let mut sb = [0.0; D];
+                for &e in terms {
+                    let b = if e == OWN {
+                        &own_prev
+                    } else {
+                        &belief_prev[e as usize]
+                    };
                     for c in 0..D {
-                        let sum_b = total[c] - belief_prev[l][c] + own_prev[c];
-                        u[c] = cnt * from[c] - sum_b;
-                    }
-                } else {
-                    for &e in &common[common_off[l]..common_off[l + 1]] {
-                        let b = if e == OWN {
-                            &own_prev
-                        } else {
-                            &belief_prev[e as usize]
-                        };
-                        for c in 0..D {
-                            u[c] += from[c] - b[c];
-                        }
+                        sb[c] += b[c];
                     }
                 }
-                std::array::from_fn(|c| from[c] - dt * u[c])
+                let (cnt, sum_b) = if subtract[l] {
+                    let all: [f64; D] = std::array::from_fn(|c| total[c] + own_prev[c] - sb[c]);
+                    (closed - terms.len() as f64, all)
+                } else {
+                    (terms.len() as f64, sb)
+                };
+                std::array::from_fn(|c| from[c] - dt * (cnt * from[c] - sum_b[c]))
             };
             // 1–2. Predict and form residuals of every link.
             let mut tested_sum = 0.0;
