@@ -209,19 +209,28 @@ impl WmsrKernel {
                 if !standard && deg <= 2 {
                     return u;
                 }
-                let (mut lo, mut lo_s) = ([f64::INFINITY; D], [NONE; D]);
-                let (mut hi, mut hi_s) = ([f64::NEG_INFINITY; D], [NONE; D]);
+                // Standard: only values strictly beyond the own value may go, so the search
+                // starts at it; trimmed: anything may go. Strict `<` keeps the lowest slot
+                // among equal minima, `>=` (once one is held) the highest among equal maxima:
+                // the rules' (value, slot) order.
+                let (mut lo, mut hi) = if standard {
+                    (*z, *z)
+                } else {
+                    ([f64::INFINITY; D], [f64::NEG_INFINITY; D])
+                };
+                let (mut lo_s, mut hi_s) = ([NONE; D], [NONE; D]);
                 for s in 0..deg {
                     let y = received.get(s);
                     for c in 0..D {
                         let v = y[c];
-                        // Strict `<` keeps the lowest slot among equal minima, `>=` the
-                        // highest among equal maxima: the rules' (value, slot) order.
-                        if (!standard || v < z[c]) && (v < lo[c] || lo_s[c] == NONE) {
+                        if v < lo[c] || (!standard && lo_s[c] == NONE) {
                             lo[c] = v;
                             lo_s[c] = s;
                         }
-                        if (!standard || v > z[c]) && (v >= hi[c] || hi_s[c] == NONE) {
+                        if v > hi[c]
+                            || (v == hi[c] && hi_s[c] != NONE)
+                            || (!standard && hi_s[c] == NONE)
+                        {
                             hi[c] = v;
                             hi_s[c] = s;
                         }

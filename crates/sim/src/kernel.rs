@@ -417,52 +417,74 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
     /// any of them left the divergence bound (on the absolute state `x = z + p`).
     #[inline]
     fn update(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
-        let mut diverged = false;
-        for (r, o) in out.iter_mut().enumerate() {
+        let count = out.len();
+        // Slices of exactly this chunk, so the loop indexes without bounds checks.
+        let zs = &self.z[first..first + count];
+        let ps = &self.p[first..first + count];
+        let offs = &self.offsets[first..=first + count];
+        let any_special = !self.special.is_empty();
+        // `x = z + p` leaves [−bound, bound] or is not finite: `!(|x| <= bound)`.
+        let mut inside = true;
+        for (r, ((o, zi), pi)) in out.iter_mut().zip(zs).zip(ps).enumerate() {
             let i = first + r;
             let direct = Direct {
-                targets: &self.targets[self.offsets[i]..self.offsets[i + 1]],
+                targets: &self.targets[offs[r]..offs[r + 1]],
                 y: self.honest,
                 p: self.p,
             };
-            let (zi, pi) = (&self.z[i], &self.p[i]);
-            let special = if self.special.is_empty() {
-                &[][..]
-            } else {
+            let special = if any_special {
                 &self.special[self.first_special[i]..self.first_special[i + 1]]
+            } else {
+                &[][..]
             };
-            let deg = direct.targets.len();
             let u = if special.is_empty() {
                 self.kernel.control(zi, pi, &direct, scratch)
-            } else if deg <= GATHER {
-                let mut buf = [[0.0; D]; GATHER];
-                for (b, &j) in buf.iter_mut().zip(direct.targets) {
-                    *b = self.honest[j as usize];
-                }
-                for &(s, v) in special {
-                    buf[s] = v;
-                }
-                let g = Gathered {
-                    y: &buf[..deg],
-                    targets: direct.targets,
-                    p: self.p,
-                };
-                self.kernel.control(zi, pi, &g, scratch)
             } else {
-                let patched = Patched { direct, special };
-                self.kernel.control(zi, pi, &patched, scratch)
+                self.patched(zi, pi, direct, special, scratch)
             };
+            let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
             for c in 0..D {
                 let mut v = zi[c] - self.dt * u[c];
-                if let Some(w) = self.process {
-                    v += w[i * D + c];
+                if let Some(w) = w {
+                    v += w[c];
                 }
                 o[c] = v;
-                let x = v + pi[c];
-                diverged |= !x.is_finite() || x.abs() > self.bound;
+                inside &= (v + pi[c]).abs() <= self.bound;
             }
         }
-        diverged
+        !inside
+    }
+
+    /// An agent with patched links (spoofed or substituted), gathered on the stack when its
+    /// degree is small.
+    #[inline(never)]
+    fn patched(
+        &self,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        direct: Direct<'_, D>,
+        special: &[(usize, [f64; D])],
+        scratch: &mut KernelScratch,
+    ) -> [f64; D] {
+        let deg = direct.targets.len();
+        if deg <= GATHER {
+            let mut buf = [[0.0; D]; GATHER];
+            for (b, &j) in buf.iter_mut().zip(direct.targets) {
+                *b = self.honest[j as usize];
+            }
+            for &(s, v) in special {
+                buf[s] = v;
+            }
+            let g = Gathered {
+                y: &buf[..deg],
+                targets: direct.targets,
+                p: self.p,
+            };
+            self.kernel.control(zi, pi, &g, scratch)
+        } else {
+            let patched = Patched { direct, special };
+            self.kernel.control(zi, pi, &patched, scratch)
+        }
     }
 }
 
