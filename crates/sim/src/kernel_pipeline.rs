@@ -25,9 +25,6 @@ use sosh_detect::FlagRule;
 /// the per-agent rules run): 2²⁶ entries, 256 MB.
 const COMMON_BUDGET: usize = 1 << 26;
 
-/// Marks `i` itself in a link's list of seen neighbours.
-const OWN: u32 = u32::MAX;
-
 /// Deterministic 64-bit mix of a node index (splitmix64), for neighbourhood fingerprints.
 fn mix(i: usize) -> u64 {
     let mut x = (i as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -56,7 +53,7 @@ pub(crate) fn run<const D: usize>(
     let n = g.n_nodes();
     let (offsets, targets) = g.csr();
     let links = targets.len();
-    if links >= OWN as usize {
+    if links >= u32::MAX as usize {
         return None;
     }
     let dt = exp.config.dt;
@@ -113,20 +110,36 @@ pub(crate) fn run<const D: usize>(
             let theirs = &targets[offsets[j]..offsets[j + 1]];
             if deg(i) == deg(j) && print[i] == print[j] {
                 subtract[l] = true;
-                list.push(l as u32);
+                list.push((l - offsets[i]) as u32);
             } else {
                 add.clear();
                 take.clear();
-                for &m in theirs {
-                    if m == i {
-                        add.push(OWN);
-                    } else if let Ok(t) = mine.binary_search(&m) {
-                        add.push((offsets[i] + t) as u32);
-                    }
-                }
-                for (t, m) in mine.iter().enumerate() {
-                    if theirs.binary_search(m).is_err() {
-                        take.push((offsets[i] + t) as u32);
+                // Entries are i's slots; slot `deg(i)` stands for i's own previous state.
+                // One merge of the two sorted lists gives both the seen terms and the rest.
+                let (mut a, mut b) = (0, 0);
+                while a < mine.len() || b < theirs.len() {
+                    let (m, t) = (mine.get(a), theirs.get(b));
+                    match (m, t) {
+                        (Some(&x), Some(&y)) if x == y => {
+                            add.push(a as u32);
+                            a += 1;
+                            b += 1;
+                        }
+                        (Some(&x), Some(&y)) if x < y => {
+                            take.push(a as u32);
+                            a += 1;
+                        }
+                        (Some(_), None) => {
+                            take.push(a as u32);
+                            a += 1;
+                        }
+                        (_, Some(&y)) => {
+                            if y == i {
+                                add.push(deg(i) as u32);
+                            }
+                            b += 1;
+                        }
+                        (None, None) => unreachable!("loop condition"),
                     }
                 }
                 if take.len() < add.len() {
@@ -202,6 +215,7 @@ pub(crate) fn run<const D: usize>(
     let (mut honest_abs, mut out_abs) = ([0.0; D], [0.0; D]);
     let onset = attack.start();
     let mut status: Vec<LinkStatus> = Vec::new();
+    let mut vals: Vec<[f64; D]> = Vec::new();
 
     for k in 0..=steps {
         curve.push(formation_error_chunked(
@@ -254,32 +268,30 @@ pub(crate) fn run<const D: usize>(
         for i in 0..n {
             let range = offsets[i]..offsets[i + 1];
             let zi = z[i];
-            let own_prev = z_prev[i];
-            // Σ of the values held at k − 1 for every neighbour (the shortcut's total).
+            // i's values at k − 1: held values per slot, then its own state; and their sum.
+            vals.clear();
+            vals.extend_from_slice(&belief_prev[range.clone()]);
+            vals.push(z_prev[i]);
             let mut total = [0.0; D];
-            for l in range.clone() {
+            for v in &vals {
                 for c in 0..D {
-                    total[c] += belief_prev[l][c];
+                    total[c] += v[c];
                 }
             }
             // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
             // `from − Δt Σ_seen (from − b_l)`.
-            let closed = (range.len() + 1) as f64;
+            let closed = vals.len() as f64;
             let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
                 let terms = &list[list_off[l]..list_off[l + 1]];
                 let mut sb = [0.0; D];
                 for &e in terms {
-                    let b = if e == OWN {
-                        &own_prev
-                    } else {
-                        &belief_prev[e as usize]
-                    };
+                    let b = vals[e as usize];
                     for c in 0..D {
                         sb[c] += b[c];
                     }
                 }
                 let (cnt, sum_b) = if subtract[l] {
-                    let all: [f64; D] = std::array::from_fn(|c| total[c] + own_prev[c] - sb[c]);
+                    let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
                     (closed - terms.len() as f64, all)
                 } else {
                     (terms.len() as f64, sb)
@@ -289,8 +301,9 @@ pub(crate) fn run<const D: usize>(
             // 1–2. Predict and form residuals of every link.
             let mut tested_sum = 0.0;
             for l in range.clone() {
+                let y = received(l);
+                raw_next[l] = y;
                 residual[l] = if warm {
-                    let y = received(l);
                     let pred = nominal(l, &raw_prev[l]);
                     let mut sq = 0.0;
                     for c in 0..D {
@@ -359,7 +372,7 @@ pub(crate) fn run<const D: usize>(
                         flagged: flagged[l],
                     });
                 }
-                let y = received(l);
+                let y = raw_next[l];
                 let b = if !flagged[l] {
                     y
                 } else {
@@ -372,7 +385,6 @@ pub(crate) fn run<const D: usize>(
                     u[c] += zi[c] - b[c];
                 }
                 belief_next[l] = b;
-                raw_next[l] = y;
                 if tested && !attacked_now[j] {
                     any_tested = true;
                     alarms.link_tests += 1;
