@@ -12,6 +12,8 @@ mod report;
 mod reproduce;
 mod stability;
 mod sweep;
+mod sweep_exp;
+mod sweep_plot;
 
 use std::process::ExitCode;
 
@@ -37,6 +39,8 @@ enum Command {
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),
+    /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
+    Merge(sweep_exp::MergeArgs),
 }
 
 fn run() -> anyhow::Result<()> {
@@ -47,6 +51,7 @@ fn run() -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Merge(args) => sweep_exp::merge(args),
     }
 }
 

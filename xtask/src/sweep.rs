@@ -1,14 +1,13 @@
-//! `cargo xtask sweep`: evaluates the stability analysis over the Cartesian product of config
-//! values and writes one parquet row per point plus one plot per case.
+//! `cargo xtask sweep`: with a `[theory]` table, evaluates the stability analysis over the
+//! Cartesian product of config values and writes one parquet row per point plus one plot per
+//! case; without one, runs an experiment sweep (`sweep_exp`).
 //!
-//! A sweep file names a base experiment config, an optional `[theory]` table (parameters of the
-//! attacked theory dynamics, see [`Theory`]) and a list of `[[axis]]`. Each axis sets one dotted
-//! path (`path = "dt"`) or several zipped paths (`paths = ["graph", "attack.agents"]`, each value
-//! a list with one entry per path) to a list of `values` or a numeric `range = {start, stop,
-//! num}`; optional `labels` name the values. The product is taken in axis order, first axis
-//! outermost, so rows are deterministic. Any path of the merged document (the experiment
-//! config plus `theory`) can be swept: overrides go through [`set_dotted`] and every point is
-//! validated by the experiment schema before anything is computed or written.
+//! The sweep file syntax (base config, `[[axis]]` with `path`/`paths`, `values`, `range`,
+//! `logspace`, `labels`) is parsed by `sosh_sim::sweep`. `[theory]` holds the parameters of
+//! the attacked theory dynamics (see [`Theory`]). The product is taken in axis order, first
+//! axis outermost, so rows are deterministic. Any path of the merged document (the experiment
+//! config plus `theory`) can be swept, and every point is validated by the experiment schema
+//! before anything is computed or written.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,8 +15,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 use polars::prelude::Column;
 use rayon::prelude::*;
-use serde::Deserialize;
 use sosh_sim::config::ExperimentConfig;
+use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, product};
 use sosh_stability::{Analysis, Coordinates};
 
 use crate::export::{Staging, parquet_columns, write_parquet};
@@ -33,216 +32,16 @@ pub struct SweepArgs {
     /// Output folder (default: the sweep file's `output`, else results/gamma).
     #[arg(long)]
     out: Option<PathBuf>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SweepFile {
-    /// Base experiment config, relative to the sweep file.
-    base: String,
-    /// Output folder, relative to the current directory.
-    #[serde(default)]
-    output: Option<String>,
-    /// Defaults of the `theory` table.
-    #[serde(default)]
-    theory: Option<toml::Table>,
-    /// The axes, outermost first.
-    axis: Vec<AxisSpec>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct AxisSpec {
-    path: Option<String>,
-    paths: Option<Vec<String>>,
-    values: Option<Vec<toml::Value>>,
-    range: Option<RangeSpec>,
-    labels: Option<Vec<String>>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RangeSpec {
-    start: f64,
-    stop: f64,
-    num: usize,
-}
-
-/// One axis after expansion: the paths it sets and, per value, the new values and a label.
-#[derive(Debug, Clone)]
-pub struct Axis {
-    /// Dotted paths set together.
-    pub paths: Vec<String>,
-    /// For each value: one TOML value per path.
-    pub values: Vec<Vec<toml::Value>>,
-    /// Optional label per value.
-    pub labels: Option<Vec<String>>,
-}
-
-/// One point of the product: its index, the assignments and the labels of labelled axes.
-#[derive(Debug, Clone)]
-pub struct Point {
-    /// Position in the deterministic product order.
-    pub index: usize,
-    /// (path, value) in axis order.
-    pub assignments: Vec<(String, toml::Value)>,
-    /// Labels of the labelled axes, in axis order.
-    pub labels: Vec<String>,
-}
-
-/// Sets the value at a dotted `path` (table keys, or decimal indices into arrays) of `value`.
-///
-/// Every intermediate segment must exist; the last may be new inside an existing table (the
-/// schema check that follows rejects unknown keys). Replacing an existing value with one of a
-/// different TOML type is an error, except integer ↔ float.
-pub fn set_dotted(value: &mut toml::Value, path: &str, new: toml::Value) -> Result<()> {
-    let segments: Vec<&str> = path.split('.').collect();
-    if path.is_empty() || segments.iter().any(|s| s.is_empty()) {
-        bail!("{path:?}: empty path segment");
-    }
-    let mut cur = value;
-    for (depth, seg) in segments.iter().enumerate() {
-        let here = segments[..=depth].join(".");
-        let last = depth + 1 == segments.len();
-        cur = match cur {
-            toml::Value::Table(t) => {
-                if last {
-                    if let Some(old) = t.get(*seg) {
-                        check_same_type(&here, old, &new)?;
-                    }
-                    t.insert((*seg).to_string(), new);
-                    return Ok(());
-                }
-                t.get_mut(*seg)
-                    .ok_or_else(|| anyhow!("{here}: unknown key"))?
-            }
-            toml::Value::Array(a) => {
-                let i: usize = seg
-                    .parse()
-                    .map_err(|_| anyhow!("{here}: expected an array index"))?;
-                let len = a.len();
-                let slot = a
-                    .get_mut(i)
-                    .ok_or_else(|| anyhow!("{here}: index {i} out of range (len {len})"))?;
-                if last {
-                    check_same_type(&here, slot, &new)?;
-                    *slot = new;
-                    return Ok(());
-                }
-                slot
-            }
-            other => bail!("{here}: cannot index into a {}", other.type_str()),
-        };
-    }
-    unreachable!("the loop returns at the last segment")
-}
-
-fn check_same_type(path: &str, old: &toml::Value, new: &toml::Value) -> Result<()> {
-    let numeric = |v: &toml::Value| matches!(v, toml::Value::Integer(_) | toml::Value::Float(_));
-    if old.type_str() != new.type_str() && !(numeric(old) && numeric(new)) {
-        bail!(
-            "{path}: expected {}, got {}",
-            old.type_str(),
-            new.type_str()
-        );
-    }
-    Ok(())
-}
-
-fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis> {
-    let key = format!("axis[{i}]");
-    let paths = match (spec.path, spec.paths) {
-        (Some(p), None) => vec![p],
-        (None, Some(ps)) if !ps.is_empty() => ps,
-        _ => bail!("{key}: needs exactly one of path or paths (non-empty)"),
-    };
-    let zipped = paths.len() > 1;
-    let values: Vec<Vec<toml::Value>> = match (spec.values, spec.range) {
-        (Some(vs), None) => vs
-            .into_iter()
-            .enumerate()
-            .map(|(j, v)| {
-                if !zipped {
-                    return Ok(vec![v]);
-                }
-                match v {
-                    toml::Value::Array(a) if a.len() == paths.len() => Ok(a),
-                    _ => bail!(
-                        "{key}.values[{j}]: expected a list of {} values (one per path)",
-                        paths.len()
-                    ),
-                }
-            })
-            .collect::<Result<_>>()?,
-        (None, Some(r)) => {
-            if zipped {
-                bail!("{key}.range: only for a single path");
-            }
-            if !(r.start.is_finite() && r.stop.is_finite()) || r.num == 0 {
-                bail!("{key}.range: needs finite start, stop and num >= 1");
-            }
-            (0..r.num)
-                .map(|k| {
-                    let t = if r.num == 1 {
-                        0.0
-                    } else {
-                        k as f64 / (r.num - 1) as f64
-                    };
-                    // Round to 12 significant digits so grid values print as typed (0.1, not 0.10000000000000002).
-                    let v = r.start + t * (r.stop - r.start);
-                    vec![toml::Value::Float(format!("{v:.12e}").parse().unwrap_or(v))]
-                })
-                .collect()
-        }
-        _ => bail!("{key}: needs exactly one of values or range"),
-    };
-    if values.is_empty() {
-        bail!("{key}.values: empty");
-    }
-    if let Some(l) = &spec.labels
-        && l.len() != values.len()
-    {
-        bail!(
-            "{key}.labels: {} labels for {} values",
-            l.len(),
-            values.len()
-        );
-    }
-    Ok(Axis {
-        paths,
-        values,
-        labels: spec.labels,
-    })
-}
-
-/// The Cartesian product of the axes, first axis outermost.
-pub fn product(axes: &[Axis]) -> Vec<Point> {
-    let total: usize = axes.iter().map(|a| a.values.len()).product();
-    (0..total)
-        .map(|index| {
-            let mut rem = index;
-            let mut picks = vec![0; axes.len()];
-            for (k, a) in axes.iter().enumerate().rev() {
-                picks[k] = rem % a.values.len();
-                rem /= a.values.len();
-            }
-            let mut assignments = Vec::new();
-            let mut labels = Vec::new();
-            for (a, &j) in axes.iter().zip(&picks) {
-                for (p, v) in a.paths.iter().zip(&a.values[j]) {
-                    assignments.push((p.clone(), v.clone()));
-                }
-                if let Some(l) = &a.labels {
-                    labels.push(l[j].clone());
-                }
-            }
-            Point {
-                index,
-                assignments,
-                labels,
-            }
-        })
-        .collect()
+    /// Run only slice I of N of the (point × trial) work and write a shard folder for
+    /// `cargo xtask merge` (experiment sweeps).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Print the expanded plan (points, trials, work, memory, shared values) and stop.
+    #[arg(long)]
+    dry_run: bool,
+    /// No progress output on stderr.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// A validated point: the experiment config, the theory parameters and the built case.
@@ -256,10 +55,7 @@ struct Resolved {
 }
 
 fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
-    let mut v = doc.clone();
-    for (path, new) in &point.assignments {
-        set_dotted(&mut v, path, new.clone())?;
-    }
+    let v = point_document(doc, &point)?;
     let toml::Value::Table(mut table) = v else {
         bail!("base config is not a table")
     };
@@ -298,11 +94,7 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
 }
 
 fn point_name(p: &Point) -> String {
-    if p.labels.is_empty() {
-        format!("point {}", p.index)
-    } else {
-        format!("point {} ({})", p.index, p.labels.join(", "))
-    }
+    p.name()
 }
 
 /// One output row.
@@ -341,17 +133,29 @@ fn case_label(r: &Resolved) -> String {
     }
 }
 
-/// Runs the subcommand.
+/// Runs the subcommand: a stability sweep when the file has a `[theory]` table, else an
+/// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
-    let file: SweepFile = toml::from_str(&text).map_err(|e| {
-        anyhow!(
-            "{}: {}",
-            args.config.display(),
-            e.message().replace('\n', " ")
-        )
-    })?;
+    let file =
+        SweepFile::parse(&text).map_err(|e| anyhow!("{}: {}", args.config.display(), e.message))?;
+    let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
+    if file.theory.is_none() {
+        let opts = crate::sweep_exp::Options {
+            out: args.out,
+            shard,
+            dry_run: args.dry_run,
+            quiet: args.quiet,
+        };
+        return crate::sweep_exp::run(&args.config, &text, &file, opts);
+    }
+    if !file.set.is_empty() {
+        bail!("set: only for experiment sweeps (this file has a [theory] table)");
+    }
+    if shard.is_some() || args.dry_run {
+        bail!("--shard and --dry-run: only for experiment sweeps (this file has a [theory] table)");
+    }
     let base_path = args
         .config
         .parent()
@@ -374,17 +178,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
             toml::Value::Table(file.theory.clone().unwrap_or_default()),
         );
     }
-    let axes = file
-        .axis
-        .into_iter()
-        .enumerate()
-        .map(|(i, a)| expand_axis(i, a))
-        .collect::<Result<Vec<_>>>()?;
+    let axes = expand_axes(file.axis)?;
     let swept_paths: Vec<String> = axes.iter().flat_map(|a| a.paths.clone()).collect();
-    let mut seen = std::collections::HashSet::new();
-    if let Some(p) = swept_paths.iter().find(|p| !seen.insert(p.as_str())) {
-        bail!("axis: path {p:?} is swept twice");
-    }
     let points = product(&axes);
     // Validate every point before computing or writing anything.
     let resolved: Vec<Resolved> = points
@@ -422,7 +217,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         analyses.len()
     );
 
-    let progress = Progress::new("sweep: points", resolved.len());
+    let progress = Progress::new_quiet("sweep: points", resolved.len(), args.quiet);
     let rows: Vec<Row> = resolved
         .par_iter()
         .map(|r| {
@@ -735,98 +530,5 @@ fn print_summary(rows: &[Row]) {
                 )
             }
         );
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn doc() -> toml::Value {
-        toml::from_str::<toml::Table>("dt = 0.05\n[graph]\nkind = \"complete\"\nn = 5\n[[method]]\nkind = \"x\"\ngamma = 0.3\n")
-            .map(toml::Value::Table)
-            .unwrap()
-    }
-
-    #[test]
-    fn set_dotted_replaces_nested_and_indexed_values() {
-        let mut d = doc();
-        set_dotted(&mut d, "graph.n", toml::Value::Integer(7)).unwrap();
-        set_dotted(&mut d, "method.0.gamma", toml::Value::Float(0.9)).unwrap();
-        set_dotted(&mut d, "dt", toml::Value::Integer(1)).unwrap();
-        assert_eq!(d["graph"]["n"].as_integer(), Some(7));
-        assert_eq!(d["method"][0]["gamma"].as_float(), Some(0.9));
-        assert_eq!(d["dt"].as_integer(), Some(1));
-    }
-
-    #[test]
-    fn set_dotted_names_the_key_on_bad_input() {
-        let mut d = doc();
-        let e = set_dotted(&mut d, "grph.n", toml::Value::Integer(7))
-            .unwrap_err()
-            .to_string();
-        assert_eq!(e, "grph: unknown key");
-        let e = set_dotted(&mut d, "dt", toml::Value::String("x".into()))
-            .unwrap_err()
-            .to_string();
-        assert_eq!(e, "dt: expected float, got string");
-        let e = set_dotted(&mut d, "method.3.gamma", toml::Value::Float(1.0))
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("method.3: index 3 out of range"), "{e}");
-        let e = set_dotted(&mut d, "dt.x", toml::Value::Float(1.0))
-            .unwrap_err()
-            .to_string();
-        assert_eq!(e, "dt.x: cannot index into a float");
-    }
-
-    #[test]
-    fn product_is_deterministic_first_axis_outermost() {
-        let a = Axis {
-            paths: vec!["a".into()],
-            values: vec![vec![1.into()], vec![2.into()]],
-            labels: None,
-        };
-        let b = Axis {
-            paths: vec!["b".into(), "c".into()],
-            values: vec![
-                vec![10.into(), 11.into()],
-                vec![20.into(), 21.into()],
-                vec![30.into(), 31.into()],
-            ],
-            labels: Some(vec!["x".into(), "y".into(), "z".into()]),
-        };
-        let pts = product(&[a, b]);
-        assert_eq!(pts.len(), 6);
-        let flat: Vec<(i64, i64, i64)> = pts
-            .iter()
-            .map(|p| {
-                let g = |k: usize| p.assignments[k].1.as_integer().unwrap();
-                (g(0), g(1), g(2))
-            })
-            .collect();
-        assert_eq!(flat[0], (1, 10, 11));
-        assert_eq!(flat[1], (1, 20, 21));
-        assert_eq!(flat[3], (2, 10, 11));
-        assert_eq!(pts[4].labels, vec!["y".to_string()]);
-    }
-
-    #[test]
-    fn range_axis_expands_endpoints() {
-        let spec = AxisSpec {
-            path: Some("theory.gamma".into()),
-            paths: None,
-            values: None,
-            range: Some(RangeSpec {
-                start: 0.0,
-                stop: 1.0,
-                num: 11,
-            }),
-            labels: None,
-        };
-        let ax = expand_axis(0, spec).unwrap();
-        assert_eq!(ax.values.len(), 11);
-        assert_eq!(ax.values[1][0].as_float(), Some(0.1));
-        assert_eq!(ax.values[10][0].as_float(), Some(1.0));
     }
 }

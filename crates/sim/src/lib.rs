@@ -54,6 +54,7 @@ pub mod noise;
 pub mod runner;
 pub mod stats;
 pub mod summary;
+pub mod sweep;
 
 pub use attack::{Attack, AttackKind};
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
@@ -64,3 +65,4 @@ pub use runner::{
     simulate_with, trial_rng, trial_setup,
 };
 pub use summary::{MethodSummary, summarize};
+pub use sweep::{Plan, Shard, SweepError, SweepFile, TrialRecord, split_work, summarize_point};

@@ -1,0 +1,1268 @@
+//! Experiment sweeps: `cargo xtask sweep FILE` over any experiment config value, `--dry-run`
+//! plans, `--shard I/N` slices and `cargo xtask merge`, which turns shard folders into exactly
+//! the files an unsharded run writes.
+//!
+//! The engine (plan, work split, per-point summaries) is `sosh_sim::sweep`; this module owns
+//! the files. A shard folder holds `shard.json` (the sweep and base texts, the slice),
+//! `records.parquet` (per trial: divergence and detection counts) and `curves.parquet` (the
+//! curves of the trials that did not diverge), which is everything the summaries are computed
+//! from, so a merge recomputes them exactly.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail, ensure};
+use polars::prelude::{Column, DataFrame, ParquetReader, SerReader};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sosh_sim::sweep::{
+    DetectionCounts, MetricRow, Plan, SWEEP_METRICS, Shard, SweepFile, TrialRecord, edge_updates,
+    peak_memory_bytes, run_trials, split_work, summarize_point, trial_work,
+};
+use sosh_sim::{Experiment, METRIC_NAMES};
+
+use crate::export::{Staging, write_parquet};
+use crate::progress::Progress;
+use crate::sweep_plot::{self, Facets, Line, Panel, XAxis};
+
+/// Options of an experiment sweep (from `cargo xtask sweep`).
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Output folder.
+    pub out: Option<PathBuf>,
+    /// Slice to run.
+    pub shard: Option<Shard>,
+    /// Print the plan only.
+    pub dry_run: bool,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+/// A sweep file with its base config, as texts (what shards carry) and parsed.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// Name used in titles (the sweep file's stem).
+    pub name: String,
+    /// Sweep file text.
+    pub sweep_text: String,
+    /// Base config text.
+    pub base_text: String,
+    /// The plan.
+    pub plan: Plan,
+}
+
+impl Source {
+    /// Parses texts and expands the plan.
+    pub fn from_texts(name: &str, sweep_text: &str, base_text: &str) -> Result<Source> {
+        let file = SweepFile::parse(sweep_text)?;
+        let base: toml::Table = base_text
+            .parse()
+            .map_err(|e: toml::de::Error| anyhow!("base: {}", e.message().replace('\n', " ")))?;
+        let plan = Plan::new(&file, &base)?;
+        Ok(Source {
+            name: name.to_string(),
+            sweep_text: sweep_text.to_string(),
+            base_text: base_text.to_string(),
+            plan,
+        })
+    }
+}
+
+/// Runs an experiment sweep whose file text is `sweep_text`.
+pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Result<()> {
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(&file.base);
+    let base_text = fs::read_to_string(&base_path)
+        .with_context(|| format!("base: reading {}", base_path.display()))?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sweep".into());
+    let src = Source::from_texts(&name, sweep_text, &base_text)?;
+    let default_out = PathBuf::from(
+        file.output
+            .clone()
+            .unwrap_or_else(|| format!("results/{name}")),
+    );
+    let exps = validate(&src.plan, opts.quiet)?;
+    if opts.dry_run {
+        print_plan(&src, &exps, opts.shard);
+        return Ok(());
+    }
+    let slices = split_work(
+        &work(&exps),
+        &src.plan.trials(),
+        opts.shard.unwrap_or(Shard::ALL),
+    );
+    let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
+    let progress = Progress::new_quiet(format!("{name}: points"), slices.len(), opts.quiet);
+    let started = std::time::Instant::now();
+    match opts.shard {
+        Some(shard) => {
+            let out = opts.out.unwrap_or_else(|| {
+                default_out.join(format!("shard-{}-of-{}", shard.index, shard.count))
+            });
+            let records: Vec<Vec<TrialRecord>> = slices
+                .par_iter()
+                .map(|(p, trials)| {
+                    let o = run_trials(&exps[*p], trials.clone(), &|| {});
+                    progress.tick();
+                    o.into_iter().map(|o| TrialRecord::of(*p, o)).collect()
+                })
+                .collect();
+            progress.finish();
+            let records: Vec<TrialRecord> = records.into_iter().flatten().collect();
+            let manifest = Manifest {
+                format: MANIFEST_FORMAT.into(),
+                name,
+                shard: shard.index,
+                count: shard.count,
+                sweep: src.sweep_text.clone(),
+                base: src.base_text.clone(),
+                units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
+            };
+            let staging = Staging::new(&out)?;
+            write_shard(&staging, &manifest, &records)?;
+            staging.commit()?;
+            println!(
+                "shard {shard}: {units} (point, trial) units of {} points in {:.1} s, wrote {}",
+                slices.len(),
+                started.elapsed().as_secs_f64(),
+                out.display()
+            );
+        }
+        None => {
+            let out = opts.out.unwrap_or(default_out);
+            let per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>> = slices
+                .par_iter()
+                .map(|(p, trials)| {
+                    let exp = &exps[*p];
+                    let records: Vec<TrialRecord> = run_trials(exp, trials.clone(), &|| {})
+                        .into_iter()
+                        .map(|o| TrialRecord::of(*p, o))
+                        .collect();
+                    let r = summarize_records(exp, &records);
+                    progress.tick();
+                    r
+                })
+                .collect();
+            progress.finish();
+            let (rows, trials) = unzip(per_point)?;
+            eprintln!(
+                "{name}: {} points, {units} (point, trial) units in {:.1} s",
+                slices.len(),
+                started.elapsed().as_secs_f64()
+            );
+            write_outputs(&out, &src, &exps, &rows, &trials)?;
+        }
+    }
+    Ok(())
+}
+
+fn unzip(
+    per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>>,
+) -> Result<(Vec<Vec<MetricRow>>, Vec<TrialRow>)> {
+    let mut rows = Vec::with_capacity(per_point.len());
+    let mut trials = Vec::new();
+    for r in per_point {
+        let (m, t) = r?;
+        rows.push(m);
+        trials.extend(t);
+    }
+    Ok((rows, trials))
+}
+
+fn work(exps: &[Experiment]) -> Vec<u64> {
+    exps.iter().map(trial_work).collect()
+}
+
+fn validate(plan: &Plan, quiet: bool) -> Result<Vec<Experiment>> {
+    let progress = Progress::new_quiet("sweep: validating points", plan.points.len(), quiet);
+    let exps = plan.validate_with(&|| progress.tick())?;
+    progress.finish();
+    Ok(exps)
+}
+
+/// The summary rows of a point and its per-trial rows (curves dropped).
+fn summarize_records(
+    exp: &Experiment,
+    records: &[TrialRecord],
+) -> Result<(Vec<MetricRow>, Vec<TrialRow>)> {
+    let rows = summarize_point(exp, records)?;
+    let mut trials: Vec<TrialRow> = records.iter().map(|r| TrialRow::of(exp, r)).collect();
+    trials.sort_by_key(|t| (t.method, t.trial));
+    Ok((rows, trials))
+}
+
+/// Per-trial metrics of one record.
+#[derive(Debug, Clone)]
+struct TrialRow {
+    point: usize,
+    method: usize,
+    trial: usize,
+    diverged_at: Option<usize>,
+    metrics: Option<[f64; 4]>,
+    detection: Option<DetectionCounts>,
+}
+
+impl TrialRow {
+    fn of(exp: &Experiment, r: &TrialRecord) -> Self {
+        Self {
+            point: r.point,
+            method: r.method,
+            trial: r.trial,
+            diverged_at: r.diverged_at,
+            metrics: r
+                .diverged_at
+                .is_none()
+                .then(|| exp.metrics.evaluate(&r.curve).values()),
+            detection: r.detection,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The plan
+
+fn ranges(indices: &[usize]) -> String {
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < indices.len() {
+        let mut j = i;
+        while j + 1 < indices.len() && indices[j + 1] == indices[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            indices[i].to_string()
+        } else {
+            format!("{}-{}", indices[i], indices[j])
+        });
+        i = j + 1;
+    }
+    if parts.len() > 6 {
+        let n = parts.len();
+        parts.truncate(6);
+        parts.push(format!("… ({n} runs)"));
+    }
+    parts.join(", ")
+}
+
+fn mib(b: u64) -> String {
+    format!("{:.1} MiB", b as f64 / (1024.0 * 1024.0))
+}
+
+fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
+    let plan = &src.plan;
+    let threads = rayon::current_num_threads();
+    let trials: u64 = exps
+        .iter()
+        .map(|e| (e.config.trials * e.methods.len()) as u64)
+        .sum();
+    let edges: u128 = exps
+        .iter()
+        .map(|e| u128::from(edge_updates(e)) * e.config.trials as u128)
+        .sum();
+    let peak = exps
+        .iter()
+        .map(|e| peak_memory_bytes(e, 1))
+        .max()
+        .unwrap_or(0);
+    let minmax = |f: &dyn Fn(&Experiment) -> usize| {
+        let lo = exps.iter().map(f).min().unwrap_or(0);
+        let hi = exps.iter().map(f).max().unwrap_or(0);
+        if lo == hi {
+            lo.to_string()
+        } else {
+            format!("{lo}..{hi}")
+        }
+    };
+    println!(
+        "sweep {}: {} points, all validated",
+        src.name,
+        plan.points.len()
+    );
+    println!(
+        "  per point: {} trials × {} methods, {} steps, {} agents",
+        minmax(&|e| e.config.trials),
+        minmax(&|e| e.methods.len()),
+        minmax(&|e| e.config.steps),
+        minmax(&|e| e.graph.n_nodes()),
+    );
+    println!("  total: {trials} (point, method, trial) runs, {edges} edge-updates");
+    println!(
+        "  peak memory (estimate): {} with {threads} threads ({} per point and thread at most)",
+        mib(peak.saturating_mul(threads as u64)),
+        mib(peak)
+    );
+    let seeds: std::collections::BTreeSet<u64> = exps.iter().map(|e| e.config.seed).collect();
+    if seeds.len() == 1 {
+        println!(
+            "  common random numbers: every point draws trial t from stream t of seed {}",
+            seeds.iter().next().copied().unwrap_or(0)
+        );
+    } else {
+        println!(
+            "  {} different seeds: points with different seeds are not paired",
+            seeds.len()
+        );
+    }
+    if let Some(s) = shard {
+        let slices = split_work(&work(exps), &plan.trials(), s);
+        let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
+        let e: u128 = slices
+            .iter()
+            .map(|(p, r)| u128::from(edge_updates(&exps[*p])) * r.len() as u128)
+            .sum();
+        println!(
+            "  shard {s}: {units} (point, trial) units of {} points, {e} edge-updates",
+            slices.len()
+        );
+        for (p, r) in &slices {
+            println!("    point {p}: trials {}..{}", r.start, r.end);
+        }
+    }
+    println!("  axes (points sharing a value):");
+    for (a, axis) in plan.axes.iter().enumerate() {
+        println!("    axis {a}: {}", axis.paths.join(" + "));
+        for j in 0..axis.values.len() {
+            let pts: Vec<usize> = plan
+                .points
+                .iter()
+                .filter(|p| p.picks[a] == j)
+                .map(|p| p.index)
+                .collect();
+            println!(
+                "      {} -> points {} ({})",
+                value_text(axis, j),
+                ranges(&pts),
+                pts.len()
+            );
+        }
+    }
+    println!("  points:");
+    for (p, e) in plan.points.iter().zip(exps).take(40) {
+        let set: Vec<String> = p
+            .assignments
+            .iter()
+            .map(|(k, v)| format!("{k} = {}", inline(v)))
+            .collect();
+        println!(
+            "    {}: {} [{} edge-updates/trial]",
+            p.name(),
+            set.join(", "),
+            edge_updates(e)
+        );
+    }
+    if plan.points.len() > 40 {
+        println!("    … {} more", plan.points.len() - 40);
+    }
+}
+
+fn value_text(axis: &sosh_sim::sweep::Axis, j: usize) -> String {
+    match &axis.labels {
+        Some(l) => l[j].clone(),
+        None => axis.values[j]
+            .iter()
+            .map(inline)
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
+
+/// Compact one-line TOML of a value.
+fn inline(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string().replace('\n', " "),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Typed columns of swept values
+
+#[derive(Debug, Clone, PartialEq)]
+enum Cell {
+    Int(i64),
+    Float(f64),
+    Str(String),
+    Bool(bool),
+}
+
+/// Swept values flattened to named scalar cells: tables by key, arrays by index.
+fn flatten(name: &str, v: &toml::Value, out: &mut Vec<(String, Cell)>) {
+    match v {
+        toml::Value::Integer(i) => out.push((name.into(), Cell::Int(*i))),
+        toml::Value::Float(x) => out.push((name.into(), Cell::Float(*x))),
+        toml::Value::String(s) => out.push((name.into(), Cell::Str(s.clone()))),
+        toml::Value::Boolean(b) => out.push((name.into(), Cell::Bool(*b))),
+        toml::Value::Datetime(d) => out.push((name.into(), Cell::Str(d.to_string()))),
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                flatten(&format!("{name}.{k}"), x, out);
+            }
+        }
+        toml::Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                flatten(&format!("{name}.{i}"), x, out);
+            }
+        }
+    }
+}
+
+/// Fixed column names a swept column must not shadow.
+const FIXED: [&str; 22] = [
+    "point",
+    "graph",
+    "n_agents",
+    "method",
+    "oracle",
+    "metric",
+    "trials",
+    "diverged",
+    "n",
+    "value",
+    "low",
+    "high",
+    "mean",
+    "ci_low",
+    "ci_high",
+    "median",
+    "q1",
+    "q3",
+    "trial",
+    "diverged_at",
+    "T1",
+    "V100",
+];
+
+/// One typed column per swept scalar, with one entry per point (None where a point lacks it).
+struct SweptColumns {
+    names: Vec<String>,
+    cells: Vec<Vec<Option<Cell>>>,
+}
+
+impl SweptColumns {
+    fn new(plan: &Plan) -> Self {
+        let mut names: Vec<String> = Vec::new();
+        let mut per_point: Vec<BTreeMap<String, Cell>> = Vec::new();
+        for p in &plan.points {
+            let mut flat = Vec::new();
+            let mut a = 0;
+            for (axis_i, axis) in plan.axes.iter().enumerate() {
+                for path in &axis.paths {
+                    flatten(path, &p.assignments[a].1, &mut flat);
+                    a += 1;
+                }
+                if let Some(l) = &axis.labels {
+                    flat.push((
+                        format!("axis{axis_i}_label"),
+                        Cell::Str(l[p.picks[axis_i]].clone()),
+                    ));
+                }
+            }
+            let mut m = BTreeMap::new();
+            for (k, c) in flat {
+                let k = if FIXED.contains(&k.as_str()) {
+                    format!("sweep.{k}")
+                } else {
+                    k
+                };
+                if !names.contains(&k) {
+                    names.push(k.clone());
+                }
+                m.insert(k, c);
+            }
+            per_point.push(m);
+        }
+        let cells = names
+            .iter()
+            .map(|n| per_point.iter().map(|m| m.get(n).cloned()).collect())
+            .collect();
+        Self { names, cells }
+    }
+
+    /// The columns, each repeated per row by `point_of_row`.
+    fn columns(&self, point_of_row: &[usize]) -> Vec<Column> {
+        self.names
+            .iter()
+            .zip(&self.cells)
+            .map(|(name, cells)| {
+                let kinds: Vec<&Cell> = cells.iter().flatten().collect();
+                let all = |f: fn(&Cell) -> bool| kinds.iter().all(|c| f(c));
+                let at = |r: &usize| cells[*r].as_ref();
+                let name = name.as_str().into();
+                if all(|c| matches!(c, Cell::Int(_))) {
+                    let v: Vec<Option<i64>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Int(i)) => Some(*i),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else if all(|c| matches!(c, Cell::Int(_) | Cell::Float(_))) {
+                    let v: Vec<Option<f64>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Int(i)) => Some(*i as f64),
+                            Some(Cell::Float(x)) => Some(*x),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else if all(|c| matches!(c, Cell::Bool(_))) {
+                    let v: Vec<Option<bool>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Bool(b)) => Some(*b),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else {
+                    let v: Vec<Option<String>> = point_of_row
+                        .iter()
+                        .map(|r| {
+                            at(r).map(|c| match c {
+                                Cell::Int(i) => i.to_string(),
+                                Cell::Float(x) => x.to_string(),
+                                Cell::Str(s) => s.clone(),
+                                Cell::Bool(b) => b.to_string(),
+                            })
+                        })
+                        .collect();
+                    Column::new(name, v)
+                }
+            })
+            .collect()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Outputs
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// Writes summary.parquet, trials.parquet, summary.md and the figures into `out`.
+fn write_outputs(
+    out: &Path,
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+    trials: &[TrialRow],
+) -> Result<()> {
+    let swept = SweptColumns::new(&src.plan);
+    let staging = Staging::new(out)?;
+
+    // summary.parquet
+    let flat: Vec<(usize, &MetricRow)> = rows
+        .iter()
+        .enumerate()
+        .flat_map(|(p, r)| r.iter().map(move |m| (p, m)))
+        .collect();
+    let point_of: Vec<usize> = flat.iter().map(|(p, _)| *p).collect();
+    let mut cols = point_columns(&point_of, exps);
+    cols.extend(swept.columns(&point_of));
+    let name_of = |p: usize, m: usize| exps[p].methods[m].name();
+    cols.push(Column::new(
+        "method".into(),
+        flat.iter()
+            .map(|(p, r)| name_of(*p, r.method))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "oracle".into(),
+        flat.iter()
+            .map(|(p, r)| exps[*p].methods[r.method].is_oracle())
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "metric".into(),
+        flat.iter()
+            .map(|(_, r)| SWEEP_METRICS[r.metric])
+            .collect::<Vec<_>>(),
+    ));
+    let u = |f: &dyn Fn(&MetricRow) -> usize| {
+        flat.iter().map(|(_, r)| f(r) as u32).collect::<Vec<u32>>()
+    };
+    cols.push(Column::new("trials".into(), u(&|r| r.trials)));
+    cols.push(Column::new("diverged".into(), u(&|r| r.diverged)));
+    cols.push(Column::new("n".into(), u(&|r| r.n)));
+    let f = |f: &dyn Fn(&MetricRow) -> f64| {
+        flat.iter()
+            .map(|(_, r)| finite(f(r)))
+            .collect::<Vec<Option<f64>>>()
+    };
+    let sp = |g: fn(&sosh_sim::stats::Spread) -> f64| {
+        flat.iter()
+            .map(|(_, r)| r.spread.as_ref().map(g).and_then(finite))
+            .collect::<Vec<Option<f64>>>()
+    };
+    cols.push(Column::new("value".into(), f(&|r| r.value)));
+    cols.push(Column::new("low".into(), f(&|r| r.low)));
+    cols.push(Column::new("high".into(), f(&|r| r.high)));
+    cols.push(Column::new("mean".into(), sp(|s| s.mean)));
+    cols.push(Column::new("ci_low".into(), sp(|s| s.ci_low)));
+    cols.push(Column::new("ci_high".into(), sp(|s| s.ci_high)));
+    cols.push(Column::new("median".into(), sp(|s| s.median)));
+    cols.push(Column::new("q1".into(), sp(|s| s.q1)));
+    cols.push(Column::new("q3".into(), sp(|s| s.q3)));
+    write_parquet(&staging.path("summary.parquet"), cols)?;
+
+    // trials.parquet
+    let point_of: Vec<usize> = trials.iter().map(|t| t.point).collect();
+    let mut cols = point_columns(&point_of, exps);
+    cols.extend(swept.columns(&point_of));
+    cols.push(Column::new(
+        "method".into(),
+        trials
+            .iter()
+            .map(|t| name_of(t.point, t.method))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "trial".into(),
+        trials.iter().map(|t| t.trial as u32).collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "diverged".into(),
+        trials
+            .iter()
+            .map(|t| t.diverged_at.is_some())
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "diverged_at".into(),
+        trials
+            .iter()
+            .map(|t| t.diverged_at.map(|d| d as u32))
+            .collect::<Vec<_>>(),
+    ));
+    for (q, name) in METRIC_NAMES.iter().enumerate() {
+        cols.push(Column::new(
+            (*name).into(),
+            trials
+                .iter()
+                .map(|t| t.metrics.and_then(|m| finite(m[q])))
+                .collect::<Vec<_>>(),
+        ));
+    }
+    let det = |f: fn(&DetectionCounts) -> f64| {
+        trials
+            .iter()
+            .map(|t| t.detection.as_ref().map(f).and_then(finite))
+            .collect::<Vec<Option<f64>>>()
+    };
+    cols.push(Column::new(
+        "detection_pairs".into(),
+        trials
+            .iter()
+            .map(|t| t.detection.map(|d| d.pairs as u32))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "detected".into(),
+        det(DetectionCounts::detected_fraction),
+    ));
+    cols.push(Column::new(
+        "delay".into(),
+        det(DetectionCounts::delay_mean),
+    ));
+    cols.push(Column::new(
+        "false_alarms".into(),
+        det(DetectionCounts::false_alarm_rate),
+    ));
+    write_parquet(&staging.path("trials.parquet"), cols)?;
+
+    let md = render_markdown(src, exps, rows);
+    fs::write(staging.path("summary.md"), &md).context("writing summary.md")?;
+    plot_metrics(&staging, src, exps, rows)?;
+    let written = staging.commit()?;
+    println!("wrote {} files to {}", written.len(), out.display());
+    for line in winners(src, exps, rows, 1) {
+        println!("{line}");
+    }
+    Ok(())
+}
+
+fn point_columns(point_of: &[usize], exps: &[Experiment]) -> Vec<Column> {
+    vec![
+        Column::new(
+            "point".into(),
+            point_of.iter().map(|&p| p as u32).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "graph".into(),
+            point_of
+                .iter()
+                .map(|&p| exps[p].config.graph.label())
+                .collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "n_agents".into(),
+            point_of
+                .iter()
+                .map(|&p| exps[p].graph.n_nodes() as u32)
+                .collect::<Vec<_>>(),
+        ),
+    ]
+}
+
+fn fmt_v(v: f64) -> String {
+    if v.is_nan() {
+        "–".into()
+    } else if v.is_infinite() {
+        "never".into()
+    } else {
+        sweep_plot::fmt_tick(v)
+    }
+}
+
+fn point_text(src: &Source, p: usize) -> String {
+    let point = &src.plan.points[p];
+    src.plan
+        .axes
+        .iter()
+        .enumerate()
+        .map(|(a, axis)| value_text(axis, point.picks[a]))
+        .collect::<Vec<_>>()
+        .join(" | ")
+}
+
+/// Per point, the method with the lowest value of `metric` among non-oracles, and whether
+/// its interval clears every other's ("tie" otherwise).
+fn winner(exps: &[Experiment], rows: &[MetricRow], p: usize, metric: usize) -> String {
+    let mut c: Vec<&MetricRow> = rows
+        .iter()
+        .filter(|r| r.metric == metric && r.value.is_finite())
+        .filter(|r| !exps[p].methods[r.method].is_oracle())
+        .collect();
+    if c.is_empty() {
+        return "none (all diverged)".into();
+    }
+    c.sort_by(|a, b| a.value.total_cmp(&b.value));
+    let best = c[0];
+    let name = |r: &MetricRow| exps[p].methods[r.method].name();
+    let ties: Vec<String> = c[1..]
+        .iter()
+        .filter(|r| best.high >= r.low || best.high.is_nan() || r.low.is_nan())
+        .map(|r| name(r))
+        .collect();
+    if ties.is_empty() {
+        name(best)
+    } else {
+        format!("{} (tie: {})", name(best), ties.join(", "))
+    }
+}
+
+fn winners(
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+    metric: usize,
+) -> Vec<String> {
+    rows.iter()
+        .enumerate()
+        .take(60)
+        .map(|(p, r)| {
+            format!(
+                "{:<40} best {}: {}",
+                point_text(src, p),
+                SWEEP_METRICS[metric],
+                winner(exps, r, p, metric)
+            )
+        })
+        .collect()
+}
+
+/// Largest number of points listed in summary.md tables.
+const MD_POINTS: usize = 200;
+
+fn render_markdown(src: &Source, exps: &[Experiment], rows: &[Vec<MetricRow>]) -> String {
+    let plan = &src.plan;
+    let mut s = format!("# Sweep `{}`\n\n", src.name);
+    let e0 = &exps[0];
+    s.push_str(&format!(
+        "{} points; base seed {}, trial t of every point draws from stream t (common random numbers). Axes, outermost first: {}.\n\n",
+        plan.points.len(),
+        e0.config.seed,
+        plan.axes
+            .iter()
+            .map(|a| format!("`{}` ({} values)", a.paths.join(" + "), a.values.len()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    ));
+    s.push_str("Values: V100, Vinf, AUC and T1 are the metrics of the trial-mean curve with a bootstrap 95% interval; `diverged` is the fraction of diverged trials; `detected`, `delay` (steps) and `false_alarms` (per agent-step) are trial means with a Student-t 95% interval. Oracles are marked †.\n\n");
+    let methods: Vec<String> = e0.methods.iter().map(|m| m.name()).collect();
+    let same_methods = exps.iter().all(|e| {
+        e.methods
+            .iter()
+            .map(|m| m.name())
+            .eq(methods.iter().cloned())
+    });
+    let header_axes: Vec<String> = plan.axes.iter().map(|a| a.paths.join(" + ")).collect();
+    for (q, metric) in SWEEP_METRICS.iter().enumerate() {
+        if !rows.iter().flatten().any(|r| r.metric == q) {
+            continue;
+        }
+        s.push_str(&format!("## {metric}\n\n"));
+        if same_methods {
+            let cols: Vec<String> = e0
+                .methods
+                .iter()
+                .map(|m| format!("{}{}", m.name(), if m.is_oracle() { "†" } else { "" }))
+                .collect();
+            s.push_str(&format!(
+                "| {} | {} |",
+                header_axes.join(" | "),
+                cols.join(" | ")
+            ));
+            if q < 5 {
+                s.push_str(" best |");
+            }
+            s.push('\n');
+            s.push_str(&format!(
+                "|{}\n",
+                "---|".repeat(header_axes.len() + cols.len() + usize::from(q < 5))
+            ));
+            for (p, r) in rows.iter().enumerate().take(MD_POINTS) {
+                let cells: Vec<String> = (0..methods.len())
+                    .map(|m| {
+                        r.iter()
+                            .find(|x| x.method == m && x.metric == q)
+                            .map(|x| {
+                                if x.low.is_finite() && x.high.is_finite() {
+                                    format!(
+                                        "{} [{}, {}]",
+                                        fmt_v(x.value),
+                                        fmt_v(x.low),
+                                        fmt_v(x.high)
+                                    )
+                                } else {
+                                    fmt_v(x.value)
+                                }
+                            })
+                            .unwrap_or_else(|| "".into())
+                    })
+                    .collect();
+                s.push_str(&format!(
+                    "| {} | {} |",
+                    point_text(src, p),
+                    cells.join(" | ")
+                ));
+                if q < 5 {
+                    s.push_str(&format!(" {} |", winner(exps, r, p, q)));
+                }
+                s.push('\n');
+            }
+        } else {
+            s.push_str("| point | method | value | interval |\n|---|---|---|---|\n");
+            for (p, r) in rows.iter().enumerate().take(MD_POINTS) {
+                for x in r.iter().filter(|x| x.metric == q) {
+                    s.push_str(&format!(
+                        "| {} | {} | {} | [{}, {}] |\n",
+                        point_text(src, p),
+                        exps[p].methods[x.method].name(),
+                        fmt_v(x.value),
+                        fmt_v(x.low),
+                        fmt_v(x.high)
+                    ));
+                }
+            }
+        }
+        if rows.len() > MD_POINTS {
+            s.push_str(&format!(
+                "\n({} more points in summary.parquet)\n",
+                rows.len() - MD_POINTS
+            ));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn sanitize(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// One figure per metric (and per value combination of the third and later axes): the metric
+/// against the first axis, one line per method, one panel per value of the second axis.
+fn plot_metrics(
+    staging: &Staging,
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+) -> Result<()> {
+    let plan = &src.plan;
+    let a0 = &plan.axes[0];
+    let numeric: Option<Vec<f64>> = a0
+        .values
+        .iter()
+        .map(|v| match &v[0] {
+            toml::Value::Integer(i) => Some(*i as f64),
+            toml::Value::Float(x) => Some(*x),
+            _ => None,
+        })
+        .collect();
+    let numeric = numeric.filter(|_| a0.labels.is_none());
+    let x_of = |j: usize| numeric.as_ref().map_or(j as f64, |v| v[j]);
+    let x_axis = match &numeric {
+        Some(v) => XAxis::Numeric {
+            log: sweep_plot::spans_decades(v.iter().copied()),
+        },
+        None => XAxis::Categories((0..a0.values.len()).map(|j| value_text(a0, j)).collect()),
+    };
+    // Figures for every combination of the axes after the second.
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for p in &plan.points {
+        let rest = p.picks.iter().skip(2).copied().collect::<Vec<_>>();
+        if !groups.contains(&rest) {
+            groups.push(rest);
+        }
+    }
+    let facet_values = plan.axes.get(1).map_or(1, |a| a.values.len());
+    let method_names: Vec<String> = exps[0].methods.iter().map(|m| m.name()).collect();
+    for (q, metric) in SWEEP_METRICS.iter().enumerate() {
+        if !rows.iter().flatten().any(|r| r.metric == q) {
+            continue;
+        }
+        for rest in &groups {
+            let mut panels = Vec::new();
+            for f in 0..facet_values {
+                let pts: Vec<usize> = plan
+                    .points
+                    .iter()
+                    .filter(|p| p.picks.iter().skip(2).eq(rest.iter()))
+                    .filter(|p| p.picks.get(1).is_none_or(|&x| x == f))
+                    .map(|p| p.index)
+                    .collect();
+                let lines: Vec<Line> = method_names
+                    .iter()
+                    .enumerate()
+                    .map(|(m, name)| Line {
+                        label: name.clone(),
+                        points: pts
+                            .iter()
+                            .filter_map(|&p| {
+                                let r = rows[p].iter().find(|r| r.method == m && r.metric == q)?;
+                                Some((x_of(plan.points[p].picks[0]), r.value, r.low, r.high))
+                            })
+                            .collect(),
+                    })
+                    .filter(|l| !l.points.is_empty())
+                    .collect();
+                let title = plan.axes.get(1).map_or(String::new(), |a| {
+                    format!("{} = {}", a.paths.join(" + "), value_text(a, f))
+                });
+                panels.push(Panel { title, lines });
+            }
+            if panels.iter().all(|p| p.lines.is_empty()) {
+                continue;
+            }
+            let rest_text: Vec<String> = rest
+                .iter()
+                .enumerate()
+                .map(|(k, &j)| value_text(&plan.axes[k + 2], j))
+                .collect();
+            let mut title = format!("{}: {metric}", src.name);
+            let mut stem = metric.to_string();
+            if !rest_text.is_empty() {
+                title.push_str(&format!(" ({})", rest_text.join(", ")));
+                stem.push('_');
+                stem.push_str(&rest_text.join("_"));
+            }
+            let fig = Facets {
+                title,
+                x_label: a0.paths.join(" + "),
+                y_label: metric_label(q).into(),
+                x: x_axis.clone(),
+                panels,
+            };
+            sweep_plot::facets(&staging.path(&sanitize(&stem)), &fig)?;
+        }
+    }
+    Ok(())
+}
+
+fn metric_label(q: usize) -> &'static str {
+    match q {
+        0 => "V100 of the trial-mean curve",
+        1 => "Vinf of the trial-mean curve",
+        2 => "AUC of the trial-mean curve",
+        3 => "T1 (steps) of the trial-mean curve",
+        4 => "fraction of trials diverged",
+        5 => "fraction of attacker links detected",
+        6 => "mean detection delay (steps)",
+        _ => "false alarms per agent-step",
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shards and merge
+
+const MANIFEST_FORMAT: &str = "sosh-sweep-shard/1";
+
+/// `shard.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Manifest {
+    format: String,
+    name: String,
+    shard: usize,
+    count: usize,
+    sweep: String,
+    base: String,
+    /// `[point, first trial, end trial)` slices.
+    units: Vec<[usize; 3]>,
+}
+
+fn write_shard(staging: &Staging, manifest: &Manifest, records: &[TrialRecord]) -> Result<()> {
+    fs::write(
+        staging.path("shard.json"),
+        serde_json::to_string_pretty(manifest)?,
+    )
+    .context("writing shard.json")?;
+    let u32s = |f: &dyn Fn(&TrialRecord) -> usize| {
+        records.iter().map(|r| f(r) as u32).collect::<Vec<u32>>()
+    };
+    let det = |f: fn(&DetectionCounts) -> u64| {
+        records
+            .iter()
+            .map(|r| r.detection.as_ref().map(f))
+            .collect::<Vec<Option<u64>>>()
+    };
+    write_parquet(
+        &staging.path("records.parquet"),
+        vec![
+            Column::new("point".into(), u32s(&|r| r.point)),
+            Column::new("method".into(), u32s(&|r| r.method)),
+            Column::new("trial".into(), u32s(&|r| r.trial)),
+            Column::new(
+                "diverged_at".into(),
+                records
+                    .iter()
+                    .map(|r| r.diverged_at.map(|d| d as u64))
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new("pairs".into(), det(|d| d.pairs)),
+            Column::new("detected".into(), det(|d| d.detected)),
+            Column::new("delay_sum".into(), det(|d| d.delay_sum)),
+            Column::new("agent_steps".into(), det(|d| d.agent_steps)),
+            Column::new("false_alarm_steps".into(), det(|d| d.false_alarm_steps)),
+        ],
+    )?;
+    let len: usize = records.iter().map(|r| r.curve.len()).sum();
+    let (mut p, mut m, mut t, mut v) = (
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+    );
+    for r in records {
+        for x in &r.curve {
+            p.push(r.point as u32);
+            m.push(r.method as u32);
+            t.push(r.trial as u32);
+            v.push(*x);
+        }
+    }
+    write_parquet(
+        &staging.path("curves.parquet"),
+        vec![
+            Column::new("point".into(), p),
+            Column::new("method".into(), m),
+            Column::new("trial".into(), t),
+            Column::new("V".into(), v),
+        ],
+    )
+}
+
+fn read_df(path: &Path) -> Result<DataFrame> {
+    let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    ParquetReader::new(file)
+        .finish()
+        .with_context(|| format!("reading {}", path.display()))
+}
+
+fn read_shard_records(dir: &Path) -> Result<Vec<TrialRecord>> {
+    let df = read_df(&dir.join("records.parquet"))?;
+    let u32col = |n: &str| -> Result<Vec<usize>> {
+        df.column(n)?
+            .u32()?
+            .iter()
+            .map(|v| v.map(|x| x as usize))
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| anyhow!("{}: null in column {n}", dir.display()))
+    };
+    let opt = |n: &str| -> Result<Vec<Option<u64>>> { Ok(df.column(n)?.u64()?.iter().collect()) };
+    let (point, method, trial) = (u32col("point")?, u32col("method")?, u32col("trial")?);
+    let diverged = opt("diverged_at")?;
+    let d: Vec<Vec<Option<u64>>> = [
+        "pairs",
+        "detected",
+        "delay_sum",
+        "agent_steps",
+        "false_alarm_steps",
+    ]
+    .iter()
+    .map(|n| opt(n))
+    .collect::<Result<_>>()?;
+    let mut records: Vec<TrialRecord> = (0..df.height())
+        .map(|i| TrialRecord {
+            point: point[i],
+            method: method[i],
+            trial: trial[i],
+            diverged_at: diverged[i].map(|x| x as usize),
+            detection: d[0][i].map(|pairs| DetectionCounts {
+                pairs,
+                detected: d[1][i].unwrap_or(0),
+                delay_sum: d[2][i].unwrap_or(0),
+                agent_steps: d[3][i].unwrap_or(0),
+                false_alarm_steps: d[4][i].unwrap_or(0),
+            }),
+            curve: Vec::new(),
+        })
+        .collect();
+    // Curves are stored record by record in record order.
+    let cf = read_df(&dir.join("curves.parquet"))?;
+    let cp = cf.column("point")?.u32()?;
+    let cm = cf.column("method")?.u32()?;
+    let ct = cf.column("trial")?.u32()?;
+    let cv = cf.column("V")?.f64()?;
+    let mut k = 0usize;
+    for r in records.iter_mut().filter(|r| r.diverged_at.is_none()) {
+        while k < cf.height()
+            && cp.get(k) == Some(r.point as u32)
+            && cm.get(k) == Some(r.method as u32)
+            && ct.get(k) == Some(r.trial as u32)
+        {
+            r.curve.push(
+                cv.get(k)
+                    .ok_or_else(|| anyhow!("{}: null curve value", dir.display()))?,
+            );
+            k += 1;
+        }
+    }
+    ensure!(
+        k == cf.height(),
+        "{}: curves.parquet does not match records.parquet",
+        dir.display()
+    );
+    Ok(records)
+}
+
+/// Arguments of `cargo xtask merge`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// Output folder of the merged sweep.
+    #[arg(long)]
+    out: PathBuf,
+    /// Do not report progress.
+    #[arg(long)]
+    quiet: bool,
+    /// Shard folders written by `cargo xtask sweep FILE --shard I/N`.
+    #[arg(required = true)]
+    shards: Vec<PathBuf>,
+}
+
+/// Runs `cargo xtask merge`.
+pub fn merge(args: MergeArgs) -> Result<()> {
+    let manifests: Vec<Manifest> = args
+        .shards
+        .iter()
+        .map(|d| {
+            let p = d.join("shard.json");
+            let text =
+                fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+            let m: Manifest =
+                serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", p.display()))?;
+            ensure!(
+                m.format == MANIFEST_FORMAT,
+                "{}: format {:?}, expected {MANIFEST_FORMAT:?}",
+                p.display(),
+                m.format
+            );
+            Ok(m)
+        })
+        .collect::<Result<_>>()?;
+    let first = &manifests[0];
+    for (m, d) in manifests.iter().zip(&args.shards) {
+        if m.sweep != first.sweep || m.base != first.base || m.count != first.count {
+            bail!(
+                "{}: shard of a different sweep (or shard count) than {}",
+                d.display(),
+                args.shards[0].display()
+            );
+        }
+    }
+    let mut seen = vec![None; first.count];
+    for (m, d) in manifests.iter().zip(&args.shards) {
+        if let Some(prev) = seen[m.shard].replace(d) {
+            bail!(
+                "shard {}/{} given twice: {} and {}",
+                m.shard,
+                m.count,
+                prev.display(),
+                d.display()
+            );
+        }
+    }
+    let missing: Vec<String> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| d.is_none())
+        .map(|(i, _)| i.to_string())
+        .collect();
+    if !missing.is_empty() {
+        bail!("missing shards {} of {}", missing.join(", "), first.count);
+    }
+    let src = Source::from_texts(&first.name, &first.sweep, &first.base)?;
+    let exps = validate(&src.plan, args.quiet)?;
+    let w = work(&exps);
+    let trials = src.plan.trials();
+    let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
+    for (m, d) in manifests.iter().zip(&args.shards) {
+        let expected: Vec<[usize; 3]> = split_work(
+            &w,
+            &trials,
+            Shard {
+                index: m.shard,
+                count: m.count,
+            },
+        )
+        .iter()
+        .map(|(p, r)| [*p, r.start, r.end])
+        .collect();
+        ensure!(
+            expected == m.units,
+            "{}: its slice differs from the split of this sweep",
+            d.display()
+        );
+        for r in read_shard_records(d)? {
+            ensure!(
+                r.point < exps.len(),
+                "{}: point {} out of range",
+                d.display(),
+                r.point
+            );
+            let p = r.point;
+            by_point[p].push(r);
+        }
+    }
+    let per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>> = by_point
+        .par_iter()
+        .enumerate()
+        .map(|(p, recs)| summarize_records(&exps[p], recs))
+        .collect();
+    let (rows, trials) = unzip(per_point)?;
+    write_outputs(&args.out, &src, &exps, &rows, &trials)
+}
