@@ -361,6 +361,8 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
 fn value_text(axis: &sosh_sim::sweep::Axis, j: usize) -> String {
     match &axis.labels {
         Some(l) => l[j].clone(),
+        // Zipped paths set to one value (a range or a scalar) show it once.
+        None if axis.values[j].windows(2).all(|w| w[0] == w[1]) => inline(&axis.values[j][0]),
         None => axis.values[j]
             .iter()
             .map(inline)

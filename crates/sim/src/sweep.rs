@@ -197,10 +197,15 @@ pub fn expand_axis(i: usize, spec: AxisSpec) -> Result<Axis, SweepError> {
                     }
                     match v {
                         toml::Value::Array(a) if a.len() == paths.len() => Ok(a),
-                        _ => Err(SweepError::new(
+                        // A scalar goes to every path, as a generated value does.
+                        toml::Value::Array(_) => Err(SweepError::new(
                             format!("{key}.values[{j}]"),
-                            format!("expected a list of {} values (one per path)", paths.len()),
+                            format!(
+                                "expected a scalar or a list of {} values (one per path)",
+                                paths.len()
+                            ),
                         )),
+                        v => Ok(each(v)),
                     }
                 })
                 .collect::<Result<Vec<_>, _>>()?;
@@ -1073,7 +1078,10 @@ mod tests {
                 .contains("exactly one of values, range or logspace")
         );
         assert!(e("path = \"b\"\nvalues = [1, 2]\nlabels = [\"a\"]").starts_with("axis[0].labels"));
-        assert!(e("paths = [\"a\", \"b\"]\nvalues = [1]").starts_with("axis[0].values[0]"));
+        assert!(e("paths = [\"a\", \"b\"]\nvalues = [[1]]").starts_with("axis[0].values[0]"));
+        let ax = axis("paths = [\"a\", \"b\"]\nvalues = [1, [2, 3]]").unwrap();
+        assert_eq!(ax.values[0], vec![toml::Value::Integer(1); 2]);
+        assert_eq!(ax.values[1][1], toml::Value::Integer(3));
         let twice = vec![
             toml::from_str::<AxisSpec>("path = \"a\"\nvalues = [1]").unwrap(),
             toml::from_str::<AxisSpec>("paths = [\"b\", \"a\"]\nvalues = [[1, 2]]").unwrap(),

@@ -1,0 +1,334 @@
+//! `cargo xtask sweep` / `merge` end to end: sharded-and-merged outputs equal the unsharded
+//! ones byte for byte (uneven splits, more shards than points, GNU parallel), swept values
+//! are typed columns, and bad input fails with one line and no output.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use polars::prelude::{DataType, ParquetReader, SerReader};
+
+const BASE: &str = r#"
+name = "t"
+seed = 11
+trials = 4
+steps = 30
+dt = 0.1
+[graph]
+kind = "complete"
+n = 5
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[attack]
+agents = [2]
+kind = "bias"
+vector = [3.0, 3.0]
+[metrics]
+v_at = 20
+steady_window = [20, 29]
+auc_end = 20
+bootstrap = 20
+[detection]
+calibration_trials = 4
+warm_up = 2
+[[method]]
+kind = "none"
+[[method]]
+kind = "huber"
+c = 1.0
+[[method]]
+kind = "sosh"
+hallucination = "nominal"
+"#;
+
+// 3 biases × 2 graphs = 6 points × 4 trials = 24 units.
+const SWEEP: &str = r#"
+base = "base.toml"
+[[axis]]
+paths = ["attack.vector.0", "attack.vector.1"]
+logspace = { start = 0.3, stop = 30.0, num = 3 }
+[[axis]]
+path = "graph"
+values = [{ kind = "complete", n = 5 }, { kind = "cycle", n = 5 }]
+"#;
+
+fn xtask(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .output()
+        .expect("xtask runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = xtask(args);
+    assert!(
+        o.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// A scratch folder with the sweep and its base.
+fn scratch(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sosh-sweep-{tag}-{}", std::process::id()));
+    fs::remove_dir_all(&dir).ok();
+    fs::create_dir_all(&dir).unwrap();
+    fs::write(dir.join("base.toml"), BASE).unwrap();
+    fs::write(dir.join("sweep.toml"), SWEEP).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Every file of `a` exists in `b` with the same bytes, and no other.
+fn assert_same_files(a: &Path, b: &Path) {
+    let names = |d: &Path| {
+        let mut v: Vec<String> = fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(a), names(b));
+    for n in names(a) {
+        assert!(
+            fs::read(a.join(&n)).unwrap() == fs::read(b.join(&n)).unwrap(),
+            "{n} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+fn shard_and_merge(dir: &Path, n: usize) -> PathBuf {
+    let sweep = dir.join("sweep.toml");
+    let mut shards = Vec::new();
+    for i in 0..n {
+        let out = dir.join(format!("n{n}-shard{i}"));
+        ok(&[
+            "sweep",
+            s(&sweep),
+            "--shard",
+            &format!("{i}/{n}"),
+            "--out",
+            s(&out),
+            "--quiet",
+        ]);
+        shards.push(out);
+    }
+    let merged = dir.join(format!("n{n}-merged"));
+    let mut args = vec!["merge", "--quiet", "--out", s(&merged)];
+    // Shards may be given in any order.
+    args.extend(shards.iter().rev().map(|p| s(p)));
+    ok(&args);
+    merged
+}
+
+#[test]
+fn sharded_and_merged_equals_unsharded() {
+    let dir = scratch("merge");
+    let whole = dir.join("whole");
+    ok(&[
+        "sweep",
+        s(&dir.join("sweep.toml")),
+        "--out",
+        s(&whole),
+        "--quiet",
+    ]);
+    // 24 units in 5 shards (uneven), in 40 (more shards than points and than units).
+    for n in [5, 40] {
+        let merged = shard_and_merge(&dir, n);
+        assert_same_files(&whole, &merged);
+    }
+    fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn swept_values_are_typed_columns_and_points_get_their_values() {
+    let dir = scratch("typed");
+    let out = dir.join("out");
+    ok(&[
+        "sweep",
+        s(&dir.join("sweep.toml")),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    let df = ParquetReader::new(fs::File::open(out.join("summary.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    assert_eq!(
+        df.column("attack.vector.0").unwrap().dtype(),
+        &DataType::Float64
+    );
+    assert_eq!(df.column("graph.kind").unwrap().dtype(), &DataType::String);
+    assert_eq!(df.column("graph.n").unwrap().dtype(), &DataType::Int64);
+    // Without mitigation the complete graph settles at V = ½ (N−1) ‖b/N‖² = 0.16 b² per
+    // coordinate bias b: each point ran with its own bias.
+    let b = df.column("attack.vector.0").unwrap().f64().unwrap();
+    let kind = df.column("graph.kind").unwrap().str().unwrap();
+    let method = df.column("method").unwrap().str().unwrap();
+    let metric = df.column("metric").unwrap().str().unwrap();
+    let value = df.column("value").unwrap().f64().unwrap();
+    let mut checked = Vec::new();
+    for i in 0..df.height() {
+        if kind.get(i) == Some("complete")
+            && method.get(i) == Some("none")
+            && metric.get(i) == Some("Vinf")
+        {
+            let (b, v) = (b.get(i).unwrap(), value.get(i).unwrap());
+            assert!((v - 0.16 * b * b).abs() < 1e-3 * v, "b = {b}: Vinf = {v}");
+            checked.push(b);
+        }
+    }
+    assert_eq!(checked, [0.3, 3.0, 30.0]);
+    // Detection metrics exist for the pipeline only.
+    let det: Vec<&str> = (0..df.height())
+        .filter(|&i| metric.get(i) == Some("false_alarms"))
+        .map(|i| method.get(i).unwrap())
+        .collect();
+    assert!(
+        !det.is_empty() && det.iter().all(|m| *m == "sosh_nominal"),
+        "{det:?}"
+    );
+    let trials = ParquetReader::new(fs::File::open(out.join("trials.parquet")).unwrap())
+        .finish()
+        .unwrap();
+    assert_eq!(trials.height(), 6 * 3 * 4);
+    let md = fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("## Vinf") && md.contains("sosh_nominal"),
+        "{md}"
+    );
+    assert!(out.join("Vinf.svg").exists() && out.join("Vinf.png").exists());
+    fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn dry_run_prints_the_plan_and_writes_nothing() {
+    let dir = scratch("dry");
+    let out = dir.join("out");
+    let o = ok(&[
+        "sweep",
+        s(&dir.join("sweep.toml")),
+        "--dry-run",
+        "--out",
+        s(&out),
+        "--shard",
+        "1/4",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "6 points",
+        "edge-updates",
+        "peak memory",
+        "shard 1/4",
+        "points 0-1 (2)",
+        "points 0, 2, 4 (3)",
+    ] {
+        assert!(text.contains(want), "{want:?} missing in:\n{text}");
+    }
+    assert!(!out.exists());
+    fs::remove_dir_all(&dir).ok();
+}
+
+fn one_line_error(o: &Output) -> String {
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr).trim_end().to_string();
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    lines[0].to_string()
+}
+
+#[test]
+fn bad_input_fails_with_one_line_and_no_output() {
+    let dir = scratch("bad");
+    let sweep = dir.join("sweep.toml");
+    let out = dir.join("out");
+    let e = one_line_error(&xtask(&[
+        "sweep",
+        s(&sweep),
+        "--shard",
+        "4/4",
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.starts_with("error: --shard: expected I/N"), "{e}");
+    fs::write(&sweep, SWEEP.replace("kind = \"cycle\"", "kind = \"ring\"")).unwrap();
+    let e = one_line_error(&xtask(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
+    assert!(e.contains("point 1: graph.kind: unknown variant"), "{e}");
+    fs::write(&sweep, SWEEP.replace("num = 3", "num = 0")).unwrap();
+    let e = one_line_error(&xtask(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
+    assert!(e.contains("axis[0].logspace"), "{e}");
+    assert!(!out.exists());
+    // A merge needs every shard exactly once.
+    fs::write(&sweep, SWEEP).unwrap();
+    let a = dir.join("a");
+    ok(&[
+        "sweep",
+        s(&sweep),
+        "--shard",
+        "0/2",
+        "--out",
+        s(&a),
+        "--quiet",
+    ]);
+    let e = one_line_error(&xtask(&["merge", "--out", s(&out), s(&a)]));
+    assert!(e.contains("missing shards 1 of 2"), "{e}");
+    let e = one_line_error(&xtask(&["merge", "--out", s(&out), s(&a), s(&a)]));
+    assert!(e.contains("given twice"), "{e}");
+    assert!(!out.exists());
+    fs::remove_dir_all(&dir).ok();
+}
+
+/// Three shards run by GNU parallel merge into the unsharded outputs. Needs `parallel` on
+/// PATH (Debian package `parallel`, installed by .ci/run).
+#[test]
+fn gnu_parallel_shards_merge_to_the_unsharded_run() {
+    let found = Command::new("parallel")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !found {
+        eprintln!("skipping: GNU parallel is not on PATH (apt-get install parallel)");
+        return;
+    }
+    let dir = scratch("parallel");
+    let sweep = dir.join("sweep.toml");
+    let whole = dir.join("whole");
+    ok(&["sweep", s(&sweep), "--out", s(&whole), "--quiet"]);
+    let bin = env!("CARGO_BIN_EXE_xtask");
+    let shard = dir.join("shard");
+    let status = Command::new("parallel")
+        .args(["--will-cite", "--halt", "now,fail=1"])
+        .arg(format!(
+            "{bin} sweep {} --shard {{}}/3 --out {}{{}} --quiet",
+            s(&sweep),
+            s(&shard)
+        ))
+        .args([":::", "0", "1", "2"])
+        .status()
+        .expect("parallel runs");
+    assert!(status.success());
+    let merged = dir.join("merged");
+    let (s0, s1, s2) = (dir.join("shard0"), dir.join("shard1"), dir.join("shard2"));
+    ok(&[
+        "merge",
+        "--quiet",
+        "--out",
+        s(&merged),
+        s(&s0),
+        s(&s1),
+        s(&s2),
+    ]);
+    assert_same_files(&whole, &merged);
+    fs::remove_dir_all(&dir).ok();
+}
