@@ -317,8 +317,11 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
             "  shard {s}: {units} (point, trial) units of {} points, {e} edge-updates",
             slices.len()
         );
-        for (p, r) in &slices {
+        for (p, r) in slices.iter().take(40) {
             println!("    point {p}: trials {}..{}", r.start, r.end);
+        }
+        if slices.len() > 40 {
+            println!("    … {} more points", slices.len() - 40);
         }
     }
     println!("  axes (points sharing a value):");
@@ -897,6 +900,9 @@ fn sanitize(s: &str) -> String {
         .collect()
 }
 
+/// Largest number of panels in one figure.
+const MAX_PANELS: usize = 12;
+
 /// One figure per metric (and per value combination of the third and later axes): the metric
 /// against the first axis, one line per method, one panel per value of the second axis.
 fn plot_metrics(
@@ -933,6 +939,14 @@ fn plot_metrics(
         }
     }
     let facet_values = plan.axes.get(1).map_or(1, |a| a.values.len());
+    // At most MAX_PANELS panels, evenly spaced over the second axis (all are in the tables).
+    let facets: Vec<usize> = if facet_values <= MAX_PANELS {
+        (0..facet_values).collect()
+    } else {
+        (0..MAX_PANELS)
+            .map(|k| k * (facet_values - 1) / (MAX_PANELS - 1))
+            .collect()
+    };
     let method_names: Vec<String> = exps[0].methods.iter().map(|m| m.name()).collect();
     for (q, metric) in SWEEP_METRICS.iter().enumerate() {
         if !rows.iter().flatten().any(|r| r.metric == q) {
@@ -940,7 +954,7 @@ fn plot_metrics(
         }
         for rest in &groups {
             let mut panels = Vec::new();
-            for f in 0..facet_values {
+            for f in facets.iter().copied() {
                 let pts: Vec<usize> = plan
                     .points
                     .iter()
@@ -977,6 +991,9 @@ fn plot_metrics(
                 .map(|(k, &j)| value_text(&plan.axes[k + 2], j))
                 .collect();
             let mut title = format!("{}: {metric}", src.name);
+            if facets.len() < facet_values {
+                title.push_str(&format!(" ({} of {} panels)", facets.len(), facet_values));
+            }
             let mut stem = metric.to_string();
             if !rest_text.is_empty() {
                 title.push_str(&format!(" ({})", rest_text.join(", ")));
