@@ -3,6 +3,7 @@
 //! `main` only parses arguments and hands them to a subcommand's `run`; every error is
 //! printed as one chain of causes on stderr with a non-zero exit, never a panic.
 
+mod bench;
 mod calibrate;
 mod detection;
 mod export;
@@ -41,6 +42,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
     Merge(sweep_exp::MergeArgs),
+    /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
+    Bench(bench::BenchArgs),
 }
 
 fn run() -> anyhow::Result<()> {
@@ -52,6 +55,7 @@ fn run() -> anyhow::Result<()> {
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::Merge(args) => sweep_exp::merge(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 
