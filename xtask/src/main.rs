@@ -13,6 +13,8 @@ mod report;
 mod reproduce;
 mod stability;
 mod sweep;
+mod sweep_exp;
+mod sweep_plot;
 
 use std::process::ExitCode;
 
@@ -38,6 +40,8 @@ enum Command {
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),
+    /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
+    Merge(sweep_exp::MergeArgs),
     /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
     Bench(bench::BenchArgs),
 }
@@ -50,6 +54,7 @@ fn run() -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Merge(args) => sweep_exp::merge(args),
         Command::Bench(args) => bench::run(args),
     }
 }
