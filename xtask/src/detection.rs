@@ -1,13 +1,14 @@
 //! Detection outputs of `cargo xtask run` for configs with a `[detection]` section: detection
 //! delays, false alarms and missed detections per scenario and method, formation error over
-//! time with the attack onset marked, and a κ sweep (ROC: false-alarm rate against detection
-//! delay).
+//! time with the attack onset marked, and a κ sweep (ROC: detection rate against false-alarm
+//! rate; detection delay against κ).
 //!
 //! Files (next to the standard outputs): `detection.parquet` (one row per scenario × method),
 //! `detection_events.parquet` (one row per trial × attacked agent × normal neighbour),
-//! `scenario_curves.parquet` (trial-mean `V[k]` per scenario × method), `roc.parquet`,
-//! `detection.md`, `formation_error_<scenario>.{svg,png}` and `roc.{svg,png}`. When the output
-//! folder is `results/detect`, the generated block of `docs/detection.md` is refreshed.
+//! `scenario_curves.parquet` (trial-mean `V[k]` and its interquartile range over trials per
+//! scenario × method), `roc.parquet`, `detection.md`, `formation_error_<scenario>.{svg,png}`,
+//! `roc.{svg,png}` and `detection_delay.{svg,png}`. When the output folder is
+//! `results/detect`, the generated block of `docs/detection.md` is refreshed.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -18,13 +19,12 @@ use sosh_sim::config::{AttackSpec, DetectionSpec, MethodSpec};
 use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
 
 use crate::export::write_parquet;
-use crate::plot::{self, Marker, Series};
+use crate::plot::{self, Curve, Panel, PanelChart};
 
 /// One evaluated scenario.
 struct Scenario {
     label: String,
     kind: String,
-    onset: Option<usize>,
     names: Vec<String>,
     oracle: Vec<bool>,
     outcomes: Vec<TrialOutcome>,
@@ -161,43 +161,18 @@ pub fn write_outputs(
         cal.as_ref(),
         spec,
     )?;
-    for s in &scenarios {
-        let series: Vec<Series> = s
-            .summaries
-            .iter()
-            .filter(|m| !m.mean_curve.is_empty())
-            .map(|m| Series {
-                label: m.name.clone(),
-                points: m
-                    .mean_curve
-                    .iter()
-                    .enumerate()
-                    .map(|(k, v)| (k as f64, *v))
-                    .collect(),
-            })
-            .collect();
-        let markers: Vec<Marker> = s
-            .onset
-            .map(|k| Marker {
-                x: k as f64,
-                label: format!("attack onset k = {k}"),
-            })
-            .into_iter()
-            .collect();
-        plot::line_chart(
+    let scenario_exps = std::iter::once(exp).chain(extra.iter().map(|(_, _, e)| e));
+    for (s, e) in scenarios.iter().zip(scenario_exps) {
+        crate::figures::error_curves(
             &out.join(format!("formation_error_{}", s.label)),
-            &format!(
-                "Formation error, {} ({} trials)",
-                s.label, exp.config.trials
-            ),
-            "step k",
-            "trial-mean V[k]",
-            &series,
-            true,
-            &markers,
+            &format!("Formation error, {} ({} trials)", s.label, e.config.trials),
+            e,
+            &s.outcomes,
+            &s.summaries,
         )?;
     }
     plot_roc(&out.join("roc"), &roc, &roc_method_name)?;
+    plot_delays(&out.join("detection_delay"), &roc, &roc_method_name)?;
     let md = render_markdown(exp, info, spec, &rows, &roc, &roc_method_name, cal.as_ref());
     std::fs::write(out.join("detection.md"), &md).context("writing detection.md")?;
     let dest_is_results_detect = out.parent().is_some_and(|p| p.ends_with("results/detect"));
@@ -230,7 +205,6 @@ fn scenario(label: &str, exp: &Experiment, outcomes: Vec<TrialOutcome>) -> Scena
     Scenario {
         label: label.to_string(),
         kind: exp.attack.kind().map_or("none", |k| k.as_str()).to_string(),
-        onset: exp.attack.kind().map(|_| exp.attack.start()),
         names: exp.methods.iter().map(|m| m.name()).collect(),
         oracle: exp.methods.iter().map(|m| m.is_oracle()).collect(),
         outcomes,
@@ -400,13 +374,17 @@ fn write_events(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
 
 fn write_scenario_curves(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<()> {
     let (mut sc, mut me, mut ks, mut vs) = (vec![], vec![], vec![], vec![]);
+    let (mut q1, mut q3) = (vec![], vec![]);
     for s in scenarios {
-        for m in &s.summaries {
+        for (i, m) in s.summaries.iter().enumerate() {
+            let band = crate::figures::iqr_band(&s.outcomes, i);
             for (k, v) in m.mean_curve.iter().enumerate() {
                 sc.push(s.label.clone());
                 me.push(m.name.clone());
                 ks.push(k as u32);
                 vs.push(*v);
+                q1.push(band.get(k).map(|b| b.0));
+                q3.push(band.get(k).map(|b| b.1));
             }
         }
     }
@@ -417,6 +395,8 @@ fn write_scenario_curves(path: &Path, scenarios: &[Scenario]) -> anyhow::Result<
             Column::new("method".into(), me),
             Column::new("k".into(), ks),
             Column::new("V_mean".into(), vs),
+            Column::new("V_q1".into(), q1),
+            Column::new("V_q3".into(), q3),
         ],
     )
 }
@@ -479,8 +459,25 @@ fn write_roc(
     )
 }
 
-/// ROC: attack-free false alarms per agent-step (x) against mean detection delay (y), one
-/// curve per attack scenario, one point per κ.
+/// Attack scenarios of a κ sweep in order of first appearance, and the attack-free
+/// false-alarm rate per agent-step at each κ.
+fn sweep_axes(roc: &[(f64, String, AlarmsOrDelays)]) -> (Vec<String>, impl Fn(f64) -> f64 + '_) {
+    let mut labels: Vec<String> = Vec::new();
+    for r in roc {
+        if r.1 != "attack_free" && !labels.contains(&r.1) {
+            labels.push(r.1.clone());
+        }
+    }
+    let free = move |k: f64| {
+        roc.iter()
+            .find(|r| r.0 == k && r.1 == "attack_free")
+            .map_or(f64::NAN, |r| r.2.fa_agent)
+    };
+    (labels, free)
+}
+
+/// ROC: detection rate (detected / attacked-neighbour pairs) against the attack-free
+/// false-alarm rate, one point per κ labelled with it, one panel per attack scenario.
 fn plot_roc(
     stem: &Path,
     roc: &[(f64, String, AlarmsOrDelays)],
@@ -489,38 +486,81 @@ fn plot_roc(
     if roc.is_empty() {
         return Ok(());
     }
-    let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
-    kappas.dedup();
-    let free = |k: f64| {
-        roc.iter()
-            .find(|r| r.0 == k && r.1 == "attack_free")
-            .map_or(f64::NAN, |r| r.2.fa_agent)
-    };
-    let mut labels: Vec<String> = Vec::new();
-    for r in roc {
-        if r.1 != "attack_free" && !labels.contains(&r.1) {
-            labels.push(r.1.clone());
-        }
-    }
-    let series: Vec<Series> = labels
+    let (labels, free) = sweep_axes(roc);
+    let panels: Vec<Panel> = labels
         .iter()
-        .map(|l| Series {
-            label: l.clone(),
-            points: roc
-                .iter()
-                .filter(|r| &r.1 == l && r.2.detected > 0)
-                .map(|r| (free(r.0), r.2.delay_mean))
-                .collect(),
+        .map(|l| {
+            let pts: Vec<&(f64, String, AlarmsOrDelays)> =
+                roc.iter().filter(|r| &r.1 == l && r.2.pairs > 0).collect();
+            Panel {
+                title: l.clone(),
+                curves: vec![Curve {
+                    point_labels: pts.iter().map(|r| format!("κ={}", r.0)).collect(),
+                    ..Curve::new(
+                        "",
+                        pts.iter()
+                            .map(|r| (free(r.0), r.2.detected as f64 / r.2.pairs as f64))
+                            .collect(),
+                    )
+                }],
+            }
         })
         .collect();
-    plot::line_chart(
+    plot::panel_chart(
         stem,
-        &format!("Detection ROC over kappa ({method})"),
-        "false alarms per agent-step (attack-free)",
-        "mean detection delay (steps, detected pairs)",
-        &series,
-        false,
-        &[],
+        &PanelChart {
+            title: &format!("Detection ROC over κ ({method})"),
+            subtitle: "one point per threshold δ = r̄ + κσ; false alarms from the attack-free run",
+            x_label: "false-alarm rate (alarms per agent-step, attack-free)",
+            y_label: "detection rate",
+            log_y: false,
+            columns: 2,
+            shared_y: true,
+            markers: &[],
+            h_lines: &[],
+            panels: &panels,
+        },
+    )
+}
+
+/// Mean detection delay against κ, one panel per attack scenario with its own y range, so
+/// scenarios detected at the onset step (delay 0) stay visible.
+fn plot_delays(
+    stem: &Path,
+    roc: &[(f64, String, AlarmsOrDelays)],
+    method: &str,
+) -> anyhow::Result<()> {
+    if roc.is_empty() {
+        return Ok(());
+    }
+    let (labels, _) = sweep_axes(roc);
+    let panels: Vec<Panel> = labels
+        .iter()
+        .map(|l| Panel {
+            title: l.clone(),
+            curves: vec![Curve::new(
+                "",
+                roc.iter()
+                    .filter(|r| &r.1 == l && r.2.detected > 0)
+                    .map(|r| (r.0, r.2.delay_mean))
+                    .collect(),
+            )],
+        })
+        .collect();
+    plot::panel_chart(
+        stem,
+        &PanelChart {
+            title: &format!("Detection delay over κ ({method})"),
+            subtitle: "mean steps from attack onset to the flag, over detected pairs (0 = at onset)",
+            x_label: "κ (threshold δ = r̄ + κσ)",
+            y_label: "delay (steps)",
+            log_y: false,
+            columns: 2,
+            shared_y: false,
+            markers: &[],
+            h_lines: &[],
+            panels: &panels,
+        },
     )
 }
 

@@ -3,15 +3,18 @@
 //! `main` only parses arguments and hands them to a subcommand's `run`; every error is
 //! printed as one chain of causes on stderr with a non-zero exit, never a panic.
 
+mod animate;
 mod calibrate;
 mod detection;
 mod export;
+mod figures;
 mod plot;
 mod progress;
 mod report;
 mod reproduce;
 mod stability;
 mod sweep;
+mod trajectory;
 
 use std::process::ExitCode;
 

@@ -1,9 +1,12 @@
-//! Report figures (violin plots, line charts), each written as SVG and PNG with an embedded font.
+//! Report figures (violin plots, line charts in panels), each written as SVG and PNG with an embedded font.
 //!
 //! The PNG backend rasterises text itself, so the DejaVu Sans file is compiled into the
 //! binary: figures render identically on machines without any system fonts. All text is
 //! placed by this module (not by plotters' mesh or legend) because plotters 0.3.7's ab_glyph
 //! renderer drops each glyph's left side bearing; see [`Pen`].
+//!
+//! Legends sit in their own column right of the data, never over it; colours are the
+//! Okabe–Ito palette, which stays distinguishable under the common colour-vision deficiencies.
 
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -22,48 +25,52 @@ const FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Family name used for every piece of text. It is also written verbatim as the SVG
 /// `font-family`, so it doubles as a CSS fallback list for viewers without DejaVu Sans.
-const FONT: &str = "DejaVu Sans, sans-serif";
+pub(crate) const FONT: &str = "DejaVu Sans, sans-serif";
 
-/// Figure size in pixels (SVG user units and PNG pixels alike).
-const SIZE: (u32, u32) = (900, 600);
+/// Width of every figure in pixels (SVG user units and PNG pixels alike): about the width
+/// at which a README shows an image, so text is seen at its drawn size.
+pub(crate) const WIDTH: u32 = 960;
+/// Height of a single-panel figure.
+const HEIGHT: u32 = 600;
+/// Height of one row of a multi-panel figure.
+const ROW_HEIGHT: u32 = 270;
 
 /// Text sizes in plotters' unit (line height in pixels).
-const TITLE_PX: f64 = 24.0;
-const LABEL_PX: f64 = 15.0;
+pub(crate) const TITLE_PX: f64 = 24.0;
+pub(crate) const PANEL_TITLE_PX: f64 = 16.0;
+pub(crate) const LABEL_PX: f64 = 15.0;
 const AXIS_DESC_PX: f64 = 17.0;
 /// Length of the axis tick marks, and the gap between a tick and its label.
 const TICK_PX: i32 = 5;
 const GAP_PX: i32 = 5;
+/// Line spacing of multi-line tick labels.
+const LINE_PX: i32 = 17;
 
-/// Matplotlib's "tab10" (ten colours that stay distinguishable for most colour-blind readers),
-/// then ten darker, saturated ones so that figures with up to twenty series repeat no colour.
-const PALETTE: [RGBColor; 20] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(0, 0, 0),
-    RGBColor(0, 0, 128),
-    RGBColor(128, 128, 0),
-    RGBColor(0, 128, 128),
-    RGBColor(128, 0, 0),
-    RGBColor(230, 171, 2),
-    RGBColor(102, 166, 30),
-    RGBColor(117, 112, 179),
-    RGBColor(231, 41, 138),
-    RGBColor(166, 118, 29),
+/// Okabe & Ito's colour-blind-safe palette (black moved last, yellow left out: it vanishes on
+/// white), then Paul Tol's muted colours for the rare figure with more series.
+pub(crate) const PALETTE: [RGBColor; 12] = [
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(0, 0, 0),       // black
+    RGBColor(51, 34, 136),   // indigo
+    RGBColor(136, 34, 85),   // wine
+    RGBColor(68, 170, 153),  // teal
+    RGBColor(153, 153, 51),  // olive
+    RGBColor(204, 102, 119), // rose
 ];
 
+/// Colour of reference curves (drawn dashed in every panel).
+const REFERENCE: RGBColor = RGBColor(120, 120, 120);
 /// Colour of the IQR bar and whiskers inside violins.
 const INNER: RGBColor = RGBColor(51, 51, 51);
-/// Colour of vertical markers and their labels.
-const MARKER: RGBColor = RGBColor(60, 60, 60);
+/// Colour of vertical markers, reference lines and their labels.
+pub(crate) const MARKER: RGBColor = RGBColor(60, 60, 60);
+/// Colour of subtitles and notes.
+pub(crate) const NOTE: RGBColor = RGBColor(90, 90, 90);
 
 /// Largest half-width of a violin, in category units (1.0 = distance between violins).
 const VIOLIN_HALF_WIDTH: f64 = 0.4;
@@ -71,6 +78,8 @@ const VIOLIN_HALF_WIDTH: f64 = 0.4;
 const KDE_STEPS: usize = 200;
 /// Series with at most this many points also get a dot per point.
 const DOT_LIMIT: usize = 40;
+/// A violin axis goes logarithmic when the positive values span more than this ratio.
+const LOG_SPAN: f64 = 100.0;
 
 /// One named curve.
 #[derive(Debug, Clone, PartialEq)]
@@ -90,39 +99,140 @@ pub struct Marker {
     pub label: String,
 }
 
+/// A horizontal reference line (e.g. ρ = 1), drawn dashed and named in the legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HLine {
+    /// Position on the y axis (data units, also on a log axis).
+    pub y: f64,
+    /// Legend text.
+    pub label: String,
+}
+
+/// One curve of a [`PanelChart`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Curve {
+    /// Legend text (an empty label keeps the curve out of the legend).
+    pub label: String,
+    /// `(x, y)` points, drawn in the given order.
+    pub points: Vec<(f64, f64)>,
+    /// `(x, low, high)`: a translucent band under the curve (e.g. the IQR over trials).
+    pub band: Vec<(f64, f64, f64)>,
+    /// Text beside each point (empty, or one per point; empty strings are skipped).
+    pub point_labels: Vec<String>,
+    /// Drawn grey and dashed, as a reference repeated in every panel.
+    pub reference: bool,
+}
+
+impl Curve {
+    /// A plain labelled curve.
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            label: label.into(),
+            points,
+            ..Self::default()
+        }
+    }
+}
+
+/// One panel: a titled set of curves on the figure's common axes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Panel {
+    /// Text above the panel (may be empty).
+    pub title: String,
+    /// The curves, coloured in order.
+    pub curves: Vec<Curve>,
+}
+
+/// A figure of one or more line-chart panels in a grid, sharing the x axis (and the y axis
+/// when `shared_y`), each with its legend in a column to the right of its data.
+#[derive(Debug, Clone, Copy)]
+pub struct PanelChart<'a> {
+    /// Figure title.
+    pub title: &'a str,
+    /// One line under the title saying how to read the figure (may be empty).
+    pub subtitle: &'a str,
+    /// x-axis title, written under the bottom row.
+    pub x_label: &'a str,
+    /// y-axis title, written left of the first column.
+    pub y_label: &'a str,
+    /// Logarithmic y axis (non-positive values are skipped).
+    pub log_y: bool,
+    /// Panels per row.
+    pub columns: usize,
+    /// One y range for all panels (else each panel fits its own data).
+    pub shared_y: bool,
+    /// Vertical markers drawn in every panel.
+    pub markers: &'a [Marker],
+    /// Horizontal reference lines drawn in every panel.
+    pub h_lines: &'a [HLine],
+    /// The panels, filled row by row.
+    pub panels: &'a [Panel],
+}
+
+/// One group of a violin plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViolinGroup {
+    /// Category label (wrapped at `_` when it is wider than its slot).
+    pub name: String,
+    /// Values; non-finite ones are ignored.
+    pub values: Vec<f64>,
+    /// Trials left out because they diverged, written under the label.
+    pub diverged: usize,
+    /// Palette index of the violin's colour (e.g. the method's family).
+    pub color: usize,
+    /// What the colour stands for, shown in a key under the title (empty: no key entry).
+    pub color_label: String,
+}
+
 /// Violin plot: one violin per group (kernel density estimate, Gaussian kernel, Silverman
 /// bandwidth, mirrored), with the median marked by a white dot and the IQR by a thick central
 /// bar, like the classic seaborn/matplotlib violin. Writes `{stem}.svg` and `{stem}.png`.
 ///
-/// Non-finite values are ignored. Each violin spans its group's observed range and is scaled
-/// to the same maximum width; thin whiskers reach the last values within 1.5 IQR. A group
-/// without values keeps its slot (labelled "no data"); a group whose values are all equal is
-/// drawn as a flat line.
+/// Non-finite values are ignored. When the positive values span more than two decades the
+/// y axis is logarithmic and the density is estimated on log10 of the values. Each violin
+/// spans its group's observed range and is scaled to the same maximum width; thin whiskers
+/// reach the last values within 1.5 IQR. A group without values keeps its slot (marked "all
+/// diverged" or "no data"); a group whose values are all equal is drawn as a flat line.
 pub fn violin(
     stem: &Path,
     title: &str,
+    x_label: &str,
     y_label: &str,
-    groups: &[(String, Vec<f64>)],
+    groups: &[ViolinGroup],
 ) -> Result<()> {
-    let shapes: Vec<ViolinShape> = groups
+    let positive: Vec<f64> = groups
         .iter()
-        .map(|(name, values)| ViolinShape::new(name, values))
+        .flat_map(|g| g.values.iter().copied())
+        .filter(|v| v.is_finite())
         .collect();
+    let lo = positive.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = positive.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let log_y = lo > 0.0 && hi / lo > LOG_SPAN;
+    let shapes: Vec<ViolinShape> = groups.iter().map(|g| ViolinShape::new(g, log_y)).collect();
+    let mut key: Vec<(usize, &str)> = Vec::new();
+    for g in groups.iter().filter(|g| !g.color_label.is_empty()) {
+        if !key.iter().any(|k| k.0 == g.color) {
+            key.push((g.color, &g.color_label));
+        }
+    }
     let figure = ViolinFigure {
         title,
+        x_label,
         y_label,
         shapes: &shapes,
+        log_y,
+        key,
     };
     render(stem, &figure).with_context(|| format!("violin plot {title:?}"))
 }
 
-/// Line chart of several series (distinct colours + legend), optional log-scale y
-/// (non-positive or non-finite points are skipped on log scale, and NaN/inf always), optional
-/// vertical markers. Writes `{stem}.svg` and `{stem}.png`.
+/// Line chart of several series (distinct colours + legend beside the data), optional
+/// log-scale y (non-positive or non-finite points are skipped on log scale, and NaN/inf
+/// always), optional vertical markers. Writes `{stem}.svg` and `{stem}.png`.
 ///
 /// Points are joined in the given order; series of at most 40 points also get a dot per
-/// point so sweeps with few values stay readable. The x range includes the markers; the
-/// legend goes to the corner of the plot that covers the least data.
+/// point so sweeps with few values stay readable. The x range includes the markers.
+#[allow(dead_code)] // the one-panel entry point; today's figures all use `panel_chart`
 pub fn line_chart(
     stem: &Path,
     title: &str,
@@ -132,8 +242,36 @@ pub fn line_chart(
     log_y: bool,
     markers: &[Marker],
 ) -> Result<()> {
-    let figure = LineFigure::new(title, x_label, y_label, series, log_y, markers);
-    render(stem, &figure).with_context(|| format!("line chart {title:?}"))
+    let panel = Panel {
+        title: String::new(),
+        curves: series
+            .iter()
+            .map(|s| Curve::new(s.label.clone(), s.points.clone()))
+            .collect(),
+    };
+    panel_chart(
+        stem,
+        &PanelChart {
+            title,
+            subtitle: "",
+            x_label,
+            y_label,
+            log_y,
+            columns: 1,
+            shared_y: true,
+            markers,
+            h_lines: &[],
+            panels: std::slice::from_ref(&panel),
+        },
+    )
+}
+
+/// Draws a [`PanelChart`] to `{stem}.svg` and `{stem}.png`.
+pub fn panel_chart(stem: &Path, chart: &PanelChart) -> Result<()> {
+    // Laying out the legend measures text, which needs the font.
+    ensure_font()?;
+    let figure = PanelFigure::new(chart)?;
+    render(stem, &figure).with_context(|| format!("line chart {:?}", chart.title))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -141,7 +279,12 @@ pub fn line_chart(
 
 /// A figure's drawing routine, generic over the backend. Closures cannot be generic, so each
 /// figure is a small struct that `render` draws once per backend.
-trait Figure {
+pub(crate) trait Figure {
+    /// Size in pixels.
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, HEIGHT)
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, pen: Pen) -> Result<()>
     where
         DB::ErrorType: 'static;
@@ -149,7 +292,7 @@ trait Figure {
 
 /// Registers the embedded font under [`FONT`] (and `sans-serif`, so text whose family we
 /// forgot to set still renders instead of failing) exactly once per process.
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         [FONT, "sans-serif"]
@@ -166,7 +309,7 @@ fn ensure_font() -> Result<()> {
 }
 
 /// `stem` with `.ext` appended (not replaced: stems like `gamma_0.5` contain dots).
-fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
+pub(crate) fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
     let mut s = OsString::from(stem.as_os_str());
     s.push(".");
     s.push(ext);
@@ -174,7 +317,7 @@ fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
 }
 
 /// Renders `figure` to `{stem}.svg` and `{stem}.png`, creating the parent directory.
-fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
+pub(crate) fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
     ensure_font()?;
     if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -183,7 +326,7 @@ fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
 
     let svg = with_suffix(stem, "svg");
     {
-        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        let root = SVGBackend::new(&svg, figure.size()).into_drawing_area();
         figure
             .draw(&root, Pen { per_glyph: false })
             .and_then(|()| Ok(root.present()?))
@@ -192,7 +335,7 @@ fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
 
     let png = with_suffix(stem, "png");
     {
-        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(&png, figure.size()).into_drawing_area();
         figure
             .draw(&root, Pen { per_glyph: true })
             .and_then(|()| Ok(root.present()?))
@@ -206,7 +349,7 @@ fn render(stem: &Path, figure: &impl Figure) -> Result<()> {
 
 /// Vertical meaning of a text anchor point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum VAlign {
+pub(crate) enum VAlign {
     /// Top of the capital letters.
     Top,
     /// Half the capital height.
@@ -215,17 +358,17 @@ enum VAlign {
 
 /// How one piece of text looks and where it hangs from its anchor point.
 #[derive(Clone, Copy)]
-struct TextSpec {
-    size: f64,
-    color: RGBColor,
-    h: HPos,
-    v: VAlign,
+pub(crate) struct TextSpec {
+    pub(crate) size: f64,
+    pub(crate) color: RGBColor,
+    pub(crate) h: HPos,
+    pub(crate) v: VAlign,
     /// Reads bottom to top (y-axis titles).
-    rotated: bool,
+    pub(crate) rotated: bool,
 }
 
 impl TextSpec {
-    fn new(size: f64, h: HPos, v: VAlign) -> Self {
+    pub(crate) fn new(size: f64, h: HPos, v: VAlign) -> Self {
         Self {
             size,
             color: BLACK,
@@ -244,12 +387,12 @@ impl TextSpec {
 /// the bar of V̄ land after their base letter. The PNG pen therefore draws glyph by glyph at
 /// pen + bearing, with bearings read from the embedded font ([`FontMetrics`]).
 #[derive(Debug, Clone, Copy)]
-struct Pen {
-    per_glyph: bool,
+pub(crate) struct Pen {
+    pub(crate) per_glyph: bool,
 }
 
 impl Pen {
-    fn text<DB: DrawingBackend>(
+    pub(crate) fn text<DB: DrawingBackend>(
         self,
         area: &DrawingArea<DB, Shift>,
         text: &str,
@@ -341,7 +484,7 @@ impl Pen {
     }
 
     /// Advance width of `text` in pixels at `size`.
-    fn width(text: &str, size: f64) -> Result<i32> {
+    pub(crate) fn width(text: &str, size: f64) -> Result<i32> {
         let font = FontDesc::new(FontFamily::Name(FONT), size, FontStyle::Normal);
         Ok(i32::try_from(font.box_size(text)?.0).unwrap_or(i32::MAX))
     }
@@ -503,7 +646,7 @@ fn be_u32(data: &[u8], at: usize) -> Option<u32> {
 /// A linear `f64` axis whose ticks we choose ourselves (category positions, nice steps,
 /// decades in log space). Plotters' `with_key_points` wrapper cannot be used: it drops the
 /// value formatter the mesh insists on.
-struct TickedAxis {
+pub(crate) struct TickedAxis {
     inner: RangedCoordf64,
     major: Vec<f64>,
     minor: Vec<f64>,
@@ -530,64 +673,103 @@ impl Ranged for TickedAxis {
     }
 }
 
-/// Everything around the data: title, axes, grid, tick labels and axis titles.
-struct Frame<'a> {
-    title: &'a str,
-    x_label: &'a str,
-    y_label: &'a str,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-    x_ticks: Vec<(f64, String)>,
-    y_ticks: Vec<(f64, String)>,
-    y_minor: Vec<f64>,
-    /// Vertical grid lines (off for categorical axes).
-    x_grid: bool,
+/// One axis: range and labelled ticks (labels may hold `\n` for several lines).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct AxisSpec {
+    pub(crate) range: (f64, f64),
+    pub(crate) ticks: Vec<(f64, String)>,
+    pub(crate) minor: Vec<f64>,
 }
 
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<TickedAxis, TickedAxis>>;
+impl AxisSpec {
+    /// Nice linear ticks over `range` padded by `pad`.
+    pub(crate) fn linear(range: (f64, f64), pad: f64, target: usize) -> Self {
+        let range = padded(range, pad);
+        let ticks = nice_ticks(range.0, range.1, target);
+        let step = tick_step(&ticks);
+        Self {
+            range,
+            ticks: ticks.iter().map(|&v| (v, format_linear(v, step))).collect(),
+            minor: Vec::new(),
+        }
+    }
+
+    /// Decade ticks over log10 values `(lo, hi)` (the chart works in exponent space).
+    fn log(range: (f64, f64)) -> Self {
+        let (lo, hi) = log_decades([range.0, range.1]).unwrap_or((0, 1));
+        let (major, minor) = log_ticks(lo, hi);
+        let plain = lo >= -3 && hi <= 4;
+        Self {
+            range: (f64::from(lo), f64::from(hi)),
+            ticks: major.iter().map(|&e| (e, format_log(e, plain))).collect(),
+            minor,
+        }
+    }
+
+    /// Most lines of any tick label.
+    fn lines(&self) -> i32 {
+        self.ticks
+            .iter()
+            .map(|(_, t)| i32::try_from(t.lines().count()).unwrap_or(1))
+            .max()
+            .unwrap_or(1)
+    }
+}
+
+/// Everything around the data of one panel: its title, axes, grid, tick labels and axis
+/// titles. It is drawn into a cell of the figure; text goes onto the whole figure at
+/// absolute pixel positions (which is what plotters' `backend_coord` returns).
+pub(crate) struct Frame<'a> {
+    pub(crate) title: &'a str,
+    pub(crate) x_label: &'a str,
+    pub(crate) y_label: &'a str,
+    pub(crate) x: AxisSpec,
+    pub(crate) y: AxisSpec,
+    /// Vertical grid lines (off for categorical axes).
+    pub(crate) x_grid: bool,
+    /// Pixels kept free right of the plot (for the legend).
+    pub(crate) right: i32,
+    /// Pixels above the plot (for the panel title and marker labels).
+    pub(crate) top: i32,
+}
+
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<TickedAxis, TickedAxis>>;
 
 impl Frame<'_> {
-    /// Draws the frame on `root` and returns the chart to draw the data into.
-    fn draw<'r, DB: DrawingBackend>(
+    /// Draws the frame in `cell` (text on `root`) and returns the chart to draw the data into.
+    pub(crate) fn draw<'r, DB: DrawingBackend>(
         &self,
-        root: &'r DrawingArea<DB, Shift>,
+        root: &DrawingArea<DB, Shift>,
+        cell: &'r DrawingArea<DB, Shift>,
         pen: Pen,
     ) -> Result<Chart<'r, DB>>
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let (width, _) = root.dim_in_pixel();
-        let centre = i32::try_from(width / 2).unwrap_or(0);
-        pen.text(
-            root,
-            self.title,
-            (centre, 16),
-            TextSpec::new(TITLE_PX, HPos::Center, VAlign::Top),
-        )?;
-
         let mut tick_w = 0;
-        for (_, label) in &self.y_ticks {
+        for (_, label) in &self.y.ticks {
             tick_w = tick_w.max(Pen::width(label, LABEL_PX)?);
         }
         let desc_w = if self.y_label.is_empty() { 0 } else { 30 };
-        let mut chart = ChartBuilder::on(root)
-            .margin_top(55)
-            .margin_right(25)
-            .margin_left(12)
-            .margin_bottom(10)
-            .x_label_area_size(if self.x_label.is_empty() { 32 } else { 58 })
+        let tick_lines = TICK_PX + GAP_PX + LINE_PX * self.x.lines();
+        let x_area = tick_lines + if self.x_label.is_empty() { 4 } else { 28 };
+        let mut chart = ChartBuilder::on(cell)
+            .margin_top(self.top)
+            .margin_right(self.right + 12)
+            .margin_left(8)
+            .margin_bottom(4)
+            .x_label_area_size(x_area)
             .y_label_area_size(tick_w + TICK_PX + GAP_PX + desc_w + 6)
             .build_cartesian_2d(
                 TickedAxis {
-                    inner: (self.x_range.0..self.x_range.1).into(),
-                    major: self.x_ticks.iter().map(|t| t.0).collect(),
-                    minor: Vec::new(),
+                    inner: (self.x.range.0..self.x.range.1).into(),
+                    major: self.x.ticks.iter().map(|t| t.0).collect(),
+                    minor: self.x.minor.clone(),
                 },
                 TickedAxis {
-                    inner: (self.y_range.0..self.y_range.1).into(),
-                    major: self.y_ticks.iter().map(|t| t.0).collect(),
-                    minor: self.y_minor.clone(),
+                    inner: (self.y.range.0..self.y.range.1).into(),
+                    major: self.y.ticks.iter().map(|t| t.0).collect(),
+                    minor: self.y.minor.clone(),
                 },
             )?;
         // Plotters draws the axes, ticks and grid; the labels are ours (see `Pen`).
@@ -607,36 +789,110 @@ impl Frame<'_> {
 
         let (xs, ys) = chart.plotting_area().get_pixel_range();
         let label = TextSpec::new(LABEL_PX, HPos::Center, VAlign::Top);
-        for (x, text) in &self.x_ticks {
-            let px = chart.backend_coord(&(*x, self.y_range.0)).0;
-            pen.text(root, text, (px, ys.end + TICK_PX + GAP_PX), label)?;
+        for (x, text) in &self.x.ticks {
+            let px = chart.backend_coord(&(*x, self.y.range.0)).0;
+            for (i, line) in text.lines().enumerate() {
+                let dy = LINE_PX * i32::try_from(i).unwrap_or(0);
+                pen.text(root, line, (px, ys.end + TICK_PX + GAP_PX + dy), label)?;
+            }
         }
         let label = TextSpec::new(LABEL_PX, HPos::Right, VAlign::Middle);
-        for (y, text) in &self.y_ticks {
-            let py = chart.backend_coord(&(self.x_range.0, *y)).1;
+        for (y, text) in &self.y.ticks {
+            let py = chart.backend_coord(&(self.x.range.0, *y)).1;
             pen.text(root, text, (xs.start - TICK_PX - GAP_PX, py), label)?;
         }
         let desc = TextSpec::new(AXIS_DESC_PX, HPos::Center, VAlign::Top);
         let x_mid = (xs.start + xs.end) / 2;
-        pen.text(root, self.x_label, (x_mid, ys.end + 36), desc)?;
-        let desc = TextSpec {
+        pen.text(root, self.x_label, (x_mid, ys.end + tick_lines + 8), desc)?;
+        let y_mid = (ys.start + ys.end) / 2;
+        let y_desc_x = xs.start - TICK_PX - GAP_PX - tick_w - desc_w;
+        let rotated = TextSpec {
             rotated: true,
             ..desc
         };
-        let y_mid = (ys.start + ys.end) / 2;
-        let y_desc_x = xs.start - TICK_PX - GAP_PX - tick_w - desc_w;
-        pen.text(root, self.y_label, (y_desc_x, y_mid), desc)?;
+        pen.text(root, self.y_label, (y_desc_x, y_mid), rotated)?;
+        let title = TextSpec::new(PANEL_TITLE_PX, HPos::Center, VAlign::Top);
+        pen.text(root, self.title, (x_mid, ys.start - self.top + 8), title)?;
         Ok(chart)
     }
+}
+
+/// Draws the figure title (and an optional subtitle) and returns the height they take.
+pub(crate) fn draw_header<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    pen: Pen,
+    title: &str,
+    subtitle: &str,
+) -> Result<u32>
+where
+    DB::ErrorType: 'static,
+{
+    let (width, _) = root.dim_in_pixel();
+    let centre = i32::try_from(width / 2).unwrap_or(0);
+    pen.text(
+        root,
+        title,
+        (centre, 14),
+        TextSpec::new(TITLE_PX, HPos::Center, VAlign::Top),
+    )?;
+    if subtitle.is_empty() {
+        return Ok(header_height(subtitle));
+    }
+    let spec = TextSpec {
+        color: NOTE,
+        ..TextSpec::new(LABEL_PX, HPos::Center, VAlign::Top)
+    };
+    pen.text(root, subtitle, (centre, 44), spec)?;
+    Ok(header_height(subtitle))
+}
+
+pub(crate) fn header_height(subtitle: &str) -> u32 {
+    if subtitle.is_empty() { 44 } else { 66 }
+}
+
+/// Splits `label` at `_` into lines no wider than `max_px` (a single part may be wider);
+/// the underscores stay at the line ends so the name still reads as one identifier.
+fn wrap_label(label: &str, max_px: i32) -> Result<String> {
+    if Pen::width(label, LABEL_PX)? <= max_px {
+        return Ok(label.to_owned());
+    }
+    let parts: Vec<String> = {
+        let pieces: Vec<&str> = label.split('_').collect();
+        let last = pieces.len().saturating_sub(1);
+        pieces
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                if i < last {
+                    format!("{p}_")
+                } else {
+                    (*p).to_owned()
+                }
+            })
+            .collect()
+    };
+    let mut lines: Vec<String> = Vec::new();
+    for part in parts {
+        match lines.last_mut() {
+            Some(line) if Pen::width(&format!("{line}{part}"), LABEL_PX)? <= max_px => {
+                line.push_str(&part);
+            }
+            _ => lines.push(part),
+        }
+    }
+    Ok(lines.join("\n"))
 }
 
 // ---------------------------------------------------------------------------------------------
 // Violin plot
 
-/// Everything needed to draw one violin, computed once for both backends.
+/// Everything needed to draw one violin, computed once for both backends. On a log axis
+/// every value here is log10 of the data.
 #[derive(Debug, Clone)]
 struct ViolinShape {
     label: String,
+    diverged: usize,
+    color: usize,
     stats: Option<Summary>,
     /// `(y, half_width)` along the violin, already scaled to category units; empty when the
     /// bandwidth is zero (draw a flat line instead).
@@ -656,14 +912,27 @@ struct Summary {
 }
 
 impl ViolinShape {
-    fn new(name: &str, values: &[f64]) -> Self {
-        let sorted = finite_sorted(values);
+    fn new(group: &ViolinGroup, log: bool) -> Self {
+        let values: Vec<f64> = if log {
+            group
+                .values
+                .iter()
+                .filter(|&&v| v > 0.0)
+                .map(|v| v.log10())
+                .collect()
+        } else {
+            group.values.clone()
+        };
+        let sorted = finite_sorted(&values);
+        let mut shape = Self {
+            label: group.name.clone(),
+            diverged: group.diverged,
+            color: group.color,
+            stats: None,
+            outline: Vec::new(),
+        };
         let Some(stats) = summary(&sorted) else {
-            return Self {
-                label: format!("{name} (no data)"),
-                stats: None,
-                outline: Vec::new(),
-            };
+            return shape;
         };
         let h = silverman_bandwidth(&sorted);
         // Density is evaluated only over the observed range (matplotlib's choice): a bounded
@@ -681,18 +950,39 @@ impl ViolinShape {
         } else {
             outline.clear();
         }
-        Self {
-            label: name.to_owned(),
-            stats: Some(stats),
-            outline,
-        }
+        shape.stats = Some(stats);
+        shape.outline = outline;
+        shape
     }
 }
 
 struct ViolinFigure<'a> {
     title: &'a str,
+    x_label: &'a str,
     y_label: &'a str,
     shapes: &'a [ViolinShape],
+    log_y: bool,
+    /// Colour key: palette index and meaning.
+    key: Vec<(usize, &'a str)>,
+}
+
+impl ViolinFigure<'_> {
+    /// Category labels, wrapped to their slot, with the diverged count on a line of its own.
+    fn tick_labels(&self) -> Result<Vec<(f64, String)>> {
+        let slots = self.shapes.len().max(1) as f64;
+        let slot_px = ((f64::from(WIDTH) - 140.0) / slots) as i32 - 6;
+        self.shapes
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let mut text = wrap_label(&s.label, slot_px)?;
+                if s.diverged > 0 {
+                    text.push_str(&format!("\n({} diverged)", s.diverged));
+                }
+                Ok((i as f64, text))
+            })
+            .collect()
+    }
 }
 
 impl Figure for ViolinFigure<'_> {
@@ -700,199 +990,461 @@ impl Figure for ViolinFigure<'_> {
     where
         DB::ErrorType: 'static,
     {
+        root.fill(&WHITE)?;
+        let subtitle = if self.log_y {
+            "white dot: median · bar: interquartile range · whiskers: 1.5 IQR · log scale"
+        } else {
+            "white dot: median · bar: interquartile range · whiskers: 1.5 IQR"
+        };
+        let mut header = draw_header(root, pen, self.title, subtitle)?;
+        if !self.key.is_empty() {
+            let mut total = 0;
+            for (_, label) in &self.key {
+                total += 20 + Pen::width(label, LABEL_PX)? + 22;
+            }
+            let (w, _) = root.dim_in_pixel();
+            let mut x = (i32::try_from(w).unwrap_or(0) - total) / 2;
+            let y = i32::try_from(header).unwrap_or(0) + 4;
+            let spec = TextSpec::new(LABEL_PX, HPos::Left, VAlign::Middle);
+            for (c, label) in &self.key {
+                let color = PALETTE[c % PALETTE.len()];
+                root.draw(&Rectangle::new(
+                    [(x, y - 6), (x + 14, y + 6)],
+                    color.mix(0.45).filled(),
+                ))?;
+                root.draw(&Rectangle::new([(x, y - 6), (x + 14, y + 6)], color))?;
+                pen.text(root, label, (x + 20, y), spec)?;
+                x += 20 + Pen::width(label, LABEL_PX)? + 22;
+            }
+            header += 20;
+        }
         let extent = extent(
             self.shapes
                 .iter()
                 .filter_map(|s| s.stats)
                 .flat_map(|s| [s.min, s.max]),
-        );
-        let y_range = padded(extent.unwrap_or((0.0, 1.0)), 0.05);
-        let y_ticks = nice_ticks(y_range.0, y_range.1, 8);
-        let y_step = tick_step(&y_ticks);
-        let frame = Frame {
-            title: self.title,
-            x_label: "",
-            y_label: self.y_label,
-            x_range: (-0.5, self.shapes.len().max(1) as f64 - 0.5),
-            y_range,
-            x_ticks: self
-                .shapes
-                .iter()
-                .enumerate()
-                .map(|(i, s)| (i as f64, s.label.clone()))
-                .collect(),
-            y_ticks: y_ticks
-                .iter()
-                .map(|&y| (y, format_linear(y, y_step)))
-                .collect(),
-            y_minor: Vec::new(),
-            x_grid: false,
+        )
+        .unwrap_or((0.0, 1.0));
+        let y = if self.log_y {
+            AxisSpec::log(extent)
+        } else {
+            AxisSpec::linear(extent, 0.05, 8)
         };
-        let mut chart = frame.draw(root, pen)?;
+        let frame = Frame {
+            title: "",
+            x_label: self.x_label,
+            y_label: self.y_label,
+            x: AxisSpec {
+                range: (-0.5, self.shapes.len().max(1) as f64 - 0.5),
+                ticks: self.tick_labels()?,
+                minor: Vec::new(),
+            },
+            y,
+            x_grid: false,
+            right: 0,
+            top: 6,
+        };
+        let cell = root.margin(header, 0, 0, 0);
+        let chart = frame.draw(root, &cell, pen)?;
+        let y_mid = 0.5 * (frame.y.range.0 + frame.y.range.1);
 
         for (i, shape) in self.shapes.iter().enumerate() {
-            let Some(s) = shape.stats else { continue };
             let c = i as f64;
-            let color = PALETTE[i % PALETTE.len()];
+            let Some(s) = shape.stats else {
+                let text = if shape.diverged > 0 {
+                    "all\ndiverged"
+                } else {
+                    "no data"
+                };
+                let (px, py) = chart.backend_coord(&(c, y_mid));
+                let spec = TextSpec {
+                    color: NOTE,
+                    ..TextSpec::new(LABEL_PX, HPos::Center, VAlign::Middle)
+                };
+                for (k, line) in text.lines().enumerate() {
+                    let dy = LINE_PX * i32::try_from(k).unwrap_or(0);
+                    pen.text(root, line, (px, py + dy), spec)?;
+                }
+                continue;
+            };
+            let color = PALETTE[shape.color % PALETTE.len()];
             if shape.outline.is_empty() {
                 // Zero bandwidth (one value, or all equal): the density is a spike; show it as
                 // a flat line at full violin width.
-                chart.draw_series(std::iter::once(PathElement::new(
+                chart.plotting_area().draw(&PathElement::new(
                     vec![
                         (c - VIOLIN_HALF_WIDTH, s.median),
                         (c + VIOLIN_HALF_WIDTH, s.median),
                     ],
                     color.stroke_width(3),
-                )))?;
+                ))?;
             } else {
                 let mut body: Vec<(f64, f64)> =
                     shape.outline.iter().map(|&(y, w)| (c - w, y)).collect();
                 body.extend(shape.outline.iter().rev().map(|&(y, w)| (c + w, y)));
-                chart.draw_series(std::iter::once(Polygon::new(
-                    body.clone(),
-                    color.mix(0.6).filled(),
-                )))?;
+                chart
+                    .plotting_area()
+                    .draw(&Polygon::new(body.clone(), color.mix(0.45).filled()))?;
                 body.push(body[0]);
-                chart.draw_series(std::iter::once(PathElement::new(
-                    body,
-                    color.stroke_width(2),
-                )))?;
+                chart
+                    .plotting_area()
+                    .draw(&PathElement::new(body, color.stroke_width(2)))?;
             }
             // Zero-length thick segments are skipped: their direction is undefined.
             if s.whisker_hi > s.whisker_lo {
-                chart.draw_series(std::iter::once(PathElement::new(
+                chart.plotting_area().draw(&PathElement::new(
                     vec![(c, s.whisker_lo), (c, s.whisker_hi)],
                     INNER.stroke_width(2),
-                )))?;
+                ))?;
             }
             if s.q3 > s.q1 {
-                chart.draw_series(std::iter::once(PathElement::new(
+                chart.plotting_area().draw(&PathElement::new(
                     vec![(c, s.q1), (c, s.q3)],
                     INNER.stroke_width(9),
-                )))?;
-            }
-            if s.q3 <= s.q1 {
+                ))?;
+            } else {
                 // No IQR bar to sit on: give the white median dot a dark ring to stay visible.
-                chart.draw_series(std::iter::once(Circle::new(
-                    (c, s.median),
-                    6,
-                    INNER.filled(),
-                )))?;
+                chart
+                    .plotting_area()
+                    .draw(&Circle::new((c, s.median), 6, INNER.filled()))?;
             }
-            chart.draw_series(std::iter::once(Circle::new(
-                (c, s.median),
-                4,
-                WHITE.filled(),
-            )))?;
+            chart
+                .plotting_area()
+                .draw(&Circle::new((c, s.median), 4, WHITE.filled()))?;
         }
         Ok(())
     }
 }
 
 // ---------------------------------------------------------------------------------------------
-// Line chart
+// Line charts in panels
 
-struct LineFigure<'a> {
-    frame: Frame<'a>,
-    /// Finite points only; on a log axis `y` is already `log10(y)`: the chart is drawn on a
-    /// linear axis in exponent space so both modes share one coordinate type.
-    series: Vec<(&'a str, Vec<(f64, f64)>)>,
-    markers: Vec<&'a Marker>,
+/// A curve with its points in chart space (log10 of y on a log axis), finite only.
+struct Prepared {
+    label: String,
+    points: Vec<(f64, f64)>,
+    band: Vec<(f64, f64, f64)>,
+    point_labels: Vec<(f64, f64, String)>,
+    reference: bool,
+    color: RGBColor,
 }
 
-impl<'a> LineFigure<'a> {
-    fn new(
-        title: &'a str,
-        x_label: &'a str,
-        y_label: &'a str,
-        series: &'a [Series],
-        log_y: bool,
-        markers: &'a [Marker],
-    ) -> Self {
-        let series: Vec<(&str, Vec<(f64, f64)>)> = series
+struct PreparedPanel {
+    title: String,
+    curves: Vec<Prepared>,
+    y: AxisSpec,
+}
+
+struct PanelFigure<'a> {
+    spec: &'a PanelChart<'a>,
+    panels: Vec<PreparedPanel>,
+    x: AxisSpec,
+    markers: Vec<&'a Marker>,
+    /// Reference lines in chart space.
+    h_lines: Vec<(f64, &'a str)>,
+    legend_w: i32,
+    rows: u32,
+}
+
+/// Legend geometry.
+const LEGEND_ROW: i32 = 21;
+const SWATCH: i32 = 24;
+
+impl<'a> PanelFigure<'a> {
+    fn new(spec: &'a PanelChart<'a>) -> Result<Self> {
+        let log = spec.log_y;
+        let ty = |y: f64| if log { y.log10() } else { y };
+        let ok = |x: f64, y: f64| x.is_finite() && y.is_finite() && (!log || y > 0.0);
+        let mut panels: Vec<PreparedPanel> = spec
+            .panels
             .iter()
-            .map(|s| {
-                let pts = s
-                    .points
+            .map(|p| {
+                let mut colour = 0;
+                let curves = p
+                    .curves
                     .iter()
-                    .copied()
-                    .filter(|&(x, y)| x.is_finite() && y.is_finite() && (!log_y || y > 0.0))
-                    .map(|(x, y)| (x, if log_y { y.log10() } else { y }))
+                    .map(|c| {
+                        let color = if c.reference {
+                            REFERENCE
+                        } else {
+                            colour += 1;
+                            PALETTE[(colour - 1) % PALETTE.len()]
+                        };
+                        let labels = c
+                            .point_labels
+                            .iter()
+                            .map(Some)
+                            .chain(std::iter::repeat(None));
+                        Prepared {
+                            label: c.label.clone(),
+                            points: c
+                                .points
+                                .iter()
+                                .filter(|p| ok(p.0, p.1))
+                                .map(|&(x, y)| (x, ty(y)))
+                                .collect(),
+                            band: c
+                                .band
+                                .iter()
+                                .filter(|b| ok(b.0, b.1) && ok(b.0, b.2))
+                                .map(|&(x, lo, hi)| (x, ty(lo), ty(hi)))
+                                .collect(),
+                            point_labels: c
+                                .points
+                                .iter()
+                                .zip(labels)
+                                .filter_map(|(&(x, y), l)| {
+                                    let l = l.filter(|l| !l.is_empty())?;
+                                    ok(x, y).then(|| (x, ty(y), l.clone()))
+                                })
+                                .collect(),
+                            reference: c.reference,
+                            color,
+                        }
+                    })
                     .collect();
-                (s.label.as_str(), pts)
+                PreparedPanel {
+                    title: p.title.clone(),
+                    curves,
+                    y: AxisSpec::default(),
+                }
             })
             .collect();
-        let markers: Vec<&Marker> = markers.iter().filter(|m| m.x.is_finite()).collect();
-
-        let all = || series.iter().flat_map(|(_, p)| p.iter().copied());
-        // Markers widen the x range so that e.g. γ* outside a sweep is still visible.
-        let x_ext = extent(all().map(|p| p.0).chain(markers.iter().map(|m| m.x)));
-        let x_range = padded(x_ext.unwrap_or((0.0, 1.0)), 0.02);
-        let x_ticks = nice_ticks(x_range.0, x_range.1, 9);
-        let x_step = tick_step(&x_ticks);
-
-        let (y_range, y_ticks, y_minor) = if log_y {
-            let (lo, hi) = log_decades(all().map(|p| p.1)).unwrap_or((0, 1));
-            let (major, minor) = log_ticks(lo, hi);
-            let plain = lo >= -3 && hi <= 4;
-            let labelled = major.iter().map(|&e| (e, format_log(e, plain))).collect();
-            ((f64::from(lo), f64::from(hi)), labelled, minor)
-        } else {
-            let r = padded(extent(all().map(|p| p.1)).unwrap_or((0.0, 1.0)), 0.05);
-            let ticks = nice_ticks(r.0, r.1, 8);
-            let step = tick_step(&ticks);
-            let labelled = ticks.iter().map(|&y| (y, format_linear(y, step))).collect();
-            (r, labelled, Vec::new())
-        };
-
-        Self {
-            frame: Frame {
-                title,
-                x_label,
-                y_label,
-                x_range,
-                y_range,
-                x_ticks: x_ticks
-                    .iter()
-                    .map(|&x| (x, format_linear(x, x_step)))
-                    .collect(),
-                y_ticks,
-                y_minor,
-                x_grid: true,
-            },
-            series,
-            markers,
+        if panels.is_empty() {
+            panels.push(PreparedPanel {
+                title: String::new(),
+                curves: Vec::new(),
+                y: AxisSpec::default(),
+            });
         }
+        let markers: Vec<&Marker> = spec.markers.iter().filter(|m| m.x.is_finite()).collect();
+        let h_lines: Vec<(f64, &str)> = spec
+            .h_lines
+            .iter()
+            .filter(|h| ok(0.0, h.y))
+            .map(|h| (ty(h.y), h.label.as_str()))
+            .collect();
+
+        let xs_of = |p: &PreparedPanel| {
+            p.curves
+                .iter()
+                .flat_map(|c| {
+                    c.points
+                        .iter()
+                        .map(|q| q.0)
+                        .chain(c.band.iter().map(|b| b.0))
+                })
+                .collect::<Vec<f64>>()
+        };
+        let ys_of = |p: &PreparedPanel| {
+            p.curves
+                .iter()
+                .flat_map(|c| {
+                    c.points
+                        .iter()
+                        .map(|q| q.1)
+                        .chain(c.band.iter().flat_map(|b| [b.1, b.2]))
+                })
+                .chain(h_lines.iter().map(|h| h.0))
+                .collect::<Vec<f64>>()
+        };
+        // Markers widen the x range so that e.g. γ* outside a sweep is still visible.
+        let x_ext = extent(
+            panels
+                .iter()
+                .flat_map(xs_of)
+                .chain(markers.iter().map(|m| m.x)),
+        );
+        let x = AxisSpec::linear(x_ext.unwrap_or((0.0, 1.0)), 0.02, 9);
+        let y_axis = |values: Vec<f64>| {
+            let ext = extent(values);
+            if log {
+                AxisSpec::log(ext.unwrap_or((0.0, 1.0)))
+            } else {
+                AxisSpec::linear(ext.unwrap_or((0.0, 1.0)), 0.05, 7)
+            }
+        };
+        if spec.shared_y {
+            let shared = y_axis(panels.iter().flat_map(ys_of).collect());
+            for p in &mut panels {
+                p.y = shared.clone();
+            }
+        } else {
+            for p in &mut panels {
+                p.y = y_axis(ys_of(p));
+            }
+        }
+
+        let mut text_w = 0;
+        for c in panels.iter().flat_map(|p| &p.curves) {
+            if !c.label.is_empty() {
+                text_w = text_w.max(Pen::width(&c.label, LABEL_PX)?);
+            }
+        }
+        for (_, label) in &h_lines {
+            text_w = text_w.max(Pen::width(label, LABEL_PX)?);
+        }
+        let legend_w = if text_w > 0 {
+            SWATCH + 8 + text_w + 4
+        } else {
+            0
+        };
+        let columns = spec.columns.max(1);
+        let rows = u32::try_from(panels.len().div_ceil(columns)).unwrap_or(1);
+        Ok(Self {
+            spec,
+            panels,
+            x,
+            markers,
+            h_lines,
+            legend_w,
+            rows,
+        })
+    }
+
+    fn columns(&self) -> usize {
+        self.spec.columns.max(1)
     }
 }
 
-impl Figure for LineFigure<'_> {
+impl Figure for PanelFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let header = header_height(self.spec.subtitle);
+        if self.panels.len() == 1 {
+            (WIDTH, HEIGHT)
+        } else {
+            (WIDTH, header + self.rows * ROW_HEIGHT + 30)
+        }
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, pen: Pen) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
-        let mut chart = self.frame.draw(root, pen)?;
-        let (y_lo, y_hi) = self.frame.y_range;
-        let (xs, ys) = chart.plotting_area().get_pixel_range();
-        let plot_w = f64::from(xs.end - xs.start);
-        let plot_h = f64::from(ys.end - ys.start);
+        root.fill(&WHITE)?;
+        let header = draw_header(root, pen, self.spec.title, self.spec.subtitle)?;
+        let body = root.margin(header, 0, 0, 0);
+        let columns = self.columns();
+        let (w, h) = body.dim_in_pixel();
+        let rows = self.rows.max(1);
+        // The bottom row also carries the x-axis title, so it gets the spare height.
+        let spare = if rows > 1 { 30 } else { 0 };
+        let row_h = (h - spare) / rows;
+        let col_w = w / u32::try_from(columns).unwrap_or(1);
+        for (i, panel) in self.panels.iter().enumerate() {
+            let (r, c) = (i / columns, i % columns);
+            let last_row =
+                r + 1 == usize::try_from(rows).unwrap_or(1) || i + columns >= self.panels.len();
+            let x0 = col_w * u32::try_from(c).unwrap_or(0);
+            let y0 = row_h * u32::try_from(r).unwrap_or(0);
+            let cell_h = row_h + if last_row { spare } else { 0 };
+            let cell = body.clone().shrink((x0, y0), (col_w, cell_h));
+            self.draw_panel(root, &cell, pen, panel, c == 0, last_row)?;
+        }
+        Ok(())
+    }
+}
 
-        for (i, (_, pts)) in self.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
-            if pts.len() <= DOT_LIMIT {
-                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))?;
+impl PanelFigure<'_> {
+    #[allow(clippy::too_many_arguments)]
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        cell: &DrawingArea<DB, Shift>,
+        pen: Pen,
+        panel: &PreparedPanel,
+        first_column: bool,
+        last_row: bool,
+    ) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let frame = Frame {
+            title: &panel.title,
+            x_label: if last_row { self.spec.x_label } else { "" },
+            y_label: if first_column { self.spec.y_label } else { "" },
+            x: self.x.clone(),
+            y: panel.y.clone(),
+            x_grid: true,
+            right: self.legend_w,
+            top: if panel.title.is_empty() { 8 } else { 30 },
+        };
+        let mut chart = frame.draw(root, cell, pen)?;
+        let (y_lo, y_hi) = panel.y.range;
+        let (xs, ys) = chart.plotting_area().get_pixel_range();
+
+        for c in panel.curves.iter().filter(|c| c.band.len() >= 2) {
+            let mut poly: Vec<(f64, f64)> = c.band.iter().map(|b| (b.0, b.2)).collect();
+            poly.extend(c.band.iter().rev().map(|b| (b.0, b.1)));
+            chart.draw_series(std::iter::once(Polygon::new(
+                poly,
+                c.color.mix(0.2).filled(),
+            )))?;
+        }
+        for (y, _) in &self.h_lines {
+            let (x_lo, x_hi) = self.x.range;
+            chart.draw_series(DashedLineSeries::new(
+                vec![(x_lo, *y), (x_hi, *y)],
+                6,
+                4,
+                MARKER.stroke_width(2),
+            ))?;
+        }
+        // References first, so the panel's own curves are drawn over them.
+        let order = panel
+            .curves
+            .iter()
+            .filter(|c| c.reference)
+            .chain(panel.curves.iter().filter(|c| !c.reference));
+        for c in order {
+            if c.reference {
+                chart.draw_series(DashedLineSeries::new(
+                    c.points.clone(),
+                    7,
+                    4,
+                    c.color.stroke_width(2),
+                ))?;
+            } else {
+                chart.draw_series(LineSeries::new(c.points.clone(), c.color.stroke_width(2)))?;
+            }
+            if c.points.len() <= DOT_LIMIT {
+                chart.draw_series(
+                    c.points
+                        .iter()
+                        .map(|&p| Circle::new(p, 3, c.color.filled())),
+                )?;
             }
         }
 
-        // Pixel boxes of the marker labels, so the legend can avoid them too.
-        let mut occupied: Vec<(f64, f64)> = Vec::new();
-        let to_unit = |(px, py): (i32, i32)| {
-            (
-                f64::from(px - xs.start) / plot_w,
-                f64::from(ys.end - py) / plot_h,
-            )
-        };
+        // Point labels: skipped where an earlier one already covers the spot, so points that
+        // coincide are labelled once.
+        let mut boxes: Vec<(i32, i32, i32, i32)> = Vec::new();
+        for c in &panel.curves {
+            for (x, y, text) in &c.point_labels {
+                let (px, py) = chart.backend_coord(&(*x, *y));
+                let w = Pen::width(text, LABEL_PX - 2.0)?;
+                // Near the right edge the label goes left of its point, so it stays inside.
+                let left = if px + 5 + w > xs.end {
+                    px - 5 - w
+                } else {
+                    px + 5
+                };
+                let b = (left, py - 20, left + w, py - 6);
+                const PAD: i32 = 4;
+                if boxes.iter().any(|o| {
+                    b.0 < o.2 + PAD && o.0 < b.2 + PAD && b.1 < o.3 + PAD && o.1 < b.3 + PAD
+                }) {
+                    continue;
+                }
+                boxes.push(b);
+                let spec = TextSpec {
+                    color: c.color,
+                    ..TextSpec::new(LABEL_PX - 2.0, HPos::Left, VAlign::Top)
+                };
+                pen.text(root, text, (b.0, b.1 + 2), spec)?;
+            }
+        }
+
         for (i, m) in self.markers.iter().enumerate() {
             chart.draw_series(DashedLineSeries::new(
                 vec![(m.x, y_lo), (m.x, y_hi)],
@@ -903,8 +1455,8 @@ impl Figure for LineFigure<'_> {
             // Labels near the right edge go left of their line so they stay inside; each
             // further label steps down so close markers do not overprint each other.
             let (px, _) = chart.backend_coord(&(m.x, y_hi));
-            let w = Pen::width(&m.label, LABEL_PX)?;
-            let (h, dx) = if f64::from(px - xs.start) < 0.8 * plot_w {
+            let plot_w = f64::from(xs.end - xs.start);
+            let (h, dx) = if f64::from(px - xs.start) < 0.75 * plot_w {
                 (HPos::Left, 5)
             } else {
                 (HPos::Right, -5)
@@ -914,115 +1466,59 @@ impl Figure for LineFigure<'_> {
                 color: MARKER,
                 ..TextSpec::new(LABEL_PX, h, VAlign::Top)
             };
+            // A white backing keeps the label legible over curves and grid.
+            let w = Pen::width(&m.label, LABEL_PX)?;
+            let x0 = if dx > 0 { px + dx - 2 } else { px + dx - w - 2 };
+            root.draw(&Rectangle::new(
+                [(x0, top - 3), (x0 + w + 4, top + 14)],
+                WHITE.mix(0.85).filled(),
+            ))?;
             pen.text(root, &m.label, (px + dx, top), spec)?;
-            let x0 = if dx > 0 { px + dx } else { px + dx - w };
-            occupied.extend((0..=10).map(|k| to_unit((x0 + w * k / 10, top + 6))));
         }
 
-        let entries: Vec<(&str, RGBColor)> = self
-            .series
-            .iter()
-            .enumerate()
-            .filter(|(_, (label, _))| !label.is_empty())
-            .map(|(i, (label, _))| (*label, PALETTE[i % PALETTE.len()]))
-            .collect();
-        if entries.is_empty() {
-            return Ok(());
+        // The legend: its own column right of the plot, never over the data.
+        let mut y = ys.start + 4;
+        let x0 = xs.end + 12;
+        let text = TextSpec::new(LABEL_PX, HPos::Left, VAlign::Middle);
+        for c in panel.curves.iter().filter(|c| !c.label.is_empty()) {
+            let yc = y + LEGEND_ROW / 2;
+            if !c.band.is_empty() {
+                root.draw(&Rectangle::new(
+                    [(x0, yc - 7), (x0 + SWATCH, yc + 7)],
+                    c.color.mix(0.2).filled(),
+                ))?;
+            }
+            let line = vec![(x0, yc), (x0 + SWATCH, yc)];
+            if c.reference {
+                root.draw(&PathElement::new(
+                    vec![(x0, yc), (x0 + 9, yc)],
+                    c.color.stroke_width(2),
+                ))?;
+                root.draw(&PathElement::new(
+                    vec![(x0 + 14, yc), (x0 + SWATCH, yc)],
+                    c.color.stroke_width(2),
+                ))?;
+            } else {
+                root.draw(&PathElement::new(line, c.color.stroke_width(3)))?;
+            }
+            pen.text(root, &c.label, (x0 + SWATCH + 8, yc), text)?;
+            y += LEGEND_ROW;
         }
-        let mut text_w = 0;
-        for (label, _) in &entries {
-            text_w = text_w.max(Pen::width(label, LABEL_PX)?);
-        }
-        const ROW: i32 = 21;
-        const PAD: i32 = 8;
-        const SWATCH: i32 = 24;
-        let box_w = PAD + SWATCH + 8 + text_w + PAD;
-        let box_h = PAD + ROW * i32::try_from(entries.len()).unwrap_or(1) + PAD / 2;
-        for (_, pts) in &self.series {
-            occupied.extend(
-                densify(pts)
-                    .into_iter()
-                    .map(|p| to_unit(chart.backend_coord(&p))),
-            );
-        }
-        const INSET: i32 = 10;
-        let corner = legend_corner(
-            &occupied,
-            f64::from(box_w + INSET) / plot_w,
-            f64::from(box_h + INSET) / plot_h,
-        );
-        let x0 = match corner {
-            Corner::UpperLeft | Corner::LowerLeft => xs.start + INSET,
-            Corner::UpperRight | Corner::LowerRight => xs.end - INSET - box_w,
-        };
-        let y0 = match corner {
-            Corner::UpperLeft | Corner::UpperRight => ys.start + INSET,
-            Corner::LowerLeft | Corner::LowerRight => ys.end - INSET - box_h,
-        };
-        let (x1, y1) = (x0 + box_w, y0 + box_h);
-        root.draw(&Rectangle::new(
-            [(x0, y0), (x1, y1)],
-            WHITE.mix(0.9).filled(),
-        ))?;
-        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.mix(0.4)))?;
-        for (k, (label, color)) in entries.iter().enumerate() {
-            let yc = y0 + PAD + ROW * i32::try_from(k).unwrap_or(0) + ROW / 2 - 2;
+        for (_, label) in &self.h_lines {
+            let yc = y + LEGEND_ROW / 2;
             root.draw(&PathElement::new(
-                vec![(x0 + PAD, yc), (x0 + PAD + SWATCH, yc)],
-                color.stroke_width(3),
+                vec![(x0, yc), (x0 + 9, yc)],
+                MARKER.stroke_width(2),
             ))?;
-            let spec = TextSpec::new(LABEL_PX, HPos::Left, VAlign::Middle);
-            pen.text(root, label, (x0 + PAD + SWATCH + 8, yc), spec)?;
+            root.draw(&PathElement::new(
+                vec![(x0 + 14, yc), (x0 + SWATCH, yc)],
+                MARKER.stroke_width(2),
+            ))?;
+            pen.text(root, label, (x0 + SWATCH + 8, yc), text)?;
+            y += LEGEND_ROW;
         }
         Ok(())
     }
-}
-
-/// Corner of the plotting area for the legend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Corner {
-    UpperRight,
-    UpperLeft,
-    LowerRight,
-    LowerLeft,
-}
-
-/// The corner whose `box_w` × `box_h` box (fractions of the plotting area) covers the fewest
-/// of `points` (normalised to [0, 1]², y up); ties prefer upper right, the usual spot.
-fn legend_corner(points: &[(f64, f64)], box_w: f64, box_h: f64) -> Corner {
-    let corners = [
-        (Corner::UpperRight, 1.0 - box_w, 1.0, 1.0 - box_h, 1.0),
-        (Corner::UpperLeft, 0.0, box_w, 1.0 - box_h, 1.0),
-        (Corner::LowerRight, 1.0 - box_w, 1.0, 0.0, box_h),
-        (Corner::LowerLeft, 0.0, box_w, 0.0, box_h),
-    ];
-    let mut best = (Corner::UpperRight, usize::MAX);
-    for (corner, x0, x1, y0, y1) in corners {
-        let hits = points
-            .iter()
-            .filter(|&&(x, y)| (x0..=x1).contains(&x) && (y0..=y1).contains(&y))
-            .count();
-        if hits < best.1 {
-            best = (corner, hits);
-        }
-    }
-    best.0
-}
-
-/// Points along a polyline, with segments subdivided so that a line crossing a corner
-/// between two distant samples still counts as occupying it.
-fn densify(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    const SUB: usize = 16;
-    let mut out = Vec::with_capacity(points.len() * SUB + 1);
-    for w in points.windows(2) {
-        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
-        out.extend((0..SUB).map(|k| {
-            let t = k as f64 / SUB as f64;
-            (x0 + t * (x1 - x0), y0 + t * (y1 - y0))
-        }));
-    }
-    out.extend(points.last().copied());
-    out
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1238,9 +1734,23 @@ fn format_linear(v: f64, step: f64) -> String {
     }
     let step = step.abs();
     if v.abs() >= 1e6 || step < 1e-4 {
-        let digits = ((v.abs().log10() - step.log10()).floor().max(0.0) as usize).min(6);
+        // Enough mantissa decimals to resolve the step at this tick's own exponent (1.5×10⁷
+        // and 2×10⁷ must not both print as 2×10⁷), trailing zeros dropped.
+        let exp10 = v.abs().log10().floor();
+        let mstep = step / 10f64.powf(exp10);
+        let mut digits = (-mstep.log10().floor()).max(0.0) as usize;
+        let scaled = mstep * 10f64.powi(digits as i32);
+        if (scaled - scaled.round()).abs() > 1e-6 {
+            digits += 1;
+        }
+        let digits = digits.min(6);
         let s = format!("{v:.digits$e}");
         let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        let mantissa = if mantissa.contains('.') {
+            mantissa.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            mantissa
+        };
         return match exp.parse::<i32>() {
             Ok(0) | Err(_) => mantissa.to_owned(),
             Ok(n) => format!("{mantissa}×10{}", superscript(n)),
@@ -1349,14 +1859,25 @@ mod tests {
 
     #[test]
     fn violin_shapes_tolerate_degenerate_groups() {
-        let empty = ViolinShape::new("e", &[]);
+        let g = |values: &[f64]| ViolinGroup {
+            name: "g".into(),
+            values: values.to_vec(),
+            diverged: 0,
+            color: 0,
+            color_label: String::new(),
+        };
+        let empty = ViolinShape::new(&g(&[]), false);
         assert!(empty.stats.is_none() && empty.outline.is_empty());
-        let one = ViolinShape::new("one", &[2.5]);
+        let one = ViolinShape::new(&g(&[2.5]), false);
         assert_eq!(one.stats.unwrap().median, 2.5);
         assert!(one.outline.is_empty());
-        let flat = ViolinShape::new("flat", &[1.0; 5]);
+        let flat = ViolinShape::new(&g(&[1.0; 5]), false);
         assert!(flat.outline.is_empty());
-        let spread = ViolinShape::new("s", &[1.0, 2.0, 2.5, 3.0, 7.0]);
+        // On a log axis the shape lives in exponent space and drops non-positive values.
+        let log = ViolinShape::new(&g(&[0.0, 1.0, 10.0, 100.0]), true);
+        let s = log.stats.unwrap();
+        assert_eq!((s.min, s.median, s.max), (0.0, 1.0, 2.0));
+        let spread = ViolinShape::new(&g(&[1.0, 2.0, 2.5, 3.0, 7.0]), false);
         assert_eq!(spread.outline.len(), KDE_STEPS);
         let widest = spread.outline.iter().map(|p| p.1).fold(0.0, f64::max);
         assert!(close(widest, VIOLIN_HALF_WIDTH, 1e-12));
@@ -1405,15 +1926,28 @@ mod tests {
     }
 
     #[test]
-    fn legend_avoids_the_data() {
-        // Data hugging the top right: the legend should move to the top left.
-        let pts: Vec<(f64, f64)> = (0..50)
-            .map(|i| (0.8 + 0.004 * f64::from(i), 0.95))
-            .collect();
-        assert_eq!(legend_corner(&pts, 0.2, 0.2), Corner::UpperLeft);
-        assert_eq!(legend_corner(&[], 0.2, 0.2), Corner::UpperRight);
-        // A segment crossing a corner without a sample there still counts.
-        assert_eq!(densify(&[(0.0, 0.0), (1.0, 1.0)]).len(), 17);
+    fn long_labels_wrap_at_underscores() {
+        ensure_font().unwrap();
+        assert_eq!(wrap_label("none", 60).unwrap(), "none");
+        let w = wrap_label("sosh_taylor2_w10_h10", 70).unwrap();
+        assert_eq!(w.replace('\n', ""), "sosh_taylor2_w10_h10");
+        assert!(w.lines().count() >= 2, "{w}");
+        for line in w.lines() {
+            assert!(
+                Pen::width(line, LABEL_PX).unwrap() <= 70 || !line.contains('_'),
+                "{w}"
+            );
+        }
+    }
+
+    #[test]
+    fn scientific_tick_labels_are_distinct() {
+        let ticks = nice_ticks(0.0, 3.3e7, 8);
+        let step = tick_step(&ticks);
+        let labels: Vec<String> = ticks.iter().map(|&v| format_linear(v, step)).collect();
+        let mut unique = labels.clone();
+        unique.dedup();
+        assert_eq!(unique, labels, "{labels:?}");
     }
 
     #[test]
@@ -1457,7 +1991,7 @@ mod tests {
         let blocker = std::env::temp_dir().join(format!("sosh-plot-block-{}", std::process::id()));
         std::fs::write(&blocker, b"").unwrap();
         let stem = blocker.join("fig");
-        let err = violin(&stem, "t", "y", &[]).unwrap_err();
+        let err = violin(&stem, "t", "x", "y", &[]).unwrap_err();
         let chain = format!("{err:#}");
         std::fs::remove_file(&blocker).unwrap();
         assert!(chain.contains(&blocker.display().to_string()), "{chain}");
@@ -1478,24 +2012,45 @@ mod tests {
         });
 
         let wave = |k: f64| (k * 0.7).sin().abs() + 0.05 * k;
+        let group = |name: &str, values: Vec<f64>, diverged: usize| ViolinGroup {
+            name: name.to_owned(),
+            values,
+            diverged,
+            color: usize::from(diverged > 0),
+            color_label: if diverged > 0 {
+                "some diverged"
+            } else {
+                "none diverged"
+            }
+            .into(),
+        };
         let groups = vec![
-            (
-                "nominal".to_owned(),
+            group(
+                "nominal",
                 (0..200).map(|k| wave(f64::from(k)) * 0.3 + 1.0).collect(),
+                0,
             ),
-            (
-                "attacked γ=0.5".to_owned(),
+            group(
+                "attacked γ=0.5",
                 (0..200)
                     .map(|k| 2.0 + (f64::from(k) * 0.37).cos() * f64::from(k % 7) * 0.2)
                     .collect(),
+                3,
             ),
-            ("single".to_owned(), vec![1.7]),
-            ("constant".to_owned(), vec![0.8; 10]),
-            ("empty".to_owned(), vec![]),
+            group("single", vec![1.7], 0),
+            group("constant", vec![0.8; 10], 0),
+            group("empty", vec![], 0),
+            group("all_diverged_method_name", vec![], 30),
         ];
         let title = "Violin: V̄[k] over Δt, runs ₀₋₁₀₀";
         let violin_stem = dir.join("violin");
-        violin(&violin_stem, title, "V̄[k] (γ, Δt)", &groups).unwrap();
+        violin(&violin_stem, title, "method", "V̄[k] (γ, Δt)", &groups).unwrap();
+        // Values over seven decades: a log axis.
+        let wide = vec![
+            group("small", vec![1.0, 2.0, 3.0, 2.5], 0),
+            group("huge_outlier_method", vec![2.0, 3.0, 3e7], 0),
+        ];
+        violin(&dir.join("violin_log"), "log", "method", "AUC", &wide).unwrap();
 
         let series = vec![
             Series {
@@ -1552,7 +2107,76 @@ mod tests {
         let lin_stem = dir.join("line_linear");
         line_chart(&lin_stem, "linear", "x", "y", &series, false, &[]).unwrap();
         line_chart(&dir.join("line_empty"), "empty", "x", "y", &[], true, &[]).unwrap();
-        violin(&dir.join("violin_empty"), "empty", "y", &[]).unwrap();
+        violin(&dir.join("violin_empty"), "empty", "x", "y", &[]).unwrap();
+
+        let k: Vec<f64> = (0..100).map(f64::from).collect();
+        let decay = |r: f64| -> Curve {
+            Curve {
+                label: format!("decay {r}"),
+                points: k.iter().map(|&x| (x, (-r * x).exp())).collect(),
+                band: k
+                    .iter()
+                    .map(|&x| (x, 0.5 * (-r * x).exp(), 2.0 * (-r * x).exp()))
+                    .collect(),
+                ..Curve::default()
+            }
+        };
+        let reference = Curve {
+            reference: true,
+            ..Curve::new("no mitigation", k.iter().map(|&x| (x, 0.5)).collect())
+        };
+        let panels = vec![
+            Panel {
+                title: "fast".into(),
+                curves: vec![reference.clone(), decay(0.1), decay(0.2)],
+            },
+            Panel {
+                title: "slow, labelled points".into(),
+                curves: vec![
+                    reference,
+                    Curve {
+                        point_labels: vec!["κ = 2".into(), "κ = 3".into(), String::new()],
+                        ..Curve::new("few", vec![(10.0, 0.1), (10.0, 0.1), (50.0, 0.01)])
+                    },
+                ],
+            },
+            Panel::default(),
+        ];
+        let panel_stem = dir.join("panels");
+        let panel_title = "Panels: V[k], IQR band";
+        panel_chart(
+            &panel_stem,
+            &PanelChart {
+                title: panel_title,
+                subtitle: "lines: trial mean · bands: IQR",
+                x_label: "step k",
+                y_label: "V[k]",
+                log_y: true,
+                columns: 2,
+                shared_y: true,
+                markers: &markers,
+                h_lines: &[HLine {
+                    y: 1.0,
+                    label: "ρ = 1".into(),
+                }],
+                panels: &panels,
+            },
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(with_suffix(&panel_stem, "svg")).unwrap();
+        for text in [
+            "fast",
+            "slow, labelled points",
+            "ρ = 1",
+            "κ = 2",
+            "no mitigation",
+        ] {
+            assert!(svg.contains(text), "panel figure lacks {text:?}");
+        }
+        // Coinciding points are labelled once.
+        assert!(!svg.contains("κ = 3"));
+        // Two rows of panels: taller than one panel of the same width.
+        assert!(svg.contains(&format!("height=\"{}\"", 66 + 2 * ROW_HEIGHT + 30)));
 
         for (stem, title) in [
             (&violin_stem, title),

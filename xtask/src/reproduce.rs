@@ -7,7 +7,7 @@ use polars::prelude::Column;
 use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialOutcome};
 
 use crate::export::{Staging, parquet_columns, write_parquet};
-use crate::plot::{self, Series};
+use crate::figures;
 use crate::progress::Progress;
 use crate::report;
 
@@ -129,9 +129,22 @@ pub fn execute(
     write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
     let table = report::render_table(&exp, &summaries, paper.as_ref())?;
     std::fs::write(staging.path("table.md"), &table).context("writing table.md")?;
-    plot_auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
-    plot_error_curves(&staging.path("error_curves"), &exp, &summaries)?;
+    figures::auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
+    let title = format!(
+        "Formation error ({}, {} trials)",
+        exp.config.name, exp.config.trials
+    );
+    figures::error_curves(
+        &staging.path("error_curves"),
+        &title,
+        &exp,
+        &outcomes,
+        &summaries,
+    )?;
     crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
+    if let Some(rec) = crate::trajectory::Recording::of(&exp) {
+        crate::trajectory::write_outputs(&exp, &rec, staging.dir())?;
+    }
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
@@ -309,63 +322,6 @@ fn write_summary(
     }
     columns.push(Column::new("consistent".into(), consistent));
     write_parquet(path, columns)
-}
-
-/// The paper's Figure 2: per-trial AUC per method.
-fn plot_auc_violin(
-    stem: &Path,
-    exp: &Experiment,
-    summaries: &[MethodSummary],
-) -> anyhow::Result<()> {
-    let groups: Vec<(String, Vec<f64>)> = summaries
-        .iter()
-        .map(|s| {
-            (
-                s.name.clone(),
-                s.per_trial.iter().map(|(_, m)| m.auc).collect(),
-            )
-        })
-        .collect();
-    plot::violin(
-        stem,
-        &format!(
-            "AUC 0–{} per trial ({} trials)",
-            exp.metrics.auc_end, exp.config.trials
-        ),
-        "AUC = Σ V[k] Δt",
-        &groups,
-    )
-    .context("drawing the AUC violin plot")
-}
-
-/// Trial-mean formation error per method, log scale.
-fn plot_error_curves(
-    stem: &Path,
-    exp: &Experiment,
-    summaries: &[MethodSummary],
-) -> anyhow::Result<()> {
-    let series: Vec<Series> = summaries
-        .iter()
-        .map(|s| Series {
-            label: s.name.clone(),
-            points: s
-                .mean_curve
-                .iter()
-                .enumerate()
-                .map(|(k, v)| (k as f64, *v))
-                .collect(),
-        })
-        .collect();
-    plot::line_chart(
-        stem,
-        &format!("Trial-mean formation error ({})", exp.config.name),
-        "step k",
-        "mean V[k]",
-        &series,
-        true,
-        &[],
-    )
-    .context("drawing the error curves")
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ use sosh_sim::config::ExperimentConfig;
 use sosh_stability::{Analysis, Coordinates};
 
 use crate::export::{Staging, parquet_columns, write_parquet};
-use crate::plot::{Marker, Series, line_chart};
+use crate::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
 use crate::progress::Progress;
 use crate::stability::{Case, Theory};
 
@@ -583,47 +583,50 @@ fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
 /// Upper end of the plotted y range: beyond it every curve just says "diverges".
 const Y_CLIP: f64 = 1.5;
 
-/// One chart per case: ρ(Γ − γP) and the simulated decay against γ for each Δt, at the first
-/// M of the sweep, with γ_cert and γ* marked.
-/// One plot per (case, Δt): ρ(Γ − γP) and the simulated rate against γ, with γ_cert and γ*
-/// marked. Separate files keep each figure to two curves and two markers.
+/// One plot per (case, Δt): ρ(Γ − γP) and the simulated rate against γ at every swept M,
+/// the stability boundary ρ = 1, and γ_cert and γ* marked.
 fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
-    let first_m = match rows.first() {
-        Some(r) => r.m,
-        None => return Ok(()),
-    };
     let mut keys: Vec<(&str, f64)> = Vec::new();
-    for r in rows.iter().filter(|r| r.m == first_m) {
+    let mut ms: Vec<f64> = Vec::new();
+    for r in rows {
         if !keys.iter().any(|(c, dt)| *c == r.case && *dt == r.dt) {
             keys.push((&r.case, r.dt));
         }
+        if !ms.contains(&r.m) {
+            ms.push(r.m);
+        }
     }
     for (case, dt) in keys {
-        let mut g: Vec<&Row> = rows
-            .iter()
-            .filter(|r| r.case == case && r.dt == dt && r.m == first_m)
-            .collect();
+        let at = |m: f64| {
+            let mut g: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.case == case && r.dt == dt && r.m == m)
+                .collect();
+            g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
+            g
+        };
+        let g = at(ms[0]);
         if g.len() < 2 {
             continue;
         }
-        g.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
-        let series = vec![
-            Series {
-                label: "ρ(Γ − γP), linearised".into(),
-                points: g
-                    .iter()
-                    .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
-                    .collect(),
-            },
-            Series {
-                label: "simulated rate of ‖z‖".into(),
-                points: g
+        // The linearisation does not depend on M (it only enters through Δ).
+        let mut series = vec![Series {
+            label: "ρ(Γ − γP), linearised".into(),
+            points: g
+                .iter()
+                .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
+                .collect(),
+        }];
+        for &m in &ms {
+            series.push(Series {
+                label: format!("simulated rate of ‖z‖, M = {m}"),
+                points: at(m)
                     .iter()
                     .filter(|r| r.decay_rate_sim.is_finite())
                     .map(|r| (r.gamma, r.decay_rate_sim.min(Y_CLIP)))
                     .collect(),
-            },
-        ];
+            });
+        }
         let r0 = g[0];
         let mut markers = Vec::new();
         let gc = r0.certs["disagreement"].0;
@@ -640,14 +643,30 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
             });
         }
         let stem = staging.path(&sanitize(&format!("{case}_dt{dt:.4}")));
-        line_chart(
+        let panel = Panel {
+            title: String::new(),
+            curves: series
+                .into_iter()
+                .map(|s| Curve::new(s.label, s.points))
+                .collect(),
+        };
+        panel_chart(
             &stem,
-            &format!("{case}, Δt = {dt:.4}, M = {first_m}"),
-            "γ",
-            &format!("per-step factor (clipped at {Y_CLIP})"),
-            &series,
-            false,
-            &markers,
+            &PanelChart {
+                title: &format!("{case}, Δt = {dt:.4}"),
+                subtitle: &format!("per-step growth factor of ‖z‖; values above {Y_CLIP} clipped"),
+                x_label: "γ (hallucination gain)",
+                y_label: "per-step factor ρ",
+                log_y: false,
+                columns: 1,
+                shared_y: true,
+                markers: &markers,
+                h_lines: &[HLine {
+                    y: 1.0,
+                    label: "ρ = 1: stability boundary".into(),
+                }],
+                panels: std::slice::from_ref(&panel),
+            },
         )?;
     }
     Ok(())

@@ -1,0 +1,252 @@
+//! Figures of a Monte Carlo run shared by `reproduce`/`run` and the detection outputs: the
+//! per-trial AUC violin and the formation error per method, faceted by method family with
+//! the interquartile band over trials around each trial-mean curve.
+
+use std::path::Path;
+
+use anyhow::Context;
+use sosh_sim::config::MethodSpec;
+use sosh_sim::stats::quantile;
+use sosh_sim::{Experiment, MethodSummary, TrialOutcome};
+
+use crate::plot::{self, Curve, Marker, Panel, PanelChart, ViolinGroup};
+
+/// Method families, the facets of the error-curve figures (index = palette slot of the
+/// family's violins).
+const FAMILIES: [&str; 4] = [
+    "no mitigation and robust consensus",
+    "oracles (read the attacked agent's true state)",
+    "SOSH pipeline: nominal and bounded-horizon Taylor",
+    "SOSH pipeline: unbounded Taylor extrapolation",
+];
+
+/// Short family names for the colour key of the violins.
+const FAMILY_KEYS: [&str; 4] = [
+    "none, W-MSR, Huber",
+    "oracles",
+    "SOSH, nominal or bounded Taylor",
+    "SOSH, unbounded Taylor",
+];
+
+/// Family index of a method (see [`FAMILIES`]).
+pub fn family(spec: &MethodSpec) -> usize {
+    match spec {
+        MethodSpec::None | MethodSpec::Wmsr { .. } | MethodSpec::Huber { .. } => 0,
+        MethodSpec::SoshOracle { .. } => 1,
+        MethodSpec::Sosh {
+            hallucination,
+            horizon,
+            ..
+        } => match hallucination.as_str() {
+            "oracle" => 1,
+            "nominal" => 2,
+            _ if horizon.is_some() => 2,
+            _ => 3,
+        },
+    }
+}
+
+/// Per step, the `(q1, q3)` of `V[k]` over the method's trials that did not diverge.
+pub fn iqr_band(outcomes: &[TrialOutcome], method: usize) -> Vec<(f64, f64)> {
+    let curves: Vec<&[f64]> = outcomes
+        .iter()
+        .filter(|o| o.method == method && !o.diverged())
+        .map(|o| o.curve.as_slice())
+        .collect();
+    let len = curves.iter().map(|c| c.len()).max().unwrap_or(0);
+    let mut column = Vec::with_capacity(curves.len());
+    (0..len)
+        .map(|k| {
+            column.clear();
+            column.extend(curves.iter().filter_map(|c| c.get(k)).copied());
+            column.sort_by(f64::total_cmp);
+            (quantile(&column, 0.25), quantile(&column, 0.75))
+        })
+        .collect()
+}
+
+/// The paper's Figure 2: per-trial AUC per method, coloured by family, with diverged trials
+/// counted under their method rather than plotted.
+pub fn auc_violin(
+    stem: &Path,
+    exp: &Experiment,
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let auc = format!("₀₋{}", subscript(exp.metrics.auc_end));
+    let groups: Vec<ViolinGroup> = summaries
+        .iter()
+        .zip(&exp.config.method)
+        .map(|(s, spec)| ViolinGroup {
+            name: s.name.clone(),
+            values: s.per_trial.iter().map(|(_, m)| m.auc).collect(),
+            diverged: s.diverged,
+            color: family(spec),
+            color_label: FAMILY_KEYS[family(spec)].to_owned(),
+        })
+        .collect();
+    plot::violin(
+        stem,
+        &format!(
+            "AUC{auc} of V[k] per trial ({}, {} trials)",
+            exp.config.name, exp.config.trials
+        ),
+        "method",
+        &format!("AUC{auc} = Σₖ V[k] Δt"),
+        &groups,
+    )
+    .context("drawing the AUC violin plot")
+}
+
+/// Formation error per method, one panel per method family on common log axes: the
+/// trial-mean `V̄[k]` with the IQR over trials as a band, "none" repeated as a dashed
+/// reference, the attack onset marked when it is after k = 0.
+pub fn error_curves(
+    stem: &Path,
+    title: &str,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let curve_of = |m: usize| -> Curve {
+        let s = &summaries[m];
+        let label = if s.diverged > 0 {
+            format!("{} ({} diverged)", s.name, s.diverged)
+        } else {
+            s.name.clone()
+        };
+        Curve {
+            band: iqr_band(outcomes, m)
+                .into_iter()
+                .enumerate()
+                .map(|(k, (lo, hi))| (k as f64, lo, hi))
+                .collect(),
+            ..Curve::new(label, indexed(&s.mean_curve))
+        }
+    };
+    let none = exp
+        .config
+        .method
+        .iter()
+        .position(|m| matches!(m, MethodSpec::None));
+    let mut panels: Vec<Panel> = Vec::new();
+    for (f, name) in FAMILIES.iter().enumerate() {
+        let members: Vec<usize> = (0..summaries.len())
+            .filter(|&m| family(&exp.config.method[m]) == f)
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        let mut curves = Vec::new();
+        if let Some(n) = none.filter(|n| !members.contains(n)) {
+            curves.push(Curve {
+                reference: true,
+                ..Curve::new(
+                    format!("{} (reference)", summaries[n].name),
+                    indexed(&summaries[n].mean_curve),
+                )
+            });
+        }
+        curves.extend(members.into_iter().map(curve_of));
+        panels.push(Panel {
+            title: (*name).to_owned(),
+            curves,
+        });
+    }
+    let markers: Vec<Marker> = exp
+        .attack
+        .kind()
+        .map(|_| exp.attack.start())
+        .filter(|&k| k > 0)
+        .map(|k| Marker {
+            x: k as f64,
+            label: format!("attack onset k = {k}"),
+        })
+        .into_iter()
+        .collect();
+    plot::panel_chart(
+        stem,
+        &PanelChart {
+            title,
+            subtitle: "lines: trial mean V̄[k] · bands: interquartile range over trials · log scale",
+            x_label: &format!("step k (Δt = {})", exp.config.dt),
+            y_label: "V[k]",
+            log_y: true,
+            columns: 1,
+            shared_y: true,
+            markers: &markers,
+            h_lines: &[],
+            panels: &panels,
+        },
+    )
+    .context("drawing the error curves")
+}
+
+/// `n` in Unicode subscript digits.
+fn subscript(n: usize) -> String {
+    n.to_string()
+        .chars()
+        .map(|c| char::from_u32(0x2080 + c.to_digit(10).unwrap_or(0)).unwrap_or(c))
+        .collect()
+}
+
+fn indexed(curve: &[f64]) -> Vec<(f64, f64)> {
+    curve
+        .iter()
+        .enumerate()
+        .map(|(k, v)| (k as f64, *v))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(method: usize, curve: Vec<f64>, diverged: bool) -> TrialOutcome {
+        TrialOutcome {
+            method,
+            trial: 0,
+            curve,
+            diverged_at: diverged.then_some(1),
+            attackers: vec![],
+            flags: vec![],
+            detections: vec![],
+            alarms: Default::default(),
+        }
+    }
+
+    #[test]
+    fn band_is_the_iqr_of_surviving_trials() {
+        let outcomes = vec![
+            outcome(0, vec![1.0, 10.0], false),
+            outcome(0, vec![2.0, 20.0], false),
+            outcome(0, vec![3.0, 30.0], false),
+            outcome(0, vec![4.0, 40.0], false),
+            outcome(0, vec![5.0, 50.0], false),
+            // Another method and a diverged trial stay out of the band.
+            outcome(1, vec![100.0, 100.0], false),
+            outcome(0, vec![1e9], true),
+        ];
+        let band = iqr_band(&outcomes, 0);
+        assert_eq!(band, vec![(2.0, 4.0), (20.0, 40.0)]);
+        assert!(iqr_band(&outcomes, 2).is_empty());
+    }
+
+    #[test]
+    fn families_split_baselines_oracles_and_pipelines() {
+        let sosh = |h: &str, horizon: Option<usize>| MethodSpec::Sosh {
+            hallucination: h.into(),
+            window: None,
+            horizon,
+            gamma: None,
+            m: None,
+            name: None,
+        };
+        assert_eq!(family(&MethodSpec::None), 0);
+        assert_eq!(family(&MethodSpec::Huber { c: 1.0 }), 0);
+        assert_eq!(family(&MethodSpec::SoshOracle { gamma: 0.3, m: 0.5 }), 1);
+        assert_eq!(family(&sosh("oracle", None)), 1);
+        assert_eq!(family(&sosh("nominal", None)), 2);
+        assert_eq!(family(&sosh("taylor2", Some(10))), 2);
+        assert_eq!(family(&sosh("taylor2", None)), 3);
+    }
+}

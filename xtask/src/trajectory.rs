@@ -1,0 +1,182 @@
+//! Recorded trajectories: per-agent states, broadcasts as received and the values agents used
+//! in their place, for a few trials of every method, written as `trajectories.parquet`, with
+//! the path figure (`paths.{svg,png}`) and the animation (`formation.gif`) of the first
+//! recorded trial.
+//!
+//! `trajectories.parquet` is one long table, one row per (method, trial, k, agent, neighbor):
+//! the row with `neighbor` null is the agent itself (`x`, `y`: its true state x_i[k]); each
+//! row with `neighbor = j` is the link over which agent i receives j's broadcast
+//! (`received_x/y`: the broadcast as i received it, spoofed if j is attacked; `used_x/y`: what
+//! i used in its place, the hallucination where a method substitutes one; `flagged`: i has
+//! disconnected j). `attacked` marks attacked agents (on links: the neighbour). Coordinates
+//! beyond the plane are named `x2`, `x3`, ….
+
+use std::path::Path;
+
+use anyhow::Context;
+use polars::prelude::Column;
+use sosh_sim::Experiment;
+
+use crate::animate;
+use crate::export::write_parquet;
+
+/// What to record: every `stride`-th step of the listed trials.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recording {
+    /// Record every `stride`-th step.
+    pub stride: usize,
+    /// Trials to record (the figures use the first).
+    pub trials: Vec<usize>,
+}
+
+impl Recording {
+    /// The config's `[trajectories]` table, if any.
+    pub fn of(exp: &Experiment) -> Option<Recording> {
+        contract::spec(exp)
+    }
+}
+
+pub use contract::{Trajectory, TrajectoryFrame};
+
+/// The recording API of sosh-sim (`Trajectory`, `TrajectoryFrame`, `record_trajectory` and
+/// the config's `[trajectories]` table), kept behind this small adapter.
+mod contract {
+    use sosh_sim::Experiment;
+
+    /// Recorded trajectory of one (method, trial).
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct Trajectory {
+        pub method: usize,
+        pub trial: usize,
+        pub n: usize,
+        pub dim: usize,
+        pub attackers: Vec<usize>,
+        pub offsets: Vec<usize>,
+        pub targets: Vec<usize>,
+        pub frames: Vec<TrajectoryFrame>,
+        pub final_states: Vec<f64>,
+    }
+
+    /// One recorded step.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct TrajectoryFrame {
+        pub k: usize,
+        pub v: f64,
+        pub states: Vec<f64>,
+        pub received: Vec<f64>,
+        pub used: Vec<f64>,
+        pub flagged: Vec<bool>,
+    }
+
+    pub fn spec(_exp: &Experiment) -> Option<super::Recording> {
+        None
+    }
+
+    pub fn record(_exp: &Experiment, _m: usize, _t: usize, _s: usize) -> Option<Trajectory> {
+        None
+    }
+}
+
+/// Records `rec` for every method and writes the parquet table, the path figure and the
+/// animation into `dir`; returns the recorded trajectories.
+pub fn write_outputs(
+    exp: &Experiment,
+    rec: &Recording,
+    dir: &Path,
+) -> anyhow::Result<Vec<Trajectory>> {
+    anyhow::ensure!(rec.stride > 0, "trajectories.stride must be at least 1");
+    if let Some(&t) = rec.trials.iter().find(|&&t| t >= exp.config.trials) {
+        anyhow::bail!(
+            "trajectories.trials: trial {t} is not run (the experiment has {} trials)",
+            exp.config.trials
+        );
+    }
+    let mut trajectories = Vec::new();
+    for &trial in &rec.trials {
+        for method in 0..exp.methods.len() {
+            trajectories.extend(contract::record(exp, method, trial, rec.stride));
+        }
+    }
+    let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
+    write_table(&dir.join("trajectories.parquet"), &names, &trajectories)?;
+    if let Some(&first) = rec.trials.first() {
+        let shown: Vec<&Trajectory> = trajectories.iter().filter(|t| t.trial == first).collect();
+        let scene = animate::Scene::new(exp, &names, &shown);
+        animate::paths(&dir.join("paths"), &scene).context("drawing the path figure")?;
+        animate::gif(&dir.join("formation.gif"), &scene).context("writing the animation")?;
+    }
+    Ok(trajectories)
+}
+
+/// Column name of coordinate `c` with `prefix` (`x`, `y`, then `x2`, `x3`, …).
+fn coord_name(prefix: &str, c: usize) -> String {
+    let axis = match c {
+        0 => "x".to_owned(),
+        1 => "y".to_owned(),
+        _ => format!("x{c}"),
+    };
+    if prefix.is_empty() {
+        axis
+    } else {
+        format!("{prefix}_{axis}")
+    }
+}
+
+/// `trajectories.parquet` (see the module docs for the layout).
+pub fn write_table(path: &Path, names: &[String], trajs: &[Trajectory]) -> anyhow::Result<()> {
+    let dim = trajs.iter().map(|t| t.dim).max().unwrap_or(2);
+    let rows: usize = trajs
+        .iter()
+        .map(|t| t.frames.len() * (t.n + t.targets.len()))
+        .sum();
+    let mut method: Vec<&str> = Vec::with_capacity(rows);
+    let mut trial: Vec<u32> = Vec::with_capacity(rows);
+    let mut k: Vec<u32> = Vec::with_capacity(rows);
+    let mut agent: Vec<u32> = Vec::with_capacity(rows);
+    let mut neighbor: Vec<Option<u32>> = Vec::with_capacity(rows);
+    let mut attacked: Vec<bool> = Vec::with_capacity(rows);
+    let mut flagged: Vec<Option<bool>> = Vec::with_capacity(rows);
+    let mut state: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(rows); dim];
+    let mut received: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(rows); dim];
+    let mut used: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(rows); dim];
+    for t in trajs {
+        let name = names.get(t.method).map_or("", String::as_str);
+        for f in &t.frames {
+            for i in 0..t.n {
+                // The agent's own row, then one row per incoming link.
+                let links = t.offsets[i]..t.offsets[i + 1];
+                for l in std::iter::once(None).chain(links.map(Some)) {
+                    method.push(name);
+                    trial.push(t.trial as u32);
+                    k.push(f.k as u32);
+                    agent.push(i as u32);
+                    let j = l.map(|l| t.targets[l]);
+                    neighbor.push(j.map(|j| j as u32));
+                    attacked.push(t.attackers.contains(&j.unwrap_or(i)));
+                    flagged.push(l.map(|l| f.flagged[l]));
+                    for c in 0..dim {
+                        let at = |v: &[f64], row: usize| (c < t.dim).then(|| v[row * t.dim + c]);
+                        state[c].push(if l.is_none() { at(&f.states, i) } else { None });
+                        received[c].push(l.and_then(|l| at(&f.received, l)));
+                        used[c].push(l.and_then(|l| at(&f.used, l)));
+                    }
+                }
+            }
+        }
+    }
+    let mut columns = vec![
+        Column::new("method".into(), method),
+        Column::new("trial".into(), trial),
+        Column::new("k".into(), k),
+        Column::new("agent".into(), agent),
+        Column::new("neighbor".into(), neighbor),
+        Column::new("attacked".into(), attacked),
+    ];
+    for (prefix, values) in [("", state), ("received", received), ("used", used)] {
+        for (c, v) in values.into_iter().enumerate() {
+            columns.push(Column::new(coord_name(prefix, c).into(), v));
+        }
+    }
+    columns.push(Column::new("flagged".into(), flagged));
+    write_parquet(path, columns)
+}
