@@ -48,9 +48,8 @@ pub struct Scene<'a> {
     /// Desired positions p_i (first two coordinates).
     desired: Vec<(f64, f64)>,
     dt: f64,
-    /// Data extent over states, broadcasts and used values of every method.
-    x: (f64, f64),
-    y: (f64, f64),
+    /// Per method: extent of its states, broadcasts, used values and placed formation.
+    extents: Vec<Ranges>,
 }
 
 fn xy(v: &[f64], row: usize, dim: usize) -> (f64, f64) {
@@ -82,48 +81,54 @@ impl<'a> Scene<'a> {
         desired: Vec<(f64, f64)>,
         dt: f64,
     ) -> Self {
-        let mut xs = Vec::new();
-        let mut ys = Vec::new();
-        for t in &trajs {
-            for fr in &t.frames {
-                for v in [&fr.states, &fr.received, &fr.used] {
-                    for row in 0..v.len() / t.dim.max(1) {
-                        let (a, b) = xy(v, row, t.dim);
-                        xs.push(a);
-                        ys.push(b);
-                    }
-                }
-            }
-        }
         let mut scene = Self {
             names,
             trajs,
             desired,
             dt,
-            x: span(&xs),
-            y: span(&ys),
+            extents: Vec::new(),
         };
-        // The desired formation at its final placement is drawn too.
-        for t in 0..scene.trajs.len() {
-            for p in scene.placed(t) {
-                scene.x = (scene.x.0.min(p.0), scene.x.1.max(p.0));
-                scene.y = (scene.y.0.min(p.1), scene.y.1.max(p.1));
-            }
-        }
+        scene.extents = (0..scene.trajs.len())
+            .map(|t| {
+                let tr = scene.trajs[t];
+                let mut xs = Vec::new();
+                let mut ys = Vec::new();
+                for fr in &tr.frames {
+                    for v in [&fr.states, &fr.received, &fr.used] {
+                        for row in 0..v.len() / tr.dim.max(1) {
+                            let (a, b) = xy(v, row, tr.dim);
+                            xs.push(a);
+                            ys.push(b);
+                        }
+                    }
+                }
+                // The desired formation at its final placement is drawn too.
+                for p in scene.placed(t) {
+                    xs.push(p.0);
+                    ys.push(p.1);
+                }
+                (span(&xs), span(&ys))
+            })
+            .collect();
         scene
     }
 
-    /// The desired formation translated to best fit trajectory `t`'s final states (the shift
-    /// c minimising Σ‖x_i − p_i − c‖², i.e. the mean offset).
+    /// The desired formation translated to best fit trajectory `t`'s final states.
     fn placed(&self, t: usize) -> Vec<(f64, f64)> {
         let tr = self.trajs[t];
-        let n = self.desired.len().min(tr.n);
-        if n == 0 || tr.final_states.len() < n * tr.dim {
+        self.placed_at(&tr.final_states, tr.dim)
+    }
+
+    /// The desired formation translated to best fit `states` (the shift c minimising
+    /// Σ‖x_i − p_i − c‖², i.e. the mean offset).
+    fn placed_at(&self, states: &[f64], dim: usize) -> Vec<(f64, f64)> {
+        let n = self.desired.len().min(states.len() / dim.max(1));
+        if n == 0 {
             return Vec::new();
         }
         let (mut cx, mut cy) = (0.0, 0.0);
         for i in 0..n {
-            let (a, b) = xy(&tr.final_states, i, tr.dim);
+            let (a, b) = xy(states, i, dim);
             cx += a - self.desired[i].0;
             cy += b - self.desired[i].1;
         }
@@ -153,20 +158,53 @@ impl<'a> Scene<'a> {
             .collect()
     }
 
-    /// Equal-aspect ranges for a plot of `w × h` pixels, padded by 5 %.
-    fn ranges(&self, w: f64, h: f64) -> ((f64, f64), (f64, f64)) {
-        let (cx, cy) = (0.5 * (self.x.0 + self.x.1), 0.5 * (self.y.0 + self.y.1));
-        let per_px = ((self.x.1 - self.x.0) / w).max((self.y.1 - self.y.0) / h) * 1.1;
-        let per_px = if per_px > 0.0 && per_px.is_finite() {
-            per_px
-        } else {
-            1.0 / w
-        };
-        (
-            (cx - 0.5 * w * per_px, cx + 0.5 * w * per_px),
-            (cy - 0.5 * h * per_px, cy + 0.5 * h * per_px),
-        )
+    /// Equal-aspect ranges for a plot of `w × h` pixels holding every method's data (the
+    /// path figure: one set of axes for all panels).
+    fn ranges(&self, w: f64, h: f64) -> Ranges {
+        let union = self.extents.iter().fold(None, |acc: Option<Ranges>, e| {
+            Some(match acc {
+                None => *e,
+                Some((x, y)) => (
+                    (x.0.min(e.0.0), x.1.max(e.0.1)),
+                    (y.0.min(e.1.0), y.1.max(e.1.1)),
+                ),
+            })
+        });
+        fit(union.unwrap_or(((0.0, 1.0), (0.0, 1.0))), w, h)
     }
+
+    /// Per method, equal-aspect ranges for one animation panel holding that method's data:
+    /// a formation that drifts away (no mitigation) must not shrink the others to dots.
+    fn panel_ranges(&self) -> Vec<Ranges> {
+        let rows = self.trajs.len().div_ceil(GIF_COLUMNS).max(1);
+        let (w, h) = GIF_SIZE;
+        let cell_w = f64::from(w - 8) / GIF_COLUMNS as f64 - 8.0;
+        let cell_h = f64::from(h - 60) / rows as f64 - 42.0;
+        self.extents
+            .iter()
+            .map(|e| fit(*e, cell_w, cell_h))
+            .collect()
+    }
+}
+
+/// `(x range, y range)`.
+type Ranges = ((f64, f64), (f64, f64));
+
+/// Ranges around `extent` with equal units per pixel on both axes for a `w × h` plot, 10 %
+/// larger than the data.
+fn fit(extent: Ranges, w: f64, h: f64) -> Ranges {
+    let ((x0, x1), (y0, y1)) = extent;
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let per_px = ((x1 - x0) / w).max((y1 - y0) / h) * 1.1;
+    let per_px = if per_px > 0.0 && per_px.is_finite() {
+        per_px
+    } else {
+        1.0 / w
+    };
+    (
+        (cx - 0.5 * w * per_px, cx + 0.5 * w * per_px),
+        (cy - 0.5 * h * per_px, cy + 0.5 * h * per_px),
+    )
 }
 
 /// `(min, max)` of the finite values, `(0, 1)` if none.
@@ -402,7 +440,7 @@ fn draw_frame<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     scene: &Scene,
     f: usize,
-    ranges: ((f64, f64), (f64, f64)),
+    ranges: &[Ranges],
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -419,9 +457,18 @@ where
         .max()
         .unwrap_or(0);
     let trial = scene.trajs.first().map_or(0, |t| t.trial);
+    let last_k = scene
+        .trajs
+        .iter()
+        .filter_map(|t| t.frames.last())
+        .map(|fr| fr.k)
+        .max()
+        .unwrap_or(0);
     let title = format!(
-        "trial {trial} · step k = {k:>3} · t = {:.2}",
-        k as f64 * scene.dt
+        "trial {trial} · step k = {k} of {last_k} · t = {:.2} · frame {} of {}",
+        k as f64 * scene.dt,
+        f + 1,
+        scene.frames()
     );
     pen.text(
         root,
@@ -435,8 +482,8 @@ where
     let rows = scene.trajs.len().div_ceil(GIF_COLUMNS).max(1);
     let col_w = bw / u32::try_from(GIF_COLUMNS).unwrap_or(1);
     let row_h = bh / u32::try_from(rows).unwrap_or(1);
-    let ((x0, x1), (y0, y1)) = ranges;
     for (t, tr) in scene.trajs.iter().enumerate() {
+        let ((x0, x1), (y0, y1)) = ranges[t];
         let (r, c) = (t / GIF_COLUMNS, t % GIF_COLUMNS);
         let cell = body.clone().shrink(
             (
@@ -448,6 +495,7 @@ where
         let mut chart = ChartBuilder::on(&cell)
             .margin(4)
             .margin_top(34)
+            .margin_bottom(16)
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart.plotting_area().fill(&RGBColor(248, 248, 248))?;
         let Some(fr) = tr.frames.get(f).or(tr.frames.last()) else {
@@ -469,9 +517,23 @@ where
         };
         pen.text(root, &v_text, (mid, ys.start - 16), v)?;
 
-        for p in scene.placed(t) {
+        // The desired shape where it fits the agents now: the gap is the formation error.
+        for p in scene.placed_at(&fr.states, tr.dim) {
             chart.draw_series(std::iter::once(Circle::new(p, 6, DESIRED.stroke_width(1))))?;
         }
+        // Panels have their own ranges: a scale bar of a round length tells them apart.
+        let bar = round_length(0.25 * (x1 - x0));
+        let (bx, by) = (xs.start + 2, ys.end + 8);
+        let px_len = chart.backend_coord(&(x0 + bar, y0)).0 - chart.backend_coord(&(x0, y0)).0;
+        root.draw(&PathElement::new(
+            vec![(bx, by), (bx + px_len, by)],
+            MARKER.stroke_width(2),
+        ))?;
+        let spec = TextSpec {
+            color: MARKER,
+            ..TextSpec::new(11.0, HPos::Left, VAlign::Middle)
+        };
+        pen.text(root, &format!("{bar}"), (bx + px_len + 4, by), spec)?;
         let last = f.min(tr.frames.len().saturating_sub(1));
         let first = last.saturating_sub(TRAIL);
         for i in 0..tr.n {
@@ -522,11 +584,30 @@ where
     Ok(())
 }
 
+/// The largest 1, 2 or 5 × 10ⁿ not above `x` (for scale bars).
+fn round_length(x: f64) -> f64 {
+    if !(x > 0.0 && x.is_finite()) {
+        return 1.0;
+    }
+    let mag = 10f64.powf(x.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|&v| v <= x)
+        .unwrap_or(mag)
+}
+
 fn fmt_v(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:.2e}")
-    } else {
+    if !v.is_finite() {
         "∞".into()
+    } else if v == 0.0 || (0.01..1000.0).contains(&v.abs()) {
+        format!("{v:.3}")
+    } else {
+        let s = format!("{v:.2e}");
+        match s.split_once('e').map(|(m, e)| (m, e.parse::<i32>())) {
+            Some((m, Ok(e))) => format!("{m}×10{}", plot::superscript(e)),
+            _ => s,
+        }
     }
 }
 
@@ -577,10 +658,7 @@ pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
     let (w, h) = GIF_SIZE;
     let frames = scene.frames();
     anyhow::ensure!(frames > 0, "no recorded frames to animate");
-    let rows = scene.trajs.len().div_ceil(GIF_COLUMNS).max(1);
-    let cell_w = f64::from(w - 8) / GIF_COLUMNS as f64 - 8.0;
-    let cell_h = f64::from(h - 60) / rows as f64 - 42.0;
-    let ranges = scene.ranges(cell_w, cell_h);
+    let ranges = scene.panel_ranges();
 
     let mut quant = Quantizer {
         palette: palette(),
@@ -612,7 +690,7 @@ pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
     for f in 0..frames {
         {
             let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-            draw_frame(&root, scene, f, ranges)?;
+            draw_frame(&root, scene, f, &ranges)?;
             root.present()?;
         }
         let indices: Vec<u8> = rgb
@@ -682,6 +760,7 @@ mod tests {
                 }
             })
             .collect();
+        let frames_len = frames.len();
         let final_states = frames.last().map(|f| f.states.clone()).unwrap_or_default();
         Trajectory {
             method,
@@ -693,6 +772,7 @@ mod tests {
             targets,
             frames,
             final_states,
+            final_step: 2 * frames_len,
         }
     }
 
@@ -723,6 +803,14 @@ mod tests {
     }
 
     #[test]
+    fn scale_bars_are_round() {
+        assert_eq!(round_length(0.7), 0.5);
+        assert_eq!(round_length(3.0), 2.0);
+        assert_eq!(round_length(12.0), 10.0);
+        assert_eq!(round_length(0.0), 1.0);
+    }
+
+    #[test]
     fn ghost_runs_cover_only_substituted_frames() {
         let t = synthetic(0, 10);
         let l = 1; // agent 0 receives from 2
@@ -730,6 +818,48 @@ mod tests {
         // Frames 3 and 4 use the spoofed value (no substitution), 5..10 the ghost.
         assert_eq!(runs.len(), 1);
         assert_eq!(runs[0].len(), 5);
+    }
+
+    /// Real trajectories of the paper's setup: every method's ghost and spoofed broadcast are
+    /// inside the drawn ranges, and frames render (set `SOSH_PLOT_SAMPLES=dir` to keep PNGs
+    /// of a few frames for inspection).
+    #[test]
+    fn paper_frames_render() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let exp = sosh_sim::ExperimentConfig::load(&root.join("configs/paper.toml"))
+            .unwrap()
+            .validate()
+            .unwrap();
+        let trajs: Vec<Trajectory> = (0..exp.methods.len())
+            .map(|m| sosh_sim::record_trajectory(&exp, m, 0, 10))
+            .collect();
+        let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
+        let refs: Vec<&Trajectory> = trajs.iter().collect();
+        let scene = Scene::new(&exp, &names, &refs);
+        assert_eq!(scene.frames(), exp.config.steps / 10);
+        // The oracle substitutes the attacked agent's broadcast: a ghost is drawn.
+        let oracle = names.iter().position(|n| n == "sosh_oracle").unwrap();
+        let (_, l) = scene.watched_links(oracle)[0];
+        assert!(!substituted_runs(&trajs[oracle], l).is_empty());
+        let keep = std::env::var_os("SOSH_PLOT_SAMPLES").map(std::path::PathBuf::from);
+        plot::ensure_font().unwrap();
+        let (w, h) = GIF_SIZE;
+        for f in [0, 5, scene.frames() - 1] {
+            let mut rgb = vec![0u8; (w * h * 3) as usize];
+            {
+                let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+                draw_frame(&area, &scene, f, &scene.panel_ranges()).unwrap();
+                area.present().unwrap();
+            }
+            assert!(rgb.iter().any(|&c| c != 255));
+            if let Some(dir) = &keep {
+                std::fs::create_dir_all(dir).unwrap();
+                let path = dir.join(format!("frame_{f:03}.png"));
+                let area = BitMapBackend::new(&path, (w, h)).into_drawing_area();
+                draw_frame(&area, &scene, f, &scene.panel_ranges()).unwrap();
+                area.present().unwrap();
+            }
+        }
     }
 
     /// The animation decodes to one frame per recorded step at the documented size, and the

@@ -1785,7 +1785,7 @@ fn format_log(e: f64, plain: bool) -> String {
 }
 
 /// `n` in Unicode superscript digits (DejaVu Sans has all of them).
-fn superscript(n: i32) -> String {
+pub(crate) fn superscript(n: i32) -> String {
     const DIGITS: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
     let mut s = String::new();
     if n < 0 {

@@ -55,6 +55,9 @@ pub struct Overrides {
     /// Master seed (overrides `seed`).
     #[arg(long)]
     seed: Option<u64>,
+    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif).
+    #[arg(long)]
+    no_trajectories: bool,
 }
 
 /// Runs `reproduce`.
@@ -142,7 +145,8 @@ pub fn execute(
         &summaries,
     )?;
     crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
-    if let Some(rec) = crate::trajectory::Recording::of(&exp) {
+    let recording = crate::trajectory::Recording::of(&exp);
+    if let Some(rec) = recording.filter(|_| !overrides.no_trajectories) {
         crate::trajectory::write_outputs(&exp, &rec, staging.dir())?;
     }
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
@@ -341,7 +345,12 @@ mod tests {
             &root().join("configs/paper.toml"),
             &out,
             Some(&root().join("configs/table1.toml")),
-            &Overrides::default(),
+            // The animation is tested on its own (trajectory.rs); drawing 200 frames in a
+            // debug build would dominate the suite.
+            &Overrides {
+                no_trajectories: true,
+                ..Overrides::default()
+            },
         )
         .unwrap();
         let committed = std::fs::read_to_string(root().join("results/paper/table.md")).unwrap();

@@ -38,42 +38,22 @@ impl Recording {
 
 pub use contract::{Trajectory, TrajectoryFrame};
 
-/// The recording API of sosh-sim (`Trajectory`, `TrajectoryFrame`, `record_trajectory` and
-/// the config's `[trajectories]` table), kept behind this small adapter.
+/// The recording API of sosh-sim, kept behind this small adapter.
 mod contract {
     use sosh_sim::Experiment;
 
-    /// Recorded trajectory of one (method, trial).
-    #[derive(Debug, Clone, PartialEq)]
-    pub struct Trajectory {
-        pub method: usize,
-        pub trial: usize,
-        pub n: usize,
-        pub dim: usize,
-        pub attackers: Vec<usize>,
-        pub offsets: Vec<usize>,
-        pub targets: Vec<usize>,
-        pub frames: Vec<TrajectoryFrame>,
-        pub final_states: Vec<f64>,
+    pub use sosh_sim::{Trajectory, TrajectoryFrame};
+
+    /// The config's `[trajectories]` table.
+    pub fn spec(exp: &Experiment) -> Option<super::Recording> {
+        exp.trajectories.as_ref().map(|t| super::Recording {
+            stride: t.stride,
+            trials: t.trials.clone(),
+        })
     }
 
-    /// One recorded step.
-    #[derive(Debug, Clone, PartialEq)]
-    pub struct TrajectoryFrame {
-        pub k: usize,
-        pub v: f64,
-        pub states: Vec<f64>,
-        pub received: Vec<f64>,
-        pub used: Vec<f64>,
-        pub flagged: Vec<bool>,
-    }
-
-    pub fn spec(_exp: &Experiment) -> Option<super::Recording> {
-        None
-    }
-
-    pub fn record(_exp: &Experiment, _m: usize, _t: usize, _s: usize) -> Option<Trajectory> {
-        None
+    pub fn record(exp: &Experiment, method: usize, trial: usize, stride: usize) -> Trajectory {
+        sosh_sim::record_trajectory(exp, method, trial, stride)
     }
 }
 
@@ -94,7 +74,7 @@ pub fn write_outputs(
     let mut trajectories = Vec::new();
     for &trial in &rec.trials {
         for method in 0..exp.methods.len() {
-            trajectories.extend(contract::record(exp, method, trial, rec.stride));
+            trajectories.push(contract::record(exp, method, trial, rec.stride));
         }
     }
     let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
@@ -179,4 +159,66 @@ pub fn write_table(path: &Path, names: &[String], trajs: &[Trajectory]) -> anyho
     }
     columns.push(Column::new("flagged".into(), flagged));
     write_parquet(path, columns)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's setup, recorded every 20 steps: one table row per agent and link per
+    /// frame, the documented columns, and an animation with one frame per recorded step.
+    #[test]
+    fn paper_outputs_have_the_documented_shape() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let exp = sosh_sim::ExperimentConfig::load(&root.join("configs/paper.toml"))
+            .unwrap()
+            .validate()
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("sosh-traj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rec = Recording {
+            stride: 20,
+            trials: vec![1],
+        };
+        let trajs = write_outputs(&exp, &rec, &dir).unwrap();
+        assert_eq!(trajs.len(), exp.methods.len());
+        assert!(trajs.iter().all(|t| t.trial == 1 && t.frames.len() == 10));
+        let (cols, rows) =
+            crate::export::parquet_columns(&dir.join("trajectories.parquet")).unwrap();
+        assert_eq!(
+            cols,
+            [
+                "method",
+                "trial",
+                "k",
+                "agent",
+                "neighbor",
+                "attacked",
+                "x",
+                "y",
+                "received_x",
+                "received_y",
+                "used_x",
+                "used_y",
+                "flagged"
+            ]
+        );
+        // K5: 5 agents and 20 links per frame.
+        assert_eq!(rows, exp.methods.len() * 10 * (5 + 20));
+        let gif = std::fs::File::open(dir.join("formation.gif")).unwrap();
+        let mut decoder = gif::DecodeOptions::new().read_info(gif).unwrap();
+        let mut frames = 0;
+        while decoder.read_next_frame().unwrap().is_some() {
+            frames += 1;
+        }
+        assert_eq!(frames, 10);
+        assert!(dir.join("paths.png").exists() && dir.join("paths.svg").exists());
+        // A trial the experiment does not run is refused before anything is recorded.
+        let bad = Recording {
+            stride: 1,
+            trials: vec![exp.config.trials],
+        };
+        assert!(write_outputs(&exp, &bad, &dir.join("bad")).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
