@@ -886,14 +886,48 @@ mod tests {
             (u32::from(decoder.width()), u32::from(decoder.height())),
             GIF_SIZE
         );
+        let table = decoder.global_palette().unwrap().to_vec();
         let mut count = 0;
         let mut delays = Vec::new();
+        // Composited image: each frame's transparent pixels keep the previous frame's.
+        let mut shown = vec![0u8; (GIF_SIZE.0 * GIF_SIZE.1) as usize];
         while let Some(frame) = decoder.read_next_frame().unwrap() {
             count += 1;
             delays.push(frame.delay);
+            for (dst, &src) in shown.iter_mut().zip(frame.buffer.iter()) {
+                if Some(src) != frame.transparent {
+                    *dst = src;
+                }
+            }
         }
         assert_eq!(count, 12);
         assert_eq!(delays.last(), Some(&HOLD_CS));
+        // The composited last frame is the last frame as drawn, up to quantisation.
+        let (w, h) = GIF_SIZE;
+        let mut rgb = vec![0u8; (w * h * 3) as usize];
+        {
+            let area = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+            draw_frame(&area, &scene, 11, &scene.panel_ranges()).unwrap();
+            area.present().unwrap();
+        }
+        let mut quant = Quantizer {
+            palette: palette(),
+            cache: HashMap::new(),
+        };
+        let expected: Vec<u8> = rgb
+            .chunks_exact(3)
+            .map(|p| quant.index([p[0], p[1], p[2]]))
+            .collect();
+        assert!(
+            shown == expected,
+            "composited GIF differs from the drawn frame"
+        );
+        // Ink: darker than the white page and the light panel background.
+        let ink = shown
+            .iter()
+            .filter(|&&i| table[3 * usize::from(i)] < 240)
+            .count();
+        assert!(ink > 1000, "last frame is nearly blank");
         paths(&dir.join("paths"), &scene).unwrap();
         let svg = std::fs::read_to_string(dir.join("paths.svg")).unwrap();
         assert!(svg.contains("second") && svg.contains("hallucinated ghost"));
