@@ -222,11 +222,31 @@ fn span(v: &[f64]) -> (f64, f64) {
 /// beside its spoofed broadcast and the ghost its neighbours used, and the desired formation
 /// (○) at its final placement. Writes `{stem}.svg` and `{stem}.png`.
 pub fn paths(stem: &Path, scene: &Scene) -> Result<()> {
-    plot::render(stem, &PathFigure { scene })
+    plot::render(
+        stem,
+        &PathFigure {
+            scene,
+            shared: true,
+        },
+    )
+}
+
+/// [`paths`] with each panel on its own (equal-aspect) axes, so methods that hold the
+/// formation are not shrunk by one that drifts away.
+pub fn paths_zoomed(stem: &Path, scene: &Scene) -> Result<()> {
+    plot::render(
+        stem,
+        &PathFigure {
+            scene,
+            shared: false,
+        },
+    )
 }
 
 struct PathFigure<'a, 'b> {
     scene: &'a Scene<'b>,
+    /// One set of axes for all panels (else each panel fits its method).
+    shared: bool,
 }
 
 const PATH_COLUMNS: usize = 4;
@@ -249,17 +269,25 @@ impl Figure for PathFigure<'_, '_> {
         let s = self.scene;
         root.fill(&WHITE)?;
         let trial = s.trajs.first().map_or(0, |t| t.trial);
-        let title = format!("Agent paths in the plane, trial {trial}");
+        let title = if self.shared {
+            format!("Agent paths in the plane, trial {trial}")
+        } else {
+            format!("Agent paths in the plane, trial {trial} (each panel on its own axes)")
+        };
         plot::draw_header(root, pen, &title, "")?;
         legend_row(root, pen, 46, LABEL_PX)?;
         let body = root.margin(PATH_HEADER, 10, 0, 0);
         let (w, _) = body.dim_in_pixel();
         let col_w = w / u32::try_from(PATH_COLUMNS).unwrap_or(1);
         // Plot size inside a cell: the frame's tick labels, titles and margins take the rest.
-        let (plot_w, plot_h) = (f64::from(col_w) - 70.0, f64::from(PATH_ROW) - 80.0);
-        let (xr, yr) = s.ranges(plot_w, plot_h);
-        let rows = s.trajs.len().div_ceil(PATH_COLUMNS);
+        let (plot_w, plot_h) = (f64::from(col_w) - 95.0, f64::from(PATH_ROW) - 90.0);
+        let shared = s.ranges(plot_w, plot_h);
         for t in 0..s.trajs.len() {
+            let (xr, yr) = if self.shared {
+                shared
+            } else {
+                fit(s.extents[t], plot_w, plot_h)
+            };
             let (r, c) = (t / PATH_COLUMNS, t % PATH_COLUMNS);
             let cell = body.clone().shrink(
                 (
@@ -270,12 +298,10 @@ impl Figure for PathFigure<'_, '_> {
             );
             let frame = Frame {
                 title: &s.names[t],
-                x_label: if r + 1 == rows || t + PATH_COLUMNS >= s.trajs.len() {
-                    "x"
-                } else {
-                    ""
-                },
-                y_label: if c == 0 { "y" } else { "" },
+                // Every panel carries both axis titles so that all plots get the same pixel
+                // size: with the same ranges, that keeps the axes equal and the aspect 1:1.
+                x_label: "x",
+                y_label: "y",
                 x: AxisSpec::linear(xr, 0.0, 4),
                 y: AxisSpec::linear(yr, 0.0, 4),
                 x_grid: true,
@@ -929,6 +955,7 @@ mod tests {
             .count();
         assert!(ink > 1000, "last frame is nearly blank");
         paths(&dir.join("paths"), &scene).unwrap();
+        paths_zoomed(&dir.join("paths_zoomed"), &scene).unwrap();
         let svg = std::fs::read_to_string(dir.join("paths.svg")).unwrap();
         assert!(svg.contains("second") && svg.contains("hallucinated ghost"));
         std::fs::remove_dir_all(&dir).ok();

@@ -1,6 +1,7 @@
 //! Recorded trajectories: per-agent states, broadcasts as received and the values agents used
 //! in their place, for a few trials of every method, written as `trajectories.parquet`, with
-//! the path figure (`paths.{svg,png}`) and the animation (`formation.gif`) of the first
+//! the path figures (`paths.{svg,png}` on common axes, `paths_zoomed.{svg,png}` each panel
+//! on its own) and the animation (`formation.gif`) of the first
 //! recorded trial.
 //!
 //! `trajectories.parquet` is one long table, one row per (method, trial, k, agent, neighbor):
@@ -83,6 +84,8 @@ pub fn write_outputs(
         let shown: Vec<&Trajectory> = trajectories.iter().filter(|t| t.trial == first).collect();
         let scene = animate::Scene::new(exp, &names, &shown);
         animate::paths(&dir.join("paths"), &scene).context("drawing the path figure")?;
+        animate::paths_zoomed(&dir.join("paths_zoomed"), &scene)
+            .context("drawing the zoomed path figure")?;
         animate::gif(&dir.join("formation.gif"), &scene).context("writing the animation")?;
     }
     Ok(trajectories)
