@@ -145,9 +145,12 @@ pub fn execute(
         &summaries,
     )?;
     crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
-    let recording = crate::trajectory::Recording::of(&exp);
-    if let Some(rec) = recording.filter(|_| !overrides.no_trajectories) {
-        crate::trajectory::write_outputs(&exp, &rec, staging.dir())?;
+    if let Some(rec) = exp
+        .trajectories
+        .as_ref()
+        .filter(|_| !overrides.no_trajectories)
+    {
+        crate::trajectory::write_outputs(&exp, rec, staging.dir())?;
     }
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;

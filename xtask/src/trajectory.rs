@@ -21,42 +21,7 @@ use sosh_sim::Experiment;
 use crate::animate;
 use crate::export::write_parquet;
 
-/// What to record: every `stride`-th step of the listed trials.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Recording {
-    /// Record every `stride`-th step.
-    pub stride: usize,
-    /// Trials to record (the figures use the first).
-    pub trials: Vec<usize>,
-}
-
-impl Recording {
-    /// The config's `[trajectories]` table, if any.
-    pub fn of(exp: &Experiment) -> Option<Recording> {
-        contract::spec(exp)
-    }
-}
-
-pub use contract::{Trajectory, TrajectoryFrame};
-
-/// The recording API of sosh-sim, kept behind this small adapter.
-mod contract {
-    use sosh_sim::Experiment;
-
-    pub use sosh_sim::{Trajectory, TrajectoryFrame};
-
-    /// The config's `[trajectories]` table.
-    pub fn spec(exp: &Experiment) -> Option<super::Recording> {
-        exp.trajectories.as_ref().map(|t| super::Recording {
-            stride: t.stride,
-            trials: t.trials.clone(),
-        })
-    }
-
-    pub fn record(exp: &Experiment, method: usize, trial: usize, stride: usize) -> Trajectory {
-        sosh_sim::record_trajectory(exp, method, trial, stride)
-    }
-}
+pub use sosh_sim::{Trajectory, TrajectoryFrame, TrajectorySpec as Recording};
 
 /// Records `rec` for every method and writes the parquet table, the path figure and the
 /// animation into `dir`; returns the recorded trajectories.
@@ -75,7 +40,7 @@ pub fn write_outputs(
     let mut trajectories = Vec::new();
     for &trial in &rec.trials {
         for method in 0..exp.methods.len() {
-            trajectories.push(contract::record(exp, method, trial, rec.stride));
+            trajectories.push(sosh_sim::record_trajectory(exp, method, trial, rec.stride));
         }
     }
     let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
