@@ -500,19 +500,16 @@ fn is_tall(c: char) -> bool {
     c.is_uppercase() || c.is_ascii_digit() || "bdfhklt".contains(c)
 }
 
-/// The few metrics of the embedded font the PNG pen needs, read straight from its tables
-/// (plotters does not expose them). Heights are fractions of the em.
+/// The few metrics of the embedded font the PNG pen needs (plotters does not expose them),
+/// read with ttf-parser. Heights are fractions of the em.
 #[derive(Debug)]
 struct FontMetrics {
     units_per_em: f64,
-    /// hhea ascender − descender: the height ab_glyph scales to the requested size.
+    /// Ascender − descender: the height ab_glyph scales to the requested size.
     units_height: f64,
     cap_height: f64,
     x_height: f64,
-    /// The Unicode BMP `cmap` subtable (format 4).
-    cmap: Option<&'static [u8]>,
-    hmtx: &'static [u8],
-    long_metrics: usize,
+    face: Option<ttf_parser::Face<'static>>,
 }
 
 impl FontMetrics {
@@ -520,124 +517,47 @@ impl FontMetrics {
         static METRICS: OnceLock<FontMetrics> = OnceLock::new();
         METRICS.get_or_init(|| {
             Self::parse(FONT_BYTES).unwrap_or(FontMetrics {
-                // DejaVu Sans' values, so a broken table only loses the bearing correction.
+                // DejaVu Sans' values, so a broken font only loses the bearing correction.
                 units_per_em: 2048.0,
                 units_height: 2384.0,
                 cap_height: 0.729,
                 x_height: 0.547,
-                cmap: None,
-                hmtx: &[],
-                long_metrics: 0,
+                face: None,
             })
         })
     }
 
     fn parse(font: &'static [u8]) -> Option<FontMetrics> {
-        let head = table(font, b"head")?;
-        let hhea = table(font, b"hhea")?;
-        let units_per_em = f64::from(be_u16(head, 18)?);
-        let ascender = f64::from(be_i16(hhea, 4)?);
-        let descender = f64::from(be_i16(hhea, 6)?);
-        let cmap = table(font, b"cmap")?;
-        let bmp = (0..usize::from(be_u16(cmap, 2)?)).find_map(|i| {
-            let rec = 4 + 8 * i;
-            let (platform, encoding) = (be_u16(cmap, rec)?, be_u16(cmap, rec + 2)?);
-            let sub = cmap.get(usize::try_from(be_u32(cmap, rec + 4)?).ok()?..)?;
-            let unicode_bmp = (platform, encoding) == (3, 1) || (platform, encoding) == (0, 3);
-            (unicode_bmp && be_u16(sub, 0)? == 4).then_some(sub)
-        });
-        let mut metrics = FontMetrics {
-            units_per_em,
-            units_height: ascender - descender,
-            cap_height: 0.0,
-            x_height: 0.0,
-            cmap: bmp,
-            hmtx: table(font, b"hmtx")?,
-            long_metrics: usize::from(be_u16(hhea, 34)?),
-        };
+        let face = ttf_parser::Face::parse(font, 0).ok()?;
+        let units_per_em = f64::from(face.units_per_em());
         // DejaVu's OS/2 table predates sCapHeight/sxHeight, so measure the tops of H and x.
-        let top = |c| glyph_top(font, head, metrics.glyph(c)).map(|y| f64::from(y) / units_per_em);
-        let (cap_height, x_height) = (top('H')?, top('x')?);
-        metrics.cap_height = cap_height;
-        metrics.x_height = x_height;
-        Some(metrics)
+        let top = |c| {
+            let g = face.glyph_index(c)?;
+            Some(f64::from(face.glyph_bounding_box(g)?.y_max) / units_per_em)
+        };
+        Some(FontMetrics {
+            units_per_em,
+            units_height: f64::from(face.ascender()) - f64::from(face.descender()),
+            cap_height: top('H')?,
+            x_height: top('x')?,
+            face: Some(face),
+        })
     }
 
-    /// Glyph index of `c` via the format-4 cmap; 0 (`.notdef`) when unmapped.
+    /// Glyph index of `c`; 0 (`.notdef`) when unmapped.
     fn glyph(&self, c: char) -> u16 {
-        let lookup = || -> Option<u16> {
-            let sub = self.cmap?;
-            let code = u16::try_from(u32::from(c)).ok()?;
-            let seg2 = usize::from(be_u16(sub, 6)?);
-            for i in (0..seg2).step_by(2) {
-                if code > be_u16(sub, 14 + i)? {
-                    continue;
-                }
-                let start = be_u16(sub, 16 + seg2 + i)?;
-                if code < start {
-                    return None;
-                }
-                let delta = be_u16(sub, 16 + 2 * seg2 + i)?;
-                let range_at = 16 + 3 * seg2 + i;
-                let range = usize::from(be_u16(sub, range_at)?);
-                if range == 0 {
-                    return Some(code.wrapping_add(delta));
-                }
-                let g = be_u16(sub, range_at + range + 2 * usize::from(code - start))?;
-                return (g != 0).then(|| g.wrapping_add(delta));
-            }
-            None
-        };
-        lookup().unwrap_or(0)
+        self.face
+            .as_ref()
+            .and_then(|f| f.glyph_index(c))
+            .map_or(0, |g| g.0)
     }
 
     /// Left side bearing of `c` in font units (0 when unknown).
     fn left_bearing(&self, c: char) -> i16 {
-        let g = usize::from(self.glyph(c));
-        let at = if g < self.long_metrics {
-            4 * g + 2
-        } else {
-            4 * self.long_metrics + 2 * (g - self.long_metrics)
-        };
-        be_i16(self.hmtx, at).unwrap_or(0)
+        let Some(face) = &self.face else { return 0 };
+        face.glyph_hor_side_bearing(ttf_parser::GlyphId(self.glyph(c)))
+            .unwrap_or(0)
     }
-}
-
-/// The table tagged `tag` of an OpenType file.
-fn table<'f>(font: &'f [u8], tag: &[u8; 4]) -> Option<&'f [u8]> {
-    (0..usize::from(be_u16(font, 4)?)).find_map(|i| {
-        let rec = 12 + 16 * i;
-        if font.get(rec..rec + 4)? != tag {
-            return None;
-        }
-        let start = usize::try_from(be_u32(font, rec + 8)?).ok()?;
-        let len = usize::try_from(be_u32(font, rec + 12)?).ok()?;
-        font.get(start..start.checked_add(len)?)
-    })
-}
-
-/// Top (yMax, font units) of glyph `glyph`'s outline, from the `loca` and `glyf` tables.
-fn glyph_top(font: &[u8], head: &[u8], glyph: u16) -> Option<i16> {
-    let loca = table(font, b"loca")?;
-    let g = usize::from(glyph);
-    // indexToLocFormat: 0 = u16 offsets / 2, 1 = u32 offsets.
-    let start = match be_i16(head, 50)? {
-        0 => 2 * usize::from(be_u16(loca, 2 * g)?),
-        _ => usize::try_from(be_u32(loca, 4 * g)?).ok()?,
-    };
-    be_i16(table(font, b"glyf")?, start + 8)
-}
-
-fn be_u16(data: &[u8], at: usize) -> Option<u16> {
-    Some(u16::from_be_bytes(data.get(at..at + 2)?.try_into().ok()?))
-}
-
-fn be_i16(data: &[u8], at: usize) -> Option<i16> {
-    be_u16(data, at).map(|v| i16::from_be_bytes(v.to_be_bytes()))
-}
-
-fn be_u32(data: &[u8], at: usize) -> Option<u32> {
-    Some(u32::from_be_bytes(data.get(at..at + 4)?.try_into().ok()?))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1955,7 +1875,7 @@ mod tests {
         // Expected values as reported by ab_glyph 0.2 (the renderer plotters uses) for the
         // committed DejaVu Sans.
         let m = FontMetrics::get();
-        assert!(m.cmap.is_some());
+        assert!(m.face.is_some());
         assert_eq!(m.units_height, 2384.0);
         for (c, id) in [
             ('V', 57),
