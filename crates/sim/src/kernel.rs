@@ -59,11 +59,9 @@ fn dispatch<const D: usize>(
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     let (m, t) = (method, trial);
-    Some(match kernel {
+    match kernel {
         Kernel::Pipeline { detection, oracle } => {
-            return crate::kernel_pipeline::run::<D>(
-                exp, &detection, oracle, m, t, setup, par, None,
-            );
+            crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, setup, par, None)
         }
         Kernel::None => run::<D, _>(exp, &NoneKernel, None, m, t, setup, par),
         Kernel::Huber { c } => run::<D, _>(exp, &HuberKernel { c }, None, m, t, setup, par),
@@ -73,7 +71,28 @@ fn dispatch<const D: usize>(
         Kernel::SoshOracle { gamma, m: mm } => {
             run::<D, _>(exp, &NoneKernel, Some((gamma, mm)), m, t, setup, par)
         }
-    })
+    }
+}
+
+/// Keeps step `k`'s honest broadcasts (absolute coordinates) of the attacked agents when the
+/// attack's memory wants them; `buf` holds one value per attacked agent.
+pub(crate) fn record_memory<const D: usize>(
+    memory: &mut AttackMemory,
+    k: usize,
+    attacked: &[usize],
+    honest: &[[f64; D]],
+    p: &[[f64; D]],
+    buf: &mut [[f64; D]],
+) {
+    if !memory.wants(k) {
+        return;
+    }
+    for (b, &a) in buf.iter_mut().zip(attacked) {
+        *b = std::array::from_fn(|c| honest[a][c] + p[a][c]);
+    }
+    memory.record(k, |a| {
+        &buf[attacked.binary_search(&a).expect("attacked agent")][..]
+    });
 }
 
 /// The pipeline kernel with an observer of every agent's link statuses (calibration).
@@ -106,7 +125,7 @@ pub(crate) fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
 
 /// Neighbour slots read straight from the broadcast array.
 pub(crate) struct Direct<'a, const D: usize> {
-    targets: &'a [usize],
+    targets: &'a [u32],
     y: &'a [[f64; D]],
     p: &'a [[f64; D]],
 }
@@ -118,11 +137,11 @@ impl<const D: usize> Received<D> for Direct<'_, D> {
     }
     #[inline(always)]
     fn get(&self, s: usize) -> [f64; D] {
-        self.y[self.targets[s]]
+        self.y[self.targets[s] as usize]
     }
     #[inline(always)]
     fn position(&self, s: usize) -> [f64; D] {
-        self.p[self.targets[s]]
+        self.p[self.targets[s] as usize]
     }
 }
 
@@ -151,13 +170,40 @@ impl<const D: usize> Received<D> for Patched<'_, D> {
     }
 }
 
-/// A link into an attacked agent: receiver `i`, slot `s`, sender `j`.
+/// A link into an attacked agent: receiver `i`, slot `s`, rank `r` of the sender among the
+/// attacked agents.
 #[derive(Debug, Clone, Copy)]
 struct AttackedLink {
     i: usize,
     slot: usize,
-    j: usize,
+    r: usize,
 }
+
+/// Neighbour slots of an agent with patched links, copied once into a stack buffer (the
+/// common case of a small degree).
+struct Gathered<'a, const D: usize> {
+    y: &'a [[f64; D]],
+    targets: &'a [u32],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize> Received<D> for Gathered<'_, D> {
+    #[inline(always)]
+    fn degree(&self) -> usize {
+        self.y.len()
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [f64; D] {
+        self.y[s]
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [f64; D] {
+        self.p[self.targets[s] as usize]
+    }
+}
+
+/// Largest degree gathered on the stack.
+const GATHER: usize = 32;
 
 #[allow(clippy::too_many_arguments)]
 fn run<const D: usize, K: LocalKernel>(
@@ -168,13 +214,21 @@ fn run<const D: usize, K: LocalKernel>(
     trial: usize,
     setup: &TrialSetup,
     par: Parallelism,
-) -> TrialOutcome {
+) -> Option<TrialOutcome> {
     let g = &exp.graph;
     let n = g.n_nodes();
     let dt = exp.config.dt;
     let steps = exp.config.steps;
     let bound = exp.config.divergence_bound;
     let (offsets, targets) = g.csr();
+    // Neighbour indices as u32 halve the bytes the hot loop streams per link.
+    let Ok(targets32) = targets
+        .iter()
+        .map(|&j| u32::try_from(j))
+        .collect::<Result<Vec<u32>, _>>()
+    else {
+        return None;
+    };
     let attack = &setup.attack;
     let mut noise = setup.noise(exp);
     let mut memory = AttackMemory::new(attack, D);
@@ -199,16 +253,19 @@ fn run<const D: usize, K: LocalKernel>(
     for i in 0..n {
         for l in offsets[i]..offsets[i + 1] {
             let j = targets[l];
-            if attack.agents().binary_search(&j).is_ok() {
+            if let Ok(r) = attack.agents().binary_search(&j) {
                 links.push(AttackedLink {
                     i,
                     slot: l - offsets[i],
-                    j,
+                    r,
                 });
             }
         }
     }
     let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
+    let parities = if attack.depends_on_receiver() { 2 } else { 1 };
+    let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
+    let mut abs_buf = vec![[0.0; D]; attack.agents().len()];
     let mut first_special = vec![0usize; n + 1];
     for l in &links {
         first_special[l.i + 1] += 1;
@@ -247,51 +304,49 @@ fn run<const D: usize, K: LocalKernel>(
             }
         }
         let honest: &[[f64; D]] = if noisy_broadcast { &y } else { &z };
-        if memory.wants(k) {
-            let abs: Vec<[f64; D]> = attack
-                .agents()
-                .iter()
-                .map(|&a| std::array::from_fn(|c| honest[a][c] + p[a][c]))
-                .collect();
-            memory.record(k, |a| {
-                let r = attack.agents().binary_search(&a).expect("attacked agent");
-                &abs[r][..]
-            });
-        }
+        record_memory(&mut memory, k, attack.agents(), honest, &p, &mut abs_buf);
         // What each receiver gets on a link from an attacked agent: the spoofed broadcast, or
         // for the oracle the hallucination of the sender's true state while it is attacked.
+        // Computed once per attacked agent (and receiver parity for `two_faced`).
         let mut any_active = false;
-        for (e, l) in special.iter_mut().zip(&links) {
-            let active = attack.is_active(l.j, k);
+        for (r, &j) in attack.agents().iter().enumerate() {
+            let active = attack.is_active(j, k);
             any_active |= active;
-            e.0 = l.slot;
-            e.1 = match (oracle, active) {
-                (Some((gamma, m)), true) => {
-                    hallucinate_oracle_deviation(gamma, m, &z[l.j], &p[l.j])
-                }
-                (Some(_), false) => honest[l.j],
-                (None, _) => {
-                    for c in 0..D {
-                        honest_abs[c] = honest[l.j][c] + p[l.j][c];
+            for parity in 0..parities {
+                per_sender[r][parity] = match (oracle, active) {
+                    (Some((gamma, m)), true) => {
+                        hallucinate_oracle_deviation(gamma, m, &z[j], &p[j])
                     }
-                    attack.received_in(
-                        l.j,
-                        l.i,
-                        k,
-                        &honest_abs,
-                        &memory,
-                        noise.injected(l.j),
-                        &mut out_abs,
-                    );
-                    std::array::from_fn(|c| out_abs[c] - p[l.j][c])
-                }
-            };
+                    (_, false) => honest[j],
+                    (None, true) => {
+                        for c in 0..D {
+                            honest_abs[c] = honest[j][c] + p[j][c];
+                        }
+                        attack.received_in(
+                            j,
+                            parity,
+                            k,
+                            &honest_abs,
+                            &memory,
+                            noise.injected(j),
+                            &mut out_abs,
+                        );
+                        std::array::from_fn(|c| out_abs[c] - p[j][c])
+                    }
+                };
+            }
+        }
+        if any_active {
+            for (e, l) in special.iter_mut().zip(&links) {
+                e.0 = l.slot;
+                e.1 = per_sender[l.r][if parities == 2 { l.i % 2 } else { 0 }];
+            }
         }
         let process = noise.process();
         let ctx = StepCtx {
             kernel,
             offsets,
-            targets,
+            targets: &targets32,
             honest,
             z: &z,
             p: &p,
@@ -302,6 +357,9 @@ fn run<const D: usize, K: LocalKernel>(
             bound,
         };
         match par {
+            Parallelism::Serial if chunks == 1 => {
+                diverged_chunk[0] = ctx.update(0, &mut next, &mut scratch[0]);
+            }
             Parallelism::Serial => {
                 for (c, ((out, s), d)) in next
                     .chunks_mut(CHUNK)
@@ -326,7 +384,7 @@ fn run<const D: usize, K: LocalKernel>(
             break;
         }
     }
-    TrialOutcome {
+    Some(TrialOutcome {
         method,
         trial,
         curve,
@@ -335,14 +393,14 @@ fn run<const D: usize, K: LocalKernel>(
         flags: Vec::new(),
         detections: Vec::new(),
         alarms: Default::default(),
-    }
+    })
 }
 
 /// Read-only inputs of one step's update.
 struct StepCtx<'a, const D: usize, K> {
     kernel: &'a K,
     offsets: &'a [usize],
-    targets: &'a [usize],
+    targets: &'a [u32],
     honest: &'a [[f64; D]],
     z: &'a [[f64; D]],
     p: &'a [[f64; D]],
@@ -373,8 +431,23 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
             } else {
                 &self.special[self.first_special[i]..self.first_special[i + 1]]
             };
+            let deg = direct.targets.len();
             let u = if special.is_empty() {
                 self.kernel.control(zi, pi, &direct, scratch)
+            } else if deg <= GATHER {
+                let mut buf = [[0.0; D]; GATHER];
+                for (b, &j) in buf.iter_mut().zip(direct.targets) {
+                    *b = self.honest[j as usize];
+                }
+                for &(s, v) in special {
+                    buf[s] = v;
+                }
+                let g = Gathered {
+                    y: &buf[..deg],
+                    targets: direct.targets,
+                    p: self.p,
+                };
+                self.kernel.control(zi, pi, &g, scratch)
             } else {
                 let patched = Patched { direct, special };
                 self.kernel.control(zi, pi, &patched, scratch)
