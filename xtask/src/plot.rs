@@ -1181,7 +1181,13 @@ impl<'a> PanelFigure<'a> {
             if log {
                 AxisSpec::log(ext.unwrap_or((0.0, 1.0)))
             } else {
-                AxisSpec::linear(ext.unwrap_or((0.0, 1.0)), 0.05, 7)
+                // A panel whose data all sit at zero (e.g. detection at the onset step) shows
+                // 0 to 1 rather than a symmetric range around a meaningless negative half.
+                let ext = match ext {
+                    None | Some((0.0, 0.0)) => (0.0, 1.0),
+                    Some(e) => e,
+                };
+                AxisSpec::linear(ext, 0.05, 7)
             }
         };
         if spec.shared_y {
