@@ -3,10 +3,12 @@
 //! `main` only parses arguments and hands them to a subcommand's `run`; every error is
 //! printed as one chain of causes on stderr with a non-zero exit, never a panic.
 
+mod animate;
 mod bench;
 mod calibrate;
 mod detection;
 mod export;
+mod figures;
 mod plot;
 mod progress;
 mod report;
@@ -15,6 +17,7 @@ mod stability;
 mod sweep;
 mod sweep_exp;
 mod sweep_plot;
+mod trajectory;
 
 use std::process::ExitCode;
 
