@@ -95,14 +95,16 @@ impl LocalKernel for NoneKernel {
         received: &R,
         _scratch: &mut KernelScratch,
     ) -> [f64; D] {
-        let mut u = [0.0; D];
-        for s in 0..received.degree() {
+        // deg·z_i − Σ_j ζ_j: one add per coordinate and link.
+        let deg = received.degree();
+        let mut sum = [0.0; D];
+        for s in 0..deg {
             let y = received.get(s);
             for c in 0..D {
-                u[c] += z[c] - y[c];
+                sum[c] += y[c];
             }
         }
-        u
+        std::array::from_fn(|c| deg as f64 * z[c] - sum[c])
     }
 }
 
