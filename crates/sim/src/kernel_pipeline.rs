@@ -46,7 +46,7 @@ pub(crate) fn run<const D: usize>(
     method: usize,
     trial: usize,
     setup: &TrialSetup,
-    _par: Parallelism,
+    par: Parallelism,
     mut observer: Option<Observer<'_>>,
 ) -> Option<TrialOutcome> {
     let g = &exp.graph;
@@ -214,8 +214,9 @@ pub(crate) fn run<const D: usize>(
     let mut diverged_at = None;
     let (mut honest_abs, mut out_abs) = ([0.0; D], [0.0; D]);
     let onset = attack.start();
-    let mut status: Vec<LinkStatus> = Vec::new();
-    let mut vals: Vec<[f64; D]> = Vec::new();
+    let mut accs: Vec<Acc<D>> = (0..n.div_ceil(CHUNK).max(1))
+        .map(|_| Acc::default())
+        .collect();
 
     for k in 0..=steps {
         curve.push(formation_error_chunked(
@@ -256,178 +257,66 @@ pub(crate) fn run<const D: usize>(
             );
             *val = std::array::from_fn(|c| out_abs[c] - p[j][c]);
         }
-        let received = |l: usize| -> [f64; D] {
-            match spoof_at[l] {
-                u32::MAX => honest[targets[l]],
-                s => spoofed[s as usize].2,
-            }
+        let step = Step {
+            k,
+            warm: k >= warm_up,
+            onset,
+            dt,
+            bound,
+            rule,
+            reconnect: det.reconnect,
+            oracle,
+            any_attacked: !attacked_set.is_empty(),
+            offsets,
+            targets,
+            list: &list,
+            list_off: &list_off,
+            subtract: &subtract,
+            delta: &delta,
+            mean: &mean,
+            std: &std,
+            agent_delta: &agent_delta,
+            honest,
+            z: &z,
+            z_prev: &z_prev,
+            p: &p,
+            belief_prev: &belief_prev,
+            raw_prev: &raw_prev,
+            spoof_at: &spoof_at,
+            spoofed: &spoofed,
+            attacked_now: &attacked_now,
+            det_at: &det_at,
+            process: noise.process(),
         };
-        let warm = k >= warm_up;
-        let process = noise.process();
+        let whole = Links {
+            first: 0,
+            next: &mut next,
+            raw_next: &mut raw_next,
+            belief_next: &mut belief_next,
+            flagged: &mut flagged,
+            agree: &mut agree,
+            residual: &mut residual,
+        };
+        // Agents split into fixed chunks: each chunk's counts and events are kept apart and
+        // merged in chunk order, so the result is the same serial or parallel.
+        match (&mut observer, par) {
+            (Some(obs), _) => step.chunk(whole, &mut accs[0], Some(&mut **obs), n),
+            (None, Parallelism::Serial) => step.chunks(whole, &mut accs, false),
+            (None, Parallelism::Agents) => step.chunks(whole, &mut accs, true),
+        }
         let mut diverged = false;
-        for i in 0..n {
-            let range = offsets[i]..offsets[i + 1];
-            let zi = z[i];
-            // i's values at k − 1: held values per slot, then its own state; and their sum.
-            vals.clear();
-            vals.extend_from_slice(&belief_prev[range.clone()]);
-            vals.push(z_prev[i]);
-            let mut total = [0.0; D];
-            for v in &vals {
-                for c in 0..D {
-                    total[c] += v[c];
+        for acc in accs.iter_mut() {
+            alarms.add(&acc.alarms);
+            acc.alarms = AlarmCounts::default();
+            flags.append(&mut acc.flags);
+            for &h in &acc.hits {
+                let d = &mut detections[h as usize];
+                if d.detected_at.is_none() {
+                    d.detected_at = Some(k);
                 }
             }
-            // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
-            // `from − Δt Σ_seen (from − b_l)`.
-            let closed = vals.len() as f64;
-            let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
-                let terms = &list[list_off[l]..list_off[l + 1]];
-                let mut sb = [0.0; D];
-                for &e in terms {
-                    let b = vals[e as usize];
-                    for c in 0..D {
-                        sb[c] += b[c];
-                    }
-                }
-                let (cnt, sum_b) = if subtract[l] {
-                    let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
-                    (closed - terms.len() as f64, all)
-                } else {
-                    (terms.len() as f64, sb)
-                };
-                std::array::from_fn(|c| from[c] - dt * (cnt * from[c] - sum_b[c]))
-            };
-            // 1–2. Predict and form residuals of every link.
-            let mut tested_sum = 0.0;
-            for l in range.clone() {
-                let y = received(l);
-                raw_next[l] = y;
-                residual[l] = if warm {
-                    let pred = nominal(l, &raw_prev[l]);
-                    let mut sq = 0.0;
-                    for c in 0..D {
-                        let e = y[c] - pred[c];
-                        sq += e * e;
-                    }
-                    sq.sqrt()
-                } else {
-                    f64::NAN
-                };
-                if !flagged[l] && warm {
-                    tested_sum += residual[l];
-                }
-            }
-            // Alarms on the trusted, warmed-up links (eq. residual_detect).
-            let agent_pick = if rule == FlagRule::Agent && warm && tested_sum > agent_delta[i] {
-                let mut best: Option<(usize, f64)> = None;
-                for l in range.clone() {
-                    if flagged[l] {
-                        continue;
-                    }
-                    let e = residual[l] - mean[l];
-                    let zs = if std[l] > 0.0 { e / std[l] } else { e * 1e12 };
-                    // Ties keep the lower slot, as the rules do.
-                    if best.is_none_or(|(_, b)| zs.total_cmp(&b).is_gt()) {
-                        best = Some((l, zs));
-                    }
-                }
-                best.map(|b| b.0)
-            } else {
-                None
-            };
-            // 3. Disconnect or reconnect; 4. control on the held values; accounting.
-            let mut u = [0.0; D];
-            let (mut any_tested, mut any_false) = (false, false);
-            status.clear();
-            for l in range.clone() {
-                let j = targets[l];
-                let tested = warm && !flagged[l];
-                let alarm = match rule {
-                    FlagRule::Link => tested && residual[l] > delta[l],
-                    FlagRule::Agent => agent_pick == Some(l),
-                };
-                let was = flagged[l];
-                if !was {
-                    if alarm {
-                        flagged[l] = true;
-                        agree[l] = 0;
-                    }
-                } else if let (Some(m), true) = (det.reconnect, warm) {
-                    if residual[l] <= delta[l] {
-                        agree[l] += 1;
-                        if agree[l] as usize >= m {
-                            flagged[l] = false;
-                        }
-                    } else {
-                        agree[l] = 0;
-                    }
-                }
-                if observer.is_some() {
-                    status.push(LinkStatus {
-                        neighbor: j,
-                        residual: warm.then_some(residual[l]),
-                        tested,
-                        alarm,
-                        flagged: flagged[l],
-                    });
-                }
-                let y = raw_next[l];
-                let b = if !flagged[l] {
-                    y
-                } else {
-                    match oracle {
-                        None => nominal(l, &belief_prev[l]),
-                        Some((gamma, m)) => hallucinate_oracle_deviation(gamma, m, &z[j], &p[j]),
-                    }
-                };
-                for c in 0..D {
-                    u[c] += zi[c] - b[c];
-                }
-                belief_next[l] = b;
-                if tested && !attacked_now[j] {
-                    any_tested = true;
-                    alarms.link_tests += 1;
-                    if alarm {
-                        any_false = true;
-                        alarms.false_alarms += 1;
-                    }
-                }
-                if flagged[l] && !was {
-                    flags.push(FlagEvent {
-                        step: k,
-                        agent: i,
-                        neighbor: j,
-                        attacked: attacked_now[j],
-                    });
-                }
-                if flagged[l] && k >= onset && det_at[l] != u32::MAX {
-                    let d = &mut detections[det_at[l] as usize];
-                    if d.detected_at.is_none() {
-                        d.detected_at = Some(k);
-                    }
-                }
-            }
-            if let Some(obs) = observer.as_mut() {
-                obs(k, i, &status);
-            }
-            if !range.is_empty() {
-                alarms.agent_steps += u64::from(any_tested);
-                alarms.agent_false_alarm_steps += u64::from(any_false);
-                if !attacked_set.is_empty() && k < onset {
-                    alarms.pre_onset_agent_steps += u64::from(any_tested);
-                    alarms.pre_onset_false_alarm_steps += u64::from(any_false);
-                }
-            }
-            for c in 0..D {
-                let mut v = zi[c] - dt * u[c];
-                if let Some(w) = process {
-                    v += w[i * D + c];
-                }
-                next[i][c] = v;
-                let x = v + p[i][c];
-                diverged |= !x.is_finite() || x.abs() > bound;
-            }
+            acc.hits.clear();
+            diverged |= std::mem::take(&mut acc.diverged);
         }
         std::mem::swap(&mut raw_prev, &mut raw_next);
         std::mem::swap(&mut belief_prev, &mut belief_next);
@@ -448,4 +337,325 @@ pub(crate) fn run<const D: usize>(
         detections,
         alarms,
     })
+}
+
+/// Read-only inputs of one step of the pipeline.
+struct Step<'a, const D: usize> {
+    k: usize,
+    warm: bool,
+    onset: usize,
+    dt: f64,
+    bound: f64,
+    rule: FlagRule,
+    reconnect: Option<usize>,
+    oracle: Option<(f64, f64)>,
+    any_attacked: bool,
+    offsets: &'a [usize],
+    targets: &'a [usize],
+    list: &'a [u32],
+    list_off: &'a [usize],
+    subtract: &'a [bool],
+    delta: &'a [f64],
+    mean: &'a [f64],
+    std: &'a [f64],
+    agent_delta: &'a [f64],
+    honest: &'a [[f64; D]],
+    z: &'a [[f64; D]],
+    z_prev: &'a [[f64; D]],
+    p: &'a [[f64; D]],
+    belief_prev: &'a [[f64; D]],
+    raw_prev: &'a [[f64; D]],
+    spoof_at: &'a [u32],
+    spoofed: &'a [(usize, usize, [f64; D])],
+    attacked_now: &'a [bool],
+    det_at: &'a [u32],
+    process: Option<&'a [f64]>,
+}
+
+/// The per-agent and per-link outputs of a run of consecutive agents from `first` on (link
+/// arrays start at that agent's first link).
+struct Links<'a, const D: usize> {
+    first: usize,
+    next: &'a mut [[f64; D]],
+    raw_next: &'a mut [[f64; D]],
+    belief_next: &'a mut [[f64; D]],
+    flagged: &'a mut [bool],
+    agree: &'a mut [u32],
+    residual: &'a mut [f64],
+}
+
+impl<'a, const D: usize> Links<'a, D> {
+    /// Splits off the agents before `at` (absolute index), whose links end at `link_at`
+    /// (relative to this run's first link).
+    fn split(self, at: usize, link_at: usize) -> (Links<'a, D>, Links<'a, D>) {
+        let (n0, n1) = self.next.split_at_mut(at - self.first);
+        let lo = link_at;
+        let (r0, r1) = self.raw_next.split_at_mut(lo);
+        let (b0, b1) = self.belief_next.split_at_mut(lo);
+        let (f0, f1) = self.flagged.split_at_mut(lo);
+        let (g0, g1) = self.agree.split_at_mut(lo);
+        let (s0, s1) = self.residual.split_at_mut(lo);
+        (
+            Links {
+                first: self.first,
+                next: n0,
+                raw_next: r0,
+                belief_next: b0,
+                flagged: f0,
+                agree: g0,
+                residual: s0,
+            },
+            Links {
+                first: at,
+                next: n1,
+                raw_next: r1,
+                belief_next: b1,
+                flagged: f1,
+                agree: g1,
+                residual: s1,
+            },
+        )
+    }
+}
+
+/// What a chunk of agents reports from one step, and its scratch.
+struct Acc<const D: usize> {
+    alarms: AlarmCounts,
+    flags: Vec<FlagEvent>,
+    hits: Vec<u32>,
+    diverged: bool,
+    vals: Vec<[f64; D]>,
+    status: Vec<LinkStatus>,
+}
+
+impl<const D: usize> Default for Acc<D> {
+    fn default() -> Self {
+        Self {
+            alarms: AlarmCounts::default(),
+            flags: Vec::new(),
+            hits: Vec::new(),
+            diverged: false,
+            vals: Vec::new(),
+            status: Vec::new(),
+        }
+    }
+}
+
+impl<const D: usize> Step<'_, D> {
+    /// Runs every chunk of `CHUNK` agents, in parallel halves when `parallel`.
+    fn chunks(&self, links: Links<'_, D>, accs: &mut [Acc<D>], parallel: bool) {
+        let n = self.offsets.len() - 1;
+        if accs.len() == 1 {
+            self.chunk(links, &mut accs[0], None, n);
+            return;
+        }
+        let mid = accs.len() / 2;
+        let at = links.first + mid * CHUNK;
+        let link_at = self.offsets[at] - self.offsets[links.first];
+        let (left, right) = links.split(at, link_at);
+        let (a0, a1) = accs.split_at_mut(mid);
+        if parallel {
+            rayon::join(
+                || self.chunks(left, a0, true),
+                || self.chunks(right, a1, true),
+            );
+        } else {
+            self.chunks(left, a0, false);
+            self.chunks(right, a1, false);
+        }
+    }
+
+    /// One step of agents `links.first..` up to `links.next.len()` of them (at most `last`).
+    fn chunk(
+        &self,
+        links: Links<'_, D>,
+        acc: &mut Acc<D>,
+        mut observer: Option<Observer<'_>>,
+        last: usize,
+    ) {
+        let Links {
+            first,
+            next,
+            raw_next,
+            belief_next,
+            flagged,
+            agree,
+            residual,
+        } = links;
+        let (k, warm, dt) = (self.k, self.warm, self.dt);
+        let base = self.offsets[first];
+        let count = next.len().min(last - first);
+        for i in first..first + count {
+            let range = self.offsets[i]..self.offsets[i + 1];
+            let local = range.start - base..range.end - base;
+            let zi = self.z[i];
+            // i's values at k − 1: held values per slot, then its own state; and their sum.
+            acc.vals.clear();
+            acc.vals.extend_from_slice(&self.belief_prev[range.clone()]);
+            acc.vals.push(self.z_prev[i]);
+            let vals = &acc.vals;
+            let mut total = [0.0; D];
+            for v in vals {
+                for c in 0..D {
+                    total[c] += v[c];
+                }
+            }
+            // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
+            // `from − Δt Σ_seen (from − b_l)`.
+            let closed = vals.len() as f64;
+            let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
+                let terms = &self.list[self.list_off[l]..self.list_off[l + 1]];
+                let mut sb = [0.0; D];
+                for &e in terms {
+                    let b = vals[e as usize];
+                    for c in 0..D {
+                        sb[c] += b[c];
+                    }
+                }
+                let (cnt, sum_b) = if self.subtract[l] {
+                    let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
+                    (closed - terms.len() as f64, all)
+                } else {
+                    (terms.len() as f64, sb)
+                };
+                std::array::from_fn(|c| from[c] - dt * (cnt * from[c] - sum_b[c]))
+            };
+            // 1–2. Predict and form residuals of every link.
+            let mut tested_sum = 0.0;
+            for (l, q) in range.clone().zip(local.clone()) {
+                let y = match self.spoof_at[l] {
+                    u32::MAX => self.honest[self.targets[l]],
+                    s => self.spoofed[s as usize].2,
+                };
+                raw_next[q] = y;
+                residual[q] = if warm {
+                    let pred = nominal(l, &self.raw_prev[l]);
+                    let mut sq = 0.0;
+                    for c in 0..D {
+                        let e = y[c] - pred[c];
+                        sq += e * e;
+                    }
+                    sq.sqrt()
+                } else {
+                    f64::NAN
+                };
+                if !flagged[q] && warm {
+                    tested_sum += residual[q];
+                }
+            }
+            // Alarms on the trusted, warmed-up links (eq. residual_detect).
+            let agent_pick =
+                if self.rule == FlagRule::Agent && warm && tested_sum > self.agent_delta[i] {
+                    let mut best: Option<(usize, f64)> = None;
+                    for (l, q) in range.clone().zip(local.clone()) {
+                        if flagged[q] {
+                            continue;
+                        }
+                        let e = residual[q] - self.mean[l];
+                        let zs = if self.std[l] > 0.0 {
+                            e / self.std[l]
+                        } else {
+                            e * 1e12
+                        };
+                        // Ties keep the lower slot, as the rules do.
+                        if best.is_none_or(|(_, b)| zs.total_cmp(&b).is_gt()) {
+                            best = Some((l, zs));
+                        }
+                    }
+                    best.map(|b| b.0)
+                } else {
+                    None
+                };
+            // 3. Disconnect or reconnect; 4. control on the held values; accounting.
+            let mut u = [0.0; D];
+            let (mut any_tested, mut any_false) = (false, false);
+            acc.status.clear();
+            for (l, q) in range.clone().zip(local.clone()) {
+                let j = self.targets[l];
+                let tested = warm && !flagged[q];
+                let alarm = match self.rule {
+                    FlagRule::Link => tested && residual[q] > self.delta[l],
+                    FlagRule::Agent => agent_pick == Some(l),
+                };
+                let was = flagged[q];
+                if !was {
+                    if alarm {
+                        flagged[q] = true;
+                        agree[q] = 0;
+                    }
+                } else if let (Some(m), true) = (self.reconnect, warm) {
+                    if residual[q] <= self.delta[l] {
+                        agree[q] += 1;
+                        if agree[q] as usize >= m {
+                            flagged[q] = false;
+                        }
+                    } else {
+                        agree[q] = 0;
+                    }
+                }
+                if observer.is_some() {
+                    acc.status.push(LinkStatus {
+                        neighbor: j,
+                        residual: warm.then_some(residual[q]),
+                        tested,
+                        alarm,
+                        flagged: flagged[q],
+                    });
+                }
+                let b = if !flagged[q] {
+                    raw_next[q]
+                } else {
+                    match self.oracle {
+                        None => nominal(l, &self.belief_prev[l]),
+                        Some((gamma, m)) => {
+                            hallucinate_oracle_deviation(gamma, m, &self.z[j], &self.p[j])
+                        }
+                    }
+                };
+                for c in 0..D {
+                    u[c] += zi[c] - b[c];
+                }
+                belief_next[q] = b;
+                if tested && !self.attacked_now[j] {
+                    any_tested = true;
+                    acc.alarms.link_tests += 1;
+                    if alarm {
+                        any_false = true;
+                        acc.alarms.false_alarms += 1;
+                    }
+                }
+                if flagged[q] && !was {
+                    acc.flags.push(FlagEvent {
+                        step: k,
+                        agent: i,
+                        neighbor: j,
+                        attacked: self.attacked_now[j],
+                    });
+                }
+                if flagged[q] && k >= self.onset && self.det_at[l] != u32::MAX {
+                    acc.hits.push(self.det_at[l]);
+                }
+            }
+            if let Some(obs) = observer.as_mut() {
+                obs(k, i, &acc.status);
+            }
+            if !range.is_empty() {
+                acc.alarms.agent_steps += u64::from(any_tested);
+                acc.alarms.agent_false_alarm_steps += u64::from(any_false);
+                if self.any_attacked && k < self.onset {
+                    acc.alarms.pre_onset_agent_steps += u64::from(any_tested);
+                    acc.alarms.pre_onset_false_alarm_steps += u64::from(any_false);
+                }
+            }
+            for c in 0..D {
+                let mut v = zi[c] - dt * u[c];
+                if let Some(w) = self.process {
+                    v += w[i * D + c];
+                }
+                next[i - first][c] = v;
+                acc.diverged |=
+                    !(v + self.p[i][c]).is_finite() || (v + self.p[i][c]).abs() > self.bound;
+            }
+        }
+    }
 }

@@ -169,7 +169,14 @@ fn run_all_is_identical_for_any_thread_count() {
 }
 
 fn pipeline_experiment(graph: &str, attack: &str, flag_rule: &str, reconnect: &str) -> Experiment {
-    let text = format!(
+    ExperimentConfig::from_toml_str(&pipeline_text(graph, attack, flag_rule, reconnect))
+        .unwrap()
+        .validate()
+        .unwrap()
+}
+
+fn pipeline_text(graph: &str, attack: &str, flag_rule: &str, reconnect: &str) -> String {
+    format!(
         r#"
 name = "pipeline"
 seed = 5
@@ -210,11 +217,7 @@ hallucination = "oracle"
 gamma = 0.3
 m = 0.5
 "#
-    );
-    ExperimentConfig::from_toml_str(&text)
-        .unwrap()
-        .validate()
-        .unwrap()
+    )
 }
 
 #[test]
@@ -249,6 +252,41 @@ fn pipeline_kernel_matches_the_rules_flags_detections_and_alarms() {
         }
     }
     assert!(flagged_any, "the scenarios must exercise flagging");
+}
+
+#[test]
+fn pipeline_agent_parallel_steps_equal_serial_ones_bit_for_bit() {
+    // Two chunks of agents, a short horizon and one calibration trial keep it fast.
+    let text = pipeline_text(
+        "kind = \"circulant\"\nn = 4500\nk = 2",
+        "agents = [2, 4200]\nkind = \"bias\"\nvector = [3.0, 3.0]\nstart = 10",
+        "link",
+        "reconnect = 3",
+    )
+    .replace("steps = 80", "steps = 25")
+    .replace("steady_window = [70, 79]", "steady_window = [15, 24]")
+    .replace("calibration_trials = 4", "calibration_trials = 1");
+    let exp = ExperimentConfig::from_toml_str(&text)
+        .unwrap()
+        .validate()
+        .unwrap();
+    for m in 0..exp.methods.len() {
+        let serial = run_trial_with(&exp, m, 0, Parallelism::Serial);
+        assert!(!serial.flags.is_empty());
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let par = pool.install(|| run_trial_with(&exp, m, 0, Parallelism::Agents));
+            assert_eq!(
+                serial,
+                par,
+                "{} with {threads} threads",
+                exp.methods[m].name()
+            );
+        }
+    }
 }
 
 #[test]
