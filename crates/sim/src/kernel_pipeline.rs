@@ -173,24 +173,30 @@ pub(crate) fn run<const D: usize>(
     };
 
     // Per-link state at k − 1 and k.
-    let mut raw_prev = vec![[0.0; D]; links];
-    let mut belief_prev = vec![[0.0; D]; links];
-    let mut raw_next = vec![[0.0; D]; links];
-    let mut belief_next = vec![[0.0; D]; links];
+    // What i received from j at k − 1 is the broadcast array of k − 1 (or the spoofed value
+    // of an attacked link), and what it held is that unless the link is flagged: only the
+    // hallucinations of flagged links are stored per link, so a step streams few bytes.
+    let mut honest_prev: Vec<[f64; D]> = if noisy_broadcast {
+        z.clone()
+    } else {
+        Vec::new()
+    };
+    let mut halluc = vec![[0.0; D]; links];
     let mut flagged = vec![false; links];
     let mut agree = vec![0u32; links];
-    let mut residual = vec![f64::NAN; links];
 
     // Links out of attacked agents, whose received value is the attack's.
     let attacked_set = attack.agents();
     let mut abs_buf = vec![[0.0; D]; attacked_set.len()];
     let mut spoof_at = vec![u32::MAX; links];
+    let mut spoofed_prev: Vec<[f64; D]> = Vec::new();
     let mut spoofed: Vec<(usize, usize, [f64; D])> = Vec::new();
     for i in 0..n {
         for l in offsets[i]..offsets[i + 1] {
             if attacked_set.binary_search(&targets[l]).is_ok() {
                 spoof_at[l] = spoofed.len() as u32;
                 spoofed.push((i, l, [0.0; D]));
+                spoofed_prev.push([0.0; D]);
             }
         }
     }
@@ -229,6 +235,9 @@ pub(crate) fn run<const D: usize>(
             break;
         }
         noise.draw_step();
+        if noisy_broadcast {
+            std::mem::swap(&mut honest_prev, &mut honest_buf);
+        }
         if let Some(v) = noise.broadcast() {
             for (j, yj) in honest_buf.iter_mut().enumerate() {
                 for c in 0..D {
@@ -237,11 +246,17 @@ pub(crate) fn run<const D: usize>(
             }
         }
         let honest: &[[f64; D]] = if noisy_broadcast { &honest_buf } else { &z };
+        let honest_prev: &[[f64; D]] = if noisy_broadcast {
+            &honest_prev
+        } else {
+            &z_prev
+        };
         record_memory(&mut memory, k, attacked_set, honest, &p, &mut abs_buf);
         for &a in attacked_set {
             attacked_now[a] = attack.is_active(a, k);
         }
-        for (i, l, val) in spoofed.iter_mut() {
+        for ((i, l, val), prev) in spoofed.iter_mut().zip(spoofed_prev.iter_mut()) {
+            *prev = *val;
             let j = targets[*l];
             for c in 0..D {
                 honest_abs[c] = honest[j][c] + p[j][c];
@@ -280,8 +295,8 @@ pub(crate) fn run<const D: usize>(
             z: &z,
             z_prev: &z_prev,
             p: &p,
-            belief_prev: &belief_prev,
-            raw_prev: &raw_prev,
+            honest_prev,
+            spoofed_prev: &spoofed_prev,
             spoof_at: &spoof_at,
             spoofed: &spoofed,
             attacked_now: &attacked_now,
@@ -291,11 +306,9 @@ pub(crate) fn run<const D: usize>(
         let whole = Links {
             first: 0,
             next: &mut next,
-            raw_next: &mut raw_next,
-            belief_next: &mut belief_next,
+            halluc: &mut halluc,
             flagged: &mut flagged,
             agree: &mut agree,
-            residual: &mut residual,
         };
         // Agents split into fixed chunks: each chunk's counts and events are kept apart and
         // merged in chunk order, so the result is the same serial or parallel.
@@ -318,8 +331,6 @@ pub(crate) fn run<const D: usize>(
             acc.hits.clear();
             diverged |= std::mem::take(&mut acc.diverged);
         }
-        std::mem::swap(&mut raw_prev, &mut raw_next);
-        std::mem::swap(&mut belief_prev, &mut belief_next);
         std::mem::swap(&mut z_prev, &mut z);
         std::mem::swap(&mut z, &mut next);
         if diverged {
@@ -363,8 +374,8 @@ struct Step<'a, const D: usize> {
     z: &'a [[f64; D]],
     z_prev: &'a [[f64; D]],
     p: &'a [[f64; D]],
-    belief_prev: &'a [[f64; D]],
-    raw_prev: &'a [[f64; D]],
+    honest_prev: &'a [[f64; D]],
+    spoofed_prev: &'a [[f64; D]],
     spoof_at: &'a [u32],
     spoofed: &'a [(usize, usize, [f64; D])],
     attacked_now: &'a [bool],
@@ -377,11 +388,9 @@ struct Step<'a, const D: usize> {
 struct Links<'a, const D: usize> {
     first: usize,
     next: &'a mut [[f64; D]],
-    raw_next: &'a mut [[f64; D]],
-    belief_next: &'a mut [[f64; D]],
+    halluc: &'a mut [[f64; D]],
     flagged: &'a mut [bool],
     agree: &'a mut [u32],
-    residual: &'a mut [f64],
 }
 
 impl<'a, const D: usize> Links<'a, D> {
@@ -390,29 +399,23 @@ impl<'a, const D: usize> Links<'a, D> {
     fn split(self, at: usize, link_at: usize) -> (Links<'a, D>, Links<'a, D>) {
         let (n0, n1) = self.next.split_at_mut(at - self.first);
         let lo = link_at;
-        let (r0, r1) = self.raw_next.split_at_mut(lo);
-        let (b0, b1) = self.belief_next.split_at_mut(lo);
+        let (h0, h1) = self.halluc.split_at_mut(lo);
         let (f0, f1) = self.flagged.split_at_mut(lo);
         let (g0, g1) = self.agree.split_at_mut(lo);
-        let (s0, s1) = self.residual.split_at_mut(lo);
         (
             Links {
                 first: self.first,
                 next: n0,
-                raw_next: r0,
-                belief_next: b0,
+                halluc: h0,
                 flagged: f0,
                 agree: g0,
-                residual: s0,
             },
             Links {
                 first: at,
                 next: n1,
-                raw_next: r1,
-                belief_next: b1,
+                halluc: h1,
                 flagged: f1,
                 agree: g1,
-                residual: s1,
             },
         )
     }
@@ -425,6 +428,7 @@ struct Acc<const D: usize> {
     hits: Vec<u32>,
     diverged: bool,
     vals: Vec<[f64; D]>,
+    res: Vec<f64>,
     status: Vec<LinkStatus>,
 }
 
@@ -436,12 +440,31 @@ impl<const D: usize> Default for Acc<D> {
             hits: Vec::new(),
             diverged: false,
             vals: Vec::new(),
+            res: Vec::new(),
             status: Vec::new(),
         }
     }
 }
 
 impl<const D: usize> Step<'_, D> {
+    /// What link `l`'s receiver gets at this step.
+    #[inline]
+    fn received(&self, l: usize) -> [f64; D] {
+        match self.spoof_at[l] {
+            u32::MAX => self.honest[self.targets[l]],
+            s => self.spoofed[s as usize].2,
+        }
+    }
+
+    /// What link `l`'s receiver got at the previous step.
+    #[inline]
+    fn received_prev(&self, l: usize) -> [f64; D] {
+        match self.spoof_at[l] {
+            u32::MAX => self.honest_prev[self.targets[l]],
+            s => self.spoofed_prev[s as usize],
+        }
+    }
+
     /// Runs every chunk of `CHUNK` agents, in parallel halves when `parallel`.
     fn chunks(&self, links: Links<'_, D>, accs: &mut [Acc<D>], parallel: bool) {
         let n = self.offsets.len() - 1;
@@ -476,11 +499,9 @@ impl<const D: usize> Step<'_, D> {
         let Links {
             first,
             next,
-            raw_next,
-            belief_next,
+            halluc,
             flagged,
             agree,
-            residual,
         } = links;
         let (k, warm, dt) = (self.k, self.warm, self.dt);
         let base = self.offsets[first];
@@ -491,8 +512,15 @@ impl<const D: usize> Step<'_, D> {
             let zi = self.z[i];
             // i's values at k − 1: held values per slot, then its own state; and their sum.
             acc.vals.clear();
-            acc.vals.extend_from_slice(&self.belief_prev[range.clone()]);
+            for (l, q) in range.clone().zip(local.clone()) {
+                acc.vals.push(if flagged[q] {
+                    halluc[q]
+                } else {
+                    self.received_prev(l)
+                });
+            }
             acc.vals.push(self.z_prev[i]);
+            acc.res.clear();
             let vals = &acc.vals;
             let mut total = [0.0; D];
             for v in vals {
@@ -523,13 +551,9 @@ impl<const D: usize> Step<'_, D> {
             // 1–2. Predict and form residuals of every link.
             let mut tested_sum = 0.0;
             for (l, q) in range.clone().zip(local.clone()) {
-                let y = match self.spoof_at[l] {
-                    u32::MAX => self.honest[self.targets[l]],
-                    s => self.spoofed[s as usize].2,
-                };
-                raw_next[q] = y;
-                residual[q] = if warm {
-                    let pred = nominal(l, &self.raw_prev[l]);
+                let y = self.received(l);
+                acc.res.push(if warm {
+                    let pred = nominal(l, &self.received_prev(l));
                     let mut sq = 0.0;
                     for c in 0..D {
                         let e = y[c] - pred[c];
@@ -538,9 +562,9 @@ impl<const D: usize> Step<'_, D> {
                     sq.sqrt()
                 } else {
                     f64::NAN
-                };
+                });
                 if !flagged[q] && warm {
-                    tested_sum += residual[q];
+                    tested_sum += acc.res[q - local.start];
                 }
             }
             // Alarms on the trusted, warmed-up links (eq. residual_detect).
@@ -551,7 +575,7 @@ impl<const D: usize> Step<'_, D> {
                         if flagged[q] {
                             continue;
                         }
-                        let e = residual[q] - self.mean[l];
+                        let e = acc.res[q - local.start] - self.mean[l];
                         let zs = if self.std[l] > 0.0 {
                             e / self.std[l]
                         } else {
@@ -570,11 +594,12 @@ impl<const D: usize> Step<'_, D> {
             let mut u = [0.0; D];
             let (mut any_tested, mut any_false) = (false, false);
             acc.status.clear();
-            for (l, q) in range.clone().zip(local.clone()) {
+            for (t, (l, q)) in range.clone().zip(local.clone()).enumerate() {
                 let j = self.targets[l];
+                let r = acc.res[t];
                 let tested = warm && !flagged[q];
                 let alarm = match self.rule {
-                    FlagRule::Link => tested && residual[q] > self.delta[l],
+                    FlagRule::Link => tested && r > self.delta[l],
                     FlagRule::Agent => agent_pick == Some(l),
                 };
                 let was = flagged[q];
@@ -584,7 +609,7 @@ impl<const D: usize> Step<'_, D> {
                         agree[q] = 0;
                     }
                 } else if let (Some(m), true) = (self.reconnect, warm) {
-                    if residual[q] <= self.delta[l] {
+                    if r <= self.delta[l] {
                         agree[q] += 1;
                         if agree[q] as usize >= m {
                             flagged[q] = false;
@@ -596,26 +621,27 @@ impl<const D: usize> Step<'_, D> {
                 if observer.is_some() {
                     acc.status.push(LinkStatus {
                         neighbor: j,
-                        residual: warm.then_some(residual[q]),
+                        residual: warm.then_some(r),
                         tested,
                         alarm,
                         flagged: flagged[q],
                     });
                 }
                 let b = if !flagged[q] {
-                    raw_next[q]
+                    self.received(l)
                 } else {
-                    match self.oracle {
-                        None => nominal(l, &self.belief_prev[l]),
+                    let h = match self.oracle {
+                        None => nominal(l, &vals[t]),
                         Some((gamma, m)) => {
                             hallucinate_oracle_deviation(gamma, m, &self.z[j], &self.p[j])
                         }
-                    }
+                    };
+                    halluc[q] = h;
+                    h
                 };
                 for c in 0..D {
                     u[c] += zi[c] - b[c];
                 }
-                belief_next[q] = b;
                 if tested && !self.attacked_now[j] {
                     any_tested = true;
                     acc.alarms.link_tests += 1;
