@@ -388,13 +388,24 @@ pub fn run(args: BenchArgs) -> Result<()> {
     header("Limit: streaming read bandwidth of this machine (one thread)");
     let words = if quick { 1 << 24 } else { 1 << 25 };
     let buf: Vec<f64> = (0..words).map(|i| i as f64).collect();
+    // Eight independent sums, so the loop waits on memory, not on one chain of additions.
     let t = median_time(5, || {
-        std::hint::black_box(buf.iter().sum::<f64>());
+        let mut acc = [0.0f64; 8];
+        for c in buf.chunks_exact(8) {
+            for (a, v) in acc.iter_mut().zip(c) {
+                *a += v;
+            }
+        }
+        std::hint::black_box(acc);
     });
     let gbs = (words * 8) as f64 / t / 1e9;
     drop(buf);
     println!(
-        "{gbs:.1} GB/s read over {} MB; at the 12 bytes a no-mitigation edge-update streams          (4 B neighbour index + 16 B state per 10-neighbour agent read, 16 B written, amortised)          the bound is {} edge-updates/s per core",
+        "{gbs:.1} GB/s read over {} MB. A no-mitigation edge-update on a ring lattice streams \
+         about 12 bytes (its 4-byte neighbour index, plus per agent its state read twice for \
+         V[k] and once for the update, its position, and the new state written: 80 bytes over \
+         10 links; neighbours' states are cache hits), so memory bounds it at {} \
+         edge-updates/s per core.",
         words * 8 / (1 << 20),
         rate(gbs * 1e9 / 12.0)
     );
