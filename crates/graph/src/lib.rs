@@ -9,7 +9,8 @@
 //!   [`Graph::random_geometric`]) and CSR neighbour lists.
 //! * Dense matrices of a graph: [`Graph::adjacency`] A, [`Graph::degree_matrix`] D,
 //!   [`Graph::laplacian`] L = D − A (paper eq. `laplacian`), [`Graph::incidence`] H with
-//!   Hᵀ H = L (used to stack link errors in eq. `global_error_stack`), and the Laplacian
+//!   Hᵀ H = L (used to stack link errors in eq. `global_error_stack`; [`edge_incidence`]
+//!   for any edge list in its own order), and the Laplacian
 //!   spectrum ([`Graph::laplacian_spectrum`], [`Graph::algebraic_connectivity`],
 //!   [`Graph::lambda_max`]).
 //! * [`kron`] and [`kron_identity`] for G = L ⊗ I_n (paper eq. `Gdef`), and
@@ -49,4 +50,4 @@ pub use error::{FormationError, GraphError};
 pub use faer::{Mat, MatMut, MatRef};
 pub use formation::Formation;
 pub use graph::Graph;
-pub use matrices::{kron, kron_identity, symmetric_eigenvalues};
+pub use matrices::{edge_incidence, kron, kron_identity, symmetric_eigenvalues};

@@ -47,12 +47,7 @@ impl Graph {
     /// Then `(H x)_e = x_i − x_j`, which is how eq. `global_error_stack` stacks the link
     /// errors via `H ⊗ I_n`, and `Hᵀ H = L`.
     pub fn incidence(&self) -> Mat<f64> {
-        let mut h = Mat::zeros(self.n_edges(), self.n_nodes());
-        for (e, &(i, j)) in self.edges().iter().enumerate() {
-            h[(e, i)] = 1.0;
-            h[(e, j)] = -1.0;
-        }
-        h
+        edge_incidence(self.n_nodes(), self.edges())
     }
 
     /// Eigenvalues of L in ascending order (length `n`). The smallest is 0 up to
@@ -75,6 +70,24 @@ impl Graph {
     pub fn lambda_max(&self) -> f64 {
         self.laplacian_spectrum().last().copied().unwrap_or(0.0)
     }
+}
+
+/// Oriented incidence matrix of an arbitrary edge list over `n_nodes` nodes
+/// (`edges.len() × n_nodes`): row `e` for edge `(i, j)` has `+1` in column `i` and `−1` in
+/// column `j`, so `(H x)_e = x_i − x_j`. Rows follow the order of `edges`, which lets a
+/// caller stack the errors of a sub-graph (e.g. a spanning tree in traversal order) without
+/// the re-sorting a [`Graph`] would apply; [`Graph::incidence`] is this over the graph's
+/// own edges.
+///
+/// # Panics
+/// If an endpoint is `>= n_nodes`.
+pub fn edge_incidence(n_nodes: usize, edges: &[(usize, usize)]) -> Mat<f64> {
+    let mut h = Mat::zeros(edges.len(), n_nodes);
+    for (e, &(i, j)) in edges.iter().enumerate() {
+        h[(e, i)] = 1.0;
+        h[(e, j)] = -1.0;
+    }
+    h
 }
 
 /// Kronecker product A ⊗ B: the `(ra·rb) × (ca·cb)` block matrix whose block `(i, j)` is
@@ -201,6 +214,25 @@ mod tests {
         // Orientation: +1 at the smaller endpoint.
         let h = Graph::path(3).unwrap().incidence();
         assert_eq!((h[(1, 1)], h[(1, 2)], h[(1, 0)]), (1.0, -1.0, 0.0));
+    }
+
+    #[test]
+    fn edge_incidence_keeps_the_given_row_order() {
+        // Unsorted, either orientation: rows follow the list, +1 at the first endpoint.
+        let h = edge_incidence(4, &[(2, 3), (1, 0), (0, 2)]);
+        assert_eq!((h.nrows(), h.ncols()), (3, 4));
+        let want = [
+            [0.0, 0.0, 1.0, -1.0],
+            [-1.0, 1.0, 0.0, 0.0],
+            [1.0, 0.0, -1.0, 0.0],
+        ];
+        for (e, row) in want.iter().enumerate() {
+            for (v, &w) in row.iter().enumerate() {
+                assert_eq!(h[(e, v)], w, "entry ({e}, {v})");
+            }
+        }
+        let g = Graph::cycle(5).unwrap();
+        assert_eq!(edge_incidence(5, g.edges()), g.incidence());
     }
 
     #[test]

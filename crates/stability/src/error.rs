@@ -54,6 +54,10 @@ pub enum StabilityError {
         /// Number of agents.
         n_agents: usize,
     },
+    /// The graph was rejected by sosh-graph (self-loop, repeated edge, node out of range,
+    /// no nodes).
+    #[error("invalid graph")]
+    Graph(#[from] sosh_graph::GraphError),
     /// A parameter is outside its domain.
     #[error("invalid parameter {name}: {reason}")]
     InvalidParameter {

@@ -8,8 +8,9 @@
 
 use faer::Mat;
 
+use sosh_graph::{Graph, edge_incidence, kron_identity};
+
 use crate::StabilityError;
-use crate::spectral::symmetric_eigenvalues;
 
 /// Which error coordinates e = T z the certificate is computed in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -52,79 +53,52 @@ pub struct ErrorDynamics {
 }
 
 /// N agents in ℝⁿ on an undirected simple graph.
+///
+/// The topology is a [`sosh_graph::Graph`], so edge validation, the Laplacian, connectivity
+/// and the spectrum are sosh-graph's; the Laplacian is kept because every matrix of the
+/// analysis is built from it.
 #[derive(Debug, Clone)]
 pub struct Network {
-    n_agents: usize,
+    graph: Graph,
     dim: usize,
-    edges: Vec<(usize, usize)>,
     laplacian: Mat<f64>,
 }
 
 impl Network {
     /// Builds the network from an edge list (pairs of distinct agents, each pair once, either
-    /// orientation); agent positions live in ℝ^`dim`.
+    /// orientation); agent positions live in ℝ^`dim`. Edges are validated by
+    /// [`Graph::from_edges`], whose error is returned as [`StabilityError::Graph`].
     pub fn from_edges(
         n_agents: usize,
         edges: &[(usize, usize)],
         dim: usize,
     ) -> Result<Network, StabilityError> {
-        if n_agents == 0 {
-            return Err(StabilityError::InvalidParameter {
-                name: "n_agents",
-                reason: "must be >= 1".into(),
-            });
-        }
+        Network::from_graph(&Graph::from_edges(n_agents, edges)?, dim)
+    }
+
+    /// Builds the network from a [`sosh_graph::Graph`].
+    pub fn from_graph(graph: &Graph, dim: usize) -> Result<Network, StabilityError> {
         if dim == 0 {
             return Err(StabilityError::InvalidParameter {
                 name: "dim",
                 reason: "must be >= 1".into(),
             });
         }
-        let mut norm: Vec<(usize, usize)> = Vec::with_capacity(edges.len());
-        for &(i, j) in edges {
-            for v in [i, j] {
-                if v >= n_agents {
-                    return Err(StabilityError::AgentOutOfRange { agent: v, n_agents });
-                }
-            }
-            if i == j {
-                return Err(StabilityError::InvalidParameter {
-                    name: "edges",
-                    reason: format!("self-loop at {i}"),
-                });
-            }
-            norm.push((i.min(j), i.max(j)));
-        }
-        norm.sort_unstable();
-        if let Some(w) = norm.windows(2).find(|w| w[0] == w[1]) {
-            return Err(StabilityError::InvalidParameter {
-                name: "edges",
-                reason: format!("duplicate edge ({}, {})", w[0].0, w[0].1),
-            });
-        }
-        let mut laplacian = Mat::<f64>::zeros(n_agents, n_agents);
-        for &(i, j) in &norm {
-            laplacian[(i, i)] += 1.0;
-            laplacian[(j, j)] += 1.0;
-            laplacian[(i, j)] -= 1.0;
-            laplacian[(j, i)] -= 1.0;
-        }
         Ok(Network {
-            n_agents,
+            graph: graph.clone(),
             dim,
-            edges: norm,
-            laplacian,
+            laplacian: graph.laplacian(),
         })
     }
 
-    /// Builds the network from a [`sosh_graph::Graph`].
-    pub fn from_graph(graph: &sosh_graph::Graph, dim: usize) -> Result<Network, StabilityError> {
-        Network::from_edges(graph.n_nodes(), graph.edges(), dim)
+    /// The communication graph.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
     }
 
     /// Number of agents N.
     pub fn n_agents(&self) -> usize {
-        self.n_agents
+        self.graph.n_nodes()
     }
 
     /// Dimension n of each agent's state.
@@ -134,12 +108,12 @@ impl Network {
 
     /// Stacked state dimension N n.
     pub fn state_dim(&self) -> usize {
-        self.n_agents * self.dim
+        self.n_agents() * self.dim
     }
 
     /// Edges (i, j), i < j, sorted.
     pub fn edges(&self) -> &[(usize, usize)] {
-        &self.edges
+        self.graph.edges()
     }
 
     /// Graph Laplacian L = D − A (N × N).
@@ -147,33 +121,15 @@ impl Network {
         &self.laplacian
     }
 
-    /// Number of connected components (union–find over the edges).
+    /// Number of connected components.
     pub fn components(&self) -> usize {
-        let mut parent: Vec<usize> = (0..self.n_agents).collect();
-        fn find(p: &mut [usize], mut x: usize) -> usize {
-            while p[x] != x {
-                p[x] = p[p[x]];
-                x = p[x];
-            }
-            x
-        }
-        let mut count = self.n_agents;
-        for &(i, j) in &self.edges {
-            let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-            if a != b {
-                parent[a] = b;
-                count -= 1;
-            }
-        }
-        count
+        self.graph.components()
     }
 
-    /// λ_max(L), the largest Laplacian eigenvalue.
+    /// λ_max(L), the largest Laplacian eigenvalue. Never fails; the `Result` keeps the
+    /// signature callers already use.
     pub fn lambda_max(&self) -> Result<f64, StabilityError> {
-        Ok(symmetric_eigenvalues(self.laplacian.as_ref())?
-            .last()
-            .copied()
-            .unwrap_or(0.0))
+        Ok(self.graph.lambda_max())
     }
 
     /// The step-size limit 2/λ_max(L): for a connected graph the disagreement dynamics are
@@ -190,15 +146,9 @@ impl Network {
 
     /// The nominal closed loop Γ = I_{Nn} − Δt (L ⊗ Iₙ) in deviation coordinates z = X − p.
     pub fn nominal_closed_loop(&self, dt: f64) -> Mat<f64> {
-        let (n, l) = (self.dim, &self.laplacian);
-        Mat::from_fn(self.state_dim(), self.state_dim(), |r, s| {
-            let id = if r == s { 1.0 } else { 0.0 };
-            let kron = if r % n == s % n {
-                l[(r / n, s / n)]
-            } else {
-                0.0
-            };
-            id - dt * kron
+        let g = kron_identity(self.laplacian.as_ref(), self.dim);
+        Mat::from_fn(g.nrows(), g.ncols(), |r, s| {
+            (if r == s { 1.0 } else { 0.0 }) - dt * g[(r, s)]
         })
     }
 
@@ -206,10 +156,10 @@ impl Network {
     pub fn selector(&self, attacked: &[usize]) -> Result<Mat<f64>, StabilityError> {
         let mut p = Mat::<f64>::zeros(self.state_dim(), self.state_dim());
         for &a in attacked {
-            if a >= self.n_agents {
+            if a >= self.n_agents() {
                 return Err(StabilityError::AgentOutOfRange {
                     agent: a,
-                    n_agents: self.n_agents,
+                    n_agents: self.n_agents(),
                 });
             }
             for c in 0..self.dim {
@@ -222,7 +172,7 @@ impl Network {
     /// Orthonormal basis U (Nn × (N−1)n) of the disagreement subspace (1 ⊗ Iₙ)^⊥: the
     /// Helmert basis u_k = (1, …, 1, −k, 0, …)/√(k(k+1)) of 1^⊥ in ℝᴺ, Kronecker Iₙ.
     pub fn disagreement_basis(&self) -> Mat<f64> {
-        let (big_n, n) = (self.n_agents, self.dim);
+        let (big_n, n) = (self.n_agents(), self.dim);
         Mat::from_fn(big_n * n, (big_n - 1) * n, |r, s| {
             let (agent, c) = (r / n, r % n);
             let (k, cc) = (s / n + 1, s % n);
@@ -247,17 +197,14 @@ impl Network {
         if components != 1 {
             return Err(StabilityError::Disconnected { components });
         }
-        let mut adj = vec![Vec::new(); self.n_agents];
-        for &(i, j) in &self.edges {
-            adj[i].push(j);
-            adj[j].push(i);
-        }
-        let mut seen = vec![false; self.n_agents];
+        let n_agents = self.n_agents();
+        let mut seen = vec![false; n_agents];
         seen[0] = true;
         let mut queue = std::collections::VecDeque::from([0usize]);
-        let mut tree = Vec::with_capacity(self.n_agents - 1);
+        let mut tree = Vec::with_capacity(n_agents - 1);
         while let Some(u) = queue.pop_front() {
-            for &v in &adj[u] {
+            // Ascending neighbour lists fix the tree, hence the row order of its edge map.
+            for &v in self.graph.neighbors(u) {
                 if !seen[v] {
                     seen[v] = true;
                     tree.push((u.min(v), u.max(v)));
@@ -271,22 +218,7 @@ impl Network {
     /// Edge incidence map (H_S ⊗ Iₙ) for an edge list S: row block e for edge (i, j) is
     /// +Iₙ at agent i and −Iₙ at agent j, so it maps z to the stacked zᵢ − z_j.
     pub fn edge_map(&self, edges: &[(usize, usize)]) -> Mat<f64> {
-        let n = self.dim;
-        Mat::from_fn(edges.len() * n, self.state_dim(), |r, s| {
-            let (e, c) = (r / n, r % n);
-            let (agent, cc) = (s / n, s % n);
-            if c != cc {
-                return 0.0;
-            }
-            let (i, j) = edges[e];
-            if agent == i {
-                1.0
-            } else if agent == j {
-                -1.0
-            } else {
-                0.0
-            }
-        })
+        kron_identity(edge_incidence(self.n_agents(), edges).as_ref(), self.dim)
     }
 
     /// Error dynamics Γ_e with T Γ = Γ_e T in the chosen coordinates, for step size `dt`.
@@ -319,7 +251,7 @@ impl Network {
                 (t, ge_t.transpose().to_owned())
             }
             Coordinates::FullEdge => {
-                let t = self.edge_map(&self.edges);
+                let t = self.edge_map(self.edges());
                 let hht = &t * t.transpose();
                 let m = hht.nrows();
                 let ge = Mat::from_fn(m, m, |r, s| {
@@ -333,5 +265,66 @@ impl Network {
             map,
             gamma_e,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use sosh_graph::GraphError;
+
+    use super::*;
+
+    #[test]
+    fn edge_errors_are_sosh_graphs() {
+        assert_eq!(
+            Network::from_edges(3, &[(0, 1), (2, 2)], 2).unwrap_err(),
+            StabilityError::Graph(GraphError::SelfLoop { node: 2 })
+        );
+        assert_eq!(
+            Network::from_edges(3, &[(0, 1), (1, 0)], 2).unwrap_err(),
+            StabilityError::Graph(GraphError::DuplicateEdge { i: 0, j: 1 })
+        );
+        assert_eq!(
+            Network::from_edges(3, &[(0, 3)], 2).unwrap_err(),
+            StabilityError::Graph(GraphError::OutOfRange { node: 3, n: 3 })
+        );
+        assert!(matches!(
+            Network::from_edges(3, &[(0, 1)], 0),
+            Err(StabilityError::InvalidParameter { name: "dim", .. })
+        ));
+    }
+
+    #[test]
+    fn closed_loop_is_identity_minus_dt_kron_laplacian() {
+        // Path 0 − 1 − 2 in the plane, edges given out of order and reversed.
+        let net = Network::from_edges(3, &[(2, 1), (1, 0)], 2).unwrap();
+        assert_eq!(net.edges(), &[(0, 1), (1, 2)]);
+        assert_eq!(net.components(), 1);
+        let gamma = net.nominal_closed_loop(0.25);
+        // Row of agent 1, coordinate 0: 1 − 2Δt on itself, Δt towards each neighbour, and
+        // nothing across coordinates.
+        assert_eq!(gamma[(2, 2)], 0.5);
+        assert_eq!((gamma[(2, 0)], gamma[(2, 4)]), (0.25, 0.25));
+        assert_eq!((gamma[(2, 1)], gamma[(2, 3)]), (0.0, 0.0));
+        assert_eq!(gamma[(0, 0)], 0.75);
+        assert!((net.lambda_max().unwrap() - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn spanning_tree_is_breadth_first_and_keeps_its_order() {
+        // Star with hub 2 plus the edge 0 − 1: BFS from 0 reaches 1 and 2, then 3 and 4 via 2.
+        let net = Network::from_edges(5, &[(0, 1), (0, 2), (1, 2), (2, 3), (2, 4)], 1).unwrap();
+        let tree = net.spanning_tree().unwrap();
+        assert_eq!(tree, vec![(0, 1), (0, 2), (2, 3), (2, 4)]);
+        let t = net.edge_map(&[(2, 3), (0, 1)]);
+        assert_eq!(
+            (t[(0, 2)], t[(0, 3)], t[(1, 0)], t[(1, 1)]),
+            (1.0, -1.0, 1.0, -1.0)
+        );
+        let split = Network::from_edges(4, &[(0, 1), (2, 3)], 1).unwrap();
+        assert_eq!(
+            split.spanning_tree().unwrap_err(),
+            StabilityError::Disconnected { components: 2 }
+        );
     }
 }

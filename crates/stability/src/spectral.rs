@@ -1,6 +1,6 @@
 //! Spectral radius of general (nonsymmetric) matrices and symmetric extreme eigenvalues.
 
-use faer::{Mat, MatRef, Side};
+use faer::{Mat, MatRef};
 
 use crate::StabilityError;
 
@@ -35,13 +35,12 @@ pub fn is_schur(a: MatRef<'_, f64>, margin: f64) -> Result<bool, StabilityError>
 }
 
 /// Eigenvalues of a symmetric matrix, ascending. Only the lower triangle is read.
+///
+/// sosh-graph's solver, with a non-square input reported as [`StabilityError::NotSquare`]
+/// instead of its panic.
 pub fn symmetric_eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<f64>, StabilityError> {
     check_square("symmetric_eigenvalues", a)?;
-    if a.nrows() == 0 {
-        return Ok(Vec::new());
-    }
-    a.self_adjoint_eigenvalues(Side::Lower)
-        .map_err(|e| StabilityError::Eigen(format!("{e:?}")))
+    Ok(sosh_graph::symmetric_eigenvalues(a))
 }
 
 /// (A + Aᵀ)/2, used to remove rounding asymmetry before a symmetric eigen solve.
