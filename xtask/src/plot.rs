@@ -19,6 +19,8 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::register_font;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use sosh_sim::density::{gaussian_kde_grid, silverman_bandwidth};
+use sosh_sim::stats::quantile;
 
 /// The committed font file; `include_bytes!` gives it the `'static` lifetime plotters needs.
 const FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -858,7 +860,7 @@ impl ViolinShape {
         // Density is evaluated only over the observed range (matplotlib's choice): a bounded
         // metric such as an error norm never appears to extend below zero.
         let mut outline = if h > 0.0 && stats.max > stats.min {
-            kde_profile(&sorted, h, stats.min, stats.max, KDE_STEPS)
+            gaussian_kde_grid(&sorted, h, stats.min, stats.max, KDE_STEPS)
         } else {
             Vec::new()
         };
@@ -1457,18 +1459,6 @@ fn finite_sorted(values: &[f64]) -> Vec<f64> {
     v
 }
 
-/// Quantile `p` ∈ [0, 1] of non-empty ascending `sorted`, by linear interpolation between
-/// order statistics (numpy's default, "type 7").
-fn quantile(sorted: &[f64], p: f64) -> f64 {
-    let pos = p.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
-    let i = pos.floor() as usize;
-    let frac = pos - i as f64;
-    match sorted.get(i + 1) {
-        Some(&next) => sorted[i] + frac * (next - sorted[i]),
-        None => sorted[i],
-    }
-}
-
 /// Summary of ascending `sorted`, or `None` if it is empty.
 fn summary(sorted: &[f64]) -> Option<Summary> {
     let (&min, &max) = (sorted.first()?, sorted.last()?);
@@ -1496,57 +1486,6 @@ fn summary(sorted: &[f64]) -> Option<Summary> {
         whisker_lo,
         whisker_hi,
     })
-}
-
-/// Sample standard deviation (n − 1 denominator); 0 for fewer than two values.
-fn std_dev(values: &[f64]) -> f64 {
-    let n = values.len();
-    if n < 2 {
-        return 0.0;
-    }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    let ss: f64 = values.iter().map(|v| (v - mean).powi(2)).sum();
-    (ss / (n - 1) as f64).sqrt()
-}
-
-/// Silverman's rule of thumb, h = 0.9 · min(σ, IQR / 1.34) · n^(−1/5), for ascending
-/// `sorted`. Falls back to σ when the IQR is zero but the data are not all equal (heavy ties),
-/// and returns 0 for empty, single-valued or constant data.
-fn silverman_bandwidth(sorted: &[f64]) -> f64 {
-    if sorted.len() < 2 {
-        return 0.0;
-    }
-    let sigma = std_dev(sorted);
-    let iqr = quantile(sorted, 0.75) - quantile(sorted, 0.25);
-    let spread = if iqr > 0.0 {
-        sigma.min(iqr / 1.34)
-    } else {
-        sigma
-    };
-    if !(spread > 0.0 && spread.is_finite()) {
-        return 0.0;
-    }
-    0.9 * spread * (sorted.len() as f64).powf(-0.2)
-}
-
-/// Gaussian kernel density estimate of `samples` with bandwidth `h > 0`, at `y`.
-fn kde(samples: &[f64], h: f64, y: f64) -> f64 {
-    let norm = 1.0 / (samples.len() as f64 * h * (2.0 * std::f64::consts::PI).sqrt());
-    norm * samples
-        .iter()
-        .map(|&s| (-0.5 * ((y - s) / h).powi(2)).exp())
-        .sum::<f64>()
-}
-
-/// `(y, density)` at `steps` evenly spaced points from `lo` to `hi` inclusive.
-fn kde_profile(samples: &[f64], h: f64, lo: f64, hi: f64, steps: usize) -> Vec<(f64, f64)> {
-    let steps = steps.max(2);
-    (0..steps)
-        .map(|k| {
-            let y = lo + (hi - lo) * k as f64 / (steps - 1) as f64;
-            (y, kde(samples, h, y))
-        })
-        .collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1750,37 +1689,6 @@ mod tests {
         assert_eq!((s.q1, s.q3), (2.0, 4.0));
         assert_eq!((s.whisker_lo, s.whisker_hi), (1.0, 4.0));
         assert!(summary(&[]).is_none());
-    }
-
-    #[test]
-    fn silverman_on_known_sample() {
-        // σ = √2.5 ≈ 1.5811, IQR = 2 → IQR/1.34 ≈ 1.4925 is the smaller spread.
-        let h = silverman_bandwidth(&[1.0, 2.0, 3.0, 4.0, 5.0]);
-        let expected = 0.9 * (2.0 / 1.34) * 5f64.powf(-0.2);
-        assert!(close(h, expected, 1e-12));
-        assert!(close(h, 0.973_57, 1e-4));
-    }
-
-    #[test]
-    fn silverman_degenerate_cases_are_zero_or_fallback() {
-        assert_eq!(silverman_bandwidth(&[]), 0.0);
-        assert_eq!(silverman_bandwidth(&[3.0]), 0.0);
-        assert_eq!(silverman_bandwidth(&[2.0; 7]), 0.0);
-        // Zero IQR but not constant: σ is used instead of collapsing to zero.
-        let tied = finite_sorted(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 10.0]);
-        assert!(silverman_bandwidth(&tied) > 0.0);
-    }
-
-    #[test]
-    fn kde_integrates_to_one() {
-        let samples = finite_sorted(&[0.3, 1.2, 1.9, 2.0, 2.4, 3.7, 5.1, 5.2]);
-        let h = silverman_bandwidth(&samples);
-        let grid = kde_profile(&samples, h, -10.0, 15.0, 5001);
-        let integral: f64 = grid
-            .windows(2)
-            .map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0))
-            .sum();
-        assert!(close(integral, 1.0, 1e-6), "integral = {integral}");
     }
 
     #[test]

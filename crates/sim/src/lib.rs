@@ -49,6 +49,7 @@
 pub mod attack;
 pub mod calibrate;
 pub mod config;
+pub mod density;
 pub mod kernel;
 mod kernel_pipeline;
 pub mod metrics;
