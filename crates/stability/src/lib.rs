@@ -4,7 +4,9 @@
 //! The paper claims local exponential stability of the attacked formation whenever
 //! γ² < α/λ_max(Q_e), where Γ_eᵀ Q_e Γ_e − Q_e = −αI. This crate makes each object concrete:
 //!
-//! * [`Network`]: the nominal closed loop Γ = I − Δt (L ⊗ Iₙ) of the simulated update (the
+//! * [`Network`]: a [`sosh_graph::Graph`] with a state dimension n (the Laplacian, L ⊗ Iₙ,
+//!   connectivity and spectra are sosh-graph's); the nominal closed loop
+//!   Γ = I − Δt (L ⊗ Iₙ) of the simulated update (the
 //!   paper's G + K is −Δt L ⊗ Iₙ), the attack selector P, and three error coordinates
 //!   ([`Coordinates`]): an orthonormal disagreement basis, spanning-tree edges, and all edges
 //!   (the paper's stacking, not Schur on graphs with cycles).
