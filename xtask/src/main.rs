@@ -1,7 +1,8 @@
 //! `cargo xtask`: sosh's command line, one module per subcommand.
 //!
 //! `main` only parses arguments and hands them to a subcommand's `run`; every error is
-//! printed as one chain of causes on stderr with a non-zero exit, never a panic.
+//! printed as one chain of causes on stderr, never a panic. Exit codes: 0 success, 2 usage
+//! or config error, 1 runtime failure, 130 interrupted (SIGINT; 143 for SIGTERM).
 
 mod calibrate;
 mod detection;
@@ -23,6 +24,12 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Largest estimated memory of a run, in GB, before it is refused [default: 4].
+    #[arg(long, global = true, value_name = "GB")]
+    max_memory_gb: Option<f64>,
+    /// Largest estimated work of a run, in agent- and link-updates [default: 1e11].
+    #[arg(long, global = true, value_name = "UPDATES")]
+    max_work: Option<f64>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -41,6 +48,23 @@ enum Command {
 
 fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
+    let mut limits = sosh_sim::config::Limits::default();
+    for (flag, value, slot) in [
+        (
+            "--max-memory-gb",
+            cli.max_memory_gb.map(|g| g * 1e9),
+            &mut limits.memory_bytes,
+        ),
+        ("--max-work", cli.max_work, &mut limits.work),
+    ] {
+        if let Some(v) = value {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(export::UsageError(format!("{flag}: must be finite and > 0")).into());
+            }
+            *slot = v;
+        }
+    }
+    sosh_sim::config::Limits::set_current(limits);
     match cli.command {
         Command::Reproduce(args) => reproduce::reproduce(args),
         Command::Run(args) => reproduce::run(args),
@@ -50,13 +74,48 @@ fn run() -> anyhow::Result<()> {
     }
 }
 
+/// Exit code of usage and config errors.
+const USAGE: u8 = 2;
+
+/// Whether an error is about the input (a config key, a flag, a TOML file) rather than a
+/// failure while running.
+fn is_usage_error(err: &anyhow::Error) -> bool {
+    err.chain().any(|c| {
+        c.is::<sosh_sim::ConfigError>() || c.is::<export::UsageError>() || c.is::<toml::de::Error>()
+    })
+}
+
+/// Termination signals remove the run's staging folders and exit with 128 + signal.
+fn install_signal_handler() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+        Ok(mut signals) => {
+            std::thread::spawn(move || {
+                if let Some(sig) = signals.forever().next() {
+                    export::abort_in_flight_and_exit(128 + sig);
+                }
+            });
+        }
+        Err(e) => eprintln!("warning: cannot install signal handlers: {e}"),
+    }
+}
+
 fn main() -> ExitCode {
+    install_signal_handler();
     match run() {
         Ok(()) => ExitCode::SUCCESS,
+        // The handler is removing our staging folder and exits with the signal's code.
+        Err(_) if export::interrupted() => loop {
+            std::thread::park();
+        },
         Err(err) => {
             let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
             eprintln!("error: {}", chain.join(": "));
-            ExitCode::FAILURE
+            if is_usage_error(&err) {
+                ExitCode::from(USAGE)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -161,9 +161,9 @@ pub fn render_table(
         writeln!(s, "## Table I: ours beside the paper's\n")?;
         writeln!(
             s,
-            "| method | metric | ours | MC 95% interval | paper | verdict |"
+            "| method | metric | ours | MC 95% interval | survivors | paper | verdict |"
         )?;
-        writeln!(s, "|---|---|---|---|---|---|")?;
+        writeln!(s, "|---|---|---|---|---|---|---|")?;
         for sm in summaries {
             let row = paper_row_for(&sm.name).and_then(|r| paper.get(r).map(|v| (r, v)));
             let label = method_label(sm);
@@ -181,24 +181,32 @@ pub fn render_table(
                         };
                         writeln!(
                             s,
-                            "| {label} | {name} | {} | [{}, {}] | {pv} | {vd} |",
+                            "| {label} | {name} | {}{} | [{}, {}] | {} | {pv} | {vd} |",
                             fmt_metric(q, est),
+                            mark(sm),
                             fmt_metric(q, lo),
-                            fmt_metric(q, hi)
+                            fmt_metric(q, hi),
+                            sm.survivors_label()
                         )?;
                     }
                 }
                 _ => writeln!(
                     s,
-                    "| {label} | all | all {} trials diverged | | | |",
-                    sm.trials
+                    "| {label} | all | no data: all {} trials diverged | | {} | | |",
+                    sm.trials,
+                    sm.survivors_label()
                 )?,
             }
         }
+        footnote(&mut s, summaries)?;
         writeln!(s)?;
     }
     writeln!(s, "## Trial-mean metrics\n")?;
-    writeln!(s, "| method | V100 | Vinf | AUC | T1 | diverged |")?;
+    writeln!(
+        s,
+        "Each metric is taken over the surviving (not diverged) trials; — marks no data.\n"
+    )?;
+    writeln!(s, "| method | V100 | Vinf | AUC | T1 | survivors |")?;
     writeln!(s, "|---|---|---|---|---|---|")?;
     for sm in summaries {
         let cells = match &sm.on_mean {
@@ -206,19 +214,19 @@ pub fn render_table(
                 .values()
                 .iter()
                 .enumerate()
-                .map(|(q, v)| fmt_metric(q, *v))
+                .map(|(q, v)| format!("{}{}", fmt_metric(q, *v), mark(sm)))
                 .collect::<Vec<_>>()
                 .join(" | "),
             None => "— | — | — | —".into(),
         };
         writeln!(
             s,
-            "| {} | {cells} | {}/{} |",
+            "| {} | {cells} | {} |",
             method_label(sm),
-            sm.diverged,
-            sm.trials
+            sm.survivors_label()
         )?;
     }
+    footnote(&mut s, summaries)?;
     writeln!(s, "\n## Per-trial spread\n")?;
     writeln!(
         s,
@@ -289,6 +297,22 @@ pub fn sync_doc_block(doc: &Path, name: &str, content: &str) -> anyhow::Result<b
         std::fs::write(doc, new).with_context(|| format!("writing {}", doc.display()))?;
     }
     Ok(true)
+}
+
+/// ` *` after a metric taken over fewer survivors than `metrics.min_survivors`.
+fn mark(sm: &MethodSummary) -> &'static str {
+    if sm.enough_survivors() { "" } else { " *" }
+}
+
+fn footnote(s: &mut String, summaries: &[MethodSummary]) -> std::fmt::Result {
+    if let Some(sm) = summaries.iter().find(|sm| !sm.enough_survivors()) {
+        writeln!(
+            s,
+            "\n\\* from fewer than {} surviving trials (metrics.min_survivors); read with care.",
+            sm.min_survivors
+        )?;
+    }
+    Ok(())
 }
 
 fn method_label(sm: &MethodSummary) -> String {

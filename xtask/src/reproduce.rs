@@ -6,7 +6,7 @@ use anyhow::Context;
 use polars::prelude::Column;
 use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialOutcome};
 
-use crate::export::{Staging, parquet_columns, write_parquet};
+use crate::export::{Provenance, Staging, UsageError, parquet_columns, write_parquet};
 use crate::plot::{self, Series};
 use crate::progress::Progress;
 use crate::report;
@@ -55,6 +55,10 @@ pub struct Overrides {
     /// Master seed (overrides `seed`).
     #[arg(long)]
     seed: Option<u64>,
+    /// Replace an output folder that does not look like results, or write a `run` without
+    /// `--out` over committed results.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `reproduce`.
@@ -82,6 +86,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&config.name));
+    if args.out.is_none() && !args.overrides.force && crate::export::holds_committed_files(&out) {
+        return Err(UsageError(format!(
+            "{} holds committed results; pass --out DIR to write elsewhere or --force to replace them",
+            out.display()
+        ))
+        .into());
+    }
     execute(
         &args.config,
         &out,
@@ -110,8 +121,12 @@ pub fn execute(
     paper_table: Option<&Path>,
     overrides: &Overrides,
 ) -> anyhow::Result<String> {
-    // Everything that can fail on bad input is checked before anything is written.
+    // Everything that can fail on bad input is checked before anything is computed.
+    let t0 = std::time::Instant::now();
     let exp = load_experiment(config, overrides)?;
+    for w in &exp.warnings {
+        eprintln!("warning: {w}");
+    }
     if !exp.graph.is_connected() {
         eprintln!(
             "warning: graph has {} components; the formation can only be held within each",
@@ -119,11 +134,14 @@ pub fn execute(
         );
     }
     let paper = paper_table.map(report::load_paper_table).transpose()?;
+    let config_toml = toml::to_string(&exp.config).context("serializing the resolved config")?;
+    let staging = Staging::create(out, overrides.force)?;
+    let t_validate = t0.elapsed().as_secs_f64();
 
     let outcomes = run_with_progress(&exp);
     let summaries = sosh_sim::summarize(&exp, &outcomes);
+    let t_simulate = t0.elapsed().as_secs_f64() - t_validate;
 
-    let staging = Staging::new(out)?;
     write_curves(&staging.path("curves.parquet"), &exp, &outcomes)?;
     write_trials(&staging.path("trials.parquet"), &exp, &outcomes, &summaries)?;
     write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
@@ -136,6 +154,19 @@ pub fn execute(
         let (cols, rows) = parquet_columns(&staging.path(name))?;
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
     }
+    let t_write = t0.elapsed().as_secs_f64() - t_validate - t_simulate;
+    Provenance {
+        config_toml,
+        config_path: config.to_path_buf(),
+        seed: exp.config.seed,
+        trials: exp.config.trials,
+        timings: vec![
+            ("validate", t_validate),
+            ("simulate", t_simulate),
+            ("write", t_write),
+        ],
+    }
+    .write(staging.dir())?;
     let written = staging.commit()?;
     for sm in &summaries {
         let line = match &sm.on_mean {
@@ -244,7 +275,9 @@ fn write_trials(
     )
 }
 
-/// `summary.parquet`: one row per (method, metric), long format; `T1` never reached is null.
+/// `summary.parquet`: one row per (method, metric), long format, with the survivors every
+/// trial-mean value is taken over; a null value's `status` says why (`never_reached`,
+/// `no_data`).
 fn write_summary(
     path: &Path,
     summaries: &[MethodSummary],
@@ -255,6 +288,9 @@ fn write_summary(
     let mut oracle = Vec::new();
     let mut trials = Vec::new();
     let mut diverged = Vec::new();
+    let mut survivors = Vec::new();
+    let mut enough = Vec::new();
+    let mut status = Vec::new();
     let mut metric = Vec::new();
     let mut cols: [Vec<Option<f64>>; 10] = Default::default();
     let mut consistent: Vec<Option<bool>> = Vec::new();
@@ -264,6 +300,9 @@ fn write_summary(
             oracle.push(sm.oracle);
             trials.push(sm.trials as u32);
             diverged.push(sm.diverged as u32);
+            survivors.push(sm.survivors as u32);
+            enough.push(sm.enough_survivors());
+            status.push(sm.missing(q).unwrap_or("ok"));
             metric.push(*name);
             let est = sm.on_mean.map(|m| m.values()[q]);
             let boot = sm.bootstrap.map(|b| b[q]);
@@ -302,7 +341,10 @@ fn write_summary(
         Column::new("oracle".into(), oracle),
         Column::new("trials".into(), trials),
         Column::new("diverged".into(), diverged),
+        Column::new("survivors".into(), survivors),
+        Column::new("enough_survivors".into(), enough),
         Column::new("metric".into(), metric),
+        Column::new("status".into(), status),
     ];
     for (n, c) in names.iter().zip(cols) {
         columns.push(Column::new((*n).into(), c));
@@ -413,6 +455,18 @@ mod tests {
             ]
         );
         assert_eq!(rows, 7 * 30);
+        let meta = crate::export::parquet_metadata(&out.join("summary.parquet")).unwrap();
+        let get = |k: &str| {
+            meta.iter()
+                .find(|(key, _)| key == k)
+                .map(|(_, v)| v.clone())
+        };
+        assert_eq!(get("sosh.seed").as_deref(), Some("20250101"));
+        let config = get("sosh.config").unwrap();
+        assert_eq!(
+            toml::from_str::<ExperimentConfig>(&config).unwrap(),
+            ExperimentConfig::load(&root().join("configs/paper.toml")).unwrap()
+        );
         std::fs::remove_dir_all(&out).ok();
     }
 

@@ -15,6 +15,7 @@
 //! * [`kron`] and [`kron_identity`] for G = L ⊗ I_n (paper eq. `Gdef`), and
 //!   [`symmetric_eigenvalues`].
 //! * [`Formation`] — desired positions p_i and displacements d_ij = p_i − p_j.
+//! * [`robustness`]: exact r-robustness of small graphs, the condition of W-MSR.
 //! * [`GraphError`] and [`FormationError`] for rejected inputs.
 //!
 //! ```
@@ -44,9 +45,11 @@ mod error;
 mod formation;
 mod graph;
 mod matrices;
+pub mod robust;
 
 pub use error::{FormationError, GraphError};
 pub use faer::{Mat, MatMut, MatRef};
 pub use formation::Formation;
 pub use graph::Graph;
 pub use matrices::{kron, kron_identity, symmetric_eigenvalues};
+pub use robust::{Robustness, robustness};

@@ -77,11 +77,13 @@ pub fn calibrate(
 }
 
 /// Builds the experiment's [`DetectionInfo`]: thresholds given, calibrated inline, or read
-/// from the file named by `detection.thresholds`.
+/// from the file named by `detection.thresholds`. Without `calibrate`, inline thresholds
+/// are left out (a check of the config that simulates nothing).
 pub(crate) fn detection_info(
     exp: &Experiment,
     spec: &DetectionSpec,
     given: Option<Thresholds>,
+    calibrate_inline: bool,
 ) -> Result<DetectionInfo, ConfigError> {
     let predictor = spec.predictor()?;
     let warm_up = spec.warm_up_for(&predictor);
@@ -99,6 +101,13 @@ pub(crate) fn detection_info(
                 "detection.calibration_trials",
                 "must be >= 1 for inline calibration, got 0",
             ));
+        }
+        if !calibrate_inline {
+            return Ok(DetectionInfo {
+                setup: Arc::new(spec.setup(None)?),
+                source: "inline (not calibrated)".to_string(),
+                in_sample: None,
+            });
         }
         let cal = calibrate(exp, &predictor, warm_up, spec.calibration_trials);
         let rates = cal.false_alarm_rates(spec.kappa, spec.floor);

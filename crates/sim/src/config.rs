@@ -325,6 +325,15 @@ impl Default for NoiseTermSpec {
 impl NoiseTermSpec {
     fn build(&self, key: &str) -> Result<Noise, ConfigError> {
         let r = match self.kind.as_str() {
+            "none" if self.scale != 0.0 => {
+                return Err(ConfigError::new(
+                    format!("{key}.scale"),
+                    format!(
+                        "{} is set but kind is \"none\" (no noise); add kind = \"gaussian\" or \"uniform\", or remove scale",
+                        self.scale
+                    ),
+                ));
+            }
             "none" => Ok(Noise::None),
             "gaussian" => Noise::gaussian(self.scale),
             "uniform" => Noise::uniform(self.scale),
@@ -507,6 +516,10 @@ pub struct MetricsSpec {
     pub settle_fraction: f64,
     /// Bootstrap resamples for the Monte Carlo spread of the trial-mean metrics.
     pub bootstrap: usize,
+    /// Fewest surviving (not diverged) trials a method's metrics are reported from without
+    /// a mark; absent means all trials.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_survivors: Option<usize>,
 }
 
 impl Default for MetricsSpec {
@@ -517,6 +530,7 @@ impl Default for MetricsSpec {
             auc_end: 100,
             settle_fraction: 0.01,
             bootstrap: 2000,
+            min_survivors: None,
         }
     }
 }
@@ -690,6 +704,227 @@ impl MethodSpec {
     }
 }
 
+/// Limits on the estimated size of a run, checked before anything is built or allocated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Estimated peak memory, bytes.
+    pub memory_bytes: f64,
+    /// Estimated work, in agent- and link-updates (one trial step costs `N + 2|E|` per
+    /// coordinate), bootstrap curve points and graph-construction pairs.
+    pub work: f64,
+}
+
+impl Default for Limits {
+    /// Sized for a laptop: 4 GB of memory and 1e11 updates (tens of minutes).
+    fn default() -> Self {
+        Self {
+            memory_bytes: 4e9,
+            work: 1e11,
+        }
+    }
+}
+
+static LIMITS: std::sync::RwLock<Option<Limits>> = std::sync::RwLock::new(None);
+
+impl Limits {
+    /// The limits [`ExperimentConfig::validate`] applies in this process.
+    pub fn current() -> Limits {
+        LIMITS
+            .read()
+            .map(|l| l.unwrap_or_default())
+            .unwrap_or_default()
+    }
+
+    /// Sets the limits of this process (a command line's `--max-memory-gb`, `--max-work`).
+    pub fn set_current(limits: Limits) {
+        if let Ok(mut l) = LIMITS.write() {
+            *l = Some(limits);
+        }
+    }
+}
+
+/// Estimated peak memory and work of a run, with the config key that dominates each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Bytes.
+    pub memory_bytes: f64,
+    /// The key whose value drives the memory estimate, and that value.
+    pub memory_key: (String, String),
+    /// Updates (see [`Limits::work`]).
+    pub work: f64,
+    /// The key whose value drives the work estimate, and that value.
+    pub work_key: (String, String),
+}
+
+impl GraphSpec {
+    /// Nodes, an upper bound on edges and the pairs looked at while building, computed
+    /// without building (in `f64`, so no size can overflow).
+    fn size(&self) -> (f64, f64, f64, (&'static str, f64)) {
+        let pairs = |n: usize| n as f64 * (n as f64 - 1.0) / 2.0;
+        match self {
+            GraphSpec::Complete { n } => (*n as f64, pairs(*n), pairs(*n), ("graph.n", *n as f64)),
+            GraphSpec::Cycle { n } | GraphSpec::Path { n } | GraphSpec::Star { n } => {
+                (*n as f64, *n as f64, *n as f64, ("graph.n", *n as f64))
+            }
+            GraphSpec::Grid { rows, cols } => {
+                let n = *rows as f64 * *cols as f64;
+                let key = if rows >= cols {
+                    ("graph.rows", *rows as f64)
+                } else {
+                    ("graph.cols", *cols as f64)
+                };
+                (n, 2.0 * n, 2.0 * n, key)
+            }
+            GraphSpec::Circulant { n, k } => {
+                let e = *n as f64 * *k as f64;
+                (*n as f64, e, e, ("graph.n", *n as f64))
+            }
+            GraphSpec::ErdosRenyi { n, p, .. } => {
+                let pp = if p.is_finite() {
+                    p.clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                (*n as f64, pp * pairs(*n), pairs(*n), ("graph.n", *n as f64))
+            }
+            GraphSpec::RandomGeometric { n, .. } => {
+                (*n as f64, pairs(*n), pairs(*n), ("graph.n", *n as f64))
+            }
+            GraphSpec::Edges { n, edges } => (
+                *n as f64,
+                edges.len() as f64,
+                edges.len() as f64,
+                ("graph.n", *n as f64),
+            ),
+        }
+    }
+}
+
+impl FormationSpec {
+    /// State dimension without building.
+    fn dim(&self) -> f64 {
+        match self {
+            FormationSpec::Polygon { .. } | FormationSpec::Grid { .. } => 2.0,
+            FormationSpec::Line { dim, .. } => *dim as f64,
+            FormationSpec::Positions { positions } => {
+                positions.first().map_or(1.0, |p| p.len() as f64)
+            }
+        }
+    }
+}
+
+fn human_bytes(b: f64) -> String {
+    if !b.is_finite() {
+        return "more than 1e308 bytes".into();
+    }
+    match b {
+        b if b >= 1e12 => format!("{:.1} TB", b / 1e12),
+        b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
+        b if b >= 1e6 => format!("{:.1} MB", b / 1e6),
+        b => format!("{:.0} kB", (b / 1e3).ceil()),
+    }
+}
+
+impl ExperimentConfig {
+    /// Estimates the peak memory and the work of running this config, from its sizes only.
+    pub fn estimate(&self) -> Estimate {
+        let threads = rayon::current_num_threads().max(1) as f64;
+        let (n, edges, build, graph_key) = self.graph.size();
+        let dim = self.formation.dim();
+        let trials = self.trials as f64;
+        let steps = self.steps as f64;
+        let methods = self.method.len().max(1) as f64;
+        let points = steps + 1.0;
+        let per_step = (n + 2.0 * edges) * dim;
+        // Memory: the graph, every trial's curve kept for the summary (and its rows in
+        // curves.parquet), and per running trial the honest broadcast log and state.
+        let graph_mem = 48.0 * (n + 2.0 * edges);
+        let curves_mem = 48.0 * methods * trials * points;
+        let trial_mem = threads * 8.0 * (points * n * dim + 16.0 * per_step);
+        let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
+        let memory = graph_mem + curves_mem + trial_mem + boot_mem;
+        let memory_key = if graph_mem >= curves_mem.max(trial_mem).max(boot_mem) {
+            graph_key
+        } else if curves_mem >= trial_mem.max(boot_mem) {
+            if trials >= steps {
+                ("trials", trials)
+            } else {
+                ("steps", steps)
+            }
+        } else if trial_mem >= boot_mem {
+            if points >= n * dim {
+                ("steps", steps)
+            } else {
+                graph_key
+            }
+        } else {
+            ("metrics.bootstrap", self.metrics.bootstrap as f64)
+        };
+        // Work: simulation, inline calibration, bootstrap and graph construction.
+        let sim = methods * trials * steps * per_step;
+        let extra_runs = self.detection.as_ref().map_or(0.0, |d| {
+            let scenarios = d.scenario.len() as f64;
+            scenarios * methods + d.kappa_sweep.len() as f64 * (scenarios + 2.0)
+        });
+        let extra = extra_runs * trials * steps * per_step;
+        let cal_trials = self
+            .detection
+            .as_ref()
+            .filter(|d| d.thresholds == "inline")
+            .map_or(0.0, |d| d.calibration_trials as f64);
+        let cal = cal_trials * steps * per_step;
+        let boot = methods * self.metrics.bootstrap as f64 * trials * points;
+        let work = sim + extra + cal + boot + build;
+        let biggest = sim.max(extra).max(cal).max(boot).max(build);
+        let work_key = if biggest == build {
+            graph_key
+        } else if biggest == cal {
+            ("detection.calibration_trials", cal_trials)
+        } else if biggest == boot {
+            ("metrics.bootstrap", self.metrics.bootstrap as f64)
+        } else if trials >= steps && trials >= n {
+            ("trials", trials)
+        } else if steps >= n {
+            ("steps", steps)
+        } else {
+            graph_key
+        };
+        let fmt = |(k, v): (&str, f64)| (k.to_string(), format!("{v}"));
+        Estimate {
+            memory_bytes: memory,
+            memory_key: fmt(memory_key),
+            work,
+            work_key: fmt(work_key),
+        }
+    }
+
+    /// Rejects a config whose estimated memory or work exceeds `limits`.
+    pub fn check_resources(&self, limits: &Limits) -> Result<(), ConfigError> {
+        let e = self.estimate();
+        if e.memory_bytes.is_nan() || e.memory_bytes > limits.memory_bytes {
+            return Err(ConfigError::new(
+                e.memory_key.0.clone(),
+                format!(
+                    "{} needs an estimated {} of memory, above the limit of {} (raise it with --max-memory-gb)",
+                    e.memory_key.1,
+                    human_bytes(e.memory_bytes),
+                    human_bytes(limits.memory_bytes)
+                ),
+            ));
+        }
+        if e.work.is_nan() || e.work > limits.work {
+            return Err(ConfigError::new(
+                e.work_key.0.clone(),
+                format!(
+                    "{} needs an estimated {:.2e} updates of work, above the limit of {:.0e} (raise it with --max-work)",
+                    e.work_key.1, e.work, limits.work
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A validated experiment: every value checked, graph and formation built.
 pub struct Experiment {
     /// The config it came from (kept for provenance in outputs).
@@ -708,6 +943,8 @@ pub struct Experiment {
     pub noise: NoiseModels,
     /// Detection settings and calibration, when the config has `[detection]`.
     pub detection: Option<DetectionInfo>,
+    /// Things that are valid but probably not meant (printed on stderr by the command line).
+    pub warnings: Vec<String>,
 }
 
 impl std::fmt::Debug for Experiment {
@@ -724,12 +961,31 @@ impl ExperimentConfig {
         let value: toml::Value = s
             .parse::<toml::Table>()
             .map(toml::Value::Table)
-            .map_err(|e| ConfigError::new("toml", e.message().replace('\n', " ")))?;
+            .map_err(|e| {
+                let message = tidy_serde_message(e.message());
+                match e.span() {
+                    Some(span) => {
+                        let (line, column) = line_column(s, span.start);
+                        // The text at the error, e.g. the key of "duplicate key".
+                        let near = s
+                            .get(span)
+                            .map(str::trim)
+                            .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
+                            .map_or(String::new(), |t| format!(" at \"{t}\""));
+                        ConfigError::new(
+                            "toml",
+                            format!("line {line}, column {column}: {message}{near}"),
+                        )
+                    }
+                    None => ConfigError::new("toml", message),
+                }
+            })?;
         Self::from_value(value)
     }
 
     /// Deserializes an already parsed TOML value (used by sweeps that edit the value).
     pub fn from_value(value: toml::Value) -> Result<ExperimentConfig, ConfigError> {
+        reject_keys_of_bare_kinds(&value)?;
         serde_path_to_error::deserialize(value.clone()).map_err(|e| {
             let path = e.path().to_string();
             let message = tidy_serde_message(&e.inner().to_string());
@@ -767,9 +1023,34 @@ impl ExperimentConfig {
         self,
         thresholds: Option<Thresholds>,
     ) -> Result<Experiment, ConfigError> {
+        self.build(thresholds, true)
+    }
+
+    /// Checks every value as [`ExperimentConfig::validate`] does, without the inline
+    /// threshold calibration (nothing is simulated); returns the warnings.
+    pub fn check(&self) -> Result<Vec<String>, ConfigError> {
+        self.clone().build(None, false).map(|e| e.warnings)
+    }
+
+    fn build(
+        self,
+        thresholds: Option<Thresholds>,
+        calibrate: bool,
+    ) -> Result<Experiment, ConfigError> {
         if self.trials == 0 {
             return Err(ConfigError::new("trials", "must be >= 1, got 0"));
         }
+        if self.steps == 0 {
+            return Err(ConfigError::new("steps", "must be >= 1, got 0"));
+        }
+        if self.steps.checked_add(1).is_none() {
+            return Err(ConfigError::new(
+                "steps",
+                format!("{} is too large", self.steps),
+            ));
+        }
+        // Before anything is built: no size below can exhaust memory or time.
+        self.check_resources(&Limits::current())?;
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(ConfigError::new(
                 "dt",
@@ -782,9 +1063,10 @@ impl ExperimentConfig {
                 format!("must be finite and > 0, got {}", self.divergence_bound),
             ));
         }
+        check_file_stem("name", &self.name)?;
         let graph = self.graph.build()?;
         let formation = self.formation.build(graph.n_nodes())?;
-        check_file_stem("name", &self.name)?;
+        self.check_divergence_bound(&formation)?;
         if let Some(det) = &self.detection {
             let mut labels = std::collections::BTreeSet::new();
             for (i, sc) in det.scenario.iter().enumerate() {
@@ -797,6 +1079,8 @@ impl ExperimentConfig {
                     ));
                 }
                 if let Some(a) = &sc.attack {
+                    check_attack(a, self.steps)
+                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.key), e.message))?;
                     Attack::from_spec(a, graph.n_nodes(), formation.dim())
                         .map_err(|e| ConfigError::new(format!("{key}.{}", e.key), e.message))?;
                 }
@@ -819,9 +1103,20 @@ impl ExperimentConfig {
         }
         let attack = match &self.attack {
             None => Attack::none(graph.n_nodes()),
-            Some(spec) => Attack::from_spec(spec, graph.n_nodes(), formation.dim())?,
+            Some(spec) => {
+                check_attack(spec, self.steps)?;
+                Attack::from_spec(spec, graph.n_nodes(), formation.dim())?
+            }
         };
         let metrics = MetricSpec::from_spec(&self.metrics, self.steps, self.dt)?;
+        if let Some(m) = self.metrics.min_survivors
+            && !(1..=self.trials).contains(&m)
+        {
+            return Err(ConfigError::new(
+                "metrics.min_survivors",
+                format!("must be in 1..=trials = {}, got {m}", self.trials),
+            ));
+        }
         let noise = NoiseModels {
             process: self.noise.process.build("noise.process")?,
             broadcast: self.noise.broadcast.build("noise.broadcast")?,
@@ -832,6 +1127,15 @@ impl ExperimentConfig {
                 "at least one [[method]] is required (kinds: none, sosh_oracle, wmsr, huber, sosh)",
             ));
         }
+        for (i, m) in self.method.iter().enumerate() {
+            if let MethodSpec::Sosh {
+                name: Some(name), ..
+            } = m
+            {
+                check_file_stem(&format!("method[{i}].name"), name)?;
+            }
+        }
+        let warnings = self.warnings(&graph);
         let mut exp = Experiment {
             config: self,
             graph,
@@ -841,9 +1145,12 @@ impl ExperimentConfig {
             methods: Vec::new(),
             noise,
             detection: None,
+            warnings,
         };
         if let Some(spec) = exp.config.detection.clone() {
-            exp.detection = Some(crate::calibrate::detection_info(&exp, &spec, thresholds)?);
+            exp.detection = Some(crate::calibrate::detection_info(
+                &exp, &spec, thresholds, calibrate,
+            )?);
         }
         let setup = exp.detection.as_ref().map(|d| &d.setup);
         let methods = exp
@@ -875,6 +1182,122 @@ impl Experiment {
     /// Agents attacked at some step.
     pub fn attacked_agents(&self) -> &[usize] {
         self.attack.agents()
+    }
+}
+
+/// Checks of an attack that need the horizon or concern repeated agents (the rest is
+/// checked by [`Attack::from_spec`]).
+fn check_attack(spec: &AttackSpec, steps: usize) -> Result<(), ConfigError> {
+    if spec.start >= steps {
+        return Err(ConfigError::new(
+            "attack.start",
+            format!(
+                "must be < steps = {steps} (the last broadcast used is at step {}), got {}: the attack would never act",
+                steps - 1,
+                spec.start
+            ),
+        ));
+    }
+    let mut seen = std::collections::BTreeSet::new();
+    if let Some(a) = spec.agents.iter().find(|a| !seen.insert(**a)) {
+        return Err(ConfigError::new(
+            "attack.agents",
+            format!("agent {a} is listed twice"),
+        ));
+    }
+    Ok(())
+}
+
+impl ExperimentConfig {
+    /// Rejects a divergence bound under which the formation error, its time sum (AUC) or its
+    /// trial mean could overflow to ±inf: a state within `[−bound, bound]` bounds every
+    /// deviation by `bound + max|p|`, so `V <= ½ N² n (2(bound + max|p|))²`.
+    fn check_divergence_bound(&self, formation: &Formation) -> Result<(), ConfigError> {
+        let n = formation.n_agents() as f64;
+        let dim = formation.dim() as f64;
+        let p = formation
+            .positions()
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let horizon = ((self.steps as f64 + 1.0) * self.dt).max(1.0);
+        let factor = 2.0 * n * n * dim * horizon * self.trials as f64;
+        let max_bound = (1e300 / factor).sqrt() - p;
+        if max_bound.is_nan() || self.divergence_bound > max_bound {
+            return Err(ConfigError::new(
+                "divergence_bound",
+                format!(
+                    "{:e} lets the formation error overflow to infinity; must be <= {max_bound:.3e} for this config",
+                    self.divergence_bound
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Warnings about a valid config: W-MSR on a graph that does not support its `F`, and a
+    /// step size at which the attack-free update is unstable.
+    fn warnings(&self, graph: &Graph) -> Vec<String> {
+        let mut out = Vec::new();
+        let n = graph.n_nodes();
+        let robustness = std::cell::OnceCell::new();
+        for (i, m) in self.method.iter().enumerate() {
+            let MethodSpec::Wmsr { f, .. } = m else {
+                continue;
+            };
+            let need = 2 * f + 1;
+            let starved: Vec<usize> = (0..n).filter(|&a| graph.degree(a) <= 2 * f).collect();
+            if !starved.is_empty() && starved.len() == n {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} every agent has at most 2F = {} neighbours, so W-MSR may trim every link and the agents never move",
+                    2 * f
+                ));
+            } else if !starved.is_empty() {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} agents {starved:?} have at most 2F = {} neighbours, so W-MSR may trim all their links",
+                    2 * f
+                ));
+            }
+            match robustness.get_or_init(|| sosh_graph::robustness(graph)) {
+                Some(rob) if rob.r < need => {
+                    let (a, b) = rob.witness.clone().unwrap_or_default();
+                    out.push(format!(
+                        "method[{i}].f: the graph is {}-robust, not (2F+1) = {need}-robust, so W-MSR is not guaranteed to tolerate F = {f} attackers (no node of {a:?} nor of {b:?} has {need} neighbours outside its set); the largest F it supports is {}",
+                        rob.r,
+                        rob.max_wmsr_f()
+                    ));
+                }
+                Some(_) => {}
+                None => {
+                    // Too large for the exact check; (2F+1)-robust needs degree >= 2F+1.
+                    if let Some(a) = (0..n).find(|&a| graph.degree(a) < need) {
+                        out.push(format!(
+                            "method[{i}].f: agent {a} has {} < 2F+1 = {need} neighbours, so the graph is not {need}-robust and W-MSR is not guaranteed to tolerate F = {f} attackers",
+                            graph.degree(a)
+                        ));
+                    }
+                }
+            }
+        }
+        // Attack-free update x ← (I − Δt L) x is stable iff Δt < 2/λ_max(L); Gershgorin
+        // bounds d_max + 1 <= λ_max <= 2 d_max spare the eigenvalues on large graphs.
+        let d = graph.max_degree() as f64;
+        if d > 0.0 && self.dt >= 1.0 / d {
+            let lambda = if n <= 300 {
+                Some(graph.lambda_max())
+            } else if self.dt >= 2.0 / (d + 1.0) {
+                Some(d + 1.0)
+            } else {
+                None
+            };
+            if let Some(l) = lambda.filter(|l| self.dt >= 2.0 / l) {
+                out.push(format!(
+                    "dt: Δt = {} >= 2/λ_max(L) = {:.6}: the attack-free update is unstable",
+                    self.dt,
+                    2.0 / l
+                ));
+            }
+        }
+        out
     }
 }
 
@@ -931,6 +1354,35 @@ fn mistyped_field(root: &toml::Value, path: &str, message: &str) -> Option<Strin
         (Some((k, _)), None) => Some(k.clone()),
         _ => None,
     }
+}
+
+/// 1-based line and column (in characters) of byte offset `at` of `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// serde ignores the other keys of a table whose `kind` selects a variant without fields
+/// (`kind = "none"`), so they are rejected here, as in every other table.
+fn reject_keys_of_bare_kinds(value: &toml::Value) -> Result<(), ConfigError> {
+    let Some(methods) = value.get("method").and_then(toml::Value::as_array) else {
+        return Ok(());
+    };
+    for (i, m) in methods.iter().enumerate() {
+        let Some(t) = m.as_table() else { continue };
+        if t.get("kind").and_then(toml::Value::as_str) == Some("none")
+            && let Some(extra) = t.keys().find(|k| *k != "kind")
+        {
+            return Err(ConfigError::new(
+                format!("method[{i}].{extra}"),
+                format!("unknown field \"{extra}\": kind = \"none\" takes no other keys"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// serde's messages quote with backticks; configs are TOML, so use plain quotes.

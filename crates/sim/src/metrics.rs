@@ -51,6 +51,8 @@ pub struct MetricSpec {
     pub bootstrap: usize,
     /// Curve length `steps + 1`.
     pub len: usize,
+    /// Fewest survivors reported without a mark (`None`: all trials).
+    pub min_survivors: Option<usize>,
 }
 
 /// The paper's metrics on one curve.
@@ -122,7 +124,10 @@ impl MetricSpec {
             settle_fraction: spec.settle_fraction,
             dt,
             bootstrap: spec.bootstrap,
-            len: steps + 1,
+            len: steps
+                .checked_add(1)
+                .ok_or_else(|| ConfigError::new("steps", format!("{steps} is too large")))?,
+            min_survivors: spec.min_survivors,
         })
     }
 
@@ -181,6 +186,7 @@ mod tests {
                 auc_end: 2,
                 settle_fraction: 0.01,
                 bootstrap: 2,
+                min_survivors: None,
             },
             5,
             0.5,

@@ -20,6 +20,11 @@ pub struct MethodSummary {
     pub trials: usize,
     /// Trials that diverged (excluded from the mean curve).
     pub diverged: usize,
+    /// Trials that did not diverge: every trial-mean metric is taken over these.
+    pub survivors: usize,
+    /// Fewest survivors whose metrics are reported without a mark (`metrics.min_survivors`,
+    /// default all trials).
+    pub min_survivors: usize,
     /// `V̄[k]` over the trials that did not diverge (empty if all diverged).
     pub mean_curve: Vec<f64>,
     /// Metrics of the trial-mean curve (the paper's Table I), if any trial survived.
@@ -30,6 +35,28 @@ pub struct MethodSummary {
     pub per_trial: Vec<(usize, CurveMetrics)>,
     /// Spread of each per-trial metric across trials.
     pub spread: Option<[Spread; 4]>,
+}
+
+impl MethodSummary {
+    /// Whether enough trials survived for the metrics to stand unmarked.
+    pub fn enough_survivors(&self) -> bool {
+        self.survivors >= self.min_survivors
+    }
+
+    /// `survivors/trials`, e.g. `30/30` or `5/40`.
+    pub fn survivors_label(&self) -> String {
+        format!("{}/{}", self.survivors, self.trials)
+    }
+
+    /// Why a trial-mean metric has no value: `None` if it has one, else `"no_data"` (no
+    /// surviving trial) or `"never_reached"` (`T1` of a curve that never settles).
+    pub fn missing(&self, metric: usize) -> Option<&'static str> {
+        match &self.on_mean {
+            None => Some("no_data"),
+            Some(m) if !m.values()[metric].is_finite() => Some("never_reached"),
+            Some(_) => None,
+        }
+    }
 }
 
 fn mean_curve(curves: &[&[f64]], len: usize) -> Vec<f64> {
@@ -98,6 +125,8 @@ pub fn summarize(exp: &Experiment, outcomes: &[TrialOutcome]) -> Vec<MethodSumma
                 oracle: method.is_oracle(),
                 trials: mine.len(),
                 diverged: mine.len() - ok.len(),
+                survivors: ok.len(),
+                min_survivors: spec.min_survivors.unwrap_or(mine.len()),
                 mean_curve: mean,
                 on_mean,
                 bootstrap: boot,

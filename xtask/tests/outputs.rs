@@ -1,0 +1,284 @@
+//! The command line's output folders: complete or untouched after SIGKILL and SIGINT at
+//! random moments, locked against concurrent runs, and exit codes per kind of failure.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_xtask");
+
+fn paper_config() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sosh-outputs-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_cmd(out: &Path, seed: u64, trials: usize) -> Command {
+    let mut c = Command::new(BIN);
+    c.arg("run")
+        .arg(paper_config())
+        .arg("--out")
+        .arg(out)
+        .args(["--seed", &seed.to_string(), "--trials", &trials.to_string()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    c
+}
+
+fn run(out: &Path, seed: u64, trials: usize) -> Output {
+    run_cmd(out, seed, trials).output().unwrap()
+}
+
+/// Every file of a folder with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// Equal up to `run.json`, whose timings differ between identical runs.
+fn same_results(a: &BTreeMap<String, Vec<u8>>, b: &BTreeMap<String, Vec<u8>>) -> bool {
+    a.keys().eq(b.keys()) && a.iter().all(|(k, v)| k == "run.json" || b[k] == *v)
+}
+
+fn leftovers(parent: &Path) -> Vec<String> {
+    std::fs::read_dir(parent)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig} failed");
+}
+
+#[test]
+fn killed_runs_leave_the_old_or_the_new_complete_set() {
+    let dir = scratch("kill");
+    let out = dir.join("out");
+    assert!(run(&out, 1, 2).status.success());
+    let old = snapshot(&out);
+    assert!(old.contains_key("run.json") && old.contains_key("config.toml"));
+    // The new set, and how long a run takes.
+    let reference = dir.join("reference");
+    let t = Instant::now();
+    assert!(run(&reference, 2, 2).status.success());
+    let span = t.elapsed().as_millis() as u64 + 50;
+    let new = snapshot(&reference);
+    assert!(
+        !same_results(&old, &new),
+        "seeds 1 and 2 gave identical results"
+    );
+
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut outcomes = BTreeMap::new();
+    for round in 0..20 {
+        // xorshift: reproducible moments, half over the whole run, half around its end
+        // where the outputs are written and switched in.
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let wait = if round % 4 < 2 {
+            state % span
+        } else {
+            span * 6 / 10 + state % (span / 2)
+        };
+        let sigint = round % 2 == 1;
+        // Every round starts from the earlier results.
+        std::fs::remove_dir_all(&out).unwrap();
+        std::fs::create_dir_all(&out).unwrap();
+        for (name, bytes) in &old {
+            std::fs::write(out.join(name), bytes).unwrap();
+        }
+        let mut child = run_cmd(&out, 2, 2).spawn().unwrap();
+        let pid = child.id().to_string();
+        std::thread::sleep(Duration::from_millis(wait));
+        if sigint {
+            signal(&child, "-INT");
+        } else {
+            child.kill().ok();
+        }
+        let status = child.wait().unwrap();
+        let now = snapshot(&out);
+        let which = if same_results(&now, &old) && now == old {
+            "old"
+        } else if same_results(&now, &new) {
+            "new"
+        } else {
+            panic!(
+                "round {round} ({} after {wait} ms): mixed folder {:?}",
+                if sigint { "SIGINT" } else { "SIGKILL" },
+                now.keys().collect::<Vec<_>>()
+            );
+        };
+        *outcomes.entry(which).or_insert(0) += 1;
+        if sigint {
+            // Interrupted (130) or already done (0); never a partial success.
+            assert!(
+                matches!(status.code(), Some(130) | Some(0)),
+                "SIGINT exit {status:?}"
+            );
+            // Its own staging folder is gone (a SIGKILLed run's may remain until the next
+            // run into the folder gets that far).
+            let own: Vec<String> = leftovers(&dir)
+                .into_iter()
+                .filter(|n| n.ends_with(&format!("-{pid}")))
+                .collect();
+            assert_eq!(own, Vec::<String>::new(), "SIGINT left files");
+        }
+    }
+    // A later run removes what killed runs left behind and leaves only its own files.
+    std::fs::write(out.join("stale.txt"), "from another config").unwrap();
+    assert!(run(&out, 2, 2).status.success());
+    assert!(same_results(&snapshot(&out), &new));
+    assert_eq!(leftovers(&dir), Vec::<String>::new());
+    eprintln!("outcomes: {outcomes:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_second_run_into_a_locked_folder_fails_at_once() {
+    let dir = scratch("lock");
+    let out = dir.join("out");
+    let mut first = run_cmd(&out, 1, 100).spawn().unwrap();
+    let lock = dir.join(".out.lock");
+    let t = Instant::now();
+    while !lock.exists() && t.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let second = run(&out, 2, 2);
+    let first_status = first.wait().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("another run") && err.contains("--out"),
+        "{err}"
+    );
+    assert!(first_status.success());
+    assert!(!lock.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn exit_codes_and_nothing_written_on_bad_input() {
+    let dir = scratch("codes");
+    // Config error: 2, one line naming the key.
+    let bad = dir.join("bad.toml");
+    let text = std::fs::read_to_string(paper_config()).unwrap();
+    std::fs::write(
+        &bad,
+        text.replace("kind = \"none\"", "kind = \"none\"\nbogus_key = 1"),
+    )
+    .unwrap();
+    let out = dir.join("bad");
+    let o = Command::new(BIN)
+        .arg("run")
+        .arg(&bad)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error: method[") && err.contains("bogus_key"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!out.exists());
+    // Usage error from clap: 2.
+    let o = Command::new(BIN)
+        .args(["run", "--trials", "x"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    // An --out under a regular file is found before any computing: 1, nothing written.
+    let file = dir.join("file");
+    std::fs::write(&file, "x").unwrap();
+    let o = run(&file.join("out"), 1, 2);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--out") && !err.contains("rows"), "{err}");
+    // A folder that does not hold results is not replaced without --force.
+    let mine = dir.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep").unwrap();
+    let o = run(&mine, 1, 2);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "keep"
+    );
+    let o = run_cmd(&mine, 1, 2).arg("--force").output().unwrap();
+    assert!(o.status.success());
+    assert!(!mine.join("notes.txt").exists() && mine.join("run.json").exists());
+    // Sizes beyond the limits: 2, naming the key and the estimate.
+    let o = run_cmd(&dir.join("big"), 1, 1_000_000_000)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error: trials: 1000000000") && err.contains("--max-"),
+        "{err}"
+    );
+    assert!(!dir.join("big").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn provenance_is_recorded() {
+    let dir = scratch("prov");
+    let out = dir.join("out");
+    assert!(run(&out, 7, 2).status.success());
+    let run_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run_json["seed"], 7);
+    assert_eq!(run_json["trials"], 2);
+    assert_eq!(run_json["version"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        run_json["command"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|a| a == "--seed")
+    );
+    assert!(run_json["timings_s"]["simulate"].as_f64().unwrap() >= 0.0);
+    // The resolved config reproduces the run, overrides included.
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(
+        config.contains("seed = 7") && config.contains("trials = 2"),
+        "{config}"
+    );
+    let again = dir.join("again");
+    let o = Command::new(BIN)
+        .arg("run")
+        .arg(out.join("config.toml"))
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Everything but run.json (timings, command line) is the same run again.
+    assert!(same_results(&snapshot(&out), &snapshot(&again)));
+    std::fs::remove_dir_all(&dir).ok();
+}
