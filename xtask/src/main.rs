@@ -4,6 +4,7 @@
 //! printed as one chain of causes on stderr, never a panic. Exit codes: 0 success, 2 usage
 //! or config error, 1 runtime failure, 130 interrupted (SIGINT; 143 for SIGTERM).
 
+mod bench;
 mod calibrate;
 mod detection;
 mod export;
@@ -44,6 +45,8 @@ enum Command {
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),
+    /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
+    Bench(bench::BenchArgs),
 }
 
 fn run() -> anyhow::Result<()> {
@@ -71,6 +74,7 @@ fn run() -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }
 
