@@ -46,6 +46,14 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     // The scenario without attack or methods: calibration runs its own monitoring rule.
     config.attack = None;
     config.method = vec![MethodSpec::None];
+    // The calibration's size is checked like a run's before anything is simulated.
+    let mut probe = config.clone();
+    probe.detection = Some(sosh_sim::config::DetectionSpec {
+        calibration_trials: trials,
+        thresholds: "inline".into(),
+        ..spec.clone()
+    });
+    probe.check_resources(&sosh_sim::config::Limits::current())?;
     let name = config.name.clone();
     let exp = config.validate()?;
     let cal = sosh_sim::calibrate(&exp, &predictor, warm_up, trials);

@@ -782,25 +782,27 @@ pub struct Estimate {
 impl GraphSpec {
     /// Nodes, an upper bound on edges and the pairs looked at while building, computed
     /// without building (in `f64`, so no size can overflow).
-    fn size(&self) -> (f64, f64, f64, (&'static str, f64)) {
+    fn size(&self) -> (f64, f64, f64, (&'static str, String)) {
         let pairs = |n: usize| n as f64 * (n as f64 - 1.0) / 2.0;
         match self {
-            GraphSpec::Complete { n } => (*n as f64, pairs(*n), pairs(*n), ("graph.n", *n as f64)),
+            GraphSpec::Complete { n } => {
+                (*n as f64, pairs(*n), pairs(*n), ("graph.n", n.to_string()))
+            }
             GraphSpec::Cycle { n } | GraphSpec::Path { n } | GraphSpec::Star { n } => {
-                (*n as f64, *n as f64, *n as f64, ("graph.n", *n as f64))
+                (*n as f64, *n as f64, *n as f64, ("graph.n", n.to_string()))
             }
             GraphSpec::Grid { rows, cols } => {
                 let n = *rows as f64 * *cols as f64;
                 let key = if rows >= cols {
-                    ("graph.rows", *rows as f64)
+                    ("graph.rows", rows.to_string())
                 } else {
-                    ("graph.cols", *cols as f64)
+                    ("graph.cols", cols.to_string())
                 };
                 (n, 2.0 * n, 2.0 * n, key)
             }
             GraphSpec::Circulant { n, k } => {
                 let e = *n as f64 * *k as f64;
-                (*n as f64, e, e, ("graph.n", *n as f64))
+                (*n as f64, e, e, ("graph.n", n.to_string()))
             }
             GraphSpec::ErdosRenyi { n, p, .. } => {
                 let pp = if p.is_finite() {
@@ -808,16 +810,21 @@ impl GraphSpec {
                 } else {
                     1.0
                 };
-                (*n as f64, pp * pairs(*n), pairs(*n), ("graph.n", *n as f64))
+                (
+                    *n as f64,
+                    pp * pairs(*n),
+                    pairs(*n),
+                    ("graph.n", n.to_string()),
+                )
             }
             GraphSpec::RandomGeometric { n, .. } => {
-                (*n as f64, pairs(*n), pairs(*n), ("graph.n", *n as f64))
+                (*n as f64, pairs(*n), pairs(*n), ("graph.n", n.to_string()))
             }
             GraphSpec::Edges { n, edges } => (
                 *n as f64,
                 edges.len() as f64,
                 edges.len() as f64,
-                ("graph.n", *n as f64),
+                ("graph.n", n.to_string()),
             ),
         }
     }
@@ -867,21 +874,21 @@ impl ExperimentConfig {
         let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
         let memory = graph_mem + curves_mem + trial_mem + boot_mem;
         let memory_key = if graph_mem >= curves_mem.max(trial_mem).max(boot_mem) {
-            graph_key
+            graph_key.clone()
         } else if curves_mem >= trial_mem.max(boot_mem) {
             if trials >= steps {
-                ("trials", trials)
+                ("trials", self.trials.to_string())
             } else {
-                ("steps", steps)
+                ("steps", self.steps.to_string())
             }
         } else if trial_mem >= boot_mem {
             if points >= n * dim {
-                ("steps", steps)
+                ("steps", self.steps.to_string())
             } else {
-                graph_key
+                graph_key.clone()
             }
         } else {
-            ("metrics.bootstrap", self.metrics.bootstrap as f64)
+            ("metrics.bootstrap", self.metrics.bootstrap.to_string())
         };
         // Work: simulation, inline calibration, bootstrap and graph construction.
         let sim = methods * trials * steps * per_step;
@@ -900,19 +907,25 @@ impl ExperimentConfig {
         let work = sim + extra + cal + boot + build;
         let biggest = sim.max(extra).max(cal).max(boot).max(build);
         let work_key = if biggest == build {
-            graph_key
+            graph_key.clone()
         } else if biggest == cal {
-            ("detection.calibration_trials", cal_trials)
+            (
+                "detection.calibration_trials",
+                self.detection
+                    .as_ref()
+                    .map_or(0, |d| d.calibration_trials)
+                    .to_string(),
+            )
         } else if biggest == boot {
-            ("metrics.bootstrap", self.metrics.bootstrap as f64)
+            ("metrics.bootstrap", self.metrics.bootstrap.to_string())
         } else if trials >= steps && trials >= n {
-            ("trials", trials)
+            ("trials", self.trials.to_string())
         } else if steps >= n {
-            ("steps", steps)
+            ("steps", self.steps.to_string())
         } else {
-            graph_key
+            graph_key.clone()
         };
-        let fmt = |(k, v): (&str, f64)| (k.to_string(), format!("{v}"));
+        let fmt = |(k, v): (&str, String)| (k.to_string(), v);
         Estimate {
             memory_bytes: memory,
             memory_key: fmt(memory_key),

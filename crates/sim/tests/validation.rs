@@ -109,6 +109,12 @@ fn sizes_beyond_the_limits_name_key_value_and_estimate() {
     ] {
         let e = err(&with(from, to));
         assert_eq!(e.key, key, "{to}: {e}");
+        // The value is quoted exactly, not rounded through a float.
+        let value = to.split(" = ").nth(1).unwrap();
+        assert!(
+            e.message.starts_with(value) || e.message.contains("too large"),
+            "{e}"
+        );
         assert!(
             e.message.contains("estimated") || e.message.contains("too large"),
             "{e}"
