@@ -250,7 +250,26 @@ pub fn abort_in_flight_and_exit(code: i32) -> ! {
     INTERRUPTED.store(true, Ordering::SeqCst);
     let guard = in_flight();
     for f in guard.iter() {
-        fs::remove_dir_all(&f.staging).ok();
+        // Other threads may still be writing: move the folder away first (their next file
+        // cannot be created), then remove it until it is gone. The new name keeps the
+        // staging prefix so a later run removes it should this fail.
+        let name = f
+            .staging
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned());
+        let dead = name.and_then(|n| {
+            let (prefix, pid) = n.rsplit_once('-')?;
+            Some(f.staging.with_file_name(format!("{prefix}-dead-{pid}")))
+        });
+        let target = match dead {
+            Some(d) if fs::rename(&f.staging, &d).is_ok() => d,
+            _ => f.staging.clone(),
+        };
+        for _ in 0..100 {
+            if fs::remove_dir_all(&target).is_ok() || !target.exists() {
+                break;
+            }
+        }
         fs::remove_file(&f.lock).ok();
     }
     eprintln!("interrupted: no output written");
@@ -499,11 +518,19 @@ impl Staging {
         names.sort();
         let mut flight = in_flight();
         let old = switch_in(&self.dir, &self.dest, &self.old)?;
-        flight.retain(|f| f.id != self.id);
         self.committed = true;
+        // Until the old contents are gone, a signal removes them instead of the staging.
+        match &old {
+            Some(o) => flight
+                .iter_mut()
+                .filter(|f| f.id == self.id)
+                .for_each(|f| f.staging = o.clone()),
+            None => flight.retain(|f| f.id != self.id),
+        }
         drop(flight);
         if let Some(old) = old {
             fs::remove_dir_all(&old).ok();
+            in_flight().retain(|f| f.id != self.id);
         }
         Ok(names.into_iter().map(|n| self.dest.join(n)).collect())
     }

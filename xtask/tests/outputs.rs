@@ -112,8 +112,10 @@ fn killed_runs_leave_the_old_or_the_new_complete_set() {
         let mut child = run_cmd(&out, 2, 2).spawn().unwrap();
         let pid = child.id().to_string();
         std::thread::sleep(Duration::from_millis(wait));
+        // Every other interrupting round sends SIGTERM, which cleans up the same way.
+        let term = sigint && round % 4 == 3;
         if sigint {
-            signal(&child, "-INT");
+            signal(&child, if term { "-TERM" } else { "-INT" });
         } else {
             child.kill().ok();
         }
@@ -133,9 +135,16 @@ fn killed_runs_leave_the_old_or_the_new_complete_set() {
         *outcomes.entry(which).or_insert(0) += 1;
         if sigint {
             // Interrupted (130) or already done (0); never a partial success.
+            // 130/143 from the handler, 0 if the run was already done, or death by the
+            // signal itself if it came before `main` installed the handler.
+            use std::os::unix::process::ExitStatusExt;
+            let code = if term { 143 } else { 130 };
+            let sig = if term { 15 } else { 2 };
             assert!(
-                matches!(status.code(), Some(130) | Some(0)),
-                "SIGINT exit {status:?}"
+                status.code() == Some(code)
+                    || status.code() == Some(0)
+                    || status.signal() == Some(sig),
+                "interrupted run exit {status:?}"
             );
             // Its own staging folder is gone (a SIGKILLed run's may remain until the next
             // run into the folder gets that far).

@@ -872,6 +872,11 @@ impl ExperimentConfig {
         let curves_mem = 48.0 * methods * trials * points;
         let trial_mem = threads * 8.0 * (points * n * dim + 16.0 * per_step);
         let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
+        // Recorded trajectories: state, broadcast and used value per agent and kept step.
+        let traj_mem = self.trajectories.as_ref().map_or(0.0, |t| {
+            24.0 * methods * t.trials.len() as f64 * (points / t.stride.max(1) as f64) * n * dim
+        });
+        let curves_mem = curves_mem + traj_mem;
         let memory = graph_mem + curves_mem + trial_mem + boot_mem;
         let memory_key = if graph_mem >= curves_mem.max(trial_mem).max(boot_mem) {
             graph_key.clone()
