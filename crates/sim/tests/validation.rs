@@ -206,3 +206,14 @@ fn summaries_report_survivors_and_why_a_value_is_missing() {
             .all(|m| m.min_survivors == 4 && m.enough_survivors())
     );
 }
+
+/// The resolved config written beside results (`config.toml`) reads back as the same config.
+#[test]
+fn resolved_configs_round_trip() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs");
+    for f in ["paper.toml", "detect.toml"] {
+        let cfg = ExperimentConfig::load(std::path::Path::new(&format!("{root}/{f}"))).unwrap();
+        let text = toml::to_string(&cfg).unwrap();
+        assert_eq!(ExperimentConfig::from_toml_str(&text).unwrap(), cfg, "{f}");
+    }
+}
