@@ -4,16 +4,21 @@
 //! printed as one chain of causes on stderr, never a panic. Exit codes: 0 success, 2 usage
 //! or config error, 1 runtime failure, 130 interrupted (SIGINT; 143 for SIGTERM).
 
+mod animate;
 mod bench;
 mod calibrate;
 mod detection;
 mod export;
+mod figures;
 mod plot;
 mod progress;
 mod report;
 mod reproduce;
 mod stability;
 mod sweep;
+mod sweep_exp;
+mod sweep_plot;
+mod trajectory;
 
 use std::process::ExitCode;
 
@@ -45,6 +50,8 @@ enum Command {
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),
+    /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
+    Merge(sweep_exp::MergeArgs),
     /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
     Bench(bench::BenchArgs),
 }
@@ -74,6 +81,7 @@ fn run() -> anyhow::Result<()> {
         Command::Calibrate(args) => calibrate::run(args),
         Command::Stability(args) => stability::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::Merge(args) => sweep_exp::merge(args),
         Command::Bench(args) => bench::run(args),
     }
 }

@@ -7,7 +7,7 @@ use polars::prelude::Column;
 use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialOutcome};
 
 use crate::export::{Provenance, Staging, UsageError, parquet_columns, write_parquet};
-use crate::plot::{self, Series};
+use crate::figures;
 use crate::progress::Progress;
 use crate::report;
 
@@ -59,6 +59,9 @@ pub struct Overrides {
     /// `--out` over committed results.
     #[arg(long)]
     force: bool,
+    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif).
+    #[arg(long)]
+    no_trajectories: bool,
 }
 
 /// Runs `reproduce`.
@@ -147,9 +150,26 @@ pub fn execute(
     write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
     let table = report::render_table(&exp, &summaries, paper.as_ref())?;
     std::fs::write(staging.path("table.md"), &table).context("writing table.md")?;
-    plot_auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
-    plot_error_curves(&staging.path("error_curves"), &exp, &summaries)?;
+    figures::auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
+    let title = format!(
+        "Formation error ({}, {} trials)",
+        exp.config.name, exp.config.trials
+    );
+    figures::error_curves(
+        &staging.path("error_curves"),
+        &title,
+        &exp,
+        &outcomes,
+        &summaries,
+    )?;
     crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
+    if let Some(rec) = exp
+        .trajectories
+        .as_ref()
+        .filter(|_| !overrides.no_trajectories)
+    {
+        crate::trajectory::write_outputs(&exp, rec, staging.dir())?;
+    }
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
@@ -353,63 +373,6 @@ fn write_summary(
     write_parquet(path, columns)
 }
 
-/// The paper's Figure 2: per-trial AUC per method.
-fn plot_auc_violin(
-    stem: &Path,
-    exp: &Experiment,
-    summaries: &[MethodSummary],
-) -> anyhow::Result<()> {
-    let groups: Vec<(String, Vec<f64>)> = summaries
-        .iter()
-        .map(|s| {
-            (
-                s.name.clone(),
-                s.per_trial.iter().map(|(_, m)| m.auc).collect(),
-            )
-        })
-        .collect();
-    plot::violin(
-        stem,
-        &format!(
-            "AUC 0–{} per trial ({} trials)",
-            exp.metrics.auc_end, exp.config.trials
-        ),
-        "AUC = Σ V[k] Δt",
-        &groups,
-    )
-    .context("drawing the AUC violin plot")
-}
-
-/// Trial-mean formation error per method, log scale.
-fn plot_error_curves(
-    stem: &Path,
-    exp: &Experiment,
-    summaries: &[MethodSummary],
-) -> anyhow::Result<()> {
-    let series: Vec<Series> = summaries
-        .iter()
-        .map(|s| Series {
-            label: s.name.clone(),
-            points: s
-                .mean_curve
-                .iter()
-                .enumerate()
-                .map(|(k, v)| (k as f64, *v))
-                .collect(),
-        })
-        .collect();
-    plot::line_chart(
-        stem,
-        &format!("Trial-mean formation error ({})", exp.config.name),
-        "step k",
-        "mean V[k]",
-        &series,
-        true,
-        &[],
-    )
-    .context("drawing the error curves")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -427,7 +390,12 @@ mod tests {
             &root().join("configs/paper.toml"),
             &out,
             Some(&root().join("configs/table1.toml")),
-            &Overrides::default(),
+            // The animation is tested on its own (trajectory.rs); drawing 200 frames in a
+            // debug build would dominate the suite.
+            &Overrides {
+                no_trajectories: true,
+                ..Overrides::default()
+            },
         )
         .unwrap();
         let committed = std::fs::read_to_string(root().join("results/paper/table.md")).unwrap();

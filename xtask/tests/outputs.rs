@@ -26,6 +26,8 @@ fn run_cmd(out: &Path, seed: u64, trials: usize) -> Command {
         .arg("--out")
         .arg(out)
         .args(["--seed", &seed.to_string(), "--trials", &trials.to_string()])
+        // Trajectory figures and the animation would dominate a debug run.
+        .arg("--no-trajectories")
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     c
@@ -284,6 +286,7 @@ fn provenance_is_recorded() {
         .arg(out.join("config.toml"))
         .arg("--out")
         .arg(&again)
+        .arg("--no-trajectories")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -5,10 +5,10 @@
 //! "Response Mechanism": predict → residual → test → disconnect → hallucinate → control) and
 //! reports the same flags, detections and false-alarm counts, with two changes of layout:
 //! per-link state lives in arrays indexed by the link, and the neighbours of `j` that `i`
-//! sees (the terms of the nominal prediction) are a precomputed list per link, or, where
-//! `i` and `j` have the same closed neighbourhood (every link of a complete graph), the
-//! agent's total minus one term, so a complete graph costs `O(links)` per step and memory
-//! `O(links)`, not `O(links · degree)`.
+//! sees (the terms of the nominal prediction) are a precomputed list per link, or its
+//! complement taken off the agent's total when that is shorter. Where `i` and `j` have the
+//! same closed neighbourhood (every link of a complete graph) the complement is `j` alone, so
+//! a complete graph costs `O(links)` per step and memory `O(links)`, not `O(links · degree)`.
 
 use std::sync::Arc;
 
@@ -24,9 +24,6 @@ use sosh_detect::FlagRule;
 /// Entries of the per-link lists of seen neighbours beyond which the kernel declines (and
 /// the per-agent rules run): 2²⁶ entries, 256 MB.
 const COMMON_BUDGET: usize = 1 << 26;
-
-/// Marks `i` itself in a link's list of seen neighbours.
-const OWN: u32 = u32::MAX;
 
 /// Deterministic 64-bit mix of a node index (splitmix64), for neighbourhood fingerprints.
 fn mix(i: usize) -> u64 {
@@ -56,7 +53,7 @@ pub(crate) fn run<const D: usize>(
     let n = g.n_nodes();
     let (offsets, targets) = g.csr();
     let links = targets.len();
-    if links >= OWN as usize {
+    if links >= u32::MAX as usize {
         return None;
     }
     let dt = exp.config.dt;
@@ -90,7 +87,10 @@ pub(crate) fn run<const D: usize>(
     };
     let warm_up = det.warm_up.max(1);
 
-    // Seen neighbours per link: `same[l]` when N_j ∪ {j} = N_i ∪ {i}, else a list.
+    // Seen neighbours per link, as the shorter of two lists: the terms N_j ∩ (N_i ∪ {i}) to
+    // add, or (`subtract[l]`) the complement (N_i ∪ {i}) \ N_j to take off the agent's total.
+    // Where the closed neighbourhoods agree (fingerprints, so a complete graph never merges
+    // lists) the complement is j alone.
     let print: Vec<u64> = (0..n)
         .map(|i| {
             targets[offsets[i]..offsets[i + 1]]
@@ -99,28 +99,60 @@ pub(crate) fn run<const D: usize>(
         })
         .collect();
     let deg = |i: usize| offsets[i + 1] - offsets[i];
-    let mut same = vec![false; links];
-    let mut common_off = vec![0usize; links + 1];
-    let mut common: Vec<u32> = Vec::new();
+    let mut subtract = vec![false; links];
+    let mut list_off = vec![0usize; links + 1];
+    let mut list: Vec<u32> = Vec::new();
+    let (mut add, mut take) = (Vec::new(), Vec::new());
     for i in 0..n {
         let mine = &targets[offsets[i]..offsets[i + 1]];
         for l in offsets[i]..offsets[i + 1] {
             let j = targets[l];
+            let theirs = &targets[offsets[j]..offsets[j + 1]];
             if deg(i) == deg(j) && print[i] == print[j] {
-                same[l] = true;
+                subtract[l] = true;
+                list.push((l - offsets[i]) as u32);
             } else {
-                for &m in &targets[offsets[j]..offsets[j + 1]] {
-                    if m == i {
-                        common.push(OWN);
-                    } else if let Ok(t) = mine.binary_search(&m) {
-                        common.push((offsets[i] + t) as u32);
+                add.clear();
+                take.clear();
+                // Entries are i's slots; slot `deg(i)` stands for i's own previous state.
+                // One merge of the two sorted lists gives both the seen terms and the rest.
+                let (mut a, mut b) = (0, 0);
+                while a < mine.len() || b < theirs.len() {
+                    let (m, t) = (mine.get(a), theirs.get(b));
+                    match (m, t) {
+                        (Some(&x), Some(&y)) if x == y => {
+                            add.push(a as u32);
+                            a += 1;
+                            b += 1;
+                        }
+                        (Some(&x), Some(&y)) if x < y => {
+                            take.push(a as u32);
+                            a += 1;
+                        }
+                        (Some(_), None) => {
+                            take.push(a as u32);
+                            a += 1;
+                        }
+                        (_, Some(&y)) => {
+                            if y == i {
+                                add.push(deg(i) as u32);
+                            }
+                            b += 1;
+                        }
+                        (None, None) => unreachable!("loop condition"),
                     }
                 }
-                if common.len() > COMMON_BUDGET {
+                if take.len() < add.len() {
+                    subtract[l] = true;
+                    list.extend_from_slice(&take);
+                } else {
+                    list.extend_from_slice(&add);
+                }
+                if list.len() > COMMON_BUDGET {
                     return None;
                 }
             }
-            common_off[l + 1] = common.len();
+            list_off[l + 1] = list.len();
         }
     }
 
@@ -183,6 +215,7 @@ pub(crate) fn run<const D: usize>(
     let (mut honest_abs, mut out_abs) = ([0.0; D], [0.0; D]);
     let onset = attack.start();
     let mut status: Vec<LinkStatus> = Vec::new();
+    let mut vals: Vec<[f64; D]> = Vec::new();
 
     for k in 0..=steps {
         curve.push(formation_error_chunked(
@@ -235,42 +268,42 @@ pub(crate) fn run<const D: usize>(
         for i in 0..n {
             let range = offsets[i]..offsets[i + 1];
             let zi = z[i];
-            let own_prev = z_prev[i];
-            // Σ of the values held at k − 1 for every neighbour (the shortcut's total).
+            // i's values at k − 1: held values per slot, then its own state; and their sum.
+            vals.clear();
+            vals.extend_from_slice(&belief_prev[range.clone()]);
+            vals.push(z_prev[i]);
             let mut total = [0.0; D];
-            for l in range.clone() {
+            for v in &vals {
                 for c in 0..D {
-                    total[c] += belief_prev[l][c];
+                    total[c] += v[c];
                 }
             }
-            // Nominal update of `j` (link l) from `from` and i's held values at k − 1.
+            // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
+            // `from − Δt Σ_seen (from − b_l)`.
+            let closed = vals.len() as f64;
             let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
-                let mut u = [0.0; D];
-                if same[l] {
-                    let cnt = (range.len()) as f64;
+                let terms = &list[list_off[l]..list_off[l + 1]];
+                let mut sb = [0.0; D];
+                for &e in terms {
+                    let b = vals[e as usize];
                     for c in 0..D {
-                        let sum_b = total[c] - belief_prev[l][c] + own_prev[c];
-                        u[c] = cnt * from[c] - sum_b;
-                    }
-                } else {
-                    for &e in &common[common_off[l]..common_off[l + 1]] {
-                        let b = if e == OWN {
-                            &own_prev
-                        } else {
-                            &belief_prev[e as usize]
-                        };
-                        for c in 0..D {
-                            u[c] += from[c] - b[c];
-                        }
+                        sb[c] += b[c];
                     }
                 }
-                std::array::from_fn(|c| from[c] - dt * u[c])
+                let (cnt, sum_b) = if subtract[l] {
+                    let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
+                    (closed - terms.len() as f64, all)
+                } else {
+                    (terms.len() as f64, sb)
+                };
+                std::array::from_fn(|c| from[c] - dt * (cnt * from[c] - sum_b[c]))
             };
             // 1–2. Predict and form residuals of every link.
             let mut tested_sum = 0.0;
             for l in range.clone() {
+                let y = received(l);
+                raw_next[l] = y;
                 residual[l] = if warm {
-                    let y = received(l);
                     let pred = nominal(l, &raw_prev[l]);
                     let mut sq = 0.0;
                     for c in 0..D {
@@ -339,7 +372,7 @@ pub(crate) fn run<const D: usize>(
                         flagged: flagged[l],
                     });
                 }
-                let y = received(l);
+                let y = raw_next[l];
                 let b = if !flagged[l] {
                     y
                 } else {
@@ -352,7 +385,6 @@ pub(crate) fn run<const D: usize>(
                     u[c] += zi[c] - b[c];
                 }
                 belief_next[l] = b;
-                raw_next[l] = y;
                 if tested && !attacked_now[j] {
                     any_tested = true;
                     alarms.link_tests += 1;

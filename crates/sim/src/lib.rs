@@ -56,6 +56,7 @@ mod noise;
 pub mod runner;
 pub mod stats;
 pub mod summary;
+pub mod sweep;
 pub mod trajectory;
 
 pub use attack::{Attack, AttackKind};
@@ -68,4 +69,5 @@ pub use runner::{
     run_trial_rules, run_trial_with, simulate, simulate_with, trial_rng, trial_setup,
 };
 pub use summary::{MethodSummary, summarize};
+pub use sweep::{Plan, Shard, SweepError, SweepFile, TrialRecord, split_work, summarize_point};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};
