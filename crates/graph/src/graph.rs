@@ -240,13 +240,30 @@ impl Graph {
             })
             .collect();
         let r2 = radius * radius;
+        // Points bucketed in square cells of side ≥ radius: a pair within the radius lies in
+        // the same or adjacent cells, so the search is O(n + edges), not O(n²); the edge set
+        // (and, after sorting, the graph) is that of the all-pairs test.
+        let cells = ((1.0 / radius.max(1e-300)).floor() as usize).clamp(1, 1 << 12);
+        let cell_of = |v: f64| ((v * cells as f64) as usize).min(cells - 1);
+        let mut bucket: Vec<Vec<usize>> = vec![Vec::new(); cells * cells];
+        for (i, &(x, y)) in points.iter().enumerate() {
+            bucket[cell_of(y) * cells + cell_of(x)].push(i);
+        }
         let mut edges = Vec::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                let (dx, dy) = (points[i].0 - points[j].0, points[i].1 - points[j].1);
-                // Squared distances avoid a sqrt per pair.
-                if dx * dx + dy * dy <= r2 {
-                    edges.push((i, j));
+        for (i, &(x, y)) in points.iter().enumerate() {
+            let (cx, cy) = (cell_of(x), cell_of(y));
+            for ny in cy.saturating_sub(1)..=(cy + 1).min(cells - 1) {
+                for nx in cx.saturating_sub(1)..=(cx + 1).min(cells - 1) {
+                    for &j in &bucket[ny * cells + nx] {
+                        if j <= i {
+                            continue;
+                        }
+                        let (dx, dy) = (x - points[j].0, y - points[j].1);
+                        // Squared distances avoid a sqrt per pair.
+                        if dx * dx + dy * dy <= r2 {
+                            edges.push((i, j));
+                        }
+                    }
                 }
             }
         }
@@ -343,6 +360,27 @@ fn ordered(a: usize, b: usize) -> (usize, usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bucketed_random_geometric_equals_the_all_pairs_test() {
+        for (n, radius, seed) in [(300, 0.1, 1), (200, 0.37, 2), (50, 0.0, 3), (40, 2.0, 4)] {
+            let g = Graph::random_geometric(n, radius, seed).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let pts: Vec<(f64, f64)> = (0..n)
+                .map(|_| (rng.random::<f64>(), rng.random::<f64>()))
+                .collect();
+            let mut brute = Vec::new();
+            for i in 0..n {
+                for j in i + 1..n {
+                    let (dx, dy) = (pts[i].0 - pts[j].0, pts[i].1 - pts[j].1);
+                    if dx * dx + dy * dy <= radius * radius {
+                        brute.push((i, j));
+                    }
+                }
+            }
+            assert_eq!(g.edges(), &brute[..], "n = {n}, r = {radius}");
+        }
+    }
 
     #[test]
     fn from_edges_normalises_and_sorts() {

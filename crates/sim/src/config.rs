@@ -817,8 +817,16 @@ impl GraphSpec {
                     ("graph.n", n.to_string()),
                 )
             }
-            GraphSpec::RandomGeometric { n, .. } => {
-                (*n as f64, pairs(*n), pairs(*n), ("graph.n", n.to_string()))
+            GraphSpec::RandomGeometric { n, radius, .. } => {
+                // A pair is linked with probability at most the disc's area π r² (less near
+                // the border); the construction is bucketed, so it costs about that too.
+                let share = if radius.is_finite() {
+                    (std::f64::consts::PI * radius * radius).min(1.0)
+                } else {
+                    1.0
+                };
+                let e = share * pairs(*n);
+                (*n as f64, e, *n as f64 + e, ("graph.n", n.to_string()))
             }
             GraphSpec::Edges { n, edges } => (
                 *n as f64,
@@ -867,10 +875,11 @@ impl ExperimentConfig {
         let points = steps + 1.0;
         let per_step = (n + 2.0 * edges) * dim;
         // Memory: the graph, every trial's curve kept for the summary (and its rows in
-        // curves.parquet), and per running trial the honest broadcast log and state.
+        // curves.parquet), and per running trial its state and per-link arrays (noise is
+        // drawn step by step, so nothing per trial grows with the horizon).
         let graph_mem = 48.0 * (n + 2.0 * edges);
         let curves_mem = 48.0 * methods * trials * points;
-        let trial_mem = threads * 8.0 * (points * n * dim + 16.0 * per_step);
+        let trial_mem = threads * 8.0 * 16.0 * per_step;
         let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
         // Recorded trajectories: state, broadcast and used value per agent and kept step.
         let traj_mem = self.trajectories.as_ref().map_or(0.0, |t| {
@@ -887,11 +896,7 @@ impl ExperimentConfig {
                 ("steps", self.steps.to_string())
             }
         } else if trial_mem >= boot_mem {
-            if points >= n * dim {
-                ("steps", self.steps.to_string())
-            } else {
-                graph_key.clone()
-            }
+            graph_key.clone()
         } else {
             ("metrics.bootstrap", self.metrics.bootstrap.to_string())
         };
