@@ -133,8 +133,12 @@ impl LocalKernel for HuberKernel {
                 e[c] = z[c] - y[c];
                 sq += e[c] * e[c];
             }
-            let norm = sq.sqrt();
-            let w = if norm > self.c { self.c / norm } else { 1.0 };
+            // Inside the threshold the weight is 1 and no square root is needed.
+            let w = if sq > self.c * self.c {
+                self.c / sq.sqrt()
+            } else {
+                1.0
+            };
             for c in 0..D {
                 u[c] += w * e[c];
             }

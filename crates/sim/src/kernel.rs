@@ -203,7 +203,7 @@ impl<const D: usize> Received<D> for Gathered<'_, D> {
 }
 
 /// Largest degree gathered on the stack.
-const GATHER: usize = 32;
+const GATHER: usize = 12;
 
 #[allow(clippy::too_many_arguments)]
 fn run<const D: usize, K: LocalKernel>(
