@@ -16,9 +16,10 @@ pub fn hallucinate_oracle(gamma: f64, m: f64, x: &[f64], out: &mut [f64]) {
     }
 }
 
-/// SOSH as run in the paper's experiment (Simulation Setup, Mitigations 2): every normal
-/// neighbour of an attacked agent `j` uses `ỹ_j = γ x_j + Δ(x_j)` computed from `j`'s
-/// *true* state, from the first step on. It reads the ground truth (who is attacked and
+/// SOSH as run in the paper's experiment (Simulation Setup, Mitigations 2): every
+/// neighbour of an attacked agent `j` (attacked or not) uses `ỹ_j = γ x_j + Δ(x_j)`
+/// computed from `j`'s *true* state, at every step while `j`'s attack is active (from the
+/// first step in the paper's setup). It reads the ground truth (who is attacked and
 /// where they really are), so it is an [`OracleRule`].
 ///
 /// It is not translation-equivariant: `f` pulls the attacked agent towards the origin, so

@@ -428,6 +428,7 @@ struct Acc<const D: usize> {
     hits: Vec<u32>,
     diverged: bool,
     vals: Vec<[f64; D]>,
+    ys: Vec<[f64; D]>,
     res: Vec<f64>,
     status: Vec<LinkStatus>,
 }
@@ -440,6 +441,7 @@ impl<const D: usize> Default for Acc<D> {
             hits: Vec::new(),
             diverged: false,
             vals: Vec::new(),
+            ys: Vec::new(),
             res: Vec::new(),
             status: Vec::new(),
         }
@@ -550,10 +552,18 @@ impl<const D: usize> Step<'_, D> {
             };
             // 1–2. Predict and form residuals of every link.
             let mut tested_sum = 0.0;
-            for (l, q) in range.clone().zip(local.clone()) {
+            acc.ys.clear();
+            for (t, (l, q)) in range.clone().zip(local.clone()).enumerate() {
                 let y = self.received(l);
+                acc.ys.push(y);
                 acc.res.push(if warm {
-                    let pred = nominal(l, &self.received_prev(l));
+                    // A trusted link held what it received.
+                    let prev = if flagged[q] {
+                        self.received_prev(l)
+                    } else {
+                        vals[t]
+                    };
+                    let pred = nominal(l, &prev);
                     let mut sq = 0.0;
                     for c in 0..D {
                         let e = y[c] - pred[c];
@@ -628,7 +638,7 @@ impl<const D: usize> Step<'_, D> {
                     });
                 }
                 let b = if !flagged[q] {
-                    self.received(l)
+                    acc.ys[t]
                 } else {
                     let h = match self.oracle {
                         None => nominal(l, &vals[t]),
