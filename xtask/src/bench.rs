@@ -339,6 +339,29 @@ pub fn run(args: BenchArgs) -> Result<()> {
         }
     }
 
+    // 3b. Time against N·degree: the no-mitigation kernel on ring lattices of growing size.
+    header("Time against N·degree: ring lattices (degree 10), none, 1 thread");
+    println!("| agents | links | steps | wall [s] | ns per edge-update |\n|---|---|---|---|---|");
+    let sizes: &[usize] = if quick {
+        &[1_000, 10_000, 100_000]
+    } else {
+        &[1_000, 10_000, 100_000, 300_000]
+    };
+    for &n in sizes {
+        let steps = (2_000_000_000 / (10 * n)).clamp(20, 2000);
+        let exp = experiment(&ring(n, 5), steps, 1, &["none"])?;
+        let mut out = Vec::new();
+        let t = median_time(3, || {
+            out = one.install(|| run_all(&exp, &|| {}));
+        });
+        let work = edge_updates(&exp, &out);
+        println!(
+            "| {n} | {} | {steps} | {t:.3} | {:.2} |",
+            exp.graph.csr().1.len(),
+            1e9 * t / work
+        );
+    }
+
     // 4. Parallel efficiency on the available threads.
     header(&format!("Parallel efficiency (1 vs {threads} threads)"));
     println!(
