@@ -162,38 +162,40 @@ fn before(a: f64, sa: usize, b: f64, sb: usize) -> bool {
     a.total_cmp(&b).then(sa.cmp(&sb)).is_lt()
 }
 
-/// Keeps in `low` the `f` smallest and in `high` the `f` largest `(key, slot)` pairs offered,
-/// by insertion: `O(deg · f)`, which beats sorting for the small `F` W-MSR is used with.
+/// Keeps in `kept` the `f` pairs ranked first by `first` among the `(key, slot)` pairs
+/// offered, best first, by insertion: `O(deg · f)`, which beats sorting for the small `F`
+/// W-MSR is used with.
 #[inline]
-fn offer_low(low: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
-    if low.len() == f {
-        let (lk, ls) = low[f - 1];
-        if !before(key, s, lk, ls) {
+fn offer(
+    kept: &mut Vec<(f64, usize)>,
+    f: usize,
+    key: f64,
+    s: usize,
+    first: impl Fn((f64, usize), (f64, usize)) -> bool,
+) {
+    if kept.len() == f {
+        if !first((key, s), kept[f - 1]) {
             return;
         }
-        low.pop();
+        kept.pop();
     }
-    let at = low
+    let at = kept
         .iter()
-        .position(|&(k, t)| before(key, s, k, t))
-        .unwrap_or(low.len());
-    low.insert(at, (key, s));
+        .position(|&e| first((key, s), e))
+        .unwrap_or(kept.len());
+    kept.insert(at, (key, s));
 }
 
+/// The `f` smallest pairs.
+#[inline]
+fn offer_low(low: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
+    offer(low, f, key, s, |a, b| before(a.0, a.1, b.0, b.1));
+}
+
+/// The `f` largest pairs.
 #[inline]
 fn offer_high(high: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
-    if high.len() == f {
-        let (hk, hs) = high[f - 1];
-        if !before(hk, hs, key, s) {
-            return;
-        }
-        high.pop();
-    }
-    let at = high
-        .iter()
-        .position(|&(k, t)| before(k, t, key, s))
-        .unwrap_or(high.len());
-    high.insert(at, (key, s));
+    offer(high, f, key, s, |a, b| before(b.0, b.1, a.0, a.1));
 }
 
 impl WmsrKernel {
