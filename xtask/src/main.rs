@@ -1,133 +1,37 @@
-//! `cargo xtask`: sosh's command line, one module per subcommand.
-//!
-//! `main` only parses arguments and hands them to a subcommand's `run`; every error is
-//! printed as one chain of causes on stderr, never a panic. Exit codes: 0 success, 2 usage
-//! or config error, 1 runtime failure, 130 interrupted (SIGINT; 143 for SIGTERM).
+//! `cargo xtask`: the repository's task runner. Every `sosh` command, plus `bench`, which
+//! needs the checkout (the NumPy peer in `bench/`).
 
-mod animate;
 mod bench;
-mod calibrate;
-mod detection;
-mod export;
-mod figures;
-mod plot;
-mod progress;
-mod report;
-mod reproduce;
-mod stability;
-mod sweep;
-mod sweep_exp;
-mod sweep_plot;
-mod trajectory;
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// Adversarially robust formation control: experiments, calibration and stability analysis.
+/// sosh's commands run from the repository, plus its benchmark.
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Largest estimated memory of a run, in GB, before it is refused [default: 4].
-    #[arg(long, global = true, value_name = "GB")]
-    max_memory_gb: Option<f64>,
-    /// Largest estimated work of a run, in agent- and link-updates [default: 1e11].
-    #[arg(long, global = true, value_name = "UPDATES")]
-    max_work: Option<f64>,
+    #[command(flatten)]
+    limits: sosh_cli::LimitArgs,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Reproduce the paper's Table I and Figure 2 (runs configs/paper.toml).
-    Reproduce(reproduce::ReproduceArgs),
-    /// Run any experiment config and write parquet, a Markdown table and plots.
-    Run(reproduce::RunArgs),
-    /// Calibrate residual thresholds (δ = r̄ + κσ) from attack-free Monte Carlo runs.
-    Calibrate(calibrate::CalibrateArgs),
-    /// Print the Lyapunov stability certificate γ_cert and the linearised boundary γ*.
-    Stability(stability::StabilityArgs),
-    /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
-    Sweep(sweep::SweepArgs),
-    /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
-    Merge(sweep_exp::MergeArgs),
+    #[command(flatten)]
+    Sosh(sosh_cli::Command),
     /// Benchmark the simulator against the NumPy peer (bench/numpy_peer.py).
     Bench(bench::BenchArgs),
 }
 
-fn run() -> anyhow::Result<()> {
-    let cli = Cli::parse();
-    let mut limits = sosh_sim::config::Limits::default();
-    for (flag, value, slot) in [
-        (
-            "--max-memory-gb",
-            cli.max_memory_gb.map(|g| g * 1e9),
-            &mut limits.memory_bytes,
-        ),
-        ("--max-work", cli.max_work, &mut limits.work),
-    ] {
-        if let Some(v) = value {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(export::UsageError(format!("{flag}: must be finite and > 0")).into());
-            }
-            *slot = v;
-        }
-    }
-    sosh_sim::config::Limits::set_current(limits);
-    match cli.command {
-        Command::Reproduce(args) => reproduce::reproduce(args),
-        Command::Run(args) => reproduce::run(args),
-        Command::Calibrate(args) => calibrate::run(args),
-        Command::Stability(args) => stability::run(args),
-        Command::Sweep(args) => sweep::run(args),
-        Command::Merge(args) => sweep_exp::merge(args),
-        Command::Bench(args) => bench::run(args),
-    }
-}
-
-/// Exit code of usage and config errors.
-const USAGE: u8 = 2;
-
-/// Whether an error is about the input (a config key, a flag, a TOML file) rather than a
-/// failure while running.
-fn is_usage_error(err: &anyhow::Error) -> bool {
-    err.chain().any(|c| {
-        c.is::<sosh_sim::ConfigError>() || c.is::<export::UsageError>() || c.is::<toml::de::Error>()
-    })
-}
-
-/// Termination signals remove the run's staging folders and exit with 128 + signal.
-fn install_signal_handler() {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
-        Ok(mut signals) => {
-            std::thread::spawn(move || {
-                if let Some(sig) = signals.forever().next() {
-                    export::abort_in_flight_and_exit(128 + sig);
-                }
-            });
-        }
-        Err(e) => eprintln!("warning: cannot install signal handlers: {e}"),
-    }
-}
-
 fn main() -> ExitCode {
-    install_signal_handler();
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        // The handler is removing our staging folder and exits with the signal's code.
-        Err(_) if export::interrupted() => loop {
-            std::thread::park();
-        },
-        Err(err) => {
-            let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
-            eprintln!("error: {}", chain.join(": "));
-            if is_usage_error(&err) {
-                ExitCode::from(USAGE)
-            } else {
-                ExitCode::FAILURE
-            }
+    sosh_cli::exit_code(|| {
+        let cli = Cli::parse();
+        cli.limits.install()?;
+        match cli.command {
+            Command::Sosh(cmd) => cmd.run(),
+            Command::Bench(args) => bench::run(args),
         }
-    }
+    })
 }

@@ -492,7 +492,7 @@ mod doc_tests {
     /// counterexample; this fails when the numbers change and the page was not updated.
     #[test]
     fn theory_doc_quotes_the_current_output() {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let doc = std::fs::read_to_string(root.join("docs/theory.md")).unwrap();
         for (dt, gamma) in [(None, None), (Some(0.38), Some(0.3))] {
             let args = StabilityArgs {

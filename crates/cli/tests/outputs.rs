@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_xtask");
+const BIN: &str = env!("CARGO_BIN_EXE_sosh");
 
 fn paper_config() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/paper.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/paper.toml")
 }
 
 fn scratch(name: &str) -> PathBuf {

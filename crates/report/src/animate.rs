@@ -851,7 +851,7 @@ mod tests {
     /// of a few frames for inspection).
     #[test]
     fn paper_frames_render() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let exp = sosh_sim::ExperimentConfig::load(&root.join("configs/paper.toml"))
             .unwrap()
             .validate()

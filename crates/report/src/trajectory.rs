@@ -137,7 +137,7 @@ mod tests {
     /// frame, the documented columns, and an animation with one frame per recorded step.
     #[test]
     fn paper_outputs_have_the_documented_shape() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let exp = sosh_sim::ExperimentConfig::load(&root.join("configs/paper.toml"))
             .unwrap()
             .validate()

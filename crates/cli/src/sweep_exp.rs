@@ -22,9 +22,9 @@ use sosh_sim::sweep::{
 };
 use sosh_sim::{Experiment, METRIC_NAMES};
 
-use crate::export::{Staging, write_parquet};
 use crate::progress::Progress;
-use crate::sweep_plot::{self, Facets, Line, Panel, XAxis};
+use sosh_report::export::{Staging, write_parquet};
+use sosh_report::sweep_plot::{self, Facets, Line, Panel, XAxis};
 
 /// Options of an experiment sweep (from `cargo xtask sweep`).
 #[derive(Debug, Clone, Default)]

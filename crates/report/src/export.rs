@@ -101,7 +101,6 @@ pub fn stamp_parquet_files(dir: &Path, metadata: &[(String, String)]) -> anyhow:
 }
 
 /// The file-level key-value metadata of a parquet file.
-#[cfg(test)]
 pub fn parquet_metadata(path: &Path) -> anyhow::Result<Vec<(String, String)>> {
     let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut reader = ParquetReader::new(file);
@@ -119,7 +118,7 @@ pub fn parquet_metadata(path: &Path) -> anyhow::Result<Vec<(String, String)>> {
 /// The checkout this binary was built from, at run time: `(commit, dirty)`, or `None`
 /// outside a git checkout or without git.
 pub fn git_commit() -> Option<(String, bool)> {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
     let git = |args: &[&str]| {
         std::process::Command::new("git")
             .arg("-C")

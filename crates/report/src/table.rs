@@ -363,7 +363,7 @@ mod tests {
     fn paper_table_parses() {
         let t = load_paper_table(Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../configs/table1.toml"
+            "/../../configs/table1.toml"
         )))
         .unwrap();
         assert_eq!(t["none"][3], f64::INFINITY);

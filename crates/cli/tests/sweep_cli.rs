@@ -55,15 +55,15 @@ path = "graph"
 values = [{ kind = "complete", n = 5 }, { kind = "cycle", n = 5 }]
 "#;
 
-fn xtask(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xtask"))
+fn sosh(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sosh"))
         .args(args)
         .output()
-        .expect("xtask runs")
+        .expect("sosh runs")
 }
 
 fn ok(args: &[&str]) -> Output {
-    let o = xtask(args);
+    let o = sosh(args);
     assert!(
         o.status.success(),
         "{args:?} failed: {}",
@@ -253,7 +253,7 @@ fn bad_input_fails_with_one_line_and_no_output() {
     let dir = scratch("bad");
     let sweep = dir.join("sweep.toml");
     let out = dir.join("out");
-    let e = one_line_error(&xtask(&[
+    let e = one_line_error(&sosh(&[
         "sweep",
         s(&sweep),
         "--shard",
@@ -263,10 +263,10 @@ fn bad_input_fails_with_one_line_and_no_output() {
     ]));
     assert!(e.starts_with("error: --shard: expected I/N"), "{e}");
     fs::write(&sweep, SWEEP.replace("kind = \"cycle\"", "kind = \"ring\"")).unwrap();
-    let e = one_line_error(&xtask(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
+    let e = one_line_error(&sosh(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
     assert!(e.contains("point 1: graph.kind: unknown variant"), "{e}");
     fs::write(&sweep, SWEEP.replace("num = 3", "num = 0")).unwrap();
-    let e = one_line_error(&xtask(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
+    let e = one_line_error(&sosh(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]));
     assert!(e.contains("axis[0].logspace"), "{e}");
     assert!(!out.exists());
     // A merge needs every shard exactly once.
@@ -281,9 +281,9 @@ fn bad_input_fails_with_one_line_and_no_output() {
         s(&a),
         "--quiet",
     ]);
-    let e = one_line_error(&xtask(&["merge", "--out", s(&out), s(&a)]));
+    let e = one_line_error(&sosh(&["merge", "--out", s(&out), s(&a)]));
     assert!(e.contains("missing shards 1 of 2"), "{e}");
-    let e = one_line_error(&xtask(&["merge", "--out", s(&out), s(&a), s(&a)]));
+    let e = one_line_error(&sosh(&["merge", "--out", s(&out), s(&a), s(&a)]));
     assert!(e.contains("given twice"), "{e}");
     assert!(!out.exists());
     fs::remove_dir_all(&dir).ok();
@@ -305,7 +305,7 @@ fn gnu_parallel_shards_merge_to_the_unsharded_run() {
     let sweep = dir.join("sweep.toml");
     let whole = dir.join("whole");
     ok(&["sweep", s(&sweep), "--out", s(&whole), "--quiet"]);
-    let bin = env!("CARGO_BIN_EXE_xtask");
+    let bin = env!("CARGO_BIN_EXE_sosh");
     let shard = dir.join("shard");
     let status = Command::new("parallel")
         .args(["--will-cite", "--halt", "now,fail=1"])

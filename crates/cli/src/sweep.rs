@@ -19,10 +19,10 @@ use sosh_sim::config::ExperimentConfig;
 use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, product};
 use sosh_stability::{Analysis, Coordinates};
 
-use crate::export::{Staging, parquet_columns, write_parquet};
-use crate::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
 use crate::progress::Progress;
 use crate::stability::{Case, Theory};
+use sosh_report::export::{Staging, parquet_columns, write_parquet};
+use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Debug, clap::Args)]

@@ -3,13 +3,13 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use polars::prelude::Column;
-use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, MethodSummary, TrialOutcome};
+use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, TrialOutcome};
 
-use crate::export::{Provenance, Staging, UsageError, parquet_columns, write_parquet};
-use crate::figures;
+use sosh_report::export::{Provenance, Staging, UsageError, parquet_columns};
+use sosh_report::run::{RunOptions, write_run};
+use sosh_report::table as report;
+
 use crate::progress::Progress;
-use crate::report;
 
 /// Arguments of `cargo xtask reproduce`.
 #[derive(Debug, clap::Args)]
@@ -89,7 +89,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&config.name));
-    if args.out.is_none() && !args.overrides.force && crate::export::holds_committed_files(&out) {
+    if args.out.is_none()
+        && !args.overrides.force
+        && sosh_report::export::holds_committed_files(&out)
+    {
         return Err(UsageError(format!(
             "{} holds committed results; pass --out DIR to write elsewhere or --force to replace them",
             out.display()
@@ -145,31 +148,16 @@ pub fn execute(
     let summaries = sosh_sim::summarize(&exp, &outcomes);
     let t_simulate = t0.elapsed().as_secs_f64() - t_validate;
 
-    write_curves(&staging.path("curves.parquet"), &exp, &outcomes)?;
-    write_trials(&staging.path("trials.parquet"), &exp, &outcomes, &summaries)?;
-    write_summary(&staging.path("summary.parquet"), &summaries, paper.as_ref())?;
-    let table = report::render_table(&exp, &summaries, paper.as_ref())?;
-    std::fs::write(staging.path("table.md"), &table).context("writing table.md")?;
-    figures::auc_violin(&staging.path("auc_violin"), &exp, &summaries)?;
-    let title = format!(
-        "Formation error ({}, {} trials)",
-        exp.config.name, exp.config.trials
-    );
-    figures::error_curves(
-        &staging.path("error_curves"),
-        &title,
+    let table = write_run(
+        staging.dir(),
         &exp,
         &outcomes,
         &summaries,
+        RunOptions {
+            paper: paper.as_ref(),
+            no_trajectories: overrides.no_trajectories,
+        },
     )?;
-    crate::detection::write_outputs(&exp, &outcomes, staging.dir())?;
-    if let Some(rec) = exp
-        .trajectories
-        .as_ref()
-        .filter(|_| !overrides.no_trajectories)
-    {
-        crate::trajectory::write_outputs(&exp, rec, staging.dir())?;
-    }
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
@@ -219,166 +207,12 @@ fn run_with_progress(exp: &Experiment) -> Vec<TrialOutcome> {
     outcomes
 }
 
-fn method_names(exp: &Experiment) -> Vec<String> {
-    exp.methods.iter().map(|m| m.name()).collect()
-}
-
-/// `curves.parquet`: one row per (method, trial, k) with `V`.
-fn write_curves(path: &Path, exp: &Experiment, outcomes: &[TrialOutcome]) -> anyhow::Result<()> {
-    let names = method_names(exp);
-    let rows: usize = outcomes.iter().map(|o| o.curve.len()).sum();
-    let mut method = Vec::with_capacity(rows);
-    let mut trial = Vec::with_capacity(rows);
-    let mut k = Vec::with_capacity(rows);
-    let mut v = Vec::with_capacity(rows);
-    for o in outcomes {
-        for (step, val) in o.curve.iter().enumerate() {
-            method.push(names[o.method].as_str());
-            trial.push(o.trial as u32);
-            k.push(step as u32);
-            v.push(*val);
-        }
-    }
-    write_parquet(
-        path,
-        vec![
-            Column::new("method".into(), method),
-            Column::new("trial".into(), trial),
-            Column::new("k".into(), k),
-            Column::new("V".into(), v),
-        ],
-    )
-}
-
-/// `trials.parquet`: per-trial metrics; null where a trial diverged or never settled.
-fn write_trials(
-    path: &Path,
-    exp: &Experiment,
-    outcomes: &[TrialOutcome],
-    summaries: &[MethodSummary],
-) -> anyhow::Result<()> {
-    let names = method_names(exp);
-    let mut method: Vec<&str> = Vec::new();
-    let mut trial: Vec<u32> = Vec::new();
-    let mut diverged: Vec<bool> = Vec::new();
-    let mut diverged_at: Vec<Option<u32>> = Vec::new();
-    let mut metrics: [Vec<Option<f64>>; 3] = Default::default();
-    let mut t1: Vec<Option<u32>> = Vec::new();
-    for o in outcomes {
-        method.push(names[o.method].as_str());
-        trial.push(o.trial as u32);
-        diverged.push(o.diverged());
-        diverged_at.push(o.diverged_at.map(|s| s as u32));
-        let m = summaries[o.method]
-            .per_trial
-            .iter()
-            .find(|(t, _)| *t == o.trial)
-            .map(|(_, m)| m);
-        metrics[0].push(m.map(|m| m.v_at));
-        metrics[1].push(m.map(|m| m.v_inf));
-        metrics[2].push(m.map(|m| m.auc));
-        t1.push(m.and_then(|m| m.t_settle.map(|t| t as u32)));
-    }
-    let [v100, vinf, auc] = metrics;
-    write_parquet(
-        path,
-        vec![
-            Column::new("method".into(), method),
-            Column::new("trial".into(), trial),
-            Column::new("diverged".into(), diverged),
-            Column::new("diverged_at".into(), diverged_at),
-            Column::new("V100".into(), v100),
-            Column::new("Vinf".into(), vinf),
-            Column::new("AUC".into(), auc),
-            Column::new("T1".into(), t1),
-        ],
-    )
-}
-
-/// `summary.parquet`: one row per (method, metric), long format, with the survivors every
-/// trial-mean value is taken over; a null value's `status` says why (`never_reached`,
-/// `no_data`).
-fn write_summary(
-    path: &Path,
-    summaries: &[MethodSummary],
-    paper: Option<&std::collections::BTreeMap<String, [f64; 4]>>,
-) -> anyhow::Result<()> {
-    let finite = |v: f64| v.is_finite().then_some(v);
-    let mut method = Vec::new();
-    let mut oracle = Vec::new();
-    let mut trials = Vec::new();
-    let mut diverged = Vec::new();
-    let mut survivors = Vec::new();
-    let mut enough = Vec::new();
-    let mut status = Vec::new();
-    let mut metric = Vec::new();
-    let mut cols: [Vec<Option<f64>>; 10] = Default::default();
-    let mut consistent: Vec<Option<bool>> = Vec::new();
-    for sm in summaries {
-        for (q, name) in METRIC_NAMES.iter().enumerate() {
-            method.push(sm.name.clone());
-            oracle.push(sm.oracle);
-            trials.push(sm.trials as u32);
-            diverged.push(sm.diverged as u32);
-            survivors.push(sm.survivors as u32);
-            enough.push(sm.enough_survivors());
-            status.push(sm.missing(q).unwrap_or("ok"));
-            metric.push(*name);
-            let est = sm.on_mean.map(|m| m.values()[q]);
-            let boot = sm.bootstrap.map(|b| b[q]);
-            let sp = sm.spread.map(|s| s[q]);
-            let pv = paper
-                .and_then(|p| report::paper_row_for(&sm.name).and_then(|r| p.get(r)))
-                .map(|v| v[q]);
-            let vals = [
-                est,
-                boot.map(|b| b.0),
-                boot.map(|b| b.1),
-                sp.map(|s| s.median),
-                sp.map(|s| s.q1),
-                sp.map(|s| s.q3),
-                sp.map(|s| s.mean),
-                sp.map(|s| s.ci_low),
-                sp.map(|s| s.ci_high),
-                pv,
-            ];
-            for (c, v) in cols.iter_mut().zip(vals) {
-                c.push(v.and_then(finite));
-            }
-            consistent.push(match (pv, est, boot) {
-                (Some(p), Some(e), Some(b)) => {
-                    Some(report::verdict(p, e, b) == report::Verdict::Consistent)
-                }
-                _ => None,
-            });
-        }
-    }
-    let names = [
-        "on_mean", "mc_low", "mc_high", "median", "q1", "q3", "mean", "ci_low", "ci_high", "paper",
-    ];
-    let mut columns = vec![
-        Column::new("method".into(), method),
-        Column::new("oracle".into(), oracle),
-        Column::new("trials".into(), trials),
-        Column::new("diverged".into(), diverged),
-        Column::new("survivors".into(), survivors),
-        Column::new("enough_survivors".into(), enough),
-        Column::new("metric".into(), metric),
-        Column::new("status".into(), status),
-    ];
-    for (n, c) in names.iter().zip(cols) {
-        columns.push(Column::new((*n).into(), c));
-    }
-    columns.push(Column::new("consistent".into(), consistent));
-    write_parquet(path, columns)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn root() -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
     }
 
     /// The committed results/paper/table.md is what the code produces today, and the docs
@@ -423,7 +257,7 @@ mod tests {
             ]
         );
         assert_eq!(rows, 7 * 30);
-        let meta = crate::export::parquet_metadata(&out.join("summary.parquet")).unwrap();
+        let meta = sosh_report::export::parquet_metadata(&out.join("summary.parquet")).unwrap();
         let get = |k: &str| {
             meta.iter()
                 .find(|(key, _)| key == k)

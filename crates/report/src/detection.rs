@@ -178,7 +178,7 @@ pub fn write_outputs(
     let dest_is_results_detect = out.parent().is_some_and(|p| p.ends_with("results/detect"));
     if dest_is_results_detect {
         let doc = Path::new("docs/detection.md");
-        if doc.exists() && crate::report::sync_doc_block(doc, "detection", &demote(&md))? {
+        if doc.exists() && crate::table::sync_doc_block(doc, "detection", &demote(&md))? {
             eprintln!("refreshed the generated block of {}", doc.display());
         }
     }

@@ -1,0 +1,36 @@
+//! sosh's outputs: everything a run writes, and nothing it computes.
+//!
+//! - [`export`]: parquet tables (NaN written as null, provenance as key-value metadata) and
+//!   output folders written complete or not at all ([`export::Staging`]).
+//! - [`table`]: the Markdown report, Table I beside the paper's with verdicts.
+//! - [`plot`], [`figures`], [`sweep_plot`]: SVG and PNG figures with an embedded font.
+//! - [`trajectory`], [`animate`]: recorded trajectories as parquet, path figures and a GIF.
+//! - [`run`]: the standard files of a run ([`run::write_run`]).
+//! - [`detection`]: detection delays, false alarms and the κ sweep of a detection study.
+//!
+//! Architecture invariant: this crate formats and writes results that `sosh-sim` computed; it
+//! runs no simulation of its own beyond what [`detection`] asks the library to run, and the
+//! numeric crates never depend on it (polars and plotters stay out of them).
+//!
+//! ```no_run
+//! use sosh_sim::ExperimentConfig;
+//! # fn main() -> anyhow::Result<()> {
+//! let exp = ExperimentConfig::load("configs/paper.toml".as_ref())?.validate()?;
+//! let outcomes = sosh_sim::run_all(&exp, &|| {});
+//! let summaries = sosh_sim::summarize(&exp, &outcomes);
+//! let staging = sosh_report::export::Staging::create("out/paper".as_ref(), true)?;
+//! sosh_report::run::write_run(staging.dir(), &exp, &outcomes, &summaries, Default::default())?;
+//! staging.commit()?;
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod animate;
+pub mod detection;
+pub mod export;
+pub mod figures;
+pub mod plot;
+pub mod run;
+pub mod sweep_plot;
+pub mod table;
+pub mod trajectory;

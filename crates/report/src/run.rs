@@ -1,0 +1,210 @@
+//! The standard files of a Monte Carlo run: `curves.parquet`, `trials.parquet`,
+//! `summary.parquet`, `table.md`, the AUC violin and the formation-error figure, plus the
+//! detection study and the recorded trajectories when the experiment asks for them.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::Context;
+use polars::prelude::Column;
+use sosh_sim::{Experiment, METRIC_NAMES, MethodSummary, TrialOutcome};
+
+use crate::export::write_parquet;
+use crate::{figures, table};
+
+/// What [`write_run`] writes besides the always-present files.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions<'a> {
+    /// The paper's Table I (see [`table::load_paper_table`]), for the comparison columns.
+    pub paper: Option<&'a BTreeMap<String, [f64; 4]>>,
+    /// Skip the experiment's `[trajectories]` outputs.
+    pub no_trajectories: bool,
+}
+
+/// Writes every output of a run into `dir` and returns the Markdown table.
+///
+/// `outcomes` and `summaries` are those of [`sosh_sim::run_all`] and
+/// [`sosh_sim::summarize`] on `exp`. A user's own method appears in every file exactly like a
+/// built-in one: files name methods by [`sosh_mitigate::Mitigation::name`].
+pub fn write_run(
+    dir: &Path,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    summaries: &[MethodSummary],
+    opts: RunOptions<'_>,
+) -> anyhow::Result<String> {
+    write_curves(&dir.join("curves.parquet"), exp, outcomes)?;
+    write_trials(&dir.join("trials.parquet"), exp, outcomes, summaries)?;
+    write_summary(&dir.join("summary.parquet"), summaries, opts.paper)?;
+    let table = table::render_table(exp, summaries, opts.paper)?;
+    std::fs::write(dir.join("table.md"), &table).context("writing table.md")?;
+    figures::auc_violin(&dir.join("auc_violin"), exp, summaries)?;
+    let title = format!(
+        "Formation error ({}, {} trials)",
+        exp.config.name, exp.config.trials
+    );
+    figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)?;
+    crate::detection::write_outputs(exp, outcomes, dir)?;
+    if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
+        crate::trajectory::write_outputs(exp, rec, dir)?;
+    }
+    Ok(table)
+}
+
+fn method_names(exp: &Experiment) -> Vec<String> {
+    exp.methods.iter().map(|m| m.name()).collect()
+}
+
+/// `curves.parquet`: one row per (method, trial, k) with `V`.
+pub fn write_curves(
+    path: &Path,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+) -> anyhow::Result<()> {
+    let names = method_names(exp);
+    let rows: usize = outcomes.iter().map(|o| o.curve.len()).sum();
+    let mut method = Vec::with_capacity(rows);
+    let mut trial = Vec::with_capacity(rows);
+    let mut k = Vec::with_capacity(rows);
+    let mut v = Vec::with_capacity(rows);
+    for o in outcomes {
+        for (step, val) in o.curve.iter().enumerate() {
+            method.push(names[o.method].as_str());
+            trial.push(o.trial as u32);
+            k.push(step as u32);
+            v.push(*val);
+        }
+    }
+    write_parquet(
+        path,
+        vec![
+            Column::new("method".into(), method),
+            Column::new("trial".into(), trial),
+            Column::new("k".into(), k),
+            Column::new("V".into(), v),
+        ],
+    )
+}
+
+/// `trials.parquet`: per-trial metrics; null where a trial diverged or never settled.
+pub fn write_trials(
+    path: &Path,
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    summaries: &[MethodSummary],
+) -> anyhow::Result<()> {
+    let names = method_names(exp);
+    let mut method: Vec<&str> = Vec::new();
+    let mut trial: Vec<u32> = Vec::new();
+    let mut diverged: Vec<bool> = Vec::new();
+    let mut diverged_at: Vec<Option<u32>> = Vec::new();
+    let mut metrics: [Vec<Option<f64>>; 3] = Default::default();
+    let mut t1: Vec<Option<u32>> = Vec::new();
+    for o in outcomes {
+        method.push(names[o.method].as_str());
+        trial.push(o.trial as u32);
+        diverged.push(o.diverged());
+        diverged_at.push(o.diverged_at.map(|s| s as u32));
+        let m = summaries[o.method]
+            .per_trial
+            .iter()
+            .find(|(t, _)| *t == o.trial)
+            .map(|(_, m)| m);
+        metrics[0].push(m.map(|m| m.v_at));
+        metrics[1].push(m.map(|m| m.v_inf));
+        metrics[2].push(m.map(|m| m.auc));
+        t1.push(m.and_then(|m| m.t_settle.map(|t| t as u32)));
+    }
+    let [v100, vinf, auc] = metrics;
+    write_parquet(
+        path,
+        vec![
+            Column::new("method".into(), method),
+            Column::new("trial".into(), trial),
+            Column::new("diverged".into(), diverged),
+            Column::new("diverged_at".into(), diverged_at),
+            Column::new("V100".into(), v100),
+            Column::new("Vinf".into(), vinf),
+            Column::new("AUC".into(), auc),
+            Column::new("T1".into(), t1),
+        ],
+    )
+}
+
+/// `summary.parquet`: one row per (method, metric), long format, with the survivors every
+/// trial-mean value is taken over; a null value's `status` says why (`never_reached`,
+/// `no_data`).
+pub fn write_summary(
+    path: &Path,
+    summaries: &[MethodSummary],
+    paper: Option<&BTreeMap<String, [f64; 4]>>,
+) -> anyhow::Result<()> {
+    let finite = |v: f64| v.is_finite().then_some(v);
+    let mut method = Vec::new();
+    let mut oracle = Vec::new();
+    let mut trials = Vec::new();
+    let mut diverged = Vec::new();
+    let mut survivors = Vec::new();
+    let mut enough = Vec::new();
+    let mut status = Vec::new();
+    let mut metric = Vec::new();
+    let mut cols: [Vec<Option<f64>>; 10] = Default::default();
+    let mut consistent: Vec<Option<bool>> = Vec::new();
+    for sm in summaries {
+        for (q, name) in METRIC_NAMES.iter().enumerate() {
+            method.push(sm.name.clone());
+            oracle.push(sm.oracle);
+            trials.push(sm.trials as u32);
+            diverged.push(sm.diverged as u32);
+            survivors.push(sm.survivors as u32);
+            enough.push(sm.enough_survivors());
+            status.push(sm.missing(q).unwrap_or("ok"));
+            metric.push(*name);
+            let est = sm.on_mean.map(|m| m.values()[q]);
+            let boot = sm.bootstrap.map(|b| b[q]);
+            let sp = sm.spread.map(|s| s[q]);
+            let pv = paper
+                .and_then(|p| table::paper_row_for(&sm.name).and_then(|r| p.get(r)))
+                .map(|v| v[q]);
+            let vals = [
+                est,
+                boot.map(|b| b.0),
+                boot.map(|b| b.1),
+                sp.map(|s| s.median),
+                sp.map(|s| s.q1),
+                sp.map(|s| s.q3),
+                sp.map(|s| s.mean),
+                sp.map(|s| s.ci_low),
+                sp.map(|s| s.ci_high),
+                pv,
+            ];
+            for (c, v) in cols.iter_mut().zip(vals) {
+                c.push(v.and_then(finite));
+            }
+            consistent.push(match (pv, est, boot) {
+                (Some(p), Some(e), Some(b)) => {
+                    Some(table::verdict(p, e, b) == table::Verdict::Consistent)
+                }
+                _ => None,
+            });
+        }
+    }
+    let names = [
+        "on_mean", "mc_low", "mc_high", "median", "q1", "q3", "mean", "ci_low", "ci_high", "paper",
+    ];
+    let mut columns = vec![
+        Column::new("method".into(), method),
+        Column::new("oracle".into(), oracle),
+        Column::new("trials".into(), trials),
+        Column::new("diverged".into(), diverged),
+        Column::new("survivors".into(), survivors),
+        Column::new("enough_survivors".into(), enough),
+        Column::new("metric".into(), metric),
+        Column::new("status".into(), status),
+    ];
+    for (n, c) in names.iter().zip(cols) {
+        columns.push(Column::new((*n).into(), c));
+    }
+    columns.push(Column::new("consistent".into(), consistent));
+    write_parquet(path, columns)
+}
