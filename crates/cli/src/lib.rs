@@ -10,6 +10,8 @@
 mod calibrate;
 mod progress;
 mod reproduce;
+
+pub use reproduce::PAPER_CONFIG;
 mod stability;
 mod sweep;
 mod sweep_exp;
@@ -82,6 +84,12 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
     Merge(sweep_exp::MergeArgs),
+    /// Print a shell completion script (e.g. `sosh completions bash > ~/.local/share/bash-completion/completions/sosh`).
+    Completions {
+        /// Shell to complete for.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
 }
 
 impl Command {
@@ -94,6 +102,11 @@ impl Command {
             Command::Stability(args) => stability::run(args),
             Command::Sweep(args) => sweep::run(args),
             Command::Merge(args) => sweep_exp::merge(args),
+            Command::Completions { shell } => {
+                let mut cmd = <Cli as clap::CommandFactory>::command();
+                clap_complete::generate(shell, &mut cmd, "sosh", &mut std::io::stdout());
+                Ok(())
+            }
         }
     }
 }

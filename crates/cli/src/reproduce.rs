@@ -1,5 +1,6 @@
 //! `cargo xtask reproduce` (the paper's Table I) and `cargo xtask run` (any experiment config).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -14,15 +15,15 @@ use crate::progress::Progress;
 /// Arguments of `cargo xtask reproduce`.
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
-    /// Experiment config.
-    #[arg(long, default_value = "configs/paper.toml")]
-    config: PathBuf,
+    /// Experiment config [default: the paper's, configs/paper.toml, compiled in].
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "results/paper")]
     out: PathBuf,
-    /// The paper's Table I, for the comparison.
-    #[arg(long, default_value = "configs/table1.toml")]
-    paper_table: PathBuf,
+    /// The paper's Table I, for the comparison [default: configs/table1.toml, compiled in].
+    #[arg(long)]
+    paper_table: Option<PathBuf>,
     /// Document whose generated Table I block is refreshed from the new table.md (only when
     /// writing to the default output folder with the config's own trials and seed).
     #[arg(long, default_value = "docs/reproduction.md")]
@@ -62,18 +63,25 @@ pub struct Overrides {
     /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif).
     #[arg(long)]
     no_trajectories: bool,
+    /// Print the summary as JSON on stdout (per method: trials, diverged, survivors and the
+    /// trial-mean metrics; the output folder and its files).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Runs `reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
-    let table = execute(
-        &args.config,
-        &args.out,
-        Some(&args.paper_table),
-        &args.overrides,
-    )?;
+    let source = match &args.config {
+        Some(path) => ConfigSource::File(path.clone()),
+        None => ConfigSource::Paper,
+    };
+    let paper = match &args.paper_table {
+        Some(path) => report::load_paper_table(path)?,
+        None => report::parse_paper_table(report::PAPER_TABLE)?,
+    };
+    let table = execute(&source, &args.out, Some(&paper), &args.overrides)?;
     let canonical = args.out == Path::new("results/paper")
-        && args.config == Path::new("configs/paper.toml")
+        && args.config.is_none()
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
     if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {
@@ -99,18 +107,54 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    let paper = args
+        .paper_table
+        .as_deref()
+        .map(report::load_paper_table)
+        .transpose()?;
     execute(
-        &args.config,
+        &ConfigSource::File(args.config.clone()),
         &out,
-        args.paper_table.as_deref(),
+        paper.as_ref(),
         &args.overrides,
     )
     .map(|_| ())
 }
 
+/// The paper's experiment config (`configs/paper.toml`), compiled in so that
+/// `sosh reproduce` works from any directory.
+pub const PAPER_CONFIG: &str = include_str!("../../../configs/paper.toml");
+
+/// Where a command's experiment config comes from.
+#[derive(Debug, Clone)]
+pub enum ConfigSource {
+    /// A TOML file; paths inside it are relative to its folder.
+    File(PathBuf),
+    /// The compiled-in [`PAPER_CONFIG`].
+    Paper,
+}
+
+impl ConfigSource {
+    /// Reads and parses the config.
+    pub fn load(&self) -> Result<ExperimentConfig, sosh_sim::ConfigError> {
+        match self {
+            ConfigSource::File(path) => ExperimentConfig::load(path),
+            ConfigSource::Paper => ExperimentConfig::from_toml_str(PAPER_CONFIG),
+        }
+    }
+
+    /// The path recorded in `run.json`.
+    pub fn label(&self) -> PathBuf {
+        match self {
+            ConfigSource::File(path) => path.clone(),
+            ConfigSource::Paper => PathBuf::from("configs/paper.toml (compiled in)"),
+        }
+    }
+}
+
 /// Loads and validates a config with command-line overrides applied.
-pub fn load_experiment(path: &Path, overrides: &Overrides) -> anyhow::Result<Experiment> {
-    let mut config = ExperimentConfig::load(path)?;
+pub fn load_experiment(source: &ConfigSource, overrides: &Overrides) -> anyhow::Result<Experiment> {
+    let mut config = source.load()?;
     if let Some(t) = overrides.trials {
         config.trials = t;
     }
@@ -122,14 +166,14 @@ pub fn load_experiment(path: &Path, overrides: &Overrides) -> anyhow::Result<Exp
 
 /// Runs an experiment and writes all its outputs to `out`; returns the Markdown table.
 pub fn execute(
-    config: &Path,
+    source: &ConfigSource,
     out: &Path,
-    paper_table: Option<&Path>,
+    paper: Option<&BTreeMap<String, [f64; 4]>>,
     overrides: &Overrides,
 ) -> anyhow::Result<String> {
     // Everything that can fail on bad input is checked before anything is computed.
     let t0 = std::time::Instant::now();
-    let exp = load_experiment(config, overrides)?;
+    let exp = load_experiment(source, overrides)?;
     for w in &exp.warnings {
         eprintln!("warning: {w}");
     }
@@ -139,7 +183,6 @@ pub fn execute(
             exp.graph.components()
         );
     }
-    let paper = paper_table.map(report::load_paper_table).transpose()?;
     let config_toml = toml::to_string(&exp.config).context("serializing the resolved config")?;
     let staging = Staging::create(out, overrides.force)?;
     let t_validate = t0.elapsed().as_secs_f64();
@@ -148,13 +191,13 @@ pub fn execute(
     let summaries = sosh_sim::summarize(&exp, &outcomes);
     let t_simulate = t0.elapsed().as_secs_f64() - t_validate;
 
-    let table = write_run(
+    let report = write_run(
         staging.dir(),
         &exp,
         &outcomes,
         &summaries,
         RunOptions {
-            paper: paper.as_ref(),
+            paper,
             no_trajectories: overrides.no_trajectories,
         },
     )?;
@@ -165,7 +208,7 @@ pub fn execute(
     let t_write = t0.elapsed().as_secs_f64() - t_validate - t_simulate;
     Provenance {
         config_toml,
-        config_path: config.to_path_buf(),
+        config_path: source.label(),
         seed: exp.config.seed,
         trials: exp.config.trials,
         timings: vec![
@@ -176,6 +219,21 @@ pub fn execute(
     }
     .write(staging.dir())?;
     let written = staging.commit()?;
+    if overrides.json {
+        let methods: Vec<serde_json::Value> = summaries.iter().map(summary_json).collect();
+        let v = serde_json::json!({
+            "out": out.display().to_string(),
+            "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "trials": exp.config.trials,
+            "seed": exp.config.seed,
+            "methods": methods,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(report.table);
+    }
+    if let Some(lines) = &report.detection {
+        print!("{lines}");
+    }
     for sm in &summaries {
         let line = match &sm.on_mean {
             Some(m) => m
@@ -193,7 +251,33 @@ pub fn execute(
         );
     }
     println!("wrote {} files to {}", written.len(), out.display());
-    Ok(table)
+    Ok(report.table)
+}
+
+/// One method's summary for `--json`: trial-mean metrics (null where never reached or no
+/// trial survived) and the survivors they are taken over.
+fn summary_json(sm: &sosh_sim::MethodSummary) -> serde_json::Value {
+    let metrics = sm.on_mean.map(|m| {
+        let mut map = serde_json::Map::new();
+        for (q, v) in m.values().iter().enumerate() {
+            let value = if v.is_finite() {
+                serde_json::json!(v)
+            } else {
+                serde_json::Value::Null
+            };
+            map.insert(METRIC_NAMES[q].to_string(), value);
+        }
+        serde_json::Value::Object(map)
+    });
+    serde_json::json!({
+        "name": sm.name,
+        "oracle": sm.oracle,
+        "trials": sm.trials,
+        "diverged": sm.diverged,
+        "survivors": sm.survivors,
+        "enough_survivors": sm.enough_survivors(),
+        "metrics": metrics,
+    })
 }
 
 /// Runs all trials, printing progress on stderr at most a few times a second.
@@ -221,9 +305,9 @@ mod tests {
     fn committed_paper_results_are_current() {
         let out = std::env::temp_dir().join(format!("sosh-paper-{}", std::process::id()));
         let table = execute(
-            &root().join("configs/paper.toml"),
+            &ConfigSource::Paper,
             &out,
-            Some(&root().join("configs/table1.toml")),
+            Some(&report::load_paper_table(&root().join("configs/table1.toml")).unwrap()),
             // The animation is tested on its own (trajectory.rs); drawing 200 frames in a
             // debug build would dominate the suite.
             &Overrides {
@@ -283,7 +367,13 @@ mod tests {
             .replace("kind = \"complete\"", "kind = \"ring\"");
         std::fs::write(&cfg, text).unwrap();
         let out = dir.join("out");
-        let err = execute(&cfg, &out, None, &Overrides::default()).unwrap_err();
+        let err = execute(
+            &ConfigSource::File(cfg.clone()),
+            &out,
+            None,
+            &Overrides::default(),
+        )
+        .unwrap_err();
         let msg = format!("{err:#}");
         assert!(
             msg.starts_with("graph.kind:") && msg.contains("complete"),

@@ -15,139 +15,38 @@ use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
-use sosh_sim::config::{AttackSpec, DetectionSpec, MethodSpec};
-use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
+use sosh_sim::config::DetectionSpec;
+use sosh_sim::study::{AlarmsOrDelays, DetectionStudy, Row, Scenario};
+use sosh_sim::{Experiment, TrialOutcome};
 
 use crate::export::write_parquet;
 use crate::plot::{self, Curve, Panel, PanelChart};
 
-/// One evaluated scenario.
-struct Scenario {
-    label: String,
-    kind: String,
-    names: Vec<String>,
-    oracle: Vec<bool>,
-    outcomes: Vec<TrialOutcome>,
-    summaries: Vec<MethodSummary>,
-}
-
-/// Detection metrics of one method in one scenario.
-struct Row {
-    scenario: String,
-    kind: String,
-    method: String,
-    detecting: bool,
-    oracle: bool,
-    pairs: usize,
-    detected: usize,
-    within_one: usize,
-    delay_mean: f64,
-    delay_median: f64,
-    delay_max: f64,
-    fa_link: f64,
-    fa_agent: f64,
-    fa_pre_onset: f64,
-    v100: f64,
-    vinf: f64,
-    auc: f64,
-    diverged: usize,
-}
-
-fn label_of(attack: Option<&AttackSpec>) -> String {
-    match attack {
-        None => "attack_free".into(),
-        Some(a) => format!("{}_k{}", a.kind, a.start),
-    }
-}
-
 /// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
-/// that use detection; does nothing otherwise.
+/// that use detection and returns a one-line-per-row summary; does nothing (and returns
+/// `None`) otherwise.
 pub fn write_outputs(
     exp: &Experiment,
     outcomes: &[TrialOutcome],
     out: &Path,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Option<String>> {
     let (Some(info), Some(spec)) = (&exp.detection, &exp.config.detection) else {
-        return Ok(());
+        return Ok(None);
     };
-    let thresholds = info
-        .setup
-        .thresholds
-        .as_deref()
-        .context("detection without thresholds")?
-        .clone();
-    // Build (validate) every derived experiment before running or writing anything.
-    let derive = |attack: Option<AttackSpec>, kappa: f64, methods: Option<Vec<MethodSpec>>| {
-        let mut cfg: ExperimentConfig = exp.config.clone();
-        cfg.attack = attack;
-        let d = cfg.detection.as_mut().expect("has detection");
-        d.kappa = kappa;
-        d.scenario.clear();
-        d.kappa_sweep.clear();
-        if let Some(m) = methods {
-            cfg.method = m;
-        }
-        cfg.validate_with_thresholds(Some(thresholds.clone()))
-    };
-    let mut extra = Vec::new();
-    for (q, sc) in spec.scenario.iter().enumerate() {
-        let e = derive(sc.attack.clone(), spec.kappa, None)
-            .with_context(|| format!("detection.scenario[{q}] ({})", sc.label))?;
-        extra.push((sc.label.clone(), sc.attack.clone(), e));
-    }
-    let roc_method = outcomes
-        .iter()
-        .find(|o| o.alarms.agent_steps > 0 && !exp.methods[o.method].is_oracle())
-        .map(|o| o.method);
-    let mut roc_exps = Vec::new();
-    if let Some(m) = roc_method {
-        let method = vec![exp.config.method[m].clone()];
-        let mut attacks: Vec<(String, Option<AttackSpec>)> = vec![(
-            label_of(exp.config.attack.as_ref()),
-            exp.config.attack.clone(),
-        )];
-        attacks.extend(
-            spec.scenario
-                .iter()
-                .map(|s| (s.label.clone(), s.attack.clone())),
-        );
-        if !attacks.iter().any(|(_, a)| a.is_none()) {
-            attacks.push(("attack_free".into(), None));
-        }
-        for &kappa in &spec.kappa_sweep {
-            for (label, attack) in &attacks {
-                let e = derive(attack.clone(), kappa, Some(method.clone()))
-                    .with_context(|| format!("detection.kappa_sweep ({kappa})"))?;
-                roc_exps.push((kappa, label.clone(), e));
-            }
-        }
-    }
-
-    let main_label = label_of(exp.config.attack.as_ref());
-    let mut scenarios = vec![scenario(&main_label, exp, outcomes.to_vec())];
-    for (label, _, e) in &extra {
+    let Some(study) = DetectionStudy::run(exp, outcomes, &|label| {
         eprintln!("detection scenario {label}");
-        let o = run_all(e, &|| {});
-        scenarios.push(scenario(label, e, o));
-    }
-    let rows: Vec<Row> = scenarios.iter().flat_map(rows_of).collect();
-
-    // κ sweep.
-    let mut roc: Vec<(f64, String, AlarmsOrDelays)> = Vec::new();
-    for (kappa, label, e) in &roc_exps {
-        let o = run_all(e, &|| {});
-        roc.push((*kappa, label.clone(), roc_point(&o)));
-    }
-    let predictor = spec.predictor()?;
-    let cal = (!spec.kappa_sweep.is_empty()).then(|| {
-        sosh_sim::calibrate(
-            exp,
-            &predictor,
-            spec.warm_up_for(&predictor),
-            spec.calibration_trials,
-        )
-    });
-
+    })?
+    else {
+        return Ok(None);
+    };
+    let DetectionStudy {
+        scenarios,
+        scenario_experiments,
+        rows,
+        roc,
+        roc_method,
+        calibration: cal,
+    } = study;
     write_detection_table(&out.join("detection.parquet"), &rows)?;
     write_events(&out.join("detection_events.parquet"), &scenarios)?;
     write_scenario_curves(&out.join("scenario_curves.parquet"), &scenarios)?;
@@ -161,7 +60,7 @@ pub fn write_outputs(
         cal.as_ref(),
         spec,
     )?;
-    let scenario_exps = std::iter::once(exp).chain(extra.iter().map(|(_, _, e)| e));
+    let scenario_exps = std::iter::once(exp).chain(scenario_experiments.iter());
     for (s, e) in scenarios.iter().zip(scenario_exps) {
         crate::figures::error_curves(
             &out.join(format!("formation_error_{}", s.label)),
@@ -182,8 +81,7 @@ pub fn write_outputs(
             eprintln!("refreshed the generated block of {}", doc.display());
         }
     }
-    print!("{}", summary_lines(&rows));
-    Ok(())
+    Ok(Some(summary_lines(&rows)))
 }
 
 fn demote(md: &str) -> String {
@@ -198,109 +96,6 @@ fn demote(md: &str) -> String {
         .collect::<Vec<_>>()
         .join("\n")
         + "\n"
-}
-
-fn scenario(label: &str, exp: &Experiment, outcomes: Vec<TrialOutcome>) -> Scenario {
-    let summaries = summarize(exp, &outcomes);
-    Scenario {
-        label: label.to_string(),
-        kind: exp.attack.kind().map_or("none", |k| k.as_str()).to_string(),
-        names: exp.methods.iter().map(|m| m.name()).collect(),
-        oracle: exp.methods.iter().map(|m| m.is_oracle()).collect(),
-        outcomes,
-        summaries,
-    }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-fn rows_of(s: &Scenario) -> Vec<Row> {
-    s.names
-        .iter()
-        .enumerate()
-        .map(|(m, name)| {
-            let mine: Vec<&TrialOutcome> = s.outcomes.iter().filter(|o| o.method == m).collect();
-            let mut counts = sosh_sim::AlarmCounts::default();
-            mine.iter().for_each(|o| counts.add(&o.alarms));
-            let dets: Vec<_> = mine.iter().flat_map(|o| o.detections.iter()).collect();
-            let mut delays: Vec<f64> = dets
-                .iter()
-                .filter_map(|d| d.delay())
-                .map(|d| d as f64)
-                .collect();
-            let sm = &s.summaries[m];
-            let metric =
-                |f: fn(&sosh_sim::CurveMetrics) -> f64| sm.on_mean.as_ref().map_or(f64::NAN, f);
-            Row {
-                scenario: s.label.clone(),
-                kind: s.kind.clone(),
-                method: name.clone(),
-                detecting: counts.agent_steps > 0,
-                oracle: s.oracle[m],
-                pairs: dets.len(),
-                detected: delays.len(),
-                within_one: delays.iter().filter(|&&d| d <= 1.0).count(),
-                delay_mean: if delays.is_empty() {
-                    f64::NAN
-                } else {
-                    delays.iter().sum::<f64>() / delays.len() as f64
-                },
-                delay_max: delays.iter().copied().fold(f64::NAN, f64::max),
-                delay_median: median(&mut delays),
-                fa_link: counts.per_link_step(),
-                fa_agent: counts.per_agent_step(),
-                fa_pre_onset: counts.pre_onset_per_agent_step(),
-                v100: metric(|c| c.v_at),
-                vinf: metric(|c| c.v_inf),
-                auc: metric(|c| c.auc),
-                diverged: sm.diverged,
-            }
-        })
-        .collect()
-}
-
-/// Attack-free false alarms or detection delays of one κ-sweep run.
-struct AlarmsOrDelays {
-    fa_link: f64,
-    fa_agent: f64,
-    pairs: usize,
-    detected: usize,
-    delay_mean: f64,
-    delay_max: f64,
-}
-
-fn roc_point(o: &[TrialOutcome]) -> AlarmsOrDelays {
-    let mut counts = sosh_sim::AlarmCounts::default();
-    o.iter().for_each(|t| counts.add(&t.alarms));
-    let delays: Vec<f64> = o
-        .iter()
-        .flat_map(|t| t.detections.iter())
-        .filter_map(|d| d.delay())
-        .map(|d| d as f64)
-        .collect();
-    AlarmsOrDelays {
-        fa_link: counts.per_link_step(),
-        fa_agent: counts.per_agent_step(),
-        pairs: o.iter().map(|t| t.detections.len()).sum(),
-        detected: delays.len(),
-        delay_mean: if delays.is_empty() {
-            f64::NAN
-        } else {
-            delays.iter().sum::<f64>() / delays.len() as f64
-        },
-        delay_max: delays.iter().copied().fold(f64::NAN, f64::max),
-    }
 }
 
 fn write_detection_table(path: &Path, rows: &[Row]) -> anyhow::Result<()> {

@@ -35,12 +35,17 @@ fn nan_to_null(column: Column) -> PolarsResult<Column> {
     Ok(cleaned.with_name(column.name().clone()).into_column())
 }
 
+/// Reads a parquet file into a data frame.
+pub fn read_parquet(path: &Path) -> anyhow::Result<DataFrame> {
+    let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    ParquetReader::new(file)
+        .finish()
+        .with_context(|| format!("reading {}", path.display()))
+}
+
 /// Reads a parquet file back and returns its column names and row count.
 pub fn parquet_columns(path: &Path) -> anyhow::Result<(Vec<String>, usize)> {
-    let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let df = ParquetReader::new(file)
-        .finish()
-        .with_context(|| format!("reading {}", path.display()))?;
+    let df = read_parquet(path)?;
     let names = df
         .get_column_names()
         .iter()

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use sosh_sim::config::MethodSpec;
+use sosh_sim::config::{HallucinationSpec, MethodSpec};
 use sosh_sim::stats::quantile;
 use sosh_sim::{Experiment, MethodSummary, TrialOutcome};
 
@@ -13,19 +13,21 @@ use crate::plot::{self, Curve, Marker, Panel, PanelChart, ViolinGroup};
 
 /// Method families, the facets of the error-curve figures (index = palette slot of the
 /// family's violins).
-const FAMILIES: [&str; 4] = [
+const FAMILIES: [&str; 5] = [
     "no mitigation and robust consensus",
     "oracles (read the attacked agent's true state)",
     "SOSH pipeline: nominal and bounded-horizon Taylor",
     "SOSH pipeline: unbounded Taylor extrapolation",
+    "methods written in Rust through the API",
 ];
 
 /// Short family names for the colour key of the violins.
-const FAMILY_KEYS: [&str; 4] = [
+const FAMILY_KEYS: [&str; 5] = [
     "none, W-MSR, Huber",
     "oracles",
     "SOSH, nominal or bounded Taylor",
     "SOSH, unbounded Taylor",
+    "custom methods",
 ];
 
 /// Family index of a method (see [`FAMILIES`]).
@@ -37,12 +39,13 @@ pub fn family(spec: &MethodSpec) -> usize {
             hallucination,
             horizon,
             ..
-        } => match hallucination.as_str() {
-            "oracle" => 1,
-            "nominal" => 2,
+        } => match hallucination {
+            HallucinationSpec::Oracle => 1,
+            HallucinationSpec::Nominal => 2,
             _ if horizon.is_some() => 2,
             _ => 3,
         },
+        MethodSpec::Custom { .. } => 4,
     }
 }
 
@@ -233,8 +236,8 @@ mod tests {
 
     #[test]
     fn families_split_baselines_oracles_and_pipelines() {
-        let sosh = |h: &str, horizon: Option<usize>| MethodSpec::Sosh {
-            hallucination: h.into(),
+        let sosh = |h: HallucinationSpec, horizon: Option<usize>| MethodSpec::Sosh {
+            hallucination: h,
             window: None,
             horizon,
             gamma: None,
@@ -244,9 +247,15 @@ mod tests {
         assert_eq!(family(&MethodSpec::None), 0);
         assert_eq!(family(&MethodSpec::Huber { c: 1.0 }), 0);
         assert_eq!(family(&MethodSpec::SoshOracle { gamma: 0.3, m: 0.5 }), 1);
-        assert_eq!(family(&sosh("oracle", None)), 1);
-        assert_eq!(family(&sosh("nominal", None)), 2);
-        assert_eq!(family(&sosh("taylor2", Some(10))), 2);
-        assert_eq!(family(&sosh("taylor2", None)), 3);
+        assert_eq!(family(&sosh(HallucinationSpec::Oracle, None)), 1);
+        assert_eq!(family(&sosh(HallucinationSpec::Nominal, None)), 2);
+        assert_eq!(family(&sosh(HallucinationSpec::Taylor2, Some(10))), 2);
+        assert_eq!(family(&sosh(HallucinationSpec::Taylor2, None)), 3);
+        assert_eq!(
+            family(&MethodSpec::Custom {
+                name: "median".into()
+            }),
+            4
+        );
     }
 }

@@ -21,7 +21,16 @@ pub struct RunOptions<'a> {
     pub no_trajectories: bool,
 }
 
-/// Writes every output of a run into `dir` and returns the Markdown table.
+/// What [`write_run`] produced besides the files.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// The Markdown table (`table.md`).
+    pub table: String,
+    /// Detection rows, one line each, when the experiment has `[detection]`.
+    pub detection: Option<String>,
+}
+
+/// Writes every output of a run into `dir`.
 ///
 /// `outcomes` and `summaries` are those of [`sosh_sim::run_all`] and
 /// [`sosh_sim::summarize`] on `exp`. A user's own method appears in every file exactly like a
@@ -32,7 +41,7 @@ pub fn write_run(
     outcomes: &[TrialOutcome],
     summaries: &[MethodSummary],
     opts: RunOptions<'_>,
-) -> anyhow::Result<String> {
+) -> anyhow::Result<RunReport> {
     write_curves(&dir.join("curves.parquet"), exp, outcomes)?;
     write_trials(&dir.join("trials.parquet"), exp, outcomes, summaries)?;
     write_summary(&dir.join("summary.parquet"), summaries, opts.paper)?;
@@ -44,11 +53,11 @@ pub fn write_run(
         exp.config.name, exp.config.trials
     );
     figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)?;
-    crate::detection::write_outputs(exp, outcomes, dir)?;
+    let detection = crate::detection::write_outputs(exp, outcomes, dir)?;
     if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
         crate::trajectory::write_outputs(exp, rec, dir)?;
     }
-    Ok(table)
+    Ok(RunReport { table, detection })
 }
 
 fn method_names(exp: &Experiment) -> Vec<String> {

@@ -38,12 +38,20 @@ impl PaperRow {
 pub fn load_paper_table(path: &Path) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let rows: BTreeMap<String, PaperRow> =
-        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    parse_paper_table(&text).with_context(|| format!("parsing {}", path.display()))
+}
+
+/// Parses a reference table in the format of `configs/table1.toml` (see [`PAPER_TABLE`]).
+pub fn parse_paper_table(text: &str) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
+    let rows: BTreeMap<String, PaperRow> = toml::from_str(text)?;
     rows.into_iter()
         .map(|(k, r)| Ok((k.clone(), r.values().with_context(|| k)?)))
         .collect()
 }
+
+/// The paper's Table I (`configs/table1.toml`), compiled in so that the comparison works
+/// outside the checkout.
+pub const PAPER_TABLE: &str = include_str!("../../../configs/table1.toml");
 
 /// Which paper row a method of ours is compared with.
 pub fn paper_row_for(method: &str) -> Option<&'static str> {

@@ -14,7 +14,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use sosh_graph::Graph;
 
-use crate::config::{AttackSpec, ConfigError};
+use crate::config::{AttackKindSpec, AttackSpec, ConfigError, RandomModelSpec};
 
 /// What a spoofed broadcast carries instead of the true state.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,9 +64,6 @@ impl AttackKind {
         }
     }
 }
-
-/// Allowed values of `attack.kind`.
-pub const ATTACK_KINDS: &str = "bias, ramp, noise, replay, frozen, two_faced";
 
 /// How the attacked set is drawn per trial.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -251,15 +248,9 @@ impl Attack {
                         format!("must be in 1..={}, got {}", n - 1, r.count),
                     ));
                 }
-                Some(match r.model.as_str() {
-                    "total" => RandomAttackers::Total(r.count),
-                    "local" => RandomAttackers::Local(r.count),
-                    other => {
-                        return Err(ConfigError::new(
-                            "attack.random.model",
-                            format!("unknown value \"{other}\", expected one of total, local"),
-                        ));
-                    }
+                Some(match r.model {
+                    RandomModelSpec::Total => RandomAttackers::Total(r.count),
+                    RandomModelSpec::Local => RandomAttackers::Local(r.count),
                 })
             }
         };
@@ -285,18 +276,19 @@ impl Attack {
                 Ok(())
             }
         };
-        let kind = match spec.kind.as_str() {
-            k @ ("bias" | "ramp" | "two_faced") => {
-                unused("scale", spec.scale.is_some(), k)?;
-                unused("window", spec.window.is_some(), k)?;
-                let vector = vector(k)?;
+        let kind = match spec.kind {
+            k @ (AttackKindSpec::Bias | AttackKindSpec::Ramp | AttackKindSpec::TwoFaced) => {
+                let name = k.as_str();
+                unused("scale", spec.scale.is_some(), name)?;
+                unused("window", spec.window.is_some(), name)?;
+                let vector = vector(name)?;
                 match k {
-                    "bias" => AttackKind::Bias { vector },
-                    "ramp" => AttackKind::Ramp { vector },
+                    AttackKindSpec::Bias => AttackKind::Bias { vector },
+                    AttackKindSpec::Ramp => AttackKind::Ramp { vector },
                     _ => AttackKind::TwoFaced { vector },
                 }
             }
-            "noise" => {
+            AttackKindSpec::Noise => {
                 unused("vector", spec.vector.is_some(), "noise")?;
                 unused("window", spec.window.is_some(), "noise")?;
                 let scale = spec.scale.ok_or_else(|| {
@@ -310,7 +302,7 @@ impl Attack {
                 }
                 AttackKind::Noise { scale }
             }
-            "replay" => {
+            AttackKindSpec::Replay => {
                 unused("vector", spec.vector.is_some(), "replay")?;
                 unused("scale", spec.scale.is_some(), "replay")?;
                 let [from, to] = spec.window.ok_or_else(|| {
@@ -327,17 +319,11 @@ impl Attack {
                 }
                 AttackKind::Replay { from, to }
             }
-            "frozen" => {
+            AttackKindSpec::Frozen => {
                 unused("vector", spec.vector.is_some(), "frozen")?;
                 unused("scale", spec.scale.is_some(), "frozen")?;
                 unused("window", spec.window.is_some(), "frozen")?;
                 AttackKind::Frozen
-            }
-            other => {
-                return Err(ConfigError::new(
-                    "attack.kind",
-                    format!("unknown value \"{other}\", expected one of {ATTACK_KINDS}"),
-                ));
             }
         };
         let mut attack = Self::new(n, &spec.agents, kind, spec.start, spec.end);
@@ -494,7 +480,7 @@ mod tests {
     fn spec(kind: &str) -> AttackSpec {
         AttackSpec {
             agents: vec![1],
-            kind: kind.into(),
+            kind: toml::Value::String(kind.into()).try_into().unwrap(),
             vector: Some(vec![3.0, -1.0]),
             start: 2,
             end: Some(4),
@@ -607,11 +593,6 @@ mod tests {
             Attack::from_spec(&s, 3, 2).unwrap_err().key,
             "attack.window"
         );
-        let e = Attack::from_spec(&spec("zigzag"), 3, 2).unwrap_err();
-        assert!(
-            e.key == "attack.kind" && e.message.contains("two_faced"),
-            "{e}"
-        );
         let mut s = spec("frozen");
         s.vector = Some(vec![1.0, 1.0]);
         assert_eq!(
@@ -626,7 +607,7 @@ mod tests {
         let mut s = spec("bias");
         s.agents = vec![];
         s.random = Some(crate::config::RandomAttackSpec {
-            model: "total".into(),
+            model: RandomModelSpec::Total,
             count: 3,
         });
         let a = Attack::from_spec(&s, 8, 2).unwrap();
@@ -634,7 +615,7 @@ mod tests {
         let t = a.for_trial(&g, &mut rng);
         assert_eq!(t.agents().len(), 3);
         s.random = Some(crate::config::RandomAttackSpec {
-            model: "local".into(),
+            model: RandomModelSpec::Local,
             count: 1,
         });
         let a = Attack::from_spec(&s, 8, 2).unwrap();
@@ -650,13 +631,5 @@ mod tests {
                 assert!(hit <= 1);
             }
         }
-        s.random = Some(crate::config::RandomAttackSpec {
-            model: "odd".into(),
-            count: 1,
-        });
-        assert_eq!(
-            Attack::from_spec(&s, 8, 2).unwrap_err().key,
-            "attack.random.model"
-        );
     }
 }

@@ -37,6 +37,44 @@ impl ConfigError {
     }
 }
 
+/// `as_str` (the value as written in TOML) and `Display` for the kind enums of the config.
+macro_rules! toml_names {
+    ($($ty:ident { $($variant:ident => $name:literal),+ $(,)? })+) => {$(
+        impl $ty {
+            /// The value as written in TOML.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name,)+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    )+};
+}
+
+toml_names! {
+    AttackKindSpec {
+        Bias => "bias", Ramp => "ramp", Noise => "noise", Replay => "replay",
+        Frozen => "frozen", TwoFaced => "two_faced",
+    }
+    RandomModelSpec { Total => "total", Local => "local" }
+    NoiseKindSpec { None => "none", Gaussian => "gaussian", Uniform => "uniform" }
+    PredictorSpec { Nominal => "nominal", Taylor1 => "taylor1", Taylor2 => "taylor2" }
+    FlagRuleSpec { Link => "link", Agent => "agent" }
+    WmsrVariantSpec {
+        Standard => "standard", Trimmed => "trimmed", Distance => "distance",
+        Residual => "residual",
+    }
+    HallucinationSpec {
+        Taylor2 => "taylor2", Taylor1 => "taylor1", Nominal => "nominal", Oracle => "oracle",
+    }
+}
+
 /// The whole experiment as written in TOML.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -58,7 +96,7 @@ pub struct ExperimentConfig {
     pub graph: GraphSpec,
     /// Desired formation.
     pub formation: FormationSpec,
-    /// Initial states, uniform on a box.
+    /// Initial states: uniform on a box per trial, or explicit.
     pub initial: InitialSpec,
     /// The attack; absent means attack-free.
     #[serde(default)]
@@ -276,14 +314,101 @@ impl FormationSpec {
     }
 }
 
-/// Initial states `x_i[0] ~ U([low, high]^n)`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[initial]`: initial states, either `x_i[0] ~ U([low, high]^n)` drawn per trial or given
+/// explicitly (`states`, one row per agent, the same in every trial).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSpec {
     /// Lower corner of the box (every coordinate).
-    pub low: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
     /// Upper corner of the box (every coordinate).
-    pub high: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+    /// Explicit initial states `x_i[0]`, one row of `dim` coordinates per agent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub states: Option<Vec<Vec<f64>>>,
+}
+
+impl InitialSpec {
+    /// States drawn uniformly from the box `[low, high]^n` in every trial.
+    pub fn uniform(low: f64, high: f64) -> InitialSpec {
+        InitialSpec {
+            low: Some(low),
+            high: Some(high),
+            states: None,
+        }
+    }
+
+    /// The same explicit states `x_i[0]` (one row per agent) in every trial.
+    pub fn states(states: Vec<Vec<f64>>) -> InitialSpec {
+        InitialSpec {
+            low: None,
+            high: None,
+            states: Some(states),
+        }
+    }
+
+    /// Checks the spec against the formation's shape and builds it.
+    fn build(&self, n_agents: usize, dim: usize) -> Result<InitialStates, ConfigError> {
+        match (self.low, self.high, &self.states) {
+            (Some(low), Some(high), None) => {
+                if !(low.is_finite() && high.is_finite() && low <= high) {
+                    return Err(ConfigError::new(
+                        "initial",
+                        format!("needs finite low <= high, got low = {low}, high = {high}"),
+                    ));
+                }
+                Ok(InitialStates::Uniform { low, high })
+            }
+            (None, None, Some(rows)) => {
+                if rows.len() != n_agents {
+                    return Err(ConfigError::new(
+                        "initial.states",
+                        format!("needs one row per agent ({n_agents}), got {}", rows.len()),
+                    ));
+                }
+                let mut flat = Vec::with_capacity(n_agents * dim);
+                for (i, row) in rows.iter().enumerate() {
+                    if row.len() != dim {
+                        return Err(ConfigError::new(
+                            format!("initial.states[{i}]"),
+                            format!(
+                                "needs {dim} coordinates (the formation's dimension), got {}",
+                                row.len()
+                            ),
+                        ));
+                    }
+                    if let Some(v) = row.iter().find(|v| !v.is_finite()) {
+                        return Err(ConfigError::new(
+                            format!("initial.states[{i}]"),
+                            format!("must be finite, got {v}"),
+                        ));
+                    }
+                    flat.extend_from_slice(row);
+                }
+                Ok(InitialStates::Explicit(flat))
+            }
+            _ => Err(ConfigError::new(
+                "initial",
+                "needs either low and high (uniform per trial) or states (explicit), not both",
+            )),
+        }
+    }
+}
+
+/// Validated initial states of an [`Experiment`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitialStates {
+    /// `x_i[0] ~ U([low, high]^n)`, drawn from each trial's stream.
+    Uniform {
+        /// Lower corner.
+        low: f64,
+        /// Upper corner.
+        high: f64,
+    },
+    /// The same states in every trial, agent-major (`x_i[c]` at `i·dim + c`).
+    Explicit(Vec<f64>),
 }
 
 /// Attack as written in TOML. Which fields are required depends on `kind`.
@@ -296,8 +421,8 @@ pub struct AttackSpec {
     /// Attacked set drawn per trial from the trial stream instead of `agents`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub random: Option<RandomAttackSpec>,
-    /// Attack kind; one of `bias`, `ramp`, `noise`, `replay`, `frozen`, `two_faced`.
-    pub kind: String,
+    /// Attack kind.
+    pub kind: AttackKindSpec,
     /// Bias vector (`bias`, `two_faced`) or increment per step (`ramp`).
     #[serde(default)]
     pub vector: Option<Vec<f64>>,
@@ -320,18 +445,97 @@ pub struct AttackSpec {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RandomAttackSpec {
-    /// `total` or `local`.
-    pub model: String,
+    /// How the attackers are drawn.
+    pub model: RandomModelSpec,
     /// `F`.
     pub count: usize,
+}
+
+/// `kind` of an `[attack]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttackKindSpec {
+    /// A constant offset `vector` added to the broadcast.
+    #[default]
+    Bias,
+    /// An offset growing by `vector` every step.
+    Ramp,
+    /// Gaussian noise of standard deviation `scale` added to the broadcast.
+    Noise,
+    /// The agent's own honest broadcasts of `window` replayed in a loop.
+    Replay,
+    /// The last honest broadcast before `start`, held.
+    Frozen,
+    /// `+vector` to neighbours of even index, `−vector` to odd ones.
+    TwoFaced,
+}
+
+impl AttackSpec {
+    /// A constant offset `vector` added to the broadcasts of `agents` from step 0 on.
+    pub fn bias(agents: Vec<usize>, vector: Vec<f64>) -> AttackSpec {
+        AttackSpec {
+            agents,
+            kind: AttackKindSpec::Bias,
+            vector: Some(vector),
+            ..AttackSpec::default()
+        }
+    }
+}
+
+/// `model` of `[attack.random]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RandomModelSpec {
+    /// `count` attackers drawn among all agents.
+    Total,
+    /// `count` attackers drawn per trial so that no agent has more than `count` attacked
+    /// neighbours.
+    Local,
+}
+
+/// `kind` of a noise term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseKindSpec {
+    /// No noise.
+    #[default]
+    None,
+    /// Gaussian, standard deviation `scale`.
+    Gaussian,
+    /// Uniform with standard deviation `scale`.
+    Uniform,
+}
+
+/// `predictor` of `[detection]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorSpec {
+    /// The nominal closed-loop model.
+    #[default]
+    Nominal,
+    /// First-order Taylor fit of the sender's recent broadcasts.
+    Taylor1,
+    /// Second-order Taylor fit.
+    Taylor2,
+}
+
+/// `flag_rule` of `[detection]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlagRuleSpec {
+    /// `r_ij > δ_ij` flags `j`.
+    #[default]
+    Link,
+    /// `r_i > δ_i` flags the most outlying `j`.
+    Agent,
 }
 
 /// One noise term: `kind = "none" | "gaussian" | "uniform"`, `scale` = standard deviation.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseTermSpec {
-    /// `none`, `gaussian` or `uniform`.
-    pub kind: String,
+    /// Distribution.
+    pub kind: NoiseKindSpec,
     /// Standard deviation per coordinate.
     pub scale: f64,
 }
@@ -339,7 +543,7 @@ pub struct NoiseTermSpec {
 impl Default for NoiseTermSpec {
     fn default() -> Self {
         Self {
-            kind: "none".into(),
+            kind: NoiseKindSpec::None,
             scale: 0.0,
         }
     }
@@ -347,8 +551,8 @@ impl Default for NoiseTermSpec {
 
 impl NoiseTermSpec {
     fn build(&self, key: &str) -> Result<Noise, ConfigError> {
-        let r = match self.kind.as_str() {
-            "none" if self.scale != 0.0 => {
+        let r = match self.kind {
+            NoiseKindSpec::None if self.scale != 0.0 => {
                 return Err(ConfigError::new(
                     format!("{key}.scale"),
                     format!(
@@ -357,15 +561,9 @@ impl NoiseTermSpec {
                     ),
                 ));
             }
-            "none" => Ok(Noise::None),
-            "gaussian" => Noise::gaussian(self.scale),
-            "uniform" => Noise::uniform(self.scale),
-            other => {
-                return Err(ConfigError::new(
-                    format!("{key}.kind"),
-                    format!("unknown value \"{other}\", expected one of none, gaussian, uniform"),
-                ));
-            }
+            NoiseKindSpec::None => Ok(Noise::None),
+            NoiseKindSpec::Gaussian => Noise::gaussian(self.scale),
+            NoiseKindSpec::Uniform => Noise::uniform(self.scale),
         };
         r.map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
     }
@@ -401,9 +599,9 @@ pub struct NoiseModels {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct DetectionSpec {
-    /// `nominal`, `taylor1` or `taylor2`.
-    #[serde(default = "nominal")]
-    pub predictor: String,
+    /// Predictor of the residuals.
+    #[serde(default)]
+    pub predictor: PredictorSpec,
     /// Least-squares window of a Taylor predictor (default order + 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window: Option<usize>,
@@ -423,9 +621,9 @@ pub struct DetectionSpec {
     /// Reconnect after this many agreeing steps; absent latches.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reconnect: Option<usize>,
-    /// `link` (r_ij > δ_ij flags j) or `agent` (r_i > δ_i flags the most outlying j).
-    #[serde(default = "link")]
-    pub flag_rule: String,
+    /// Which links an alarm flags.
+    #[serde(default)]
+    pub flag_rule: FlagRuleSpec,
     /// Lower bound of every threshold.
     #[serde(default = "tiny")]
     pub floor: f64,
@@ -437,9 +635,6 @@ pub struct DetectionSpec {
     pub scenario: Vec<ScenarioSpec>,
 }
 
-fn nominal() -> String {
-    "nominal".into()
-}
 fn three() -> f64 {
     3.0
 }
@@ -448,9 +643,6 @@ fn inline() -> String {
 }
 fn two_hundred() -> usize {
     200
-}
-fn link() -> String {
-    "link".into()
 }
 fn tiny() -> f64 {
     1e-9
@@ -475,8 +667,8 @@ impl DetectionSpec {
                 .map(Predictor::Taylor)
                 .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))
         };
-        match self.predictor.as_str() {
-            "nominal" => {
+        match self.predictor {
+            PredictorSpec::Nominal => {
                 if self.window.is_some() {
                     return Err(ConfigError::new(
                         "detection.window",
@@ -485,12 +677,8 @@ impl DetectionSpec {
                 }
                 Ok(Predictor::Nominal)
             }
-            "taylor1" => taylor(1),
-            "taylor2" => taylor(2),
-            other => Err(ConfigError::new(
-                "detection.predictor",
-                format!("unknown value \"{other}\", expected one of nominal, taylor1, taylor2"),
-            )),
+            PredictorSpec::Taylor1 => taylor(1),
+            PredictorSpec::Taylor2 => taylor(2),
         }
     }
 
@@ -502,14 +690,10 @@ impl DetectionSpec {
     }
 
     fn flag_rule(&self) -> Result<FlagRule, ConfigError> {
-        match self.flag_rule.as_str() {
-            "link" => Ok(FlagRule::Link),
-            "agent" => Ok(FlagRule::Agent),
-            other => Err(ConfigError::new(
-                "detection.flag_rule",
-                format!("unknown value \"{other}\", expected one of link, agent"),
-            )),
-        }
+        Ok(match self.flag_rule {
+            FlagRuleSpec::Link => FlagRule::Link,
+            FlagRuleSpec::Agent => FlagRule::Agent,
+        })
     }
 }
 
@@ -575,9 +759,9 @@ pub enum MethodSpec {
     Wmsr {
         /// Values trimmed per side.
         f: usize,
-        /// `standard`, `trimmed`, `distance` or `residual`.
-        #[serde(default = "standard")]
-        variant: String,
+        /// Which values are trimmed (default `standard`).
+        #[serde(default)]
+        variant: WmsrVariantSpec,
     },
     /// Huber-weighted consensus.
     Huber {
@@ -587,8 +771,8 @@ pub enum MethodSpec {
     /// The full SOSH pipeline (needs `[detection]`): detect → disconnect → hallucinate →
     /// control.
     Sosh {
-        /// `taylor2`, `taylor1`, `nominal` or `oracle`.
-        hallucination: String,
+        /// What replaces a flagged broadcast.
+        hallucination: HallucinationSpec,
         /// Least-squares window of a Taylor hallucination (default order + 1).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         window: Option<usize>,
@@ -605,10 +789,55 @@ pub enum MethodSpec {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         name: Option<String>,
     },
+    /// A method written in Rust ([`sosh_mitigate::Mitigation`]) and added to the experiment
+    /// with [`crate::ExperimentBuilder::custom_method`]; a config file can name one (e.g. the
+    /// resolved `config.toml` of such a run) but cannot supply its code.
+    Custom {
+        /// The method's [`Mitigation::name`].
+        name: String,
+    },
 }
 
-fn standard() -> String {
-    "standard".into()
+/// `variant` of a `kind = "wmsr"` method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WmsrVariantSpec {
+    /// LeBlanc et al.: per coordinate, drop up to F values above and F below the own value
+    /// ([`WmsrVariant::Standard`]).
+    #[default]
+    Standard,
+    /// Per coordinate, drop the F largest and F smallest values ([`WmsrVariant::Trimmed`]).
+    Trimmed,
+    /// Per neighbour, drop the F nearest and F farthest ([`WmsrVariant::Distance`]).
+    Distance,
+    /// Per neighbour, drop the F smallest and F largest link errors
+    /// ([`WmsrVariant::Residual`]).
+    Residual,
+}
+
+impl From<WmsrVariantSpec> for WmsrVariant {
+    fn from(v: WmsrVariantSpec) -> WmsrVariant {
+        match v {
+            WmsrVariantSpec::Standard => WmsrVariant::Standard,
+            WmsrVariantSpec::Trimmed => WmsrVariant::Trimmed,
+            WmsrVariantSpec::Distance => WmsrVariant::Distance,
+            WmsrVariantSpec::Residual => WmsrVariant::Residual,
+        }
+    }
+}
+
+/// `hallucination` of a `kind = "sosh"` method: what replaces a flagged broadcast.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HallucinationSpec {
+    /// Second-order Taylor extrapolation of the sender's last trusted broadcasts.
+    Taylor2,
+    /// First-order Taylor extrapolation.
+    Taylor1,
+    /// The nominal model's prediction of the sender.
+    Nominal,
+    /// The paper's experimental SOSH on the sender's true state (an oracle; needs γ and M).
+    Oracle,
 }
 
 impl MethodSpec {
@@ -660,16 +889,20 @@ impl MethodSpec {
                         Ok(())
                     }
                 };
-                let h = match hallucination.as_str() {
-                    "taylor2" | "taylor1" => {
+                let h = match hallucination {
+                    HallucinationSpec::Taylor2 | HallucinationSpec::Taylor1 => {
                         only("gamma", gamma.is_some(), "oracle")?;
                         only("m", m.is_some(), "oracle")?;
-                        taylor(if hallucination == "taylor2" { 2 } else { 1 })?
+                        taylor(if *hallucination == HallucinationSpec::Taylor2 {
+                            2
+                        } else {
+                            1
+                        })?
                     }
-                    "nominal" | "oracle" => {
+                    HallucinationSpec::Nominal | HallucinationSpec::Oracle => {
                         only("window", window.is_some(), "taylor1\" or \"taylor2")?;
                         only("horizon", horizon.is_some(), "taylor1\" or \"taylor2")?;
-                        if hallucination == "nominal" {
+                        if *hallucination == HallucinationSpec::Nominal {
                             only("gamma", gamma.is_some(), "oracle")?;
                             only("m", m.is_some(), "oracle")?;
                             Hallucination::Nominal
@@ -690,14 +923,6 @@ impl MethodSpec {
                             }
                         }
                     }
-                    other => {
-                        return Err(ConfigError::new(
-                            format!("{key}.hallucination"),
-                            format!(
-                                "unknown value \"{other}\", expected one of taylor2, taylor1, nominal, oracle"
-                            ),
-                        ));
-                    }
                 };
                 Box::new(SoshPipeline::new(det.clone(), h, name.clone()).map_err(err)?)
             }
@@ -707,21 +932,15 @@ impl MethodSpec {
             }
             MethodSpec::Huber { c } => Box::new(Huber::new(*c).map_err(err)?),
             MethodSpec::Wmsr { f, variant } => {
-                let v = match variant.as_str() {
-                    "standard" => WmsrVariant::Standard,
-                    "trimmed" => WmsrVariant::Trimmed,
-                    "distance" => WmsrVariant::Distance,
-                    "residual" => WmsrVariant::Residual,
-                    other => {
-                        return Err(ConfigError::new(
-                            format!("{key}.variant"),
-                            format!(
-                                "unknown value \"{other}\", expected one of standard, trimmed, distance, residual"
-                            ),
-                        ));
-                    }
-                };
-                Box::new(Wmsr::new(*f, v).map_err(err)?)
+                Box::new(Wmsr::new(*f, (*variant).into()).map_err(err)?)
+            }
+            MethodSpec::Custom { name } => {
+                return Err(ConfigError::new(
+                    format!("{key}.kind"),
+                    format!(
+                        "\"custom\" (method \"{name}\") is a method written in Rust: add it with ExperimentBuilder::custom_method"
+                    ),
+                ));
             }
         })
     }
@@ -979,6 +1198,8 @@ pub struct Experiment {
     pub graph: Graph,
     /// Desired formation.
     pub formation: Formation,
+    /// Initial states.
+    pub initial: InitialStates,
     /// The attack (no attacked agents when attack-free).
     pub attack: Attack,
     /// Metric definitions, with Δt.
@@ -1040,7 +1261,14 @@ impl ExperimentConfig {
             let key =
                 if message.starts_with("unknown variant") && path != "." && !path.ends_with("kind")
                 {
-                    format!("{path}.kind")
+                    // Inside a tagged table the path stops at the table: the unknown value is
+                    // the one field holding it (e.g. `variant`), else the tag.
+                    if node_at(&value, &path).is_some_and(|v| v.is_str()) {
+                        path
+                    } else {
+                        let field = unknown_variant_field(&value, &path, &message);
+                        format!("{path}.{}", field.as_deref().unwrap_or("kind"))
+                    }
                 } else if path == "." {
                     "config".to_string()
                 } else if let Some(field) = mistyped_field(&value, &path, &message) {
@@ -1053,10 +1281,26 @@ impl ExperimentConfig {
     }
 
     /// Reads and parses a TOML file.
+    ///
+    /// Paths inside the config (`detection.thresholds`) are relative to the config file's
+    /// folder, so a config runs the same from any working directory.
     pub fn load(path: &Path) -> Result<ExperimentConfig, ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::new(path.display().to_string(), e.to_string()))?;
-        Self::from_toml_str(&text)
+        let mut config = Self::from_toml_str(&text)?;
+        config.resolve_paths(path.parent().unwrap_or(Path::new("")));
+        Ok(config)
+    }
+
+    /// Makes the relative paths inside the config relative to `dir` instead.
+    pub fn resolve_paths(&mut self, dir: &Path) {
+        if let Some(det) = self.detection.as_mut()
+            && det.thresholds != "inline"
+            && Path::new(&det.thresholds).is_relative()
+            && !dir.as_os_str().is_empty()
+        {
+            det.thresholds = dir.join(&det.thresholds).display().to_string();
+        }
     }
 
     /// Checks every value and builds the [`Experiment`]. With `[detection]` and
@@ -1071,19 +1315,24 @@ impl ExperimentConfig {
         self,
         thresholds: Option<Thresholds>,
     ) -> Result<Experiment, ConfigError> {
-        self.build(thresholds, true)
+        self.build(thresholds, true, Vec::new())
     }
 
     /// Checks every value as [`ExperimentConfig::validate`] does, without the inline
     /// threshold calibration (nothing is simulated); returns the warnings.
     pub fn check(&self) -> Result<Vec<String>, ConfigError> {
-        self.clone().build(None, false).map(|e| e.warnings)
+        self.clone()
+            .build(None, false, Vec::new())
+            .map(|e| e.warnings)
     }
 
-    fn build(
+    /// Builds the experiment; `custom` holds the objects of the `kind = "custom"` methods,
+    /// matched by name.
+    pub(crate) fn build(
         self,
         thresholds: Option<Thresholds>,
         calibrate: bool,
+        mut custom: Vec<Box<dyn Mitigation>>,
     ) -> Result<Experiment, ConfigError> {
         if self.trials == 0 {
             return Err(ConfigError::new("trials", "must be >= 1, got 0"));
@@ -1142,13 +1391,7 @@ impl ExperimentConfig {
                 }
             }
         }
-        let InitialSpec { low, high } = self.initial;
-        if !(low.is_finite() && high.is_finite() && low <= high) {
-            return Err(ConfigError::new(
-                "initial",
-                format!("needs finite low <= high, got low = {low}, high = {high}"),
-            ));
-        }
+        let initial = self.initial.build(graph.n_nodes(), formation.dim())?;
         let attack = match &self.attack {
             None => Attack::none(graph.n_nodes()),
             Some(spec) => {
@@ -1199,7 +1442,8 @@ impl ExperimentConfig {
         for (i, m) in self.method.iter().enumerate() {
             if let MethodSpec::Sosh {
                 name: Some(name), ..
-            } = m
+            }
+            | MethodSpec::Custom { name } = m
             {
                 check_file_stem(&format!("method[{i}].name"), name)?;
             }
@@ -1209,6 +1453,7 @@ impl ExperimentConfig {
             config: self,
             graph,
             formation,
+            initial,
             attack,
             metrics,
             methods: Vec::new(),
@@ -1228,7 +1473,15 @@ impl ExperimentConfig {
             .method
             .iter()
             .enumerate()
-            .map(|(i, m)| m.build_with(&format!("method[{i}]"), setup))
+            .map(|(i, m)| match m {
+                MethodSpec::Custom { name } => {
+                    match custom.iter().position(|c| c.name() == *name) {
+                        Some(at) => Ok(custom.swap_remove(at)),
+                        None => m.build_with(&format!("method[{i}]"), setup),
+                    }
+                }
+                _ => m.build_with(&format!("method[{i}]"), setup),
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let mut names: Vec<String> = methods.iter().map(|m| m.name()).collect();
         names.sort();
@@ -1399,6 +1652,45 @@ fn mistyped_field(root: &toml::Value, path: &str, message: &str) -> Option<Strin
         .strip_prefix("invalid type: ")?
         .split(", expected")
         .next()?;
+    let describes = |v: &toml::Value| match v {
+        toml::Value::String(x) => found == format!("string \"{x}\""),
+        toml::Value::Integer(x) => found == format!("integer \"{x}\""),
+        toml::Value::Float(x) => found == format!("floating point \"{x}\""),
+        toml::Value::Boolean(x) => found == format!("boolean \"{x}\""),
+        toml::Value::Array(_) => found == "sequence",
+        toml::Value::Table(_) => found == "map",
+        toml::Value::Datetime(_) => false,
+    };
+    unique_field(root, path, describes)
+}
+
+/// The field of the table at `path` holding the unknown value of an `unknown variant "x"`
+/// message, when exactly one string field (other than the tag `kind`) holds it.
+fn unknown_variant_field(root: &toml::Value, path: &str, message: &str) -> Option<String> {
+    let value = message
+        .strip_prefix("unknown variant \"")?
+        .split('"')
+        .next()?;
+    let field = unique_field(root, path, |v| v.as_str() == Some(value))?;
+    (field != "kind").then_some(field)
+}
+
+/// The one field of the table at `path` (dotted, with `[i]` indices) whose value matches.
+fn unique_field(
+    root: &toml::Value,
+    path: &str,
+    matches: impl Fn(&toml::Value) -> bool,
+) -> Option<String> {
+    let node = node_at(root, path)?;
+    let mut hits = node.as_table()?.iter().filter(|(_, v)| matches(v));
+    match (hits.next(), hits.next()) {
+        (Some((k, _)), None) => Some(k.clone()),
+        _ => None,
+    }
+}
+
+/// The value at a serde path (dotted, with `[i]` indices).
+fn node_at<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
     let mut node = root;
     for segment in path.split('.') {
         let (name, index) = match segment.split_once('[') {
@@ -1410,20 +1702,7 @@ fn mistyped_field(root: &toml::Value, path: &str, message: &str) -> Option<Strin
             node = node.get(i)?;
         }
     }
-    let describes = |v: &toml::Value| match v {
-        toml::Value::String(x) => found == format!("string \"{x}\""),
-        toml::Value::Integer(x) => found == format!("integer \"{x}\""),
-        toml::Value::Float(x) => found == format!("floating point \"{x}\""),
-        toml::Value::Boolean(x) => found == format!("boolean \"{x}\""),
-        toml::Value::Array(_) => found == "sequence",
-        toml::Value::Table(_) => found == "map",
-        toml::Value::Datetime(_) => false,
-    };
-    let mut hits = node.as_table()?.iter().filter(|(_, v)| describes(v));
-    match (hits.next(), hits.next()) {
-        (Some((k, _)), None) => Some(k.clone()),
-        _ => None,
-    }
+    Some(node)
 }
 
 /// 1-based line and column (in characters) of byte offset `at` of `text`.
@@ -1573,6 +1852,16 @@ f = 1
         let e = err_of(&PAPER.replace("f = 1", "f = 1\nvariant = \"odd\""));
         assert_eq!(e.key, "method[1].variant");
         assert!(e.message.contains("trimmed"));
+        let e = err_of(&PAPER.replace("kind = \"bias\"", "kind = \"zigzag\""));
+        assert!(
+            e.key == "attack.kind" && e.message.contains("two_faced"),
+            "{e}"
+        );
+        let e = err_of(&PAPER.replace("agents = [2]", "random = { model = \"odd\", count = 1 }"));
+        assert!(
+            e.key == "attack.random.model" && e.message.contains("local"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -47,6 +47,7 @@
 //! ```
 
 pub mod attack;
+mod builder;
 pub mod calibrate;
 pub mod config;
 pub mod density;
@@ -56,11 +57,13 @@ pub mod metrics;
 mod noise;
 pub mod runner;
 pub mod stats;
+pub mod study;
 pub mod summary;
 pub mod sweep;
 pub mod trajectory;
 
 pub use attack::{Attack, AttackKind};
+pub use builder::ExperimentBuilder;
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
 pub use config::{ConfigError, Experiment, ExperimentConfig};
 pub use kernel::Parallelism;

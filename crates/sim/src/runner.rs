@@ -136,13 +136,18 @@ impl TrialOutcome {
     }
 }
 
-/// Draws `x_i[0] ~ U([low, high]^n)` for all agents, agent-major.
+/// The initial states `x_i[0]` of one trial, agent-major: drawn from `U([low, high]^n)` or
+/// the experiment's explicit states (which draw nothing from the stream).
 pub fn initial_states(exp: &Experiment, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let (low, high) = (exp.config.initial.low, exp.config.initial.high);
-    let len = exp.formation.positions().len();
-    (0..len)
-        .map(|_| low + (high - low) * rng.random::<f64>())
-        .collect()
+    match &exp.initial {
+        crate::config::InitialStates::Uniform { low, high } => {
+            let len = exp.formation.positions().len();
+            (0..len)
+                .map(|_| low + (high - low) * rng.random::<f64>())
+                .collect()
+        }
+        crate::config::InitialStates::Explicit(states) => states.clone(),
+    }
 }
 
 /// Everything random about one trial: initial states, the attacked set, and the stream the

@@ -595,7 +595,7 @@ pub fn calibration_key(config: &ExperimentConfig) -> Option<String> {
         d.kappa = 0.0;
         d.floor = 0.0;
         d.reconnect = None;
-        d.flag_rule = String::new();
+        d.flag_rule = Default::default();
         d.kappa_sweep = Vec::new();
         d.scenario = Vec::new();
     }

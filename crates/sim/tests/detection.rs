@@ -312,7 +312,7 @@ fn thresholds_file_round_trips_and_is_used() {
     let mut cfg = config(BIAS50, 2, NOMINAL);
     let d = cfg.detection.as_mut().unwrap();
     d.thresholds = path.display().to_string();
-    d.predictor = "taylor2".into();
+    d.predictor = sosh_sim::config::PredictorSpec::Taylor2;
     let e = cfg.validate().unwrap_err();
     assert_eq!(e.key, "detection.thresholds");
     std::fs::remove_dir_all(&dir).unwrap();
