@@ -118,7 +118,13 @@ const USAGE: u8 = 2;
 /// failure while running.
 pub fn is_usage_error(err: &anyhow::Error) -> bool {
     err.chain().any(|c| {
-        c.is::<sosh_sim::ConfigError>() || c.is::<export::UsageError>() || c.is::<toml::de::Error>()
+        c.is::<sosh_sim::ConfigError>()
+            || c.is::<export::UsageError>()
+            || c.is::<toml::de::Error>()
+            || matches!(
+                c.downcast_ref::<sosh_sim::theory::TheoryError>(),
+                Some(sosh_sim::theory::TheoryError::Config(_))
+            )
     })
 }
 

@@ -20,9 +20,9 @@ use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, prod
 use sosh_stability::{Analysis, Coordinates};
 
 use crate::progress::Progress;
-use crate::stability::{Case, Theory};
 use sosh_report::export::{Staging, parquet_columns, write_parquet};
 use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
+use sosh_sim::theory::{Case, Theory};
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Debug, clap::Args)]
@@ -251,7 +251,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
-fn make_row(r: &Resolved, a: &Analysis, at: crate::stability::AtGamma, swept: &[String]) -> Row {
+fn make_row(r: &Resolved, a: &Analysis, at: sosh_sim::theory::AtGamma, swept: &[String]) -> Row {
     let mut certs = BTreeMap::new();
     for c in Coordinates::ALL {
         let rep = a.coordinate(c);
