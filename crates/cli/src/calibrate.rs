@@ -23,6 +23,9 @@ pub struct CalibrateArgs {
     /// κ of the `delta` columns and of the reported in-sample rates [default: detection.kappa].
     #[arg(long)]
     kappa: Option<f64>,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Runs the subcommand.
@@ -71,6 +74,27 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
             (a.min(*d), b.max(*d))
         });
+    if args.json {
+        let v = serde_json::json!({
+            "out": args.out.display().to_string(),
+            "experiment": name,
+            "links": file.link.len(),
+            "predictor": predictor.name(),
+            "warm_up": warm_up,
+            "trials": trials,
+            "kappa": kappa,
+            "delta_min": lo,
+            "delta_max": hi,
+            "in_sample": {
+                "per_link_step": r.per_link_step,
+                "link_steps": r.link_steps,
+                "per_agent_step": r.per_agent_step,
+                "agent_sum_per_agent_step": r.agent_sum_per_agent_step,
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
     println!(
         "calibrated {} links of {name} ({} predictor, warm-up {warm_up}, {trials} attack-free trials)",
         file.link.len(),

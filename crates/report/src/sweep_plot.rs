@@ -3,17 +3,12 @@
 //! as SVG and PNG with the embedded font.
 
 use std::path::Path;
-use std::sync::OnceLock;
 
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::register_font;
 
-/// The font file shared with `plot.rs`.
-const FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-/// Family name; also written as the SVG font-family, a CSS fallback list.
-const FONT: &str = "DejaVu Sans, sans-serif";
+use crate::plot::{FONT, ensure_font};
 
 /// tab10 colours, then darker ones.
 const PALETTE: [RGBColor; 14] = [
@@ -76,20 +71,6 @@ pub struct Facets {
     pub x: XAxis,
     /// Panels in order.
     pub panels: Vec<Panel>,
-}
-
-fn ensure_font() -> Result<()> {
-    static OK: OnceLock<bool> = OnceLock::new();
-    let ok = *OK.get_or_init(|| {
-        [FONT, "sans-serif"]
-            .iter()
-            .all(|n| register_font(n, FontStyle::Normal, FONT_BYTES).is_ok())
-    });
-    if ok {
-        Ok(())
-    } else {
-        Err(anyhow!("embedded font is not a valid font"))
-    }
 }
 
 /// Whether positive values spanning at least two decades should go on a log axis.
