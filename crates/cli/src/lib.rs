@@ -105,7 +105,10 @@ const USAGE: u8 = 2;
 /// failure while running.
 pub fn is_usage_error(err: &anyhow::Error) -> bool {
     err.chain().any(|c| {
-        c.is::<sosh_sim::ConfigError>() || c.is::<export::UsageError>() || c.is::<toml::de::Error>()
+        c.is::<sosh_sim::ConfigError>()
+            || c.is::<sosh_sim::SweepError>()
+            || c.is::<export::UsageError>()
+            || c.is::<toml::de::Error>()
     })
 }
 

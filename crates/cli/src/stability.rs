@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use serde_json::{Value, json};
-use sosh_sim::config::{ExperimentConfig, MethodSpec};
+use sosh_report::export::UsageError;
+use sosh_sim::ConfigError;
+use sosh_sim::config::{ExperimentConfig, GraphSpec, Limits, MethodSpec, human_bytes};
 use sosh_stability::{
     Analysis, AttackedSystem, Coordinates, Network, SearchOptions, SimulationOptions, analyse,
 };
@@ -102,38 +104,103 @@ impl Theory {
     }
 
     /// Checks the domains, naming the offending key under `prefix`.
-    pub fn validate(&self, prefix: &str) -> Result<()> {
-        let finite_nonneg = |name: &str, v: f64| -> Result<()> {
-            anyhow::ensure!(
-                v.is_finite() && v >= 0.0,
-                "{prefix}.{name}: must be finite and >= 0, got {v}"
-            );
-            Ok(())
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        let bad = |name: &str, what: &str, v: String| {
+            Err(ConfigError::new(
+                format!("{prefix}.{name}"),
+                format!("{what}, got {v}"),
+            ))
         };
-        finite_nonneg("gamma", self.gamma)?;
-        finite_nonneg("m", self.m)?;
-        anyhow::ensure!(
-            self.alpha.is_finite() && self.alpha > 0.0,
-            "{prefix}.alpha: must be finite and > 0, got {}",
-            self.alpha
-        );
-        anyhow::ensure!(
-            self.initial_norm.is_finite() && self.initial_norm > 0.0,
-            "{prefix}.initial_norm: must be finite and > 0, got {}",
-            self.initial_norm
-        );
-        anyhow::ensure!(
-            self.steps >= 2,
-            "{prefix}.steps: must be >= 2, got {}",
-            self.steps
-        );
-        if let Some(f) = self.dt_fraction {
-            anyhow::ensure!(
-                f.is_finite() && f > 0.0,
-                "{prefix}.dt_fraction: must be finite and > 0, got {f}"
+        for (name, v) in [("gamma", self.gamma), ("m", self.m)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, "must be finite and >= 0", v.to_string());
+            }
+        }
+        if !(self.alpha.is_finite() && self.alpha > 0.0) {
+            return bad("alpha", "must be finite and > 0", self.alpha.to_string());
+        }
+        if !(self.initial_norm.is_finite() && self.initial_norm > 0.0) {
+            return bad(
+                "initial_norm",
+                "must be finite and > 0",
+                self.initial_norm.to_string(),
             );
         }
+        if !(self.divergence_norm.is_finite() && self.divergence_norm > 0.0) {
+            return bad(
+                "divergence_norm",
+                "must be finite and > 0",
+                self.divergence_norm.to_string(),
+            );
+        }
+        if self.steps < 2 {
+            return bad("steps", "must be >= 2", self.steps.to_string());
+        }
+        // The simulated decay costs one dense step per step; a typo must not hang.
+        if self.steps > MAX_THEORY_STEPS {
+            return bad(
+                "steps",
+                &format!("must be <= {MAX_THEORY_STEPS}"),
+                self.steps.to_string(),
+            );
+        }
+        if let Some(f) = self.dt_fraction
+            && !(f.is_finite() && f > 0.0)
+        {
+            return bad("dt_fraction", "must be finite and > 0", f.to_string());
+        }
         Ok(())
+    }
+}
+
+/// Largest `theory.steps` of the simulated decay.
+const MAX_THEORY_STEPS: usize = 10_000_000;
+
+/// Dense matrices of the state dimension the analysis holds at once (closed loop, its
+/// powers, the Lyapunov iterate and increment, eigen-decomposition workspace), with margin.
+const DENSE_MATRICES: f64 = 16.0;
+
+/// Refuses a network whose dense analysis (memory ~ s², work ~ s³ in the state dimension
+/// s = agents × dim) exceeds the limits, before any matrix is allocated.
+fn check_analysis_size(
+    cfg: &ExperimentConfig,
+    n_agents: usize,
+    dim: usize,
+) -> Result<(), ConfigError> {
+    let limits = Limits::current();
+    let s = n_agents as f64 * dim as f64;
+    let key = graph_size_key(cfg);
+    let memory = DENSE_MATRICES * s * s * 8.0;
+    if memory > limits.memory_bytes {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "{n_agents} agents (state dimension {s}) need an estimated {} of memory for the dense stability analysis, above the limit of {} (raise it with --max-memory-gb)",
+                human_bytes(memory),
+                human_bytes(limits.memory_bytes)
+            ),
+        ));
+    }
+    // About a hundred dense products (doubling steps, eigenvalues, the γ* bisection).
+    let work = 100.0 * s * s * s;
+    if work > limits.work {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "{n_agents} agents (state dimension {s}) need an estimated {work:.2e} updates of work for the dense stability analysis, above the limit of {:.0e} (raise it with --max-work)",
+                limits.work
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The config key that sets the number of agents.
+fn graph_size_key(cfg: &ExperimentConfig) -> &'static str {
+    match &cfg.graph {
+        GraphSpec::Grid { rows, cols } if cols > rows => "graph.cols",
+        GraphSpec::Grid { .. } => "graph.rows",
+        _ => "graph.n",
     }
 }
 
@@ -153,9 +220,19 @@ pub struct Case {
 impl Case {
     /// Builds graph and formation from `cfg` (the formation only fixes the dimension n: the
     /// deviation dynamics z = X − p do not depend on p).
+    /// The config is checked like a run's first (every value, the resource estimate), so
+    /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case> {
-        let graph = cfg.graph.build()?;
-        let formation = cfg.formation.build(graph.n_nodes())?;
+        cfg.check()?;
+        let graph = cfg
+            .graph
+            .build()
+            .map_err(|e| ConfigError::new("graph", e.to_string()))?;
+        let formation = cfg
+            .formation
+            .build(graph.n_nodes())
+            .map_err(|e| ConfigError::new("formation", e.to_string()))?;
+        check_analysis_size(cfg, graph.n_nodes(), formation.dim())?;
         let network = Network::from_graph(&graph, formation.dim()).context("graph")?;
         let attacked = cfg
             .attack
@@ -163,24 +240,36 @@ impl Case {
             .map(|a| a.agents.clone())
             .unwrap_or_default();
         if let Some(&a) = attacked.iter().find(|&&a| a >= graph.n_nodes()) {
-            anyhow::bail!(
-                "attack.agents: agent {a} out of range for {} agents",
-                graph.n_nodes()
-            );
+            return Err(ConfigError::new(
+                "attack.agents",
+                format!("agent {a} out of range for {} agents", graph.n_nodes()),
+            )
+            .into());
         }
-        anyhow::ensure!(
-            graph.is_connected(),
-            "graph: {} is disconnected",
-            cfg.graph.label()
-        );
+        if !graph.is_connected() {
+            return Err(ConfigError::new(
+                "graph",
+                format!(
+                    "{} is disconnected (the stability analysis needs a connected graph)",
+                    cfg.graph.label()
+                ),
+            )
+            .into());
+        }
         let dt = match theory.dt_fraction {
             Some(f) => f * network.step_size_limit()?,
             None => cfg.dt,
         };
-        anyhow::ensure!(
-            dt.is_finite() && dt > 0.0,
-            "dt: must be finite and > 0, got {dt}"
-        );
+        if !(dt.is_finite() && dt > 0.0) {
+            let key = if theory.dt_fraction.is_some() {
+                "theory.dt_fraction"
+            } else {
+                "dt"
+            };
+            return Err(
+                ConfigError::new(key, format!("gives Δt = {dt}, must be finite and > 0")).into(),
+            );
+        }
         Ok(Case {
             graph: cfg.graph.label(),
             network,
@@ -251,25 +340,29 @@ pub fn run(args: StabilityArgs) -> Result<()> {
 
 /// Computes the report for the arguments' config and overrides.
 fn build_report(args: &StabilityArgs) -> Result<Value> {
+    let flag_error = |m: String| -> anyhow::Error { UsageError(m).into() };
     for (flag, value) in [("--gamma", args.gamma), ("--m", args.m)] {
-        if let Some(v) = value {
-            anyhow::ensure!(
-                v.is_finite() && v >= 0.0,
+        if let Some(v) = value
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(flag_error(format!(
                 "{flag}: must be finite and >= 0, got {v}"
-            );
+            )));
         }
     }
-    if let Some(dt) = args.dt {
-        anyhow::ensure!(
-            dt.is_finite() && dt > 0.0,
+    if let Some(dt) = args.dt
+        && !(dt.is_finite() && dt > 0.0)
+    {
+        return Err(flag_error(format!(
             "--dt: must be finite and > 0, got {dt}"
-        );
+        )));
     }
-    anyhow::ensure!(
-        args.alpha.is_finite() && args.alpha > 0.0,
-        "--alpha: must be finite and > 0, got {}",
-        args.alpha
-    );
+    if !(args.alpha.is_finite() && args.alpha > 0.0) {
+        return Err(flag_error(format!(
+            "--alpha: must be finite and > 0, got {}",
+            args.alpha
+        )));
+    }
     let mut cfg = ExperimentConfig::load(&args.config)?;
     if let Some(dt) = args.dt {
         cfg.dt = dt;

@@ -12,16 +12,17 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use polars::prelude::Column;
 use rayon::prelude::*;
+use sosh_sim::ConfigError;
 use sosh_sim::config::ExperimentConfig;
 use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, product};
 use sosh_stability::{Analysis, Coordinates};
 
 use crate::progress::Progress;
 use crate::stability::{Case, Theory};
-use sosh_report::export::{Staging, parquet_columns, write_parquet};
+use sosh_report::export::{Staging, UsageError, parquet_columns, write_parquet};
 use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
 
 /// Arguments of `cargo xtask sweep`.
@@ -65,7 +66,7 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     let cfg = ExperimentConfig::from_value(toml::Value::Table(table.clone()))?;
     // γ and M default to the base config's first sosh_oracle method, like `xtask stability`.
     let toml::Value::Table(mut theory_t) = theory_v else {
-        bail!("theory: expected a table")
+        return Err(ConfigError::new("theory", "expected a table").into());
     };
     let defaults = Theory::from_config(&cfg);
     theory_t
@@ -74,9 +75,14 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     theory_t
         .entry("m")
         .or_insert(toml::Value::Float(defaults.m));
-    let theory: Theory = toml::Value::Table(theory_t)
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow!("theory: {}", e.message().replace('\n', " ")))?;
+    let theory: Theory =
+        serde_path_to_error::deserialize(toml::Value::Table(theory_t)).map_err(|e| {
+            let key = match e.path().to_string() {
+                p if p == "." => "theory".to_string(),
+                p => format!("theory.{p}"),
+            };
+            ConfigError::new(key, sosh_sim::config::tidy_message(&e.inner().to_string()))
+        })?;
     theory.validate("theory")?;
     let case = Case::from_config(&cfg, &theory)?;
     let mut key_table = table;
@@ -137,9 +143,8 @@ fn case_label(r: &Resolved) -> String {
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
     let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("reading {}", args.config.display()))?;
-    let file =
-        SweepFile::parse(&text).map_err(|e| anyhow!("{}: {}", args.config.display(), e.message))?;
+        .map_err(|e| ConfigError::new(args.config.display().to_string(), e.to_string()))?;
+    let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
     let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
     if file.theory.is_none() {
         let opts = crate::sweep_exp::Options {
@@ -151,10 +156,18 @@ pub fn run(args: SweepArgs) -> Result<()> {
         return crate::sweep_exp::run(&args.config, &text, &file, opts);
     }
     if !file.set.is_empty() {
-        bail!("set: only for experiment sweeps (this file has a [theory] table)");
+        return Err(ConfigError::new(
+            "set",
+            "only for experiment sweeps (this file has a [theory] table)",
+        )
+        .into());
     }
     if shard.is_some() || args.dry_run {
-        bail!("--shard and --dry-run: only for experiment sweeps (this file has a [theory] table)");
+        return Err(UsageError(
+            "--shard and --dry-run: only for experiment sweeps (this file has a [theory] table)"
+                .into(),
+        )
+        .into());
     }
     let base_path = args
         .config
@@ -162,16 +175,10 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .unwrap_or(Path::new("."))
         .join(&file.base);
     let base_text = std::fs::read_to_string(&base_path)
-        .with_context(|| format!("base: reading {}", base_path.display()))?;
-    let mut doc: toml::Value = toml::from_str::<toml::Table>(&base_text)
+        .map_err(|e| ConfigError::new("base", format!("reading {}: {e}", base_path.display())))?;
+    let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
         .map(toml::Value::Table)
-        .map_err(|e| {
-            anyhow!(
-                "base {}: {}",
-                base_path.display(),
-                e.message().replace('\n', " ")
-            )
-        })?;
+        .map_err(|e| ConfigError::new(format!("base {}", base_path.display()), e.message))?;
     if let toml::Value::Table(t) = &mut doc {
         t.insert(
             "theory".into(),

@@ -56,9 +56,8 @@ impl Source {
     /// Parses texts and expands the plan.
     pub fn from_texts(name: &str, sweep_text: &str, base_text: &str) -> Result<Source> {
         let file = SweepFile::parse(sweep_text)?;
-        let base: toml::Table = base_text
-            .parse()
-            .map_err(|e: toml::de::Error| anyhow!("base: {}", e.message().replace('\n', " ")))?;
+        let base = sosh_sim::config::parse_table(base_text)
+            .map_err(|e| sosh_sim::ConfigError::new("base", e.message))?;
         let plan = Plan::new(&file, &base)?;
         Ok(Source {
             name: name.to_string(),
@@ -72,8 +71,9 @@ impl Source {
 /// Runs an experiment sweep whose file text is `sweep_text`.
 pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Result<()> {
     let base_path = path.parent().unwrap_or(Path::new(".")).join(&file.base);
-    let base_text = fs::read_to_string(&base_path)
-        .with_context(|| format!("base: reading {}", base_path.display()))?;
+    let base_text = fs::read_to_string(&base_path).map_err(|e| {
+        sosh_sim::ConfigError::new("base", format!("reading {}: {e}", base_path.display()))
+    })?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

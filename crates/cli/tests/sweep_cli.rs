@@ -289,6 +289,59 @@ fn bad_input_fails_with_one_line_and_no_output() {
     fs::remove_dir_all(&dir).ok();
 }
 
+/// An invalid sweep file or sweep point is a config error: exit code 2, one line naming the
+/// key path (of the sweep file, or the point and the config key), nothing written.
+#[test]
+fn sweep_config_errors_exit_2_naming_the_key() {
+    let dir = scratch("exit2");
+    let sweep = dir.join("sweep.toml");
+    let out = dir.join("out");
+    let exit2 = |text: &str| {
+        fs::write(&sweep, text).unwrap();
+        let o = sosh(&["sweep", s(&sweep), "--out", s(&out), "--quiet"]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(!out.exists());
+        one_line_error(&o)
+    };
+    let e = exit2(&format!("{SWEEP}bogus = 1\n"));
+    assert!(e.contains("axis[1].bogus: unknown field"), "{e}");
+    let e = exit2(&SWEEP.replace("path = \"graph\"", "path = \"graph\"\npath = \"x\""));
+    assert!(e.contains("line 8, column 1: duplicate key"), "{e}");
+    let e = exit2(&SWEEP.replace("n = 5 }]", "n = 5, bogus = 2 }]"));
+    assert!(e.contains("point 1: graph: unknown field \"bogus\""), "{e}");
+    let e = exit2(&SWEEP.replace("base.toml", "missing.toml"));
+    assert!(e.contains("base: reading"), "{e}");
+    // A stability sweep: a bad [theory] value, and a bad point.
+    let theory = "base = \"base.toml\"\n[theory]\ngamma = 0.3\nm = 0.5\nsteps = 50\n";
+    let e = exit2(&format!(
+        "{theory}initial_norm = \"x\"\n[[axis]]\npath = \"theory.gamma\"\nvalues = [0.1, 0.2]\n"
+    ));
+    assert!(
+        e.contains("point 0: theory.initial_norm: invalid type"),
+        "{e}"
+    );
+    let e = exit2(&format!(
+        "{theory}[[axis]]\npath = \"theory.dt_fraction\"\nvalues = [0.5, -1.0]\n"
+    ));
+    assert!(
+        e.contains("point 1: theory.dt_fraction: must be finite and > 0"),
+        "{e}"
+    );
+    let e = exit2(&format!(
+        "{theory}[[axis]]\npath = \"graph.n\"\nvalues = [5, 1000000]\n"
+    ));
+    assert!(
+        e.contains("point 1: graph.n: 1000000 needs an estimated"),
+        "{e}"
+    );
+    fs::remove_dir_all(&dir).ok();
+}
+
 /// Three shards run by GNU parallel merge into the unsharded outputs. Needs `parallel` on
 /// PATH (Debian package `parallel`, installed by .ci/run).
 #[test]

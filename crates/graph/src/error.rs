@@ -32,6 +32,14 @@ pub enum GraphError {
         /// Number of nodes in the graph.
         n: usize,
     },
+    /// The dense eigensolver failed (faer's `NoConvergence`) or its input was not finite.
+    #[error("eigenvalues of {what}: {reason}")]
+    Eigen {
+        /// The matrix whose eigenvalues were computed.
+        what: &'static str,
+        /// faer's error, or the non-finite entry.
+        reason: String,
+    },
     /// A constructor argument outside its domain (e.g. `n = 0`, `p` not in `[0, 1]`).
     #[error("invalid parameter {name}: {reason}")]
     InvalidParameter {

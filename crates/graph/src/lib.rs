@@ -17,7 +17,7 @@
 //!   [`symmetric_eigenvalues`].
 //! * [`Formation`] — desired positions p_i and displacements d_ij = p_i − p_j.
 //! * [`robustness`]: exact r-robustness of small graphs, the condition of W-MSR.
-//! * [`GraphError`] and [`FormationError`] for rejected inputs.
+//! * [`GraphError`] and [`FormationError`] for rejected inputs and failed eigensolves.
 //!
 //! ```
 //! use sosh_graph::{kron_identity, Graph};
@@ -32,10 +32,10 @@
 //! }
 //!
 //! // Spectrum of K_4 is {0, 4, 4, 4}.
-//! let spec = g.laplacian_spectrum();
+//! let spec = g.laplacian_spectrum().unwrap();
 //! let want = [0.0, 4.0, 4.0, 4.0];
 //! assert!(spec.iter().zip(want).all(|(s, w)| (s - w).abs() < 1e-9));
-//! assert!(g.algebraic_connectivity() > 0.0); // connected
+//! assert!(g.algebraic_connectivity().unwrap() > 0.0); // connected
 //!
 //! // G = L ⊗ I_2 acts on stacked planar states.
 //! let big = kron_identity(l.as_ref(), 2);

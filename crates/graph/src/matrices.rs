@@ -3,6 +3,7 @@
 
 use faer::{Mat, MatRef, Side};
 
+use crate::GraphError;
 use crate::graph::Graph;
 
 impl Graph {
@@ -53,22 +54,22 @@ impl Graph {
     /// Eigenvalues of L in ascending order (length `n`). The smallest is 0 up to
     /// rounding; the multiplicity of 0 equals [`components`](Graph::components).
     ///
-    /// # Panics
-    /// If the dense eigensolver fails to converge (see [`symmetric_eigenvalues`]).
-    pub fn laplacian_spectrum(&self) -> Vec<f64> {
-        symmetric_eigenvalues(self.laplacian().as_ref())
+    /// # Errors
+    /// [`GraphError::Eigen`] if the dense eigensolver does not converge.
+    pub fn laplacian_spectrum(&self) -> Result<Vec<f64>, GraphError> {
+        symmetric_eigenvalues(self.laplacian().as_ref(), "the Laplacian")
     }
 
     /// Algebraic connectivity λ₂(L), the second-smallest Laplacian eigenvalue; positive
     /// iff the graph is connected (compare against a small tolerance, since a
     /// disconnected graph yields λ₂ ≈ ±1e−16). Returns `0.0` when `n == 1`.
-    pub fn algebraic_connectivity(&self) -> f64 {
-        self.laplacian_spectrum().get(1).copied().unwrap_or(0.0)
+    pub fn algebraic_connectivity(&self) -> Result<f64, GraphError> {
+        Ok(self.laplacian_spectrum()?.get(1).copied().unwrap_or(0.0))
     }
 
     /// Largest Laplacian eigenvalue λ_max(L); bounded by `2 · max_degree()`.
-    pub fn lambda_max(&self) -> f64 {
-        self.laplacian_spectrum().last().copied().unwrap_or(0.0)
+    pub fn lambda_max(&self) -> Result<f64, GraphError> {
+        Ok(self.laplacian_spectrum()?.last().copied().unwrap_or(0.0))
     }
 }
 
@@ -119,12 +120,18 @@ pub fn kron_identity(a: MatRef<'_, f64>, n: usize) -> Mat<f64> {
 }
 
 /// Eigenvalues of a symmetric matrix, ascending. Only the lower triangle is read, so the
-/// caller is responsible for symmetry. A `0 × 0` input gives an empty vector.
+/// caller is responsible for symmetry. A `0 × 0` input gives an empty vector. `what` names
+/// the matrix in the error.
+///
+/// # Errors
+/// [`GraphError::Eigen`] if an entry is not finite or the eigensolver does not converge.
 ///
 /// # Panics
-/// If `a` is not square, or if the eigensolver does not converge (not expected for
-/// finite input).
-pub fn symmetric_eigenvalues(a: MatRef<'_, f64>) -> Vec<f64> {
+/// If `a` is not square.
+pub fn symmetric_eigenvalues(
+    a: MatRef<'_, f64>,
+    what: &'static str,
+) -> Result<Vec<f64>, GraphError> {
     assert_eq!(
         a.nrows(),
         a.ncols(),
@@ -133,14 +140,29 @@ pub fn symmetric_eigenvalues(a: MatRef<'_, f64>) -> Vec<f64> {
         a.ncols()
     );
     if a.nrows() == 0 {
-        return Vec::new();
+        return Ok(Vec::new());
+    }
+    // faer's QR iteration on NaN or ±inf gives no convergence or NaN eigenvalues.
+    for j in 0..a.ncols() {
+        for i in j..a.nrows() {
+            let v = a[(i, j)];
+            if !v.is_finite() {
+                return Err(GraphError::Eigen {
+                    what,
+                    reason: format!("entry ({i}, {j}) is {v}"),
+                });
+            }
+        }
     }
     let mut eig = a
         .self_adjoint_eigenvalues(Side::Lower)
-        .expect("symmetric eigensolver did not converge");
+        .map_err(|e| GraphError::Eigen {
+            what,
+            reason: format!("the eigensolver failed ({e:?})"),
+        })?;
     // faer documents nondecreasing order; sorting guards the contract cheaply.
     eig.sort_by(f64::total_cmp);
-    eig
+    Ok(eig)
 }
 
 #[cfg(test)]
@@ -238,7 +260,7 @@ mod tests {
     #[test]
     fn laplacian_is_psd() {
         for g in sample_graphs() {
-            let spec = g.laplacian_spectrum();
+            let spec = g.laplacian_spectrum().unwrap();
             assert!(spec.iter().all(|&x| x >= -1e-12), "{spec:?}");
             assert!(spec.windows(2).all(|w| w[0] <= w[1]));
         }
@@ -249,7 +271,10 @@ mod tests {
         for n in [2, 3, 6] {
             let mut want = vec![n as f64; n - 1];
             want.push(0.0);
-            assert_spectrum(&Graph::complete(n).unwrap().laplacian_spectrum(), want);
+            assert_spectrum(
+                &Graph::complete(n).unwrap().laplacian_spectrum().unwrap(),
+                want,
+            );
         }
     }
 
@@ -259,7 +284,10 @@ mod tests {
             let want = (0..n)
                 .map(|k| 2.0 - 2.0 * (2.0 * PI * k as f64 / n as f64).cos())
                 .collect();
-            assert_spectrum(&Graph::cycle(n).unwrap().laplacian_spectrum(), want);
+            assert_spectrum(
+                &Graph::cycle(n).unwrap().laplacian_spectrum().unwrap(),
+                want,
+            );
         }
     }
 
@@ -269,7 +297,7 @@ mod tests {
             let want = (0..n)
                 .map(|k| 2.0 - 2.0 * (PI * k as f64 / n as f64).cos())
                 .collect();
-            assert_spectrum(&Graph::path(n).unwrap().laplacian_spectrum(), want);
+            assert_spectrum(&Graph::path(n).unwrap().laplacian_spectrum().unwrap(), want);
         }
     }
 
@@ -279,19 +307,22 @@ mod tests {
             let mut want = vec![1.0; n - 2];
             want.push(0.0);
             want.push(n as f64);
-            assert_spectrum(&Graph::star(n).unwrap().laplacian_spectrum(), want);
+            assert_spectrum(&Graph::star(n).unwrap().laplacian_spectrum().unwrap(), want);
         }
     }
 
     #[test]
     fn lambda2_positive_iff_connected() {
         for g in sample_graphs() {
-            assert_eq!(g.algebraic_connectivity() > TOL, g.is_connected());
+            assert_eq!(g.algebraic_connectivity().unwrap() > TOL, g.is_connected());
         }
         let split = Graph::from_edges(4, &[(0, 1), (2, 3)]).unwrap();
-        assert!(split.algebraic_connectivity().abs() < TOL);
-        assert_eq!(Graph::path(1).unwrap().algebraic_connectivity(), 0.0);
-        assert!((Graph::complete(4).unwrap().lambda_max() - 4.0).abs() < TOL);
+        assert!(split.algebraic_connectivity().unwrap().abs() < TOL);
+        assert_eq!(
+            Graph::path(1).unwrap().algebraic_connectivity().unwrap(),
+            0.0
+        );
+        assert!((Graph::complete(4).unwrap().lambda_max().unwrap() - 4.0).abs() < TOL);
     }
 
     #[test]
@@ -342,6 +373,21 @@ mod tests {
     #[should_panic(expected = "square")]
     fn symmetric_eigenvalues_rejects_non_square() {
         let m = Mat::<f64>::zeros(2, 3);
-        let _ = symmetric_eigenvalues(m.as_ref());
+        let _ = symmetric_eigenvalues(m.as_ref(), "m");
+    }
+
+    #[test]
+    fn symmetric_eigenvalues_of_non_finite_input_is_an_error_naming_the_matrix() {
+        let mut m = Mat::<f64>::identity(3, 3);
+        m[(2, 1)] = f64::NAN;
+        let e = symmetric_eigenvalues(m.as_ref(), "the test matrix").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "eigenvalues of the test matrix: entry (2, 1) is NaN"
+        );
+        // Only the lower triangle is read.
+        m[(2, 1)] = 0.0;
+        m[(0, 2)] = f64::INFINITY;
+        assert_eq!(symmetric_eigenvalues(m.as_ref(), "m").unwrap(), [1.0; 3]);
     }
 }

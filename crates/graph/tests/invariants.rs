@@ -109,7 +109,7 @@ fn laplacian_identities() {
 #[test]
 fn spectrum_matches_connectivity() {
     for (name, g) in all_families() {
-        let spec = g.laplacian_spectrum();
+        let spec = g.laplacian_spectrum().unwrap();
         assert_eq!(spec.len(), g.n_nodes(), "{name}");
         assert!(spec.windows(2).all(|w| w[0] <= w[1]), "{name}: ascending");
         assert!(spec.iter().all(|&x| x >= -1e-12), "{name}: PSD {spec:?}");
@@ -117,14 +117,14 @@ fn spectrum_matches_connectivity() {
         let zeros = spec.iter().filter(|x| x.abs() < 1e-8).count();
         assert_eq!(zeros, g.components(), "{name}: zero multiplicity");
         assert_eq!(
-            g.algebraic_connectivity() > 1e-8,
+            g.algebraic_connectivity().unwrap() > 1e-8,
             g.is_connected() && g.n_nodes() > 1,
             "{name}: λ₂"
         );
         let sum: f64 = spec.iter().sum();
         assert!((sum - 2.0 * g.n_edges() as f64).abs() < 1e-8, "{name}: Σλ");
         assert!(
-            g.lambda_max() <= 2.0 * g.max_degree() as f64 + TOL,
+            g.lambda_max().unwrap() <= 2.0 * g.max_degree() as f64 + TOL,
             "{name}: λ_max ≤ 2Δ"
         );
     }

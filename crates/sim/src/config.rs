@@ -851,7 +851,8 @@ impl FormationSpec {
     }
 }
 
-fn human_bytes(b: f64) -> String {
+/// A byte count for messages (`1.2 GB`).
+pub fn human_bytes(b: f64) -> String {
     if !b.is_finite() {
         return "more than 1e308 bytes".into();
     }
@@ -1006,28 +1007,7 @@ impl std::fmt::Debug for Experiment {
 impl ExperimentConfig {
     /// Parses TOML text.
     pub fn from_toml_str(s: &str) -> Result<ExperimentConfig, ConfigError> {
-        let value: toml::Value = s
-            .parse::<toml::Table>()
-            .map(toml::Value::Table)
-            .map_err(|e| {
-                let message = tidy_serde_message(e.message());
-                match e.span() {
-                    Some(span) => {
-                        let (line, column) = line_column(s, span.start);
-                        // The text at the error, e.g. the key of "duplicate key".
-                        let near = s
-                            .get(span)
-                            .map(str::trim)
-                            .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
-                            .map_or(String::new(), |t| format!(" at \"{t}\""));
-                        ConfigError::new(
-                            "toml",
-                            format!("line {line}, column {column}: {message}{near}"),
-                        )
-                    }
-                    None => ConfigError::new("toml", message),
-                }
-            })?;
+        let value = parse_table(s).map(toml::Value::Table)?;
         Self::from_value(value)
     }
 
@@ -1352,8 +1332,10 @@ impl ExperimentConfig {
         // bounds d_max + 1 <= λ_max <= 2 d_max spare the eigenvalues on large graphs.
         let d = graph.max_degree() as f64;
         if d > 0.0 && self.dt >= 1.0 / d {
-            let lambda = if n <= 300 {
-                Some(graph.lambda_max())
+            // Should the eigensolver fail, the bound d_max + 1 decides.
+            let exact = (n <= 300).then(|| graph.lambda_max().ok()).flatten();
+            let lambda = if exact.is_some() {
+                exact
             } else if self.dt >= 2.0 / (d + 1.0) {
                 Some(d + 1.0)
             } else {
@@ -1424,6 +1406,34 @@ fn mistyped_field(root: &toml::Value, path: &str, message: &str) -> Option<Strin
         (Some((k, _)), None) => Some(k.clone()),
         _ => None,
     }
+}
+
+/// Parses TOML text into a table; a syntax error names its line and column (key `toml`).
+pub fn parse_table(s: &str) -> Result<toml::Table, ConfigError> {
+    s.parse::<toml::Table>().map_err(|e| {
+        let message = tidy_serde_message(e.message());
+        match e.span() {
+            Some(span) => {
+                let (line, column) = line_column(s, span.start);
+                // The text at the error, e.g. the key of "duplicate key".
+                let near = s
+                    .get(span)
+                    .map(str::trim)
+                    .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
+                    .map_or(String::new(), |t| format!(" at \"{t}\""));
+                ConfigError::new(
+                    "toml",
+                    format!("line {line}, column {column}: {message}{near}"),
+                )
+            }
+            None => ConfigError::new("toml", message),
+        }
+    })
+}
+
+/// serde's message without backticks, newlines or the trailing key toml repeats.
+pub fn tidy_message(m: &str) -> String {
+    tidy_serde_message(m)
 }
 
 /// 1-based line and column (in characters) of byte offset `at` of `text`.

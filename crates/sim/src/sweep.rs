@@ -71,9 +71,21 @@ pub struct SweepFile {
 
 impl SweepFile {
     /// Parses sweep-file text.
+    /// Syntax errors name their line and column, schema errors the key path (e.g.
+    /// `axis[1].bogus`).
     pub fn parse(text: &str) -> Result<Self, SweepError> {
-        toml::from_str(text)
-            .map_err(|e| SweepError::new("sweep file", e.message().replace('\n', " ")))
+        let table = crate::config::parse_table(text)
+            .map_err(|e| SweepError::new("sweep file", e.message))?;
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let path = e.path().to_string();
+            let message = crate::config::tidy_message(&e.inner().to_string());
+            let key = if path == "." {
+                "sweep file".to_string()
+            } else {
+                path
+            };
+            SweepError::new(key, message)
+        })
     }
 }
 
@@ -968,6 +980,25 @@ pub fn summarize_point(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sweep_file_errors_name_the_key_path_or_line() {
+        let axis = "base = \"b.toml\"\n[[axis]]\npath = \"dt\"\nvalues = [0.1]\n";
+        let e =
+            SweepFile::parse(&format!("{axis}[[axis]]\npath = \"seed\"\nbogus = 1\n")).unwrap_err();
+        assert_eq!(e.key, "axis[1].bogus", "{e}");
+        let e = SweepFile::parse(&format!("{axis}[[axis]]\npath = 3\n")).unwrap_err();
+        assert_eq!(e.key, "axis[1].path", "{e}");
+        let e = SweepFile::parse(&format!("{axis}output = 1\n")).unwrap_err();
+        assert_eq!(e.key, "axis[0].output", "{e}");
+        let e = SweepFile::parse(&format!("{axis}path = \"x\"\n")).unwrap_err();
+        assert!(
+            e.message.starts_with("line 5, column 1: duplicate key"),
+            "{e}"
+        );
+        let e = SweepFile::parse("[[axis]]\npath = \"dt\"\n").unwrap_err();
+        assert_eq!(e.to_string(), "sweep file: missing field \"base\"");
+    }
 
     fn doc() -> toml::Value {
         toml::from_str::<toml::Table>("dt = 0.05\n[graph]\nkind = \"complete\"\nn = 5\n[[method]]\nkind = \"x\"\ngamma = 0.3\n")

@@ -37,8 +37,9 @@ pub enum StabilityError {
         /// Iterations spent.
         iterations: usize,
     },
-    /// An eigenvalue computation failed inside faer.
-    #[error("eigenvalue computation failed: {0}")]
+    /// An eigenvalue computation failed inside faer (or got non-finite input); the message
+    /// names the matrix.
+    #[error("{0}")]
     Eigen(String),
     /// The graph is disconnected, so the disagreement dynamics have extra marginal modes.
     #[error("graph is disconnected ({components} components)")]

@@ -126,10 +126,11 @@ impl Network {
         self.graph.components()
     }
 
-    /// λ_max(L), the largest Laplacian eigenvalue. Never fails; the `Result` keeps the
-    /// signature callers already use.
+    /// λ_max(L), the largest Laplacian eigenvalue (an error if the eigensolver fails).
     pub fn lambda_max(&self) -> Result<f64, StabilityError> {
-        Ok(self.graph.lambda_max())
+        self.graph
+            .lambda_max()
+            .map_err(|e| StabilityError::Eigen(e.to_string()))
     }
 
     /// The step-size limit 2/λ_max(L): for a connected graph the disagreement dynamics are

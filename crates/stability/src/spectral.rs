@@ -22,9 +22,12 @@ pub fn spectral_radius(a: MatRef<'_, f64>) -> Result<f64, StabilityError> {
     if a.nrows() == 0 {
         return Ok(0.0);
     }
-    let eig = a
-        .eigenvalues()
-        .map_err(|e| StabilityError::Eigen(format!("{e:?}")))?;
+    let eig = a.eigenvalues().map_err(|e| {
+        StabilityError::Eigen(format!(
+            "eigenvalues of a {n}x{n} matrix (its spectral radius): the eigensolver failed ({e:?})",
+            n = a.nrows()
+        ))
+    })?;
     Ok(eig.iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max))
 }
 
@@ -40,7 +43,8 @@ pub fn is_schur(a: MatRef<'_, f64>, margin: f64) -> Result<bool, StabilityError>
 /// instead of its panic.
 pub fn symmetric_eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<f64>, StabilityError> {
     check_square("symmetric_eigenvalues", a)?;
-    Ok(sosh_graph::symmetric_eigenvalues(a))
+    sosh_graph::symmetric_eigenvalues(a, "a symmetric matrix")
+        .map_err(|e| StabilityError::Eigen(e.to_string()))
 }
 
 /// (A + Aᵀ)/2, used to remove rounding asymmetry before a symmetric eigen solve.

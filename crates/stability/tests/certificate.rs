@@ -174,7 +174,7 @@ fn reduced_coordinates_are_schur_iff_step_below_two_over_lambda_max() {
         }
         let net = Network::from_graph(&g, 2).unwrap();
         let limit = net.step_size_limit().unwrap();
-        assert!((limit - 2.0 / g.lambda_max()).abs() < 1e-12);
+        assert!((limit - 2.0 / g.lambda_max().unwrap()).abs() < 1e-12);
         for c in [Coordinates::Disagreement, Coordinates::SpanningTree] {
             for (dt, schur) in [
                 (0.5 * limit, true),
