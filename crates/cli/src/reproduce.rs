@@ -59,7 +59,8 @@ pub struct Overrides {
     /// `--out` over committed results.
     #[arg(long)]
     force: bool,
-    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif).
+    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif); the
+    /// resolved config.toml then has no `[trajectories]` table, so re-running it does the same.
     #[arg(long)]
     no_trajectories: bool,
 }
@@ -117,6 +118,9 @@ pub fn load_experiment(path: &Path, overrides: &Overrides) -> anyhow::Result<Exp
     if let Some(s) = overrides.seed {
         config.seed = s;
     }
+    if overrides.no_trajectories {
+        config.trajectories = None;
+    }
     Ok(config.validate()?)
 }
 
@@ -155,7 +159,6 @@ pub fn execute(
         &summaries,
         RunOptions {
             paper: paper.as_ref(),
-            no_trajectories: overrides.no_trajectories,
         },
     )?;
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
@@ -163,18 +166,17 @@ pub fn execute(
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
     }
     let t_write = t0.elapsed().as_secs_f64() - t_validate - t_simulate;
-    Provenance {
-        config_toml,
-        config_path: config.to_path_buf(),
-        seed: exp.config.seed,
-        trials: exp.config.trials,
-        timings: vec![
-            ("validate", t_validate),
-            ("simulate", t_simulate),
-            ("write", t_write),
-        ],
-    }
-    .write(staging.dir())?;
+    let mut provenance = Provenance::run(config_toml, config, exp.config.seed, exp.config.trials);
+    provenance.extra.push((
+        "no_trajectories",
+        serde_json::Value::from(overrides.no_trajectories),
+    ));
+    provenance.timings = vec![
+        ("validate", t_validate),
+        ("simulate", t_simulate),
+        ("write", t_write),
+    ];
+    provenance.write(staging.dir())?;
     let written = staging.commit()?;
     for sm in &summaries {
         let line = match &sm.on_mean {
@@ -265,10 +267,11 @@ mod tests {
         };
         assert_eq!(get("sosh.seed").as_deref(), Some("20250101"));
         let config = get("sosh.config").unwrap();
-        assert_eq!(
-            toml::from_str::<ExperimentConfig>(&config).unwrap(),
-            ExperimentConfig::load(&root().join("configs/paper.toml")).unwrap()
-        );
+        // The run skipped the trajectories, and its config says so.
+        let mut paper = ExperimentConfig::load(&root().join("configs/paper.toml")).unwrap();
+        assert!(paper.trajectories.is_some());
+        paper.trajectories = None;
+        assert_eq!(toml::from_str::<ExperimentConfig>(&config).unwrap(), paper);
         std::fs::remove_dir_all(&out).ok();
     }
 

@@ -43,6 +43,10 @@ pub struct SweepArgs {
     /// No progress output on stderr.
     #[arg(long)]
     quiet: bool,
+    /// Replace an output folder that does not look like results, or write to the sweep's
+    /// default output (`output`, else results/<name>) over committed results.
+    #[arg(long)]
+    force: bool,
 }
 
 /// A validated point: the experiment config, the theory parameters and the built case.
@@ -142,6 +146,7 @@ fn case_label(r: &Resolved) -> String {
 /// Runs the subcommand: a stability sweep when the file has a `[theory]` table, else an
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
+    let started = std::time::Instant::now();
     let text = std::fs::read_to_string(&args.config)
         .map_err(|e| ConfigError::new(args.config.display().to_string(), e.to_string()))?;
     let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
@@ -152,6 +157,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
             shard,
             dry_run: args.dry_run,
             quiet: args.quiet,
+            force: args.force,
         };
         return crate::sweep_exp::run(&args.config, &text, &file, opts);
     }
@@ -196,10 +202,31 @@ pub fn run(args: SweepArgs) -> Result<()> {
             resolve(&doc, p).with_context(|| name)
         })
         .collect::<Result<_>>()?;
+    let explicit_out = args.out.is_some();
     let out = args
         .out
-        .or(file.output.map(PathBuf::from))
+        .or(file.output.clone().map(PathBuf::from))
         .unwrap_or_else(|| PathBuf::from("results/gamma"));
+    crate::sweep_exp::check_default_out(&out, explicit_out, args.force)?;
+    // Checked before computing: the folder can be written.
+    let staging = Staging::create(&out, args.force)?;
+    let name = file.name.clone().unwrap_or_else(|| {
+        args.config
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sweep".into())
+    });
+    let mut prov = crate::sweep_exp::sweep_provenance(
+        &name,
+        &text,
+        &base_text,
+        &args.config,
+        resolved.iter().map(|r| r.theory.seed),
+        std::iter::empty(),
+    )?;
+    prov.extra
+        .push(("points", serde_json::Value::from(resolved.len())));
+    let t_validate = started.elapsed().as_secs_f64();
 
     // Certificates and γ*, once per distinct system.
     let mut keys: Vec<(&String, &Resolved)> = Vec::new();
@@ -239,9 +266,18 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     progress.finish();
 
-    let staging = Staging::new(&out)?;
+    let t_analyse = started.elapsed().as_secs_f64() - t_validate;
     write_parquet(&staging.path("sweep.parquet"), columns(&rows, &swept_paths))?;
     plot_cases(&rows, &staging)?;
+    prov.timings = vec![
+        ("validate", t_validate),
+        ("analyse", t_analyse),
+        (
+            "write",
+            started.elapsed().as_secs_f64() - t_validate - t_analyse,
+        ),
+    ];
+    prov.write(staging.dir())?;
     let written = staging.commit()?;
     for p in &written {
         println!("wrote {}", p.display());

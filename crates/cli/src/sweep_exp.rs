@@ -23,7 +23,7 @@ use sosh_sim::sweep::{
 use sosh_sim::{Experiment, METRIC_NAMES};
 
 use crate::progress::Progress;
-use sosh_report::export::{Staging, write_parquet};
+use sosh_report::export::{Provenance, Staging, UsageError, holds_committed_files, write_parquet};
 use sosh_report::sweep_plot::{self, Facets, Line, Panel, XAxis};
 
 /// Options of an experiment sweep (from `cargo xtask sweep`).
@@ -37,6 +37,9 @@ pub struct Options {
     pub dry_run: bool,
     /// No progress output.
     pub quiet: bool,
+    /// Replace an output folder that does not look like results, or write to the sweep's
+    /// default output over committed results.
+    pub force: bool,
 }
 
 /// A sweep file with its base config, as texts (what shards carry) and parsed.
@@ -52,7 +55,73 @@ pub struct Source {
     pub plan: Plan,
 }
 
+/// The sweep file as recorded beside its results: the text parsed and written back with
+/// `base = "base.toml"` (the base is written beside it) and its `name`, so
+/// `cargo xtask sweep OUT/sweep.toml` runs the same sweep again.
+pub fn resolved_sweep_text(sweep_text: &str, name: &str) -> Result<String> {
+    let mut table: toml::Table = toml::from_str(sweep_text).context("sweep file")?;
+    table.insert("base".into(), toml::Value::String("base.toml".into()));
+    table.insert("name".into(), toml::Value::String(name.into()));
+    toml::to_string(&table).context("serializing the resolved sweep file")
+}
+
+/// The provenance of a sweep folder: `sweep.toml` (see [`resolved_sweep_text`]) and
+/// `base.toml` (the base text as read), the seed and trials when every point shares them.
+pub fn sweep_provenance(
+    name: &str,
+    sweep_text: &str,
+    base_text: &str,
+    config_path: &Path,
+    seeds: impl IntoIterator<Item = u64>,
+    trials: impl IntoIterator<Item = usize>,
+) -> Result<Provenance> {
+    fn common<T: PartialEq>(v: impl IntoIterator<Item = T>) -> Option<T> {
+        let mut it = v.into_iter();
+        let first = it.next()?;
+        it.all(|x| x == first).then_some(first)
+    }
+    Ok(Provenance {
+        configs: vec![
+            ("sweep.toml".into(), resolved_sweep_text(sweep_text, name)?),
+            ("base.toml".into(), base_text.to_string()),
+        ],
+        config_path: config_path.to_path_buf(),
+        seed: common(seeds),
+        trials: common(trials),
+        extra: Vec::new(),
+        timings: Vec::new(),
+    })
+}
+
+/// Refuses to write the sweep's default output over committed results without `--force`
+/// (as `run` does); an explicit `--out` is the user's choice.
+pub fn check_default_out(out: &Path, explicit: bool, force: bool) -> Result<()> {
+    if !explicit && !force && holds_committed_files(out) {
+        return Err(UsageError(format!(
+            "{} holds committed results; pass --out DIR to write elsewhere or --force to replace them",
+            out.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 impl Source {
+    /// The provenance of a folder written from this sweep.
+    fn provenance(&self, exps: &[Experiment], config_path: &Path) -> Result<Provenance> {
+        let mut p = sweep_provenance(
+            &self.name,
+            &self.sweep_text,
+            &self.base_text,
+            config_path,
+            exps.iter().map(|e| e.config.seed),
+            exps.iter().map(|e| e.config.trials),
+        )?;
+        p.extra
+            .push(("points", serde_json::Value::from(self.plan.points.len())));
+        Ok(p)
+    }
+
     /// Parses texts and expands the plan.
     pub fn from_texts(name: &str, sweep_text: &str, base_text: &str) -> Result<Source> {
         let file = SweepFile::parse(sweep_text)?;
@@ -74,17 +143,20 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
     let base_text = fs::read_to_string(&base_path).map_err(|e| {
         sosh_sim::ConfigError::new("base", format!("reading {}: {e}", base_path.display()))
     })?;
-    let name = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "sweep".into());
+    let name = file.name.clone().unwrap_or_else(|| {
+        path.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sweep".into())
+    });
     let src = Source::from_texts(&name, sweep_text, &base_text)?;
     let default_out = PathBuf::from(
         file.output
             .clone()
             .unwrap_or_else(|| format!("results/{name}")),
     );
+    let started = std::time::Instant::now();
     let exps = validate(&src.plan, opts.quiet)?;
+    let t_validate = started.elapsed().as_secs_f64();
     if opts.dry_run {
         print_plan(&src, &exps, opts.shard);
         return Ok(());
@@ -96,12 +168,16 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
     );
     let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
     let progress = Progress::new_quiet(format!("{name}: points"), slices.len(), opts.quiet);
-    let started = std::time::Instant::now();
+    let explicit_out = opts.out.is_some();
+    let mut prov = src.provenance(&exps, path)?;
     match opts.shard {
         Some(shard) => {
             let out = opts.out.unwrap_or_else(|| {
                 default_out.join(format!("shard-{}-of-{}", shard.index, shard.count))
             });
+            check_default_out(&out, explicit_out, opts.force)?;
+            // Checked before computing: the folder can be written.
+            let staging = Staging::create(&out, opts.force)?;
             let records: Vec<Vec<TrialRecord>> = slices
                 .par_iter()
                 .map(|(p, trials)| {
@@ -121,8 +197,19 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 base: src.base_text.clone(),
                 units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
             };
-            let staging = Staging::new(&out)?;
+            let t_simulate = started.elapsed().as_secs_f64() - t_validate;
             write_shard(&staging, &manifest, &records)?;
+            prov.extra
+                .push(("shard", serde_json::Value::from(shard.to_string())));
+            prov.timings = vec![
+                ("validate", t_validate),
+                ("simulate", t_simulate),
+                (
+                    "write",
+                    started.elapsed().as_secs_f64() - t_validate - t_simulate,
+                ),
+            ];
+            prov.write(staging.dir())?;
             staging.commit()?;
             println!(
                 "shard {shard}: {units} (point, trial) units of {} points in {:.1} s, wrote {}",
@@ -133,6 +220,8 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
         }
         None => {
             let out = opts.out.unwrap_or(default_out);
+            check_default_out(&out, explicit_out, opts.force)?;
+            let staging = Staging::create(&out, opts.force)?;
             let per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>> = slices
                 .par_iter()
                 .map(|(p, trials)| {
@@ -153,7 +242,11 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 slices.len(),
                 started.elapsed().as_secs_f64()
             );
-            write_outputs(&out, &src, &exps, &rows, &trials)?;
+            prov.timings = vec![
+                ("validate", t_validate),
+                ("simulate", started.elapsed().as_secs_f64() - t_validate),
+            ];
+            write_outputs(staging, &out, &src, &exps, &rows, &trials, prov)?;
         }
     }
     Ok(())
@@ -550,16 +643,19 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
-/// Writes summary.parquet, trials.parquet, summary.md and the figures into `out`.
+/// Writes summary.parquet, trials.parquet, summary.md, the figures and the provenance
+/// (`sweep.toml`, `base.toml`, `run.json`) into `staging` and switches it in for `out`.
 fn write_outputs(
+    staging: Staging,
     out: &Path,
     src: &Source,
     exps: &[Experiment],
     rows: &[Vec<MetricRow>],
     trials: &[TrialRow],
+    mut prov: Provenance,
 ) -> Result<()> {
+    let started = std::time::Instant::now();
     let swept = SweptColumns::new(&src.plan);
-    let staging = Staging::new(out)?;
 
     // summary.parquet
     let flat: Vec<(usize, &MetricRow)> = rows
@@ -684,6 +780,9 @@ fn write_outputs(
     let md = render_markdown(src, exps, rows);
     fs::write(staging.path("summary.md"), &md).context("writing summary.md")?;
     plot_metrics(&staging, src, exps, rows)?;
+    prov.timings
+        .push(("write", started.elapsed().as_secs_f64()));
+    prov.write(staging.dir())?;
     let written = staging.commit()?;
     println!("wrote {} files to {}", written.len(), out.display());
     for line in winners(src, exps, rows, 1) {
@@ -1188,6 +1287,9 @@ pub struct MergeArgs {
     /// Do not report progress.
     #[arg(long)]
     quiet: bool,
+    /// Replace an output folder that does not look like results.
+    #[arg(long)]
+    force: bool,
     /// Shard folders written by `cargo xtask sweep FILE --shard I/N`.
     #[arg(required = true)]
     shards: Vec<PathBuf>,
@@ -1244,8 +1346,11 @@ pub fn merge(args: MergeArgs) -> Result<()> {
     if !missing.is_empty() {
         bail!("missing shards {} of {}", missing.join(", "), first.count);
     }
+    let started = std::time::Instant::now();
     let src = Source::from_texts(&first.name, &first.sweep, &first.base)?;
     let exps = validate(&src.plan, args.quiet)?;
+    let staging = Staging::create(&args.out, args.force)?;
+    let t_validate = started.elapsed().as_secs_f64();
     let w = work(&exps);
     let trials = src.plan.trials();
     let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
@@ -1283,5 +1388,18 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         .map(|(p, recs)| summarize_records(&exps[p], recs))
         .collect();
     let (rows, trials) = unzip(per_point)?;
-    write_outputs(&args.out, &src, &exps, &rows, &trials)
+    let mut prov = src.provenance(&exps, &args.shards[0].join("shard.json"))?;
+    prov.extra.push((
+        "shards",
+        args.shards
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .into(),
+    ));
+    prov.timings = vec![
+        ("validate", t_validate),
+        ("summarize", started.elapsed().as_secs_f64() - t_validate),
+    ];
+    write_outputs(staging, &args.out, &src, &exps, &rows, &trials, prov)
 }

@@ -280,13 +280,16 @@ fn provenance_is_recorded() {
         config.contains("seed = 7") && config.contains("trials = 2"),
         "{config}"
     );
+    // --no-trajectories is recorded: the resolved config has no [trajectories] table (the
+    // paper config has one), so re-running it without the flag does the same thing.
+    assert!(!config.contains("[trajectories]"), "{config}");
+    assert_eq!(run_json["no_trajectories"], true);
     let again = dir.join("again");
     let o = Command::new(BIN)
         .arg("run")
         .arg(out.join("config.toml"))
         .arg("--out")
         .arg(&again)
-        .arg("--no-trajectories")
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -86,7 +86,8 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// Every file of `a` exists in `b` with the same bytes, and no other.
+/// Every file of `a` exists in `b` with the same bytes, and no other; `run.json` (timings,
+/// command line) only has to exist.
 fn assert_same_files(a: &Path, b: &Path) {
     let names = |d: &Path| {
         let mut v: Vec<String> = fs::read_dir(d)
@@ -97,7 +98,8 @@ fn assert_same_files(a: &Path, b: &Path) {
         v
     };
     assert_eq!(names(a), names(b));
-    for n in names(a) {
+    assert!(names(a).contains(&"run.json".to_string()));
+    for n in names(a).into_iter().filter(|n| n != "run.json") {
         assert!(
             fs::read(a.join(&n)).unwrap() == fs::read(b.join(&n)).unwrap(),
             "{n} differs between {} and {}",
@@ -286,6 +288,74 @@ fn bad_input_fails_with_one_line_and_no_output() {
     let e = one_line_error(&sosh(&["merge", "--out", s(&out), s(&a), s(&a)]));
     assert!(e.contains("given twice"), "{e}");
     assert!(!out.exists());
+    fs::remove_dir_all(&dir).ok();
+}
+
+/// A sweep folder records the sweep (`sweep.toml`, pointing at `base.toml` beside it) and
+/// `run.json`; its parquet files carry the same texts; running the recorded sweep again gives
+/// the same files. For experiment and stability sweeps alike.
+#[test]
+fn sweep_folders_record_their_provenance_and_rerun_identically() {
+    let dir = scratch("prov");
+    let theory = dir.join("theory.toml");
+    fs::write(
+        &theory,
+        "base = \"base.toml\"\n[theory]\ngamma = 0.3\nm = 0.5\nsteps = 50\n[[axis]]\npath = \"theory.gamma\"\nvalues = [0.1, 0.2, 0.4]\n",
+    )
+    .unwrap();
+    for (file, table, name) in [
+        ("sweep.toml", "summary.parquet", "sweep"),
+        ("theory.toml", "sweep.parquet", "theory"),
+    ] {
+        let out = dir.join(format!("{name}-out"));
+        ok(&["sweep", s(&dir.join(file)), "--out", s(&out), "--quiet"]);
+        assert_eq!(fs::read_to_string(out.join("base.toml")).unwrap(), BASE);
+        let recorded = fs::read_to_string(out.join("sweep.toml")).unwrap();
+        assert!(
+            recorded.contains("base = \"base.toml\"")
+                && recorded.contains(&format!("name = \"{name}\"")),
+            "{recorded}"
+        );
+        let run: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run["version"], env!("CARGO_PKG_VERSION"));
+        assert_eq!(run["config_path"], s(&dir.join(file)));
+        assert!(
+            run["command"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|a| a == "sweep")
+        );
+        assert!(run["timings_s"]["validate"].as_f64().unwrap() >= 0.0);
+        let meta = sosh_report::export::parquet_metadata(&out.join(table)).unwrap();
+        let get = |k: &str| {
+            meta.iter()
+                .find(|(key, _)| key == k)
+                .map(|(_, v)| v.as_str())
+        };
+        assert_eq!(get("sosh.sweep"), Some(recorded.as_str()));
+        assert_eq!(get("sosh.base"), Some(BASE));
+        assert_eq!(get("sosh.version"), Some(env!("CARGO_PKG_VERSION")));
+        // Nothing volatile in the parquet files.
+        assert!(meta.iter().all(|(_, v)| !v.contains("timings")));
+        let again = dir.join(format!("{name}-again"));
+        ok(&[
+            "sweep",
+            s(&out.join("sweep.toml")),
+            "--out",
+            s(&again),
+            "--quiet",
+        ]);
+        assert_same_files(&out, &again);
+    }
+    let run: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("sweep-out").join("run.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (run["seed"].as_u64(), run["trials"].as_u64()),
+        (Some(11), Some(4))
+    );
     fs::remove_dir_all(&dir).ok();
 }
 

@@ -155,35 +155,62 @@ pub fn holds_committed_files(dir: &Path) -> bool {
     }
 }
 
-/// Provenance of one run: `run.json` holds all of it; parquet files carry the values that
-/// do not change between identical runs (so results stay byte-comparable).
+/// Provenance of one output folder: the config files that made it, and `run.json`.
+///
+/// `run.json` holds everything (tool version, git commit, command line, seed, timings);
+/// parquet files carry only the values that do not change between identical runs (version,
+/// seed, trials and the config texts), so results stay byte-comparable across runs, output
+/// folders and merges of sweep shards.
 pub struct Provenance {
-    /// The resolved config as TOML (`config.toml`).
-    pub config_toml: String,
-    /// The config file given on the command line.
+    /// Config files written into the folder, `(file name, text)`: `config.toml` for a run,
+    /// `sweep.toml` and `base.toml` for a sweep. In parquet metadata each is `sosh.<stem>`.
+    pub configs: Vec<(String, String)>,
+    /// The input given on the command line (config, sweep file or shard folder).
     pub config_path: PathBuf,
-    /// Master seed.
-    pub seed: u64,
-    /// Monte Carlo trials.
-    pub trials: usize,
+    /// Master seed, if one seed applies to everything in the folder.
+    pub seed: Option<u64>,
+    /// Monte Carlo trials, if one count applies to everything in the folder.
+    pub trials: Option<usize>,
+    /// Further `run.json` entries (never in parquet metadata).
+    pub extra: Vec<(&'static str, serde_json::Value)>,
     /// Wall-clock seconds per phase, in order.
     pub timings: Vec<(&'static str, f64)>,
 }
 
 impl Provenance {
-    /// Key-value metadata for parquet files: tool version, seed, trials and the config.
-    pub fn parquet_metadata(&self) -> Vec<(String, String)> {
-        vec![
-            ("sosh.version".into(), env!("CARGO_PKG_VERSION").into()),
-            ("sosh.seed".into(), self.seed.to_string()),
-            ("sosh.trials".into(), self.trials.to_string()),
-            ("sosh.config".into(), self.config_toml.clone()),
-        ]
+    /// Provenance of a run of one resolved experiment config (`config.toml`).
+    pub fn run(config_toml: String, config_path: &Path, seed: u64, trials: usize) -> Self {
+        Self {
+            configs: vec![("config.toml".into(), config_toml)],
+            config_path: config_path.to_path_buf(),
+            seed: Some(seed),
+            trials: Some(trials),
+            extra: Vec::new(),
+            timings: Vec::new(),
+        }
     }
 
-    /// Writes `config.toml` and `run.json` into `dir` and stamps its parquet files.
+    /// Key-value metadata for parquet files: tool version, seed, trials and the configs.
+    pub fn parquet_metadata(&self) -> Vec<(String, String)> {
+        let mut meta = vec![("sosh.version".into(), env!("CARGO_PKG_VERSION").into())];
+        if let Some(seed) = self.seed {
+            meta.push(("sosh.seed".into(), seed.to_string()));
+        }
+        if let Some(trials) = self.trials {
+            meta.push(("sosh.trials".into(), trials.to_string()));
+        }
+        for (name, text) in &self.configs {
+            let stem = name.strip_suffix(".toml").unwrap_or(name);
+            meta.push((format!("sosh.{stem}"), text.clone()));
+        }
+        meta
+    }
+
+    /// Writes the config files and `run.json` into `dir` and stamps its parquet files.
     pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
-        fs::write(dir.join("config.toml"), &self.config_toml).context("writing config.toml")?;
+        for (name, text) in &self.configs {
+            fs::write(dir.join(name), text).with_context(|| format!("writing {name}"))?;
+        }
         let (commit, dirty) = match git_commit() {
             Some((c, d)) => (serde_json::Value::from(c), serde_json::Value::from(d)),
             None => (serde_json::Value::Null, serde_json::Value::Null),
@@ -196,19 +223,25 @@ impl Provenance {
             .iter()
             .map(|(k, v)| ((*k).to_string(), serde_json::Value::from(*v)))
             .collect();
-        let run = serde_json::json!({
+        let mut run = serde_json::json!({
             "tool": "sosh xtask",
             "version": env!("CARGO_PKG_VERSION"),
             "git_commit": commit,
             "git_dirty": dirty,
             "command": std::env::args().collect::<Vec<_>>(),
             "config_path": self.config_path.display().to_string(),
+            "configs": self.configs.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
             "seed": self.seed,
             "trials": self.trials,
             "threads": rayon::current_num_threads(),
             "finished_unix_s": started,
             "timings_s": timings,
         });
+        if let Some(obj) = run.as_object_mut() {
+            for (k, v) in &self.extra {
+                obj.insert((*k).to_string(), v.clone());
+            }
+        }
         let text = serde_json::to_string_pretty(&run).context("serializing run.json")?;
         fs::write(dir.join("run.json"), text + "\n").context("writing run.json")?;
         stamp_parquet_files(dir, &self.parquet_metadata())
@@ -563,6 +596,52 @@ mod tests {
         // Stamping twice gives the same bytes: metadata holds no volatile values.
         let once = std::fs::read(&path).unwrap();
         stamp_parquet_files(&dir, &meta).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), once);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn provenance_writes_every_config_and_keeps_volatile_values_out_of_parquet() {
+        let dir = std::env::temp_dir().join(format!("sosh-prov-{}", std::process::id()));
+        std::fs::remove_dir_all(&dir).ok();
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.parquet");
+        write_parquet(&path, vec![Column::new("v".into(), vec![1u32])]).unwrap();
+        let mut prov = Provenance {
+            configs: vec![
+                ("sweep.toml".into(), "base = \"base.toml\"\n".into()),
+                ("base.toml".into(), "seed = 3\n".into()),
+            ],
+            config_path: PathBuf::from("configs/s.toml"),
+            seed: Some(3),
+            trials: None,
+            extra: vec![("points", serde_json::Value::from(2))],
+            timings: vec![("simulate", 1.5)],
+        };
+        prov.write(&dir).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(dir.join("base.toml")).unwrap(),
+            "seed = 3\n"
+        );
+        let meta = parquet_metadata(&path).unwrap();
+        let keys: Vec<&str> = meta
+            .iter()
+            .map(|(k, _)| k.as_str())
+            .filter(|k| k.starts_with("sosh."))
+            .collect();
+        assert_eq!(
+            keys,
+            ["sosh.version", "sosh.seed", "sosh.sweep", "sosh.base"]
+        );
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+        assert_eq!(run["points"], 2);
+        assert_eq!(run["trials"], serde_json::Value::Null);
+        assert_eq!(run["timings_s"]["simulate"], 1.5);
+        // Other timings, same parquet bytes.
+        let once = std::fs::read(&path).unwrap();
+        prov.timings = vec![("simulate", 9.0)];
+        prov.write(&dir).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), once);
         std::fs::remove_dir_all(&dir).ok();
     }

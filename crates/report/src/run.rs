@@ -17,8 +17,6 @@ use crate::{figures, table};
 pub struct RunOptions<'a> {
     /// The paper's Table I (see [`table::load_paper_table`]), for the comparison columns.
     pub paper: Option<&'a BTreeMap<String, [f64; 4]>>,
-    /// Skip the experiment's `[trajectories]` outputs.
-    pub no_trajectories: bool,
 }
 
 /// Writes every output of a run into `dir` and returns the Markdown table.
@@ -45,7 +43,7 @@ pub fn write_run(
     );
     figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)?;
     crate::detection::write_outputs(exp, outcomes, dir)?;
-    if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
+    if let Some(rec) = exp.trajectories.as_ref() {
         crate::trajectory::write_outputs(exp, rec, dir)?;
     }
     Ok(table)

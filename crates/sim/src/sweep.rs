@@ -56,6 +56,10 @@ pub const MAX_POINTS: usize = 10_000_000;
 pub struct SweepFile {
     /// Base experiment config, relative to the sweep file.
     pub base: String,
+    /// Name in titles and in the default output folder `results/<name>` (default: the
+    /// sweep file's stem; a sweep's resolved `sweep.toml` records it).
+    #[serde(default)]
+    pub name: Option<String>,
     /// Output folder, relative to the current directory.
     #[serde(default)]
     pub output: Option<String>,
