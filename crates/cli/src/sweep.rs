@@ -202,6 +202,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
             resolve(&doc, p).with_context(|| name)
         })
         .collect::<Result<_>>()?;
+    check_plot_names(&resolved)?;
     let explicit_out = args.out.is_some();
     let out = args
         .out
@@ -480,7 +481,7 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
                 label: format!("γ* = {:.3}", r0.gamma_star),
             });
         }
-        let stem = staging.path(&sanitize(&format!("{case}_dt{dt:.4}")));
+        let stem = staging.path(&plot_stem(case, dt));
         let panel = Panel {
             title: String::new(),
             curves: series
@@ -506,6 +507,51 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
                 panels: std::slice::from_ref(&panel),
             },
         )?;
+    }
+    Ok(())
+}
+
+/// File stem of the plot of one (case, Δt).
+fn plot_stem(case: &str, dt: f64) -> String {
+    sanitize(&format!("{case}_dt{dt:.4}"))
+}
+
+/// Longest plot file name (most filesystems allow 255 bytes).
+const MAX_FILE_NAME: usize = 240;
+
+/// Checks, before anything is computed, that every plot file name fits the filesystem and
+/// that no two (case, Δt) share one (labels that differ only in characters replaced by `_`).
+fn check_plot_names(resolved: &[Resolved]) -> Result<()> {
+    let mut seen: BTreeMap<String, (String, u64)> = BTreeMap::new();
+    for r in resolved {
+        let case = case_label(r);
+        let stem = plot_stem(&case, r.case.dt);
+        let len = stem.len() + ".svg".len();
+        if len > MAX_FILE_NAME {
+            return Err(ConfigError::new(
+                r.point.name(),
+                format!(
+                    "its plot file name \"{stem}.svg\" is {len} bytes, at most {MAX_FILE_NAME}; shorten the axis labels"
+                ),
+            )
+            .into());
+        }
+        let id = (case.clone(), r.case.dt.to_bits());
+        match seen.get(&stem) {
+            Some(other) if *other != id => {
+                return Err(ConfigError::new(
+                    r.point.name(),
+                    format!(
+                        "cases \"{}\" and \"{case}\" would share the plot file \"{stem}.svg\"; give them distinct labels",
+                        other.0
+                    ),
+                )
+                .into());
+            }
+            _ => {
+                seen.insert(stem, id);
+            }
+        }
     }
     Ok(())
 }

@@ -128,6 +128,7 @@ impl Source {
         let base = sosh_sim::config::parse_table(base_text)
             .map_err(|e| sosh_sim::ConfigError::new("base", e.message))?;
         let plan = Plan::new(&file, &base)?;
+        check_figure_names(&plan)?;
         Ok(Source {
             name: name.to_string(),
             sweep_text: sweep_text.to_string(),
@@ -1084,11 +1085,7 @@ fn plot_metrics(
             if panels.iter().all(|p| p.lines.is_empty()) {
                 continue;
             }
-            let rest_text: Vec<String> = rest
-                .iter()
-                .enumerate()
-                .map(|(k, &j)| value_text(&plan.axes[k + 2], j))
-                .collect();
+            let rest_text = rest_texts(plan, rest);
             let mut title = format!("{}: {metric}", src.name);
             if facets.len() < facet_values {
                 title.push_str(&format!(" ({} of {} panels)", facets.len(), facet_values));
@@ -1107,6 +1104,66 @@ fn plot_metrics(
                 panels,
             };
             sweep_plot::facets(&staging.path(&sanitize(&stem)), &fig)?;
+        }
+    }
+    Ok(())
+}
+
+/// The values of the third and later axes of a figure, as in its title and file name.
+fn rest_texts(plan: &Plan, rest: &[usize]) -> Vec<String> {
+    rest.iter()
+        .enumerate()
+        .map(|(k, &j)| value_text(&plan.axes[k + 2], j))
+        .collect()
+}
+
+/// Longest file name the figures may have (most filesystems allow 255 bytes).
+const MAX_FILE_NAME: usize = 240;
+
+/// Checks, before anything runs, that every figure file name (`<metric>_<values of the third
+/// and later axes>.svg`) fits the filesystem and that no two figures share one.
+fn check_figure_names(plan: &Plan) -> Result<(), sosh_sim::SweepError> {
+    let longest_metric = SWEEP_METRICS.iter().map(|m| m.len()).max().unwrap_or(0);
+    let mut seen: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for p in &plan.points {
+        let rest: Vec<usize> = p.picks.iter().skip(2).copied().collect();
+        if rest.is_empty() {
+            return Ok(());
+        }
+        let stem = sanitize(&rest_texts(plan, &rest).join("_"));
+        let key = || {
+            // The axis with the longest value text is the one to shorten.
+            let k = (0..rest.len())
+                .max_by_key(|&k| value_text(&plan.axes[k + 2], rest[k]).len())
+                .unwrap_or(0);
+            let what = if plan.axes[k + 2].labels.is_some() {
+                "labels"
+            } else {
+                "values"
+            };
+            format!("axis[{}].{what}[{}]", k + 2, rest[k])
+        };
+        let len = longest_metric + 1 + stem.len() + ".svg".len();
+        if len > MAX_FILE_NAME {
+            return Err(sosh_sim::SweepError {
+                key: key(),
+                message: format!(
+                    "gives figure file names of {len} bytes (\"<metric>_{stem}.svg\"), at most {MAX_FILE_NAME}; shorten or label the values"
+                ),
+            });
+        }
+        match seen.get(&stem) {
+            Some(other) if *other != rest => {
+                return Err(sosh_sim::SweepError {
+                    key: key(),
+                    message: format!(
+                        "two figures would share the file name \"<metric>_{stem}.svg\"; give the values distinct labels"
+                    ),
+                });
+            }
+            _ => {
+                seen.insert(stem, rest);
+            }
         }
     }
     Ok(())

@@ -297,3 +297,63 @@ fn provenance_is_recorded() {
     assert!(same_results(&snapshot(&out), &snapshot(&again)));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Labels that become file names, and sizes, are checked before anything is computed: exit
+/// code 2, one line naming the key, nothing written (`run` and `stability`).
+#[test]
+fn labels_and_sizes_are_refused_before_computing() {
+    let dir = scratch("labels");
+    let config = |extra: &str, n: usize| {
+        format!(
+            "name = \"t\"\nseed = 1\ntrials = 2\nsteps = 20\ndt = 0.05\n[graph]\nkind = \"complete\"\nn = {n}\n[formation]\nkind = \"polygon\"\n[initial]\nlow = 0.0\nhigh = 1.0\n[metrics]\nv_at = 10\nsteady_window = [10, 19]\nauc_end = 10\nbootstrap = 10\n{extra}[[method]]\nkind = \"none\"\n"
+        )
+    };
+    let refused = |cmd: &str, text: &str| {
+        let cfg = dir.join("c.toml");
+        std::fs::write(&cfg, text).unwrap();
+        let out = dir.join("out");
+        let mut c = Command::new(BIN);
+        c.arg(cmd).arg(&cfg);
+        if cmd == "run" {
+            c.arg("--out").arg(&out);
+        }
+        let o = c.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(!out.exists());
+        err
+    };
+    let long = "s".repeat(300);
+    let scenario = format!(
+        "[detection]\ncalibration_trials = 2\n[[detection.scenario]]\nlabel = \"{long}\"\n"
+    );
+    let err = refused("run", &config(&scenario, 5));
+    assert!(
+        err.starts_with("error: detection.scenario[0].label: is 300 characters long"),
+        "{err}"
+    );
+    let err = refused(
+        "run",
+        &config("", 5).replace("name = \"t\"", &format!("name = \"{long}\"")),
+    );
+    assert!(
+        err.starts_with("error: name: is 300 characters long"),
+        "{err}"
+    );
+    // A complete graph on 10^6 agents: refused by the estimate, for a run and the analysis.
+    for cmd in ["run", "stability"] {
+        let err = refused(cmd, &config("", 1_000_000));
+        assert!(
+            err.starts_with("error: graph.n: 1000000 needs an estimated") && err.contains("TB"),
+            "{cmd}: {err}"
+        );
+    }
+    // Small enough to simulate, too large for the dense stability analysis.
+    let err = refused("stability", &config("", 1500).replace("complete", "cycle"));
+    assert!(
+        err.starts_with("error: graph.n: 1500 agents (state dimension 3000)"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

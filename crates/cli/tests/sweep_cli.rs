@@ -386,6 +386,33 @@ fn sweep_config_errors_exit_2_naming_the_key() {
     assert!(e.contains("point 1: graph: unknown field \"bogus\""), "{e}");
     let e = exit2(&SWEEP.replace("base.toml", "missing.toml"));
     assert!(e.contains("base: reading"), "{e}");
+    // Labels and values that name figure files are checked before anything runs.
+    let e = exit2(&SWEEP.replace(
+        "path = \"graph\"",
+        &format!(
+            "path = \"graph\"\nlabels = [\"{}\", \"c\"]",
+            "k".repeat(101)
+        ),
+    ));
+    assert!(
+        e.contains("axis[1].labels[0]: is 101 characters long"),
+        "{e}"
+    );
+    let agents = vec!["2"; 80].join(", ");
+    let e = exit2(&format!(
+        "{SWEEP}[[axis]]\npath = \"attack.agents\"\nvalues = [[{agents}]]\n"
+    ));
+    assert!(
+        e.contains("axis[2].values[0]: gives figure file names of"),
+        "{e}"
+    );
+    let e = exit2(&format!(
+        "{SWEEP}[[axis]]\npath = \"name\"\nvalues = [\"a.b\", \"a_b\"]\n"
+    ));
+    assert!(
+        e.contains("axis[2].values[1]: two figures would share"),
+        "{e}"
+    );
     // A stability sweep: a bad [theory] value, and a bad point.
     let theory = "base = \"base.toml\"\n[theory]\ngamma = 0.3\nm = 0.5\nsteps = 50\n";
     let e = exit2(&format!(
@@ -407,6 +434,13 @@ fn sweep_config_errors_exit_2_naming_the_key() {
     ));
     assert!(
         e.contains("point 1: graph.n: 1000000 needs an estimated"),
+        "{e}"
+    );
+    let e = exit2(&format!(
+        "{theory}[[axis]]\npath = \"theory.gamma\"\nlabels = [\"g/1\", \"g_1\"]\nvalues = [0.1, 0.2]\n"
+    ));
+    assert!(
+        e.contains("point 1 (g_1): cases \"g/1\" and \"g_1\" would share"),
         "{e}"
     );
     fs::remove_dir_all(&dir).ok();

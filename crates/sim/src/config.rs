@@ -1355,7 +1355,22 @@ impl ExperimentConfig {
 
 /// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
 /// with a dot, so no name can reach outside its output folder.
-fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+/// Longest label (config name, method name, scenario label, sweep label): labels become parts
+/// of file names, which most filesystems cap at 255 bytes.
+pub const MAX_LABEL_CHARS: usize = 100;
+
+/// Checks a label that becomes part of file names: letters, digits, `_ - .`, not starting
+/// with `.`, at most [`MAX_LABEL_CHARS`] characters.
+pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+    if value.chars().count() > MAX_LABEL_CHARS {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "is {} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)",
+                value.chars().count()
+            ),
+        ));
+    }
     let ok = !value.is_empty()
         && !value.starts_with('.')
         && value
@@ -1668,6 +1683,9 @@ f = 1
         let e = err_of(&PAPER.replace("name = \"t\"", "name = \"../x\""));
         assert_eq!(e.key, "name", "{e}");
         assert!(check_file_stem("k", "bias_k20.v2-a").is_ok());
+        assert!(check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS)).is_ok());
+        let e = check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS + 1)).unwrap_err();
+        assert!(e.message.starts_with("is 101 characters long"), "{e}");
         for bad in ["", ".hidden", "a/b", "..", "a b"] {
             assert!(check_file_stem("k", bad).is_err(), "{bad:?}");
         }

@@ -22,7 +22,7 @@ use serde::Deserialize;
 
 use sosh_detect::Thresholds;
 
-use crate::config::{Experiment, ExperimentConfig};
+use crate::config::{Experiment, ExperimentConfig, MAX_LABEL_CHARS, check_file_stem};
 use crate::metrics::METRIC_NAMES;
 use crate::runner::{AlarmCounts, TrialOutcome, run_trial};
 use crate::stats::{Spread, spread};
@@ -80,16 +80,23 @@ impl SweepFile {
     pub fn parse(text: &str) -> Result<Self, SweepError> {
         let table = crate::config::parse_table(text)
             .map_err(|e| SweepError::new("sweep file", e.message))?;
-        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let path = e.path().to_string();
-            let message = crate::config::tidy_message(&e.inner().to_string());
-            let key = if path == "." {
-                "sweep file".to_string()
-            } else {
-                path
-            };
-            SweepError::new(key, message)
-        })
+        serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| {
+                let path = e.path().to_string();
+                let message = crate::config::tidy_message(&e.inner().to_string());
+                let key = if path == "." {
+                    "sweep file".to_string()
+                } else {
+                    path
+                };
+                SweepError::new(key, message)
+            })
+            .and_then(|file: SweepFile| {
+                if let Some(name) = &file.name {
+                    check_file_stem("name", name).map_err(|e| SweepError::new(e.key, e.message))?;
+                }
+                Ok(file)
+            })
     }
 }
 
@@ -249,13 +256,31 @@ fn finish_axis(
     if values.is_empty() {
         return Err(SweepError::new(format!("{key}.values"), "empty"));
     }
-    if let Some(l) = &labels
-        && l.len() != values.len()
-    {
-        return Err(SweepError::new(
-            format!("{key}.labels"),
-            format!("{} labels for {} values", l.len(), values.len()),
-        ));
+    if let Some(l) = &labels {
+        if l.len() != values.len() {
+            return Err(SweepError::new(
+                format!("{key}.labels"),
+                format!("{} labels for {} values", l.len(), values.len()),
+            ));
+        }
+        // Labels name table rows, figure panels and figure files: checked before anything runs.
+        for (j, label) in l.iter().enumerate() {
+            let bad = |m: String| Err(SweepError::new(format!("{key}.labels[{j}]"), m));
+            if label.trim().is_empty() || label.chars().any(char::is_control) {
+                return bad(format!(
+                    "{label:?}: must be non-blank, without control characters"
+                ));
+            }
+            let n = label.chars().count();
+            if n > MAX_LABEL_CHARS {
+                return bad(format!(
+                    "is {n} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)"
+                ));
+            }
+            if l[..j].contains(label) {
+                return bad(format!("\"{label}\" is used twice"));
+            }
+        }
     }
     Ok(Axis {
         paths,
@@ -1113,6 +1138,13 @@ mod tests {
                 .contains("exactly one of values, range or logspace")
         );
         assert!(e("path = \"b\"\nvalues = [1, 2]\nlabels = [\"a\"]").starts_with("axis[0].labels"));
+        let long = "x".repeat(MAX_LABEL_CHARS + 1);
+        let two = |a: &str, b: &str| {
+            format!("path = \"b\"\nvalues = [1, 2]\nlabels = [\"{a}\", \"{b}\"]")
+        };
+        assert!(e(&two("a", &long)).starts_with("axis[0].labels[1]: is 101 characters long"));
+        assert!(e(&two("a", "a")).starts_with("axis[0].labels[1]: \"a\" is used twice"));
+        assert!(e(&two(" ", "a")).starts_with("axis[0].labels[0]"));
         assert!(e("paths = [\"a\", \"b\"]\nvalues = [[1]]").starts_with("axis[0].values[0]"));
         let ax = axis("paths = [\"a\", \"b\"]\nvalues = [1, [2, 3]]").unwrap();
         assert_eq!(ax.values[0], vec![toml::Value::Integer(1); 2]);
