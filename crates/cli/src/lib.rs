@@ -119,6 +119,7 @@ const USAGE: u8 = 2;
 pub fn is_usage_error(err: &anyhow::Error) -> bool {
     err.chain().any(|c| {
         c.is::<sosh_sim::ConfigError>()
+            || c.is::<sosh_sim::SweepError>()
             || c.is::<export::UsageError>()
             || c.is::<toml::de::Error>()
             || matches!(

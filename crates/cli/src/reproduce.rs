@@ -60,7 +60,8 @@ pub struct Overrides {
     /// `--out` over committed results.
     #[arg(long)]
     force: bool,
-    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif).
+    /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif); the
+    /// resolved config.toml then has no `[trajectories]` table, so re-running it does the same.
     #[arg(long)]
     no_trajectories: bool,
     /// Print the summary as JSON on stdout (per method: trials, diverged, survivors and the
@@ -161,6 +162,9 @@ pub fn load_experiment(source: &ConfigSource, overrides: &Overrides) -> anyhow::
     if let Some(s) = overrides.seed {
         config.seed = s;
     }
+    if overrides.no_trajectories {
+        config.trajectories = None;
+    }
     Ok(config.validate()?)
 }
 
@@ -206,18 +210,22 @@ pub fn execute(
         eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
     }
     let t_write = t0.elapsed().as_secs_f64() - t_validate - t_simulate;
-    Provenance {
+    let mut provenance = Provenance::run(
         config_toml,
-        config_path: source.label(),
-        seed: exp.config.seed,
-        trials: exp.config.trials,
-        timings: vec![
-            ("validate", t_validate),
-            ("simulate", t_simulate),
-            ("write", t_write),
-        ],
-    }
-    .write(staging.dir())?;
+        &source.label(),
+        exp.config.seed,
+        exp.config.trials,
+    );
+    provenance.extra.push((
+        "no_trajectories",
+        serde_json::Value::from(overrides.no_trajectories),
+    ));
+    provenance.timings = vec![
+        ("validate", t_validate),
+        ("simulate", t_simulate),
+        ("write", t_write),
+    ];
+    provenance.write(staging.dir())?;
     let written = staging.commit()?;
     if overrides.json {
         let methods: Vec<serde_json::Value> = summaries.iter().map(summary_json).collect();
@@ -349,10 +357,11 @@ mod tests {
         };
         assert_eq!(get("sosh.seed").as_deref(), Some("20250101"));
         let config = get("sosh.config").unwrap();
-        assert_eq!(
-            toml::from_str::<ExperimentConfig>(&config).unwrap(),
-            ExperimentConfig::load(&root().join("configs/paper.toml")).unwrap()
-        );
+        // The run skipped the trajectories, and its config says so.
+        let mut paper = ExperimentConfig::load(&root().join("configs/paper.toml")).unwrap();
+        assert!(paper.trajectories.is_some());
+        paper.trajectories = None;
+        assert_eq!(toml::from_str::<ExperimentConfig>(&config).unwrap(), paper);
         std::fs::remove_dir_all(&out).ok();
     }
 

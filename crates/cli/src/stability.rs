@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use serde_json::{Value, json};
+use sosh_report::export::UsageError;
 use sosh_sim::config::ExperimentConfig;
 use sosh_sim::theory::{AtGamma, Case, Theory};
 use sosh_stability::{Analysis, Coordinates};
@@ -45,25 +46,29 @@ pub fn run(args: StabilityArgs) -> Result<()> {
 
 /// Computes the report for the arguments' config and overrides.
 fn build_report(args: &StabilityArgs) -> Result<Value> {
+    let flag_error = |m: String| -> anyhow::Error { UsageError(m).into() };
     for (flag, value) in [("--gamma", args.gamma), ("--m", args.m)] {
-        if let Some(v) = value {
-            anyhow::ensure!(
-                v.is_finite() && v >= 0.0,
+        if let Some(v) = value
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(flag_error(format!(
                 "{flag}: must be finite and >= 0, got {v}"
-            );
+            )));
         }
     }
-    if let Some(dt) = args.dt {
-        anyhow::ensure!(
-            dt.is_finite() && dt > 0.0,
+    if let Some(dt) = args.dt
+        && !(dt.is_finite() && dt > 0.0)
+    {
+        return Err(flag_error(format!(
             "--dt: must be finite and > 0, got {dt}"
-        );
+        )));
     }
-    anyhow::ensure!(
-        args.alpha.is_finite() && args.alpha > 0.0,
-        "--alpha: must be finite and > 0, got {}",
-        args.alpha
-    );
+    if !(args.alpha.is_finite() && args.alpha > 0.0) {
+        return Err(flag_error(format!(
+            "--alpha: must be finite and > 0, got {}",
+            args.alpha
+        )));
+    }
     let mut cfg = ExperimentConfig::load(&args.config)?;
     if let Some(dt) = args.dt {
         cfg.dt = dt;

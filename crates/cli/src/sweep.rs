@@ -12,15 +12,16 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use polars::prelude::Column;
 use rayon::prelude::*;
+use sosh_sim::ConfigError;
 use sosh_sim::config::ExperimentConfig;
 use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, product};
 use sosh_stability::{Analysis, Coordinates};
 
 use crate::progress::Progress;
-use sosh_report::export::{Staging, parquet_columns, write_parquet};
+use sosh_report::export::{Staging, UsageError, parquet_columns, write_parquet};
 use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
 use sosh_sim::theory::{Case, Theory};
 
@@ -42,6 +43,10 @@ pub struct SweepArgs {
     /// No progress output on stderr.
     #[arg(long)]
     quiet: bool,
+    /// Replace an output folder that does not look like results, or write to the sweep's
+    /// default output (`output`, else results/<name>) over committed results.
+    #[arg(long)]
+    force: bool,
 }
 
 /// A validated point: the experiment config, the theory parameters and the built case.
@@ -65,7 +70,7 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     let cfg = ExperimentConfig::from_value(toml::Value::Table(table.clone()))?;
     // γ and M default to the base config's first sosh_oracle method, like `xtask stability`.
     let toml::Value::Table(mut theory_t) = theory_v else {
-        bail!("theory: expected a table")
+        return Err(ConfigError::new("theory", "expected a table").into());
     };
     let defaults = Theory::from_config(&cfg);
     theory_t
@@ -74,9 +79,14 @@ fn resolve(doc: &toml::Value, point: Point) -> Result<Resolved> {
     theory_t
         .entry("m")
         .or_insert(toml::Value::Float(defaults.m));
-    let theory: Theory = toml::Value::Table(theory_t)
-        .try_into()
-        .map_err(|e: toml::de::Error| anyhow!("theory: {}", e.message().replace('\n', " ")))?;
+    let theory: Theory =
+        serde_path_to_error::deserialize(toml::Value::Table(theory_t)).map_err(|e| {
+            let key = match e.path().to_string() {
+                p if p == "." => "theory".to_string(),
+                p => format!("theory.{p}"),
+            };
+            ConfigError::new(key, sosh_sim::config::tidy_message(&e.inner().to_string()))
+        })?;
     theory.validate("theory")?;
     let case = Case::from_config(&cfg, &theory)?;
     let mut key_table = table;
@@ -136,10 +146,10 @@ fn case_label(r: &Resolved) -> String {
 /// Runs the subcommand: a stability sweep when the file has a `[theory]` table, else an
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
+    let started = std::time::Instant::now();
     let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("reading {}", args.config.display()))?;
-    let file =
-        SweepFile::parse(&text).map_err(|e| anyhow!("{}: {}", args.config.display(), e.message))?;
+        .map_err(|e| ConfigError::new(args.config.display().to_string(), e.to_string()))?;
+    let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
     let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
     if file.theory.is_none() {
         let opts = crate::sweep_exp::Options {
@@ -147,14 +157,23 @@ pub fn run(args: SweepArgs) -> Result<()> {
             shard,
             dry_run: args.dry_run,
             quiet: args.quiet,
+            force: args.force,
         };
         return crate::sweep_exp::run(&args.config, &text, &file, opts);
     }
     if !file.set.is_empty() {
-        bail!("set: only for experiment sweeps (this file has a [theory] table)");
+        return Err(ConfigError::new(
+            "set",
+            "only for experiment sweeps (this file has a [theory] table)",
+        )
+        .into());
     }
     if shard.is_some() || args.dry_run {
-        bail!("--shard and --dry-run: only for experiment sweeps (this file has a [theory] table)");
+        return Err(UsageError(
+            "--shard and --dry-run: only for experiment sweeps (this file has a [theory] table)"
+                .into(),
+        )
+        .into());
     }
     let base_path = args
         .config
@@ -162,16 +181,10 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .unwrap_or(Path::new("."))
         .join(&file.base);
     let base_text = std::fs::read_to_string(&base_path)
-        .with_context(|| format!("base: reading {}", base_path.display()))?;
-    let mut doc: toml::Value = toml::from_str::<toml::Table>(&base_text)
+        .map_err(|e| ConfigError::new("base", format!("reading {}: {e}", base_path.display())))?;
+    let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
         .map(toml::Value::Table)
-        .map_err(|e| {
-            anyhow!(
-                "base {}: {}",
-                base_path.display(),
-                e.message().replace('\n', " ")
-            )
-        })?;
+        .map_err(|e| ConfigError::new(format!("base {}", base_path.display()), e.message))?;
     if let toml::Value::Table(t) = &mut doc {
         t.insert(
             "theory".into(),
@@ -189,10 +202,32 @@ pub fn run(args: SweepArgs) -> Result<()> {
             resolve(&doc, p).with_context(|| name)
         })
         .collect::<Result<_>>()?;
+    check_plot_names(&resolved)?;
+    let explicit_out = args.out.is_some();
     let out = args
         .out
-        .or(file.output.map(PathBuf::from))
+        .or(file.output.clone().map(PathBuf::from))
         .unwrap_or_else(|| PathBuf::from("results/gamma"));
+    crate::sweep_exp::check_default_out(&out, explicit_out, args.force)?;
+    // Checked before computing: the folder can be written.
+    let staging = Staging::create(&out, args.force)?;
+    let name = file.name.clone().unwrap_or_else(|| {
+        args.config
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sweep".into())
+    });
+    let mut prov = crate::sweep_exp::sweep_provenance(
+        &name,
+        &text,
+        &base_text,
+        &args.config,
+        resolved.iter().map(|r| r.theory.seed),
+        std::iter::empty(),
+    )?;
+    prov.extra
+        .push(("points", serde_json::Value::from(resolved.len())));
+    let t_validate = started.elapsed().as_secs_f64();
 
     // Certificates and γ*, once per distinct system.
     let mut keys: Vec<(&String, &Resolved)> = Vec::new();
@@ -232,9 +267,18 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .collect::<Result<_>>()?;
     progress.finish();
 
-    let staging = Staging::new(&out)?;
+    let t_analyse = started.elapsed().as_secs_f64() - t_validate;
     write_parquet(&staging.path("sweep.parquet"), columns(&rows, &swept_paths))?;
     plot_cases(&rows, &staging)?;
+    prov.timings = vec![
+        ("validate", t_validate),
+        ("analyse", t_analyse),
+        (
+            "write",
+            started.elapsed().as_secs_f64() - t_validate - t_analyse,
+        ),
+    ];
+    prov.write(staging.dir())?;
     let written = staging.commit()?;
     for p in &written {
         println!("wrote {}", p.display());
@@ -437,7 +481,7 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
                 label: format!("γ* = {:.3}", r0.gamma_star),
             });
         }
-        let stem = staging.path(&sanitize(&format!("{case}_dt{dt:.4}")));
+        let stem = staging.path(&plot_stem(case, dt));
         let panel = Panel {
             title: String::new(),
             curves: series
@@ -463,6 +507,51 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
                 panels: std::slice::from_ref(&panel),
             },
         )?;
+    }
+    Ok(())
+}
+
+/// File stem of the plot of one (case, Δt).
+fn plot_stem(case: &str, dt: f64) -> String {
+    sanitize(&format!("{case}_dt{dt:.4}"))
+}
+
+/// Longest plot file name (most filesystems allow 255 bytes).
+const MAX_FILE_NAME: usize = 240;
+
+/// Checks, before anything is computed, that every plot file name fits the filesystem and
+/// that no two (case, Δt) share one (labels that differ only in characters replaced by `_`).
+fn check_plot_names(resolved: &[Resolved]) -> Result<()> {
+    let mut seen: BTreeMap<String, (String, u64)> = BTreeMap::new();
+    for r in resolved {
+        let case = case_label(r);
+        let stem = plot_stem(&case, r.case.dt);
+        let len = stem.len() + ".svg".len();
+        if len > MAX_FILE_NAME {
+            return Err(ConfigError::new(
+                r.point.name(),
+                format!(
+                    "its plot file name \"{stem}.svg\" is {len} bytes, at most {MAX_FILE_NAME}; shorten the axis labels"
+                ),
+            )
+            .into());
+        }
+        let id = (case.clone(), r.case.dt.to_bits());
+        match seen.get(&stem) {
+            Some(other) if *other != id => {
+                return Err(ConfigError::new(
+                    r.point.name(),
+                    format!(
+                        "cases \"{}\" and \"{case}\" would share the plot file \"{stem}.svg\"; give them distinct labels",
+                        other.0
+                    ),
+                )
+                .into());
+            }
+            _ => {
+                seen.insert(stem, id);
+            }
+        }
     }
     Ok(())
 }

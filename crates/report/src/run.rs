@@ -17,7 +17,8 @@ use crate::{figures, table};
 pub struct RunOptions<'a> {
     /// The paper's Table I (see [`table::load_paper_table`]), for the comparison columns.
     pub paper: Option<&'a BTreeMap<String, [f64; 4]>>,
-    /// Skip the experiment's `[trajectories]` outputs.
+    /// Skip the experiment's `[trajectories]` outputs (the command line instead drops the
+    /// table from the config, so that the resolved config says what was run).
     pub no_trajectories: bool,
 }
 

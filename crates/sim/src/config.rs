@@ -1070,7 +1070,8 @@ impl FormationSpec {
     }
 }
 
-fn human_bytes(b: f64) -> String {
+/// A byte count for messages (`1.2 GB`).
+pub fn human_bytes(b: f64) -> String {
     if !b.is_finite() {
         return "more than 1e308 bytes".into();
     }
@@ -1227,28 +1228,7 @@ impl std::fmt::Debug for Experiment {
 impl ExperimentConfig {
     /// Parses TOML text.
     pub fn from_toml_str(s: &str) -> Result<ExperimentConfig, ConfigError> {
-        let value: toml::Value = s
-            .parse::<toml::Table>()
-            .map(toml::Value::Table)
-            .map_err(|e| {
-                let message = tidy_serde_message(e.message());
-                match e.span() {
-                    Some(span) => {
-                        let (line, column) = line_column(s, span.start);
-                        // The text at the error, e.g. the key of "duplicate key".
-                        let near = s
-                            .get(span)
-                            .map(str::trim)
-                            .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
-                            .map_or(String::new(), |t| format!(" at \"{t}\""));
-                        ConfigError::new(
-                            "toml",
-                            format!("line {line}, column {column}: {message}{near}"),
-                        )
-                    }
-                    None => ConfigError::new("toml", message),
-                }
-            })?;
+        let value = parse_table(s).map(toml::Value::Table)?;
         Self::from_value(value)
     }
 
@@ -1605,8 +1585,10 @@ impl ExperimentConfig {
         // bounds d_max + 1 <= λ_max <= 2 d_max spare the eigenvalues on large graphs.
         let d = graph.max_degree() as f64;
         if d > 0.0 && self.dt >= 1.0 / d {
-            let lambda = if n <= 300 {
-                Some(graph.lambda_max())
+            // Should the eigensolver fail, the bound d_max + 1 decides.
+            let exact = (n <= 300).then(|| graph.lambda_max().ok()).flatten();
+            let lambda = if exact.is_some() {
+                exact
             } else if self.dt >= 2.0 / (d + 1.0) {
                 Some(d + 1.0)
             } else {
@@ -1626,7 +1608,22 @@ impl ExperimentConfig {
 
 /// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
 /// with a dot, so no name can reach outside its output folder.
-fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+/// Longest label (config name, method name, scenario label, sweep label): labels become parts
+/// of file names, which most filesystems cap at 255 bytes.
+pub const MAX_LABEL_CHARS: usize = 100;
+
+/// Checks a label that becomes part of file names: letters, digits, `_ - .`, not starting
+/// with `.`, at most [`MAX_LABEL_CHARS`] characters.
+pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+    if value.chars().count() > MAX_LABEL_CHARS {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "is {} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)",
+                value.chars().count()
+            ),
+        ));
+    }
     let ok = !value.is_empty()
         && !value.starts_with('.')
         && value
@@ -1703,6 +1700,34 @@ fn node_at<'a>(root: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
         }
     }
     Some(node)
+}
+
+/// Parses TOML text into a table; a syntax error names its line and column (key `toml`).
+pub fn parse_table(s: &str) -> Result<toml::Table, ConfigError> {
+    s.parse::<toml::Table>().map_err(|e| {
+        let message = tidy_serde_message(e.message());
+        match e.span() {
+            Some(span) => {
+                let (line, column) = line_column(s, span.start);
+                // The text at the error, e.g. the key of "duplicate key".
+                let near = s
+                    .get(span)
+                    .map(str::trim)
+                    .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
+                    .map_or(String::new(), |t| format!(" at \"{t}\""));
+                ConfigError::new(
+                    "toml",
+                    format!("line {line}, column {column}: {message}{near}"),
+                )
+            }
+            None => ConfigError::new("toml", message),
+        }
+    })
+}
+
+/// serde's message without backticks, newlines or the trailing key toml repeats.
+pub fn tidy_message(m: &str) -> String {
+    tidy_serde_message(m)
 }
 
 /// 1-based line and column (in characters) of byte offset `at` of `text`.
@@ -1947,6 +1972,9 @@ f = 1
         let e = err_of(&PAPER.replace("name = \"t\"", "name = \"../x\""));
         assert_eq!(e.key, "name", "{e}");
         assert!(check_file_stem("k", "bias_k20.v2-a").is_ok());
+        assert!(check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS)).is_ok());
+        let e = check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS + 1)).unwrap_err();
+        assert!(e.message.starts_with("is 101 characters long"), "{e}");
         for bad in ["", ".hidden", "a/b", "..", "a b"] {
             assert!(check_file_stem("k", bad).is_err(), "{bad:?}");
         }

@@ -10,7 +10,7 @@ use sosh_stability::{
     Analysis, AttackedSystem, Network, SearchOptions, SimulationOptions, StabilityError, analyse,
 };
 
-use crate::config::{ConfigError, ExperimentConfig, MethodSpec};
+use crate::config::{ConfigError, ExperimentConfig, GraphSpec, Limits, MethodSpec, human_bytes};
 
 /// A stability case that cannot be built or analysed.
 #[derive(Debug, thiserror::Error)]
@@ -93,32 +93,102 @@ impl Theory {
 
     /// Checks the domains, naming the offending key under `prefix`.
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
-        let check = |name: &str, ok: bool, want: &str, v: f64| {
-            if ok {
-                Ok(())
-            } else {
-                Err(ConfigError::new(
-                    format!("{prefix}.{name}"),
-                    format!("must be {want}, got {v}"),
-                ))
-            }
+        let bad = |name: &str, what: &str, v: String| {
+            Err(ConfigError::new(
+                format!("{prefix}.{name}"),
+                format!("{what}, got {v}"),
+            ))
         };
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        check("gamma", nonneg(self.gamma), "finite and >= 0", self.gamma)?;
-        check("m", nonneg(self.m), "finite and >= 0", self.m)?;
-        check("alpha", pos(self.alpha), "finite and > 0", self.alpha)?;
-        check(
-            "initial_norm",
-            pos(self.initial_norm),
-            "finite and > 0",
-            self.initial_norm,
-        )?;
-        check("steps", self.steps >= 2, ">= 2", self.steps as f64)?;
-        if let Some(f) = self.dt_fraction {
-            check("dt_fraction", pos(f), "finite and > 0", f)?;
+        for (name, v) in [("gamma", self.gamma), ("m", self.m)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(name, "must be finite and >= 0", v.to_string());
+            }
+        }
+        if !(self.alpha.is_finite() && self.alpha > 0.0) {
+            return bad("alpha", "must be finite and > 0", self.alpha.to_string());
+        }
+        if !(self.initial_norm.is_finite() && self.initial_norm > 0.0) {
+            return bad(
+                "initial_norm",
+                "must be finite and > 0",
+                self.initial_norm.to_string(),
+            );
+        }
+        if !(self.divergence_norm.is_finite() && self.divergence_norm > 0.0) {
+            return bad(
+                "divergence_norm",
+                "must be finite and > 0",
+                self.divergence_norm.to_string(),
+            );
+        }
+        if self.steps < 2 {
+            return bad("steps", "must be >= 2", self.steps.to_string());
+        }
+        // The simulated decay costs one dense step per step; a typo must not hang.
+        if self.steps > MAX_THEORY_STEPS {
+            return bad(
+                "steps",
+                &format!("must be <= {MAX_THEORY_STEPS}"),
+                self.steps.to_string(),
+            );
+        }
+        if let Some(f) = self.dt_fraction
+            && !(f.is_finite() && f > 0.0)
+        {
+            return bad("dt_fraction", "must be finite and > 0", f.to_string());
         }
         Ok(())
+    }
+}
+
+/// Largest `theory.steps` of the simulated decay.
+const MAX_THEORY_STEPS: usize = 10_000_000;
+
+/// Dense matrices of the state dimension the analysis holds at once (closed loop, its
+/// powers, the Lyapunov iterate and increment, eigen-decomposition workspace), with margin.
+const DENSE_MATRICES: f64 = 16.0;
+
+/// Refuses a network whose dense analysis (memory ~ s², work ~ s³ in the state dimension
+/// s = agents × dim) exceeds the limits, before any matrix is allocated.
+fn check_analysis_size(
+    cfg: &ExperimentConfig,
+    n_agents: usize,
+    dim: usize,
+) -> Result<(), ConfigError> {
+    let limits = Limits::current();
+    let s = n_agents as f64 * dim as f64;
+    let key = graph_size_key(cfg);
+    let memory = DENSE_MATRICES * s * s * 8.0;
+    if memory > limits.memory_bytes {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "{n_agents} agents (state dimension {s}) need an estimated {} of memory for the dense stability analysis, above the limit of {} (raise it with --max-memory-gb)",
+                human_bytes(memory),
+                human_bytes(limits.memory_bytes)
+            ),
+        ));
+    }
+    // About a hundred dense products (doubling steps, eigenvalues, the γ* bisection).
+    let work = 100.0 * s * s * s;
+    if work > limits.work {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "{n_agents} agents (state dimension {s}) need an estimated {work:.2e} updates of work for the dense stability analysis, above the limit of {:.0e} (raise it with --max-work)",
+                limits.work
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The config key that sets the number of agents.
+fn graph_size_key(cfg: &ExperimentConfig) -> &'static str {
+    match &cfg.graph {
+        GraphSpec::Grid { rows, cols } if cols > rows => "graph.cols",
+        GraphSpec::Grid { .. } => "graph.rows",
+        _ => "graph.n",
     }
 }
 
@@ -138,9 +208,19 @@ pub struct Case {
 impl Case {
     /// Builds graph and formation from `cfg` (the formation only fixes the dimension n: the
     /// deviation dynamics z = X − p do not depend on p).
+    /// The config is checked like a run's first (every value, the resource estimate), so
+    /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case, TheoryError> {
-        let graph = cfg.graph.build()?;
-        let formation = cfg.formation.build(graph.n_nodes())?;
+        cfg.check()?;
+        let graph = cfg
+            .graph
+            .build()
+            .map_err(|e| ConfigError::new("graph", e.to_string()))?;
+        let formation = cfg
+            .formation
+            .build(graph.n_nodes())
+            .map_err(|e| ConfigError::new("formation", e.to_string()))?;
+        check_analysis_size(cfg, graph.n_nodes(), formation.dim())?;
         let network = Network::from_graph(&graph, formation.dim())
             .map_err(|e| ConfigError::new("graph", e.to_string()))?;
         let attacked = cfg
@@ -158,7 +238,10 @@ impl Case {
         if !graph.is_connected() {
             return Err(ConfigError::new(
                 "graph",
-                format!("{} is disconnected", cfg.graph.label()),
+                format!(
+                    "{} is disconnected (the stability analysis needs a connected graph)",
+                    cfg.graph.label()
+                ),
             )
             .into());
         }
@@ -167,7 +250,14 @@ impl Case {
             None => cfg.dt,
         };
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(ConfigError::new("dt", format!("must be finite and > 0, got {dt}")).into());
+            let key = if theory.dt_fraction.is_some() {
+                "theory.dt_fraction"
+            } else {
+                "dt"
+            };
+            return Err(
+                ConfigError::new(key, format!("gives Δt = {dt}, must be finite and > 0")).into(),
+            );
         }
         Ok(Case {
             graph: cfg.graph.label(),
