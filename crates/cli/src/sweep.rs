@@ -47,6 +47,9 @@ pub struct SweepArgs {
     /// default output (`output`, else results/<name>) over committed results.
     #[arg(long)]
     force: bool,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 /// A validated point: the experiment config, the theory parameters and the built case.
@@ -157,6 +160,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
             shard,
             dry_run: args.dry_run,
             quiet: args.quiet,
+            json: args.json,
             force: args.force,
         };
         return crate::sweep_exp::run(&args.config, &text, &file, opts);
@@ -280,6 +284,38 @@ pub fn run(args: SweepArgs) -> Result<()> {
     ];
     prov.write(staging.dir())?;
     let written = staging.commit()?;
+    if args.json {
+        let num = |v: f64| {
+            if v.is_finite() {
+                serde_json::json!(v)
+            } else {
+                serde_json::Value::Null
+            }
+        };
+        let points: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|r| {
+                let certs: serde_json::Map<String, serde_json::Value> = r
+                    .certs
+                    .iter()
+                    .map(|(k, (g, _))| (k.to_string(), num(*g)))
+                    .collect();
+                serde_json::json!({
+                    "case": r.case, "graph": r.graph, "attacked": r.attacked, "dt": r.dt,
+                    "gamma": r.gamma, "m": r.m, "rho_linear": num(r.rho_linear),
+                    "stable_linear": r.stable_linear, "stable_sim": r.stable_sim,
+                    "gamma_star": num(r.gamma_star), "gamma_cert": certs,
+                })
+            })
+            .collect();
+        let v = serde_json::json!({
+            "out": out.display().to_string(),
+            "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "points": points,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
     for p in &written {
         println!("wrote {}", p.display());
     }

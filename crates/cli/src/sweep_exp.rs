@@ -40,6 +40,8 @@ pub struct Options {
     /// Replace an output folder that does not look like results, or write to the sweep's
     /// default output over committed results.
     pub force: bool,
+    /// Print the summary as JSON on stdout.
+    pub json: bool,
 }
 
 /// A sweep file with its base config, as texts (what shards carry) and parsed.
@@ -247,7 +249,8 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 ("validate", t_validate),
                 ("simulate", started.elapsed().as_secs_f64() - t_validate),
             ];
-            write_outputs(staging, &out, &src, &exps, &rows, &trials, prov)?;
+            let written = write_outputs(staging, &src, &exps, &rows, &trials, prov)?;
+            print_summary(&src, &exps, &rows, &out, &written, opts.json)?;
         }
     }
     Ok(())
@@ -648,13 +651,12 @@ fn finite(v: f64) -> Option<f64> {
 /// (`sweep.toml`, `base.toml`, `run.json`) into `staging` and switches it in for `out`.
 fn write_outputs(
     staging: Staging,
-    out: &Path,
     src: &Source,
     exps: &[Experiment],
     rows: &[Vec<MetricRow>],
     trials: &[TrialRow],
     mut prov: Provenance,
-) -> Result<()> {
+) -> Result<Vec<PathBuf>> {
     let started = std::time::Instant::now();
     let swept = SweptColumns::new(&src.plan);
 
@@ -784,12 +786,74 @@ fn write_outputs(
     prov.timings
         .push(("write", started.elapsed().as_secs_f64()));
     prov.write(staging.dir())?;
-    let written = staging.commit()?;
+    staging.commit()
+}
+
+/// What a finished sweep or merge prints: the files and the best method per point, or
+/// [`summary_json`] with `--json`.
+fn print_summary(
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+    out: &Path,
+    written: &[PathBuf],
+    json: bool,
+) -> Result<()> {
+    if json {
+        let v = summary_json(src, exps, rows, out, written);
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
     println!("wrote {} files to {}", written.len(), out.display());
     for line in winners(src, exps, rows, 1) {
         println!("{line}");
     }
     Ok(())
+}
+
+/// `--json`: per point its values and, per method and metric, the headline value with its
+/// Monte Carlo interval and the trials it is taken over (null where undefined).
+fn summary_json(
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+    out: &Path,
+    written: &[PathBuf],
+) -> serde_json::Value {
+    let num = |v: f64| {
+        if v.is_finite() {
+            serde_json::json!(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    let points: Vec<serde_json::Value> = rows
+        .iter()
+        .enumerate()
+        .map(|(p, point_rows)| {
+            let metrics: Vec<serde_json::Value> = point_rows
+                .iter()
+                .map(|r| {
+                    serde_json::json!({
+                        "method": exps[p].methods[r.method].name(),
+                        "metric": sosh_sim::sweep::SWEEP_METRICS[r.metric],
+                        "value": num(r.value),
+                        "low": num(r.low),
+                        "high": num(r.high),
+                        "trials": r.trials,
+                        "diverged": r.diverged,
+                        "n": r.n,
+                    })
+                })
+                .collect();
+            serde_json::json!({ "point": p, "values": point_text(src, p), "metrics": metrics })
+        })
+        .collect();
+    serde_json::json!({
+        "out": out.display().to_string(),
+        "files": written.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "points": points,
+    })
 }
 
 fn point_columns(point_of: &[usize], exps: &[Experiment]) -> Vec<Column> {
@@ -1347,6 +1411,9 @@ pub struct MergeArgs {
     /// Replace an output folder that does not look like results.
     #[arg(long)]
     force: bool,
+    /// Print the summary as JSON on stdout.
+    #[arg(long)]
+    json: bool,
     /// Shard folders written by `cargo xtask sweep FILE --shard I/N`.
     #[arg(required = true)]
     shards: Vec<PathBuf>,
@@ -1458,5 +1525,6 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         ("validate", t_validate),
         ("summarize", started.elapsed().as_secs_f64() - t_validate),
     ];
-    write_outputs(staging, &args.out, &src, &exps, &rows, &trials, prov)
+    let written = write_outputs(staging, &src, &exps, &rows, &trials, prov)?;
+    print_summary(&src, &exps, &rows, &args.out, &written, args.json)
 }
