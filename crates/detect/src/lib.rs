@@ -47,5 +47,6 @@ pub use noise::Noise;
 pub use predictor::{History, MAX_ORDER, MAX_WINDOW, Predictor, TaylorFit, nominal_predict};
 pub use residual::{agent_residual, link_residual};
 pub use threshold::{
-    Calibration, Calibrator, FalseAlarmRates, LinkStats, RunningStats, Stats, Thresholds,
+    Calibration, Calibrator, Exceedance, FalseAlarmRates, LinkStats, Replay, RunningStats, Stats,
+    Tally, Thresholds,
 };

@@ -2,8 +2,12 @@
 //!
 //! A [`Calibrator`] accumulates residuals per directed link `(i, j)` and per agent `i`
 //! (`r_i = Σ_j r_ij`, eq. residual) after the predictor's warm-up; [`Calibrator::finish`]
-//! gives the [`Thresholds`] (mean and standard deviation of each) and keeps the samples so the
-//! in-sample false-alarm rate of any `κ` can be read off.
+//! gives the [`Thresholds`] (mean and standard deviation of each). The in-sample false-alarm
+//! rate of any `κ` is read off the samples, kept when small; a streaming calibrator keeps only
+//! the running statistics (memory `O(links)`) and counts exceedances on a [`Replay`] of the
+//! same residuals instead.
+
+use std::sync::Arc;
 
 use sosh_graph::Graph;
 
@@ -150,20 +154,29 @@ pub struct Calibrator {
     targets: Vec<usize>,
     links: Vec<RunningStats>,
     agents: Vec<RunningStats>,
-    /// Per agent, rows of `degree` link residuals (one row per agent-step).
-    samples: Vec<Vec<f64>>,
+    /// Per agent, rows of `degree` link residuals (one row per agent-step); `None` when
+    /// streaming.
+    samples: Option<Vec<Vec<f64>>>,
 }
 
 impl Calibrator {
-    /// An empty calibrator for `graph`.
+    /// An empty calibrator for `graph` that keeps every sample.
     pub fn new(graph: &Graph) -> Self {
+        let mut c = Self::streaming(graph);
+        c.samples = Some(vec![Vec::new(); graph.n_nodes()]);
+        c
+    }
+
+    /// An empty calibrator for `graph` that keeps only the running statistics; finish it
+    /// with [`Calibrator::finish_replayed`].
+    pub fn streaming(graph: &Graph) -> Self {
         let (off, tgt) = graph.csr();
         Self {
             offsets: off.to_vec(),
             targets: tgt.to_vec(),
             links: vec![RunningStats::default(); tgt.len()],
             agents: vec![RunningStats::default(); graph.n_nodes()],
-            samples: vec![Vec::new(); graph.n_nodes()],
+            samples: None,
         }
     }
 
@@ -181,13 +194,16 @@ impl Calibrator {
         let mut sum = 0.0;
         for (s, r) in residuals.iter().flatten().enumerate() {
             self.links[a + s].push(*r);
-            self.samples[agent].push(*r);
             sum += r;
+        }
+        if let Some(samples) = &mut self.samples {
+            samples[agent].extend(residuals.iter().flatten());
         }
         self.agents[agent].push(sum);
     }
 
-    /// Merges another calibrator of the same graph (e.g. another trial), in call order.
+    /// Merges another calibrator of the same graph (e.g. another trial), in call order. The
+    /// samples are kept only while both sides keep them.
     pub fn merge(&mut self, other: &Calibrator) {
         for (a, b) in self.links.iter_mut().zip(&other.links) {
             a.merge(b);
@@ -195,13 +211,40 @@ impl Calibrator {
         for (a, b) in self.agents.iter_mut().zip(&other.agents) {
             a.merge(b);
         }
-        for (a, b) in self.samples.iter_mut().zip(&other.samples) {
-            a.extend_from_slice(b);
+        match (&mut self.samples, &other.samples) {
+            (Some(mine), Some(theirs)) => {
+                for (a, b) in mine.iter_mut().zip(theirs) {
+                    a.extend_from_slice(b);
+                }
+            }
+            (mine, _) => *mine = None,
         }
     }
 
     /// The statistics, labelled with the predictor and warm-up used.
-    pub fn finish(self, predictor: &str, warm_up: usize) -> Calibration {
+    ///
+    /// # Panics
+    /// If the calibrator is streaming (use [`Calibrator::finish_replayed`]).
+    pub fn finish(mut self, predictor: &str, warm_up: usize) -> Calibration {
+        let samples = self
+            .samples
+            .take()
+            .expect("a streaming calibrator is finished with finish_replayed");
+        self.finish_with(predictor, warm_up, Samples::Stored(samples))
+    }
+
+    /// The statistics of a streaming calibrator; in-sample rates are counted on `replay`,
+    /// which must feed exactly the residual rows this calibrator recorded.
+    pub fn finish_replayed(
+        self,
+        predictor: &str,
+        warm_up: usize,
+        replay: Arc<dyn Replay>,
+    ) -> Calibration {
+        self.finish_with(predictor, warm_up, Samples::Replay(replay))
+    }
+
+    fn finish_with(self, predictor: &str, warm_up: usize, samples: Samples) -> Calibration {
         let n = self.agents.len();
         let mut links = Vec::with_capacity(self.targets.len());
         for i in 0..n {
@@ -221,18 +264,113 @@ impl Calibrator {
                 agents: self.agents.iter().map(RunningStats::stats).collect(),
             },
             offsets: self.offsets,
-            samples: self.samples,
+            samples,
         }
     }
 }
 
-/// Calibrated thresholds together with the samples they came from.
+/// Re-runs a calibration and shows every residual row it recorded to an [`Exceedance`]
+/// counter (the second pass of a streaming calibration).
+pub trait Replay: Send + Sync {
+    /// The exceedance counts of every recorded row, summed (the order does not matter:
+    /// the counts are integers).
+    fn replay(&self, exceedance: &Exceedance) -> Tally;
+}
+
+/// Where the in-sample rates of a calibration come from.
+#[derive(Clone)]
+enum Samples {
+    Stored(Vec<Vec<f64>>),
+    Replay(Arc<dyn Replay>),
+}
+
+impl std::fmt::Debug for Samples {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Samples::Stored(s) => f.debug_tuple("Stored").field(&s.len()).finish(),
+            Samples::Replay(_) => f.write_str("Replay"),
+        }
+    }
+}
+
+impl PartialEq for Samples {
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Samples::Stored(a), Samples::Stored(b)) => a == b,
+            (Samples::Replay(a), Samples::Replay(b)) => Arc::ptr_eq(a, b),
+            _ => false,
+        }
+    }
+}
+
+/// Calibrated thresholds together with the samples they came from (or a replay of them).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
     /// The statistics.
     pub thresholds: Thresholds,
     offsets: Vec<usize>,
-    samples: Vec<Vec<f64>>,
+    samples: Samples,
+}
+
+/// Exceedance counts of residual rows against fixed thresholds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Tally {
+    link_hits: u64,
+    links: u64,
+    agent_any: u64,
+    agent_sum: u64,
+    steps: u64,
+}
+
+impl Tally {
+    /// Adds another tally.
+    pub fn add(&mut self, o: &Tally) {
+        self.link_hits += o.link_hits;
+        self.links += o.links;
+        self.agent_any += o.agent_any;
+        self.agent_sum += o.agent_sum;
+        self.steps += o.steps;
+    }
+}
+
+/// Thresholds `δ_ij` and `δ_i` at one `κ`, for counting exceedances row by row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exceedance {
+    offsets: Vec<usize>,
+    delta: Vec<f64>,
+    agent_delta: Vec<f64>,
+}
+
+impl Exceedance {
+    /// Counts one row as [`Calibrator::record`] would record it: `residuals[s]` is `r_ij`
+    /// of agent `agent`'s `s`-th neighbour; rows with a missing residual, and agents
+    /// without neighbours, are skipped.
+    pub fn count(&self, tally: &mut Tally, agent: usize, residuals: &[Option<f64>]) {
+        let (a, b) = (self.offsets[agent], self.offsets[agent + 1]);
+        if a == b || residuals.iter().any(Option::is_none) {
+            return;
+        }
+        self.count_row(tally, agent, residuals.iter().flatten());
+    }
+
+    fn count_row<'a>(
+        &self,
+        tally: &mut Tally,
+        agent: usize,
+        row: impl Iterator<Item = &'a f64> + Clone,
+    ) {
+        let (a, b) = (self.offsets[agent], self.offsets[agent + 1]);
+        let hits = row
+            .clone()
+            .zip(&self.delta[a..b])
+            .filter(|(r, d)| r > d)
+            .count() as u64;
+        tally.link_hits += hits;
+        tally.links += (b - a) as u64;
+        tally.agent_any += u64::from(hits > 0);
+        tally.agent_sum += u64::from(row.sum::<f64>() > self.agent_delta[agent]);
+        tally.steps += 1;
+    }
 }
 
 /// In-sample exceedance rates of a threshold choice on the calibration samples.
@@ -251,37 +389,46 @@ pub struct FalseAlarmRates {
 }
 
 impl Calibration {
-    /// In-sample false-alarm rates at `κ` (and threshold floor).
+    /// In-sample false-alarm rates at `κ` (and threshold floor). On a streaming
+    /// calibration this re-runs it.
     pub fn false_alarm_rates(&self, kappa: f64, floor: f64) -> FalseAlarmRates {
         let th = &self.thresholds;
-        let (mut link_hits, mut links, mut agent_any, mut agent_sum, mut steps) =
-            (0u64, 0u64, 0u64, 0u64, 0u64);
-        for (i, rows) in self.samples.iter().enumerate() {
-            let deg = self.offsets[i + 1] - self.offsets[i];
-            if deg == 0 {
-                continue;
-            }
-            let delta: Vec<f64> = th.links[self.offsets[i]..self.offsets[i + 1]]
+        let exc = Exceedance {
+            offsets: self.offsets.clone(),
+            delta: th
+                .links
                 .iter()
                 .map(|l| l.stats.threshold(kappa, floor))
-                .collect();
-            let agent_delta = th.agents[i].threshold(kappa, floor);
-            for row in rows.chunks(deg) {
-                let hits = row.iter().zip(&delta).filter(|(r, d)| r > d).count() as u64;
-                link_hits += hits;
-                links += deg as u64;
-                agent_any += u64::from(hits > 0);
-                agent_sum += u64::from(row.iter().sum::<f64>() > agent_delta);
-                steps += 1;
+                .collect(),
+            agent_delta: th
+                .agents
+                .iter()
+                .map(|s| s.threshold(kappa, floor))
+                .collect(),
+        };
+        let t = match &self.samples {
+            Samples::Stored(samples) => {
+                let mut t = Tally::default();
+                for (i, rows) in samples.iter().enumerate() {
+                    let deg = self.offsets[i + 1] - self.offsets[i];
+                    if deg == 0 {
+                        continue;
+                    }
+                    for row in rows.chunks(deg) {
+                        exc.count_row(&mut t, i, row.iter());
+                    }
+                }
+                t
             }
-        }
+            Samples::Replay(r) => r.replay(&exc),
+        };
         let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         FalseAlarmRates {
-            per_link_step: frac(link_hits, links),
-            per_agent_step: frac(agent_any, steps),
-            agent_sum_per_agent_step: frac(agent_sum, steps),
-            link_steps: links,
-            agent_steps: steps,
+            per_link_step: frac(t.link_hits, t.links),
+            per_agent_step: frac(t.agent_any, t.steps),
+            agent_sum_per_agent_step: frac(t.agent_sum, t.steps),
+            link_steps: t.links,
+            agent_steps: t.steps,
         }
     }
 }

@@ -5,7 +5,9 @@
 //! Calibration trial `t` draws from ChaCha stream `2⁶² + t` of the experiment seed, so it
 //! never reuses an evaluation trial's numbers. Every agent runs the pipeline's predictor in
 //! monitoring mode (no flags, dynamics as without mitigation); residuals from the warm-up on
-//! are accumulated per link and per agent ([`sosh_detect::Calibrator`]).
+//! are accumulated per link and per agent ([`sosh_detect::Calibrator`]). In-sample
+//! false-alarm rates come from the kept samples of a small calibration, or from a second,
+//! identical run of its trials.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -15,7 +17,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
-    Calibration, Calibrator, FalseAlarmRates, LinkStats, Predictor, Stats, Thresholds,
+    Calibration, Calibrator, Exceedance, FalseAlarmRates, LinkStats, Predictor, Replay, Stats,
+    Tally, Thresholds,
 };
 use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
 
@@ -30,6 +33,77 @@ pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {
     rng
 }
 
+/// Residual samples kept in memory for the in-sample false-alarm rates (2²² values, 32 MB);
+/// a larger calibration keeps only running statistics and replays its trials to count
+/// exceedances, so its memory is `O(links)` whatever the horizon and trial count.
+const STORE_BUDGET: usize = 1 << 22;
+
+/// The attack-free calibration trials of an experiment, runnable again (the second pass of
+/// a streaming calibration sees the same residuals, bit for bit, as the first).
+struct CalibrationRun {
+    /// The scenario without methods, detection or attack.
+    exp: Experiment,
+    monitor: SoshPipeline,
+    warm_up: usize,
+    trials: usize,
+}
+
+impl CalibrationRun {
+    fn new(exp: &Experiment, predictor: &Predictor, warm_up: usize, trials: usize) -> Self {
+        let setup = Arc::new(DetectionSetup::monitor(predictor.clone(), warm_up));
+        let monitor = SoshPipeline::new(setup, Hallucination::Nominal, Some("monitor".into()))
+            .expect("monitoring setup is valid");
+        let exp = Experiment {
+            config: exp.config.clone(),
+            graph: exp.graph.clone(),
+            formation: exp.formation.clone(),
+            attack: Attack::none(exp.graph.n_nodes()),
+            metrics: exp.metrics,
+            methods: Vec::new(),
+            noise: exp.noise,
+            detection: None,
+            warnings: Vec::new(),
+            trajectories: None,
+        };
+        Self {
+            exp,
+            monitor,
+            warm_up,
+            trials,
+        }
+    }
+
+    /// Calibration trial `t`: `row(i, residuals)` for every agent-step from the warm-up on.
+    fn trial(&self, t: usize, row: &mut dyn FnMut(usize, &[Option<f64>])) {
+        let exp = &self.exp;
+        let setup = TrialSetup::draw(exp, &exp.attack, calibration_rng(exp.config.seed, t));
+        let mut buf: Vec<Option<f64>> = Vec::new();
+        simulate_observed(exp, &self.monitor, 0, t, setup, &mut |k, i, links| {
+            if k >= self.warm_up {
+                buf.clear();
+                buf.extend(links.iter().map(|l| l.residual));
+                row(i, &buf);
+            }
+        });
+    }
+}
+
+impl Replay for CalibrationRun {
+    fn replay(&self, exceedance: &Exceedance) -> Tally {
+        (0..self.trials)
+            .into_par_iter()
+            .map(|t| {
+                let mut tally = Tally::default();
+                self.trial(t, &mut |i, row| exceedance.count(&mut tally, i, row));
+                tally
+            })
+            .reduce(Tally::default, |mut a, b| {
+                a.add(&b);
+                a
+            })
+    }
+}
+
 /// Runs `trials` attack-free trials of `exp`'s scenario with `predictor` monitoring every
 /// link from step `warm_up` on, and returns the residual statistics.
 pub fn calibrate(
@@ -38,31 +112,55 @@ pub fn calibrate(
     warm_up: usize,
     trials: usize,
 ) -> Calibration {
-    let setup = Arc::new(DetectionSetup::monitor(predictor.clone(), warm_up));
-    let monitor = SoshPipeline::new(setup, Hallucination::Nominal, Some("monitor".into()))
-        .expect("monitoring setup is valid");
-    let none = Attack::none(exp.graph.n_nodes());
-    let parts: Vec<Calibrator> = (0..trials)
-        .into_par_iter()
-        .map(|t| {
-            let setup = TrialSetup::draw(exp, &none, calibration_rng(exp.config.seed, t));
-            let mut cal = Calibrator::new(&exp.graph);
-            let mut row: Vec<Option<f64>> = Vec::new();
-            simulate_observed(exp, &monitor, 0, t, setup, &mut |k, i, links| {
-                if k >= warm_up {
-                    row.clear();
-                    row.extend(links.iter().map(|l| l.residual));
-                    cal.record(i, &row);
-                }
-            });
-            cal
-        })
-        .collect();
-    let mut all = Calibrator::new(&exp.graph);
-    for p in &parts {
-        all.merge(p);
+    calibrate_within(exp, predictor, warm_up, trials, STORE_BUDGET)
+}
+
+/// [`calibrate`], keeping the samples when there are at most `budget` of them.
+fn calibrate_within(
+    exp: &Experiment,
+    predictor: &Predictor,
+    warm_up: usize,
+    trials: usize,
+    budget: usize,
+) -> Calibration {
+    let run = Arc::new(CalibrationRun::new(exp, predictor, warm_up, trials));
+    let samples = exp
+        .graph
+        .csr()
+        .1
+        .len()
+        .saturating_mul(exp.config.steps.saturating_sub(warm_up))
+        .saturating_mul(trials);
+    let store = samples <= budget;
+    let empty = || {
+        if store {
+            Calibrator::new(&exp.graph)
+        } else {
+            Calibrator::streaming(&exp.graph)
+        }
+    };
+    // Trials in parallel a pool's width at a time, merged in trial order (the merge is not
+    // associative in floating point), so at most that many per-trial calibrators live.
+    let batch = rayon::current_num_threads().max(1);
+    let mut all = empty();
+    for first in (0..trials).step_by(batch) {
+        let parts: Vec<Calibrator> = (first..(first + batch).min(trials))
+            .into_par_iter()
+            .map(|t| {
+                let mut cal = empty();
+                run.trial(t, &mut |i, row| cal.record(i, row));
+                cal
+            })
+            .collect();
+        for p in &parts {
+            all.merge(p);
+        }
     }
-    all.finish(&predictor.name(), warm_up)
+    if store {
+        all.finish(&predictor.name(), warm_up)
+    } else {
+        all.finish_replayed(&predictor.name(), warm_up, run)
+    }
 }
 
 /// Builds the experiment's [`DetectionInfo`]: thresholds given, calibrated inline, or read
@@ -335,6 +433,59 @@ impl ThresholdsFile {
                     std: a.std,
                 })
                 .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ExperimentConfig;
+
+    #[test]
+    fn replayed_rates_equal_the_rates_of_the_kept_samples() {
+        let exp = ExperimentConfig::from_toml_str(
+            r#"
+name = "replay"
+seed = 3
+trials = 1
+steps = 40
+dt = 0.05
+[graph]
+kind = "circulant"
+n = 12
+k = 2
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[noise]
+process = { kind = "gaussian", scale = 0.001 }
+broadcast = { kind = "gaussian", scale = 0.01 }
+[metrics]
+v_at = 10
+steady_window = [30, 39]
+auc_end = 10
+bootstrap = 10
+[[method]]
+kind = "none"
+"#,
+        )
+        .unwrap()
+        .validate()
+        .unwrap();
+        let (warm_up, trials) = (4, 5);
+        let kept = calibrate_within(&exp, &Predictor::Nominal, warm_up, trials, usize::MAX);
+        let replayed = calibrate_within(&exp, &Predictor::Nominal, warm_up, trials, 0);
+        assert_eq!(kept.thresholds, replayed.thresholds);
+        for kappa in [0.0, 1.0, 2.0, 3.0] {
+            let (a, b) = (
+                kept.false_alarm_rates(kappa, 0.0),
+                replayed.false_alarm_rates(kappa, 0.0),
+            );
+            assert_eq!(a, b, "kappa {kappa}");
+            assert!(a.link_steps > 0 && a.per_link_step > 0.0);
         }
     }
 }
