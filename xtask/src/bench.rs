@@ -26,6 +26,10 @@ pub struct BenchArgs {
     /// Internal: run one memory workload in this process and print its peak RSS.
     #[arg(long, hide = true)]
     child: Option<String>,
+    /// Internal: time one per-core row `graph:n:steps:method` (graph `ring`, `rgg` or
+    /// `paper`, which runs configs/paper.toml) and print it.
+    #[arg(long, hide = true)]
+    row: Option<String>,
 }
 
 /// A generated experiment: a bias attack on agent 2, the polygon formation, no noise.
@@ -185,6 +189,9 @@ fn header(title: &str) {
 pub fn run(args: BenchArgs) -> Result<()> {
     if let Some(spec) = &args.child {
         return child(spec);
+    }
+    if let Some(spec) = &args.row {
+        return row(spec);
     }
     let quick = args.quick;
     let peer = Peer::find(args.no_peer);
@@ -497,5 +504,40 @@ fn child(spec: &str) -> Result<()> {
         .and_then(|v| v.parse().ok())
         .context("VmHWM")?;
     println!("{:.1}", kb / 1024.0);
+    Ok(())
+}
+
+/// One timed workload `graph:n:steps:method` (median of 5, one thread; `paper` on the
+/// available threads, median of 21).
+fn row(spec: &str) -> Result<()> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let [graph, n, steps, method] = parts[..] else {
+        bail!("--row: expected graph:n:steps:method, got {spec}");
+    };
+    if graph == "paper" {
+        let paper = ExperimentConfig::load(Path::new("configs/paper.toml"))?.validate()?;
+        let t = median_time(21, || {
+            std::hint::black_box(run_all(&paper, &|| {}));
+        });
+        println!("paper run_all: {t:.5} s");
+        return Ok(());
+    }
+    let n: usize = n.parse()?;
+    let steps: usize = steps.parse()?;
+    let g = match graph {
+        "ring" => ring(n, 5),
+        "rgg" => rgg(n),
+        other => bail!("--row: unknown graph {other}"),
+    };
+    let exp = experiment(&g, steps, 1, &[method])?;
+    let one = pool(1);
+    let mut out = Vec::new();
+    let t = median_time(5, || {
+        out = one.install(|| run_all(&exp, &|| {}));
+    });
+    println!(
+        "{spec}: {t:.3} s, {} per second",
+        rate(edge_updates(&exp, &out) / t)
+    );
     Ok(())
 }

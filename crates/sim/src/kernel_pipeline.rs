@@ -75,7 +75,11 @@ pub(crate) fn run<const D: usize>(
         Some(th) => {
             for i in 0..n {
                 for l in offsets[i]..offsets[i + 1] {
-                    let s = th.link(i, targets[l])?;
+                    // Thresholds come sorted like the CSR lists; search only if they are not.
+                    let s = match th.links.get(l) {
+                        Some(e) if (e.agent, e.neighbor) == (i, targets[l]) => &e.stats,
+                        _ => th.link(i, targets[l])?,
+                    };
                     delta[l] = s.threshold(det.kappa, det.floor);
                     mean[l] = s.mean;
                     std[l] = s.std;
@@ -85,6 +89,18 @@ pub(crate) fn run<const D: usize>(
             det.rule
         }
     };
+    let delta_sq: Vec<f64> = delta.iter().map(|&d| square_threshold(d)).collect();
+    // Neighbour indices as u32, list entries (slots) as u16: fewer bytes per link-step.
+    let Ok(tgt) = targets
+        .iter()
+        .map(|&j| u32::try_from(j))
+        .collect::<Result<Vec<u32>, _>>()
+    else {
+        return None;
+    };
+    if (0..n).any(|i| offsets[i + 1] - offsets[i] >= u16::MAX as usize) {
+        return None;
+    }
     let warm_up = det.warm_up.max(1);
 
     // Seen neighbours per link, as the shorter of two lists: the terms N_j ∩ (N_i ∪ {i}) to
@@ -99,18 +115,19 @@ pub(crate) fn run<const D: usize>(
         })
         .collect();
     let deg = |i: usize| offsets[i + 1] - offsets[i];
-    let mut subtract = vec![false; links];
-    let mut list_off = vec![0usize; links + 1];
-    let mut list: Vec<u32> = Vec::new();
+    // `list_at[l]`: start of link l's entries, with bit 31 set when they are subtracted.
+    let mut list_at = vec![0u32; links + 1];
+    let mut list: Vec<u16> = Vec::new();
     let (mut add, mut take) = (Vec::new(), Vec::new());
     for i in 0..n {
         let mine = &targets[offsets[i]..offsets[i + 1]];
         for l in offsets[i]..offsets[i + 1] {
             let j = targets[l];
             let theirs = &targets[offsets[j]..offsets[j + 1]];
+            let start = list.len() as u32;
             if deg(i) == deg(j) && print[i] == print[j] {
-                subtract[l] = true;
-                list.push((l - offsets[i]) as u32);
+                list_at[l] = start | SUBTRACT;
+                list.push((l - offsets[i]) as u16);
             } else {
                 add.clear();
                 take.clear();
@@ -121,21 +138,21 @@ pub(crate) fn run<const D: usize>(
                     let (m, t) = (mine.get(a), theirs.get(b));
                     match (m, t) {
                         (Some(&x), Some(&y)) if x == y => {
-                            add.push(a as u32);
+                            add.push(a as u16);
                             a += 1;
                             b += 1;
                         }
                         (Some(&x), Some(&y)) if x < y => {
-                            take.push(a as u32);
+                            take.push(a as u16);
                             a += 1;
                         }
                         (Some(_), None) => {
-                            take.push(a as u32);
+                            take.push(a as u16);
                             a += 1;
                         }
                         (_, Some(&y)) => {
                             if y == i {
-                                add.push(deg(i) as u32);
+                                add.push(deg(i) as u16);
                             }
                             b += 1;
                         }
@@ -143,18 +160,19 @@ pub(crate) fn run<const D: usize>(
                     }
                 }
                 if take.len() < add.len() {
-                    subtract[l] = true;
+                    list_at[l] = start | SUBTRACT;
                     list.extend_from_slice(&take);
                 } else {
+                    list_at[l] = start;
                     list.extend_from_slice(&add);
                 }
                 if list.len() > COMMON_BUDGET {
                     return None;
                 }
             }
-            list_off[l + 1] = list.len();
         }
     }
+    list_at[links] = list.len() as u32;
 
     let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
     let mut z: Vec<[f64; D]> = to_arrays(&setup.x0);
@@ -184,6 +202,8 @@ pub(crate) fn run<const D: usize>(
     let mut halluc = vec![[0.0; D]; links];
     let mut flagged = vec![false; links];
     let mut agree = vec![0u32; links];
+    // Flagged links per agent: an agent with none (the common case) takes the fast path.
+    let mut n_flagged = vec![0u32; n];
 
     // Links out of attacked agents, whose received value is the attack's.
     let attacked_set = attack.agents();
@@ -191,12 +211,14 @@ pub(crate) fn run<const D: usize>(
     let mut spoof_at = vec![u32::MAX; links];
     let mut spoofed_prev: Vec<[f64; D]> = Vec::new();
     let mut spoofed: Vec<(usize, usize, [f64; D])> = Vec::new();
+    let mut near_attacked = vec![false; n];
     for i in 0..n {
         for l in offsets[i]..offsets[i + 1] {
             if attacked_set.binary_search(&targets[l]).is_ok() {
                 spoof_at[l] = spoofed.len() as u32;
                 spoofed.push((i, l, [0.0; D]));
                 spoofed_prev.push([0.0; D]);
+                near_attacked[i] = true;
             }
         }
     }
@@ -283,11 +305,12 @@ pub(crate) fn run<const D: usize>(
             oracle,
             any_attacked: !attacked_set.is_empty(),
             offsets,
-            targets,
+            tgt: &tgt,
             list: &list,
-            list_off: &list_off,
-            subtract: &subtract,
+            list_at: &list_at,
             delta: &delta,
+            delta_sq: &delta_sq,
+            near_attacked: &near_attacked,
             mean: &mean,
             std: &std,
             agent_delta: &agent_delta,
@@ -309,6 +332,7 @@ pub(crate) fn run<const D: usize>(
             halluc: &mut halluc,
             flagged: &mut flagged,
             agree: &mut agree,
+            n_flagged: &mut n_flagged,
         };
         // Agents split into fixed chunks: each chunk's counts and events are kept apart and
         // merged in chunk order, so the result is the same serial or parallel.
@@ -350,6 +374,40 @@ pub(crate) fn run<const D: usize>(
     })
 }
 
+/// Bit 31 of a `list_at` entry: the link's entries are the complement, taken off the total.
+const SUBTRACT: u32 = 1 << 31;
+
+/// Largest degree whose held values the fast path gathers on the stack.
+const GATHER: usize = 16;
+
+/// The largest `t` with `√t ≤ δ` (correctly rounded square root), so that `r = √(sq) > δ`
+/// exactly when `sq > t` and the fast path tests a link without the square root. The square
+/// root is monotone, so the exceedance set is `sq > t`; `δ²` is within an ulp of `t` and
+/// the two walks only fix that ulp.
+fn square_threshold(delta: f64) -> f64 {
+    if delta.is_nan() {
+        return f64::NAN;
+    }
+    if delta < 0.0 {
+        return -1.0;
+    }
+    if delta == f64::INFINITY {
+        return f64::INFINITY;
+    }
+    let mut t = delta * delta;
+    if t == f64::INFINITY {
+        // Every finite square has a root below δ; only an infinite one exceeds it.
+        return f64::MAX;
+    }
+    while t > 0.0 && t.sqrt() > delta {
+        t = t.next_down();
+    }
+    while t.next_up() < f64::INFINITY && t.next_up().sqrt() <= delta {
+        t = t.next_up();
+    }
+    t
+}
+
 /// Read-only inputs of one step of the pipeline.
 struct Step<'a, const D: usize> {
     k: usize,
@@ -362,11 +420,12 @@ struct Step<'a, const D: usize> {
     oracle: Option<(f64, f64)>,
     any_attacked: bool,
     offsets: &'a [usize],
-    targets: &'a [usize],
-    list: &'a [u32],
-    list_off: &'a [usize],
-    subtract: &'a [bool],
+    tgt: &'a [u32],
+    list: &'a [u16],
+    list_at: &'a [u32],
     delta: &'a [f64],
+    delta_sq: &'a [f64],
+    near_attacked: &'a [bool],
     mean: &'a [f64],
     std: &'a [f64],
     agent_delta: &'a [f64],
@@ -391,6 +450,7 @@ struct Links<'a, const D: usize> {
     halluc: &'a mut [[f64; D]],
     flagged: &'a mut [bool],
     agree: &'a mut [u32],
+    n_flagged: &'a mut [u32],
 }
 
 impl<'a, const D: usize> Links<'a, D> {
@@ -398,6 +458,7 @@ impl<'a, const D: usize> Links<'a, D> {
     /// (relative to this run's first link).
     fn split(self, at: usize, link_at: usize) -> (Links<'a, D>, Links<'a, D>) {
         let (n0, n1) = self.next.split_at_mut(at - self.first);
+        let (c0, c1) = self.n_flagged.split_at_mut(at - self.first);
         let lo = link_at;
         let (h0, h1) = self.halluc.split_at_mut(lo);
         let (f0, f1) = self.flagged.split_at_mut(lo);
@@ -409,6 +470,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 halluc: h0,
                 flagged: f0,
                 agree: g0,
+                n_flagged: c0,
             },
             Links {
                 first: at,
@@ -416,6 +478,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 halluc: h1,
                 flagged: f1,
                 agree: g1,
+                n_flagged: c1,
             },
         )
     }
@@ -453,7 +516,7 @@ impl<const D: usize> Step<'_, D> {
     #[inline]
     fn received(&self, l: usize) -> [f64; D] {
         match self.spoof_at[l] {
-            u32::MAX => self.honest[self.targets[l]],
+            u32::MAX => self.honest[self.tgt[l] as usize],
             s => self.spoofed[s as usize].2,
         }
     }
@@ -462,9 +525,32 @@ impl<const D: usize> Step<'_, D> {
     #[inline]
     fn received_prev(&self, l: usize) -> [f64; D] {
         match self.spoof_at[l] {
-            u32::MAX => self.honest_prev[self.targets[l]],
+            u32::MAX => self.honest_prev[self.tgt[l] as usize],
             s => self.spoofed_prev[s as usize],
         }
+    }
+
+    /// Nominal update of `j` (link `l`) from `from` and i's held values at k − 1 (`vals`,
+    /// own state last, summing to `total`): `from − Δt Σ_seen (from − b)`.
+    #[inline(always)]
+    fn nominal(&self, l: usize, from: &[f64; D], vals: &[[f64; D]], total: &[f64; D]) -> [f64; D] {
+        let (at, end) = (self.list_at[l], self.list_at[l + 1] & !SUBTRACT);
+        let start = at & !SUBTRACT;
+        let terms = &self.list[start as usize..end as usize];
+        let mut sb = [0.0; D];
+        for &e in terms {
+            let b = vals[e as usize];
+            for c in 0..D {
+                sb[c] += b[c];
+            }
+        }
+        let (cnt, sum_b) = if at & SUBTRACT != 0 {
+            let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
+            (vals.len() as f64 - terms.len() as f64, all)
+        } else {
+            (terms.len() as f64, sb)
+        };
+        std::array::from_fn(|c| from[c] - self.dt * (cnt * from[c] - sum_b[c]))
     }
 
     /// Runs every chunk of `CHUNK` agents, in parallel halves when `parallel`.
@@ -504,122 +590,130 @@ impl<const D: usize> Step<'_, D> {
             halluc,
             flagged,
             agree,
+            n_flagged,
         } = links;
-        let (k, warm, dt) = (self.k, self.warm, self.dt);
         let base = self.offsets[first];
         let count = next.len().min(last - first);
-        for i in first..first + count {
-            let range = self.offsets[i]..self.offsets[i + 1];
-            let local = range.start - base..range.end - base;
-            let zi = self.z[i];
-            // i's values at k − 1: held values per slot, then its own state; and their sum.
-            acc.vals.clear();
-            for (l, q) in range.clone().zip(local.clone()) {
-                acc.vals.push(if flagged[q] {
+        // The fast path covers agents with no spoofed neighbour under the per-link rule,
+        // unobserved: it does what the general path does for them, in the same order, with
+        // its values on the stack and the tests `√sq > δ`, `√sq ≤ δ` as `sq > t`, `sq ≤ t`.
+        let fast = observer.is_none() && self.rule == FlagRule::Link;
+        for r in 0..count {
+            let i = first + r;
+            let range = self.offsets[i] - base..self.offsets[i + 1] - base;
+            let (u, nf) = if fast && !self.near_attacked[i] && range.len() <= GATHER {
+                self.unspoofed(
+                    i,
+                    &mut halluc[range.clone()],
+                    &mut flagged[range.clone()],
+                    &mut agree[range],
+                    n_flagged[r],
+                    acc,
+                )
+            } else {
+                self.general(
+                    i,
+                    &mut halluc[range.clone()],
+                    &mut flagged[range.clone()],
+                    &mut agree[range],
+                    acc,
+                    observer.as_mut(),
+                )
+            };
+            n_flagged[r] = nf;
+            self.finish(i, u, &mut next[r], acc);
+        }
+    }
+
+    /// The fast path of agent `i` (degree at most [`GATHER`], no spoofed neighbour, per-link
+    /// rule, no observer), with `was_flagged` of its links flagged before the step: its
+    /// control input and how many links are flagged after.
+    #[inline(always)]
+    fn unspoofed(
+        &self,
+        i: usize,
+        halluc: &mut [[f64; D]],
+        flagged: &mut [bool],
+        agree: &mut [u32],
+        was_flagged: u32,
+        acc: &mut Acc<D>,
+    ) -> ([f64; D], u32) {
+        let (k, warm) = (self.k, self.warm);
+        let range = self.offsets[i]..self.offsets[i + 1];
+        let deg = range.len();
+        let tg = &self.tgt[range.clone()];
+        let zi = self.z[i];
+        let mut u = [0.0; D];
+        if !warm && was_flagged == 0 {
+            // Before the warm-up nothing is tested and, with no flags, all is received.
+            for &j in tg {
+                let y = self.honest[j as usize];
+                for c in 0..D {
+                    u[c] += zi[c] - y[c];
+                }
+            }
+            return (u, 0);
+        }
+        let flagged = &mut flagged[..deg];
+        let halluc = &mut halluc[..deg];
+        let agree = &mut agree[..deg];
+        // i's values at k − 1 (held per slot, then its own state) and their sum.
+        let mut buf = [[0.0; D]; GATHER + 1];
+        if was_flagged == 0 {
+            for (b, &j) in buf.iter_mut().zip(tg) {
+                *b = self.honest_prev[j as usize];
+            }
+        } else {
+            for (q, (b, &j)) in buf.iter_mut().zip(tg).enumerate() {
+                *b = if flagged[q] {
                     halluc[q]
                 } else {
-                    self.received_prev(l)
-                });
+                    self.honest_prev[j as usize]
+                };
             }
-            acc.vals.push(self.z_prev[i]);
-            acc.res.clear();
-            let vals = &acc.vals;
-            let mut total = [0.0; D];
-            for v in vals {
+        }
+        buf[deg] = self.z_prev[i];
+        let vals = &buf[..=deg];
+        let mut total = [0.0; D];
+        for v in vals {
+            for c in 0..D {
+                total[c] += v[c];
+            }
+        }
+        let limits = &self.delta_sq[range.clone()];
+        let (mut tests, mut alarms, mut n_flagged) = (0u64, 0u64, 0u32);
+        for (q, (&j, &limit)) in tg.iter().zip(limits).enumerate() {
+            let l = range.start + q;
+            let y = self.honest[j as usize];
+            let was = flagged[q];
+            if warm {
+                // A trusted link held what it received.
+                let prev = if was {
+                    self.honest_prev[j as usize]
+                } else {
+                    vals[q]
+                };
+                let pred = self.nominal(l, &prev, vals, &total);
+                let mut sq = 0.0;
                 for c in 0..D {
-                    total[c] += v[c];
+                    let e = y[c] - pred[c];
+                    sq += e * e;
                 }
-            }
-            // Nominal update of `j` (link l) from `from` and i's held values at k − 1:
-            // `from − Δt Σ_seen (from − b_l)`.
-            let closed = vals.len() as f64;
-            let nominal = |l: usize, from: &[f64; D]| -> [f64; D] {
-                let terms = &self.list[self.list_off[l]..self.list_off[l + 1]];
-                let mut sb = [0.0; D];
-                for &e in terms {
-                    let b = vals[e as usize];
-                    for c in 0..D {
-                        sb[c] += b[c];
-                    }
-                }
-                let (cnt, sum_b) = if self.subtract[l] {
-                    let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
-                    (closed - terms.len() as f64, all)
-                } else {
-                    (terms.len() as f64, sb)
-                };
-                std::array::from_fn(|c| from[c] - dt * (cnt * from[c] - sum_b[c]))
-            };
-            // 1–2. Predict and form residuals of every link.
-            let mut tested_sum = 0.0;
-            acc.ys.clear();
-            for (t, (l, q)) in range.clone().zip(local.clone()).enumerate() {
-                let y = self.received(l);
-                acc.ys.push(y);
-                acc.res.push(if warm {
-                    // A trusted link held what it received.
-                    let prev = if flagged[q] {
-                        self.received_prev(l)
-                    } else {
-                        vals[t]
-                    };
-                    let pred = nominal(l, &prev);
-                    let mut sq = 0.0;
-                    for c in 0..D {
-                        let e = y[c] - pred[c];
-                        sq += e * e;
-                    }
-                    sq.sqrt()
-                } else {
-                    f64::NAN
-                });
-                if !flagged[q] && warm {
-                    tested_sum += acc.res[q - local.start];
-                }
-            }
-            // Alarms on the trusted, warmed-up links (eq. residual_detect).
-            let agent_pick =
-                if self.rule == FlagRule::Agent && warm && tested_sum > self.agent_delta[i] {
-                    let mut best: Option<(usize, f64)> = None;
-                    for (l, q) in range.clone().zip(local.clone()) {
-                        if flagged[q] {
-                            continue;
-                        }
-                        let e = acc.res[q - local.start] - self.mean[l];
-                        let zs = if self.std[l] > 0.0 {
-                            e / self.std[l]
-                        } else {
-                            e * 1e12
-                        };
-                        // Ties keep the lower slot, as the rules do.
-                        if best.is_none_or(|(_, b)| zs.total_cmp(&b).is_gt()) {
-                            best = Some((l, zs));
-                        }
-                    }
-                    best.map(|b| b.0)
-                } else {
-                    None
-                };
-            // 3. Disconnect or reconnect; 4. control on the held values; accounting.
-            let mut u = [0.0; D];
-            let (mut any_tested, mut any_false) = (false, false);
-            acc.status.clear();
-            for (t, (l, q)) in range.clone().zip(local.clone()).enumerate() {
-                let j = self.targets[l];
-                let r = acc.res[t];
-                let tested = warm && !flagged[q];
-                let alarm = match self.rule {
-                    FlagRule::Link => tested && r > self.delta[l],
-                    FlagRule::Agent => agent_pick == Some(l),
-                };
-                let was = flagged[q];
                 if !was {
-                    if alarm {
+                    tests += 1;
+                    if sq > limit {
+                        alarms += 1;
                         flagged[q] = true;
                         agree[q] = 0;
+                        acc.flags.push(FlagEvent {
+                            step: k,
+                            agent: i,
+                            neighbor: j as usize,
+                            attacked: false,
+                        });
                     }
-                } else if let (Some(m), true) = (self.reconnect, warm) {
-                    if r <= self.delta[l] {
+                } else if let Some(m) = self.reconnect {
+                    if sq <= limit {
                         agree[q] += 1;
                         if agree[q] as usize >= m {
                             flagged[q] = false;
@@ -628,69 +722,261 @@ impl<const D: usize> Step<'_, D> {
                         agree[q] = 0;
                     }
                 }
-                if observer.is_some() {
-                    acc.status.push(LinkStatus {
-                        neighbor: j,
-                        residual: warm.then_some(r),
-                        tested,
-                        alarm,
-                        flagged: flagged[q],
-                    });
-                }
-                let b = if !flagged[q] {
-                    acc.ys[t]
-                } else {
-                    let h = match self.oracle {
-                        None => nominal(l, &vals[t]),
-                        Some((gamma, m)) => {
-                            hallucinate_oracle_deviation(gamma, m, &self.z[j], &self.p[j])
-                        }
-                    };
-                    halluc[q] = h;
-                    h
+            }
+            let b = if !flagged[q] {
+                y
+            } else {
+                let h = match self.oracle {
+                    None => self.nominal(l, &vals[q], vals, &total),
+                    Some((gamma, m)) => hallucinate_oracle_deviation(
+                        gamma,
+                        m,
+                        &self.z[j as usize],
+                        &self.p[j as usize],
+                    ),
                 };
-                for c in 0..D {
-                    u[c] += zi[c] - b[c];
-                }
-                if tested && !self.attacked_now[j] {
-                    any_tested = true;
-                    acc.alarms.link_tests += 1;
-                    if alarm {
-                        any_false = true;
-                        acc.alarms.false_alarms += 1;
-                    }
-                }
-                if flagged[q] && !was {
-                    acc.flags.push(FlagEvent {
-                        step: k,
-                        agent: i,
-                        neighbor: j,
-                        attacked: self.attacked_now[j],
-                    });
-                }
-                if flagged[q] && k >= self.onset && self.det_at[l] != u32::MAX {
-                    acc.hits.push(self.det_at[l]);
-                }
-            }
-            if let Some(obs) = observer.as_mut() {
-                obs(k, i, &acc.status);
-            }
-            if !range.is_empty() {
-                acc.alarms.agent_steps += u64::from(any_tested);
-                acc.alarms.agent_false_alarm_steps += u64::from(any_false);
-                if self.any_attacked && k < self.onset {
-                    acc.alarms.pre_onset_agent_steps += u64::from(any_tested);
-                    acc.alarms.pre_onset_false_alarm_steps += u64::from(any_false);
-                }
-            }
+                halluc[q] = h;
+                h
+            };
             for c in 0..D {
-                let mut v = zi[c] - dt * u[c];
-                if let Some(w) = self.process {
-                    v += w[i * D + c];
+                u[c] += zi[c] - b[c];
+            }
+            n_flagged += u32::from(flagged[q]);
+        }
+        acc.alarms.link_tests += tests;
+        acc.alarms.false_alarms += alarms;
+        if deg > 0 {
+            let (any_tested, any_false) = (u64::from(tests > 0), u64::from(alarms > 0));
+            acc.alarms.agent_steps += any_tested;
+            acc.alarms.agent_false_alarm_steps += any_false;
+            if self.any_attacked && k < self.onset {
+                acc.alarms.pre_onset_agent_steps += any_tested;
+                acc.alarms.pre_onset_false_alarm_steps += any_false;
+            }
+        }
+        (u, n_flagged)
+    }
+
+    /// Agent `i`'s update from its control input `u`.
+    #[inline(always)]
+    fn finish(&self, i: usize, u: [f64; D], out: &mut [f64; D], acc: &mut Acc<D>) {
+        for c in 0..D {
+            let mut v = self.z[i][c] - self.dt * u[c];
+            if let Some(w) = self.process {
+                v += w[i * D + c];
+            }
+            out[c] = v;
+            acc.diverged |=
+                !(v + self.p[i][c]).is_finite() || (v + self.p[i][c]).abs() > self.bound;
+        }
+    }
+
+    /// Agent `i` through every stage with its links' state (`halluc`, `flagged`, `agree`
+    /// of its own links): its control input and how many of its links are flagged after.
+    fn general(
+        &self,
+        i: usize,
+        halluc: &mut [[f64; D]],
+        flagged: &mut [bool],
+        agree: &mut [u32],
+        acc: &mut Acc<D>,
+        observer: Option<&mut Observer<'_>>,
+    ) -> ([f64; D], u32) {
+        let (k, warm) = (self.k, self.warm);
+        let range = self.offsets[i]..self.offsets[i + 1];
+        let zi = self.z[i];
+        // i's values at k − 1: held values per slot, then its own state; and their sum.
+        acc.vals.clear();
+        for (q, l) in range.clone().enumerate() {
+            acc.vals.push(if flagged[q] {
+                halluc[q]
+            } else {
+                self.received_prev(l)
+            });
+        }
+        acc.vals.push(self.z_prev[i]);
+        acc.res.clear();
+        let vals = &acc.vals;
+        let mut total = [0.0; D];
+        for v in vals {
+            for c in 0..D {
+                total[c] += v[c];
+            }
+        }
+        // 1–2. Predict and form residuals of every link.
+        let mut tested_sum = 0.0;
+        acc.ys.clear();
+        for (q, l) in range.clone().enumerate() {
+            let y = self.received(l);
+            acc.ys.push(y);
+            acc.res.push(if warm {
+                // A trusted link held what it received.
+                let prev = if flagged[q] {
+                    self.received_prev(l)
+                } else {
+                    vals[q]
+                };
+                let pred = self.nominal(l, &prev, vals, &total);
+                let mut sq = 0.0;
+                for c in 0..D {
+                    let e = y[c] - pred[c];
+                    sq += e * e;
                 }
-                next[i - first][c] = v;
-                acc.diverged |=
-                    !(v + self.p[i][c]).is_finite() || (v + self.p[i][c]).abs() > self.bound;
+                sq.sqrt()
+            } else {
+                f64::NAN
+            });
+            if !flagged[q] && warm {
+                tested_sum += acc.res[q];
+            }
+        }
+        // Alarms on the trusted, warmed-up links (eq. residual_detect).
+        let agent_pick = if self.rule == FlagRule::Agent && warm && tested_sum > self.agent_delta[i]
+        {
+            let mut best: Option<(usize, f64)> = None;
+            for (q, l) in range.clone().enumerate() {
+                if flagged[q] {
+                    continue;
+                }
+                let e = acc.res[q] - self.mean[l];
+                let zs = if self.std[l] > 0.0 {
+                    e / self.std[l]
+                } else {
+                    e * 1e12
+                };
+                // Ties keep the lower slot, as the rules do.
+                if best.is_none_or(|(_, b)| zs.total_cmp(&b).is_gt()) {
+                    best = Some((l, zs));
+                }
+            }
+            best.map(|b| b.0)
+        } else {
+            None
+        };
+        // 3. Disconnect or reconnect; 4. control on the held values; accounting.
+        let mut u = [0.0; D];
+        let (mut any_tested, mut any_false) = (false, false);
+        let mut n_flagged = 0;
+        acc.status.clear();
+        for (q, l) in range.clone().enumerate() {
+            let j = self.tgt[l] as usize;
+            let r = acc.res[q];
+            let tested = warm && !flagged[q];
+            let alarm = match self.rule {
+                FlagRule::Link => tested && r > self.delta[l],
+                FlagRule::Agent => agent_pick == Some(l),
+            };
+            let was = flagged[q];
+            if !was {
+                if alarm {
+                    flagged[q] = true;
+                    agree[q] = 0;
+                }
+            } else if let (Some(m), true) = (self.reconnect, warm) {
+                if r <= self.delta[l] {
+                    agree[q] += 1;
+                    if agree[q] as usize >= m {
+                        flagged[q] = false;
+                    }
+                } else {
+                    agree[q] = 0;
+                }
+            }
+            if observer.is_some() {
+                acc.status.push(LinkStatus {
+                    neighbor: j,
+                    residual: warm.then_some(r),
+                    tested,
+                    alarm,
+                    flagged: flagged[q],
+                });
+            }
+            let b = if !flagged[q] {
+                acc.ys[q]
+            } else {
+                let h = match self.oracle {
+                    None => self.nominal(l, &vals[q], vals, &total),
+                    Some((gamma, m)) => {
+                        hallucinate_oracle_deviation(gamma, m, &self.z[j], &self.p[j])
+                    }
+                };
+                halluc[q] = h;
+                h
+            };
+            for c in 0..D {
+                u[c] += zi[c] - b[c];
+            }
+            if tested && !self.attacked_now[j] {
+                any_tested = true;
+                acc.alarms.link_tests += 1;
+                if alarm {
+                    any_false = true;
+                    acc.alarms.false_alarms += 1;
+                }
+            }
+            if flagged[q] && !was {
+                acc.flags.push(FlagEvent {
+                    step: k,
+                    agent: i,
+                    neighbor: j,
+                    attacked: self.attacked_now[j],
+                });
+            }
+            if flagged[q] && k >= self.onset && self.det_at[l] != u32::MAX {
+                acc.hits.push(self.det_at[l]);
+            }
+            n_flagged += u32::from(flagged[q]);
+        }
+        if let Some(obs) = observer {
+            obs(k, i, &acc.status);
+        }
+        if !range.is_empty() {
+            acc.alarms.agent_steps += u64::from(any_tested);
+            acc.alarms.agent_false_alarm_steps += u64::from(any_false);
+            if self.any_attacked && k < self.onset {
+                acc.alarms.pre_onset_agent_steps += u64::from(any_tested);
+                acc.alarms.pre_onset_false_alarm_steps += u64::from(any_false);
+            }
+        }
+        (u, n_flagged)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::square_threshold;
+
+    #[test]
+    fn squared_thresholds_test_exactly_like_the_square_root() {
+        // Deltas of every scale, and squares around their thresholds to the last ulp.
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut deltas = vec![0.0, 1.0, 0.041184, 2.0f64.sqrt(), 1e-300, 1e200, f64::MAX];
+        deltas.extend((0..2000).map(|_| f64::from_bits(next() >> 1)));
+        for d in deltas {
+            let t = square_threshold(d);
+            let mut sq = (d * d).min(f64::MAX);
+            // Squares are never negative.
+            for _ in 0..4 {
+                sq = sq.next_down().max(0.0);
+            }
+            for _ in 0..8 {
+                assert_eq!(sq.sqrt() > d, sq > t, "delta {d:e}, sq {sq:e}");
+                assert_eq!(sq.sqrt() <= d, sq <= t, "delta {d:e}, sq {sq:e}");
+                sq = sq.next_up();
+            }
+        }
+        let special = [0.0, 1.0, f64::MAX, f64::INFINITY, f64::NAN];
+        for d in [-1.0, 0.0, f64::MAX, f64::INFINITY, f64::NAN] {
+            let t = square_threshold(d);
+            for sq in special {
+                assert_eq!(sq.sqrt() > d, sq > t, "delta {d:e}, sq {sq:e}");
+                assert_eq!(sq.sqrt() <= d, sq <= t, "delta {d:e}, sq {sq:e}");
             }
         }
     }
