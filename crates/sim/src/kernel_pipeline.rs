@@ -377,8 +377,10 @@ pub(crate) fn run<const D: usize>(
 /// Bit 31 of a `list_at` entry: the link's entries are the complement, taken off the total.
 const SUBTRACT: u32 = 1 << 31;
 
-/// Largest degree whose held values the fast path gathers on the stack.
-const GATHER: usize = 16;
+/// Largest degree whose held values the fast path gathers on the stack, in a buffer of
+/// 16 or 32 values (with the agent's own state; a power of two, so that a masked index needs
+/// no bounds check).
+const GATHER: usize = 31;
 
 /// The largest `t` with `√t ≤ δ` (correctly rounded square root), so that `r = √(sq) > δ`
 /// exactly when `sq > t` and the fast path tests a link without the square root. The square
@@ -553,6 +555,36 @@ impl<const D: usize> Step<'_, D> {
         std::array::from_fn(|c| from[c] - self.dt * (cnt * from[c] - sum_b[c]))
     }
 
+    /// [`Step::nominal`] over the fast path's stack buffer (the entries are below its
+    /// length, so masking them changes nothing and spares the bounds checks).
+    #[inline(always)]
+    fn nominal_held<const B: usize>(
+        &self,
+        l: usize,
+        from: &[f64; D],
+        buf: &[[f64; D]; B],
+        closed: f64,
+        total: &[f64; D],
+    ) -> [f64; D] {
+        let (at, end) = (self.list_at[l], self.list_at[l + 1] & !SUBTRACT);
+        let start = at & !SUBTRACT;
+        let terms = &self.list[start as usize..end as usize];
+        let mut sb = [0.0; D];
+        for &e in terms {
+            let b = buf[e as usize & (B - 1)];
+            for c in 0..D {
+                sb[c] += b[c];
+            }
+        }
+        let (cnt, sum_b) = if at & SUBTRACT != 0 {
+            let all: [f64; D] = std::array::from_fn(|c| total[c] - sb[c]);
+            (closed - terms.len() as f64, all)
+        } else {
+            (terms.len() as f64, sb)
+        };
+        std::array::from_fn(|c| from[c] - self.dt * (cnt * from[c] - sum_b[c]))
+    }
+
     /// Runs every chunk of `CHUNK` agents, in parallel halves when `parallel`.
     fn chunks(&self, links: Links<'_, D>, accs: &mut [Acc<D>], parallel: bool) {
         let n = self.offsets.len() - 1;
@@ -601,15 +633,18 @@ impl<const D: usize> Step<'_, D> {
         for r in 0..count {
             let i = first + r;
             let range = self.offsets[i] - base..self.offsets[i + 1] - base;
-            let (u, nf) = if fast && !self.near_attacked[i] && range.len() <= GATHER {
-                self.unspoofed(
-                    i,
+            let deg = range.len();
+            let (u, nf) = if fast && !self.near_attacked[i] && deg <= GATHER {
+                let (h, f, a) = (
                     &mut halluc[range.clone()],
                     &mut flagged[range.clone()],
                     &mut agree[range],
-                    n_flagged[r],
-                    acc,
-                )
+                );
+                if deg < 16 {
+                    self.unspoofed::<16>(i, h, f, a, n_flagged[r], acc)
+                } else {
+                    self.unspoofed::<32>(i, h, f, a, n_flagged[r], acc)
+                }
             } else {
                 self.general(
                     i,
@@ -625,11 +660,11 @@ impl<const D: usize> Step<'_, D> {
         }
     }
 
-    /// The fast path of agent `i` (degree at most [`GATHER`], no spoofed neighbour, per-link
-    /// rule, no observer), with `was_flagged` of its links flagged before the step: its
+    /// The fast path of agent `i` (degree below `B`, no spoofed neighbour, per-link rule, no
+    /// observer), with `was_flagged` of its links flagged before the step: its
     /// control input and how many links are flagged after.
     #[inline(always)]
-    fn unspoofed(
+    fn unspoofed<const B: usize>(
         &self,
         i: usize,
         halluc: &mut [[f64; D]],
@@ -658,7 +693,7 @@ impl<const D: usize> Step<'_, D> {
         let halluc = &mut halluc[..deg];
         let agree = &mut agree[..deg];
         // i's values at k − 1 (held per slot, then its own state) and their sum.
-        let mut buf = [[0.0; D]; GATHER + 1];
+        let mut buf = [[0.0; D]; B];
         if was_flagged == 0 {
             for (b, &j) in buf.iter_mut().zip(tg) {
                 *b = self.honest_prev[j as usize];
@@ -673,9 +708,9 @@ impl<const D: usize> Step<'_, D> {
             }
         }
         buf[deg] = self.z_prev[i];
-        let vals = &buf[..=deg];
+        let closed = (deg + 1) as f64;
         let mut total = [0.0; D];
-        for v in vals {
+        for v in &buf[..=deg] {
             for c in 0..D {
                 total[c] += v[c];
             }
@@ -686,14 +721,15 @@ impl<const D: usize> Step<'_, D> {
             let l = range.start + q;
             let y = self.honest[j as usize];
             let was = flagged[q];
-            if warm {
+            // A flagged link's residual matters only to reconnect it.
+            if warm && (!was || self.reconnect.is_some()) {
                 // A trusted link held what it received.
                 let prev = if was {
                     self.honest_prev[j as usize]
                 } else {
-                    vals[q]
+                    buf[q]
                 };
-                let pred = self.nominal(l, &prev, vals, &total);
+                let pred = self.nominal_held(l, &prev, &buf, closed, &total);
                 let mut sq = 0.0;
                 for c in 0..D {
                     let e = y[c] - pred[c];
@@ -727,7 +763,7 @@ impl<const D: usize> Step<'_, D> {
                 y
             } else {
                 let h = match self.oracle {
-                    None => self.nominal(l, &vals[q], vals, &total),
+                    None => self.nominal_held(l, &buf[q], &buf, closed, &total),
                     Some((gamma, m)) => hallucinate_oracle_deviation(
                         gamma,
                         m,
