@@ -520,6 +520,21 @@ fn row(spec: &str) -> Result<()> {
             std::hint::black_box(run_all(&paper, &|| {}));
         });
         println!("paper run_all: {t:.5} s");
+        let one = pool(1);
+        for m in 0..paper.methods.len() {
+            let t = median_time(21, || {
+                one.install(|| {
+                    for trial in 0..paper.config.trials {
+                        std::hint::black_box(run_trial_with(&paper, m, trial, Parallelism::Serial));
+                    }
+                })
+            });
+            println!(
+                "  {}: {:.2} µs per trial, 1 thread",
+                paper.methods[m].name(),
+                1e6 * t / paper.config.trials as f64
+            );
+        }
         return Ok(());
     }
     let n: usize = n.parse()?;
