@@ -57,6 +57,7 @@ impl CalibrationRun {
             config: exp.config.clone(),
             graph: exp.graph.clone(),
             formation: exp.formation.clone(),
+            initial: exp.initial.clone(),
             attack: Attack::none(exp.graph.n_nodes()),
             metrics: exp.metrics,
             methods: Vec::new(),
