@@ -80,7 +80,11 @@ fn method_table(name: &str) -> &'static str {
 
 fn experiment(graph: &str, steps: usize, trials: usize, methods: &[&str]) -> Result<Experiment> {
     let m: String = methods.iter().map(|m| method_table(m)).collect();
-    Ok(ExperimentConfig::from_toml_str(&config(graph, steps, trials, &m))?.validate()?)
+    Ok(
+        ExperimentConfig::from_toml_str(&config(graph, steps, trials, &m))?
+            .validate()?
+            .calibrate()?,
+    )
 }
 
 fn ring(n: usize, k: usize) -> String {
@@ -494,7 +498,9 @@ fn child(spec: &str) -> Result<()> {
     if method == "sosh_nominal" {
         text = text.replace("warm_up = 5", &format!("warm_up = {}", (steps / 2).min(5)));
     }
-    let exp = ExperimentConfig::from_toml_str(&text)?.validate()?;
+    let exp = ExperimentConfig::from_toml_str(&text)?
+        .validate()?
+        .calibrate()?;
     std::hint::black_box(pool(1).install(|| run_all(&exp, &|| {})));
     let status = std::fs::read_to_string("/proc/self/status").context("/proc/self/status")?;
     let kb: f64 = status

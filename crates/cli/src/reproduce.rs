@@ -165,7 +165,7 @@ pub fn load_experiment(source: &ConfigSource, overrides: &Overrides) -> anyhow::
     if overrides.no_trajectories {
         config.trajectories = None;
     }
-    Ok(config.validate()?)
+    Ok(config.validate()?.calibrate()?)
 }
 
 /// Runs an experiment and writes all its outputs to `out`; returns the Markdown table.

@@ -57,6 +57,7 @@ bootstrap = 10
     ExperimentConfig::from_toml_str(&text)
         .unwrap()
         .validate()
+        .and_then(sosh_sim::Experiment::calibrate)
         .unwrap()
 }
 

@@ -184,7 +184,9 @@ impl ExperimentBuilder {
         &self.config
     }
 
-    /// Validates everything, as [`ExperimentConfig::validate`] does for a TOML config.
+    /// Validates everything, as [`ExperimentConfig::validate`] does for a TOML config. With
+    /// [`ExperimentBuilder::detection`], call [`Experiment::calibrate`] on the result before
+    /// running it.
     ///
     /// # Errors
     /// A [`ConfigError`] naming the config key of the first invalid value (`graph` when no

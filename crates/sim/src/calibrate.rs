@@ -200,6 +200,13 @@ pub(crate) fn detection_info(
         let cal = calibrate(exp, &predictor, warm_up, spec.calibration_trials);
         let rates = cal.false_alarm_rates(spec.kappa, spec.floor);
         (cal.thresholds, "inline".to_string(), Some(rates))
+    } else if !calibrate_inline {
+        // Reading the file is the calibration step's I/O, not validation's.
+        return Ok(DetectionInfo {
+            setup: Arc::new(spec.setup(None)?),
+            source: format!("{} (not read)", spec.thresholds),
+            in_sample: None,
+        });
     } else {
         let file = ThresholdsFile::load(Path::new(&spec.thresholds))?;
         let rates = (file.kappa == spec.kappa && file.floor == spec.floor)

@@ -1283,14 +1283,16 @@ impl ExperimentConfig {
         }
     }
 
-    /// Checks every value and builds the [`Experiment`]. With `[detection]` and
-    /// `thresholds = "inline"` this runs the attack-free calibration.
+    /// Checks every value and builds the [`Experiment`]: cheap, and free of I/O. With
+    /// `[detection]` its thresholds are not known yet: [`Experiment::calibrate`] is the
+    /// explicit step that reads the thresholds file or runs the inline calibration.
     pub fn validate(self) -> Result<Experiment, ConfigError> {
-        self.validate_with_thresholds(None)
+        self.build(None, false, Vec::new())
     }
 
-    /// As [`ExperimentConfig::validate`], but with given thresholds instead of those named by
-    /// `detection.thresholds` (e.g. to run variants of a config on one calibration).
+    /// As [`ExperimentConfig::validate`] followed by [`Experiment::calibrate`], but with given
+    /// thresholds instead of those named by `detection.thresholds` (e.g. to run variants of a
+    /// config on one calibration); nothing is read or simulated.
     pub fn validate_with_thresholds(
         self,
         thresholds: Option<Thresholds>,
@@ -1477,9 +1479,41 @@ impl ExperimentConfig {
 }
 
 impl Experiment {
-    /// Loads and validates a config file.
+    /// Loads, validates and calibrates a config file.
     pub fn load(path: &Path) -> Result<Experiment, ConfigError> {
-        ExperimentConfig::load(path)?.validate()
+        ExperimentConfig::load(path)?.validate()?.calibrate()
+    }
+
+    /// Whether the experiment has `[detection]` but no thresholds yet (see
+    /// [`Experiment::calibrate`]); such an experiment cannot be run.
+    pub fn needs_calibration(&self) -> bool {
+        self.detection
+            .as_ref()
+            .is_some_and(|d| d.setup.thresholds.is_none())
+    }
+
+    /// The explicit calibration step of an experiment with `[detection]`: reads the
+    /// thresholds file named by `detection.thresholds` (relative paths were resolved against
+    /// the config's folder by [`ExperimentConfig::load`]) or, for `"inline"`, runs
+    /// `detection.calibration_trials` attack-free Monte Carlo trials (paper, "Threshold
+    /// Selection"). Does nothing when there is nothing to calibrate.
+    ///
+    /// # Errors
+    /// A thresholds file that cannot be read or does not fit the graph or the predictor,
+    /// naming `detection.thresholds`.
+    pub fn calibrate(self) -> Result<Experiment, ConfigError> {
+        if !self.needs_calibration() {
+            return Ok(self);
+        }
+        let custom = self
+            .config
+            .method
+            .iter()
+            .zip(self.methods)
+            .filter(|(spec, _)| matches!(spec, MethodSpec::Custom { .. }))
+            .map(|(_, m)| m)
+            .collect();
+        self.config.build(None, true, custom)
     }
 
     /// Agents attacked at some step.

@@ -191,6 +191,7 @@ pub fn trial_setup(exp: &Experiment, trial: usize) -> TrialSetup {
 /// # Panics
 /// If `method` is out of range.
 pub fn run_trial(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome {
+    assert_calibrated(exp);
     run_setup(
         exp,
         method,
@@ -202,6 +203,7 @@ pub fn run_trial(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome 
 
 /// Runs one trial from given initial states (attacked set and noise as in [`run_trial`]).
 pub fn simulate(exp: &Experiment, method: usize, trial: usize, x: Vec<f64>) -> TrialOutcome {
+    assert_calibrated(exp);
     let mut setup = trial_setup(exp, trial);
     setup.x0 = x;
     run_setup(exp, method, trial, setup, Parallelism::Serial)
@@ -483,6 +485,16 @@ pub(crate) fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection
         .collect()
 }
 
+/// Running an experiment whose detection thresholds are unknown would flag nothing and report
+/// it as a result; it is a caller's bug instead.
+pub(crate) fn assert_calibrated(exp: &Experiment) {
+    assert!(
+        !exp.needs_calibration(),
+        "experiment {:?} has [detection] without thresholds: call Experiment::calibrate before running it",
+        exp.config.name
+    );
+}
+
 /// Agents from which a single trial runs its steps agent-parallel when there are fewer
 /// jobs than threads (below it a step is too short to split).
 pub const AGENT_PARALLEL_MIN: usize = 20_000;
@@ -494,7 +506,12 @@ pub const AGENT_PARALLEL_MIN: usize = 20_000;
 /// split. With at least as many (method, trial) jobs as threads, or small graphs, jobs run in
 /// parallel; otherwise jobs run one after another, each splitting its steps across agents.
 /// `progress` is called once per finished trial.
+///
+/// # Panics
+/// If the experiment [needs calibration](Experiment::needs_calibration): run
+/// [`Experiment::calibrate`] first.
 pub fn run_all(exp: &Experiment, progress: &(dyn Fn() + Sync)) -> Vec<TrialOutcome> {
+    assert_calibrated(exp);
     let trials = exp.config.trials;
     let jobs: Vec<(usize, usize)> = (0..exp.methods.len())
         .flat_map(|m| (0..trials).map(move |t| (m, t)))
@@ -522,12 +539,14 @@ pub fn run_trial_with(
     trial: usize,
     par: Parallelism,
 ) -> TrialOutcome {
+    assert_calibrated(exp);
     run_setup(exp, method, trial, trial_setup(exp, trial), par)
 }
 
 /// Runs one trial through the method's per-agent rules even when it has a kernel (the
 /// reference the kernels are tested against).
 pub fn run_trial_rules(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome {
+    assert_calibrated(exp);
     simulate_with(
         exp,
         exp.methods[method].as_ref(),

@@ -114,7 +114,10 @@ const NOMINAL: &str = "[[method]]\nkind = \"sosh\"\nhallucination = \"nominal\"\
 /// with the in-sample exceedance rate of the calibration (an independent sample).
 #[test]
 fn attack_free_false_alarm_rate_matches_the_calibration() {
-    let exp = config("", 20, NOMINAL).validate().unwrap();
+    let exp = config("", 20, NOMINAL)
+        .validate()
+        .and_then(Experiment::calibrate)
+        .unwrap();
     let expected = exp
         .detection
         .as_ref()
@@ -145,7 +148,10 @@ fn attack_free_false_alarm_rate_matches_the_calibration() {
 fn every_normal_neighbour_flags_the_bias_at_onset() {
     for start in [50, 20] {
         let attack = BIAS50.replace("start = 50", &format!("start = {start}"));
-        let exp = config(&attack, 8, NOMINAL).validate().unwrap();
+        let exp = config(&attack, 8, NOMINAL)
+            .validate()
+            .and_then(Experiment::calibrate)
+            .unwrap();
         let out = run_all(&exp, &|| {});
         for o in &out {
             assert_eq!(o.detections.len(), 4);
@@ -161,7 +167,10 @@ fn every_normal_neighbour_flags_the_bias_at_onset() {
 /// floor (attack-free V∞ ≈ 6e-5 at this noise).
 #[test]
 fn sosh_taylor2_holds_the_formation_without_oracle() {
-    let exp = config(BIAS50, 8, ALL_METHODS).validate().unwrap();
+    let exp = config(BIAS50, 8, ALL_METHODS)
+        .validate()
+        .and_then(Experiment::calibrate)
+        .unwrap();
     let s = summarize(&exp, &run_all(&exp, &|| {}));
     let v = |name: &str| {
         let m = s.iter().find(|m| m.name == name).unwrap();
@@ -191,7 +200,11 @@ fn sosh_taylor2_holds_the_formation_without_oracle() {
 #[test]
 fn non_oracle_methods_are_translation_equivariant() {
     let base = config(BIAS50, 3, ALL_METHODS);
-    let exp = base.clone().validate().unwrap();
+    let exp = base
+        .clone()
+        .validate()
+        .and_then(Experiment::calibrate)
+        .unwrap();
     let th = exp
         .detection
         .as_ref()
@@ -257,7 +270,10 @@ fn non_oracle_methods_are_translation_equivariant() {
 #[test]
 fn noisy_runs_are_bit_identical_across_thread_counts() {
     let attack = "[attack]\nrandom = { model = \"total\", count = 1 }\nkind = \"noise\"\nscale = 0.2\nstart = 30";
-    let exp = config(attack, 6, ALL_METHODS).validate().unwrap();
+    let exp = config(attack, 6, ALL_METHODS)
+        .validate()
+        .and_then(Experiment::calibrate)
+        .unwrap();
     let run_with = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -291,7 +307,10 @@ fn noisy_runs_are_bit_identical_across_thread_counts() {
 /// The thresholds file round-trips exactly and a config can name it.
 #[test]
 fn thresholds_file_round_trips_and_is_used() {
-    let exp = config(BIAS50, 2, NOMINAL).validate().unwrap();
+    let exp = config(BIAS50, 2, NOMINAL)
+        .validate()
+        .and_then(Experiment::calibrate)
+        .unwrap();
     let cal = sosh_sim::calibrate(&exp, &sosh_detect::Predictor::Nominal, 5, 20);
     let file = ThresholdsFile::new("detect-test", &cal, 20, 3.0, 1e-9);
     let text = file.to_toml();
@@ -304,7 +323,7 @@ fn thresholds_file_round_trips_and_is_used() {
     assert_eq!(back.clone().into_thresholds(), cal.thresholds);
     let mut cfg = config(BIAS50, 2, NOMINAL);
     cfg.detection.as_mut().unwrap().thresholds = path.display().to_string();
-    let from_file = cfg.validate().unwrap();
+    let from_file = cfg.validate().and_then(Experiment::calibrate).unwrap();
     let info = from_file.detection.as_ref().unwrap();
     assert_eq!(info.setup.thresholds.as_deref(), Some(&cal.thresholds));
     assert!(info.in_sample.is_some());
@@ -313,7 +332,7 @@ fn thresholds_file_round_trips_and_is_used() {
     let d = cfg.detection.as_mut().unwrap();
     d.thresholds = path.display().to_string();
     d.predictor = sosh_sim::config::PredictorSpec::Taylor2;
-    let e = cfg.validate().unwrap_err();
+    let e = cfg.validate().and_then(Experiment::calibrate).unwrap_err();
     assert_eq!(e.key, "detection.thresholds");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -333,4 +352,26 @@ fn paper_config_is_untouched_by_detection() {
     );
     let o = sosh_sim::run_trial(&exp, 0, 0);
     assert!(o.flags.is_empty() && o.detections.is_empty() && o.attackers == vec![2]);
+}
+
+/// Validation reads and simulates nothing; calibration is its own step, and an uncalibrated
+/// experiment refuses to run instead of reporting that nothing was flagged.
+#[test]
+fn validation_reads_nothing_and_calibration_is_explicit() {
+    let mut cfg = config(BIAS50, 2, NOMINAL);
+    cfg.detection.as_mut().unwrap().thresholds = "/nonexistent/thresholds.toml".into();
+    let exp = cfg.validate().unwrap();
+    assert!(exp.needs_calibration());
+    let e = exp.calibrate().unwrap_err();
+    assert_eq!(e.key, "detection.thresholds", "{e}");
+
+    let inline = config(BIAS50, 2, NOMINAL).validate().unwrap();
+    assert!(inline.needs_calibration());
+    let refused =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_all(&inline, &|| {})));
+    assert!(refused.is_err());
+    let ready = inline.calibrate().unwrap();
+    assert!(!ready.needs_calibration());
+    let o = run_all(&ready, &|| {});
+    assert!(o.iter().any(|t| !t.detections.is_empty()));
 }

@@ -65,6 +65,7 @@ bootstrap = 10
     ExperimentConfig::from_toml_str(&text)
         .unwrap()
         .validate()
+        .and_then(Experiment::calibrate)
         .unwrap()
 }
 
@@ -172,6 +173,7 @@ fn pipeline_experiment(graph: &str, attack: &str, flag_rule: &str, reconnect: &s
     ExperimentConfig::from_toml_str(&pipeline_text(graph, attack, flag_rule, reconnect))
         .unwrap()
         .validate()
+        .and_then(Experiment::calibrate)
         .unwrap()
 }
 
@@ -269,6 +271,7 @@ fn pipeline_agent_parallel_steps_equal_serial_ones_bit_for_bit() {
     let exp = ExperimentConfig::from_toml_str(&text)
         .unwrap()
         .validate()
+        .and_then(Experiment::calibrate)
         .unwrap();
     for m in 0..exp.methods.len() {
         let serial = run_trial_with(&exp, m, 0, Parallelism::Serial);

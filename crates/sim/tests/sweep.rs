@@ -5,7 +5,7 @@ use sosh_sim::sweep::{
     MetricRow, Plan, Shard, SweepFile, TrialRecord, run_trials, split_work, summarize_point,
     trial_work,
 };
-use sosh_sim::{ExperimentConfig, run_all, summarize};
+use sosh_sim::{Experiment, ExperimentConfig, run_all, summarize};
 
 const BASE: &str = r#"
 name = "t"
@@ -112,7 +112,11 @@ fn shared_calibration_equals_each_points_own() {
     let plan = plan();
     let exps = plan.validate().unwrap();
     for (c, e) in plan.configs.iter().zip(&exps) {
-        let own = c.clone().validate().unwrap();
+        let own = c
+            .clone()
+            .validate()
+            .and_then(Experiment::calibrate)
+            .unwrap();
         let th = |x: &sosh_sim::Experiment| {
             x.detection
                 .as_ref()
