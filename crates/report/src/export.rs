@@ -120,7 +120,8 @@ pub fn parquet_metadata(path: &Path) -> anyhow::Result<Vec<(String, String)>> {
         .collect())
 }
 
-/// The checkout this binary was built from, at run time: `(commit, dirty)`, or `None`
+/// The checkout this binary was built from, at run time: `(commit, dirty)` (dirty: changes
+/// to tracked files outside `results/` and `docs/`), or `None`
 /// outside a git checkout or without git.
 pub fn git_commit() -> Option<(String, bool)> {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
@@ -136,8 +137,18 @@ pub fn git_commit() -> Option<(String, bool)> {
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
     };
     let commit = git(&["rev-parse", "HEAD"])?;
-    let dirty =
-        git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    // Outputs (results/, and docs/ blocks refreshed from them) being regenerated do not make
+    // the code that produces them dirty.
+    let dirty = git(&[
+        "status",
+        "--porcelain",
+        "--untracked-files=no",
+        "--",
+        ".",
+        ":(exclude)results",
+        ":(exclude)docs",
+    ])
+    .is_some_and(|s| !s.is_empty());
     Some((commit, dirty))
 }
 
