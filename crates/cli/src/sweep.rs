@@ -549,7 +549,7 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
 
 /// File stem of the plot of one (case, Δt).
 fn plot_stem(case: &str, dt: f64) -> String {
-    sanitize(&format!("{case}_dt{dt:.4}"))
+    sosh_report::export::sanitize(&format!("{case}_dt{dt:.4}"))
 }
 
 /// Longest plot file name (most filesystems allow 255 bytes).
@@ -590,18 +590,6 @@ fn check_plot_names(resolved: &[Resolved]) -> Result<()> {
         }
     }
     Ok(())
-}
-
-fn sanitize(s: &str) -> String {
-    s.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 /// Prints, per case and Δt, γ_cert beside γ* (the comparison table in docs/theory.md).

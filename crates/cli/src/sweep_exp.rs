@@ -1052,18 +1052,6 @@ fn render_markdown(src: &Source, exps: &[Experiment], rows: &[Vec<MetricRow>]) -
     s
 }
 
-fn sanitize(s: &str) -> String {
-    s.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
 /// Largest number of panels in one figure.
 const MAX_PANELS: usize = 12;
 
@@ -1167,7 +1155,7 @@ fn plot_metrics(
                 x: x_axis.clone(),
                 panels,
             };
-            sweep_plot::facets(&staging.path(&sanitize(&stem)), &fig)?;
+            sweep_plot::facets(&staging.path(&sosh_report::export::sanitize(&stem)), &fig)?;
         }
     }
     Ok(())
@@ -1194,7 +1182,7 @@ fn check_figure_names(plan: &Plan) -> Result<(), sosh_sim::SweepError> {
         if rest.is_empty() {
             return Ok(());
         }
-        let stem = sanitize(&rest_texts(plan, &rest).join("_"));
+        let stem = sosh_report::export::sanitize(&rest_texts(plan, &rest).join("_"));
         let key = || {
             // The axis with the longest value text is the one to shorten.
             let k = (0..rest.len())

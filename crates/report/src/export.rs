@@ -152,6 +152,19 @@ pub fn git_commit() -> Option<(String, bool)> {
     Some((commit, dirty))
 }
 
+/// A label as a file-name stem: letters, digits, `_` and `-` kept, anything else `_`.
+pub fn sanitize(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
 /// Whether `dir` holds files committed to git (or, without git, any file at all).
 pub fn holds_committed_files(dir: &Path) -> bool {
     if !dir.is_dir() {
