@@ -14,7 +14,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use sosh_graph::Graph;
 
-use crate::config::{AttackKindSpec, AttackSpec, ConfigError, RandomModelSpec};
+use crate::spec::{AttackKindSpec, AttackSpec, ConfigError, RandomModelSpec};
 
 /// What a spoofed broadcast carries instead of the true state.
 #[derive(Debug, Clone, PartialEq)]
@@ -606,7 +606,7 @@ mod tests {
         let g = Graph::cycle(8).unwrap();
         let mut s = spec("bias");
         s.agents = vec![];
-        s.random = Some(crate::config::RandomAttackSpec {
+        s.random = Some(crate::spec::RandomAttackSpec {
             model: RandomModelSpec::Total,
             count: 3,
         });
@@ -614,7 +614,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let t = a.for_trial(&g, &mut rng);
         assert_eq!(t.agents().len(), 3);
-        s.random = Some(crate::config::RandomAttackSpec {
+        s.random = Some(crate::spec::RandomAttackSpec {
             model: RandomModelSpec::Local,
             count: 1,
         });

@@ -23,8 +23,9 @@ use sosh_detect::{
 use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
 
 use crate::attack::Attack;
-use crate::config::{ConfigError, DetectionInfo, DetectionSpec, Experiment};
+use crate::experiment::Experiment;
 use crate::runner::{TrialSetup, simulate_observed};
+use crate::spec::{ConfigError, DetectionInfo, DetectionSpec};
 
 /// The random stream of calibration trial `trial`: stream `2⁶² + trial` of `seed`.
 pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {

@@ -16,7 +16,7 @@ use sosh_mitigate::kernel::{
 };
 
 use crate::attack::AttackMemory;
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use crate::runner::{TrialOutcome, TrialSetup};
 
 /// How one trial's steps use the thread pool.

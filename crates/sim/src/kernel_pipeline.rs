@@ -16,7 +16,7 @@ use sosh_mitigate::kernel::hallucinate_oracle_deviation;
 use sosh_mitigate::{DetectionSetup, LinkStatus};
 
 use crate::attack::AttackMemory;
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use crate::kernel::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
 use crate::runner::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
 use sosh_detect::FlagRule;

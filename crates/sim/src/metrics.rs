@@ -2,7 +2,7 @@
 
 use sosh_graph::Formation;
 
-use crate::config::{ConfigError, MetricsSpec};
+use crate::spec::{ConfigError, MetricsSpec};
 
 /// Formation error over all formation pairs, `V = ½ Σ_{i<j} ‖x_i − x_j − d_ij‖²`.
 ///

@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use sosh_detect::Noise;
 
 use crate::attack::{Attack, AttackKind};
-use crate::config::NoiseModels;
+use crate::spec::NoiseModels;
 
 /// The random stream of one trial after its initial states and attacked set, with the
 /// current step's draws.

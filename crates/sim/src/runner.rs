@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use sosh_mitigate::{AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, Truth};
 
 use crate::attack::{Attack, AttackMemory};
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use crate::kernel::{self, Parallelism};
 use crate::metrics::formation_error;
 use crate::noise::TrialNoise;
@@ -140,13 +140,13 @@ impl TrialOutcome {
 /// the experiment's explicit states (which draw nothing from the stream).
 pub fn initial_states(exp: &Experiment, rng: &mut ChaCha8Rng) -> Vec<f64> {
     match &exp.initial {
-        crate::config::InitialStates::Uniform { low, high } => {
+        crate::spec::InitialStates::Uniform { low, high } => {
             let len = exp.formation.positions().len();
             (0..len)
                 .map(|_| low + (high - low) * rng.random::<f64>())
                 .collect()
         }
-        crate::config::InitialStates::Explicit(states) => states.clone(),
+        crate::spec::InitialStates::Explicit(states) => states.clone(),
     }
 }
 

@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use crate::metrics::{CurveMetrics, MetricSpec};
 use crate::runner::TrialOutcome;
 use crate::stats::{Spread, quantile, spread};

@@ -5,17 +5,10 @@
 //! rule used; its `V[k]` equals the kernel's up to floating-point rounding. Memory is sized
 //! up front: `⌈steps/stride⌉` frames of `n·dim` states and `links·dim` values each.
 
-use crate::config::Experiment;
+use crate::experiment::Experiment;
 use crate::runner::{StepView, TrialSetup, simulate_rules, trial_setup};
 
-/// Which trials to record and how densely (`[trajectories]` in a config).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TrajectorySpec {
-    /// Record every `stride`-th step (`≥ 1`).
-    pub stride: usize,
-    /// Trials to record.
-    pub trials: Vec<usize>,
-}
+pub use crate::experiment::TrajectorySpec;
 
 /// One recorded step.
 #[derive(Debug, Clone, PartialEq)]

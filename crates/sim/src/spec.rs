@@ -1,0 +1,969 @@
+//! The experiment config as written in TOML: serde structs and enums (every table rejects
+//! unknown keys), [`ConfigError`], and the checks that each spec makes of itself when it is
+//! built into a graph, a formation, a method or detection settings.
+//!
+//! This module is the bottom of sosh-sim: it depends on the other crates only, never on the
+//! simulator's modules, so attacks, metrics and the runner can read their specs without a
+//! cycle through validation (`config.rs`).
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use sosh_detect::{FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds};
+use sosh_graph::{Formation, Graph};
+use sosh_mitigate::{
+    DetectionSetup, Hallucination, Huber, Mitigation, NoMitigation, SoshOracle, SoshPipeline, Wmsr,
+    WmsrVariant,
+};
+
+/// A config error: the dotted key it concerns and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {message}")]
+pub struct ConfigError {
+    /// Dotted config path, e.g. `attack.vector` or `method[2].gamma`.
+    pub key: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl ConfigError {
+    /// An error about `key`.
+    pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// `as_str` (the value as written in TOML) and `Display` for the kind enums of the config.
+macro_rules! toml_names {
+    ($($ty:ident { $($variant:ident => $name:literal),+ $(,)? })+) => {$(
+        impl $ty {
+            /// The value as written in TOML.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name,)+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    )+};
+}
+
+toml_names! {
+    AttackKindSpec {
+        Bias => "bias", Ramp => "ramp", Noise => "noise", Replay => "replay",
+        Frozen => "frozen", TwoFaced => "two_faced",
+    }
+    RandomModelSpec { Total => "total", Local => "local" }
+    NoiseKindSpec { None => "none", Gaussian => "gaussian", Uniform => "uniform" }
+    PredictorSpec { Nominal => "nominal", Taylor1 => "taylor1", Taylor2 => "taylor2" }
+    FlagRuleSpec { Link => "link", Agent => "agent" }
+    WmsrVariantSpec {
+        Standard => "standard", Trimmed => "trimmed", Distance => "distance",
+        Residual => "residual",
+    }
+    HallucinationSpec {
+        Taylor2 => "taylor2", Taylor1 => "taylor1", Nominal => "nominal", Oracle => "oracle",
+    }
+}
+
+/// The whole experiment as written in TOML.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Experiment name, used in file names and tables.
+    pub name: String,
+    /// Master seed; trial `t` draws from the ChaCha stream `t` of this seed.
+    pub seed: u64,
+    /// Number of Monte Carlo trials.
+    pub trials: usize,
+    /// Number of updates; `V[k]` is recorded for `k = 0..=steps`.
+    pub steps: usize,
+    /// Step size Δt.
+    pub dt: f64,
+    /// A trial whose state leaves `[−bound, bound]` (or becomes non-finite) is diverged.
+    #[serde(default = "default_divergence_bound")]
+    pub divergence_bound: f64,
+    /// Communication graph.
+    pub graph: GraphSpec,
+    /// Desired formation.
+    pub formation: FormationSpec,
+    /// Initial states: uniform on a box per trial, or explicit.
+    pub initial: InitialSpec,
+    /// The attack; absent means attack-free.
+    #[serde(default)]
+    pub attack: Option<AttackSpec>,
+    /// Metric definitions.
+    #[serde(default)]
+    pub metrics: MetricsSpec,
+    /// Process and broadcast noise; absent means noise-free.
+    #[serde(default, skip_serializing_if = "NoiseSpec::is_none")]
+    pub noise: NoiseSpec,
+    /// Residual detection settings, required by `kind = "sosh"` methods.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection: Option<DetectionSpec>,
+    /// Per-agent trajectories to record (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectories: Option<TrajectoriesSpec>,
+    /// Methods compared, in table order.
+    pub method: Vec<MethodSpec>,
+}
+
+/// `[trajectories]`: record per-agent states, broadcasts and used values of some trials.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoriesSpec {
+    /// Record every `stride`-th step.
+    #[serde(default = "one_usize")]
+    pub stride: usize,
+    /// Trials to record.
+    #[serde(default = "trial_zero")]
+    pub trials: Vec<usize>,
+}
+
+fn one_usize() -> usize {
+    1
+}
+
+fn trial_zero() -> Vec<usize> {
+    vec![0]
+}
+
+fn default_divergence_bound() -> f64 {
+    1e6
+}
+
+/// Graph family and its parameters (`kind` selects the family).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GraphSpec {
+    /// Complete graph `K_n`.
+    Complete {
+        /// Nodes.
+        n: usize,
+    },
+    /// Cycle `C_n`.
+    Cycle {
+        /// Nodes.
+        n: usize,
+    },
+    /// Path `P_n`.
+    Path {
+        /// Nodes.
+        n: usize,
+    },
+    /// Star with hub 0.
+    Star {
+        /// Nodes.
+        n: usize,
+    },
+    /// `rows × cols` 4-neighbour grid.
+    Grid {
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+    },
+    /// Ring lattice: each node linked to its `k` nearest on each side.
+    Circulant {
+        /// Nodes.
+        n: usize,
+        /// Neighbours per side.
+        k: usize,
+    },
+    /// Erdős–Rényi `G(n, p)`.
+    ErdosRenyi {
+        /// Nodes.
+        n: usize,
+        /// Edge probability.
+        p: f64,
+        /// Graph seed.
+        seed: u64,
+    },
+    /// Random geometric graph on the unit square.
+    RandomGeometric {
+        /// Nodes.
+        n: usize,
+        /// Connection radius.
+        radius: f64,
+        /// Graph seed.
+        seed: u64,
+    },
+    /// Explicit undirected edge list.
+    Edges {
+        /// Nodes.
+        n: usize,
+        /// Edges `[i, j]`.
+        edges: Vec<[usize; 2]>,
+    },
+}
+
+impl GraphSpec {
+    /// Builds the graph.
+    pub fn build(&self) -> Result<Graph, ConfigError> {
+        let g = match self {
+            GraphSpec::Complete { n } => Graph::complete(*n),
+            GraphSpec::Cycle { n } => Graph::cycle(*n),
+            GraphSpec::Path { n } => Graph::path(*n),
+            GraphSpec::Star { n } => Graph::star(*n),
+            GraphSpec::Grid { rows, cols } => Graph::grid(*rows, *cols),
+            GraphSpec::Circulant { n, k } => Graph::circulant(*n, *k),
+            GraphSpec::ErdosRenyi { n, p, seed } => Graph::erdos_renyi(*n, *p, *seed),
+            GraphSpec::RandomGeometric { n, radius, seed } => {
+                Graph::random_geometric(*n, *radius, *seed)
+            }
+            GraphSpec::Edges { n, edges } => {
+                let list: Vec<(usize, usize)> = edges.iter().map(|e| (e[0], e[1])).collect();
+                Graph::from_edges(*n, &list)
+            }
+        };
+        g.map_err(|e| ConfigError::new("graph", e.to_string()))
+    }
+
+    /// Short label, e.g. `complete5` or `grid3x4`.
+    pub fn label(&self) -> String {
+        match self {
+            GraphSpec::Complete { n } => format!("complete{n}"),
+            GraphSpec::Cycle { n } => format!("cycle{n}"),
+            GraphSpec::Path { n } => format!("path{n}"),
+            GraphSpec::Star { n } => format!("star{n}"),
+            GraphSpec::Grid { rows, cols } => format!("grid{rows}x{cols}"),
+            GraphSpec::Circulant { n, k } => format!("circulant{n}k{k}"),
+            GraphSpec::ErdosRenyi { n, p, seed } => format!("er{n}p{p}s{seed}"),
+            GraphSpec::RandomGeometric { n, radius, seed } => format!("rgg{n}r{radius}s{seed}"),
+            GraphSpec::Edges { n, .. } => format!("edges{n}"),
+        }
+    }
+}
+
+/// Formation shape (`kind` selects it).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FormationSpec {
+    /// Regular polygon of the given circumradius, agent 0 at angle 0 (the paper's pentagon).
+    Polygon {
+        /// Circumradius.
+        #[serde(default = "one")]
+        radius: f64,
+    },
+    /// Agents evenly spaced on the first axis.
+    Line {
+        /// Spacing.
+        #[serde(default = "one")]
+        spacing: f64,
+        /// State dimension.
+        #[serde(default = "two")]
+        dim: usize,
+    },
+    /// Grid positions matching the grid graph's numbering.
+    Grid {
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+        /// Spacing.
+        #[serde(default = "one")]
+        spacing: f64,
+    },
+    /// Explicit positions, one per agent.
+    Positions {
+        /// Positions `p_i`.
+        positions: Vec<Vec<f64>>,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn two() -> usize {
+    2
+}
+
+impl FormationSpec {
+    /// Builds the formation for `n_agents` agents.
+    pub fn build(&self, n_agents: usize) -> Result<Formation, ConfigError> {
+        let f = match self {
+            FormationSpec::Polygon { radius } => Formation::regular_polygon(n_agents, *radius),
+            FormationSpec::Line { spacing, dim } => Formation::line(n_agents, *spacing, *dim),
+            FormationSpec::Grid {
+                rows,
+                cols,
+                spacing,
+            } => Formation::grid(*rows, *cols, *spacing),
+            FormationSpec::Positions { positions } => Formation::from_positions(positions.clone()),
+        }
+        .map_err(|e| ConfigError::new("formation", e.to_string()))?;
+        if f.n_agents() != n_agents {
+            return Err(ConfigError::new(
+                "formation",
+                format!(
+                    "has {} agents but the graph has {n_agents} nodes",
+                    f.n_agents()
+                ),
+            ));
+        }
+        Ok(f)
+    }
+}
+
+/// `[initial]`: initial states, either `x_i[0] ~ U([low, high]^n)` drawn per trial or given
+/// explicitly (`states`, one row per agent, the same in every trial).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// Lower corner of the box (every coordinate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low: Option<f64>,
+    /// Upper corner of the box (every coordinate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub high: Option<f64>,
+    /// Explicit initial states `x_i[0]`, one row of `dim` coordinates per agent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub states: Option<Vec<Vec<f64>>>,
+}
+
+impl InitialSpec {
+    /// States drawn uniformly from the box `[low, high]^n` in every trial.
+    pub fn uniform(low: f64, high: f64) -> InitialSpec {
+        InitialSpec {
+            low: Some(low),
+            high: Some(high),
+            states: None,
+        }
+    }
+
+    /// The same explicit states `x_i[0]` (one row per agent) in every trial.
+    pub fn states(states: Vec<Vec<f64>>) -> InitialSpec {
+        InitialSpec {
+            low: None,
+            high: None,
+            states: Some(states),
+        }
+    }
+
+    /// Checks the spec against the formation's shape and builds it.
+    pub(crate) fn build(&self, n_agents: usize, dim: usize) -> Result<InitialStates, ConfigError> {
+        match (self.low, self.high, &self.states) {
+            (Some(low), Some(high), None) => {
+                if !(low.is_finite() && high.is_finite() && low <= high) {
+                    return Err(ConfigError::new(
+                        "initial",
+                        format!("needs finite low <= high, got low = {low}, high = {high}"),
+                    ));
+                }
+                Ok(InitialStates::Uniform { low, high })
+            }
+            (None, None, Some(rows)) => {
+                if rows.len() != n_agents {
+                    return Err(ConfigError::new(
+                        "initial.states",
+                        format!("needs one row per agent ({n_agents}), got {}", rows.len()),
+                    ));
+                }
+                let mut flat = Vec::with_capacity(n_agents * dim);
+                for (i, row) in rows.iter().enumerate() {
+                    if row.len() != dim {
+                        return Err(ConfigError::new(
+                            format!("initial.states[{i}]"),
+                            format!(
+                                "needs {dim} coordinates (the formation's dimension), got {}",
+                                row.len()
+                            ),
+                        ));
+                    }
+                    if let Some(v) = row.iter().find(|v| !v.is_finite()) {
+                        return Err(ConfigError::new(
+                            format!("initial.states[{i}]"),
+                            format!("must be finite, got {v}"),
+                        ));
+                    }
+                    flat.extend_from_slice(row);
+                }
+                Ok(InitialStates::Explicit(flat))
+            }
+            _ => Err(ConfigError::new(
+                "initial",
+                "needs either low and high (uniform per trial) or states (explicit), not both",
+            )),
+        }
+    }
+}
+
+/// Validated initial states of an [`Experiment`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitialStates {
+    /// `x_i[0] ~ U([low, high]^n)`, drawn from each trial's stream.
+    Uniform {
+        /// Lower corner.
+        low: f64,
+        /// Upper corner.
+        high: f64,
+    },
+    /// The same states in every trial, agent-major (`x_i[c]` at `i·dim + c`).
+    Explicit(Vec<f64>),
+}
+
+/// Attack as written in TOML. Which fields are required depends on `kind`.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttackSpec {
+    /// Attacked (spoofed) agents; empty when `random` draws them per trial.
+    #[serde(default)]
+    pub agents: Vec<usize>,
+    /// Attacked set drawn per trial from the trial stream instead of `agents`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomAttackSpec>,
+    /// Attack kind.
+    pub kind: AttackKindSpec,
+    /// Bias vector (`bias`, `two_faced`) or increment per step (`ramp`).
+    #[serde(default)]
+    pub vector: Option<Vec<f64>>,
+    /// Standard deviation of the injected noise (`noise`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Replayed window `[from, to]` of the agent's own honest broadcasts (`replay`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<[usize; 2]>,
+    /// First attacked step.
+    #[serde(default)]
+    pub start: usize,
+    /// Last attacked step (inclusive); absent means to the end.
+    #[serde(default)]
+    pub end: Option<usize>,
+}
+
+/// A random attacked set: `model = "total"` (`count` agents) or `"local"` (at most `count`
+/// attacked neighbours per agent).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomAttackSpec {
+    /// How the attackers are drawn.
+    pub model: RandomModelSpec,
+    /// `F`.
+    pub count: usize,
+}
+
+/// `kind` of an `[attack]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttackKindSpec {
+    /// A constant offset `vector` added to the broadcast.
+    #[default]
+    Bias,
+    /// An offset growing by `vector` every step.
+    Ramp,
+    /// Gaussian noise of standard deviation `scale` added to the broadcast.
+    Noise,
+    /// The agent's own honest broadcasts of `window` replayed in a loop.
+    Replay,
+    /// The last honest broadcast before `start`, held.
+    Frozen,
+    /// `+vector` to neighbours of even index, `−vector` to odd ones.
+    TwoFaced,
+}
+
+impl AttackSpec {
+    /// A constant offset `vector` added to the broadcasts of `agents` from step 0 on.
+    pub fn bias(agents: Vec<usize>, vector: Vec<f64>) -> AttackSpec {
+        AttackSpec {
+            agents,
+            kind: AttackKindSpec::Bias,
+            vector: Some(vector),
+            ..AttackSpec::default()
+        }
+    }
+}
+
+/// `model` of `[attack.random]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RandomModelSpec {
+    /// `count` attackers drawn among all agents.
+    Total,
+    /// `count` attackers drawn per trial so that no agent has more than `count` attacked
+    /// neighbours.
+    Local,
+}
+
+/// `kind` of a noise term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseKindSpec {
+    /// No noise.
+    #[default]
+    None,
+    /// Gaussian, standard deviation `scale`.
+    Gaussian,
+    /// Uniform with standard deviation `scale`.
+    Uniform,
+}
+
+/// `predictor` of `[detection]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorSpec {
+    /// The nominal closed-loop model.
+    #[default]
+    Nominal,
+    /// First-order Taylor fit of the sender's recent broadcasts.
+    Taylor1,
+    /// Second-order Taylor fit.
+    Taylor2,
+}
+
+/// `flag_rule` of `[detection]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlagRuleSpec {
+    /// `r_ij > δ_ij` flags `j`.
+    #[default]
+    Link,
+    /// `r_i > δ_i` flags the most outlying `j`.
+    Agent,
+}
+
+/// One noise term: `kind = "none" | "gaussian" | "uniform"`, `scale` = standard deviation.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseTermSpec {
+    /// Distribution.
+    pub kind: NoiseKindSpec,
+    /// Standard deviation per coordinate.
+    pub scale: f64,
+}
+
+impl Default for NoiseTermSpec {
+    fn default() -> Self {
+        Self {
+            kind: NoiseKindSpec::None,
+            scale: 0.0,
+        }
+    }
+}
+
+impl NoiseTermSpec {
+    pub(crate) fn build(&self, key: &str) -> Result<Noise, ConfigError> {
+        let r = match self.kind {
+            NoiseKindSpec::None if self.scale != 0.0 => {
+                return Err(ConfigError::new(
+                    format!("{key}.scale"),
+                    format!(
+                        "{} is set but kind is \"none\" (no noise); add kind = \"gaussian\" or \"uniform\", or remove scale",
+                        self.scale
+                    ),
+                ));
+            }
+            NoiseKindSpec::None => Ok(Noise::None),
+            NoiseKindSpec::Gaussian => Noise::gaussian(self.scale),
+            NoiseKindSpec::Uniform => Noise::uniform(self.scale),
+        };
+        r.map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+    }
+}
+
+/// `[noise]`: process noise `w_i[k]` added to every update and broadcast noise `v_i[k]` added
+/// to every broadcast (one value per sender and step, heard by all its neighbours).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseSpec {
+    /// `x_i[k+1] = x_i[k] − Δt u_i[k] + w_i[k]`.
+    pub process: NoiseTermSpec,
+    /// `y_i[k] = x_i[k] + v_i[k]` (before any attack).
+    pub broadcast: NoiseTermSpec,
+}
+
+impl NoiseSpec {
+    fn is_none(&self) -> bool {
+        *self == NoiseSpec::default()
+    }
+}
+
+/// Validated noise models.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NoiseModels {
+    /// Process noise.
+    pub process: Noise,
+    /// Broadcast noise.
+    pub broadcast: Noise,
+}
+
+/// `[detection]`: residual predictor, thresholds and response policy of the SOSH pipeline.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectionSpec {
+    /// Predictor of the residuals.
+    #[serde(default)]
+    pub predictor: PredictorSpec,
+    /// Least-squares window of a Taylor predictor (default order + 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub window: Option<usize>,
+    /// `κ` in `δ = r̄ + κσ`.
+    #[serde(default = "three")]
+    pub kappa: f64,
+    /// `"inline"` (calibrate while validating) or the path of a thresholds file written by
+    /// `cargo xtask calibrate`.
+    #[serde(default = "inline")]
+    pub thresholds: String,
+    /// Attack-free trials of inline calibration.
+    #[serde(default = "two_hundred")]
+    pub calibration_trials: usize,
+    /// First tested step (default: the predictor's history length).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_up: Option<usize>,
+    /// Reconnect after this many agreeing steps; absent latches.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reconnect: Option<usize>,
+    /// Which links an alarm flags.
+    #[serde(default)]
+    pub flag_rule: FlagRuleSpec,
+    /// Lower bound of every threshold.
+    #[serde(default = "tiny")]
+    pub floor: f64,
+    /// κ values of the ROC sweep written by `cargo xtask run`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kappa_sweep: Vec<f64>,
+    /// Extra attack scenarios evaluated by `cargo xtask run` (besides the main `[attack]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub scenario: Vec<ScenarioSpec>,
+}
+
+fn three() -> f64 {
+    3.0
+}
+fn inline() -> String {
+    "inline".into()
+}
+fn two_hundred() -> usize {
+    200
+}
+fn tiny() -> f64 {
+    1e-9
+}
+
+/// A labelled attack scenario; no `attack` means attack-free.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSpec {
+    /// Label used in tables and file names.
+    pub label: String,
+    /// The attack.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attack: Option<AttackSpec>,
+}
+
+impl DetectionSpec {
+    /// The predictor (`detection.predictor`, `detection.window`).
+    pub fn predictor(&self) -> Result<Predictor, ConfigError> {
+        let taylor = |order: usize| {
+            TaylorFit::new(order, self.window.unwrap_or(order + 1))
+                .map(Predictor::Taylor)
+                .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))
+        };
+        match self.predictor {
+            PredictorSpec::Nominal => {
+                if self.window.is_some() {
+                    return Err(ConfigError::new(
+                        "detection.window",
+                        "only used by the taylor1 and taylor2 predictors",
+                    ));
+                }
+                Ok(Predictor::Nominal)
+            }
+            PredictorSpec::Taylor1 => taylor(1),
+            PredictorSpec::Taylor2 => taylor(2),
+        }
+    }
+
+    /// Warm-up actually used: the configured one, at least the predictor's history length.
+    pub fn warm_up_for(&self, predictor: &Predictor) -> usize {
+        self.warm_up
+            .unwrap_or(predictor.min_history())
+            .max(predictor.min_history())
+    }
+
+    fn flag_rule(&self) -> Result<FlagRule, ConfigError> {
+        Ok(match self.flag_rule {
+            FlagRuleSpec::Link => FlagRule::Link,
+            FlagRuleSpec::Agent => FlagRule::Agent,
+        })
+    }
+}
+
+/// Where an experiment's thresholds came from and their in-sample false-alarm rates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectionInfo {
+    /// The shared detection settings (with thresholds).
+    pub setup: Arc<DetectionSetup>,
+    /// `inline` or the thresholds file path.
+    pub source: String,
+    /// In-sample false-alarm rates of the calibration at the experiment's κ, when known
+    /// (always for inline calibration; for a file written at the same κ).
+    pub in_sample: Option<FalseAlarmRates>,
+}
+
+/// Metric definitions (paper, Simulation Setup: Trials & Metrics).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsSpec {
+    /// Step of the transient error `V_100 = V[k]`.
+    pub v_at: usize,
+    /// Inclusive step window averaged for `V_∞`.
+    pub steady_window: [usize; 2],
+    /// Last step of the area `AUC = Σ_{k=0}^{auc_end} V[k] Δt`.
+    pub auc_end: usize,
+    /// `T_1% = min{k : V[k] ≤ settle_fraction · V[0]}`.
+    pub settle_fraction: f64,
+    /// Bootstrap resamples for the Monte Carlo spread of the trial-mean metrics.
+    pub bootstrap: usize,
+    /// Fewest surviving (not diverged) trials a method's metrics are reported from without
+    /// a mark; absent means all trials.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_survivors: Option<usize>,
+}
+
+impl Default for MetricsSpec {
+    fn default() -> Self {
+        Self {
+            v_at: 100,
+            steady_window: [150, 199],
+            auc_end: 100,
+            settle_fraction: 0.01,
+            bootstrap: 2000,
+            min_survivors: None,
+        }
+    }
+}
+
+/// One compared method (`kind` selects it).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MethodSpec {
+    /// Every broadcast accepted.
+    None,
+    /// The paper's experimental SOSH on the attacked agent's true state (an oracle).
+    SoshOracle {
+        /// Gain γ.
+        gamma: f64,
+        /// Curvature bound M.
+        m: f64,
+    },
+    /// W-MSR.
+    Wmsr {
+        /// Values trimmed per side.
+        f: usize,
+        /// Which values are trimmed (default `standard`).
+        #[serde(default)]
+        variant: WmsrVariantSpec,
+    },
+    /// Huber-weighted consensus.
+    Huber {
+        /// Threshold c.
+        c: f64,
+    },
+    /// The full SOSH pipeline (needs `[detection]`): detect → disconnect → hallucinate →
+    /// control.
+    Sosh {
+        /// What replaces a flagged broadcast.
+        hallucination: HallucinationSpec,
+        /// Least-squares window of a Taylor hallucination (default order + 1).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        window: Option<usize>,
+        /// Steps a Taylor hallucination is extrapolated before it is held (default: no limit).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        horizon: Option<usize>,
+        /// Gain γ of the oracle hallucination.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gamma: Option<f64>,
+        /// Bound M of the oracle hallucination.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        m: Option<f64>,
+        /// Name in tables (default `sosh_<hallucination>`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        name: Option<String>,
+    },
+    /// A method written in Rust ([`sosh_mitigate::Mitigation`]) and added to the experiment
+    /// with [`crate::ExperimentBuilder::custom_method`]; a config file can name one (e.g. the
+    /// resolved `config.toml` of such a run) but cannot supply its code.
+    Custom {
+        /// The method's [`Mitigation::name`].
+        name: String,
+    },
+}
+
+/// `variant` of a `kind = "wmsr"` method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WmsrVariantSpec {
+    /// LeBlanc et al.: per coordinate, drop up to F values above and F below the own value
+    /// ([`WmsrVariant::Standard`]).
+    #[default]
+    Standard,
+    /// Per coordinate, drop the F largest and F smallest values ([`WmsrVariant::Trimmed`]).
+    Trimmed,
+    /// Per neighbour, drop the F nearest and F farthest ([`WmsrVariant::Distance`]).
+    Distance,
+    /// Per neighbour, drop the F smallest and F largest link errors
+    /// ([`WmsrVariant::Residual`]).
+    Residual,
+}
+
+impl From<WmsrVariantSpec> for WmsrVariant {
+    fn from(v: WmsrVariantSpec) -> WmsrVariant {
+        match v {
+            WmsrVariantSpec::Standard => WmsrVariant::Standard,
+            WmsrVariantSpec::Trimmed => WmsrVariant::Trimmed,
+            WmsrVariantSpec::Distance => WmsrVariant::Distance,
+            WmsrVariantSpec::Residual => WmsrVariant::Residual,
+        }
+    }
+}
+
+/// `hallucination` of a `kind = "sosh"` method: what replaces a flagged broadcast.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HallucinationSpec {
+    /// Second-order Taylor extrapolation of the sender's last trusted broadcasts.
+    Taylor2,
+    /// First-order Taylor extrapolation.
+    Taylor1,
+    /// The nominal model's prediction of the sender.
+    Nominal,
+    /// The paper's experimental SOSH on the sender's true state (an oracle; needs γ and M).
+    Oracle,
+}
+
+impl MethodSpec {
+    /// Builds the method; `key` is the config path used in errors. `kind = "sosh"` needs
+    /// detection settings, see [`MethodSpec::build_with`].
+    pub fn build(&self, key: &str) -> Result<Box<dyn Mitigation>, ConfigError> {
+        self.build_with(key, None)
+    }
+
+    /// Builds the method with the experiment's detection settings (if any).
+    pub fn build_with(
+        &self,
+        key: &str,
+        detection: Option<&Arc<DetectionSetup>>,
+    ) -> Result<Box<dyn Mitigation>, ConfigError> {
+        let err = |e: sosh_mitigate::MitigationError| {
+            ConfigError::new(format!("{key}.{}", e.name), e.reason)
+        };
+        Ok(match self {
+            MethodSpec::Sosh {
+                hallucination,
+                window,
+                horizon,
+                gamma,
+                m,
+                name,
+            } => {
+                let det = detection.ok_or_else(|| {
+                    ConfigError::new(
+                        format!("{key}.kind"),
+                        "\"sosh\" needs a [detection] section",
+                    )
+                })?;
+                let taylor = |order: usize| {
+                    TaylorFit::new(order, window.unwrap_or(order + 1))
+                        .map(|fit| Hallucination::Taylor {
+                            fit,
+                            horizon: *horizon,
+                        })
+                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+                };
+                let only = |field: &str, present: bool, what: &str| {
+                    if present {
+                        Err(ConfigError::new(
+                            format!("{key}.{field}"),
+                            format!("only used by hallucination = \"{what}\""),
+                        ))
+                    } else {
+                        Ok(())
+                    }
+                };
+                let h = match hallucination {
+                    HallucinationSpec::Taylor2 | HallucinationSpec::Taylor1 => {
+                        only("gamma", gamma.is_some(), "oracle")?;
+                        only("m", m.is_some(), "oracle")?;
+                        taylor(if *hallucination == HallucinationSpec::Taylor2 {
+                            2
+                        } else {
+                            1
+                        })?
+                    }
+                    HallucinationSpec::Nominal | HallucinationSpec::Oracle => {
+                        only("window", window.is_some(), "taylor1\" or \"taylor2")?;
+                        only("horizon", horizon.is_some(), "taylor1\" or \"taylor2")?;
+                        if *hallucination == HallucinationSpec::Nominal {
+                            only("gamma", gamma.is_some(), "oracle")?;
+                            only("m", m.is_some(), "oracle")?;
+                            Hallucination::Nominal
+                        } else {
+                            Hallucination::Oracle {
+                                gamma: gamma.ok_or_else(|| {
+                                    ConfigError::new(
+                                        format!("{key}.gamma"),
+                                        "required for hallucination = \"oracle\"",
+                                    )
+                                })?,
+                                m: m.ok_or_else(|| {
+                                    ConfigError::new(
+                                        format!("{key}.m"),
+                                        "required for hallucination = \"oracle\"",
+                                    )
+                                })?,
+                            }
+                        }
+                    }
+                };
+                Box::new(SoshPipeline::new(det.clone(), h, name.clone()).map_err(err)?)
+            }
+            MethodSpec::None => Box::new(NoMitigation),
+            MethodSpec::SoshOracle { gamma, m } => {
+                Box::new(SoshOracle::new(*gamma, *m).map_err(err)?)
+            }
+            MethodSpec::Huber { c } => Box::new(Huber::new(*c).map_err(err)?),
+            MethodSpec::Wmsr { f, variant } => {
+                Box::new(Wmsr::new(*f, (*variant).into()).map_err(err)?)
+            }
+            MethodSpec::Custom { name } => {
+                return Err(ConfigError::new(
+                    format!("{key}.kind"),
+                    format!(
+                        "\"custom\" (method \"{name}\") is a method written in Rust: add it with ExperimentBuilder::custom_method"
+                    ),
+                ));
+            }
+        })
+    }
+}
+
+impl DetectionSpec {
+    /// Builds the shared detection settings around given thresholds.
+    pub fn setup(
+        &self,
+        thresholds: Option<Arc<Thresholds>>,
+    ) -> Result<DetectionSetup, ConfigError> {
+        let predictor = self.predictor()?;
+        let setup = DetectionSetup {
+            warm_up: self.warm_up_for(&predictor),
+            predictor,
+            thresholds,
+            kappa: self.kappa,
+            floor: self.floor,
+            rule: self.flag_rule()?,
+            reconnect: self.reconnect,
+        };
+        setup
+            .validate()
+            .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))?;
+        Ok(setup)
+    }
+}
