@@ -198,12 +198,20 @@ fn offer_high(high: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
     offer(high, f, key, s, |a, b| before(b.0, b.1, a.0, a.1));
 }
 
+/// [`WmsrVariant`]s as constants for [`WmsrKernel::control_f1`].
+const STANDARD: u8 = 0;
+const TRIMMED: u8 = 1;
+const DISTANCE: u8 = 2;
+const RESIDUAL: u8 = 3;
+
 impl WmsrKernel {
     /// `F = 1`, the common case: one pass finds the extremes (per coordinate, or by rank),
     /// a second sums the kept link errors in slot order.
+    ///
+    /// `V` is the variant (`STANDARD`, `TRIMMED`, `DISTANCE` or `RESIDUAL`), a constant so
+    /// that each variant's loop is compiled without the others' branches.
     #[inline]
-    fn control_f1<const D: usize, R: Received<D>>(
-        &self,
+    fn control_f1<const V: u8, const D: usize, R: Received<D>>(
         z: &[f64; D],
         p: &[f64; D],
         received: &R,
@@ -211,9 +219,9 @@ impl WmsrKernel {
         const NONE: usize = usize::MAX;
         let deg = received.degree();
         let mut u = [0.0; D];
-        match self.variant {
-            WmsrVariant::Standard | WmsrVariant::Trimmed => {
-                let standard = self.variant == WmsrVariant::Standard;
+        match V {
+            STANDARD | TRIMMED => {
+                let standard = V == STANDARD;
                 if !standard && deg <= 2 {
                     return u;
                 }
@@ -253,11 +261,11 @@ impl WmsrKernel {
                     }
                 }
             }
-            WmsrVariant::Distance | WmsrVariant::Residual => {
+            _ => {
                 if deg <= 2 {
                     return u;
                 }
-                let distance = self.variant == WmsrVariant::Distance;
+                let distance = V == DISTANCE;
                 let (mut lo, mut lo_s) = (f64::INFINITY, NONE);
                 let (mut hi, mut hi_s) = (f64::NEG_INFINITY, NONE);
                 for s in 0..deg {
@@ -335,7 +343,12 @@ impl LocalKernel for WmsrKernel {
         scratch: &mut KernelScratch,
     ) -> [f64; D] {
         if self.f == 1 {
-            return self.control_f1(z, p, received);
+            return match self.variant {
+                WmsrVariant::Standard => Self::control_f1::<STANDARD, D, R>(z, p, received),
+                WmsrVariant::Trimmed => Self::control_f1::<TRIMMED, D, R>(z, p, received),
+                WmsrVariant::Distance => Self::control_f1::<DISTANCE, D, R>(z, p, received),
+                WmsrVariant::Residual => Self::control_f1::<RESIDUAL, D, R>(z, p, received),
+            };
         }
         let deg = received.degree();
         let mut u = [0.0; D];

@@ -264,6 +264,18 @@ fn run<const D: usize, K: LocalKernel>(
     }
     let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
     let parities = if attack.depends_on_receiver() { 2 } else { 1 };
+    // Unless the spoofed value depends on the receiver, every receiver gets the same value
+    // from an attacked agent, so it is written over that agent's entry of the broadcast
+    // array and every agent reads its neighbours directly; an attacked agent's own (true)
+    // state is kept aside for its own update.
+    let in_place = parities == 1;
+    let bias: Option<[f64; D]> = match attack.kind() {
+        Some(crate::attack::AttackKind::Bias { vector }) if vector.len() == D => {
+            Some(std::array::from_fn(|c| vector[c]))
+        }
+        _ => None,
+    };
+    let mut own_true: Vec<(usize, [f64; D])> = Vec::with_capacity(attack.agents().len());
     let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
     let mut abs_buf = vec![[0.0; D]; attack.agents().len()];
     let mut first_special = vec![0usize; n + 1];
@@ -318,6 +330,12 @@ fn run<const D: usize, K: LocalKernel>(
                         hallucinate_oracle_deviation(gamma, m, &z[j], &p[j])
                     }
                     (_, false) => honest[j],
+                    // The paper's attack, without the general path's slices: the same
+                    // operations in the same order as `Attack::received_in`.
+                    (None, true) if bias.is_some() => {
+                        let b = bias.as_ref().expect("bias");
+                        std::array::from_fn(|c| (honest[j][c] + p[j][c] + b[c]) - p[j][c])
+                    }
                     (None, true) => {
                         for c in 0..D {
                             honest_abs[c] = honest[j][c] + p[j][c];
@@ -336,12 +354,33 @@ fn run<const D: usize, K: LocalKernel>(
                 };
             }
         }
-        if any_active {
+        own_true.clear();
+        // Small graphs copy the states into the broadcast array (cheaper than splitting
+        // their update around the attacked agents); large ones patch the states in place.
+        let copied = any_active && in_place && !noisy_broadcast && n <= CHUNK;
+        if copied {
+            y.clear();
+            y.extend_from_slice(&z);
+        }
+        if any_active && in_place {
+            let broadcast = if noisy_broadcast || copied {
+                &mut y
+            } else {
+                &mut z
+            };
+            for (r, &j) in attack.agents().iter().enumerate() {
+                if !noisy_broadcast && !copied {
+                    own_true.push((j, broadcast[j]));
+                }
+                broadcast[j] = per_sender[r][0];
+            }
+        } else if any_active {
             for (e, l) in special.iter_mut().zip(&links) {
                 e.0 = l.slot;
-                e.1 = per_sender[l.r][if parities == 2 { l.i % 2 } else { 0 }];
+                e.1 = per_sender[l.r][l.i % 2];
             }
         }
+        let honest: &[[f64; D]] = if noisy_broadcast || copied { &y } else { &z };
         let process = noise.process();
         let ctx = StepCtx {
             kernel,
@@ -349,8 +388,13 @@ fn run<const D: usize, K: LocalKernel>(
             targets: &targets32,
             honest,
             z: &z,
+            own_true: &own_true,
             p: &p,
-            special: if any_active { &special } else { &[] },
+            special: if any_active && !in_place {
+                &special
+            } else {
+                &[]
+            },
             first_special: &first_special,
             process,
             dt,
@@ -402,7 +446,11 @@ struct StepCtx<'a, const D: usize, K> {
     offsets: &'a [usize],
     targets: &'a [u32],
     honest: &'a [[f64; D]],
+    /// States, except that an attacked agent's entry may hold its spoofed broadcast (then its
+    /// true state is in `own_true`).
     z: &'a [[f64; D]],
+    /// `(agent, true z)` of the agents whose `z` entry holds their broadcast, by agent.
+    own_true: &'a [(usize, [f64; D])],
     p: &'a [[f64; D]],
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
@@ -417,42 +465,77 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
     /// any of them left the divergence bound (on the absolute state `x = z + p`).
     #[inline]
     fn update(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
+        let end = first + out.len();
+        let mut inside = true;
+        // Runs of agents between those whose true state is kept aside.
+        let mut from = first;
+        let lo = self.own_true.partition_point(|e| e.0 < first);
+        let hi = self.own_true.partition_point(|e| e.0 < end);
+        for (a, za) in &self.own_true[lo..hi] {
+            inside &= self.update_run(from, &mut out[from - first..a - first], scratch);
+            let targets = &self.targets[self.offsets[*a]..self.offsets[a + 1]];
+            inside &= self.agent(*a, za, &self.p[*a], targets, &mut out[a - first], scratch);
+            from = a + 1;
+        }
+        inside &= self.update_run(from, &mut out[from - first..], scratch);
+        !inside
+    }
+
+    /// [`Self::agent`] for agents `first..first + out.len()`, their states read from `z`;
+    /// whether all stayed inside the bound.
+    #[inline(always)]
+    fn update_run(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
         let count = out.len();
-        // Slices of exactly this chunk, so the loop indexes without bounds checks.
+        // Slices of exactly this run, so the loop indexes without bounds checks.
         let zs = &self.z[first..first + count];
         let ps = &self.p[first..first + count];
         let offs = &self.offsets[first..=first + count];
-        let any_special = !self.special.is_empty();
-        // `x = z + p` leaves [−bound, bound] or is not finite: `!(|x| <= bound)`.
         let mut inside = true;
         for (r, ((o, zi), pi)) in out.iter_mut().zip(zs).zip(ps).enumerate() {
-            let i = first + r;
-            let direct = Direct {
-                targets: &self.targets[offs[r]..offs[r + 1]],
-                y: self.honest,
-                p: self.p,
-            };
-            let special = if any_special {
-                &self.special[self.first_special[i]..self.first_special[i + 1]]
-            } else {
-                &[][..]
-            };
-            let u = if special.is_empty() {
-                self.kernel.control(zi, pi, &direct, scratch)
-            } else {
-                self.patched(zi, pi, direct, special, scratch)
-            };
-            let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
-            for c in 0..D {
-                let mut v = zi[c] - self.dt * u[c];
-                if let Some(w) = w {
-                    v += w[c];
-                }
-                o[c] = v;
-                inside &= (v + pi[c]).abs() <= self.bound;
-            }
+            let targets = &self.targets[offs[r]..offs[r + 1]];
+            inside &= self.agent(first + r, zi, pi, targets, o, scratch);
         }
-        !inside
+        inside
+    }
+
+    /// Agent `i`'s update from state `zi` into `o`; whether `x = z + p` stayed inside
+    /// `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
+    #[inline(always)]
+    fn agent(
+        &self,
+        i: usize,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        targets: &[u32],
+        o: &mut [f64; D],
+        scratch: &mut KernelScratch,
+    ) -> bool {
+        let direct = Direct {
+            targets,
+            y: self.honest,
+            p: self.p,
+        };
+        let special = if self.special.is_empty() {
+            &[][..]
+        } else {
+            &self.special[self.first_special[i]..self.first_special[i + 1]]
+        };
+        let u = if special.is_empty() {
+            self.kernel.control(zi, pi, &direct, scratch)
+        } else {
+            self.patched(zi, pi, direct, special, scratch)
+        };
+        let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
+        let mut inside = true;
+        for c in 0..D {
+            let mut v = zi[c] - self.dt * u[c];
+            if let Some(w) = w {
+                v += w[c];
+            }
+            o[c] = v;
+            inside &= (v + pi[c]).abs() <= self.bound;
+        }
+        inside
     }
 
     /// An agent with patched links (spoofed or substituted), gathered on the stack when its
@@ -497,6 +580,9 @@ pub(crate) fn formation_error_chunked<const D: usize>(
     par: Parallelism,
 ) -> f64 {
     let n = z.len();
+    if n <= CHUNK {
+        return formation_error_one_chunk(z);
+    }
     let chunk_sum = |c: &[[f64; D]]| {
         let mut s = [0.0; D];
         for zi in c {
@@ -548,4 +634,31 @@ pub(crate) fn formation_error_chunked<const D: usize>(
             .for_each(|(s, c)| *s = chunk_sq(c)),
     }
     0.5 * n as f64 * partial.iter().sum::<f64>()
+}
+
+/// [`formation_error_chunked`] of at most one chunk, with the same operations in the same
+/// order (so the same bits) but none of the per-chunk bookkeeping: small graphs compute it
+/// every step.
+#[inline]
+fn formation_error_one_chunk<const D: usize>(z: &[[f64; D]]) -> f64 {
+    let n = z.len();
+    let mut s = [0.0; D];
+    for zi in z {
+        for k in 0..D {
+            s[k] += zi[k];
+        }
+    }
+    let mut mean = [0.0; D];
+    for k in 0..D {
+        mean[k] += s[k];
+        mean[k] /= n as f64;
+    }
+    let mut sq = 0.0;
+    for zi in z {
+        for k in 0..D {
+            let w = zi[k] - mean[k];
+            sq += w * w;
+        }
+    }
+    0.5 * n as f64 * [sq].iter().sum::<f64>()
 }

@@ -122,27 +122,37 @@ fn kernels_match_the_rules_for_every_attack_kind_and_graph() {
 
 #[test]
 fn agent_parallel_steps_equal_serial_ones_bit_for_bit() {
-    // More agents than one chunk, so the split and the chunked V[k] reduction are exercised.
-    let exp = experiment(
-        "kind = \"circulant\"\nn = 9000\nk = 2",
-        "agents = [2, 4000]\nkind = \"bias\"\nvector = [3.0, 3.0]",
-        "[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01",
-        12,
-    );
-    for m in 0..exp.methods.len() {
-        let serial = run_trial_with(&exp, m, 1, Parallelism::Serial);
-        for threads in [1, 2, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let par = pool.install(|| run_trial_with(&exp, m, 1, Parallelism::Agents));
-            assert_eq!(
-                serial,
-                par,
-                "{} with {threads} threads",
-                exp.methods[m].name()
-            );
+    // More agents than one chunk, so the split and the chunked V[k] reduction are exercised;
+    // noise-free, the attacked agents' entries of the state array hold their spoofed
+    // broadcasts during a step (their true states kept aside), which is checked against the
+    // rules too.
+    for noise in ["[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01", ""] {
+        let exp = experiment(
+            "kind = \"circulant\"\nn = 9000\nk = 2",
+            "agents = [2, 4000, 4096]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+            noise,
+            12,
+        );
+        for m in 0..exp.methods.len() {
+            let serial = run_trial_with(&exp, m, 1, Parallelism::Serial);
+            if noise.is_empty() {
+                let what = format!("{} at 9000 agents", exp.methods[m].name());
+                assert_close(&serial, &run_trial_rules(&exp, m, 1), &what);
+            }
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let par = pool.install(|| run_trial_with(&exp, m, 1, Parallelism::Agents));
+                assert_eq!(
+                    serial,
+                    par,
+                    "{} with {threads} threads, noise {}",
+                    exp.methods[m].name(),
+                    !noise.is_empty()
+                );
+            }
         }
     }
 }
