@@ -155,8 +155,7 @@ pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
             std::thread::park();
         },
         Err(err) => {
-            let chain: Vec<String> = err.chain().map(|c| c.to_string()).collect();
-            eprintln!("error: {}", chain.join(": "));
+            eprintln!("error: {}", error_line(&err));
             if is_usage_error(&err) {
                 ExitCode::from(USAGE)
             } else {
@@ -164,6 +163,25 @@ pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
             }
         }
     }
+}
+
+/// An error and its causes on one line, `a: b: c`. The chain stops at a config or sweep
+/// error, whose message already states its cause (its `source` is for programs).
+pub fn error_line(err: &anyhow::Error) -> String {
+    let mut line = Vec::new();
+    for c in err.chain() {
+        line.push(c.to_string());
+        let states_its_cause = c.is::<sosh_sim::ConfigError>()
+            || c.is::<sosh_sim::SweepError>()
+            || matches!(
+                c.downcast_ref::<sosh_sim::theory::TheoryError>(),
+                Some(sosh_sim::theory::TheoryError::Config(_))
+            );
+        if states_its_cause {
+            break;
+        }
+    }
+    line.join(": ")
 }
 
 /// The `sosh` binary's `main`.

@@ -150,8 +150,8 @@ fn case_label(r: &Resolved) -> String {
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
     let started = std::time::Instant::now();
-    let text = std::fs::read_to_string(&args.config)
-        .map_err(|e| ConfigError::new(args.config.display().to_string(), e.to_string()))?;
+    let text =
+        std::fs::read_to_string(&args.config).map_err(|e| ConfigError::read(&args.config, e))?;
     let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
     let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
     if file.theory.is_none() {
@@ -185,10 +185,10 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .unwrap_or(Path::new("."))
         .join(&file.base);
     let base_text = std::fs::read_to_string(&base_path)
-        .map_err(|e| ConfigError::new("base", format!("reading {}: {e}", base_path.display())))?;
+        .map_err(|e| ConfigError::read(&base_path, e).within("base"))?;
     let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
         .map(toml::Value::Table)
-        .map_err(|e| ConfigError::new(format!("base {}", base_path.display()), e.message))?;
+        .map_err(|e| ConfigError::with_kind(format!("base {}", base_path.display()), e.kind))?;
     if let toml::Value::Table(t) = &mut doc {
         t.insert(
             "theory".into(),

@@ -20,7 +20,7 @@ use sosh_sim::sweep::{
     DetectionCounts, MetricRow, Plan, SWEEP_METRICS, Shard, SweepFile, TrialRecord, edge_updates,
     peak_memory_bytes, run_trials, split_work, summarize_point, trial_work,
 };
-use sosh_sim::{Experiment, METRIC_NAMES};
+use sosh_sim::{Experiment, METRIC_NAMES, SweepErrorKind};
 
 use crate::progress::Progress;
 use sosh_report::export::{Provenance, Staging, UsageError, holds_committed_files, write_parquet};
@@ -128,7 +128,7 @@ impl Source {
     pub fn from_texts(name: &str, sweep_text: &str, base_text: &str) -> Result<Source> {
         let file = SweepFile::parse(sweep_text)?;
         let base = sosh_sim::config::parse_table(base_text)
-            .map_err(|e| sosh_sim::ConfigError::new("base", e.message))?;
+            .map_err(|e| sosh_sim::ConfigError::with_kind("base", e.kind))?;
         let plan = Plan::new(&file, &base)?;
         check_figure_names(&plan)?;
         Ok(Source {
@@ -1199,18 +1199,18 @@ fn check_figure_names(plan: &Plan) -> Result<(), sosh_sim::SweepError> {
         if len > MAX_FILE_NAME {
             return Err(sosh_sim::SweepError {
                 key: key(),
-                message: format!(
+                kind: SweepErrorKind::Invalid(format!(
                     "gives figure file names of {len} bytes (\"<metric>_{stem}.svg\"), at most {MAX_FILE_NAME}; shorten or label the values"
-                ),
+                )),
             });
         }
         match seen.get(&stem) {
             Some(other) if *other != rest => {
                 return Err(sosh_sim::SweepError {
                     key: key(),
-                    message: format!(
+                    kind: SweepErrorKind::Invalid(format!(
                         "two figures would share the file name \"<metric>_{stem}.svg\"; give the values distinct labels"
-                    ),
+                    )),
                 });
             }
             _ => {

@@ -61,9 +61,9 @@ impl Detector {
             agent_delta: 0.0,
         };
         for &j in neighbors {
-            let s = thresholds.link(agent, j).ok_or_else(|| {
-                DetectError::new("links", format!("no threshold for link ({agent}, {j})"))
-            })?;
+            let s = thresholds
+                .link(agent, j)
+                .ok_or(DetectError::MissingLink { agent, neighbor: j })?;
             d.delta.push(s.threshold(kappa, floor));
             d.mean.push(s.mean);
             d.std.push(s.std);
@@ -71,7 +71,7 @@ impl Detector {
         d.agent_delta = thresholds
             .agents
             .get(agent)
-            .ok_or_else(|| DetectError::new("agents", format!("no threshold for agent {agent}")))?
+            .ok_or(DetectError::MissingAgent { agent })?
             .threshold(kappa, floor);
         Ok(d)
     }

@@ -78,10 +78,7 @@ fn check_scale(scale: f64) -> Result<f64, DetectError> {
     if scale.is_finite() && scale >= 0.0 {
         Ok(scale)
     } else {
-        Err(DetectError::new(
-            "scale",
-            format!("must be finite and >= 0, got {scale}"),
-        ))
+        Err(DetectError::out_of_range("scale", "finite and >= 0", scale))
     }
 }
 

@@ -125,18 +125,17 @@ impl TaylorFit {
     /// Order `1 ≤ p ≤ 3` over a window `p + 1 ≤ W ≤ 64`.
     pub fn new(order: usize, window: usize) -> Result<Self, DetectError> {
         if !(1..=MAX_ORDER).contains(&order) {
-            return Err(DetectError::new(
+            return Err(DetectError::out_of_range(
                 "order",
-                format!("must be in 1..={MAX_ORDER}, got {order}"),
+                format!("in 1..={MAX_ORDER}"),
+                order as f64,
             ));
         }
         if window < order + 1 || window > MAX_WINDOW {
-            return Err(DetectError::new(
+            return Err(DetectError::out_of_range(
                 "window",
-                format!(
-                    "must be in {}..={MAX_WINDOW} for order {order}, got {window}",
-                    order + 1
-                ),
+                format!("in {}..={MAX_WINDOW} for order {order}", order + 1),
+                window as f64,
             ));
         }
         let q = order + 1;
@@ -418,7 +417,7 @@ mod tests {
 
     #[test]
     fn rejects_bad_order_and_window() {
-        assert_eq!(TaylorFit::new(0, 3).unwrap_err().name, "order");
-        assert_eq!(TaylorFit::new(2, 2).unwrap_err().name, "window");
+        assert_eq!(TaylorFit::new(0, 3).unwrap_err().name(), "order");
+        assert_eq!(TaylorFit::new(2, 2).unwrap_err().name(), "window");
     }
 }

@@ -117,29 +117,27 @@ impl Thresholds {
     pub fn check_graph(&self, graph: &Graph) -> Result<(), DetectError> {
         let n = graph.n_nodes();
         if self.agents.len() != n {
-            return Err(DetectError::new(
-                "agents",
-                format!("thresholds for {} agents, graph has {n}", self.agents.len()),
-            ));
+            return Err(DetectError::SizeMismatch {
+                what: "agents",
+                got: self.agents.len(),
+                expected: n,
+            });
         }
         let (off, tgt) = graph.csr();
         if self.links.len() != tgt.len() {
-            return Err(DetectError::new(
-                "links",
-                format!(
-                    "thresholds for {} directed links, graph has {}",
-                    self.links.len(),
-                    tgt.len()
-                ),
-            ));
+            return Err(DetectError::SizeMismatch {
+                what: "links",
+                got: self.links.len(),
+                expected: tgt.len(),
+            });
         }
         for i in 0..n {
             for &j in &tgt[off[i]..off[i + 1]] {
                 if self.link(i, j).is_none() {
-                    return Err(DetectError::new(
-                        "links",
-                        format!("no threshold for link ({i}, {j})"),
-                    ));
+                    return Err(DetectError::MissingLink {
+                        agent: i,
+                        neighbor: j,
+                    });
                 }
             }
         }

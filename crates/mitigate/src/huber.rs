@@ -17,10 +17,7 @@ impl Huber {
     /// Huber consensus with threshold `c > 0`.
     pub fn new(c: f64) -> Result<Self, MitigationError> {
         if !(c.is_finite() && c > 0.0) {
-            return Err(MitigationError::new(
-                "c",
-                format!("must be finite and > 0, got {c}"),
-            ));
+            return Err(MitigationError::out_of_range("c", "finite and > 0", c));
         }
         Ok(Self { c })
     }

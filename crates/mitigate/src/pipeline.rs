@@ -116,21 +116,24 @@ impl DetectionSetup {
     /// Checks `κ ≥ 0`, `floor ≥ 0` and `reconnect ≥ 1`.
     pub fn validate(&self) -> Result<(), MitigationError> {
         if !(self.kappa.is_finite() && self.kappa >= 0.0) {
-            return Err(MitigationError::new(
+            return Err(MitigationError::out_of_range(
                 "kappa",
-                format!("must be finite and >= 0, got {}", self.kappa),
+                "finite and >= 0",
+                self.kappa,
             ));
         }
         if !(self.floor.is_finite() && self.floor >= 0.0) {
-            return Err(MitigationError::new(
+            return Err(MitigationError::out_of_range(
                 "floor",
-                format!("must be finite and >= 0, got {}", self.floor),
+                "finite and >= 0",
+                self.floor,
             ));
         }
         if self.reconnect == Some(0) {
-            return Err(MitigationError::new(
+            return Err(MitigationError::out_of_range(
                 "reconnect",
-                "must be >= 1 (omit it to latch)",
+                ">= 1 (omit it to latch)",
+                0.0,
             ));
         }
         Ok(())

@@ -34,16 +34,14 @@ impl SoshOracle {
     /// SOSH oracle with gain `γ > 0` and curvature bound `M ≥ 0`.
     pub fn new(gamma: f64, m: f64) -> Result<Self, MitigationError> {
         if !(gamma.is_finite() && gamma > 0.0) {
-            return Err(MitigationError::new(
+            return Err(MitigationError::out_of_range(
                 "gamma",
-                format!("must be finite and > 0, got {gamma}"),
+                "finite and > 0",
+                gamma,
             ));
         }
         if !(m.is_finite() && m >= 0.0) {
-            return Err(MitigationError::new(
-                "m",
-                format!("must be finite and >= 0, got {m}"),
-            ));
+            return Err(MitigationError::out_of_range("m", "finite and >= 0", m));
         }
         Ok(Self { gamma, m })
     }

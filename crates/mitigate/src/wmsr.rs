@@ -53,7 +53,7 @@ impl Wmsr {
     /// W-MSR dropping up to `f ≥ 1` values per side.
     pub fn new(f: usize, variant: WmsrVariant) -> Result<Self, MitigationError> {
         if f == 0 {
-            return Err(MitigationError::new("f", "must be >= 1, got 0"));
+            return Err(MitigationError::out_of_range("f", ">= 1", 0.0));
         }
         Ok(Self {
             f,

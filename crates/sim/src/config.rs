@@ -294,7 +294,14 @@ impl ExperimentConfig {
                 } else {
                     path
                 };
-            ConfigError::new(key, message)
+            ConfigError::with_kind(
+                key,
+                ConfigErrorKind::Syntax {
+                    line: None,
+                    column: None,
+                    message,
+                },
+            )
         })
     }
 
@@ -303,8 +310,7 @@ impl ExperimentConfig {
     /// Paths inside the config (`detection.thresholds`) are relative to the config file's
     /// folder, so a config runs the same from any working directory.
     pub fn load(path: &Path) -> Result<ExperimentConfig, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(path.display().to_string(), e.to_string()))?;
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::read(path, e))?;
         let mut config = Self::from_toml_str(&text)?;
         config.resolve_paths(path.parent().unwrap_or(Path::new("")));
         Ok(config)
@@ -396,10 +402,9 @@ impl ExperimentConfig {
                     ));
                 }
                 if let Some(a) = &sc.attack {
-                    check_attack(a, self.steps)
-                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.key), e.message))?;
+                    check_attack(a, self.steps).map_err(|e| e.within(&key))?;
                     Attack::from_spec(a, graph.n_nodes(), formation.dim())
-                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.key), e.message))?;
+                        .map_err(|e| e.within(&key))?;
                 }
             }
             for (i, &kappa) in det.kappa_sweep.iter().enumerate() {
@@ -787,12 +792,23 @@ pub fn parse_table(s: &str) -> Result<toml::Table, ConfigError> {
                     .map(str::trim)
                     .filter(|t| !t.is_empty() && !t.contains('\n') && t.len() <= 60)
                     .map_or(String::new(), |t| format!(" at \"{t}\""));
-                ConfigError::new(
+                ConfigError::with_kind(
                     "toml",
-                    format!("line {line}, column {column}: {message}{near}"),
+                    ConfigErrorKind::Syntax {
+                        line: Some(line),
+                        column: Some(column),
+                        message: format!("{message}{near}"),
+                    },
                 )
             }
-            None => ConfigError::new("toml", message),
+            None => ConfigError::with_kind(
+                "toml",
+                ConfigErrorKind::Syntax {
+                    line: None,
+                    column: None,
+                    message,
+                },
+            ),
         }
     })
 }
@@ -898,7 +914,7 @@ f = 1
         let e = err_of(&PAPER.replace("\"complete\"", "\"ring\""));
         assert_eq!(e.key, "graph.kind");
         assert!(
-            e.message.contains("cycle") && e.message.contains("ring"),
+            e.message().contains("cycle") && e.message().contains("ring"),
             "{e}"
         );
     }
@@ -925,15 +941,15 @@ f = 1
         );
         let e = err_of(&PAPER.replace("f = 1", "f = 1\nvariant = \"odd\""));
         assert_eq!(e.key, "method[1].variant");
-        assert!(e.message.contains("trimmed"));
+        assert!(e.message().contains("trimmed"));
         let e = err_of(&PAPER.replace("kind = \"bias\"", "kind = \"zigzag\""));
         assert!(
-            e.key == "attack.kind" && e.message.contains("two_faced"),
+            e.key == "attack.kind" && e.message().contains("two_faced"),
             "{e}"
         );
         let e = err_of(&PAPER.replace("agents = [2]", "random = { model = \"odd\", count = 1 }"));
         assert!(
-            e.key == "attack.random.model" && e.message.contains("local"),
+            e.key == "attack.random.model" && e.message().contains("local"),
             "{e}"
         );
     }
@@ -949,12 +965,12 @@ f = 1
         };
         let e = err_of(&with("", sosh));
         assert_eq!(e.key, "method[0].kind");
-        assert!(e.message.contains("[detection]"), "{e}");
+        assert!(e.message().contains("[detection]"), "{e}");
         let det = "[detection]\ncalibration_trials = 2\nwarm_up = 2";
         let e = err_of(&with(det, &sosh.replace("taylor2", "taylor3")));
         assert_eq!(e.key, "method[0].hallucination");
         assert!(
-            e.message.contains("nominal") && e.message.contains("oracle"),
+            e.message().contains("nominal") && e.message().contains("oracle"),
             "{e}"
         );
         let e = err_of(&with(
@@ -977,7 +993,7 @@ f = 1
             "",
         ));
         assert_eq!(e.key, "noise.broadcast.kind");
-        assert!(e.message.contains("uniform"), "{e}");
+        assert!(e.message().contains("uniform"), "{e}");
         let e = err_of(&with(
             "[noise]\nprocess = { kind = \"gaussian\", scale = -1.0 }",
             "",
@@ -1001,7 +1017,7 @@ f = 1
         );
         let e = err_of(&with(det, &format!("{sosh}{sosh}")));
         assert!(
-            e.message.contains("sosh_taylor2") && e.message.contains("twice"),
+            e.message().contains("sosh_taylor2") && e.message().contains("twice"),
             "{e}"
         );
     }
@@ -1023,7 +1039,7 @@ f = 1
         assert!(check_file_stem("k", "bias_k20.v2-a").is_ok());
         assert!(check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS)).is_ok());
         let e = check_file_stem("k", &"a".repeat(MAX_LABEL_CHARS + 1)).unwrap_err();
-        assert!(e.message.starts_with("is 101 characters long"), "{e}");
+        assert!(e.message().starts_with("is 101 characters long"), "{e}");
         for bad in ["", ".hidden", "a/b", "..", "a b"] {
             assert!(check_file_stem("k", bad).is_err(), "{bad:?}");
         }

@@ -68,7 +68,7 @@ mod trajectory;
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
-pub use config::{ConfigError, Experiment, ExperimentConfig};
+pub use config::{ConfigError, ConfigErrorKind, Experiment, ExperimentConfig};
 pub use kernel::Parallelism;
 pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
 pub use runner::{
@@ -76,5 +76,7 @@ pub use runner::{
     run_trial_rules, run_trial_with, simulate, simulate_with, trial_rng, trial_setup,
 };
 pub use summary::{MethodSummary, summarize};
-pub use sweep::{Plan, Shard, SweepError, SweepFile, TrialRecord, split_work, summarize_point};
+pub use sweep::{
+    Plan, Shard, SweepError, SweepErrorKind, SweepFile, TrialRecord, split_work, summarize_point,
+};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};

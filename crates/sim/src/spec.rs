@@ -9,30 +9,152 @@
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
-use sosh_detect::{FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds};
-use sosh_graph::{Formation, Graph};
+use sosh_detect::{
+    DetectError, FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds,
+};
+use sosh_graph::{Formation, FormationError, Graph, GraphError};
 use sosh_mitigate::{
-    DetectionSetup, Hallucination, Huber, Mitigation, NoMitigation, SoshOracle, SoshPipeline, Wmsr,
-    WmsrVariant,
+    DetectionSetup, Hallucination, Huber, Mitigation, MitigationError, NoMitigation, SoshOracle,
+    SoshPipeline, Wmsr, WmsrVariant,
 };
 
 /// A config error: the dotted key it concerns and what is wrong with it.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: {message}")]
+///
+/// Its message is `key: reason` and already states the cause; [`ConfigError::kind`] says which
+/// kind of error it is, and [`std::error::Error::source`] gives the underlying error of the
+/// file system, TOML, or a library crate when there is one (an error chain printer may stop
+/// at a `ConfigError`, as the `sosh` binary does, so the cause is not printed twice).
+#[derive(Debug, Clone)]
 pub struct ConfigError {
     /// Dotted config path, e.g. `attack.vector` or `method[2].gamma`.
     pub key: String,
-    /// What is wrong and what is allowed.
-    pub message: String,
+    /// What is wrong, typed.
+    pub kind: ConfigErrorKind,
+}
+
+/// What is wrong with a config value.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub enum ConfigErrorKind {
+    /// The file could not be read (the key is its path).
+    Read(Arc<std::io::Error>),
+    /// TOML that does not parse or does not fit the schema, at a line and column when known.
+    Syntax {
+        /// 1-based line of the error.
+        line: Option<usize>,
+        /// 1-based column of the error.
+        column: Option<usize>,
+        /// What the parser says, tidied.
+        message: String,
+    },
+    /// A value outside what is allowed; the message says what is allowed.
+    Invalid(String),
+    /// The graph spec does not describe a valid graph.
+    Graph(GraphError),
+    /// The formation spec does not describe a valid formation.
+    Formation(FormationError),
+    /// A mitigation parameter outside its range.
+    Mitigation(MitigationError),
+    /// A detection parameter (noise, predictor, thresholds) outside its range.
+    Detect(DetectError),
+}
+
+impl std::fmt::Display for ConfigErrorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConfigErrorKind::Read(e) => write!(f, "{e}"),
+            ConfigErrorKind::Syntax {
+                line: Some(line),
+                column: Some(column),
+                message,
+            } => write!(f, "line {line}, column {column}: {message}"),
+            ConfigErrorKind::Syntax { message, .. } => f.write_str(message),
+            ConfigErrorKind::Invalid(message) => f.write_str(message),
+            ConfigErrorKind::Graph(e) => write!(f, "{e}"),
+            ConfigErrorKind::Formation(e) => write!(f, "{e}"),
+            ConfigErrorKind::Mitigation(e) => f.write_str(&e.reason()),
+            ConfigErrorKind::Detect(e) => f.write_str(&e.reason()),
+        }
+    }
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.key, self.kind)
+    }
+}
+
+impl std::error::Error for ConfigError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            ConfigErrorKind::Read(e) => Some(e.as_ref()),
+            ConfigErrorKind::Graph(e) => Some(e),
+            ConfigErrorKind::Formation(e) => Some(e),
+            ConfigErrorKind::Mitigation(e) => Some(e),
+            ConfigErrorKind::Detect(e) => Some(e),
+            ConfigErrorKind::Syntax { .. } | ConfigErrorKind::Invalid(_) => None,
+        }
+    }
+}
+
+/// Errors compare by key and message (the underlying I/O error has no equality).
+impl PartialEq for ConfigError {
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key && self.message() == other.message()
+    }
 }
 
 impl ConfigError {
-    /// An error about `key`.
+    /// A value of `key` outside what is allowed ([`ConfigErrorKind::Invalid`]).
     pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::with_kind(key, ConfigErrorKind::Invalid(message.into()))
+    }
+
+    /// An error about `key` of the given kind.
+    pub fn with_kind(key: impl Into<String>, kind: ConfigErrorKind) -> Self {
         Self {
             key: key.into(),
-            message: message.into(),
+            kind,
         }
+    }
+
+    /// The file at `path` could not be read.
+    pub fn read(path: &std::path::Path, e: std::io::Error) -> Self {
+        Self::with_kind(
+            path.display().to_string(),
+            ConfigErrorKind::Read(Arc::new(e)),
+        )
+    }
+
+    /// A mitigation parameter error of the method at `prefix` (key `prefix.name`).
+    pub fn mitigation(prefix: &str, e: MitigationError) -> Self {
+        Self::with_kind(
+            format!("{prefix}.{}", e.name()),
+            ConfigErrorKind::Mitigation(e),
+        )
+    }
+
+    /// A detection parameter error of the table at `prefix` (key `prefix.name`).
+    pub fn detect(prefix: &str, e: DetectError) -> Self {
+        Self::with_kind(format!("{prefix}.{}", e.name()), ConfigErrorKind::Detect(e))
+    }
+
+    /// This error inside the table at `prefix` (key `prefix.key`), e.g. a scenario's.
+    pub fn within(self, prefix: &str) -> Self {
+        Self {
+            key: format!("{prefix}.{}", self.key),
+            kind: self.kind,
+        }
+    }
+
+    /// The kind of error.
+    pub fn kind(&self) -> &ConfigErrorKind {
+        &self.kind
+    }
+
+    /// What is wrong and what is allowed: the message without the key.
+    pub fn message(&self) -> String {
+        self.kind.to_string()
     }
 }
 
@@ -224,7 +346,7 @@ impl GraphSpec {
                 Graph::from_edges(*n, &list)
             }
         };
-        g.map_err(|e| ConfigError::new("graph", e.to_string()))
+        g.map_err(|e| ConfigError::with_kind("graph", ConfigErrorKind::Graph(e)))
     }
 
     /// Short label, e.g. `complete5` or `grid3x4`.
@@ -299,7 +421,7 @@ impl FormationSpec {
             } => Formation::grid(*rows, *cols, *spacing),
             FormationSpec::Positions { positions } => Formation::from_positions(positions.clone()),
         }
-        .map_err(|e| ConfigError::new("formation", e.to_string()))?;
+        .map_err(|e| ConfigError::with_kind("formation", ConfigErrorKind::Formation(e)))?;
         if f.n_agents() != n_agents {
             return Err(ConfigError::new(
                 "formation",
@@ -564,7 +686,7 @@ impl NoiseTermSpec {
             NoiseKindSpec::Gaussian => Noise::gaussian(self.scale),
             NoiseKindSpec::Uniform => Noise::uniform(self.scale),
         };
-        r.map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+        r.map_err(|e| ConfigError::detect(key, e))
     }
 }
 
@@ -664,7 +786,7 @@ impl DetectionSpec {
         let taylor = |order: usize| {
             TaylorFit::new(order, self.window.unwrap_or(order + 1))
                 .map(Predictor::Taylor)
-                .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))
+                .map_err(|e| ConfigError::detect("detection", e))
         };
         match self.predictor {
             PredictorSpec::Nominal => {
@@ -852,9 +974,7 @@ impl MethodSpec {
         key: &str,
         detection: Option<&Arc<DetectionSetup>>,
     ) -> Result<Box<dyn Mitigation>, ConfigError> {
-        let err = |e: sosh_mitigate::MitigationError| {
-            ConfigError::new(format!("{key}.{}", e.name), e.reason)
-        };
+        let err = |e: sosh_mitigate::MitigationError| ConfigError::mitigation(key, e);
         Ok(match self {
             MethodSpec::Sosh {
                 hallucination,
@@ -876,7 +996,7 @@ impl MethodSpec {
                             fit,
                             horizon: *horizon,
                         })
-                        .map_err(|e| ConfigError::new(format!("{key}.{}", e.name), e.reason))
+                        .map_err(|e| ConfigError::detect(key, e))
                 };
                 let only = |field: &str, present: bool, what: &str| {
                     if present {
@@ -963,7 +1083,7 @@ impl DetectionSpec {
         };
         setup
             .validate()
-            .map_err(|e| ConfigError::new(format!("detection.{}", e.name), e.reason))?;
+            .map_err(|e| ConfigError::mitigation("detection", e))?;
         Ok(setup)
     }
 }

@@ -230,9 +230,8 @@ impl DetectionStudy {
         };
         let mut extra = Vec::new();
         for (q, sc) in spec.scenario.iter().enumerate() {
-            let e = derive(sc.attack.clone(), spec.kappa, None).map_err(|e| {
-                ConfigError::new(format!("detection.scenario[{q}].{}", e.key), e.message)
-            })?;
+            let e = derive(sc.attack.clone(), spec.kappa, None)
+                .map_err(|e| e.within(&format!("detection.scenario[{q}]")))?;
             extra.push((sc.label.clone(), sc.attack.clone(), e));
         }
         let roc_method = outcomes
@@ -257,9 +256,9 @@ impl DetectionStudy {
             for &kappa in &spec.kappa_sweep {
                 for (label, attack) in &attacks {
                     let e = derive(attack.clone(), kappa, Some(method.clone())).map_err(|e| {
-                        ConfigError::new(
+                        ConfigError::with_kind(
                             format!("detection.kappa_sweep ({kappa}): {}", e.key),
-                            e.message,
+                            e.kind,
                         )
                     })?;
                     roc_exps.push((kappa, label.clone(), e));

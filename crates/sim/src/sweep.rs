@@ -22,27 +22,65 @@ use serde::Deserialize;
 
 use sosh_detect::Thresholds;
 
-use crate::config::{Experiment, ExperimentConfig, MAX_LABEL_CHARS, check_file_stem};
+use crate::config::{ConfigError, Experiment, ExperimentConfig, MAX_LABEL_CHARS, check_file_stem};
 use crate::metrics::METRIC_NAMES;
 use crate::runner::{AlarmCounts, TrialOutcome, run_trial};
 use crate::stats::{Spread, spread};
 use crate::summary::summarize;
 
 /// A sweep error: the key of the sweep file (or the point) it concerns and what is wrong.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: {message}")]
+///
+/// Its message is `key: reason` and already states the cause; [`std::error::Error::source`]
+/// gives the point's [`ConfigError`] when a sweep point is not a valid experiment.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SweepError {
     /// Dotted key, e.g. `axis[1].logspace` or `point 3`.
     pub key: String,
-    /// What is wrong and what is allowed.
-    pub message: String,
+    /// What is wrong, typed.
+    pub kind: SweepErrorKind,
+}
+
+/// What is wrong with a sweep file or one of its points.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SweepErrorKind {
+    /// A value of the sweep file outside what is allowed; the message says what is allowed.
+    Invalid(String),
+    /// A point (or the file's `[set]`) is not a valid experiment config.
+    Config(ConfigError),
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.kind {
+            SweepErrorKind::Invalid(message) => write!(f, "{}: {message}", self.key),
+            SweepErrorKind::Config(e) => write!(f, "{}: {e}", self.key),
+        }
+    }
+}
+
+impl std::error::Error for SweepError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            SweepErrorKind::Invalid(_) => None,
+            SweepErrorKind::Config(e) => Some(e),
+        }
+    }
 }
 
 impl SweepError {
     fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             key: key.into(),
-            message: message.into(),
+            kind: SweepErrorKind::Invalid(message.into()),
+        }
+    }
+
+    /// What is wrong: the message without the key.
+    pub fn message(&self) -> String {
+        match &self.kind {
+            SweepErrorKind::Invalid(message) => message.clone(),
+            SweepErrorKind::Config(e) => e.to_string(),
         }
     }
 }
@@ -79,7 +117,7 @@ impl SweepFile {
     /// `axis[1].bogus`).
     pub fn parse(text: &str) -> Result<Self, SweepError> {
         let table = crate::config::parse_table(text)
-            .map_err(|e| SweepError::new("sweep file", e.message))?;
+            .map_err(|e| SweepError::new("sweep file", e.message()))?;
         serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| {
                 let path = e.path().to_string();
@@ -93,7 +131,8 @@ impl SweepFile {
             })
             .and_then(|file: SweepFile| {
                 if let Some(name) = &file.name {
-                    check_file_stem("name", name).map_err(|e| SweepError::new(e.key, e.message))?;
+                    check_file_stem("name", name)
+                        .map_err(|e| SweepError::new(e.key.clone(), e.message()))?;
                 }
                 Ok(file)
             })
@@ -540,7 +579,7 @@ impl Plan {
             .iter()
             .map(|p| {
                 let doc = point_document(&base, p).map_err(|e| in_point(p, e.to_string()))?;
-                ExperimentConfig::from_value(doc).map_err(|e| in_point(p, e.to_string()))
+                ExperimentConfig::from_value(doc).map_err(|e| point_config(p, e))
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Plan {
@@ -576,7 +615,7 @@ impl Plan {
             let r = self.configs[i]
                 .clone()
                 .validate_with_thresholds(thresholds)
-                .map_err(|e| in_point(&self.points[i], e.to_string()));
+                .map_err(|e| point_config(&self.points[i], e));
             progress();
             r
         };
@@ -612,8 +651,10 @@ pub fn with_set(base: &toml::Table, set: &toml::Table) -> Result<toml::Value, Sw
     let mut order: Vec<(&String, &toml::Value)> = set.iter().collect();
     order.sort_by_key(|(p, _)| p.split('.').count());
     for (path, new) in order {
-        set_dotted(&mut v, path, new.clone())
-            .map_err(|e| SweepError::new(format!("set.{}", e.key), e.message))?;
+        set_dotted(&mut v, path, new.clone()).map_err(|e| SweepError {
+            key: format!("set.{}", e.key),
+            kind: e.kind,
+        })?;
     }
     Ok(v)
 }
@@ -645,6 +686,14 @@ pub fn calibration_key(config: &ExperimentConfig) -> Option<String> {
 
 fn in_point(p: &Point, message: String) -> SweepError {
     SweepError::new(p.name(), message)
+}
+
+/// Point `p` is not a valid experiment.
+fn point_config(p: &Point, e: ConfigError) -> SweepError {
+    SweepError {
+        key: p.name(),
+        kind: SweepErrorKind::Config(e),
+    }
 }
 
 /// Estimated work of one trial of every method of `exp`: agent updates plus link updates
@@ -1022,7 +1071,7 @@ mod tests {
         assert_eq!(e.key, "axis[0].output", "{e}");
         let e = SweepFile::parse(&format!("{axis}path = \"x\"\n")).unwrap_err();
         assert!(
-            e.message.starts_with("line 5, column 1: duplicate key"),
+            e.message().starts_with("line 5, column 1: duplicate key"),
             "{e}"
         );
         let e = SweepFile::parse("[[axis]]\npath = \"dt\"\n").unwrap_err();

@@ -212,14 +212,8 @@ impl Case {
     /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case, TheoryError> {
         cfg.check()?;
-        let graph = cfg
-            .graph
-            .build()
-            .map_err(|e| ConfigError::new("graph", e.to_string()))?;
-        let formation = cfg
-            .formation
-            .build(graph.n_nodes())
-            .map_err(|e| ConfigError::new("formation", e.to_string()))?;
+        let graph = cfg.graph.build()?;
+        let formation = cfg.formation.build(graph.n_nodes())?;
         check_analysis_size(cfg, graph.n_nodes(), formation.dim())?;
         let network = Network::from_graph(&graph, formation.dim())
             .map_err(|e| ConfigError::new("graph", e.to_string()))?;

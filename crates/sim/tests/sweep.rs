@@ -104,7 +104,7 @@ fn summaries_from_sharded_records_equal_the_run() {
     }
     // An incomplete point is an error, not a summary.
     let e = summarize_point(&exps[0], &records[0][1..]).unwrap_err();
-    assert!(e.message.contains("trial records"), "{e}");
+    assert!(e.message().contains("trial records"), "{e}");
 }
 
 #[test]

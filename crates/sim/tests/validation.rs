@@ -68,7 +68,7 @@ fn silent_acceptances_are_errors() {
         "vector = [3.0, 3.0]\nstart = 40",
     ));
     assert_eq!(e.key, "attack.start", "{e}");
-    assert!(e.message.contains("never act"), "{e}");
+    assert!(e.message().contains("never act"), "{e}");
     // The last step that still acts is accepted.
     warnings(&with(
         "vector = [3.0, 3.0]",
@@ -76,7 +76,7 @@ fn silent_acceptances_are_errors() {
     ));
     let e = err(&with("agents = [2]", "agents = [2, 2]"));
     assert_eq!(e.key, "attack.agents", "{e}");
-    assert!(e.message.contains("twice"), "{e}");
+    assert!(e.message().contains("twice"), "{e}");
     let e = err(&with(
         "[[method]]",
         "[noise]\nprocess = { scale = 0.1 }\n[[method]]",
@@ -112,11 +112,11 @@ fn sizes_beyond_the_limits_name_key_value_and_estimate() {
         // The value is quoted exactly, not rounded through a float.
         let value = to.split(" = ").nth(1).unwrap();
         assert!(
-            e.message.starts_with(value) || e.message.contains("too large"),
+            e.message().starts_with(value) || e.message().contains("too large"),
             "{e}"
         );
         assert!(
-            e.message.contains("estimated") || e.message.contains("too large"),
+            e.message().contains("estimated") || e.message().contains("too large"),
             "{e}"
         );
     }
@@ -125,19 +125,19 @@ fn sizes_beyond_the_limits_name_key_value_and_estimate() {
         "[detection]\ncalibration_trials = 4611686018427387904\n[[method]]",
     ));
     assert_eq!(e.key, "detection.calibration_trials", "{e}");
-    assert!(e.message.contains("--max-work"), "{e}");
+    assert!(e.message().contains("--max-work"), "{e}");
     let e = err(&with(
         "kind = \"polygon\"",
         "kind = \"line\"\ndim = 1099511627776",
     ));
-    assert!(e.message.contains("memory"), "{e}");
+    assert!(e.message().contains("memory"), "{e}");
 }
 
 #[test]
 fn syntax_errors_give_line_and_column() {
     let e = err(&with("trials = 4", "trials = 4\ntrials = 5"));
     assert_eq!(e.key, "toml");
-    assert_eq!(e.message, "line 5, column 1: duplicate key at \"trials\"");
+    assert_eq!(e.message(), "line 5, column 1: duplicate key at \"trials\"");
     assert!(!e.to_string().contains('\n'));
 }
 
@@ -216,4 +216,55 @@ fn resolved_configs_round_trip() {
         let text = toml::to_string(&cfg).unwrap();
         assert_eq!(ExperimentConfig::from_toml_str(&text).unwrap(), cfg, "{f}");
     }
+}
+
+#[test]
+fn errors_are_typed_and_keep_their_source() {
+    use sosh_sim::ConfigErrorKind;
+    use std::error::Error;
+
+    // A library crate's error is the source, the message names the key once.
+    let e = err(&with(
+        "kind = \"complete\"\nn = 5",
+        "kind = \"edges\"\nn = 5\nedges = [[0, 1], [1, 1]]",
+    ));
+    assert_eq!(e.key, "graph");
+    assert!(
+        matches!(
+            e.kind(),
+            ConfigErrorKind::Graph(sosh_graph::GraphError::SelfLoop { node: 1 })
+        ),
+        "{e:?}"
+    );
+    let source = e.source().expect("graph error as source").to_string();
+    assert_eq!(e.to_string(), format!("graph: {source}"));
+
+    let e = err(&with(
+        "kind = \"wmsr\"\nf = 1",
+        "kind = \"huber\"\nc = -1.0",
+    ));
+    assert_eq!(e.key, "method[1].c");
+    assert!(
+        matches!(
+            e.kind(),
+            ConfigErrorKind::Mitigation(sosh_mitigate::MitigationError::OutOfRange { name: "c", value, .. })
+                if *value == -1.0
+        ),
+        "{e:?}"
+    );
+    assert_eq!(e.to_string(), "method[1].c: must be finite and > 0, got -1");
+
+    // Syntax errors carry their position; a missing file its I/O error.
+    let e = ExperimentConfig::from_toml_str("name = \"a\"\nname = \"b\"\n").unwrap_err();
+    assert!(
+        matches!(e.kind(), ConfigErrorKind::Syntax { line: Some(2), .. }),
+        "{e:?}"
+    );
+    let e = ExperimentConfig::load(std::path::Path::new("no/such/config.toml")).unwrap_err();
+    let io = e
+        .source()
+        .and_then(|s| s.downcast_ref::<std::io::Error>())
+        .expect("io error as source");
+    assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+    assert!(matches!(e.kind(), ConfigErrorKind::Read(_)));
 }
