@@ -147,6 +147,10 @@ pub fn install_signal_handler() {
 /// Runs a command line's work with the signal handler installed, prints an error as one
 /// chain of causes and maps it to the exit code (2 for usage and config errors, 1 otherwise).
 pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+    // Rust ignores SIGPIPE, so a write to a closed pipe would panic in `println!`; the
+    // default action ends the process quietly instead (a run's staging folder is then
+    // removed by the next run, as for any dead process).
+    sigpipe::reset();
     install_signal_handler();
     match work() {
         Ok(()) => ExitCode::SUCCESS,
