@@ -198,6 +198,28 @@ fn offer_high(high: &mut Vec<(f64, usize)>, f: usize, key: f64, s: usize) {
     offer(high, f, key, s, |a, b| before(b.0, b.1, a.0, a.1));
 }
 
+/// `Σ term(s)` over the slots `s < deg` except `a` and `b` (`a ≤ b`; `usize::MAX` skips
+/// nothing), added in slot order from `0.0`: the same operations as testing every slot, in
+/// straight runs between the two dropped ones.
+#[inline(always)]
+fn sum_skipping(deg: usize, a: usize, b: usize, term: impl Fn(usize) -> f64) -> f64 {
+    let mut acc = 0.0;
+    let mut s = 0;
+    for skip in [a, b] {
+        while s < skip.min(deg) {
+            acc += term(s);
+            s += 1;
+        }
+        // `a == b` drops one slot.
+        s += usize::from(s == skip);
+    }
+    while s < deg {
+        acc += term(s);
+        s += 1;
+    }
+    acc
+}
+
 /// [`WmsrVariant`]s as constants for [`WmsrKernel::control_f1`].
 const STANDARD: u8 = 0;
 const TRIMMED: u8 = 1;
@@ -252,13 +274,9 @@ impl WmsrKernel {
                         }
                     }
                 }
-                for s in 0..deg {
-                    let y = received.get(s);
-                    for c in 0..D {
-                        if s != lo_s[c] && s != hi_s[c] {
-                            u[c] += z[c] - y[c];
-                        }
-                    }
+                for c in 0..D {
+                    let (a, b) = (lo_s[c].min(hi_s[c]), lo_s[c].max(hi_s[c]));
+                    u[c] = sum_skipping(deg, a, b, |s| z[c] - received.get(s)[c]);
                 }
             }
             _ => {
