@@ -12,7 +12,7 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with};
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with, workload_toml};
 
 /// Arguments of `cargo xtask bench`.
 #[derive(Debug, clap::Args)]
@@ -32,38 +32,6 @@ pub struct BenchArgs {
     row: Option<String>,
 }
 
-/// A generated experiment: a bias attack on agent 2, the polygon formation, no noise.
-fn config(graph: &str, steps: usize, trials: usize, methods: &str) -> String {
-    let half = (steps / 2).max(1);
-    let lo = steps.saturating_sub(10).max(half);
-    format!(
-        r#"name = "bench"
-seed = 1
-trials = {trials}
-steps = {steps}
-dt = 0.05
-divergence_bound = 1e12
-[graph]
-{graph}
-[formation]
-kind = "polygon"
-[initial]
-low = -0.5
-high = 1.5
-[attack]
-agents = [2]
-kind = "bias"
-vector = [3.0, 3.0]
-[metrics]
-v_at = {half}
-steady_window = [{lo}, {hi}]
-auc_end = {half}
-bootstrap = 10
-{methods}"#,
-        hi = steps - 1,
-    )
-}
-
 fn method_table(name: &str) -> &'static str {
     match name {
         "none" => "[[method]]\nkind = \"none\"\n",
@@ -81,7 +49,7 @@ fn method_table(name: &str) -> &'static str {
 fn experiment(graph: &str, steps: usize, trials: usize, methods: &[&str]) -> Result<Experiment> {
     let m: String = methods.iter().map(|m| method_table(m)).collect();
     Ok(
-        ExperimentConfig::from_toml_str(&config(graph, steps, trials, &m))?
+        ExperimentConfig::from_toml_str(&workload_toml(graph, steps, trials, &m))?
             .validate()?
             .calibrate()?,
     )
@@ -215,7 +183,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("sosh-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let cfg = dir.join("ring10k.toml");
-    std::fs::write(&cfg, config(&ring(10_000, 5), steps, trials, &ms))?;
+    std::fs::write(&cfg, workload_toml(&ring(10_000, 5), steps, trials, &ms))?;
     let exe = std::env::current_exe()?;
     let ours = median_time(1, || {
         let st = Command::new(&exe)
@@ -494,7 +462,7 @@ fn child(spec: &str) -> Result<()> {
         "complete" => format!("kind = \"complete\"\nn = {n}"),
         other => bail!("--child: unknown graph {other}"),
     };
-    let mut text = config(&g, steps, 1, method_table(method));
+    let mut text = workload_toml(&g, steps, 1, method_table(method));
     if method == "sosh_nominal" {
         text = text.replace("warm_up = 5", &format!("warm_up = {}", (steps / 2).min(5)));
     }

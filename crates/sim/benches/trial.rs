@@ -8,7 +8,9 @@
 //! `cargo bench -p sosh-sim --bench trial -- step/` runs one group.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
+use sosh_sim::{
+    Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with, workload_toml,
+};
 
 const METHODS: [(&str, &str); 5] = [
     ("none", "[[method]]\nkind = \"none\""),
@@ -26,35 +28,7 @@ const METHODS: [(&str, &str); 5] = [
 ];
 
 fn experiment(graph: &str, method: &str, steps: usize) -> Experiment {
-    let v = (steps / 2).max(1);
-    let text = format!(
-        r#"
-name = "bench"
-seed = 1
-trials = 1
-steps = {steps}
-dt = 0.05
-divergence_bound = 1e12
-[graph]
-{graph}
-[formation]
-kind = "polygon"
-[initial]
-low = -0.5
-high = 1.5
-[attack]
-agents = [2]
-kind = "bias"
-vector = [3.0, 3.0]
-[metrics]
-v_at = {v}
-steady_window = [{v}, {v}]
-auc_end = {v}
-bootstrap = 10
-{method}
-"#
-    );
-    ExperimentConfig::from_toml_str(&text)
+    ExperimentConfig::from_toml_str(&workload_toml(graph, steps, 1, method))
         .unwrap()
         .validate()
         .and_then(sosh_sim::Experiment::calibrate)

@@ -24,8 +24,9 @@ use sosh_mitigate::{DetectionSetup, Hallucination, SoshPipeline};
 
 use crate::attack::Attack;
 use crate::experiment::Experiment;
-use crate::runner::{TrialSetup, simulate_observed};
+use crate::runner::simulate_observed;
 use crate::spec::{ConfigError, DetectionInfo, DetectionSpec};
+use crate::trial::TrialSetup;
 
 /// The random stream of calibration trial `trial`: stream `2⁶² + trial` of `seed`.
 pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {

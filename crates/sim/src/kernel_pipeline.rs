@@ -17,8 +17,8 @@ use sosh_mitigate::{DetectionSetup, LinkStatus};
 
 use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
-use crate::kernel::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
-use crate::runner::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
+use crate::step::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
+use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
 use sosh_detect::FlagRule;
 
 /// Entries of the per-link lists of seen neighbours beyond which the kernel declines (and

@@ -59,24 +59,28 @@ mod noise;
 mod runner;
 mod spec;
 pub mod stats;
+mod step;
 pub mod study;
 mod summary;
 pub mod sweep;
 pub mod theory;
 mod trajectory;
+mod trial;
+mod workload;
 
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
 pub use config::{ConfigError, ConfigErrorKind, Experiment, ExperimentConfig};
-pub use kernel::Parallelism;
 pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
-pub use runner::{
-    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, run_all, run_trial,
-    run_trial_rules, run_trial_with, simulate, simulate_with, trial_rng, trial_setup,
-};
+pub use runner::{run_all, run_trial, run_trial_rules, run_trial_with, simulate, simulate_with};
+pub use step::Parallelism;
 pub use summary::{MethodSummary, summarize};
 pub use sweep::{
     Plan, Shard, SweepError, SweepErrorKind, SweepFile, TrialRecord, split_work, summarize_point,
 };
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};
+pub use trial::{
+    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, trial_rng, trial_setup,
+};
+pub use workload::workload_toml;

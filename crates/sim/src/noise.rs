@@ -2,7 +2,7 @@
 //! taken from the trial's stream as the trial runs, in a fixed order that does not depend
 //! on the method.
 //!
-//! Draw order of a trial: the initial states ([`crate::runner::initial_states`]), the attacked
+//! Draw order of a trial: the initial states ([`crate::trial::initial_states`]), the attacked
 //! set if it is random ([`crate::Attack::for_trial`]), then for every step `k = 0..steps`:
 //! process noise of all agents (`n·dim` values, agent-major), broadcast noise of all agents,
 //! and for a `noise` attack one `dim`-vector per attacked agent. A term that is off draws

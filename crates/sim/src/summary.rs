@@ -6,8 +6,8 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::experiment::Experiment;
 use crate::metrics::{CurveMetrics, MetricSpec};
-use crate::runner::TrialOutcome;
 use crate::stats::{Spread, quantile, spread};
+use crate::trial::TrialOutcome;
 
 /// Everything reported about one method.
 #[derive(Debug, Clone, PartialEq)]

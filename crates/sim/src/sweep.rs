@@ -24,9 +24,10 @@ use sosh_detect::Thresholds;
 
 use crate::config::{ConfigError, Experiment, ExperimentConfig, MAX_LABEL_CHARS, check_file_stem};
 use crate::metrics::METRIC_NAMES;
-use crate::runner::{AlarmCounts, TrialOutcome, run_trial};
+use crate::runner::run_trial;
 use crate::stats::{Spread, spread};
 use crate::summary::summarize;
+use crate::trial::{AlarmCounts, TrialOutcome};
 
 /// A sweep error: the key of the sweep file (or the point) it concerns and what is wrong.
 ///

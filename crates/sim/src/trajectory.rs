@@ -6,7 +6,8 @@
 //! up front: `⌈steps/stride⌉` frames of `n·dim` states and `links·dim` values each.
 
 use crate::experiment::Experiment;
-use crate::runner::{StepView, TrialSetup, simulate_rules, trial_setup};
+use crate::runner::{StepView, simulate_rules};
+use crate::trial::{TrialSetup, trial_setup};
 
 pub use crate::experiment::TrajectorySpec;
 

@@ -1,0 +1,139 @@
+//! What the kernels' trial loops share ([`crate::kernel`] and [`crate::kernel_pipeline`]):
+//! how a step uses the thread pool, its fixed chunks, the chunked formation error `V[k]`,
+//! the attack memory's record of honest broadcasts, and flat-to-array conversion.
+
+use rayon::prelude::*;
+
+use crate::attack::AttackMemory;
+
+/// How one trial's steps use the thread pool.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Parallelism {
+    /// Every step on the calling thread.
+    Serial,
+    /// Each step's agents split into fixed chunks run in parallel.
+    Agents,
+}
+
+/// Agents per chunk: the unit of the agent-parallel split and of the `V[k]` reduction. Fixed,
+/// so sums are taken in the same order for any thread count.
+pub const CHUNK: usize = 4096;
+
+/// Keeps step `k`'s honest broadcasts (absolute coordinates) of the attacked agents when the
+/// attack's memory wants them; `buf` holds one value per attacked agent.
+pub(crate) fn record_memory<const D: usize>(
+    memory: &mut AttackMemory,
+    k: usize,
+    attacked: &[usize],
+    honest: &[[f64; D]],
+    p: &[[f64; D]],
+    buf: &mut [[f64; D]],
+) {
+    if !memory.wants(k) {
+        return;
+    }
+    for (b, &a) in buf.iter_mut().zip(attacked) {
+        *b = std::array::from_fn(|c| honest[a][c] + p[a][c]);
+    }
+    memory.record(k, |a| {
+        &buf[attacked.binary_search(&a).expect("attacked agent")][..]
+    });
+}
+
+pub(crate) fn to_arrays<const D: usize>(flat: &[f64]) -> Vec<[f64; D]> {
+    flat.chunks_exact(D)
+        .map(|c| std::array::from_fn(|k| c[k]))
+        .collect()
+}
+
+/// `V[k] = ½ N Σ_i ‖z_i − z̄‖²` (the paper's formation error, as
+/// [`crate::formation_error`]), reduced over fixed chunks in order.
+pub(crate) fn formation_error_chunked<const D: usize>(
+    z: &[[f64; D]],
+    sums: &mut [[f64; D]],
+    partial: &mut [f64],
+    par: Parallelism,
+) -> f64 {
+    let n = z.len();
+    if n <= CHUNK {
+        return formation_error_one_chunk(z);
+    }
+    let chunk_sum = |c: &[[f64; D]]| {
+        let mut s = [0.0; D];
+        for zi in c {
+            for k in 0..D {
+                s[k] += zi[k];
+            }
+        }
+        s
+    };
+    match par {
+        Parallelism::Serial => {
+            for (s, c) in sums.iter_mut().zip(z.chunks(CHUNK)) {
+                *s = chunk_sum(c);
+            }
+        }
+        Parallelism::Agents => sums
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sum(c)),
+    }
+    let mut mean = [0.0; D];
+    for s in sums.iter() {
+        for k in 0..D {
+            mean[k] += s[k];
+        }
+    }
+    for m in mean.iter_mut() {
+        *m /= n as f64;
+    }
+    let chunk_sq = |c: &[[f64; D]]| {
+        let mut s = 0.0;
+        for zi in c {
+            for k in 0..D {
+                let w = zi[k] - mean[k];
+                s += w * w;
+            }
+        }
+        s
+    };
+    match par {
+        Parallelism::Serial => {
+            for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
+                *s = chunk_sq(c);
+            }
+        }
+        Parallelism::Agents => partial
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sq(c)),
+    }
+    0.5 * n as f64 * partial.iter().sum::<f64>()
+}
+
+/// [`formation_error_chunked`] of at most one chunk, with the same operations in the same
+/// order (so the same bits) but none of the per-chunk bookkeeping: small graphs compute it
+/// every step.
+#[inline]
+fn formation_error_one_chunk<const D: usize>(z: &[[f64; D]]) -> f64 {
+    let n = z.len();
+    let mut s = [0.0; D];
+    for zi in z {
+        for k in 0..D {
+            s[k] += zi[k];
+        }
+    }
+    let mut mean = [0.0; D];
+    for k in 0..D {
+        mean[k] += s[k];
+        mean[k] /= n as f64;
+    }
+    let mut sq = 0.0;
+    for zi in z {
+        for k in 0..D {
+            let w = zi[k] - mean[k];
+            sq += w * w;
+        }
+    }
+    0.5 * n as f64 * [sq].iter().sum::<f64>()
+}
