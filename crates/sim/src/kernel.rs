@@ -226,17 +226,17 @@ fn run<const D: usize, K: LocalKernel>(
     let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
     let parities = if attack.depends_on_receiver() { 2 } else { 1 };
     // Unless the spoofed value depends on the receiver, every receiver gets the same value
-    // from an attacked agent, so it is written over that agent's entry of the broadcast
-    // array and every agent reads its neighbours directly; an attacked agent's own (true)
-    // state is kept aside for its own update.
-    let in_place = parities == 1;
+    // from an attacked agent, so it can be written over that agent's entry of a broadcast
+    // array that every agent reads directly: the noisy broadcasts `y`, or on a small graph a
+    // copy of the states (a few cache lines). On a large noise-free graph copying the states
+    // would cost more than patching the few links out of attacked agents.
+    let in_place = parities == 1 && (noisy_broadcast || n <= CHUNK);
     let bias: Option<[f64; D]> = match attack.kind() {
         Some(crate::attack::AttackKind::Bias { vector }) if vector.len() == D => {
             Some(std::array::from_fn(|c| vector[c]))
         }
         _ => None,
     };
-    let mut own_true: Vec<(usize, [f64; D])> = Vec::with_capacity(attack.agents().len());
     let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
     let mut abs_buf = vec![[0.0; D]; attack.agents().len()];
     let mut first_special = vec![0usize; n + 1];
@@ -315,25 +315,14 @@ fn run<const D: usize, K: LocalKernel>(
                 };
             }
         }
-        own_true.clear();
-        // Small graphs copy the states into the broadcast array (cheaper than splitting
-        // their update around the attacked agents); large ones patch the states in place.
-        let copied = any_active && in_place && !noisy_broadcast && n <= CHUNK;
+        let copied = any_active && in_place && !noisy_broadcast;
         if copied {
             y.clear();
             y.extend_from_slice(&z);
         }
         if any_active && in_place {
-            let broadcast = if noisy_broadcast || copied {
-                &mut y
-            } else {
-                &mut z
-            };
             for (r, &j) in attack.agents().iter().enumerate() {
-                if !noisy_broadcast && !copied {
-                    own_true.push((j, broadcast[j]));
-                }
-                broadcast[j] = per_sender[r][0];
+                y[j] = per_sender[r][0];
             }
         } else if any_active {
             for (e, l) in special.iter_mut().zip(&links) {
@@ -349,7 +338,6 @@ fn run<const D: usize, K: LocalKernel>(
             targets: &targets32,
             honest,
             z: &z,
-            own_true: &own_true,
             p: &p,
             special: if any_active && !in_place {
                 &special
@@ -407,11 +395,7 @@ struct StepCtx<'a, const D: usize, K> {
     offsets: &'a [usize],
     targets: &'a [u32],
     honest: &'a [[f64; D]],
-    /// States, except that an attacked agent's entry may hold its spoofed broadcast (then its
-    /// true state is in `own_true`).
     z: &'a [[f64; D]],
-    /// `(agent, true z)` of the agents whose `z` entry holds their broadcast, by agent.
-    own_true: &'a [(usize, [f64; D])],
     p: &'a [[f64; D]],
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
@@ -426,28 +410,8 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
     /// any of them left the divergence bound (on the absolute state `x = z + p`).
     #[inline]
     fn update(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
-        let end = first + out.len();
-        let mut inside = true;
-        // Runs of agents between those whose true state is kept aside.
-        let mut from = first;
-        let lo = self.own_true.partition_point(|e| e.0 < first);
-        let hi = self.own_true.partition_point(|e| e.0 < end);
-        for (a, za) in &self.own_true[lo..hi] {
-            inside &= self.update_run(from, &mut out[from - first..a - first], scratch);
-            let targets = &self.targets[self.offsets[*a]..self.offsets[a + 1]];
-            inside &= self.agent(*a, za, &self.p[*a], targets, &mut out[a - first], scratch);
-            from = a + 1;
-        }
-        inside &= self.update_run(from, &mut out[from - first..], scratch);
-        !inside
-    }
-
-    /// [`Self::agent`] for agents `first..first + out.len()`, their states read from `z`;
-    /// whether all stayed inside the bound.
-    #[inline(always)]
-    fn update_run(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
         let count = out.len();
-        // Slices of exactly this run, so the loop indexes without bounds checks.
+        // Slices of exactly this chunk, so the loop indexes without bounds checks.
         let zs = &self.z[first..first + count];
         let ps = &self.p[first..first + count];
         let offs = &self.offsets[first..=first + count];
@@ -456,7 +420,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
             let targets = &self.targets[offs[r]..offs[r + 1]];
             inside &= self.agent(first + r, zi, pi, targets, o, scratch);
         }
-        inside
+        !inside
     }
 
     /// Agent `i`'s update from state `zi` into `o`; whether `x = z + p` stayed inside

@@ -122,10 +122,10 @@ fn kernels_match_the_rules_for_every_attack_kind_and_graph() {
 
 #[test]
 fn agent_parallel_steps_equal_serial_ones_bit_for_bit() {
-    // More agents than one chunk, so the split and the chunked V[k] reduction are exercised;
-    // noise-free, the attacked agents' entries of the state array hold their spoofed
-    // broadcasts during a step (their true states kept aside), which is checked against the
-    // rules too.
+    // More agents than one chunk, so the split and the chunked V[k] reduction are exercised.
+    // With broadcast noise the spoofed values are written into the broadcast array, without
+    // it the links out of attacked agents are patched (also checked against the rules);
+    // attacked agents on both sides of a chunk boundary.
     for noise in ["[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01", ""] {
         let exp = experiment(
             "kind = \"circulant\"\nn = 9000\nk = 2",
