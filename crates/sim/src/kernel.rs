@@ -327,7 +327,7 @@ fn run<const D: usize, K: LocalKernel>(
         } else if any_active {
             for (e, l) in special.iter_mut().zip(&links) {
                 e.0 = l.slot;
-                e.1 = per_sender[l.r][l.i % 2];
+                e.1 = per_sender[l.r][if parities == 2 { l.i % 2 } else { 0 }];
             }
         }
         let honest: &[[f64; D]] = if noisy_broadcast || copied { &y } else { &z };
