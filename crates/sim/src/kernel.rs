@@ -17,7 +17,10 @@ use sosh_mitigate::kernel::{
 
 use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
-use crate::step::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
+use crate::step::{
+    CHUNK, Parallelism, chunk_sum, formation_error_chunked, formation_error_from_sums,
+    record_memory, to_arrays,
+};
 use crate::trial::{TrialOutcome, TrialSetup};
 
 /// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the
@@ -250,7 +253,9 @@ fn run<const D: usize, K: LocalKernel>(
     let chunks = n.div_ceil(CHUNK).max(1);
     let mut scratch: Vec<KernelScratch> = vec![KernelScratch::default(); chunks];
     let mut partial = vec![0.0f64; chunks];
-    let mut partial_sums = vec![[0.0f64; D]; chunks];
+    // The first pass of `V[k]` per chunk: of the initial states here, then of each step's
+    // new states as the update writes them.
+    let mut partial_sums: Vec<[f64; D]> = z.chunks(CHUNK).map(chunk_sum).collect();
     let mut diverged_chunk = vec![false; chunks];
     let mut curve = Vec::with_capacity(steps + 1);
     let mut diverged_at = None;
@@ -258,12 +263,11 @@ fn run<const D: usize, K: LocalKernel>(
     let mut out_abs = [0.0; D];
 
     for k in 0..=steps {
-        curve.push(formation_error_chunked(
-            &z,
-            &mut partial_sums,
-            &mut partial,
-            par,
-        ));
+        curve.push(if chunks == 1 {
+            formation_error_chunked(&z, &mut partial_sums, &mut partial, par)
+        } else {
+            formation_error_from_sums(&z, &partial_sums, &mut partial, par)
+        });
         if k == steps {
             break;
         }
@@ -351,24 +355,31 @@ fn run<const D: usize, K: LocalKernel>(
         };
         match par {
             Parallelism::Serial if chunks == 1 => {
-                diverged_chunk[0] = ctx.update(0, &mut next, &mut scratch[0]);
+                // One chunk: `V[k]` reads the states from cache; adding them up here as
+                // well made the W-MSR loops slower.
+                diverged_chunk[0] =
+                    ctx.update::<false>(0, &mut next, &mut scratch[0], &mut partial_sums[0]);
             }
             Parallelism::Serial => {
-                for (c, ((out, s), d)) in next
+                for (c, (((out, s), d), sum)) in next
                     .chunks_mut(CHUNK)
                     .zip(scratch.iter_mut())
                     .zip(diverged_chunk.iter_mut())
+                    .zip(partial_sums.iter_mut())
                     .enumerate()
                 {
-                    *d = ctx.update(c * CHUNK, out, s);
+                    *d = ctx.update::<true>(c * CHUNK, out, s, sum);
                 }
             }
             Parallelism::Agents => {
                 next.par_chunks_mut(CHUNK)
                     .zip(scratch.par_iter_mut())
                     .zip(diverged_chunk.par_iter_mut())
+                    .zip(partial_sums.par_iter_mut())
                     .enumerate()
-                    .for_each(|(c, ((out, s), d))| *d = ctx.update(c * CHUNK, out, s));
+                    .for_each(|(c, (((out, s), d), sum))| {
+                        *d = ctx.update::<true>(c * CHUNK, out, s, sum);
+                    });
             }
         }
         std::mem::swap(&mut z, &mut next);
@@ -406,19 +417,35 @@ struct StepCtx<'a, const D: usize, K> {
 }
 
 impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
-    /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`; returns whether
-    /// any of them left the divergence bound (on the absolute state `x = z + p`).
+    /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`, with `sum` the
+    /// [`chunk_sum`] of the new states when `SUM`; returns whether any of them left the
+    /// divergence bound (on the absolute state `x = z + p`).
     #[inline]
-    fn update(&self, first: usize, out: &mut [[f64; D]], scratch: &mut KernelScratch) -> bool {
+    fn update<const SUM: bool>(
+        &self,
+        first: usize,
+        out: &mut [[f64; D]],
+        scratch: &mut KernelScratch,
+        sum: &mut [f64; D],
+    ) -> bool {
         let count = out.len();
         // Slices of exactly this chunk, so the loop indexes without bounds checks.
         let zs = &self.z[first..first + count];
         let ps = &self.p[first..first + count];
         let offs = &self.offsets[first..=first + count];
         let mut inside = true;
+        let mut s = [0.0; D];
         for (r, ((o, zi), pi)) in out.iter_mut().zip(zs).zip(ps).enumerate() {
             let targets = &self.targets[offs[r]..offs[r + 1]];
             inside &= self.agent(first + r, zi, pi, targets, o, scratch);
+            if SUM {
+                for c in 0..D {
+                    s[c] += o[c];
+                }
+            }
+        }
+        if SUM {
+            *sum = s;
         }
         !inside
     }

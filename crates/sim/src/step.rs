@@ -58,15 +58,6 @@ pub(crate) fn formation_error_chunked<const D: usize>(
     if n <= CHUNK {
         return formation_error_one_chunk(z);
     }
-    let chunk_sum = |c: &[[f64; D]]| {
-        let mut s = [0.0; D];
-        for zi in c {
-            for k in 0..D {
-                s[k] += zi[k];
-            }
-        }
-        s
-    };
     match par {
         Parallelism::Serial => {
             for (s, c) in sums.iter_mut().zip(z.chunks(CHUNK)) {
@@ -78,6 +69,29 @@ pub(crate) fn formation_error_chunked<const D: usize>(
             .zip(z.par_chunks(CHUNK))
             .for_each(|(s, c)| *s = chunk_sum(c)),
     }
+    formation_error_from_sums(z, sums, partial, par)
+}
+
+/// `Σ_i z_i` over one chunk, in agent order from `0.0`: the first pass of `V[k]`.
+pub(crate) fn chunk_sum<const D: usize>(c: &[[f64; D]]) -> [f64; D] {
+    let mut s = [0.0; D];
+    for zi in c {
+        for k in 0..D {
+            s[k] += zi[k];
+        }
+    }
+    s
+}
+
+/// [`formation_error_chunked`] given its first pass, the [`chunk_sum`] of every chunk of `z`
+/// (a kernel adds up the states as it writes them, which saves a pass over memory).
+pub(crate) fn formation_error_from_sums<const D: usize>(
+    z: &[[f64; D]],
+    sums: &[[f64; D]],
+    partial: &mut [f64],
+    par: Parallelism,
+) -> f64 {
+    let n = z.len();
     let mut mean = [0.0; D];
     for s in sums.iter() {
         for k in 0..D {
@@ -98,15 +112,15 @@ pub(crate) fn formation_error_chunked<const D: usize>(
         s
     };
     match par {
-        Parallelism::Serial => {
+        Parallelism::Agents if sums.len() > 1 => partial
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sq(c)),
+        _ => {
             for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
                 *s = chunk_sq(c);
             }
         }
-        Parallelism::Agents => partial
-            .par_iter_mut()
-            .zip(z.par_chunks(CHUNK))
-            .for_each(|(s, c)| *s = chunk_sq(c)),
     }
     0.5 * n as f64 * partial.iter().sum::<f64>()
 }
