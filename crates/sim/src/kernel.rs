@@ -18,8 +18,9 @@ use sosh_mitigate::kernel::{
 use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
 use crate::step::{
-    CHUNK, Parallelism, chunk_sum, formation_error_chunked, formation_error_from_sums,
-    record_memory, to_arrays,
+    CHUNK, Parallelism, chunk_sq, chunk_sum, formation_error_chunked,
+    formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
+    to_arrays,
 };
 use crate::trial::{TrialOutcome, TrialSetup};
 
@@ -263,12 +264,31 @@ fn run<const D: usize, K: LocalKernel>(
     let mut out_abs = [0.0; D];
 
     for k in 0..=steps {
-        curve.push(if chunks == 1 {
-            formation_error_chunked(&z, &mut partial_sums, &mut partial, par)
+        // `V[k]`: of one chunk right here; of several, its second pass runs in the same pass
+        // over the chunks as the update (one parallel region per step, not two), from the
+        // mean of the chunk sums the previous update left.
+        let mean = if chunks > 1 {
+            mean_from_sums(&partial_sums, n)
         } else {
-            formation_error_from_sums(&z, &partial_sums, &mut partial, par)
-        });
+            [0.0; D]
+        };
+        if chunks == 1 {
+            curve.push(formation_error_chunked(
+                &z,
+                &mut partial_sums,
+                &mut partial,
+                par,
+            ));
+        }
         if k == steps {
+            if chunks > 1 {
+                curve.push(formation_error_from_sums(
+                    &z,
+                    &partial_sums,
+                    &mut partial,
+                    par,
+                ));
+            }
             break;
         }
         noise.draw_step();
@@ -361,13 +381,15 @@ fn run<const D: usize, K: LocalKernel>(
                     ctx.update::<false>(0, &mut next, &mut scratch[0], &mut partial_sums[0]);
             }
             Parallelism::Serial => {
-                for (c, (((out, s), d), sum)) in next
+                for (c, ((((out, s), d), sum), q)) in next
                     .chunks_mut(CHUNK)
                     .zip(scratch.iter_mut())
                     .zip(diverged_chunk.iter_mut())
                     .zip(partial_sums.iter_mut())
+                    .zip(partial.iter_mut())
                     .enumerate()
                 {
+                    *q = chunk_sq(&z[c * CHUNK..c * CHUNK + out.len()], &mean);
                     *d = ctx.update::<true>(c * CHUNK, out, s, sum);
                 }
             }
@@ -376,11 +398,16 @@ fn run<const D: usize, K: LocalKernel>(
                     .zip(scratch.par_iter_mut())
                     .zip(diverged_chunk.par_iter_mut())
                     .zip(partial_sums.par_iter_mut())
+                    .zip(partial.par_iter_mut())
                     .enumerate()
-                    .for_each(|(c, (((out, s), d), sum))| {
+                    .for_each(|(c, ((((out, s), d), sum), q))| {
+                        *q = chunk_sq(&z[c * CHUNK..c * CHUNK + out.len()], &mean);
                         *d = ctx.update::<true>(c * CHUNK, out, s, sum);
                     });
             }
+        }
+        if chunks > 1 {
+            curve.push(formation_error_from_partials(n, &partial));
         }
         std::mem::swap(&mut z, &mut next);
         if diverged_chunk.iter().any(|&d| d) {

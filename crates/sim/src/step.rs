@@ -91,7 +91,23 @@ pub(crate) fn formation_error_from_sums<const D: usize>(
     partial: &mut [f64],
     par: Parallelism,
 ) -> f64 {
-    let n = z.len();
+    let mean = mean_from_sums(sums, z.len());
+    match par {
+        Parallelism::Agents if sums.len() > 1 => partial
+            .par_iter_mut()
+            .zip(z.par_chunks(CHUNK))
+            .for_each(|(s, c)| *s = chunk_sq(c, &mean)),
+        _ => {
+            for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
+                *s = chunk_sq(c, &mean);
+            }
+        }
+    }
+    formation_error_from_partials(z.len(), partial)
+}
+
+/// The mean state `z̄` of `n` agents from their [`chunk_sum`]s, added in chunk order.
+pub(crate) fn mean_from_sums<const D: usize>(sums: &[[f64; D]], n: usize) -> [f64; D] {
     let mut mean = [0.0; D];
     for s in sums.iter() {
         for k in 0..D {
@@ -101,27 +117,24 @@ pub(crate) fn formation_error_from_sums<const D: usize>(
     for m in mean.iter_mut() {
         *m /= n as f64;
     }
-    let chunk_sq = |c: &[[f64; D]]| {
-        let mut s = 0.0;
-        for zi in c {
-            for k in 0..D {
-                let w = zi[k] - mean[k];
-                s += w * w;
-            }
-        }
-        s
-    };
-    match par {
-        Parallelism::Agents if sums.len() > 1 => partial
-            .par_iter_mut()
-            .zip(z.par_chunks(CHUNK))
-            .for_each(|(s, c)| *s = chunk_sq(c)),
-        _ => {
-            for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
-                *s = chunk_sq(c);
-            }
+    mean
+}
+
+/// `Σ_i ‖z_i − z̄‖²` over one chunk, in agent order from `0.0`: the second pass of `V[k]`.
+#[inline]
+pub(crate) fn chunk_sq<const D: usize>(c: &[[f64; D]], mean: &[f64; D]) -> f64 {
+    let mut s = 0.0;
+    for zi in c {
+        for k in 0..D {
+            let w = zi[k] - mean[k];
+            s += w * w;
         }
     }
+    s
+}
+
+/// `V[k] = ½ N Σ` of the per-chunk [`chunk_sq`]s, added in chunk order.
+pub(crate) fn formation_error_from_partials(n: usize, partial: &[f64]) -> f64 {
     0.5 * n as f64 * partial.iter().sum::<f64>()
 }
 
