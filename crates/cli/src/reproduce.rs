@@ -37,7 +37,7 @@ pub struct ReproduceArgs {
 pub struct RunArgs {
     /// Experiment config (TOML).
     config: PathBuf,
-    /// Output folder [default: results/<config name>].
+    /// Output folder [default: results/NAME, NAME the config's name].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Compare with a reference table in the format of configs/table1.toml.

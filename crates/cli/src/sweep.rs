@@ -44,7 +44,7 @@ pub struct SweepArgs {
     #[arg(long)]
     quiet: bool,
     /// Replace an output folder that does not look like results, or write to the sweep's
-    /// default output (`output`, else results/<name>) over committed results.
+    /// default output (`output`, else `results/<name>`) over committed results.
     #[arg(long)]
     force: bool,
     /// Print the summary as JSON on stdout.

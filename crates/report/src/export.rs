@@ -289,7 +289,7 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
-/// Staging folders and lock files of runs in flight, removed by [`abort_in_flight`].
+/// Staging folders and lock files of runs in flight, removed by `abort_in_flight_and_exit`.
 struct InFlight {
     id: u64,
     staging: PathBuf,

@@ -30,7 +30,7 @@ const FAMILY_KEYS: [&str; 5] = [
     "custom methods",
 ];
 
-/// Family index of a method (see [`FAMILIES`]).
+/// Family index of a method (see `FAMILIES`).
 pub fn family(spec: &MethodSpec) -> usize {
     match spec {
         MethodSpec::None | MethodSpec::Wmsr { .. } | MethodSpec::Huber { .. } => 0,

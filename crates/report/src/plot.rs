@@ -3,7 +3,7 @@
 //! The PNG backend rasterises text itself, so the DejaVu Sans file is compiled into the
 //! binary: figures render identically on machines without any system fonts. All text is
 //! placed by this module (not by plotters' mesh or legend) because plotters 0.3.7's ab_glyph
-//! renderer drops each glyph's left side bearing; see [`Pen`].
+//! renderer drops each glyph's left side bearing; see `Pen`.
 //!
 //! Legends sit in their own column right of the data, never over it; colours are the
 //! Okabe–Ito palette, which stays distinguishable under the common colour-vision deficiencies.

@@ -5,7 +5,7 @@
 //! recorded trial.
 //!
 //! `trajectories.parquet` is one long table, one row per (method, trial, k, agent, neighbor):
-//! the row with `neighbor` null is the agent itself (`x`, `y`: its true state x_i[k]); each
+//! the row with `neighbor` null is the agent itself (`x`, `y`: its true state `x_i[k]`); each
 //! row with `neighbor = j` is the link over which agent i receives j's broadcast
 //! (`received_x/y`: the broadcast as i received it, spoofed if j is attacked; `used_x/y`: what
 //! i used in its place, the hallucination where a method substitutes one; `flagged`: i has

@@ -5,7 +5,7 @@
 //! - [`run_trial`] simulates one method on one trial; [`run_all`] runs every method on every
 //!   trial in parallel, bit-identically for any thread count.
 //! - Noise (`[noise]`), attack kinds (`[attack]`) and residual detection (`[detection]`, with
-//!   [`calibrate`] for `δ = r̄ + κσ` and [`ThresholdsFile`]) extend the paper's setup; the
+//!   [`calibrate()`] for `δ = r̄ + κσ` and [`ThresholdsFile`]) extend the paper's setup; the
 //!   SOSH pipeline is `kind = "sosh"` and reports flags in [`TrialOutcome`].
 //! - [`formation_error`] is the paper's `V[k]`; [`MetricSpec`] reads `V_100`, `V_∞`,
 //!   `AUC_0–100` and `T_1%` off a curve; [`summarize`] gives the trial-mean metrics (the

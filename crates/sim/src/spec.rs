@@ -518,7 +518,7 @@ impl InitialSpec {
     }
 }
 
-/// Validated initial states of an [`Experiment`].
+/// Validated initial states of an [`Experiment`](crate::Experiment).
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitialStates {
     /// `x_i[0] ~ U([low, high]^n)`, drawn from each trial's stream.

@@ -37,7 +37,7 @@ pub struct Theory {
     /// If set, Δt = dt_fraction · 2/λ_max(L) replaces the config's dt.
     #[serde(default)]
     pub dt_fraction: Option<f64>,
-    /// ‖z[0]‖ of the simulated decay.
+    /// `‖z[0]‖` of the simulated decay.
     #[serde(default = "default_initial_norm")]
     pub initial_norm: f64,
     /// Steps of the simulated decay.
@@ -306,6 +306,6 @@ pub struct AtGamma {
     pub decay_rate_sim: f64,
     /// Whether the simulation left the divergence bound.
     pub diverged_sim: bool,
-    /// Not diverged, decay rate < 1 and ‖z[K]‖ < ‖z[0]‖.
+    /// Not diverged, decay rate < 1 and `‖z[K]‖ < ‖z[0]‖`.
     pub stable_sim: bool,
 }

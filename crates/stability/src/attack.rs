@@ -35,10 +35,10 @@ impl Default for SearchOptions {
 /// Result of simulating the attacked dynamics.
 #[derive(Debug, Clone)]
 pub struct Simulation {
-    /// V[k] = ‖z[k]‖² for the steps simulated.
+    /// `V[k] = ‖z[k]‖²` for the steps simulated.
     pub v: Vec<f64>,
-    /// Per-step contraction factor of ‖z‖, (V[K]/V[K₀])^{1/(2(K−K₀))} with K the last step
-    /// (or the first with ‖z‖ > 10‖z[0]‖) and K₀ = K/2; comparable with ρ(Γ − γP).
+    /// Per-step contraction factor of ‖z‖, `(V[K]/V[K₀])^{1/(2(K−K₀))}` with K the last step
+    /// (or the first with ‖z‖ > `10‖z[0]‖`) and K₀ = K/2; comparable with ρ(Γ − γP).
     pub decay_rate: f64,
     /// Whether ‖z‖ left the divergence bound (or became non-finite).
     pub diverged: bool,
@@ -49,7 +49,7 @@ pub struct Simulation {
 pub struct SimulationOptions {
     /// Maximum number of steps K.
     pub steps: usize,
-    /// ‖z[0]‖ (the direction is a fixed pseudo-random vector seeded by `seed`).
+    /// `‖z[0]‖` (the direction is a fixed pseudo-random vector seeded by `seed`).
     pub initial_norm: f64,
     /// Seed of the initial direction.
     pub seed: u64,
@@ -161,9 +161,9 @@ impl AttackedSystem {
         out
     }
 
-    /// Simulates from a fixed pseudo-random z[0] and fits the decay rate of ‖z‖.
+    /// Simulates from a fixed pseudo-random `z[0]` and fits the decay rate of ‖z‖.
     ///
-    /// The run stops early when ‖z‖ falls below 1e-12 ‖z[0]‖ (the fit then uses the steps done)
+    /// The run stops early when ‖z‖ falls below `1e-12 ‖z[0]‖` (the fit then uses the steps done)
     /// or exceeds the divergence bound.
     pub fn simulate(&self, gamma: f64, m: f64, opts: SimulationOptions) -> Simulation {
         let n = self.gamma.nrows();

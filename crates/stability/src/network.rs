@@ -41,7 +41,7 @@ impl Coordinates {
     }
 }
 
-/// Error dynamics e[k+1] = Γ_e e[k] in some coordinates e = T z, with T Γ = Γ_e T.
+/// Error dynamics `e[k+1] = Γ_e e[k]` in some coordinates e = T z, with T Γ = Γ_e T.
 #[derive(Debug, Clone)]
 pub struct ErrorDynamics {
     /// The coordinate choice.
