@@ -94,6 +94,21 @@ fn median_time(reps: usize, mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
+/// Medians of `reps` wall times each of `a` and `b`, run alternately so that both see the
+/// same drift of a shared machine.
+fn median_times_alternating(reps: usize, mut a: impl FnMut(), mut b: impl FnMut()) -> (f64, f64) {
+    let time = |f: &mut dyn FnMut()| {
+        let s = Instant::now();
+        f();
+        s.elapsed().as_secs_f64()
+    };
+    let (mut ta, mut tb): (Vec<f64>, Vec<f64>) =
+        (0..reps).map(|_| (time(&mut a), time(&mut b))).unzip();
+    ta.sort_by(f64::total_cmp);
+    tb.sort_by(f64::total_cmp);
+    (ta[reps / 2], tb[reps / 2])
+}
+
 struct Peer {
     python: Option<PathBuf>,
     script: PathBuf,
@@ -342,7 +357,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 
     // 4. Parallel efficiency on the available threads.
-    header(&format!("Parallel efficiency (1 vs {threads} threads)"));
+    header(&format!(
+        "Parallel efficiency (1 vs {threads} threads, medians of 5 alternating runs)"
+    ));
     println!(
         "| split | workload | 1 thread [s] | {threads} threads [s] | speed-up | efficiency |\n|---|---|---|---|---|---|"
     );
@@ -354,12 +371,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
         trials,
         &["none"],
     )?;
-    let t1 = median_time(3, || {
-        std::hint::black_box(one.install(|| run_all(&tp, &|| {})));
-    });
-    let tn = median_time(3, || {
-        std::hint::black_box(many.install(|| run_all(&tp, &|| {})));
-    });
+    let (t1, tn) = median_times_alternating(
+        5,
+        || {
+            std::hint::black_box(one.install(|| run_all(&tp, &|| {})));
+        },
+        || {
+            std::hint::black_box(many.install(|| run_all(&tp, &|| {})));
+        },
+    );
     println!(
         "| trials | ring n = 10⁴, {trials} trials, none | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
         t1 / tn,
@@ -372,12 +392,19 @@ pub fn run(args: BenchArgs) -> Result<()> {
         &["none", "wmsr_standard"],
     )?;
     for m in 0..ap.methods.len() {
-        let t1 = median_time(3, || {
-            std::hint::black_box(one.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)));
-        });
-        let tn = median_time(3, || {
-            std::hint::black_box(many.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)));
-        });
+        let (t1, tn) = median_times_alternating(
+            5,
+            || {
+                std::hint::black_box(
+                    one.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)),
+                );
+            },
+            || {
+                std::hint::black_box(
+                    many.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)),
+                );
+            },
+        );
         println!(
             "| agents | ring n = 10⁵, 1 trial, {} | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
             ap.methods[m].name(),

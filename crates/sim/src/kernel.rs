@@ -8,7 +8,8 @@
 //! a step is the same however it is split (fixed chunks, reduced in chunk order), so the
 //! output does not depend on [`Parallelism`] or the thread count.
 
-use rayon::prelude::*;
+use std::sync::{Mutex, RwLock, RwLockReadGuard};
+
 use sosh_mitigate::Kernel;
 use sosh_mitigate::kernel::{
     HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, WmsrKernel,
@@ -22,6 +23,7 @@ use crate::step::{
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
     to_arrays,
 };
+use crate::team::{Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, StateView, split_chunks};
 use crate::trial::{TrialOutcome, TrialSetup};
 
 /// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the
@@ -89,20 +91,20 @@ pub(crate) fn pipeline_observed<const D: usize>(
 }
 
 /// Neighbour slots read straight from the broadcast array.
-pub(crate) struct Direct<'a, const D: usize> {
+pub(crate) struct Direct<'a, const D: usize, H: ?Sized> {
     targets: &'a [u32],
-    y: &'a [[f64; D]],
+    y: &'a H,
     p: &'a [[f64; D]],
 }
 
-impl<const D: usize> Received<D> for Direct<'_, D> {
+impl<const D: usize, H: StateView<D> + ?Sized> Received<D> for Direct<'_, D, H> {
     #[inline(always)]
     fn degree(&self) -> usize {
         self.targets.len()
     }
     #[inline(always)]
     fn get(&self, s: usize) -> [f64; D] {
-        self.y[self.targets[s] as usize]
+        self.y.at(self.targets[s] as usize)
     }
     #[inline(always)]
     fn position(&self, s: usize) -> [f64; D] {
@@ -112,12 +114,12 @@ impl<const D: usize> Received<D> for Direct<'_, D> {
 
 /// Neighbour slots of an agent with spoofed (or substituted) links: the honest broadcast,
 /// except on the links listed in `special` (sorted by slot).
-struct Patched<'a, const D: usize> {
-    direct: Direct<'a, D>,
+struct Patched<'a, const D: usize, H: ?Sized> {
+    direct: Direct<'a, D, H>,
     special: &'a [(usize, [f64; D])],
 }
 
-impl<const D: usize> Received<D> for Patched<'_, D> {
+impl<const D: usize, H: StateView<D> + ?Sized> Received<D> for Patched<'_, D, H> {
     #[inline]
     fn degree(&self) -> usize {
         self.direct.degree()
@@ -170,6 +172,248 @@ impl<const D: usize> Received<D> for Gathered<'_, D> {
 /// Largest degree gathered on the stack.
 const GATHER: usize = 12;
 
+/// The largest `|p|` of any coordinate. `|z| + p_max <= bound` implies `|z + p| <= bound`
+/// for every agent, in floating point too, because rounding is monotone:
+/// `|fl(z + p)| <= fl(|z| + |p|) <= fl(|z| + p_max)`.
+fn max_abs_position<const D: usize>(p: &[[f64; D]]) -> f64 {
+    p.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// What a trial's loop needs of the graph and the formation, in the kernels' layout.
+struct Layout<const D: usize> {
+    offsets: Vec<u32>,
+    targets: Vec<u32>,
+    p: Vec<[f64; D]>,
+    /// [`max_abs_position`] of `p`.
+    p_max: f64,
+    /// Initial states in deviation coordinates.
+    z0: Vec<[f64; D]>,
+}
+
+impl<const D: usize> Layout<D> {
+    /// `None` when the graph has too many links for `u32` indices.
+    fn new(exp: &Experiment, setup: &TrialSetup) -> Option<Self> {
+        let (offsets, targets) = exp.graph.csr();
+        // Neighbour indices and offsets as u32 halve the bytes the hot loop streams.
+        let narrow = |v: &[usize]| {
+            v.iter()
+                .map(|&j| u32::try_from(j))
+                .collect::<Result<Vec<u32>, _>>()
+                .ok()
+        };
+        let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
+        let mut z0: Vec<[f64; D]> = to_arrays(&setup.x0);
+        for (zi, pi) in z0.iter_mut().zip(&p) {
+            for c in 0..D {
+                zi[c] -= pi[c];
+            }
+        }
+        Some(Self {
+            offsets: narrow(offsets)?,
+            targets: narrow(targets)?,
+            p_max: max_abs_position(&p),
+            p,
+            z0,
+        })
+    }
+
+    fn n(&self) -> usize {
+        self.p.len()
+    }
+
+    fn chunks(&self) -> usize {
+        self.n().div_ceil(CHUNK).max(1)
+    }
+}
+
+/// The links out of attacked agents and what their receivers get on them at this step.
+struct Spoofing<const D: usize> {
+    /// Links from attacked agents, grouped by receiver.
+    links: Vec<AttackedLink>,
+    /// Per agent its range in `links` (and in `special`).
+    first_special: Vec<usize>,
+    /// This step's received value on every link of `links`, when patched.
+    special: Vec<(usize, [f64; D])>,
+    /// This step's received value per attacked agent and receiver parity.
+    per_sender: Vec<[[f64; D]; 2]>,
+    /// 2 when the spoofed value depends on the receiver's parity (`two_faced`), else 1.
+    parities: usize,
+    bias: Option<[f64; D]>,
+    abs_buf: Vec<[f64; D]>,
+}
+
+impl<const D: usize> Spoofing<D> {
+    fn new(exp: &Experiment, attack: &crate::Attack) -> Self {
+        let (offsets, targets) = exp.graph.csr();
+        let n = exp.graph.n_nodes();
+        let mut links: Vec<AttackedLink> = Vec::new();
+        for i in 0..n {
+            for l in offsets[i]..offsets[i + 1] {
+                if let Ok(r) = attack.agents().binary_search(&targets[l]) {
+                    links.push(AttackedLink {
+                        i,
+                        slot: l - offsets[i],
+                        r,
+                    });
+                }
+            }
+        }
+        let mut first_special = vec![0usize; n + 1];
+        for l in &links {
+            first_special[l.i + 1] += 1;
+        }
+        for i in 0..n {
+            first_special[i + 1] += first_special[i];
+        }
+        Self {
+            special: vec![(0, [0.0; D]); links.len()],
+            links,
+            first_special,
+            per_sender: vec![[[0.0; D]; 2]; attack.agents().len()],
+            parities: if attack.depends_on_receiver() { 2 } else { 1 },
+            bias: match attack.kind() {
+                Some(crate::attack::AttackKind::Bias { vector }) if vector.len() == D => {
+                    Some(std::array::from_fn(|c| vector[c]))
+                }
+                _ => None,
+            },
+            abs_buf: vec![[0.0; D]; attack.agents().len()],
+        }
+    }
+
+    /// Whether the spoofed value can be written over the attacked agent's entry of a
+    /// broadcast array that every agent reads directly (every receiver gets the same value).
+    fn in_place(&self) -> bool {
+        self.parities == 1
+    }
+
+    /// What each receiver gets at step `k` on a link from an attacked agent: the spoofed
+    /// broadcast, or for the oracle the hallucination of the sender's true state while it is
+    /// attacked. Computed once per attacked agent (and receiver parity for `two_faced`) into
+    /// `per_sender`; returns whether any attack is active.
+    #[allow(clippy::too_many_arguments)]
+    fn received<H: StateView<D> + ?Sized, Z: StateView<D> + ?Sized>(
+        &mut self,
+        k: usize,
+        attack: &crate::Attack,
+        oracle: Option<(f64, f64)>,
+        memory: &AttackMemory,
+        noise: &crate::noise::TrialNoise,
+        honest: &H,
+        z: &Z,
+        p: &[[f64; D]],
+    ) -> bool {
+        let mut any_active = false;
+        let mut honest_abs = [0.0; D];
+        let mut out_abs = [0.0; D];
+        for (r, &j) in attack.agents().iter().enumerate() {
+            let active = attack.is_active(j, k);
+            any_active |= active;
+            let hj = honest.at(j);
+            for parity in 0..self.parities {
+                self.per_sender[r][parity] = match (oracle, active) {
+                    (Some((gamma, m)), true) => {
+                        hallucinate_oracle_deviation(gamma, m, &z.at(j), &p[j])
+                    }
+                    (_, false) => hj,
+                    // The paper's attack, without the general path's slices: the same
+                    // operations in the same order as `Attack::received_in`.
+                    (None, true) if self.bias.is_some() => {
+                        let b = self.bias.as_ref().expect("bias");
+                        std::array::from_fn(|c| (hj[c] + p[j][c] + b[c]) - p[j][c])
+                    }
+                    (None, true) => {
+                        for c in 0..D {
+                            honest_abs[c] = hj[c] + p[j][c];
+                        }
+                        attack.received_in(
+                            j,
+                            parity,
+                            k,
+                            &honest_abs,
+                            memory,
+                            noise.injected(j),
+                            &mut out_abs,
+                        );
+                        std::array::from_fn(|c| out_abs[c] - p[j][c])
+                    }
+                };
+            }
+        }
+        any_active
+    }
+
+    /// Writes `per_sender` onto the links out of attacked agents.
+    fn patch_links(&mut self) {
+        for (e, l) in self.special.iter_mut().zip(&self.links) {
+            e.0 = l.slot;
+            e.1 = self.per_sender[l.r][if self.parities == 2 { l.i % 2 } else { 0 }];
+        }
+    }
+}
+
+/// Where a step's update reads what agents receive.
+#[derive(Debug, Clone, Copy, Default)]
+struct Reads {
+    /// From the broadcast array `y` (noisy broadcasts, or spoofed values written in place),
+    /// else straight from the states.
+    from_y: bool,
+    /// Links out of attacked agents patched in `Spoofing::special`.
+    patched: bool,
+}
+
+/// The serial part of step `k` before the update: its noise, the honest broadcasts
+/// `ζ_j = z_j + v_j` into `y`, the attack memory, and the values on links from attacked
+/// agents. `copy_states`: on a small noise-free graph the states are copied into `y` so
+/// that spoofed values can be written in place.
+#[allow(clippy::too_many_arguments)]
+fn before_update<const D: usize, Z: StateView<D> + ?Sized>(
+    k: usize,
+    attack: &crate::Attack,
+    oracle: Option<(f64, f64)>,
+    copy_states: bool,
+    noise: &mut crate::noise::TrialNoise,
+    memory: &mut AttackMemory,
+    spoof: &mut Spoofing<D>,
+    z: &Z,
+    y: &mut Vec<[f64; D]>,
+    p: &[[f64; D]],
+) -> Reads {
+    noise.draw_step();
+    let noisy_broadcast = noise.broadcast().is_some();
+    if let Some(v) = noise.broadcast() {
+        for (j, yj) in y.iter_mut().enumerate() {
+            let zj = z.at(j);
+            for c in 0..D {
+                yj[c] = zj[c] + v[j * D + c];
+            }
+        }
+    }
+    let any_active = if noisy_broadcast {
+        record_memory(memory, k, attack.agents(), &y[..], p, &mut spoof.abs_buf);
+        spoof.received(k, attack, oracle, memory, noise, &y[..], z, p)
+    } else {
+        record_memory(memory, k, attack.agents(), z, p, &mut spoof.abs_buf);
+        spoof.received(k, attack, oracle, memory, noise, z, z, p)
+    };
+    let in_place = spoof.in_place() && (noisy_broadcast || copy_states);
+    let copied = any_active && in_place && !noisy_broadcast;
+    if copied {
+        z.copy_into(y);
+    }
+    if any_active && in_place {
+        for (r, &j) in attack.agents().iter().enumerate() {
+            y[j] = spoof.per_sender[r][0];
+        }
+    } else if any_active {
+        spoof.patch_links();
+    }
+    Reads {
+        from_y: noisy_broadcast || copied,
+        patched: any_active && !in_place,
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run<const D: usize, K: LocalKernel>(
     exp: &Experiment,
@@ -180,93 +424,68 @@ fn run<const D: usize, K: LocalKernel>(
     setup: &TrialSetup,
     par: Parallelism,
 ) -> Option<TrialOutcome> {
-    let g = &exp.graph;
-    let n = g.n_nodes();
-    let dt = exp.config.dt;
-    let steps = exp.config.steps;
-    let bound = exp.config.divergence_bound;
-    let (offsets, targets) = g.csr();
-    // Neighbour indices as u32 halve the bytes the hot loop streams per link.
-    let Ok(targets32) = targets
-        .iter()
-        .map(|&j| u32::try_from(j))
-        .collect::<Result<Vec<u32>, _>>()
-    else {
-        return None;
+    let layout = Layout::<D>::new(exp, setup)?;
+    let threads = rayon::current_num_threads().min(layout.chunks());
+    let (curve, diverged_at) = match par {
+        Parallelism::Agents if threads > 1 => {
+            run_team(exp, kernel, oracle, setup, &layout, threads)
+        }
+        _ => run_serial(exp, kernel, oracle, setup, &layout),
     };
+    Some(TrialOutcome {
+        method,
+        trial,
+        curve,
+        diverged_at,
+        attackers: setup.attack.agents().to_vec(),
+        flags: Vec::new(),
+        detections: Vec::new(),
+        alarms: Default::default(),
+    })
+}
+
+/// A trial's formation errors `V[k]` and the step it diverged at.
+type Curve = (Vec<f64>, Option<usize>);
+
+/// The trial loop on the calling thread.
+fn run_serial<const D: usize, K: LocalKernel>(
+    exp: &Experiment,
+    kernel: &K,
+    oracle: Option<(f64, f64)>,
+    setup: &TrialSetup,
+    layout: &Layout<D>,
+) -> Curve {
+    let n = layout.n();
+    let (steps, dt, bound) = (exp.config.steps, exp.config.dt, exp.config.divergence_bound);
     let attack = &setup.attack;
     let mut noise = setup.noise(exp);
     let mut memory = AttackMemory::new(attack, D);
-
-    let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
-    let mut z: Vec<[f64; D]> = to_arrays(&setup.x0);
-    for (zi, pi) in z.iter_mut().zip(&p) {
-        for c in 0..D {
-            zi[c] -= pi[c];
-        }
-    }
+    let mut spoof = Spoofing::<D>::new(exp, attack);
+    let p = &layout.p;
+    let mut z = layout.z0.clone();
     let mut next = z.clone();
-    let noisy_broadcast = noise.broadcast().is_some();
-    let mut y: Vec<[f64; D]> = if noisy_broadcast {
+    // The broadcast array: noisy broadcasts, or on a small graph a copy of the states (a
+    // few cache lines) to write spoofed values into. On a large noise-free graph copying the
+    // states would cost more than patching the few links out of attacked agents.
+    let mut y: Vec<[f64; D]> = if noise.broadcast().is_some() {
         z.clone()
     } else {
         Vec::new()
     };
 
-    // Links from attacked agents, grouped by receiver; per agent its range in that list.
-    let mut links: Vec<AttackedLink> = Vec::new();
-    for i in 0..n {
-        for l in offsets[i]..offsets[i + 1] {
-            let j = targets[l];
-            if let Ok(r) = attack.agents().binary_search(&j) {
-                links.push(AttackedLink {
-                    i,
-                    slot: l - offsets[i],
-                    r,
-                });
-            }
-        }
-    }
-    let mut special: Vec<(usize, [f64; D])> = vec![(0, [0.0; D]); links.len()];
-    let parities = if attack.depends_on_receiver() { 2 } else { 1 };
-    // Unless the spoofed value depends on the receiver, every receiver gets the same value
-    // from an attacked agent, so it can be written over that agent's entry of a broadcast
-    // array that every agent reads directly: the noisy broadcasts `y`, or on a small graph a
-    // copy of the states (a few cache lines). On a large noise-free graph copying the states
-    // would cost more than patching the few links out of attacked agents.
-    let in_place = parities == 1 && (noisy_broadcast || n <= CHUNK);
-    let bias: Option<[f64; D]> = match attack.kind() {
-        Some(crate::attack::AttackKind::Bias { vector }) if vector.len() == D => {
-            Some(std::array::from_fn(|c| vector[c]))
-        }
-        _ => None,
-    };
-    let mut per_sender = vec![[[0.0; D]; 2]; attack.agents().len()];
-    let mut abs_buf = vec![[0.0; D]; attack.agents().len()];
-    let mut first_special = vec![0usize; n + 1];
-    for l in &links {
-        first_special[l.i + 1] += 1;
-    }
-    for i in 0..n {
-        first_special[i + 1] += first_special[i];
-    }
-
-    let chunks = n.div_ceil(CHUNK).max(1);
-    let mut scratch: Vec<KernelScratch> = vec![KernelScratch::default(); chunks];
+    let chunks = layout.chunks();
+    let mut scratch = KernelScratch::default();
     let mut partial = vec![0.0f64; chunks];
     // The first pass of `V[k]` per chunk: of the initial states here, then of each step's
     // new states as the update writes them.
     let mut partial_sums: Vec<[f64; D]> = z.chunks(CHUNK).map(chunk_sum).collect();
-    let mut diverged_chunk = vec![false; chunks];
     let mut curve = Vec::with_capacity(steps + 1);
     let mut diverged_at = None;
-    let mut honest_abs = [0.0; D];
-    let mut out_abs = [0.0; D];
 
     for k in 0..=steps {
         // `V[k]`: of one chunk right here; of several, its second pass runs in the same pass
-        // over the chunks as the update (one parallel region per step, not two), from the
-        // mean of the chunk sums the previous update left.
+        // over the chunks as the update, from the mean of the chunk sums the previous
+        // update left.
         let mean = if chunks > 1 {
             mean_from_sums(&partial_sums, n)
         } else {
@@ -277,7 +496,7 @@ fn run<const D: usize, K: LocalKernel>(
                 &z,
                 &mut partial_sums,
                 &mut partial,
-                par,
+                Parallelism::Serial,
             ));
         }
         if k == steps {
@@ -286,190 +505,406 @@ fn run<const D: usize, K: LocalKernel>(
                     &z,
                     &partial_sums,
                     &mut partial,
-                    par,
+                    Parallelism::Serial,
                 ));
             }
             break;
         }
-        noise.draw_step();
-        // Honest broadcasts ζ_j = z_j + v_j.
-        if let Some(v) = noise.broadcast() {
-            for (j, yj) in y.iter_mut().enumerate() {
-                for c in 0..D {
-                    yj[c] = z[j][c] + v[j * D + c];
-                }
-            }
-        }
-        let honest: &[[f64; D]] = if noisy_broadcast { &y } else { &z };
-        record_memory(&mut memory, k, attack.agents(), honest, &p, &mut abs_buf);
-        // What each receiver gets on a link from an attacked agent: the spoofed broadcast, or
-        // for the oracle the hallucination of the sender's true state while it is attacked.
-        // Computed once per attacked agent (and receiver parity for `two_faced`).
-        let mut any_active = false;
-        for (r, &j) in attack.agents().iter().enumerate() {
-            let active = attack.is_active(j, k);
-            any_active |= active;
-            for parity in 0..parities {
-                per_sender[r][parity] = match (oracle, active) {
-                    (Some((gamma, m)), true) => {
-                        hallucinate_oracle_deviation(gamma, m, &z[j], &p[j])
-                    }
-                    (_, false) => honest[j],
-                    // The paper's attack, without the general path's slices: the same
-                    // operations in the same order as `Attack::received_in`.
-                    (None, true) if bias.is_some() => {
-                        let b = bias.as_ref().expect("bias");
-                        std::array::from_fn(|c| (honest[j][c] + p[j][c] + b[c]) - p[j][c])
-                    }
-                    (None, true) => {
-                        for c in 0..D {
-                            honest_abs[c] = honest[j][c] + p[j][c];
-                        }
-                        attack.received_in(
-                            j,
-                            parity,
-                            k,
-                            &honest_abs,
-                            &memory,
-                            noise.injected(j),
-                            &mut out_abs,
-                        );
-                        std::array::from_fn(|c| out_abs[c] - p[j][c])
-                    }
-                };
-            }
-        }
-        let copied = any_active && in_place && !noisy_broadcast;
-        if copied {
-            y.clear();
-            y.extend_from_slice(&z);
-        }
-        if any_active && in_place {
-            for (r, &j) in attack.agents().iter().enumerate() {
-                y[j] = per_sender[r][0];
-            }
-        } else if any_active {
-            for (e, l) in special.iter_mut().zip(&links) {
-                e.0 = l.slot;
-                e.1 = per_sender[l.r][if parities == 2 { l.i % 2 } else { 0 }];
-            }
-        }
-        let honest: &[[f64; D]] = if noisy_broadcast || copied { &y } else { &z };
-        let process = noise.process();
+        let reads = before_update(
+            k,
+            attack,
+            oracle,
+            n <= CHUNK,
+            &mut noise,
+            &mut memory,
+            &mut spoof,
+            &z[..],
+            &mut y,
+            p,
+        );
         let ctx = StepCtx {
             kernel,
-            offsets,
-            targets: &targets32,
-            honest,
-            z: &z,
-            p: &p,
-            special: if any_active && !in_place {
-                &special
-            } else {
-                &[]
-            },
-            first_special: &first_special,
-            process,
+            offsets: &layout.offsets,
+            targets: &layout.targets,
+            honest: if reads.from_y { &y[..] } else { &z[..] },
+            z: &z[..],
+            p,
+            p_neighbours: p,
+            special: if reads.patched { &spoof.special } else { &[] },
+            first_special: &spoof.first_special,
+            process: noise.process(),
             dt,
             bound,
+            p_max: layout.p_max,
         };
-        match par {
-            Parallelism::Serial if chunks == 1 => {
-                // One chunk: `V[k]` reads the states from cache; adding them up here as
-                // well made the W-MSR loops slower.
-                diverged_chunk[0] =
-                    ctx.update::<false>(0, &mut next, &mut scratch[0], &mut partial_sums[0]);
+        let mut diverged = false;
+        if chunks == 1 {
+            // One chunk: `V[k]` reads the states from cache; adding them up here as well
+            // made the W-MSR loops slower.
+            diverged = ctx.update::<false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D]);
+        } else {
+            for (c, ((out, sum), q)) in next
+                .chunks_mut(CHUNK)
+                .zip(partial_sums.iter_mut())
+                .zip(partial.iter_mut())
+                .enumerate()
+            {
+                let first = c * CHUNK;
+                *q = chunk_sq(z[first..first + out.len()].iter().copied(), &mean);
+                *sum = [0.0; D];
+                diverged |= ctx.update::<true, _>(first, out.iter_mut(), &mut scratch, sum);
             }
-            Parallelism::Serial => {
-                for (c, ((((out, s), d), sum), q)) in next
-                    .chunks_mut(CHUNK)
-                    .zip(scratch.iter_mut())
-                    .zip(diverged_chunk.iter_mut())
-                    .zip(partial_sums.iter_mut())
-                    .zip(partial.iter_mut())
-                    .enumerate()
-                {
-                    *q = chunk_sq(&z[c * CHUNK..c * CHUNK + out.len()], &mean);
-                    *d = ctx.update::<true>(c * CHUNK, out, s, sum);
-                }
-            }
-            Parallelism::Agents => {
-                next.par_chunks_mut(CHUNK)
-                    .zip(scratch.par_iter_mut())
-                    .zip(diverged_chunk.par_iter_mut())
-                    .zip(partial_sums.par_iter_mut())
-                    .zip(partial.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(c, ((((out, s), d), sum), q))| {
-                        *q = chunk_sq(&z[c * CHUNK..c * CHUNK + out.len()], &mean);
-                        *d = ctx.update::<true>(c * CHUNK, out, s, sum);
-                    });
-            }
-        }
-        if chunks > 1 {
             curve.push(formation_error_from_partials(n, &partial));
         }
         std::mem::swap(&mut z, &mut next);
-        if diverged_chunk.iter().any(|&d| d) {
+        if diverged {
             diverged_at = Some(k + 1);
             break;
         }
     }
-    Some(TrialOutcome {
-        method,
-        trial,
-        curve,
-        diverged_at,
-        attackers: attack.agents().to_vec(),
-        flags: Vec::new(),
-        detections: Vec::new(),
-        alarms: Default::default(),
+    (curve, diverged_at)
+}
+
+/// What the leader of a team sets up for a step and its threads read during the update.
+struct Phase<const D: usize> {
+    k: usize,
+    done: bool,
+    /// The mean state `z̄[k]` for the second pass of `V[k]`.
+    mean: [f64; D],
+    reads: Reads,
+    noise: crate::noise::TrialNoise,
+    spoof: Spoofing<D>,
+    y: Vec<[f64; D]>,
+}
+
+/// What a team thread leaves per chunk after a step: the [`chunk_sum`] of the new states,
+/// the [`chunk_sq`] of the old ones, and whether an agent left the divergence bound.
+#[derive(Debug, Clone, Copy)]
+struct ChunkOut<const D: usize> {
+    sum: [f64; D],
+    sq: f64,
+    diverged: bool,
+}
+
+/// The states of a team's trial at one parity of the step: one block per thread, each
+/// written by its thread during a step and read by all during the next.
+type BlockStates<const D: usize> = Vec<RwLock<Vec<[f64; D]>>>;
+
+/// Read guards of every block, held for one phase of a step.
+struct Guards<'a, const D: usize>([Option<RwLockReadGuard<'a, Vec<[f64; D]>>>; MAX_TEAM]);
+
+impl<'a, const D: usize> Guards<'a, D> {
+    fn read(blocks: &'a BlockStates<D>) -> Self {
+        Self(std::array::from_fn(|b| {
+            blocks.get(b).map(|l| l.read().expect("team block"))
+        }))
+    }
+
+    fn view(&self, starts: &'a [usize], block_of_chunk: &'a [u8]) -> Blocks<'_, D> {
+        Blocks::new(
+            std::array::from_fn(|b| self.0[b].as_deref().map_or(&[][..], |v| &v[..])),
+            starts,
+            block_of_chunk,
+        )
+    }
+}
+
+/// The trial loop on a [team](crate::team) of `threads` threads: the calling thread leads
+/// (the serial part of each step and the reductions) and updates the first block. Each
+/// step's arithmetic is that of [`run_serial`] on more than one chunk, so the same bits.
+///
+/// Agents whose neighbours all lie in their thread's block read them straight from the
+/// block; the others (at the ends of a block on a lattice) read through [`Blocks`].
+fn run_team<const D: usize, K: LocalKernel>(
+    exp: &Experiment,
+    kernel: &K,
+    oracle: Option<(f64, f64)>,
+    setup: &TrialSetup,
+    layout: &Layout<D>,
+    threads: usize,
+) -> Curve {
+    let n = layout.n();
+    let (steps, dt, bound) = (exp.config.steps, exp.config.dt, exp.config.divergence_bound);
+    let attack = &setup.attack;
+    let chunks = layout.chunks();
+    let threads = threads.min(MAX_TEAM);
+    let blocks: Vec<Block> = split_chunks(&layout.offsets, threads)
+        .into_iter()
+        .map(|r| Block::new(&layout.offsets, &layout.targets, n, r))
+        .collect();
+    let starts: Vec<usize> = blocks.iter().map(|b| b.agents.start).collect();
+    let mut block_of_chunk = vec![0u8; chunks];
+    for (t, b) in blocks.iter().enumerate() {
+        for c in b.chunks.clone() {
+            block_of_chunk[c] = t as u8;
+        }
+    }
+    let new_states = || -> BlockStates<D> {
+        blocks
+            .iter()
+            .map(|b| RwLock::new(layout.z0[b.agents.clone()].to_vec()))
+            .collect()
+    };
+    let states = [new_states(), new_states()];
+    let chunk_range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
+    let outs: Vec<Mutex<ChunkOut<D>>> = (0..chunks)
+        .map(|c| {
+            Mutex::new(ChunkOut {
+                sum: chunk_sum(&layout.z0[chunk_range(c)]),
+                sq: 0.0,
+                diverged: false,
+            })
+        })
+        .collect();
+    let noise = setup.noise(exp);
+    let y = if noise.broadcast().is_some() {
+        layout.z0.clone()
+    } else {
+        Vec::new()
+    };
+    let phase = RwLock::new(Phase {
+        k: 0,
+        done: false,
+        mean: [0.0; D],
+        reads: Reads::default(),
+        noise,
+        spoof: Spoofing::<D>::new(exp, attack),
+        y,
+    });
+    let barrier = SpinBarrier::new(threads);
+
+    // Thread `t`'s share of a step: its block. Every guard is dropped before the barrier.
+    let update_block = |t: usize, scratch: &mut KernelScratch| {
+        let ph = phase.read().expect("team phase");
+        let block = &blocks[t];
+        let a = block.agents.clone();
+        let cur = Guards::read(&states[ph.k % 2]);
+        let all = cur.view(&starts, &block_of_chunk);
+        let own: &[[f64; D]] = cur.0[t].as_deref().expect("own block");
+        let mut next = states[(ph.k + 1) % 2][t].write().expect("team block");
+        let local = StepCtx {
+            kernel,
+            offsets: &block.offsets,
+            targets: &block.targets,
+            honest: if ph.reads.from_y {
+                &ph.y[a.clone()]
+            } else {
+                own
+            },
+            z: own,
+            p: &layout.p[a.clone()],
+            p_neighbours: &layout.p[a.clone()],
+            special: if ph.reads.patched {
+                &ph.spoof.special
+            } else {
+                &[]
+            },
+            first_special: &ph.spoof.first_special[a.start..=a.end],
+            process: ph.noise.process().map(|w| &w[a.start * D..a.end * D]),
+            dt,
+            bound,
+            p_max: layout.p_max,
+        };
+        let mut segments = block.segments.iter().peekable();
+        for c in block.chunks.clone() {
+            let range = chunk_range(c);
+            let (first, end) = (range.start - a.start, range.end - a.start);
+            let sq = chunk_sq(own[first..end].iter().copied(), &ph.mean);
+            let mut sum = [0.0; D];
+            let mut diverged = false;
+            while let Some((seg, interior)) = segments.next_if(|(r, _)| r.start < end) {
+                let out = next[seg.clone()].iter_mut();
+                diverged |= match (interior, ph.reads.from_y) {
+                    (true, _) => local.update::<true, _>(seg.start, out, scratch, &mut sum),
+                    (false, true) => local
+                        .reading(&ph.y[..], &layout.p)
+                        .update::<true, _>(seg.start, out, scratch, &mut sum),
+                    (false, false) => local
+                        .reading(&all, &layout.p)
+                        .update::<true, _>(seg.start, out, scratch, &mut sum),
+                };
+            }
+            *outs[c].lock().expect("team chunk") = ChunkOut { sum, sq, diverged };
+        }
+    };
+
+    std::thread::scope(|s| {
+        for t in 1..threads {
+            let (barrier, update_block, phase) = (&barrier, &update_block, &phase);
+            s.spawn(move || {
+                let _poison = PoisonOnPanic(barrier);
+                let mut scratch = KernelScratch::default();
+                loop {
+                    barrier.wait();
+                    if phase.read().expect("team phase").done {
+                        break;
+                    }
+                    update_block(t, &mut scratch);
+                    barrier.wait();
+                }
+            });
+        }
+
+        let _poison = PoisonOnPanic(&barrier);
+        let mut memory = AttackMemory::new(attack, D);
+        let mut scratch = KernelScratch::default();
+        let mut partial_sums: Vec<[f64; D]> = outs
+            .iter()
+            .map(|o| o.lock().expect("team chunk").sum)
+            .collect();
+        let mut partial = vec![0.0f64; chunks];
+        let mut curve = Vec::with_capacity(steps + 1);
+        let mut diverged_at = None;
+        for k in 0..=steps {
+            let mean = mean_from_sums(&partial_sums, n);
+            {
+                let cur = Guards::read(&states[k % 2]);
+                let z = cur.view(&starts, &block_of_chunk);
+                if k == steps {
+                    for (c, q) in partial.iter_mut().enumerate() {
+                        *q = chunk_sq(z.states(chunk_range(c)), &mean);
+                    }
+                    curve.push(formation_error_from_partials(n, &partial));
+                    break;
+                }
+                let mut guard = phase.write().expect("team phase");
+                let ph = &mut *guard;
+                ph.k = k;
+                ph.mean = mean;
+                ph.reads = before_update(
+                    k,
+                    attack,
+                    oracle,
+                    false,
+                    &mut ph.noise,
+                    &mut memory,
+                    &mut ph.spoof,
+                    &z,
+                    &mut ph.y,
+                    &layout.p,
+                );
+            }
+            barrier.wait();
+            update_block(0, &mut scratch);
+            barrier.wait();
+            let mut diverged = false;
+            for ((o, sum), q) in outs.iter().zip(&mut partial_sums).zip(&mut partial) {
+                let o = o.lock().expect("team chunk");
+                (*sum, *q) = (o.sum, o.sq);
+                diverged |= o.diverged;
+            }
+            curve.push(formation_error_from_partials(n, &partial));
+            if diverged {
+                diverged_at = Some(k + 1);
+                break;
+            }
+        }
+        phase.write().expect("team phase").done = true;
+        barrier.wait();
+        (curve, diverged_at)
     })
 }
 
-/// Read-only inputs of one step's update.
-struct StepCtx<'a, const D: usize, K> {
+/// Read-only inputs of one step's update: the honest broadcasts read through `H`, the
+/// states through `Z` (plain arrays, or shared by a team).
+struct StepCtx<'a, const D: usize, K, H: ?Sized, Z: ?Sized> {
     kernel: &'a K,
-    offsets: &'a [usize],
+    offsets: &'a [u32],
     targets: &'a [u32],
-    honest: &'a [[f64; D]],
-    z: &'a [[f64; D]],
+    honest: &'a H,
+    z: &'a Z,
+    /// The agents' own desired positions.
     p: &'a [[f64; D]],
+    /// The desired positions of the agents `targets` points at.
+    p_neighbours: &'a [[f64; D]],
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
     first_special: &'a [usize],
     process: Option<&'a [f64]>,
     dt: f64,
     bound: f64,
+    /// [`max_abs_position`]: a deviation with `|z| + p_max <= bound` is inside the bound.
+    p_max: f64,
 }
 
-impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
-    /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`, with `sum` the
-    /// [`chunk_sum`] of the new states when `SUM`; returns whether any of them left the
+/// Where the update writes an agent's new state.
+trait Put<const D: usize> {
+    fn put(self, v: [f64; D]);
+}
+
+impl<const D: usize> Put<D> for &mut [f64; D] {
+    #[inline(always)]
+    fn put(self, v: [f64; D]) {
+        *self = v;
+    }
+}
+
+impl<'a, const D: usize, K: LocalKernel, H, Z> StepCtx<'a, D, K, H, Z>
+where
+    H: StateView<D> + ?Sized,
+    Z: StateView<D> + ?Sized,
+{
+    /// The same inputs with the neighbours' broadcasts and positions read from `honest` and
+    /// `p_neighbours` instead.
+    fn reading<'b, H2: StateView<D> + ?Sized>(
+        &self,
+        honest: &'b H2,
+        p_neighbours: &'b [[f64; D]],
+    ) -> StepCtx<'b, D, K, H2, Z>
+    where
+        'a: 'b,
+    {
+        StepCtx {
+            kernel: self.kernel,
+            offsets: self.offsets,
+            targets: self.targets,
+            honest,
+            z: self.z,
+            p: self.p,
+            p_neighbours,
+            special: self.special,
+            first_special: self.first_special,
+            process: self.process,
+            dt: self.dt,
+            bound: self.bound,
+            p_max: self.p_max,
+        }
+    }
+
+    /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`, adding the new
+    /// states to `sum` in agent order when `SUM` (the [`chunk_sum`] of a chunk when started
+    /// from zero); returns whether any of them left the
     /// divergence bound (on the absolute state `x = z + p`).
-    #[inline]
-    fn update<const SUM: bool>(
+    // Kept out of the trial loop: inlined there it spilled registers in the link loop.
+    #[inline(never)]
+    fn update<const SUM: bool, O: Put<D>>(
         &self,
         first: usize,
-        out: &mut [[f64; D]],
+        out: impl ExactSizeIterator<Item = O>,
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
         let count = out.len();
         // Slices of exactly this chunk, so the loop indexes without bounds checks.
-        let zs = &self.z[first..first + count];
         let ps = &self.p[first..first + count];
         let offs = &self.offsets[first..=first + count];
         let mut inside = true;
-        let mut s = [0.0; D];
-        for (r, ((o, zi), pi)) in out.iter_mut().zip(zs).zip(ps).enumerate() {
-            let targets = &self.targets[offs[r]..offs[r + 1]];
-            inside &= self.agent(first + r, zi, pi, targets, o, scratch);
+        // Carried on from `sum`, so a chunk may be updated in several runs of agents.
+        let mut s = *sum;
+        for (r, ((o, zi), pi)) in out
+            .zip(self.z.states(first..first + count))
+            .zip(ps)
+            .enumerate()
+        {
+            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
+            let (v, ok) = self.agent(first + r, &zi, pi, targets, scratch);
+            inside &= ok;
             if SUM {
                 for c in 0..D {
-                    s[c] += o[c];
+                    s[c] += v[c];
                 }
             }
+            o.put(v);
         }
         if SUM {
             *sum = s;
@@ -477,7 +912,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
         !inside
     }
 
-    /// Agent `i`'s update from state `zi` into `o`; whether `x = z + p` stayed inside
+    /// Agent `i`'s new state from state `zi`, and whether `x = z + p` stayed inside
     /// `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
     #[inline(always)]
     fn agent(
@@ -486,13 +921,12 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
         zi: &[f64; D],
         pi: &[f64; D],
         targets: &[u32],
-        o: &mut [f64; D],
         scratch: &mut KernelScratch,
-    ) -> bool {
+    ) -> ([f64; D], bool) {
         let direct = Direct {
             targets,
             y: self.honest,
-            p: self.p,
+            p: self.p_neighbours,
         };
         let special = if self.special.is_empty() {
             &[][..]
@@ -506,15 +940,17 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
         };
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
         let mut inside = true;
+        let mut o = [0.0; D];
         for c in 0..D {
             let mut v = zi[c] - self.dt * u[c];
             if let Some(w) = w {
                 v += w[c];
             }
             o[c] = v;
-            inside &= (v + pi[c]).abs() <= self.bound;
+            // `p` is read only near the bound, which keeps it out of the memory traffic.
+            inside &= v.abs() + self.p_max <= self.bound || (v + pi[c]).abs() <= self.bound;
         }
-        inside
+        (o, inside)
     }
 
     /// An agent with patched links (spoofed or substituted), gathered on the stack when its
@@ -524,7 +960,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
         &self,
         zi: &[f64; D],
         pi: &[f64; D],
-        direct: Direct<'_, D>,
+        direct: Direct<'_, D, H>,
         special: &[(usize, [f64; D])],
         scratch: &mut KernelScratch,
     ) -> [f64; D] {
@@ -532,7 +968,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
         if deg <= GATHER {
             let mut buf = [[0.0; D]; GATHER];
             for (b, &j) in buf.iter_mut().zip(direct.targets) {
-                *b = self.honest[j as usize];
+                *b = self.honest.at(j as usize);
             }
             for &(s, v) in special {
                 buf[s] = v;
@@ -540,7 +976,7 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K> {
             let g = Gathered {
                 y: &buf[..deg],
                 targets: direct.targets,
-                p: self.p,
+                p: self.p_neighbours,
             };
             self.kernel.control(zi, pi, &g, scratch)
         } else {

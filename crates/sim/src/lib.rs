@@ -63,6 +63,7 @@ mod step;
 pub mod study;
 mod summary;
 pub mod sweep;
+mod team;
 pub mod theory;
 mod trajectory;
 mod trial;

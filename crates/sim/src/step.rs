@@ -5,13 +5,17 @@
 use rayon::prelude::*;
 
 use crate::attack::AttackMemory;
+use crate::team::StateView;
 
 /// How one trial's steps use the thread pool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Parallelism {
     /// Every step on the calling thread.
     Serial,
-    /// Each step's agents split into fixed chunks run in parallel.
+    /// The agents split across the threads of the current rayon pool: in the built-in
+    /// kernels a team of that many threads that stays together for the whole trial, each
+    /// updating its own block of chunks at every step; in the pipeline each step's chunks
+    /// handed to the pool.
     Agents,
 }
 
@@ -21,11 +25,11 @@ pub const CHUNK: usize = 4096;
 
 /// Keeps step `k`'s honest broadcasts (absolute coordinates) of the attacked agents when the
 /// attack's memory wants them; `buf` holds one value per attacked agent.
-pub(crate) fn record_memory<const D: usize>(
+pub(crate) fn record_memory<const D: usize, H: StateView<D> + ?Sized>(
     memory: &mut AttackMemory,
     k: usize,
     attacked: &[usize],
-    honest: &[[f64; D]],
+    honest: &H,
     p: &[[f64; D]],
     buf: &mut [[f64; D]],
 ) {
@@ -33,7 +37,8 @@ pub(crate) fn record_memory<const D: usize>(
         return;
     }
     for (b, &a) in buf.iter_mut().zip(attacked) {
-        *b = std::array::from_fn(|c| honest[a][c] + p[a][c]);
+        let h = honest.at(a);
+        *b = std::array::from_fn(|c| h[c] + p[a][c]);
     }
     memory.record(k, |a| {
         &buf[attacked.binary_search(&a).expect("attacked agent")][..]
@@ -96,10 +101,10 @@ pub(crate) fn formation_error_from_sums<const D: usize>(
         Parallelism::Agents if sums.len() > 1 => partial
             .par_iter_mut()
             .zip(z.par_chunks(CHUNK))
-            .for_each(|(s, c)| *s = chunk_sq(c, &mean)),
+            .for_each(|(s, c)| *s = chunk_sq(c.iter().copied(), &mean)),
         _ => {
             for (s, c) in partial.iter_mut().zip(z.chunks(CHUNK)) {
-                *s = chunk_sq(c, &mean);
+                *s = chunk_sq(c.iter().copied(), &mean);
             }
         }
     }
@@ -122,7 +127,10 @@ pub(crate) fn mean_from_sums<const D: usize>(sums: &[[f64; D]], n: usize) -> [f6
 
 /// `Σ_i ‖z_i − z̄‖²` over one chunk, in agent order from `0.0`: the second pass of `V[k]`.
 #[inline]
-pub(crate) fn chunk_sq<const D: usize>(c: &[[f64; D]], mean: &[f64; D]) -> f64 {
+pub(crate) fn chunk_sq<const D: usize>(
+    c: impl IntoIterator<Item = [f64; D]>,
+    mean: &[f64; D],
+) -> f64 {
     let mut s = 0.0;
     for zi in c {
         for k in 0..D {

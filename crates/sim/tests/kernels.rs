@@ -125,8 +125,11 @@ fn agent_parallel_steps_equal_serial_ones_bit_for_bit() {
     // More agents than one chunk, so the split and the chunked V[k] reduction are exercised.
     // With broadcast noise the spoofed values are written into the broadcast array, without
     // it the links out of attacked agents are patched (also checked against the rules);
-    // attacked agents on both sides of a chunk boundary.
-    for noise in ["[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01", ""] {
+    // attacked agents on both sides of a chunk boundary. On 2 and 3 threads the agents at
+    // the ends of a thread's block (the ring wraps around) read other threads' blocks.
+    let noisy = "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n\
+                 [noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01";
+    for noise in [noisy, ""] {
         let exp = experiment(
             "kind = \"circulant\"\nn = 9000\nk = 2",
             "agents = [2, 4000, 4096]\nkind = \"bias\"\nvector = [3.0, 3.0]",
