@@ -431,12 +431,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
     drop(buf);
     println!(
         "{gbs:.1} GB/s read over {} MB. A no-mitigation edge-update on a ring lattice streams \
-         about 12 bytes (its 4-byte neighbour index, plus per agent its state read twice for \
-         V[k] and once for the update, its position, and the new state written: 80 bytes over \
-         10 links; neighbours' states are cache hits), so memory bounds it at {} \
+         about 7.6 bytes (its 4-byte neighbour index, plus per agent its state read once (the \
+         second pass of V[k] reads the chunk just before the update does), its 4-byte offset \
+         and the new state written: 36 bytes over 10 links; neighbours' states are cache hits \
+         and the position is read only near the divergence bound), so memory bounds it at {} \
          edge-updates/s per core.",
         words * 8 / (1 << 20),
-        rate(gbs * 1e9 / 12.0)
+        rate(gbs * 1e9 / 7.6)
     );
 
     // 6. Peak memory, each in a fresh process.

@@ -292,6 +292,7 @@ impl<const D: usize> Spoofing<D> {
     /// attacked. Computed once per attacked agent (and receiver parity for `two_faced`) into
     /// `per_sender`; returns whether any attack is active.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn received<H: StateView<D> + ?Sized, Z: StateView<D> + ?Sized>(
         &mut self,
         k: usize,
@@ -344,6 +345,7 @@ impl<const D: usize> Spoofing<D> {
     }
 
     /// Writes `per_sender` onto the links out of attacked agents.
+    #[inline]
     fn patch_links(&mut self) {
         for (e, l) in self.special.iter_mut().zip(&self.links) {
             e.0 = l.slot;
@@ -367,6 +369,8 @@ struct Reads {
 /// agents. `copy_states`: on a small noise-free graph the states are copied into `y` so
 /// that spoofed values can be written in place.
 #[allow(clippy::too_many_arguments)]
+// Inlined into each loop: on a small graph its calls were a tenth of a step.
+#[inline(always)]
 fn before_update<const D: usize, Z: StateView<D> + ?Sized>(
     k: usize,
     attack: &crate::Attack,
@@ -552,7 +556,7 @@ fn run_serial<const D: usize, K: LocalKernel>(
                 let first = c * CHUNK;
                 *q = chunk_sq(z[first..first + out.len()].iter().copied(), &mean);
                 *sum = [0.0; D];
-                diverged |= ctx.update::<true, _>(first, out.iter_mut(), &mut scratch, sum);
+                diverged |= ctx.update_chunk(first, out.iter_mut(), &mut scratch, sum);
             }
             curve.push(formation_error_from_partials(n, &partial));
         }
@@ -715,13 +719,13 @@ fn run_team<const D: usize, K: LocalKernel>(
             while let Some((seg, interior)) = segments.next_if(|(r, _)| r.start < end) {
                 let out = next[seg.clone()].iter_mut();
                 diverged |= match (interior, ph.reads.from_y) {
-                    (true, _) => local.update::<true, _>(seg.start, out, scratch, &mut sum),
+                    (true, _) => local.update_chunk(seg.start, out, scratch, &mut sum),
                     (false, true) => local
                         .reading(&ph.y[..], &layout.p)
-                        .update::<true, _>(seg.start, out, scratch, &mut sum),
+                        .update_chunk(seg.start, out, scratch, &mut sum),
                     (false, false) => local
                         .reading(&all, &layout.p)
-                        .update::<true, _>(seg.start, out, scratch, &mut sum),
+                        .update_chunk(seg.start, out, scratch, &mut sum),
                 };
             }
             *outs[c].lock().expect("team chunk") = ChunkOut { sum, sq, diverged };
@@ -807,12 +811,12 @@ fn run_team<const D: usize, K: LocalKernel>(
 
 /// Read-only inputs of one step's update: the honest broadcasts read through `H`, the
 /// states through `Z` (plain arrays, or shared by a team).
-struct StepCtx<'a, const D: usize, K, H: ?Sized, Z: ?Sized> {
+struct StepCtx<'a, const D: usize, K, H: ?Sized> {
     kernel: &'a K,
     offsets: &'a [u32],
     targets: &'a [u32],
     honest: &'a H,
-    z: &'a Z,
+    z: &'a [[f64; D]],
     /// The agents' own desired positions.
     p: &'a [[f64; D]],
     /// The desired positions of the agents `targets` points at.
@@ -839,10 +843,9 @@ impl<const D: usize> Put<D> for &mut [f64; D] {
     }
 }
 
-impl<'a, const D: usize, K: LocalKernel, H, Z> StepCtx<'a, D, K, H, Z>
+impl<'a, const D: usize, K: LocalKernel, H> StepCtx<'a, D, K, H>
 where
     H: StateView<D> + ?Sized,
-    Z: StateView<D> + ?Sized,
 {
     /// The same inputs with the neighbours' broadcasts and positions read from `honest` and
     /// `p_neighbours` instead.
@@ -850,7 +853,7 @@ where
         &self,
         honest: &'b H2,
         p_neighbours: &'b [[f64; D]],
-    ) -> StepCtx<'b, D, K, H2, Z>
+    ) -> StepCtx<'b, D, K, H2>
     where
         'a: 'b,
     {
@@ -875,8 +878,7 @@ where
     /// states to `sum` in agent order when `SUM` (the [`chunk_sum`] of a chunk when started
     /// from zero); returns whether any of them left the
     /// divergence bound (on the absolute state `x = z + p`).
-    // Kept out of the trial loop: inlined there it spilled registers in the link loop.
-    #[inline(never)]
+    #[inline]
     fn update<const SUM: bool, O: Put<D>>(
         &self,
         first: usize,
@@ -891,13 +893,9 @@ where
         let mut inside = true;
         // Carried on from `sum`, so a chunk may be updated in several runs of agents.
         let mut s = *sum;
-        for (r, ((o, zi), pi)) in out
-            .zip(self.z.states(first..first + count))
-            .zip(ps)
-            .enumerate()
-        {
+        for (r, ((o, zi), pi)) in out.zip(&self.z[first..first + count]).zip(ps).enumerate() {
             let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, &zi, pi, targets, scratch);
+            let (v, ok) = self.agent(first + r, zi, pi, targets, scratch);
             inside &= ok;
             if SUM {
                 for c in 0..D {
@@ -910,6 +908,20 @@ where
             *sum = s;
         }
         !inside
+    }
+
+    /// [`Self::update`] with the chunk sum, kept out of the trial loops: inlined into them it
+    /// spilled registers in the link loop. (One chunk is updated inline: on a small graph
+    /// the call's setup is a part of the step.)
+    #[inline(never)]
+    fn update_chunk<O: Put<D>>(
+        &self,
+        first: usize,
+        out: impl ExactSizeIterator<Item = O>,
+        scratch: &mut KernelScratch,
+        sum: &mut [f64; D],
+    ) -> bool {
+        self.update::<true, O>(first, out, scratch, sum)
     }
 
     /// Agent `i`'s new state from state `zi`, and whether `x = z + p` stayed inside
@@ -939,17 +951,20 @@ where
             self.patched(zi, pi, direct, special, scratch)
         };
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
-        let mut inside = true;
-        let mut o = [0.0; D];
-        for c in 0..D {
-            let mut v = zi[c] - self.dt * u[c];
-            if let Some(w) = w {
-                v += w[c];
+        // Loops over the coordinates without branches inside, so they run side by side in one
+        // register.
+        let mut o: [f64; D] = std::array::from_fn(|c| zi[c] - self.dt * u[c]);
+        if let Some(w) = w {
+            for c in 0..D {
+                o[c] += w[c];
             }
-            o[c] = v;
-            // `p` is read only near the bound, which keeps it out of the memory traffic.
-            inside &= v.abs() + self.p_max <= self.bound || (v + pi[c]).abs() <= self.bound;
         }
+        let away = o
+            .iter()
+            .fold(true, |a, v| a & (v.abs() + self.p_max <= self.bound));
+        // `p` is read only near the bound, which keeps it out of the memory traffic; away
+        // from it `|z| + p_max <= bound` already implies `|x| <= bound`.
+        let inside = away || (0..D).all(|c| (o[c] + pi[c]).abs() <= self.bound);
         (o, inside)
     }
 

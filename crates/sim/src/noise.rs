@@ -57,6 +57,7 @@ impl TrialNoise {
     }
 
     /// Draws the next step's values; call once per simulated step, in order.
+    #[inline]
     pub(crate) fn draw_step(&mut self) {
         if self.models.process.is_active() {
             self.models.process.fill(&mut self.rng, &mut self.process);
