@@ -94,19 +94,39 @@ fn median_time(reps: usize, mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
-/// Medians of `reps` wall times each of `a` and `b`, run alternately so that both see the
-/// same drift of a shared machine.
-fn median_times_alternating(reps: usize, mut a: impl FnMut(), mut b: impl FnMut()) -> (f64, f64) {
+/// Times `one` and `many` (the same work on 1 and on `threads` threads) `reps` times each,
+/// alternately so that both see the same drift of a shared machine, and prints a row of the
+/// efficiency table: the median times, their speed-up and efficiency, and the range of the
+/// speed-ups of the individual pairs.
+fn efficiency_row(
+    label: &str,
+    reps: usize,
+    threads: usize,
+    mut one: impl FnMut(),
+    mut many: impl FnMut(),
+) {
     let time = |f: &mut dyn FnMut()| {
         let s = Instant::now();
         f();
         s.elapsed().as_secs_f64()
     };
-    let (mut ta, mut tb): (Vec<f64>, Vec<f64>) =
-        (0..reps).map(|_| (time(&mut a), time(&mut b))).unzip();
-    ta.sort_by(f64::total_cmp);
-    tb.sort_by(f64::total_cmp);
-    (ta[reps / 2], tb[reps / 2])
+    // One untimed pair first, so the pool's threads (and an idle vCPU) are awake.
+    one();
+    many();
+    let (mut t1, mut tn): (Vec<f64>, Vec<f64>) =
+        (0..reps).map(|_| (time(&mut one), time(&mut many))).unzip();
+    let mut pairs: Vec<f64> = t1.iter().zip(&tn).map(|(a, b)| a / b).collect();
+    for v in [&mut t1, &mut tn, &mut pairs] {
+        v.sort_by(f64::total_cmp);
+    }
+    let (m1, mn) = (t1[reps / 2], tn[reps / 2]);
+    println!(
+        "| {label} | {m1:.3} | {mn:.3} | {:.2} | {:.0}% | {:.2}–{:.2} |",
+        m1 / mn,
+        100.0 * m1 / mn / threads as f64,
+        pairs[0],
+        pairs[reps - 1]
+    );
 }
 
 struct Peer {
@@ -357,11 +377,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 
     // 4. Parallel efficiency on the available threads.
+    let reps = if quick { 5 } else { 11 };
     header(&format!(
-        "Parallel efficiency (1 vs {threads} threads, medians of 5 alternating runs)"
+        "Parallel efficiency (1 vs {threads} threads, medians of {reps} alternating runs)"
     ));
     println!(
-        "| split | workload | 1 thread [s] | {threads} threads [s] | speed-up | efficiency |\n|---|---|---|---|---|---|"
+        "| split | workload | 1 thread [s] | {threads} threads [s] | speed-up | efficiency | \
+         speed-up of single pairs |\n|---|---|---|---|---|---|---|"
     );
     let many = pool(threads);
     let trials = if quick { 4 } else { 8 };
@@ -371,8 +393,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         trials,
         &["none"],
     )?;
-    let (t1, tn) = median_times_alternating(
-        5,
+    efficiency_row(
+        &format!("trials | ring n = 10⁴, {trials} trials, none"),
+        reps,
+        threads,
         || {
             std::hint::black_box(one.install(|| run_all(&tp, &|| {})));
         },
@@ -380,20 +404,17 @@ pub fn run(args: BenchArgs) -> Result<()> {
             std::hint::black_box(many.install(|| run_all(&tp, &|| {})));
         },
     );
-    println!(
-        "| trials | ring n = 10⁴, {trials} trials, none | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
-        t1 / tn,
-        100.0 * t1 / tn / threads as f64
-    );
     let ap = experiment(
         &ring(100_000, 5),
         if quick { 50 } else { 200 },
         1,
-        &["none", "wmsr_standard"],
+        &["none", "huber", "wmsr_standard"],
     )?;
     for m in 0..ap.methods.len() {
-        let (t1, tn) = median_times_alternating(
-            5,
+        efficiency_row(
+            &format!("agents | ring n = 10⁵, 1 trial, {}", ap.methods[m].name()),
+            reps,
+            threads,
             || {
                 std::hint::black_box(
                     one.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)),
@@ -404,12 +425,6 @@ pub fn run(args: BenchArgs) -> Result<()> {
                     many.install(|| run_trial_with(&ap, m, 0, Parallelism::Agents)),
                 );
             },
-        );
-        println!(
-            "| agents | ring n = 10⁵, 1 trial, {} | {t1:.3} | {tn:.3} | {:.2} | {:.0}% |",
-            ap.methods[m].name(),
-            t1 / tn,
-            100.0 * t1 / tn / threads as f64
         );
     }
 
