@@ -35,13 +35,24 @@ m = 0.5
 "#;
 
 fn experiment(graph: &str, attack: &str, noise: &str, steps: usize) -> Experiment {
+    experiment_with_step(graph, attack, noise, steps, "dt = 0.05")
+}
+
+/// [`experiment`] with its own `dt` line (and optionally a `divergence_bound`).
+fn experiment_with_step(
+    graph: &str,
+    attack: &str,
+    noise: &str,
+    steps: usize,
+    step: &str,
+) -> Experiment {
     let text = format!(
         r#"
 name = "kernels"
 seed = 11
 trials = 2
 steps = {steps}
-dt = 0.05
+{step}
 [graph]
 {graph}
 [formation]
@@ -158,6 +169,32 @@ fn agent_parallel_steps_equal_serial_ones_bit_for_bit() {
             }
         }
     }
+}
+
+#[test]
+fn a_diverging_agent_parallel_trial_stops_where_the_serial_one_does() {
+    // Δt far above 2/λ_max(L) = 0.25: every method's update grows until the states leave the
+    // bound, at a step the team's threads must agree on with the serial loop.
+    let exp = experiment_with_step(
+        "kind = \"circulant\"\nn = 9000\nk = 2",
+        "agents = [2, 4000, 4096]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "",
+        30,
+        "dt = 1.0\ndivergence_bound = 1e6",
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut diverged = 0;
+    for m in 0..exp.methods.len() {
+        let serial = run_trial_with(&exp, m, 0, Parallelism::Serial);
+        let par = pool.install(|| run_trial_with(&exp, m, 0, Parallelism::Agents));
+        assert_eq!(serial, par, "{}", exp.methods[m].name());
+        diverged += usize::from(serial.diverged_at.is_some_and(|k| k < 30));
+    }
+    // At least the no-mitigation method diverges; the check above covered a stopped trial.
+    assert!(diverged >= 1, "no method diverged");
 }
 
 #[test]
