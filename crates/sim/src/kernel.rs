@@ -19,11 +19,11 @@ use sosh_mitigate::kernel::{
 use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
 use crate::step::{
-    CHUNK, Parallelism, chunk_sq, chunk_sum, formation_error_chunked,
+    CHUNK, Parallelism, StateView, chunk_sq, chunk_sum, formation_error_chunked,
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
     to_arrays,
 };
-use crate::team::{Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, StateView, split_chunks};
+use crate::team::{Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, split_chunks};
 use crate::trial::{TrialOutcome, TrialSetup};
 
 /// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the

@@ -1,11 +1,13 @@
 //! What the kernels' trial loops share ([`crate::kernel`] and [`crate::kernel_pipeline`]):
 //! how a step uses the thread pool, its fixed chunks, the chunked formation error `V[k]`,
-//! the attack memory's record of honest broadcasts, and flat-to-array conversion.
+//! the attack memory's record of honest broadcasts, the read-only view of states
+//! ([`StateView`]) and flat-to-array conversion.
+
+use std::ops::Range;
 
 use rayon::prelude::*;
 
 use crate::attack::AttackMemory;
-use crate::team::StateView;
 
 /// How one trial's steps use the thread pool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -17,6 +19,31 @@ pub enum Parallelism {
     /// updating its own block of chunks at every step; in the pipeline each step's chunks
     /// handed to the pool.
     Agents,
+}
+
+/// Read-only access to agents' states `z_i`, plain or held in a team's blocks.
+pub(crate) trait StateView<const D: usize>: Sync {
+    /// Agent `i`'s state.
+    fn at(&self, i: usize) -> [f64; D];
+    /// The states of agents `range`, in order.
+    fn states(&self, range: Range<usize>) -> impl ExactSizeIterator<Item = [f64; D]>;
+    /// Replaces `out` by a copy of every state.
+    fn copy_into(&self, out: &mut Vec<[f64; D]>);
+}
+
+impl<const D: usize> StateView<D> for [[f64; D]] {
+    #[inline(always)]
+    fn at(&self, i: usize) -> [f64; D] {
+        self[i]
+    }
+    #[inline(always)]
+    fn states(&self, range: Range<usize>) -> impl ExactSizeIterator<Item = [f64; D]> {
+        self[range].iter().copied()
+    }
+    fn copy_into(&self, out: &mut Vec<[f64; D]>) {
+        out.clear();
+        out.extend_from_slice(self);
+    }
 }
 
 /// Agents per chunk: the unit of the agent-parallel split and of the `V[k]` reduction. Fixed,

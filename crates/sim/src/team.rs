@@ -12,32 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use crossbeam_utils::Backoff;
 
-use crate::step::CHUNK;
-
-/// Read-only access to agents' states `z_i`, plain or shared by a team.
-pub(crate) trait StateView<const D: usize>: Sync {
-    /// Agent `i`'s state.
-    fn at(&self, i: usize) -> [f64; D];
-    /// The states of agents `range`, in order.
-    fn states(&self, range: Range<usize>) -> impl ExactSizeIterator<Item = [f64; D]>;
-    /// Replaces `out` by a copy of every state.
-    fn copy_into(&self, out: &mut Vec<[f64; D]>);
-}
-
-impl<const D: usize> StateView<D> for [[f64; D]] {
-    #[inline(always)]
-    fn at(&self, i: usize) -> [f64; D] {
-        self[i]
-    }
-    #[inline(always)]
-    fn states(&self, range: Range<usize>) -> impl ExactSizeIterator<Item = [f64; D]> {
-        self[range].iter().copied()
-    }
-    fn copy_into(&self, out: &mut Vec<[f64; D]>) {
-        out.clear();
-        out.extend_from_slice(self);
-    }
-}
+use crate::step::{CHUNK, StateView};
 
 /// The most threads in a team (a step's per-thread bookkeeping lives on the stack).
 pub(crate) const MAX_TEAM: usize = 16;
