@@ -177,10 +177,17 @@ impl ExperimentConfig {
         let traj_mem = self.trajectories.as_ref().map_or(0.0, |t| {
             24.0 * methods * t.trials.len() as f64 * (points / t.stride.max(1) as f64) * n * dim
         });
-        let curves_mem = curves_mem + traj_mem;
-        let memory = graph_mem + curves_mem + trial_mem + boot_mem;
-        let memory_key = if graph_mem >= curves_mem.max(trial_mem).max(boot_mem) {
+        let memory = graph_mem + curves_mem + traj_mem + trial_mem + boot_mem;
+        let memory_key = if graph_mem >= curves_mem.max(traj_mem).max(trial_mem).max(boot_mem) {
             graph_key.clone()
+        } else if traj_mem >= curves_mem.max(trial_mem).max(boot_mem) {
+            // Agents × kept steps: name the larger factor.
+            let stride = self.trajectories.as_ref().map_or(1, |t| t.stride.max(1));
+            if n >= points / stride as f64 {
+                graph_key.clone()
+            } else {
+                ("trajectories.stride", stride.to_string())
+            }
         } else if curves_mem >= trial_mem.max(boot_mem) {
             if trials >= steps {
                 ("trials", self.trials.to_string())
@@ -907,6 +914,29 @@ f = 1
             Ok(_) => panic!("expected an error"),
             Err(e) => e,
         }
+    }
+
+    #[test]
+    fn recorded_trajectories_name_the_larger_of_their_factors() {
+        // Agents × kept steps: a huge grid names its side, a long horizon the stride.
+        let with_trajectories = |graph: &str, steps: usize| {
+            let text = PAPER
+                .replace("kind = \"complete\"\nn = 5", graph)
+                .replace("steps = 10", &format!("steps = {steps}"))
+                .replace(
+                    "[graph]",
+                    "[trajectories]\nstride = 1\ntrials = [0, 1]\n[graph]",
+                );
+            let e = ExperimentConfig::from_toml_str(&text)
+                .unwrap()
+                .check_resources(&Limits::default())
+                .unwrap_err();
+            (e.key.clone(), e.message())
+        };
+        let (key, message) = with_trajectories("kind = \"grid\"\nrows = 4294967296\ncols = 2", 10);
+        assert_eq!(key, "graph.rows", "{message}");
+        let (key, message) = with_trajectories("kind = \"cycle\"\nn = 3", 100_000_000);
+        assert_eq!(key, "trajectories.stride", "{message}");
     }
 
     #[test]
