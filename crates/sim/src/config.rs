@@ -317,7 +317,7 @@ impl ExperimentConfig {
     /// Paths inside the config (`detection.thresholds`) are relative to the config file's
     /// folder, so a config runs the same from any working directory.
     pub fn load(path: &Path) -> Result<ExperimentConfig, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::read(path, e))?;
+        let text = read_input(path)?;
         let mut config = Self::from_toml_str(&text)?;
         config.resolve_paths(path.parent().unwrap_or(Path::new("")));
         Ok(config)

@@ -72,7 +72,9 @@ mod workload;
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
 pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
-pub use config::{ConfigError, ConfigErrorKind, Experiment, ExperimentConfig};
+pub use config::{
+    ConfigError, ConfigErrorKind, Experiment, ExperimentConfig, MAX_INPUT_BYTES, read_input,
+};
 pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
 pub use runner::{run_all, run_trial, run_trial_rules, run_trial_with, simulate, simulate_with};
 pub use step::Parallelism;

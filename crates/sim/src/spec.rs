@@ -32,6 +32,30 @@ pub struct ConfigError {
     pub kind: ConfigErrorKind,
 }
 
+/// Largest input file sosh reads (config, sweep file, thresholds file, paper table, shard
+/// manifest): larger files are refused before parsing, whose memory grows with the text.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Reads a UTF-8 input file once and at most [`MAX_INPUT_BYTES`] of it: a FIFO or process
+/// substitution works (one read), and `/dev/zero` fails at the limit instead of filling memory.
+pub fn read_input(path: &std::path::Path) -> Result<String, ConfigError> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path).map_err(|e| ConfigError::read(path, e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| ConfigError::read(path, e))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(ConfigError::too_large(path));
+    }
+    String::from_utf8(bytes).map_err(|_| {
+        ConfigError::read(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidData, "not valid UTF-8 text"),
+        )
+    })
+}
+
 /// What is wrong with a config value.
 #[derive(Debug, Clone)]
 #[non_exhaustive]
@@ -116,6 +140,17 @@ impl ConfigError {
             key: key.into(),
             kind,
         }
+    }
+
+    /// The file at `path` is larger than [`MAX_INPUT_BYTES`].
+    pub fn too_large(path: &std::path::Path) -> Self {
+        Self::new(
+            path.display().to_string(),
+            format!(
+                "larger than {} MiB, the size limit of an input file (generate large graphs with a family such as `kind = \"ring\"` instead of listing them)",
+                MAX_INPUT_BYTES >> 20
+            ),
+        )
     }
 
     /// The file at `path` could not be read.
