@@ -17,21 +17,22 @@ use polars::prelude::{
     Column, DataFrame, DataType, Float64Chunked, IntoColumn, KeyValueMetadata, ParquetReader,
     ParquetWriter, PolarsResult, SerReader,
 };
-/// Writes `columns` as one parquet file. NaN in a float column is written as null, so no
-/// reader ever sees NaN as a result (an undefined value is missing, not a number).
+/// Writes `columns` as one parquet file. NaN and ±inf in a float column are written as null,
+/// so no reader ever sees a non-finite result (an undefined value is missing, not a number).
 pub fn write_parquet(path: &Path, columns: Vec<Column>) -> anyhow::Result<()> {
     write_parquet_with(path, columns, &[])
 }
 
-fn nan_to_null(column: Column) -> PolarsResult<Column> {
+/// A float column with its NaN and ±inf replaced by null (other columns unchanged).
+fn non_finite_to_null(column: Column) -> PolarsResult<Column> {
     if column.dtype() != &DataType::Float64 {
         return Ok(column);
     }
     let ca = column.f64()?;
-    if !ca.iter().any(|v| v.is_some_and(f64::is_nan)) {
+    if !ca.iter().any(|v| v.is_some_and(|x| !x.is_finite())) {
         return Ok(column);
     }
-    let cleaned: Float64Chunked = ca.iter().map(|v| v.filter(|x| !x.is_nan())).collect();
+    let cleaned: Float64Chunked = ca.iter().map(|v| v.filter(|x| x.is_finite())).collect();
     Ok(cleaned.with_name(column.name().clone()).into_column())
 }
 
@@ -62,7 +63,7 @@ pub fn write_parquet_with(
 ) -> anyhow::Result<()> {
     let columns = columns
         .into_iter()
-        .map(nan_to_null)
+        .map(non_finite_to_null)
         .collect::<PolarsResult<Vec<_>>>()
         .with_context(|| format!("preparing {}", path.display()))?;
     let df = DataFrame::new_infer_height(columns)
@@ -714,20 +715,23 @@ mod tests {
     }
 
     #[test]
-    fn nan_is_written_as_null() {
+    fn non_finite_values_are_written_as_null() {
         let dir = std::env::temp_dir().join(format!("sosh-export-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("t.parquet");
         write_parquet(
             &path,
-            vec![Column::new("v".into(), vec![1.0, f64::NAN, 3.0])],
+            vec![Column::new(
+                "v".into(),
+                vec![1.0, f64::NAN, 3.0, f64::INFINITY, f64::NEG_INFINITY, -0.5],
+            )],
         )
         .unwrap();
         let df = ParquetReader::new(fs::File::open(&path).unwrap())
             .finish()
             .unwrap();
         let v: Vec<Option<f64>> = df.column("v").unwrap().f64().unwrap().iter().collect();
-        assert_eq!(v, [Some(1.0), None, Some(3.0)]);
+        assert_eq!(v, [Some(1.0), None, Some(3.0), None, None, Some(-0.5)]);
         std::fs::remove_dir_all(&dir).ok();
     }
 }
