@@ -120,7 +120,7 @@ fn efficiency_row(
         v.sort_by(f64::total_cmp);
     }
     let (m1, mn) = (t1[reps / 2], tn[reps / 2]);
-    println!(
+    sosh_cli::say!(
         "| {label} | {m1:.3} | {mn:.3} | {:.2} | {:.0}% | {:.2}–{:.2} |",
         m1 / mn,
         100.0 * m1 / mn / threads as f64,
@@ -148,7 +148,7 @@ impl Peer {
             })
             .flatten();
         if python.is_none() && !disabled {
-            println!(
+            sosh_cli::say!(
                 "note: NumPy peer skipped (needs python3 with numpy: `pip install -r bench/requirements.txt`)"
             );
         }
@@ -189,7 +189,7 @@ fn rate(x: f64) -> String {
 }
 
 fn header(title: &str) {
-    println!("\n## {title}\n");
+    sosh_cli::say!("\n## {title}\n");
 }
 
 /// Runs `cargo xtask bench`.
@@ -203,7 +203,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let quick = args.quick;
     let peer = Peer::find(args.no_peer);
     let threads = rayon::current_num_threads();
-    println!(
+    sosh_cli::say!(
         "# sosh bench{} ({threads} threads available)",
         if quick { " --quick" } else { "" }
     );
@@ -245,14 +245,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "--methods".into(),
         methods.join(","),
     ])?;
-    println!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
-    println!(
+    sosh_cli::say!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
+    sosh_cli::say!(
         "| sosh (whole process, writes parquet + figures) | {ours:.3} | {} | |",
         rate(work / ours)
     );
     if let Some(rows) = &peer_rows {
         let t: f64 = rows.iter().map(|r| r.1).sum();
-        println!(
+        sosh_cli::say!(
             "| NumPy peer (simulation only) | {t:.3} | {} | {:.1}× |",
             rate(work / t),
             t / ours
@@ -284,14 +284,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
         names.join(","),
     ])?;
     let work = (30 * 200 * 20 * names.len()) as f64;
-    println!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
-    println!(
+    sosh_cli::say!("| | wall [s] | edge-updates/s | ratio |\n|---|---|---|---|");
+    sosh_cli::say!(
         "| sosh run_all (median of {reps}) | {ours:.5} | {} | |",
         rate(work / ours)
     );
     if let Some(rows) = &peer_rows {
         let t: f64 = rows.iter().map(|r| r.1).sum();
-        println!(
+        sosh_cli::say!(
             "| NumPy peer | {t:.3} | {} | {:.0}× |",
             rate(work / t),
             t / ours
@@ -303,7 +303,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     header(&format!(
         "Per core: n = 10⁵, degree ≈ 10, {steps} steps, formation error every step, 1 thread"
     ));
-    println!(
+    sosh_cli::say!(
         "| graph | method | wall [s] | edge-updates/s | NumPy peer edge-updates/s | ratio |\n|---|---|---|---|---|---|"
     );
     let one = pool(1);
@@ -344,7 +344,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 None
             };
             let ours_rate = work / t;
-            println!(
+            sosh_cli::say!(
                 "| {gname} | {m} | {t:.3} | {} | {} | {} |",
                 rate(ours_rate),
                 peer_rate.map_or("–".into(), rate),
@@ -355,7 +355,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
 
     // 3b. Time against N·degree: the no-mitigation kernel on ring lattices of growing size.
     header("Time against N·degree: ring lattices (degree 10), none, 1 thread");
-    println!("| agents | links | steps | wall [s] | ns per edge-update |\n|---|---|---|---|---|");
+    sosh_cli::say!(
+        "| agents | links | steps | wall [s] | ns per edge-update |\n|---|---|---|---|---|"
+    );
     let sizes: &[usize] = if quick {
         &[1_000, 10_000, 100_000]
     } else {
@@ -369,7 +371,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             out = one.install(|| run_all(&exp, &|| {}));
         });
         let work = edge_updates(&exp, &out);
-        println!(
+        sosh_cli::say!(
             "| {n} | {} | {steps} | {t:.3} | {:.2} |",
             exp.graph.csr().1.len(),
             1e9 * t / work
@@ -381,7 +383,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     header(&format!(
         "Parallel efficiency (1 vs {threads} threads, medians of {reps} alternating runs)"
     ));
-    println!(
+    sosh_cli::say!(
         "| split | workload | 1 thread [s] | {threads} threads [s] | speed-up | efficiency | \
          speed-up of single pairs |\n|---|---|---|---|---|---|---|"
     );
@@ -444,7 +446,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     });
     let gbs = (words * 8) as f64 / t / 1e9;
     drop(buf);
-    println!(
+    sosh_cli::say!(
         "{gbs:.1} GB/s read over {} MB. A no-mitigation edge-update on a ring lattice streams \
          about 7.6 bytes (its 4-byte neighbour index, plus per agent its state read once (the \
          second pass of V[k] reads the chunk just before the update does), its 4-byte offset \
@@ -457,7 +459,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
 
     // 6. Peak memory, each in a fresh process.
     header("Peak memory of one trial (fresh process, VmHWM)");
-    println!("| workload | peak RSS [MB] |\n|---|---|");
+    sosh_cli::say!("| workload | peak RSS [MB] |\n|---|---|");
     let cases: &[&str] = if quick {
         &["ring:100000:1000:none"]
     } else {
@@ -480,12 +482,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let text = String::from_utf8_lossy(&out.stdout);
         let mb = text.trim();
         if !out.status.success() || mb.is_empty() {
-            println!(
+            sosh_cli::say!(
                 "| {case} | failed: {} |",
                 String::from_utf8_lossy(&out.stderr).trim()
             );
         } else {
-            println!("| {case} | {mb} |");
+            sosh_cli::say!("| {case} | {mb} |");
         }
         std::io::stdout().flush()?;
     }
@@ -520,7 +522,7 @@ fn child(spec: &str) -> Result<()> {
         .and_then(|v| v.split_whitespace().next())
         .and_then(|v| v.parse().ok())
         .context("VmHWM")?;
-    println!("{:.1}", kb / 1024.0);
+    sosh_cli::say!("{:.1}", kb / 1024.0);
     Ok(())
 }
 
@@ -536,7 +538,7 @@ fn row(spec: &str) -> Result<()> {
         let t = median_time(21, || {
             std::hint::black_box(run_all(&paper, &|| {}));
         });
-        println!("paper run_all: {t:.5} s");
+        sosh_cli::say!("paper run_all: {t:.5} s");
         let one = pool(1);
         for m in 0..paper.methods.len() {
             let t = median_time(21, || {
@@ -546,7 +548,7 @@ fn row(spec: &str) -> Result<()> {
                     }
                 })
             });
-            println!(
+            sosh_cli::say!(
                 "  {}: {:.2} µs per trial, 1 thread",
                 paper.methods[m].name(),
                 1e6 * t / paper.config.trials as f64
@@ -567,7 +569,7 @@ fn row(spec: &str) -> Result<()> {
     let t = median_time(5, || {
         out = one.install(|| run_all(&exp, &|| {}));
     });
-    println!(
+    sosh_cli::say!(
         "{spec}: {t:.3} s, {} per second",
         rate(edge_updates(&exp, &out) / t)
     );

@@ -5,9 +5,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
+use sosh_report::export::{StagedFile, UsageError};
 use sosh_sim::config::MethodSpec;
-use sosh_sim::{ExperimentConfig, ThresholdsFile};
+use sosh_sim::{ConfigError, ExperimentConfig, ThresholdsFile};
+
+/// How every thresholds file sosh writes begins: an existing `--out` is replaced only if it
+/// does too (a file of this kind that sosh wrote).
+const HEADER: &str = "# Residual thresholds δ = max(mean + κ·std, floor)";
 
 /// Arguments of `cargo xtask calibrate`.
 #[derive(Debug, clap::Args)]
@@ -31,21 +35,24 @@ pub struct CalibrateArgs {
 /// Runs the subcommand.
 pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     let mut config = ExperimentConfig::load(&args.config)?;
-    let spec = config.detection.take().with_context(|| {
-        format!(
-            "{}: calibration needs a [detection] section",
-            args.config.display()
+    let spec = config.detection.take().ok_or_else(|| {
+        ConfigError::new(
+            "detection",
+            "calibration needs a [detection] section (see configs/detect.toml)",
         )
     })?;
     let predictor = spec.predictor()?;
     let warm_up = spec.warm_up_for(&predictor);
     let trials = args.trials.unwrap_or(spec.calibration_trials);
     let kappa = args.kappa.unwrap_or(spec.kappa);
-    anyhow::ensure!(trials >= 1, "--trials: must be >= 1");
-    anyhow::ensure!(
-        kappa.is_finite() && kappa >= 0.0,
-        "--kappa: must be finite and >= 0"
-    );
+    if trials == 0 {
+        return Err(UsageError("--trials: must be >= 1".into()).into());
+    }
+    if !(kappa.is_finite() && kappa >= 0.0) {
+        return Err(UsageError("--kappa: must be finite and >= 0".into()).into());
+    }
+    // The target is checked and locked before anything is simulated.
+    let target = StagedFile::create(&args.out, HEADER, &[&args.config])?;
     // The scenario without attack or methods: calibration runs its own monitoring rule.
     config.attack = None;
     config.method = vec![MethodSpec::None];
@@ -61,12 +68,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     let exp = config.validate()?;
     let cal = sosh_sim::calibrate(&exp, &predictor, warm_up, trials);
     let file = ThresholdsFile::new(&name, &cal, trials, kappa, spec.floor);
-    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let tmp = args.out.with_extension("toml.tmp");
-    std::fs::write(&tmp, file.to_toml()).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    target.commit(&file.to_toml())?;
     let r = cal.false_alarm_rates(kappa, spec.floor);
     let deltas: Vec<f64> = file.link.iter().map(|l| l.delta).collect();
     let (lo, hi) = deltas
@@ -92,19 +94,37 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
                 "agent_sum_per_agent_step": r.agent_sum_per_agent_step,
             },
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!(
+    crate::say!(
         "calibrated {} links of {name} ({} predictor, warm-up {warm_up}, {trials} attack-free trials)",
         file.link.len(),
         predictor.name()
     );
-    println!("link thresholds at kappa = {kappa}: delta in [{lo:.6}, {hi:.6}]");
-    println!(
+    crate::say!("link thresholds at kappa = {kappa}: delta in [{lo:.6}, {hi:.6}]");
+    crate::say!(
         "in-sample false alarms at kappa = {kappa}: {:.6} per link-step ({} link-steps), {:.6} per agent-step (any link), {:.6} per agent-step (r_i > delta_i)",
-        r.per_link_step, r.link_steps, r.per_agent_step, r.agent_sum_per_agent_step
+        r.per_link_step,
+        r.link_steps,
+        r.per_agent_step,
+        r.agent_sum_per_agent_step
     );
-    println!("wrote {}", args.out.display());
+    crate::say!("wrote {}", args.out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A written thresholds file begins with the header that lets the next calibration
+    /// replace it.
+    #[test]
+    fn thresholds_files_begin_with_the_header() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let committed = std::fs::read_to_string(root.join("results/thresholds/detect.toml"))
+            .expect("committed thresholds");
+        assert!(committed.starts_with(HEADER));
+    }
 }

@@ -8,6 +8,7 @@
 //! `sosh-stability` and written by `sosh-report`.
 
 mod calibrate;
+pub mod output;
 mod progress;
 mod reproduce;
 
@@ -104,7 +105,10 @@ impl Command {
             Command::Merge(args) => sweep_exp::merge(args),
             Command::Completions { shell } => {
                 let mut cmd = <Cli as clap::CommandFactory>::command();
-                clap_complete::generate(shell, &mut cmd, "sosh", &mut std::io::stdout());
+                // Into memory first: the generator panics on a failed write.
+                let mut script = Vec::new();
+                clap_complete::generate(shell, &mut cmd, "sosh", &mut script);
+                crate::say_raw!("{}", String::from_utf8_lossy(&script));
                 Ok(())
             }
         }
@@ -129,10 +133,12 @@ pub fn is_usage_error(err: &anyhow::Error) -> bool {
     })
 }
 
-/// Termination signals remove the run's staging folders and exit with 128 + signal.
+/// Termination signals remove the run's staging folders and exit with 128 + signal. SIGXFSZ
+/// (a file-size limit reached) is one of them: its default action would kill the process
+/// without a message and leave the lock and staging folder behind.
 pub fn install_signal_handler() {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
+    match signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP, SIGXFSZ]) {
         Ok(mut signals) => {
             std::thread::spawn(move || {
                 if let Some(sig) = signals.forever().next() {
@@ -140,7 +146,7 @@ pub fn install_signal_handler() {
                 }
             });
         }
-        Err(e) => eprintln!("warning: cannot install signal handlers: {e}"),
+        Err(e) => crate::tell!("warning: cannot install signal handlers: {e}"),
     }
 }
 
@@ -153,13 +159,17 @@ pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     sigpipe::reset();
     install_signal_handler();
     match work() {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) if output::stdout_ok() => ExitCode::SUCCESS,
+        Ok(()) => {
+            crate::tell!("error: writing to stdout failed; the results were written");
+            ExitCode::FAILURE
+        }
         // The handler is removing our staging folder and exits with the signal's code.
         Err(_) if export::interrupted() => loop {
             std::thread::park();
         },
         Err(err) => {
-            eprintln!("error: {}", error_line(&err));
+            crate::tell!("error: {}", error_line(&err));
             if is_usage_error(&err) {
                 ExitCode::from(USAGE)
             } else {

@@ -72,7 +72,7 @@ impl Progress {
                     && last.elapsed() >= PLAIN_EVERY
                 {
                     *last = Instant::now();
-                    eprintln!("{}", self.line(d));
+                    crate::tell!("{}", self.line(d));
                 }
             }
             Sink::Quiet => {}
@@ -96,10 +96,10 @@ impl Progress {
         match &self.sink {
             Sink::Bar(bar) => {
                 bar.finish_and_clear();
-                eprintln!("{}: {done}/{} in {secs:.1} s", self.label, self.total);
+                crate::tell!("{}: {done}/{} in {secs:.1} s", self.label, self.total);
             }
             Sink::Plain { .. } => {
-                eprintln!("{}: {done}/{} in {secs:.1} s", self.label, self.total);
+                crate::tell!("{}: {done}/{} in {secs:.1} s", self.label, self.total);
             }
             Sink::Quiet => {}
         }

@@ -80,13 +80,14 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         Some(path) => report::load_paper_table(path)?,
         None => report::parse_paper_table(report::PAPER_TABLE)?,
     };
-    let table = execute(&source, &args.out, Some(&paper), &args.overrides)?;
+    let inputs: Vec<&Path> = args.paper_table.iter().map(PathBuf::as_path).collect();
+    let table = execute(&source, &args.out, Some(&paper), &inputs, &args.overrides)?;
     let canonical = args.out == Path::new("results/paper")
         && args.config.is_none()
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
     if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {
-        println!("Table I block of {} is up to date", args.docs.display());
+        crate::say!("Table I block of {} is up to date", args.docs.display());
     }
     Ok(())
 }
@@ -113,10 +114,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(report::load_paper_table)
         .transpose()?;
+    let inputs: Vec<&Path> = args.paper_table.iter().map(PathBuf::as_path).collect();
+    // The config read above, not read again (a FIFO or process substitution is read once).
     execute(
-        &ConfigSource::File(args.config.clone()),
+        &ConfigSource::Loaded(args.config.clone(), Box::new(config)),
         &out,
         paper.as_ref(),
+        &inputs,
         &args.overrides,
     )
     .map(|_| ())
@@ -133,6 +137,8 @@ pub enum ConfigSource {
     File(PathBuf),
     /// The compiled-in [`PAPER_CONFIG`].
     Paper,
+    /// A TOML file already read and parsed (its paths resolved), recorded by its path.
+    Loaded(PathBuf, Box<ExperimentConfig>),
 }
 
 impl ConfigSource {
@@ -141,13 +147,14 @@ impl ConfigSource {
         match self {
             ConfigSource::File(path) => ExperimentConfig::load(path),
             ConfigSource::Paper => ExperimentConfig::from_toml_str(PAPER_CONFIG),
+            ConfigSource::Loaded(_, config) => Ok((**config).clone()),
         }
     }
 
     /// The path recorded in `run.json`.
     pub fn label(&self) -> PathBuf {
         match self {
-            ConfigSource::File(path) => path.clone(),
+            ConfigSource::File(path) | ConfigSource::Loaded(path, _) => path.clone(),
             ConfigSource::Paper => PathBuf::from("configs/paper.toml (compiled in)"),
         }
     }
@@ -169,26 +176,41 @@ pub fn load_experiment(source: &ConfigSource, overrides: &Overrides) -> anyhow::
 }
 
 /// Runs an experiment and writes all its outputs to `out`; returns the Markdown table.
+/// `inputs` are files read besides the config and its thresholds file (a paper table): none
+/// of them may lie inside `out`.
 pub fn execute(
     source: &ConfigSource,
     out: &Path,
     paper: Option<&BTreeMap<String, [f64; 4]>>,
+    inputs: &[&Path],
     overrides: &Overrides,
 ) -> anyhow::Result<String> {
     // Everything that can fail on bad input is checked before anything is computed.
     let t0 = std::time::Instant::now();
     let exp = load_experiment(source, overrides)?;
     for w in &exp.warnings {
-        eprintln!("warning: {w}");
+        crate::tell!("warning: {w}");
     }
     if !exp.graph.is_connected() {
-        eprintln!(
+        crate::tell!(
             "warning: graph has {} components; the formation can only be held within each",
             exp.graph.components()
         );
     }
     let config_toml = toml::to_string(&exp.config).context("serializing the resolved config")?;
-    let staging = Staging::create(out, overrides.force)?;
+    let mut read: Vec<&Path> = inputs.to_vec();
+    if let ConfigSource::File(path) | ConfigSource::Loaded(path, _) = source {
+        read.push(path);
+    }
+    if let Some(det) = exp
+        .config
+        .detection
+        .as_ref()
+        .filter(|d| d.thresholds != "inline")
+    {
+        read.push(Path::new(&det.thresholds));
+    }
+    let staging = Staging::create_for(out, overrides.force, &read)?;
     let t_validate = t0.elapsed().as_secs_f64();
 
     let outcomes = run_with_progress(&exp);
@@ -207,7 +229,7 @@ pub fn execute(
     )?;
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;
-        eprintln!("{name}: {rows} rows, columns {}", cols.join(", "));
+        crate::tell!("{name}: {rows} rows, columns {}", cols.join(", "));
     }
     let t_write = t0.elapsed().as_secs_f64() - t_validate - t_simulate;
     let mut provenance = Provenance::run(
@@ -236,11 +258,11 @@ pub fn execute(
             "seed": exp.config.seed,
             "methods": methods,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(report.table);
     }
     if let Some(lines) = &report.detection {
-        print!("{lines}");
+        crate::say_raw!("{lines}");
     }
     for sm in &summaries {
         let line = match &sm.on_mean {
@@ -253,12 +275,14 @@ pub fn execute(
                 .join("  "),
             None => "all trials diverged".into(),
         };
-        println!(
+        crate::say!(
             "{:<16} {line}  diverged={}/{}",
-            sm.name, sm.diverged, sm.trials
+            sm.name,
+            sm.diverged,
+            sm.trials
         );
     }
-    println!("wrote {} files to {}", written.len(), out.display());
+    crate::say!("wrote {} files to {}", written.len(), out.display());
     Ok(report.table)
 }
 
@@ -316,6 +340,7 @@ mod tests {
             &ConfigSource::Paper,
             &out,
             Some(&report::load_paper_table(&root().join("configs/table1.toml")).unwrap()),
+            &[],
             // The animation is tested on its own (trajectory.rs); drawing 200 frames in a
             // debug build would dominate the suite.
             &Overrides {
@@ -380,6 +405,7 @@ mod tests {
             &ConfigSource::File(cfg.clone()),
             &out,
             None,
+            &[],
             &Overrides::default(),
         )
         .unwrap_err();

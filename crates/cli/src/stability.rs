@@ -37,9 +37,9 @@ pub struct StabilityArgs {
 pub fn run(args: StabilityArgs) -> Result<()> {
     let report = build_report(&args)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        crate::say!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", render_text(&report));
+        crate::say_raw!("{}", render_text(&report));
     }
     Ok(())
 }

@@ -150,8 +150,8 @@ fn case_label(r: &Resolved) -> String {
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
     let started = std::time::Instant::now();
-    let text =
-        std::fs::read_to_string(&args.config).map_err(|e| ConfigError::read(&args.config, e))?;
+    // Read once (a FIFO or process substitution works), at most 16 MiB.
+    let text = sosh_sim::read_input(&args.config)?;
     let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
     let shard = args.shard.as_deref().map(str::parse::<Shard>).transpose()?;
     if file.theory.is_none() {
@@ -184,8 +184,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .parent()
         .unwrap_or(Path::new("."))
         .join(&file.base);
-    let base_text = std::fs::read_to_string(&base_path)
-        .map_err(|e| ConfigError::read(&base_path, e).within("base"))?;
+    let base_text = sosh_sim::read_input(&base_path).map_err(|e| e.within("base"))?;
     let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
         .map(toml::Value::Table)
         .map_err(|e| ConfigError::with_kind(format!("base {}", base_path.display()), e.kind))?;
@@ -214,7 +213,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from("results/gamma"));
     crate::sweep_exp::check_default_out(&out, explicit_out, args.force)?;
     // Checked before computing: the folder can be written.
-    let staging = Staging::create(&out, args.force)?;
+    let staging = Staging::create_for(&out, args.force, &[&args.config, &base_path])?;
     let name = file.name.clone().unwrap_or_else(|| {
         args.config
             .file_stem()
@@ -250,7 +249,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
                 .with_context(|| point_name(&r.point))
         })
         .collect::<Result<_>>()?;
-    eprintln!(
+    crate::tell!(
         "sweep: {} points, {} distinct systems",
         resolved.len(),
         analyses.len()
@@ -313,11 +312,11 @@ pub fn run(args: SweepArgs) -> Result<()> {
             "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
             "points": points,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     for p in &written {
-        println!("wrote {}", p.display());
+        crate::say!("wrote {}", p.display());
     }
     // Read the table back so the summary below is known to describe what was written.
     let (names, height) = parquet_columns(&out.join("sweep.parquet"))?;
@@ -326,7 +325,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         "sweep.parquet: {height} rows read back, {} written",
         rows.len()
     );
-    println!("sweep.parquet: {height} rows, {} columns", names.len());
+    crate::say!("sweep.parquet: {height} rows, {} columns", names.len());
     print_summary(&rows);
     Ok(())
 }
@@ -594,11 +593,11 @@ fn check_plot_names(resolved: &[Resolved]) -> Result<()> {
 
 /// Prints, per case and Δt, γ_cert beside γ* (the comparison table in docs/theory.md).
 fn print_summary(rows: &[Row]) {
-    println!();
-    println!(
+    crate::say!();
+    crate::say!(
         "| case | graph | attacked | dt | dt/(2/lambda_max) | rho_nominal | gamma_cert (disagreement) | gamma_cert (tree) | gamma_cert (cross term) | gamma* | gamma* (error model) | first unstable grid gamma in simulation | unstable with gamma < gamma_cert |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    crate::say!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut seen: Vec<(String, u64)> = Vec::new();
     for r in rows {
         let key = (r.case.clone(), r.dt.to_bits());
@@ -639,7 +638,7 @@ fn print_summary(rows: &[Row]) {
             })
             .collect::<Vec<_>>()
             .join(", ");
-        println!(
+        crate::say!(
             "| {} | {} | {} | {:.4} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |",
             r.case,
             r.graph,

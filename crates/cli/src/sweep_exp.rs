@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail, ensure};
+use anyhow::{Context, Result};
 use polars::prelude::{Column, DataFrame, ParquetReader, SerReader};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -143,8 +143,9 @@ impl Source {
 /// Runs an experiment sweep whose file text is `sweep_text`.
 pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Result<()> {
     let base_path = path.parent().unwrap_or(Path::new(".")).join(&file.base);
-    let base_text = fs::read_to_string(&base_path).map_err(|e| {
-        sosh_sim::ConfigError::new("base", format!("reading {}: {e}", base_path.display()))
+    let base_text = sosh_sim::read_input(&base_path).map_err(|e| {
+        let reason = e.message();
+        sosh_sim::ConfigError::new("base", format!("reading {}: {reason}", base_path.display()))
     })?;
     let name = file.name.clone().unwrap_or_else(|| {
         path.file_stem()
@@ -180,7 +181,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             });
             check_default_out(&out, explicit_out, opts.force)?;
             // Checked before computing: the folder can be written.
-            let staging = Staging::create(&out, opts.force)?;
+            let staging = Staging::create_for(&out, opts.force, &[path, &base_path])?;
             let records: Vec<Vec<TrialRecord>> = slices
                 .par_iter()
                 .map(|(p, trials)| {
@@ -214,7 +215,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             ];
             prov.write(staging.dir())?;
             staging.commit()?;
-            println!(
+            crate::say!(
                 "shard {shard}: {units} (point, trial) units of {} points in {:.1} s, wrote {}",
                 slices.len(),
                 started.elapsed().as_secs_f64(),
@@ -224,7 +225,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
         None => {
             let out = opts.out.unwrap_or(default_out);
             check_default_out(&out, explicit_out, opts.force)?;
-            let staging = Staging::create(&out, opts.force)?;
+            let staging = Staging::create_for(&out, opts.force, &[path, &base_path])?;
             let per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>> = slices
                 .par_iter()
                 .map(|(p, trials)| {
@@ -240,7 +241,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 .collect();
             progress.finish();
             let (rows, trials) = unzip(per_point)?;
-            eprintln!(
+            crate::tell!(
                 "{name}: {} points, {units} (point, trial) units in {:.1} s",
                 slices.len(),
                 started.elapsed().as_secs_f64()
@@ -373,32 +374,32 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
             format!("{lo}..{hi}")
         }
     };
-    println!(
+    crate::say!(
         "sweep {}: {} points, all validated",
         src.name,
         plan.points.len()
     );
-    println!(
+    crate::say!(
         "  per point: {} trials × {} methods, {} steps, {} agents",
         minmax(&|e| e.config.trials),
         minmax(&|e| e.methods.len()),
         minmax(&|e| e.config.steps),
         minmax(&|e| e.graph.n_nodes()),
     );
-    println!("  total: {trials} (point, method, trial) runs, {edges} edge-updates");
-    println!(
+    crate::say!("  total: {trials} (point, method, trial) runs, {edges} edge-updates");
+    crate::say!(
         "  peak memory (estimate): {} with {threads} threads ({} per point and thread at most)",
         mib(peak.saturating_mul(threads as u64)),
         mib(peak)
     );
     let seeds: std::collections::BTreeSet<u64> = exps.iter().map(|e| e.config.seed).collect();
     if seeds.len() == 1 {
-        println!(
+        crate::say!(
             "  common random numbers: every point draws trial t from stream t of seed {}",
             seeds.iter().next().copied().unwrap_or(0)
         );
     } else {
-        println!(
+        crate::say!(
             "  {} different seeds: points with different seeds are not paired",
             seeds.len()
         );
@@ -410,20 +411,20 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
             .iter()
             .map(|(p, r)| u128::from(edge_updates(&exps[*p])) * r.len() as u128)
             .sum();
-        println!(
+        crate::say!(
             "  shard {s}: {units} (point, trial) units of {} points, {e} edge-updates",
             slices.len()
         );
         for (p, r) in slices.iter().take(40) {
-            println!("    point {p}: trials {}..{}", r.start, r.end);
+            crate::say!("    point {p}: trials {}..{}", r.start, r.end);
         }
         if slices.len() > 40 {
-            println!("    … {} more points", slices.len() - 40);
+            crate::say!("    … {} more points", slices.len() - 40);
         }
     }
-    println!("  axes (points sharing a value):");
+    crate::say!("  axes (points sharing a value):");
     for (a, axis) in plan.axes.iter().enumerate() {
-        println!("    axis {a}: {}", axis.paths.join(" + "));
+        crate::say!("    axis {a}: {}", axis.paths.join(" + "));
         for j in 0..axis.values.len() {
             let pts: Vec<usize> = plan
                 .points
@@ -431,7 +432,7 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
                 .filter(|p| p.picks[a] == j)
                 .map(|p| p.index)
                 .collect();
-            println!(
+            crate::say!(
                 "      {} -> points {} ({})",
                 value_text(axis, j),
                 ranges(&pts),
@@ -439,14 +440,14 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
             );
         }
     }
-    println!("  points:");
+    crate::say!("  points:");
     for (p, e) in plan.points.iter().zip(exps).take(40) {
         let set: Vec<String> = p
             .assignments
             .iter()
             .map(|(k, v)| format!("{k} = {}", inline(v)))
             .collect();
-        println!(
+        crate::say!(
             "    {}: {} [{} edge-updates/trial]",
             p.name(),
             set.join(", "),
@@ -454,7 +455,7 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
         );
     }
     if plan.points.len() > 40 {
-        println!("    … {} more", plan.points.len() - 40);
+        crate::say!("    … {} more", plan.points.len() - 40);
     }
 }
 
@@ -801,12 +802,12 @@ fn print_summary(
 ) -> Result<()> {
     if json {
         let v = summary_json(src, exps, rows, out, written);
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::say!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    println!("wrote {} files to {}", written.len(), out.display());
+    crate::say!("wrote {} files to {}", written.len(), out.display());
     for line in winners(src, exps, rows, 1) {
-        println!("{line}");
+        crate::say!("{line}");
     }
     Ok(())
 }
@@ -1241,6 +1242,7 @@ const MANIFEST_FORMAT: &str = "sosh-sweep-shard/1";
 
 /// `shard.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Manifest {
     format: String,
     name: String,
@@ -1314,76 +1316,454 @@ fn write_shard(staging: &Staging, manifest: &Manifest, records: &[TrialRecord]) 
 }
 
 fn read_df(path: &Path) -> Result<DataFrame> {
-    let file = fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
-    ParquetReader::new(file)
-        .finish()
-        .with_context(|| format!("reading {}", path.display()))
+    let file = fs::File::open(path).map_err(|e| sosh_sim::ConfigError::read(path, e))?;
+    ParquetReader::new(file).finish().map_err(|e| {
+        bad(
+            path,
+            "",
+            format!(
+                "not a readable parquet file: {}",
+                e.to_string().replace('\n', " ")
+            ),
+        )
+    })
 }
 
-fn read_shard_records(dir: &Path) -> Result<Vec<TrialRecord>> {
-    let df = read_df(&dir.join("records.parquet"))?;
-    let u32col = |n: &str| -> Result<Vec<usize>> {
-        df.column(n)?
-            .u32()?
-            .iter()
-            .map(|v| v.map(|x| x as usize))
-            .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| anyhow!("{}: null in column {n}", dir.display()))
+/// An error about `field` of the shard file at `path`: `path: field: reason`, exit code 2
+/// like any other bad input.
+fn bad(path: &Path, field: impl std::fmt::Display, reason: impl Into<String>) -> anyhow::Error {
+    let field = field.to_string();
+    let key = if field.is_empty() {
+        path.display().to_string()
+    } else {
+        format!("{}: {field}", path.display())
     };
-    let opt = |n: &str| -> Result<Vec<Option<u64>>> { Ok(df.column(n)?.u64()?.iter().collect()) };
-    let (point, method, trial) = (u32col("point")?, u32col("method")?, u32col("trial")?);
-    let diverged = opt("diverged_at")?;
-    let d: Vec<Vec<Option<u64>>> = [
+    sosh_sim::ConfigError::new(key, reason).into()
+}
+
+/// Reads `shard.json` of the shard folder `dir` (bounded, see [`sosh_sim::read_input`]) and
+/// checks the fields that do not need the sweep: the format, `count >= 1`, `shard < count`.
+fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let p = dir.join("shard.json");
+    let text = sosh_sim::read_input(&p)?;
+    let mut de = serde_json::Deserializer::from_str(&text);
+    let m: Manifest = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| {
+            let field = e.path().to_string();
+            let field = if field == "." { String::new() } else { field };
+            bad(
+                &p,
+                field,
+                sosh_sim::config::tidy_message(&e.inner().to_string()),
+            )
+        })
+        .and_then(|m| de.end().map_err(|e| bad(&p, "", e.to_string())).map(|()| m))?;
+    if m.format != MANIFEST_FORMAT {
+        return Err(bad(
+            &p,
+            "format",
+            format!("expected {MANIFEST_FORMAT:?}, got {:?}", m.format),
+        ));
+    }
+    if m.name.is_empty() || m.name.chars().any(char::is_control) {
+        return Err(bad(
+            &p,
+            "name",
+            format!("must be a non-empty line, got {:?}", m.name),
+        ));
+    }
+    if m.count == 0 {
+        return Err(bad(&p, "count", "must be >= 1, got 0"));
+    }
+    if m.shard >= m.count {
+        return Err(bad(
+            &p,
+            "shard",
+            format!("must be < count = {}, got {}", m.count, m.shard),
+        ));
+    }
+    Ok(m)
+}
+
+/// `missing shards 1, 3-5 of 6` for the sorted distinct `given` indices (all `< count`),
+/// from the gaps between them, so a huge `count` costs nothing.
+fn missing_shards(given: &[usize], count: usize) -> String {
+    let mut parts = Vec::new();
+    let mut runs = 0usize;
+    let mut next = 0usize;
+    let ends = given.iter().copied().chain(std::iter::once(count));
+    for g in ends {
+        if g > next {
+            runs += 1;
+            if parts.len() < 6 {
+                parts.push(if g - 1 == next {
+                    next.to_string()
+                } else {
+                    format!("{next}-{}", g - 1)
+                });
+            }
+        }
+        next = g.saturating_add(1);
+    }
+    if runs > parts.len() {
+        parts.push(format!("… ({runs} runs)"));
+    }
+    format!("missing shards {} of {count}", parts.join(", "))
+}
+
+/// The shards of one sweep, read and checked: the recomputed plan, its experiments, and the
+/// records of every (point, method, trial), by point.
+struct Shards {
+    src: Source,
+    exps: Vec<Experiment>,
+    by_point: Vec<Vec<TrialRecord>>,
+}
+
+/// Reads every shard folder and checks each field against the others and against the plan
+/// and split recomputed from the shards' own texts, before anything is allocated by a
+/// number read from a file: errors name the file and the field (exit code 2).
+fn read_shards(dirs: &[PathBuf], quiet: bool) -> Result<Shards> {
+    let manifests: Vec<Manifest> = dirs
+        .iter()
+        .map(|d| read_manifest(d))
+        .collect::<Result<_>>()?;
+    let (Some(first), Some(first_dir)) = (manifests.first(), dirs.first()) else {
+        return Err(UsageError("merge: no shard folders given".into()).into());
+    };
+    let first_path = first_dir.join("shard.json");
+    for (m, d) in manifests.iter().zip(dirs) {
+        let differs = [
+            ("sweep", m.sweep != first.sweep),
+            ("base", m.base != first.base),
+            ("count", m.count != first.count),
+        ];
+        if let Some((field, _)) = differs.iter().find(|(_, d)| *d) {
+            let value = |m: &Manifest| match *field {
+                "count" => m.count.to_string(),
+                _ => "its text".to_string(),
+            };
+            return Err(bad(
+                &d.join("shard.json"),
+                field,
+                format!(
+                    "differs from {} ({} against {}): a shard of another sweep or split",
+                    first_path.display(),
+                    value(m),
+                    value(first)
+                ),
+            ));
+        }
+    }
+    let mut given: Vec<(usize, &PathBuf)> = manifests.iter().map(|m| m.shard).zip(dirs).collect();
+    given.sort_by_key(|g| g.0);
+    if let Some(w) = given.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(UsageError(format!(
+            "shard {}/{} given twice: {} and {}",
+            w[0].0,
+            first.count,
+            w[0].1.display(),
+            w[1].1.display()
+        ))
+        .into());
+    }
+    // Distinct indices below `count`: all are there exactly when there are `count` of them.
+    if first.count != given.len() {
+        let indices: Vec<usize> = given.iter().map(|g| g.0).collect();
+        return Err(bad(
+            &first_path,
+            "count",
+            format!(
+                "{} shards, {} given: {}",
+                first.count,
+                given.len(),
+                missing_shards(&indices, first.count)
+            ),
+        ));
+    }
+    let src = Source::from_texts(&first.name, &first.sweep, &first.base)
+        .with_context(|| first_path.display().to_string())?;
+    let exps = validate(&src.plan, quiet).with_context(|| first_path.display().to_string())?;
+    let w = work(&exps);
+    let trials = src.plan.trials();
+    let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
+    for (m, d) in manifests.iter().zip(dirs) {
+        let expected: Vec<[usize; 3]> = split_work(
+            &w,
+            &trials,
+            Shard {
+                index: m.shard,
+                count: m.count,
+            },
+        )
+        .iter()
+        .map(|(p, r)| [*p, r.start, r.end])
+        .collect();
+        if let Some(i) =
+            (0..expected.len().max(m.units.len())).find(|&i| expected.get(i) != m.units.get(i))
+        {
+            let show = |u: Option<&[usize; 3]>| {
+                u.map_or("nothing".to_string(), |[p, a, b]| {
+                    format!("[{p}, {a}, {b}]")
+                })
+            };
+            return Err(bad(
+                &d.join("shard.json"),
+                format!("units[{i}]"),
+                format!(
+                    "expected {} (the split of this sweep into {} shards), got {}",
+                    show(expected.get(i)),
+                    m.count,
+                    show(m.units.get(i))
+                ),
+            ));
+        }
+        for r in read_shard_records(d, &exps, &expected)? {
+            let p = r.point;
+            by_point[p].push(r);
+        }
+    }
+    Ok(Shards {
+        src,
+        exps,
+        by_point,
+    })
+}
+
+/// A column of `df` (read from `path`) as `u32` without nulls.
+fn u32_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<u32>> {
+    let c = df
+        .column(name)
+        .map_err(|_| bad(path, name, "missing column"))?;
+    let ca = c.u32().map_err(|_| {
+        bad(
+            path,
+            name,
+            format!("expected u32 values, got {}", c.dtype()),
+        )
+    })?;
+    ca.iter()
+        .enumerate()
+        .map(|(i, v)| v.ok_or_else(|| bad(path, format!("{name}[{i}]"), "null")))
+        .collect()
+}
+
+/// A column of `df` (read from `path`) as optional `u64`.
+fn u64_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<u64>>> {
+    let c = df
+        .column(name)
+        .map_err(|_| bad(path, name, "missing column"))?;
+    let ca = c.u64().map_err(|_| {
+        bad(
+            path,
+            name,
+            format!("expected u64 values, got {}", c.dtype()),
+        )
+    })?;
+    Ok(ca.iter().collect())
+}
+
+/// The records of the shard folder `dir`, whose slice is `units` (checked to be the split of
+/// the sweep): one row of `records.parquet` per (point, method, trial) of the slice in
+/// point, method, trial order, counts consistent with each other and the horizon, and in
+/// `curves.parquet` `steps + 1` finite values of `V` per trial that did not diverge (a
+/// diverged trial has none), record by record.
+fn read_shard_records(
+    dir: &Path,
+    exps: &[Experiment],
+    units: &[[usize; 3]],
+) -> Result<Vec<TrialRecord>> {
+    let keys = || {
+        units.iter().flat_map(|&[p, a, b]| {
+            (0..exps[p].methods.len()).flat_map(move |m| (a..b).map(move |t| (p, m, t)))
+        })
+    };
+    let expected: u128 = units
+        .iter()
+        .map(|&[p, a, b]| exps[p].methods.len() as u128 * (b - a) as u128)
+        .sum();
+    let rp = dir.join("records.parquet");
+    let df = read_df(&rp)?;
+    if df.height() as u128 != expected {
+        return Err(bad(
+            &rp,
+            "rows",
+            format!(
+                "expected {expected} (one per method and trial of the shard's units), got {}",
+                df.height()
+            ),
+        ));
+    }
+    let (point, method, trial) = (
+        u32_column(&df, &rp, "point")?,
+        u32_column(&df, &rp, "method")?,
+        u32_column(&df, &rp, "trial")?,
+    );
+    let diverged = u64_column(&df, &rp, "diverged_at")?;
+    const COUNTS: [&str; 5] = [
         "pairs",
         "detected",
         "delay_sum",
         "agent_steps",
         "false_alarm_steps",
-    ]
-    .iter()
-    .map(|n| opt(n))
-    .collect::<Result<_>>()?;
-    let mut records: Vec<TrialRecord> = (0..df.height())
-        .map(|i| TrialRecord {
-            point: point[i],
-            method: method[i],
-            trial: trial[i],
-            diverged_at: diverged[i].map(|x| x as usize),
-            detection: d[0][i].map(|pairs| DetectionCounts {
-                pairs,
-                detected: d[1][i].unwrap_or(0),
-                delay_sum: d[2][i].unwrap_or(0),
-                agent_steps: d[3][i].unwrap_or(0),
-                false_alarm_steps: d[4][i].unwrap_or(0),
-            }),
+    ];
+    let d: Vec<Vec<Option<u64>>> = COUNTS
+        .iter()
+        .map(|n| u64_column(&df, &rp, n))
+        .collect::<Result<_>>()?;
+    let mut records = Vec::with_capacity(df.height());
+    for (i, (p, m, t)) in keys().enumerate() {
+        for (name, want, got) in [
+            ("point", p, point[i]),
+            ("method", m, method[i]),
+            ("trial", t, trial[i]),
+        ] {
+            if want as u64 != u64::from(got) {
+                return Err(bad(
+                    &rp,
+                    format!("{name}[{i}]"),
+                    format!(
+                        "expected {want}, got {got} (rows list the shard's units by point, method, trial)"
+                    ),
+                ));
+            }
+        }
+        let steps = exps[p].config.steps;
+        let diverged_at = match diverged[i] {
+            Some(s) if s > steps as u64 => {
+                return Err(bad(
+                    &rp,
+                    format!("diverged_at[{i}]"),
+                    format!("must be <= steps = {steps}, got {s}"),
+                ));
+            }
+            s => s.map(|s| s as usize),
+        };
+        let c: Vec<Option<u64>> = d.iter().map(|col| col[i]).collect();
+        let detection = match c[..] {
+            [
+                Some(pairs),
+                Some(detected),
+                Some(delay_sum),
+                Some(agent_steps),
+                Some(false_alarm_steps),
+            ] => {
+                let check = |ok: bool, name: &str, reason: String| {
+                    if ok {
+                        Ok(())
+                    } else {
+                        Err(bad(&rp, format!("{name}[{i}]"), reason))
+                    }
+                };
+                check(
+                    detected <= pairs,
+                    "detected",
+                    format!("must be <= pairs = {pairs}, got {detected}"),
+                )?;
+                let most = u128::from(detected) * steps as u128;
+                check(
+                    u128::from(delay_sum) <= most,
+                    "delay_sum",
+                    format!(
+                        "must be <= detected × steps = {most} (a delay is at most the horizon), got {delay_sum}"
+                    ),
+                )?;
+                check(
+                    false_alarm_steps <= agent_steps,
+                    "false_alarm_steps",
+                    format!("must be <= agent_steps = {agent_steps}, got {false_alarm_steps}"),
+                )?;
+                Some(DetectionCounts {
+                    pairs,
+                    detected,
+                    delay_sum,
+                    agent_steps,
+                    false_alarm_steps,
+                })
+            }
+            [None, None, None, None, None] => None,
+            _ => {
+                let k = c.iter().position(Option::is_none).unwrap_or(0);
+                return Err(bad(
+                    &rp,
+                    format!("{}[{i}]", COUNTS[k]),
+                    "null while other detection counts of the row are set",
+                ));
+            }
+        };
+        records.push(TrialRecord {
+            point: p,
+            method: m,
+            trial: t,
+            diverged_at,
+            detection,
             curve: Vec::new(),
-        })
-        .collect();
-    // Curves are stored record by record in record order.
-    let cf = read_df(&dir.join("curves.parquet"))?;
-    let cp = cf.column("point")?.u32()?;
-    let cm = cf.column("method")?.u32()?;
-    let ct = cf.column("trial")?.u32()?;
-    let cv = cf.column("V")?.f64()?;
+        });
+    }
+    // Curves are stored record by record in record order, `steps + 1` values each.
+    let cp = dir.join("curves.parquet");
+    let cf = read_df(&cp)?;
+    let expected: u128 = records
+        .iter()
+        .filter(|r| r.diverged_at.is_none())
+        .map(|r| exps[r.point].config.steps as u128 + 1)
+        .sum();
+    if cf.height() as u128 != expected {
+        return Err(bad(
+            &cp,
+            "rows",
+            format!(
+                "expected {expected} (steps + 1 values of V per trial that did not diverge), got {}",
+                cf.height()
+            ),
+        ));
+    }
+    let (cpt, cm, ct) = (
+        u32_column(&cf, &cp, "point")?,
+        u32_column(&cf, &cp, "method")?,
+        u32_column(&cf, &cp, "trial")?,
+    );
+    let v = cf
+        .column("V")
+        .map_err(|_| bad(&cp, "V", "missing column"))?;
+    let cv = v
+        .f64()
+        .map_err(|_| bad(&cp, "V", format!("expected f64 values, got {}", v.dtype())))?;
     let mut k = 0usize;
     for r in records.iter_mut().filter(|r| r.diverged_at.is_none()) {
-        while k < cf.height()
-            && cp.get(k) == Some(r.point as u32)
-            && cm.get(k) == Some(r.method as u32)
-            && ct.get(k) == Some(r.trial as u32)
-        {
-            r.curve.push(
-                cv.get(k)
-                    .ok_or_else(|| anyhow!("{}: null curve value", dir.display()))?,
-            );
+        let len = exps[r.point].config.steps + 1;
+        r.curve.reserve_exact(len);
+        for _ in 0..len {
+            for (name, want, got) in [
+                ("point", r.point, cpt[k]),
+                ("method", r.method, cm[k]),
+                ("trial", r.trial, ct[k]),
+            ] {
+                if want as u64 != u64::from(got) {
+                    return Err(bad(
+                        &cp,
+                        format!("{name}[{k}]"),
+                        format!(
+                            "expected {want}, got {got} (curves follow records.parquet, steps + 1 rows per trial that did not diverge)"
+                        ),
+                    ));
+                }
+            }
+            match cv.get(k) {
+                Some(x) if x.is_finite() && x >= 0.0 => r.curve.push(x),
+                x => {
+                    return Err(bad(
+                        &cp,
+                        format!("V[{k}]"),
+                        format!(
+                            "must be finite and >= 0 (a trial that did not diverge), got {}",
+                            x.map_or("null".to_string(), |x| x.to_string())
+                        ),
+                    ));
+                }
+            }
             k += 1;
         }
     }
-    ensure!(
-        k == cf.height(),
-        "{}: curves.parquet does not match records.parquet",
-        dir.display()
-    );
     Ok(records)
 }
 
@@ -1409,91 +1789,16 @@ pub struct MergeArgs {
 
 /// Runs `cargo xtask merge`.
 pub fn merge(args: MergeArgs) -> Result<()> {
-    let manifests: Vec<Manifest> = args
-        .shards
-        .iter()
-        .map(|d| {
-            let p = d.join("shard.json");
-            let text =
-                fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
-            let m: Manifest =
-                serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", p.display()))?;
-            ensure!(
-                m.format == MANIFEST_FORMAT,
-                "{}: format {:?}, expected {MANIFEST_FORMAT:?}",
-                p.display(),
-                m.format
-            );
-            Ok(m)
-        })
-        .collect::<Result<_>>()?;
-    let first = &manifests[0];
-    for (m, d) in manifests.iter().zip(&args.shards) {
-        if m.sweep != first.sweep || m.base != first.base || m.count != first.count {
-            bail!(
-                "{}: shard of a different sweep (or shard count) than {}",
-                d.display(),
-                args.shards[0].display()
-            );
-        }
-    }
-    let mut seen = vec![None; first.count];
-    for (m, d) in manifests.iter().zip(&args.shards) {
-        if let Some(prev) = seen[m.shard].replace(d) {
-            bail!(
-                "shard {}/{} given twice: {} and {}",
-                m.shard,
-                m.count,
-                prev.display(),
-                d.display()
-            );
-        }
-    }
-    let missing: Vec<String> = seen
-        .iter()
-        .enumerate()
-        .filter(|(_, d)| d.is_none())
-        .map(|(i, _)| i.to_string())
-        .collect();
-    if !missing.is_empty() {
-        bail!("missing shards {} of {}", missing.join(", "), first.count);
-    }
     let started = std::time::Instant::now();
-    let src = Source::from_texts(&first.name, &first.sweep, &first.base)?;
-    let exps = validate(&src.plan, args.quiet)?;
-    let staging = Staging::create(&args.out, args.force)?;
+    // Every shard is read and checked before the output folder is touched.
+    let Shards {
+        src,
+        exps,
+        by_point,
+    } = read_shards(&args.shards, args.quiet)?;
+    let shards: Vec<&Path> = args.shards.iter().map(PathBuf::as_path).collect();
+    let staging = Staging::create_for(&args.out, args.force, &shards)?;
     let t_validate = started.elapsed().as_secs_f64();
-    let w = work(&exps);
-    let trials = src.plan.trials();
-    let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
-    for (m, d) in manifests.iter().zip(&args.shards) {
-        let expected: Vec<[usize; 3]> = split_work(
-            &w,
-            &trials,
-            Shard {
-                index: m.shard,
-                count: m.count,
-            },
-        )
-        .iter()
-        .map(|(p, r)| [*p, r.start, r.end])
-        .collect();
-        ensure!(
-            expected == m.units,
-            "{}: its slice differs from the split of this sweep",
-            d.display()
-        );
-        for r in read_shard_records(d)? {
-            ensure!(
-                r.point < exps.len(),
-                "{}: point {} out of range",
-                d.display(),
-                r.point
-            );
-            let p = r.point;
-            by_point[p].push(r);
-        }
-    }
     let per_point: Vec<Result<(Vec<MetricRow>, Vec<TrialRow>)>> = by_point
         .par_iter()
         .enumerate()

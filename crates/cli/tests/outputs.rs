@@ -51,9 +51,12 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
-/// Equal up to `run.json`, whose timings differ between identical runs.
+/// Equal up to `run.json`, whose timings differ between identical runs, and the manifest
+/// holding its checksum.
 fn same_results(a: &BTreeMap<String, Vec<u8>>, b: &BTreeMap<String, Vec<u8>>) -> bool {
-    a.keys().eq(b.keys()) && a.iter().all(|(k, v)| k == "run.json" || b[k] == *v)
+    a.keys().eq(b.keys())
+        && a.iter()
+            .all(|(k, v)| k == "run.json" || k == "sosh-manifest.json" || b[k] == *v)
 }
 
 fn leftovers(parent: &Path) -> Vec<String> {
@@ -157,8 +160,12 @@ fn killed_runs_leave_the_old_or_the_new_complete_set() {
             assert_eq!(own, Vec::<String>::new(), "SIGINT left files");
         }
     }
-    // A later run removes what killed runs left behind and leaves only its own files.
+    // A file of the user's stops a later run and stays.
     std::fs::write(out.join("stale.txt"), "from another config").unwrap();
+    assert_eq!(run(&out, 2, 2).status.code(), Some(2));
+    assert!(out.join("stale.txt").is_file());
+    std::fs::remove_file(out.join("stale.txt")).unwrap();
+    // A later run removes what killed runs left behind and leaves only its own files.
     assert!(run(&out, 2, 2).status.success());
     assert!(same_results(&snapshot(&out), &new));
     assert_eq!(leftovers(&dir), Vec::<String>::new());
@@ -239,9 +246,10 @@ fn exit_codes_and_nothing_written_on_bad_input() {
         std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
         "keep"
     );
+    // With --force the results go beside it, and it stays.
     let o = run_cmd(&mine, 1, 2).arg("--force").output().unwrap();
     assert!(o.status.success());
-    assert!(!mine.join("notes.txt").exists() && mine.join("run.json").exists());
+    assert!(mine.join("notes.txt").exists() && mine.join("run.json").exists());
     // Sizes beyond the limits: 2, naming the key and the estimate.
     let o = run_cmd(&dir.join("big"), 1, 1_000_000_000)
         .output()

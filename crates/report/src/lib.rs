@@ -29,6 +29,7 @@ pub mod animate;
 pub mod detection;
 pub mod export;
 pub mod figures;
+pub mod folder;
 pub mod plot;
 pub mod run;
 pub mod sweep_plot;
