@@ -359,25 +359,41 @@ fn plot_delays(
     )
 }
 
+/// A value of detection.md, `—` when undefined (NaN) or not finite.
 fn fmt_v(v: f64) -> String {
-    if v.is_nan() {
-        "—".into()
-    } else {
+    if v.is_finite() {
         format!("{v:.3e}")
+    } else {
+        "—".into()
     }
 }
 fn fmt_r(v: f64) -> String {
-    if v.is_nan() {
-        "—".into()
-    } else {
+    if v.is_finite() {
         format!("{v:.5}")
+    } else {
+        "—".into()
     }
 }
 fn fmt_d(v: f64) -> String {
-    if v.is_nan() {
-        "—".into()
-    } else {
+    if v.is_finite() {
         format!("{v:.2}")
+    } else {
+        "—".into()
+    }
+}
+
+/// The range of the link thresholds `d` at `kappa`, or that there are none (a graph
+/// without links).
+fn link_thresholds_line(d: &[f64], kappa: f64) -> String {
+    let lo = d.iter().copied().reduce(f64::min);
+    let hi = d.iter().copied().reduce(f64::max);
+    match (lo, hi) {
+        (Some(lo), Some(hi)) => format!(
+            "Link thresholds δ_ij at κ = {kappa}: {} to {}.",
+            fmt_r(lo),
+            fmt_r(hi)
+        ),
+        _ => "No link thresholds: the graph has no links.".to_string(),
     }
 }
 
@@ -427,15 +443,7 @@ fn render_markdown(
             .iter()
             .map(|l| l.stats.threshold(spec.kappa, spec.floor))
             .collect();
-        let lo = d.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let _ = writeln!(
-            s,
-            "Link thresholds δ_ij at κ = {}: {} to {}.\n",
-            spec.kappa,
-            fmt_r(lo),
-            fmt_r(hi)
-        );
+        let _ = writeln!(s, "{}\n", link_thresholds_line(&d, spec.kappa));
     }
     let mut labels: Vec<&str> = Vec::new();
     for r in rows {
@@ -553,4 +561,26 @@ fn summary_lines(rows: &[Row]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_links_print_no_threshold_range_and_non_finite_values_print_a_dash() {
+        let none = link_thresholds_line(&[], 3.0);
+        assert_eq!(none, "No link thresholds: the graph has no links.");
+        assert_eq!(
+            link_thresholds_line(&[0.5, 0.25, 2.0], 3.0),
+            "Link thresholds δ_ij at κ = 3: 0.25000 to 2.00000."
+        );
+        for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(
+                (fmt_v(v), fmt_r(v), fmt_d(v)),
+                ("—".into(), "—".into(), "—".into())
+            );
+        }
+        assert_eq!(fmt_d(1.5), "1.50");
+    }
 }

@@ -26,27 +26,60 @@ impl PaperRow {
     /// Values in [`METRIC_NAMES`] order; `T1 = "none"` is +∞ (never reached).
     pub fn values(&self) -> anyhow::Result<[f64; 4]> {
         let t1 = match &self.t1 {
-            toml::Value::Integer(i) => *i as f64,
+            toml::Value::Integer(i) if *i >= 0 => *i as f64,
             toml::Value::String(s) if s == "none" => f64::INFINITY,
-            other => anyhow::bail!("T1: expected an integer or \"none\", got {other}"),
+            other => anyhow::bail!("expected an integer >= 0 or \"none\", got {other}"),
         };
         Ok([self.v100, self.vinf, self.auc, t1])
     }
 }
 
-/// The paper's Table I by row name (`none`, `sosh`, `wmsr`, `huber`).
+/// The paper's Table I by row name (`none`, `sosh`, `wmsr`, `huber`), read from `path` (at
+/// most [`sosh_sim::MAX_INPUT_BYTES`], see [`sosh_sim::read_input`]). Errors are
+/// [`sosh_sim::ConfigError`]s on one line naming the file and the key, e.g.
+/// `table1.toml: sosh.AUC: must be finite, got inf`.
 pub fn load_paper_table(path: &Path) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    parse_paper_table(&text).with_context(|| format!("parsing {}", path.display()))
+    let text = sosh_sim::read_input(path)?;
+    Ok(parse_named(&text, &path.display().to_string())?)
 }
 
-/// Parses a reference table in the format of `configs/table1.toml` (see [`PAPER_TABLE`]).
+/// Parses a reference table in the format of `configs/table1.toml` (see [`PAPER_TABLE`]);
+/// errors as [`load_paper_table`]'s, naming `paper table`.
 pub fn parse_paper_table(text: &str) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
-    let rows: BTreeMap<String, PaperRow> = toml::from_str(text)?;
-    rows.into_iter()
-        .map(|(k, r)| Ok((k.clone(), r.values().with_context(|| k)?)))
-        .collect()
+    Ok(parse_named(text, "paper table")?)
+}
+
+/// [`parse_paper_table`] with errors naming `name`: TOML syntax errors with their line and
+/// column, then per row the schema of [`PaperRow`] and finite values.
+fn parse_named(
+    text: &str,
+    name: &str,
+) -> Result<BTreeMap<String, [f64; 4]>, sosh_sim::ConfigError> {
+    use sosh_sim::ConfigError;
+    let table = sosh_sim::config::parse_table(text)
+        .map_err(|e| ConfigError::with_kind(name, e.kind().clone()))?;
+    let mut rows = BTreeMap::new();
+    for (k, v) in table {
+        let key = |field: &str| format!("{name}: {k}{field}");
+        let row: PaperRow = v.try_into().map_err(|e: toml::de::Error| {
+            ConfigError::new(key(""), sosh_sim::config::tidy_message(e.message()))
+        })?;
+        let values = row
+            .values()
+            .map_err(|e| ConfigError::new(key(".T1"), e.to_string()))?;
+        for (q, metric) in METRIC_NAMES.iter().enumerate() {
+            let v = values[q];
+            // T1 = "none" is the one infinity, and it is written as a string.
+            if !(v.is_finite() || (q == 3 && v == f64::INFINITY)) {
+                return Err(ConfigError::new(
+                    key(&format!(".{metric}")),
+                    format!("must be finite, got {v}"),
+                ));
+            }
+        }
+        rows.insert(k, values);
+    }
+    Ok(rows)
 }
 
 /// The paper's Table I (`configs/table1.toml`), compiled in so that the comparison works
@@ -365,6 +398,65 @@ mod tests {
         assert_eq!(verdict(inf, inf, (inf, inf)), Verdict::Consistent);
         assert_eq!(verdict(inf, 12.0, (10.0, 14.0)), Verdict::Inconsistent);
         assert_eq!(verdict(20.0, inf, (inf, inf)), Verdict::Inconsistent);
+    }
+
+    #[test]
+    fn paper_table_values_are_finite_and_errors_are_one_line_naming_the_key() {
+        let row = "[sosh]\nV100 = 1.0\nVinf = 2.0\nAUC = 3.0\nT1 = 8\n";
+        assert_eq!(
+            parse_paper_table(row).unwrap()["sosh"],
+            [1.0, 2.0, 3.0, 8.0]
+        );
+        for (text, key, says) in [
+            (
+                row.replace("3.0", "inf"),
+                "paper table: sosh.AUC",
+                "must be finite, got inf",
+            ),
+            (
+                row.replace("1.0", "nan"),
+                "paper table: sosh.V100",
+                "must be finite, got NaN",
+            ),
+            (
+                row.replace("2.0", "-inf"),
+                "paper table: sosh.Vinf",
+                "got -inf",
+            ),
+            (
+                row.replace("8", "-3"),
+                "paper table: sosh.T1",
+                "integer >= 0",
+            ),
+            (
+                row.replace("8", "\"never\""),
+                "paper table: sosh.T1",
+                "\"none\"",
+            ),
+            (
+                row.replace("AUC", "auc"),
+                "paper table: sosh",
+                "unknown field \"auc\"",
+            ),
+            (
+                row.replace("AUC = 3.0\n", ""),
+                "paper table: sosh",
+                "missing field \"AUC\"",
+            ),
+            (
+                row.replace("= 3.0", "= 3.0.1"),
+                "paper table",
+                "line 4, column 10",
+            ),
+        ] {
+            let e = parse_paper_table(&text).unwrap_err();
+            let c = e
+                .downcast_ref::<sosh_sim::ConfigError>()
+                .expect("a config error");
+            assert_eq!(c.key, key, "{e}");
+            assert!(c.to_string().contains(says), "{e}");
+            assert!(!e.to_string().contains('\n'), "{e}");
+        }
     }
 
     #[test]

@@ -386,31 +386,94 @@ impl ThresholdsFile {
         )
     }
 
-    /// Reads a thresholds file; errors name `detection.thresholds`.
+    /// Reads and checks a thresholds file (at most [`crate::MAX_INPUT_BYTES`], see
+    /// [`crate::read_input`]). A file that cannot be read is an error of
+    /// `detection.thresholds`; a bad value names the file and its field, e.g.
+    /// `th.toml: link[3].std`, and so does TOML that does not parse (with its line and
+    /// column) or does not fit the schema.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let key = "detection.thresholds";
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::new(key, format!("{}: {e}", path.display())))?;
-        let value: toml::Value = text
-            .parse::<toml::Table>()
-            .map(toml::Value::Table)
-            .map_err(|e| {
-                ConfigError::new(
-                    key,
-                    format!("{}: {}", path.display(), e.message().replace('\n', " ")),
-                )
+        let file = path.display().to_string();
+        let text = crate::read_input(path).map_err(|e| {
+            ConfigError::new("detection.thresholds", format!("{file}: {}", e.message()))
+        })?;
+        let table = crate::config::parse_table(&text)
+            .map_err(|e| ConfigError::with_kind(file.clone(), e.kind().clone()))?;
+        let parsed: Self =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let at = e.path().to_string();
+                let key = if at == "." {
+                    file.clone()
+                } else {
+                    format!("{file}: {at}")
+                };
+                ConfigError::new(key, crate::config::tidy_message(&e.inner().to_string()))
             })?;
-        serde_path_to_error::deserialize(value).map_err(|e| {
-            ConfigError::new(
-                key,
-                format!(
-                    "{}: {}: {}",
-                    path.display(),
-                    e.path(),
-                    e.inner().to_string().replace('\n', " ")
-                ),
-            )
-        })
+        parsed.check(&file)?;
+        Ok(parsed)
+    }
+
+    /// Checks every value of the file: κ, the floor, means, standard deviations and `delta`
+    /// finite and `>= 0` (a residual is a norm), in-sample rates in `[0, 1]`, and one row per
+    /// agent `0..n`, each once. The links are checked against the graph when an experiment
+    /// uses the file ([`Thresholds::check_graph`]). Errors name `file` and the field.
+    pub fn check(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |field: String, what: &str, v: f64| {
+            Err(ConfigError::new(
+                format!("{file}: {field}"),
+                format!("must be {what}, got {v}"),
+            ))
+        };
+        let non_negative = |field: String, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                bad(field, "finite and >= 0", v)
+            }
+        };
+        non_negative("kappa".into(), self.kappa)?;
+        non_negative("floor".into(), self.floor)?;
+        if let Some(r) = &self.in_sample {
+            for (name, v) in [
+                ("per_link_step", r.per_link_step),
+                ("per_agent_step", r.per_agent_step),
+                ("agent_sum_per_agent_step", r.agent_sum_per_agent_step),
+            ] {
+                if !(0.0..=1.0).contains(&v) {
+                    return bad(format!("in_sample.{name}"), "a fraction in [0, 1]", v);
+                }
+            }
+        }
+        for (i, l) in self.link.iter().enumerate() {
+            non_negative(format!("link[{i}].mean"), l.mean)?;
+            non_negative(format!("link[{i}].std"), l.std)?;
+            non_negative(format!("link[{i}].delta"), l.delta)?;
+        }
+        let mut seen = vec![false; self.agent.len()];
+        for (i, a) in self.agent.iter().enumerate() {
+            non_negative(format!("agent[{i}].mean"), a.mean)?;
+            non_negative(format!("agent[{i}].std"), a.std)?;
+            non_negative(format!("agent[{i}].delta"), a.delta)?;
+            match seen.get_mut(a.agent) {
+                Some(s) if !*s => *s = true,
+                Some(_) => {
+                    return Err(ConfigError::new(
+                        format!("{file}: agent[{i}].agent"),
+                        format!("agent {} has two rows", a.agent),
+                    ));
+                }
+                None => {
+                    return Err(ConfigError::new(
+                        format!("{file}: agent[{i}].agent"),
+                        format!(
+                            "must be < {} (one row per agent 0..n), got {}",
+                            self.agent.len(),
+                            a.agent
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The statistics.
@@ -451,6 +514,95 @@ impl ThresholdsFile {
 mod tests {
     use super::*;
     use crate::ExperimentConfig;
+
+    const FILE: &str = r#"experiment = "t"
+predictor = "nominal"
+warm_up = 2
+trials = 4
+kappa = 3.0
+floor = 1e-9
+
+[[link]]
+agent = 0
+neighbor = 1
+count = 10
+mean = 0.5
+std = 0.1
+delta = 0.8
+
+[[link]]
+agent = 1
+neighbor = 0
+count = 10
+mean = 0.5
+std = 0.1
+delta = 0.8
+
+[[agent]]
+agent = 1
+count = 10
+mean = 0.5
+std = 0.1
+delta = 0.8
+
+[[agent]]
+agent = 0
+count = 10
+mean = 0.5
+std = 0.1
+delta = 0.8
+"#;
+
+    fn load_text(tag: &str, text: &str) -> Result<ThresholdsFile, ConfigError> {
+        let dir = std::env::temp_dir().join(format!("sosh-th-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("th.toml");
+        std::fs::write(&path, text).unwrap();
+        let r = ThresholdsFile::load(&path);
+        std::fs::remove_dir_all(&dir).ok();
+        r
+    }
+
+    /// Replaces the `n`th occurrence (from 0) of `from` in `text`.
+    fn nth(text: &str, from: &str, to: &str, n: usize) -> String {
+        let (i, _) = text.match_indices(from).nth(n).unwrap();
+        format!("{}{to}{}", &text[..i], &text[i + from.len()..])
+    }
+
+    #[test]
+    fn thresholds_file_values_are_checked_naming_the_file_and_field() {
+        let ok = load_text("ok", FILE).unwrap();
+        assert_eq!(ok.into_thresholds().agents.len(), 2);
+        for (text, field, says) in [
+            (nth(FILE, "mean = 0.5", "mean = nan", 1), "link[1].mean", "NaN"),
+            (nth(FILE, "std = 0.1", "std = -1.0", 0), "link[0].std", "-1"),
+            (FILE.replace("floor = 1e-9", "floor = nan"), "floor", "NaN"),
+            (FILE.replace("kappa = 3.0", "kappa = inf"), "kappa", "inf"),
+            (nth(FILE, "delta = 0.8", "delta = -inf", 3), "agent[1].delta", "-inf"),
+            (nth(FILE, "mean = 0.5", "mean = inf", 2), "agent[0].mean", "inf"),
+            (nth(FILE, "agent = 1\ncount", "agent = 0\ncount", 0), "agent[1].agent", "two rows"),
+            (nth(FILE, "agent = 1\ncount", "agent = 7\ncount", 0), "agent[0].agent", "got 7"),
+            (nth(FILE, "count = 10", "count = -1", 0), "link[0].count", "invalid value"),
+            (nth(FILE, "mean = 0.5", "mean = \"x\"", 0), "link[0].mean", "invalid type"),
+            (
+                FILE.replace("floor = 1e-9\n", "floor = 1e-9\n[in_sample]\nper_link_step = 2.0\nper_agent_step = 0.0\nagent_sum_per_agent_step = 0.0\nlink_steps = 1\nagent_steps = 1\n"),
+                "in_sample.per_link_step",
+                "[0, 1]",
+            ),
+        ] {
+            let e = load_text("bad", &text).unwrap_err();
+            assert!(
+                e.key.ends_with(&format!("th.toml: {field}")) && e.to_string().contains(says),
+                "{field}: {e}"
+            );
+            assert!(!e.to_string().contains('\n'), "{e}");
+        }
+        let e = load_text("syntax", &FILE.replace("kappa = 3.0", "kappa = ")).unwrap_err();
+        assert!(e.key.ends_with("th.toml"), "{e}");
+        assert!(e.message().starts_with("line 5, column "), "{e}");
+        let e = ThresholdsFile::load(Path::new("/nonexistent/th.toml")).unwrap_err();
+        assert_eq!(e.key, "detection.thresholds", "{e}");
+    }
 
     #[test]
     fn replayed_rates_equal_the_rates_of_the_kept_samples() {
