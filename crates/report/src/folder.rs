@@ -16,7 +16,9 @@
 //! - A run's inputs (config, base, thresholds, shard folders) may not lie inside its output
 //!   folder, and an `--out` that is a symbolic link is refused: both before computing.
 
-use std::collections::BTreeMap;
+mod lock;
+mod manifest;
+
 use std::fs;
 use std::io::{Read as _, Write as _};
 use std::path::{Component, Path, PathBuf};
@@ -24,7 +26,9 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
+
+use lock::OutputLock;
+use manifest::{Contents, Manifest};
 
 /// A bad command-line value or output target (exit code 2, like a config error).
 #[derive(Debug)]
@@ -45,171 +49,9 @@ fn usage(message: String) -> anyhow::Error {
 /// File name of the manifest in every output folder.
 pub const MANIFEST_FILE: &str = "sosh-manifest.json";
 
-const MANIFEST_FORMAT: &str = "sosh-output/1";
-
 /// Longest folder or file name accepted for an output (its staging name adds about 30 bytes
 /// to it, and most file systems allow 255).
 const MAX_NAME_BYTES: usize = 200;
-
-/// What sosh wrote into an output folder.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Manifest {
-    format: String,
-    /// File name → accepted checksums (more than one only while files are being replaced
-    /// one by one beside user files, so an interrupted replacement still recognises both).
-    files: BTreeMap<String, Vec<FileSum>>,
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FileSum {
-    bytes: u64,
-    blake3: String,
-}
-
-impl FileSum {
-    fn of(path: &Path) -> std::io::Result<Self> {
-        let mut hasher = blake3::Hasher::new();
-        let mut file = fs::File::open(path)?;
-        let bytes = std::io::copy(&mut file, &mut hasher)?;
-        Ok(Self {
-            bytes,
-            blake3: hasher.finalize().to_hex().to_string(),
-        })
-    }
-}
-
-impl Manifest {
-    /// The manifest of `dir`, or an empty one when it has none that parses.
-    fn read(dir: &Path) -> Self {
-        let path = dir.join(MANIFEST_FILE);
-        match fs::symlink_metadata(&path) {
-            Ok(m) if m.is_file() && m.len() <= sosh_sim::MAX_INPUT_BYTES => {}
-            _ => return Self::default(),
-        }
-        fs::read_to_string(&path)
-            .ok()
-            .and_then(|t| serde_json::from_str::<Self>(&t).ok())
-            .filter(|m| m.format == MANIFEST_FORMAT)
-            .unwrap_or_default()
-    }
-
-    /// The manifest of the regular files directly in `dir` (sub-folders are not outputs).
-    fn of_dir(dir: &Path) -> anyhow::Result<Self> {
-        let mut files = BTreeMap::new();
-        for e in fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
-            let e = e.with_context(|| format!("reading {}", dir.display()))?;
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name == MANIFEST_FILE {
-                continue;
-            }
-            anyhow::ensure!(
-                e.file_type()?.is_file(),
-                "{}: outputs are files, found {name}",
-                dir.display()
-            );
-            let sum = FileSum::of(&e.path()).with_context(|| format!("reading {name}"))?;
-            files.insert(name, vec![sum]);
-        }
-        Ok(Self {
-            format: MANIFEST_FORMAT.into(),
-            files,
-        })
-    }
-
-    fn write(&self, path: &Path) -> anyhow::Result<()> {
-        let text = serde_json::to_string_pretty(self).context("serializing the manifest")?;
-        fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
-    }
-}
-
-/// Why an entry of an output folder is not sosh's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Foreign {
-    /// Not in the manifest.
-    Unlisted,
-    /// Listed, but changed since sosh wrote it.
-    Changed,
-    /// A folder, a symlink or another non-file.
-    NotAFile,
-}
-
-/// The entries of an existing output folder, split into sosh's files and the user's.
-#[derive(Debug, Default)]
-struct Contents {
-    manifest: Manifest,
-    ours: Vec<String>,
-    foreign: Vec<(String, Foreign)>,
-}
-
-impl Contents {
-    fn of(dir: &Path) -> anyhow::Result<Self> {
-        let manifest = Manifest::read(dir);
-        let mut contents = Contents::default();
-        let mut entries: Vec<_> = fs::read_dir(dir)
-            .with_context(|| format!("reading {}", dir.display()))?
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("reading {}", dir.display()))?;
-        entries.sort_by_key(|e| e.file_name());
-        for e in entries {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let is_file = e.file_type().is_ok_and(|t| t.is_file());
-            if name == MANIFEST_FILE && is_file {
-                continue;
-            }
-            let verdict = match manifest.files.get(&name) {
-                _ if !is_file => Some(Foreign::NotAFile),
-                None => Some(Foreign::Unlisted),
-                Some(sums) => match FileSum::of(&e.path()) {
-                    Ok(sum) if sums.contains(&sum) => None,
-                    _ => Some(Foreign::Changed),
-                },
-            };
-            match verdict {
-                None => contents.ours.push(name),
-                Some(why) => contents.foreign.push((name, why)),
-            }
-        }
-        contents.manifest = manifest;
-        Ok(contents)
-    }
-
-    /// The user's entries as a short list for a message.
-    fn foreign_list(&self) -> String {
-        let shown: Vec<String> = self
-            .foreign
-            .iter()
-            .take(5)
-            .map(|(n, why)| {
-                let n = shorten(n);
-                match why {
-                    Foreign::Unlisted => n,
-                    Foreign::Changed => format!("{n} (changed since sosh wrote it)"),
-                    Foreign::NotAFile => format!("{n}/"),
-                }
-            })
-            .collect();
-        let more = self.foreign.len().saturating_sub(shown.len());
-        if more > 0 {
-            format!("{} and {more} more", shown.join(", "))
-        } else {
-            shown.join(", ")
-        }
-    }
-
-    /// Removes sosh's files listed in `self` from `dir`, then `dir` itself if it is empty.
-    fn remove_ours(&self, dir: &Path) {
-        for name in &self.ours {
-            fs::remove_file(dir.join(name)).ok();
-        }
-        let manifest = dir.join(MANIFEST_FILE);
-        if fs::symlink_metadata(&manifest).is_ok_and(|m| m.is_file()) {
-            fs::remove_file(manifest).ok();
-        }
-        fs::remove_dir(dir).ok();
-    }
-}
 
 /// A name as it appears in a message: control characters escaped, at most 80 characters.
 fn shorten(name: &str) -> String {
@@ -416,105 +258,6 @@ pub fn abort_in_flight_and_exit(code: i32) -> ! {
 /// Whether a termination signal arrived.
 pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
-}
-
-/// An exclusive lock on an output: `.<name>.lock` beside it, locked with the OS's advisory
-/// file lock, which dies with its process (a killed run never blocks the next). The file is
-/// opened without following a symbolic link and must be a regular file.
-struct OutputLock {
-    path: PathBuf,
-    file: fs::File,
-}
-
-#[cfg(unix)]
-fn open_lock_file(path: &Path) -> std::io::Result<fs::File> {
-    use rustix::fs::{Mode, OFlags};
-    let fd = rustix::fs::open(
-        path,
-        OFlags::RDWR | OFlags::CREATE | OFlags::NOFOLLOW | OFlags::CLOEXEC | OFlags::NONBLOCK,
-        Mode::from_raw_mode(0o644),
-    )?;
-    let file = fs::File::from(fd);
-    if !file.metadata()?.is_file() {
-        return Err(std::io::Error::other("not a regular file"));
-    }
-    Ok(file)
-}
-
-#[cfg(not(unix))]
-fn open_lock_file(path: &Path) -> std::io::Result<fs::File> {
-    if fs::symlink_metadata(path).is_ok_and(|m| !m.is_file()) {
-        return Err(std::io::Error::other("not a regular file"));
-    }
-    fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)
-}
-
-impl OutputLock {
-    fn acquire(path: PathBuf, dest: &Path) -> anyhow::Result<Self> {
-        loop {
-            let mut file = open_lock_file(&path).map_err(|e| {
-                usage(format!(
-                    "--out {}: cannot use the lock file {} ({e}); remove it if no run is writing there",
-                    show(dest),
-                    show(&path)
-                ))
-            })?;
-            match file.try_lock() {
-                Ok(()) => {}
-                Err(fs::TryLockError::WouldBlock) => {
-                    let mut holder = String::new();
-                    std::io::Read::read_to_string(&mut (&file).take(32), &mut holder).ok();
-                    let holder = holder.trim();
-                    anyhow::bail!(
-                        "--out {}: another run (pid {}) is writing there (lock {}); wait for it or choose another folder",
-                        show(dest),
-                        if holder.is_empty() { "unknown" } else { holder },
-                        show(&path)
-                    );
-                }
-                Err(fs::TryLockError::Error(e)) => {
-                    return Err(e).with_context(|| format!("locking {}", show(&path)));
-                }
-            }
-            // Its previous holder removes the file when done; a lock on a removed file
-            // guards nothing, so start again with the file now at that path.
-            if same_file(&file, &path) {
-                file.set_len(0)
-                    .and_then(|()| write!(file, "{}", std::process::id()))
-                    .with_context(|| format!("writing {}", show(&path)))?;
-                return Ok(Self { path, file });
-            }
-        }
-    }
-}
-
-impl Drop for OutputLock {
-    fn drop(&mut self) {
-        // Removed while still locked (the file is closed after this), see `acquire`; only if
-        // the path still names this file.
-        if same_file(&self.file, &self.path) {
-            fs::remove_file(&self.path).ok();
-        }
-    }
-}
-
-#[cfg(unix)]
-fn same_file(file: &fs::File, path: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (file.metadata(), fs::symlink_metadata(path)) {
-        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
-        _ => false,
-    }
-}
-
-#[cfg(not(unix))]
-fn same_file(_file: &fs::File, path: &Path) -> bool {
-    path.exists()
 }
 
 /// Exchanges `staging` and `dest` in one step where the OS allows it; returns the path that

@@ -256,3 +256,118 @@ impl Staging {
         Self::create(dest, false).unwrap()
     }
 }
+
+/// Random output folders (sosh's files, user files, edited files, sub-folders, symlinks, a
+/// garbage or forged manifest) written into with and without `--force`, and interrupted
+/// before the commit: no user file is ever lost or changed, and a successful commit leaves
+/// exactly the new run plus the user's entries.
+#[test]
+fn fuzzed_folder_contents_never_lose_a_user_file() {
+    use rand::{Rng, SeedableRng};
+    let dir = scratch("fuzz");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+    let names = [
+        "table.md",
+        "run.json",
+        "curves.parquet",
+        "notes.txt",
+        MANIFEST_FILE,
+    ];
+    let (mut ok, mut refused) = (0, 0);
+    for case in 0..600 {
+        let dest = dir.join(format!("out{case}"));
+        if rng.random_bool(0.8) {
+            let n = rng.random_range(0..4);
+            let files: Vec<(&str, &str)> = names[..3].iter().take(n).map(|n| (*n, "old")).collect();
+            write_run(&dest, false, &files).unwrap();
+        } else {
+            fs::create_dir_all(&dest).unwrap();
+        }
+        // The user's entries, with the bytes they must keep.
+        let mut user: Vec<(PathBuf, Option<Vec<u8>>)> = Vec::new();
+        for _ in 0..rng.random_range(0..4) {
+            let name = names[rng.random_range(0..names.len())];
+            let path = dest.join(name);
+            match rng.random_range(0..4) {
+                0 if !fs::symlink_metadata(&path).is_ok_and(|m| !m.is_file()) => {
+                    let bytes = format!("user {case}").into_bytes();
+                    fs::write(&path, &bytes).unwrap();
+                    user.retain(|(p, _)| *p != path);
+                    user.push((path, Some(bytes)));
+                }
+                1 if !path.exists() => {
+                    fs::create_dir_all(path.join("inner")).unwrap();
+                    fs::write(path.join("inner/x"), "deep").unwrap();
+                    user.push((path.join("inner/x"), Some(b"deep".to_vec())));
+                }
+                #[cfg(unix)]
+                2 if !path.exists() => {
+                    std::os::unix::fs::symlink("/etc/hostname", &path).unwrap();
+                    user.push((path, None));
+                }
+                _ => {
+                    let junk = dest.join(format!("junk{}", rng.random_range(0..3)));
+                    fs::write(&junk, "junk").unwrap();
+                    user.retain(|(p, _)| *p != junk);
+                    user.push((junk, Some(b"junk".to_vec())));
+                }
+            }
+        }
+        // A user's edit of the manifest may only make sosh recognise less, never more.
+        let manifest_is_users = user.iter().any(|(p, _)| p.ends_with(MANIFEST_FILE));
+        let force = rng.random_bool(0.5);
+        let new: Vec<(&str, &str)> = names[..3]
+            .iter()
+            .filter(|_| rng.random_bool(0.6))
+            .map(|n| (*n, "new"))
+            .collect();
+        let interrupt = rng.random_bool(0.2);
+        let result = Staging::create(&dest, force).and_then(|st| {
+            for (name, text) in &new {
+                fs::write(st.path(name), text).unwrap();
+            }
+            if interrupt {
+                drop(st);
+                Ok(Vec::new())
+            } else {
+                st.commit()
+            }
+        });
+        match &result {
+            Ok(_) if !interrupt => ok += 1,
+            Ok(_) => {}
+            Err(_) => refused += 1,
+        }
+        for (path, bytes) in &user {
+            if path.ends_with(MANIFEST_FILE) && result.is_ok() && !interrupt {
+                continue; // a forged manifest is replaced by sosh's own (listed as a clash otherwise)
+            }
+            match bytes {
+                Some(b) => assert_eq!(
+                    fs::read(path).ok().as_ref(),
+                    Some(b),
+                    "case {case}: {} lost ({result:?})",
+                    path.display()
+                ),
+                None => assert!(fs::symlink_metadata(path).is_ok_and(|m| m.is_symlink())),
+            }
+        }
+        if let (Ok(_), false) = (&result, interrupt) {
+            for (name, text) in &new {
+                assert_eq!(fs::read_to_string(dest.join(name)).unwrap(), *text);
+            }
+            assert!(dest.join(MANIFEST_FILE).is_file() || manifest_is_users);
+        }
+        let stray: Vec<String> = names_of_dot_files(&dir);
+        assert!(stray.is_empty(), "case {case}: left {stray:?}");
+    }
+    assert!(ok > 50 && refused > 50, "ok {ok}, refused {refused}");
+    fs::remove_dir_all(&dir).ok();
+}
+
+fn names_of_dot_files(dir: &Path) -> Vec<String> {
+    names(dir)
+        .into_iter()
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
