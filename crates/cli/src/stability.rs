@@ -1,5 +1,7 @@
 //! `cargo xtask stability`: the paper's Lyapunov certificate γ_cert for one experiment config,
-//! per error-coordinate choice, beside the boundary γ* of the linearised attacked dynamics.
+//! per error-coordinate choice, beside the boundary γ* of the paper's linearised attack model,
+//! and the same questions for the closed loop that the simulator runs (the SOSH oracle in the
+//! absolute state), each labelled with the system it is about.
 
 use std::path::PathBuf;
 
@@ -7,7 +9,7 @@ use anyhow::Result;
 use serde_json::{Value, json};
 use sosh_report::export::UsageError;
 use sosh_sim::config::ExperimentConfig;
-use sosh_sim::theory::{AtGamma, Case, Theory};
+use sosh_sim::theory::{AtGamma, Case, LoopAtGamma, Theory};
 use sosh_stability::{Analysis, Coordinates};
 
 /// Arguments of `cargo xtask stability`.
@@ -85,13 +87,16 @@ fn build_report(args: &StabilityArgs) -> Result<Value> {
     let case = Case::from_config(&cfg, &theory)?;
     let analysis = case.analyse(theory.alpha)?;
     let at = case.at_gamma(&theory)?;
-    Ok(to_json(
+    let lp = case.oracle_loop(&theory)?;
+    let mut report = to_json(
         &args.config.display().to_string(),
         &case,
         &theory,
         &analysis,
         &at,
-    ))
+    );
+    report["simulated_loop"] = loop_json(&theory, &lp);
+    Ok(report)
 }
 
 /// The report as one JSON object: top-level keys for the default (disagreement) coordinates
@@ -160,6 +165,26 @@ pub fn to_json(config: &str, case: &Case, theory: &Theory, a: &Analysis, at: &At
         "stable_linear": at.rho_linear < 1.0,
         "stable_sim": at.stable_sim,
         "certified": gamma_cert.map(|g| theory.gamma < g),
+    })
+}
+
+/// The simulated loop's report as JSON (the `simulated_loop` object).
+pub fn loop_json(theory: &Theory, lp: &LoopAtGamma) -> Value {
+    let r = &lp.report;
+    json!({
+        "rho": r.rho,
+        "gamma_star": r.gamma_star,
+        "lyapunov_lambda_max_q": r.lyapunov.as_ref().map(|c| c.lambda_max_q),
+        "lyapunov_residual": r.lyapunov.as_ref().map(|c| c.residual),
+        "rho_disconnected": r.rho_disconnected,
+        "injection_norm": r.injection_norm,
+        "gamma_cert_paper_form": r.gamma_cert_paper_form,
+        "gamma_cert_cross_term": r.gamma_cert_cross_term,
+        "decay_rate_sim": lp.decay_rate_sim,
+        "diverged_sim": lp.diverged_sim,
+        "stable_linear": r.rho < 1.0,
+        "certified_paper_form": r.gamma_cert_paper_form.map(|g| theory.gamma < g),
+        "certified_cross_term": r.gamma_cert_cross_term.map(|g| theory.gamma < g),
     })
 }
 
@@ -260,6 +285,11 @@ fn render_text(r: &Value) -> String {
     writeln!(s).unwrap();
     writeln!(
         s,
+        "theory model: the paper's z+ = Gamma z - P f(z) in deviation coordinates (not the loop sosh simulates)"
+    )
+    .unwrap();
+    writeln!(
+        s,
         "gamma_star              {}   (rho(Gamma - gamma P) reaches 1)",
         num(&r["gamma_star"])
     )
@@ -280,6 +310,51 @@ fn render_text(r: &Value) -> String {
         r["stable_sim"],
         r["certified"]
     ).unwrap();
+    let l = &r["simulated_loop"];
+    if l.is_object() {
+        writeln!(s).unwrap();
+        writeln!(
+            s,
+            "simulated loop: the SOSH oracle as sosh runs it, X+ = X - dt[(D x I)X - (A x I)Y(X) - (L x I)p]"
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "loop gamma_star         {}   (rho(J(gamma)) reaches 1, J = Gamma + (gamma - 1)B)",
+            num(&l["gamma_star"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "loop rho_disconnected   {}   (rho(J0), J0 = Gamma - B: neighbours ignore the attacked agent)   |B| = {}",
+            num(&l["rho_disconnected"]),
+            num(&l["injection_norm"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "loop paper-form bound   {}   (sqrt(alpha/lambda_max(Q0))/|B|, cross term dropped: not a proof)",
+            num(&l["gamma_cert_paper_form"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "loop proven bound       {}   (cross term kept)",
+            num(&l["gamma_cert_cross_term"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "at gamma = {}, M = {}: loop rho = {}, decay_rate_sim = {}, diverged_sim = {}, lyapunov lambda_max(Q) = {}",
+            num(&r["gamma"]),
+            num(&r["m"]),
+            num(&l["rho"]),
+            num(&l["decay_rate_sim"]),
+            l["diverged_sim"],
+            num(&l["lyapunov_lambda_max_q"])
+        )
+        .unwrap();
+    }
     s
 }
 

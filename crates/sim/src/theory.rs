@@ -7,7 +7,8 @@
 
 use serde::Deserialize;
 use sosh_stability::{
-    Analysis, AttackedSystem, Network, SearchOptions, SimulationOptions, StabilityError, analyse,
+    Analysis, AttackedSystem, LoopReport, Network, OracleLoop, SearchOptions, SimulationOptions,
+    StabilityError, analyse,
 };
 
 use crate::config::{ConfigError, ExperimentConfig, GraphSpec, Limits, MethodSpec, human_bytes};
@@ -203,11 +204,14 @@ pub struct Case {
     pub dt: f64,
     /// Attacked agents (empty without an `[attack]` table).
     pub attacked: Vec<usize>,
+    /// Formation positions p (N n), which place the simulated loop's equilibrium.
+    pub formation: Vec<f64>,
 }
 
 impl Case {
-    /// Builds graph and formation from `cfg` (the formation only fixes the dimension n: the
-    /// deviation dynamics z = X − p do not depend on p).
+    /// Builds graph and formation from `cfg` (in the theory model the formation only fixes the
+    /// dimension n, since the deviation dynamics z = X − p do not depend on p; it places the
+    /// simulated loop's equilibrium).
     /// The config is checked like a run's first (every value, the resource estimate), so
     /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case, TheoryError> {
@@ -258,6 +262,7 @@ impl Case {
             network,
             dt,
             attacked,
+            formation: formation.positions().to_vec(),
         })
     }
 
@@ -295,6 +300,44 @@ impl Case {
             stable_sim,
         })
     }
+}
+
+impl Case {
+    /// The closed loop that the simulator runs (the SOSH oracle in the absolute state, see
+    /// [`OracleLoop`]) at (γ, M): its radius, boundary, Lyapunov certificate and the paper's
+    /// bound in its terms, and the decay of its nonlinear update from near its equilibrium.
+    pub fn oracle_loop(&self, theory: &Theory) -> Result<LoopAtGamma, TheoryError> {
+        let lp = OracleLoop::new(&self.network, self.dt, &self.attacked)?;
+        let report = lp.report(theory.gamma, theory.alpha, SearchOptions::default())?;
+        let sim = lp.simulate(
+            &self.formation,
+            theory.gamma,
+            theory.m,
+            SimulationOptions {
+                steps: theory.steps,
+                initial_norm: theory.initial_norm,
+                seed: theory.seed,
+                divergence_bound: theory.divergence_norm,
+            },
+        );
+        Ok(LoopAtGamma {
+            report,
+            decay_rate_sim: sim.as_ref().map(|s| s.decay_rate),
+            diverged_sim: sim.as_ref().map(|s| s.diverged),
+        })
+    }
+}
+
+/// The simulated loop at one γ.
+#[derive(Debug, Clone)]
+pub struct LoopAtGamma {
+    /// Linearisation and bounds.
+    pub report: LoopReport,
+    /// Fitted per-step contraction of ‖X − X*‖ under the simulator's update (`None` without
+    /// a known equilibrium, i.e. unless exactly one agent is attacked).
+    pub decay_rate_sim: Option<f64>,
+    /// Whether that run left the divergence bound.
+    pub diverged_sim: Option<bool>,
 }
 
 /// Linearised and simulated behaviour at one γ.

@@ -185,8 +185,16 @@ impl AttackedSystem {
                 break;
             }
         }
-        // Fit on the second half of the run, but only while ‖z‖ ≤ 10‖z[0]‖: a growing run is
-        // soon dominated by Δ, and the rate should describe the local dynamics.
+        Simulation::fit(v, diverged)
+    }
+}
+
+impl Simulation {
+    /// The decay rate of `v` (`V[k] = ‖z[k]‖²`, `v[0]` the start): fitted on the second half of
+    /// the run, but only while ‖z‖ ≤ 10‖z[0]‖, since a growing run is soon dominated by Δ and
+    /// the rate should describe the local dynamics.
+    pub(crate) fn fit(v: Vec<f64>, diverged: bool) -> Simulation {
+        let v0 = v[0];
         let k = v
             .iter()
             .position(|&x| x > 100.0 * v0)
@@ -240,7 +248,7 @@ pub fn first_instability(
 
 /// A fixed pseudo-random vector with entries in [−1, 1) (splitmix64), so runs are reproducible
 /// without a random-number dependency.
-fn initial_direction(len: usize, seed: u64) -> Vec<f64> {
+pub(crate) fn initial_direction(len: usize, seed: u64) -> Vec<f64> {
     let mut state = seed;
     (0..len)
         .map(|_| {

@@ -15,6 +15,11 @@
 //!   cross term.
 //! * [`AttackedSystem`]: z[k+1] = Γz − P(γz + Δ(z)), its linearisation Γ − γP, the boundary γ*
 //!   where ρ(Γ − γP) reaches 1, and simulation of the decay of V = ‖z‖².
+//! * [`OracleLoop`]: the closed loop the simulator runs under the SOSH oracle, in its absolute
+//!   state: X⁺ = X − Δt[(D ⊗ I)X − (A ⊗ I)Y(X) − (L ⊗ I)p] with neighbours using f(x_a). Its
+//!   linearisation J(γ) = Γ + (γ − 1)B, its boundary (γ = 1 among others), a Lyapunov
+//!   certificate of it and the paper's bound in its terms. The theory model above is not the
+//!   simulated system; both are reported side by side.
 //! * [`analyse`]: all of the above for one configuration.
 //!
 //! ```
@@ -39,6 +44,7 @@ mod certificate;
 mod error;
 mod lyapunov;
 mod network;
+mod oracle_loop;
 mod spectral;
 
 pub use analysis::{Analysis, CoordinateReport, analyse};
@@ -50,4 +56,5 @@ pub use lyapunov::{
     LyapunovSolution, lyapunov_residual, solve_discrete_lyapunov, solve_discrete_lyapunov_kronecker,
 };
 pub use network::{Coordinates, ErrorDynamics, Network};
+pub use oracle_loop::{LoopReport, OracleLoop};
 pub use spectral::{is_schur, spectral_radius, symmetric_eigenvalues, symmetrize};
