@@ -429,6 +429,8 @@ fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
         f("m", &|r| r.m),
         f("gamma", &|r| r.gamma),
         f("rho_linear", &|r| r.rho_linear),
+        // Infinite for a run that diverged before its rate could be fitted: written as null
+        // (as every non-finite float, see `write_parquet`), `diverged_sim` saying why.
         f("decay_rate_sim", &|r| r.decay_rate_sim),
         b("stable_linear", &|r| r.stable_linear),
         b("stable_sim", &|r| r.stable_sim),
