@@ -177,7 +177,8 @@ impl Graph {
     /// [`GraphError::InvalidParameter`] unless `1 <= k` and `2k < n`; beyond that the
     /// offsets `d` and `n − d` would coincide and produce repeated edges.
     pub fn circulant(n: usize, k: usize) -> Result<Graph, GraphError> {
-        if k < 1 || 2 * k >= n {
+        // `k >= ⌈n/2⌉` is `2k >= n` without overflowing for a huge k.
+        if k < 1 || k >= n.div_ceil(2) {
             return Err(GraphError::InvalidParameter {
                 name: "k",
                 reason: format!("must satisfy 1 <= k and 2k < n, got k = {k} with n = {n}"),
@@ -477,6 +478,10 @@ mod tests {
             assert!(g.has_edge(0, n - k) && g.has_edge(0, k));
         }
         assert_eq!(Graph::circulant(6, 1).unwrap(), Graph::cycle(6).unwrap());
+        // A k beyond n/2 is refused, however large (2k would overflow).
+        for k in [3, usize::MAX / 2 + 1, usize::MAX] {
+            assert!(Graph::circulant(5, k).is_err(), "k = {k}");
+        }
     }
 
     #[test]

@@ -70,30 +70,122 @@ pub struct Estimate {
     pub work_key: (String, String),
 }
 
+/// Trials the estimate assumes to be running at once, whatever the machine's thread count:
+/// each holds its per-agent and per-link buffers (inline calibration as many per-trial
+/// calibrators). Fixed, so that a config is accepted or refused alike on 1 or 64 threads;
+/// it is the worst case of machines of up to 16 threads (on more, the per-trial share of the
+/// peak, small next to the curves except on large graphs, can exceed its estimate).
+pub const ESTIMATE_THREADS: usize = 16;
+
+/// No estimate above this many bytes is accepted, whatever the limits: 2^47 bytes (128 TiB),
+/// the user address space of x86-64. Every size that passes thus fits one allocation, and a
+/// product of sizes fits a `usize`.
+pub const MAX_ADDRESSABLE_BYTES: f64 = (1u64 << 47) as f64;
+
+/// Most entries of a list that does not grow with the graph: `[[method]]`,
+/// `[[detection.scenario]]`, `detection.kappa_sweep` and `trajectories.trials` (each entry
+/// is a table column, a run or a recording).
+pub const MAX_LIST_ENTRIES: usize = 10_000;
+
+/// Bytes of a validated experiment besides its graph and lists (about 3.5 kB for the paper's
+/// pentagon), with margin: every scenario and κ-sweep run validates its own.
+const EXPERIMENT_BYTES: f64 = 8192.0;
+/// Bytes per `[[method]]`: its spec, built rule and name, per experiment that holds it.
+const METHOD_BYTES: f64 = 1024.0;
+/// Bytes per node or link of a built graph (adjacency, degrees, link indices).
+const GRAPH_BYTES: f64 = 48.0;
+/// Bytes per node or link of detection thresholds.
+const THRESHOLD_BYTES: f64 = 32.0;
+/// Bytes per recorded `V[k]` of a (method, trial): the curve, its copies in the summary
+/// and its row of `curves.parquet`.
+const CURVE_BYTES: f64 = 48.0;
+/// Bytes per node or link and coordinate of one running trial (states, broadcasts, views,
+/// per-link histories).
+const TRIAL_BYTES: f64 = 128.0;
+/// Bytes per node or link of one calibrator of inline calibration.
+const CALIBRATOR_BYTES: f64 = 48.0;
+/// Residuals inline calibration keeps at most (beyond, it streams), 8 bytes each.
+const CALIBRATION_STORE: f64 = (1u64 << 22) as f64;
+
+/// A factor of an estimate: its size and the config key (with its value as shown) it comes
+/// from.
+#[derive(Debug, Clone)]
+struct Factor {
+    size: f64,
+    key: &'static str,
+    value: String,
+}
+
+impl Factor {
+    fn new(key: &'static str, value: String, size: f64) -> Factor {
+        Factor { size, key, value }
+    }
+
+    fn scalar(key: &'static str, v: usize) -> Factor {
+        Factor::new(key, v.to_string(), v as f64)
+    }
+
+    fn list(key: &'static str, len: usize) -> Factor {
+        Factor::new(key, format!("a list of {len} entries"), len as f64)
+    }
+
+    /// The same key and value, compared by `size`.
+    fn sized(&self, size: f64) -> Factor {
+        Factor {
+            size,
+            ..self.clone()
+        }
+    }
+}
+
+/// The largest factor, the first of equals.
+fn largest<const N: usize>(factors: [Factor; N]) -> Factor {
+    factors
+        .into_iter()
+        .reduce(|a, b| if b.size > a.size { b } else { a })
+        .expect("at least one factor")
+}
+
+/// The sum of `terms` (amount, driving factor) and the factor of the largest, the first of
+/// equals.
+fn total<const N: usize>(terms: [(f64, Factor); N]) -> (f64, Factor) {
+    let sum = terms.iter().map(|t| t.0).sum();
+    let top = terms
+        .into_iter()
+        .reduce(|a, b| if b.0 > a.0 { b } else { a })
+        .expect("at least one term");
+    (sum, top.1)
+}
+
 impl GraphSpec {
     /// Nodes, an upper bound on edges and the pairs looked at while building, computed
-    /// without building (in `f64`, so no size can overflow).
-    fn size(&self) -> (f64, f64, f64, (&'static str, String)) {
+    /// without building (in `f64`, so no size can overflow), and the key that sizes them.
+    fn size(&self) -> (f64, f64, f64, Factor) {
         let pairs = |n: usize| n as f64 * (n as f64 - 1.0) / 2.0;
+        let key_n = |n: &usize| Factor::scalar("graph.n", *n);
         match self {
-            GraphSpec::Complete { n } => {
-                (*n as f64, pairs(*n), pairs(*n), ("graph.n", n.to_string()))
-            }
+            GraphSpec::Complete { n } => (*n as f64, pairs(*n), pairs(*n), key_n(n)),
             GraphSpec::Cycle { n } | GraphSpec::Path { n } | GraphSpec::Star { n } => {
-                (*n as f64, *n as f64, *n as f64, ("graph.n", n.to_string()))
+                (*n as f64, *n as f64, *n as f64, key_n(n))
             }
             GraphSpec::Grid { rows, cols } => {
                 let n = *rows as f64 * *cols as f64;
                 let key = if rows >= cols {
-                    ("graph.rows", rows.to_string())
+                    Factor::scalar("graph.rows", *rows)
                 } else {
-                    ("graph.cols", cols.to_string())
+                    Factor::scalar("graph.cols", *cols)
                 };
                 (n, 2.0 * n, 2.0 * n, key)
             }
             GraphSpec::Circulant { n, k } => {
                 let e = *n as f64 * *k as f64;
-                (*n as f64, e, e, ("graph.n", n.to_string()))
+                // A valid k is below n/2, so a k that large is what is wrong.
+                let key = if *k >= n.div_ceil(2) {
+                    Factor::scalar("graph.k", *k)
+                } else {
+                    key_n(n)
+                };
+                (*n as f64, e, e, key)
             }
             GraphSpec::ErdosRenyi { n, p, .. } => {
                 let pp = if p.is_finite() {
@@ -101,12 +193,7 @@ impl GraphSpec {
                 } else {
                     1.0
                 };
-                (
-                    *n as f64,
-                    pp * pairs(*n),
-                    pairs(*n),
-                    ("graph.n", n.to_string()),
-                )
+                (*n as f64, pp * pairs(*n), pairs(*n), key_n(n))
             }
             GraphSpec::RandomGeometric { n, radius, .. } => {
                 // A pair is linked with probability at most the disc's area π r² (less near
@@ -117,28 +204,58 @@ impl GraphSpec {
                     1.0
                 };
                 let e = share * pairs(*n);
-                (*n as f64, e, *n as f64 + e, ("graph.n", n.to_string()))
+                (*n as f64, e, *n as f64 + e, key_n(n))
             }
-            GraphSpec::Edges { n, edges } => (
-                *n as f64,
-                edges.len() as f64,
-                edges.len() as f64,
-                ("graph.n", n.to_string()),
-            ),
+            GraphSpec::Edges { n, edges } => {
+                let key = if edges.len() > *n {
+                    Factor::list("graph.edges", edges.len())
+                } else {
+                    key_n(n)
+                };
+                (*n as f64, edges.len() as f64, edges.len() as f64, key)
+            }
         }
     }
 }
 
 impl FormationSpec {
-    /// State dimension without building.
-    fn dim(&self) -> f64 {
+    /// State dimension without building, and its key.
+    fn dim(&self) -> (f64, Factor) {
         match self {
-            FormationSpec::Polygon { .. } | FormationSpec::Grid { .. } => 2.0,
-            FormationSpec::Line { dim, .. } => *dim as f64,
+            FormationSpec::Polygon { .. } | FormationSpec::Grid { .. } => {
+                (2.0, Factor::scalar("formation.dim", 2))
+            }
+            FormationSpec::Line { dim, .. } => (*dim as f64, Factor::scalar("formation.dim", *dim)),
             FormationSpec::Positions { positions } => {
-                positions.first().map_or(1.0, |p| p.len() as f64)
+                let d = positions.first().map_or(1, Vec::len);
+                (
+                    d as f64,
+                    Factor::new(
+                        "formation.positions",
+                        format!("a dimension of {d}"),
+                        d as f64,
+                    ),
+                )
             }
         }
+    }
+}
+
+/// Bytes of a list of rows as parsed (a `Vec` header per row and 8 bytes per value).
+fn rows_bytes(rows: &[Vec<f64>]) -> f64 {
+    rows.iter().map(|r| 24.0 + 8.0 * r.len() as f64).sum()
+}
+
+/// Bytes one running trial keeps of an attack's replayed window: 8 per step, attacked agent
+/// and coordinate.
+fn replay_bytes(a: &AttackSpec, n: f64, steps: f64, dim: f64) -> f64 {
+    match (a.kind, a.window) {
+        (AttackKindSpec::Replay, Some([from, to])) if to >= from => {
+            let len = ((to - from) as f64 + 1.0).min(steps + 1.0);
+            let agents = a.random.as_ref().map_or(a.agents.len(), |r| r.count) as f64;
+            8.0 * len * agents.min(n) * dim
+        }
+        _ => 0.0,
     }
 }
 
@@ -148,6 +265,9 @@ pub fn human_bytes(b: f64) -> String {
         return "more than 1e308 bytes".into();
     }
     match b {
+        b if b >= 1e21 => format!("{b:.1e} bytes"),
+        b if b >= 1e18 => format!("{:.1} EB", b / 1e18),
+        b if b >= 1e15 => format!("{:.1} PB", b / 1e15),
         b if b >= 1e12 => format!("{:.1} TB", b / 1e12),
         b if b >= 1e9 => format!("{:.1} GB", b / 1e9),
         b if b >= 1e6 => format!("{:.1} MB", b / 1e6),
@@ -156,113 +276,313 @@ pub fn human_bytes(b: f64) -> String {
 }
 
 impl ExperimentConfig {
-    /// Estimates the peak memory and the work of running this config, from its sizes only.
+    /// Bytes of the config's lists as a validated experiment holds them (the spec and its
+    /// built copies), their number of entries, and the list that takes the most.
+    fn lists(&self) -> (f64, f64, Factor) {
+        let mut lists: Vec<(f64, f64, Factor)> = vec![(
+            METHOD_BYTES * self.method.len() as f64,
+            self.method.len() as f64,
+            Factor::list("method", self.method.len()),
+        )];
+        if let GraphSpec::Edges { edges, .. } = &self.graph {
+            // The spec and the edge list handed to the graph.
+            let len = edges.len();
+            lists.push((
+                32.0 * len as f64,
+                len as f64,
+                Factor::list("graph.edges", len),
+            ));
+        }
+        if let FormationSpec::Positions { positions } = &self.formation {
+            let len = positions.len();
+            let bytes = 2.0 * rows_bytes(positions);
+            lists.push((bytes, len as f64, Factor::list("formation.positions", len)));
+        }
+        if let Some(states) = &self.initial.states {
+            let len = states.len();
+            // The spec and the flat copy.
+            let bytes = 2.0 * rows_bytes(states);
+            lists.push((bytes, len as f64, Factor::list("initial.states", len)));
+        }
+        let attack_bytes = |a: &AttackSpec| {
+            24.0 * a.agents.len() as f64 + 8.0 * a.vector.as_ref().map_or(0, Vec::len) as f64
+        };
+        if let Some(a) = &self.attack {
+            let len = a.agents.len() + a.vector.as_ref().map_or(0, Vec::len);
+            lists.push((
+                attack_bytes(a),
+                len as f64,
+                Factor::list("attack.agents", len),
+            ));
+        }
+        if let Some(d) = &self.detection {
+            let len = d.kappa_sweep.len();
+            lists.push((
+                8.0 * len as f64,
+                len as f64,
+                Factor::list("detection.kappa_sweep", len),
+            ));
+            let len = d.scenario.len();
+            let bytes: f64 = d
+                .scenario
+                .iter()
+                .map(|s| {
+                    std::mem::size_of::<ScenarioSpec>() as f64
+                        + s.label.len() as f64
+                        + s.attack.as_ref().map_or(0.0, attack_bytes)
+                })
+                .sum();
+            lists.push((bytes, len as f64, Factor::list("detection.scenario", len)));
+        }
+        if let Some(t) = &self.trajectories {
+            let len = t.trials.len();
+            lists.push((
+                16.0 * len as f64,
+                len as f64,
+                Factor::list("trajectories.trials", len),
+            ));
+        }
+        let bytes = lists.iter().map(|l| l.0).sum();
+        let entries = lists.iter().map(|l| l.1).sum();
+        let top = lists
+            .into_iter()
+            .reduce(|a, b| if b.0 > a.0 { b } else { a })
+            .map(|l| l.2)
+            .expect("the method list");
+        (bytes, entries, top)
+    }
+
+    /// Estimated bytes of the validated [`Experiment`] itself (its graph, detection
+    /// thresholds and lists, without any run), e.g. for a sweep that holds every point's.
+    pub fn resident_bytes(&self) -> f64 {
+        let (n, edges, _, _) = self.graph.size();
+        let per = GRAPH_BYTES + self.detection.as_ref().map_or(0.0, |_| THRESHOLD_BYTES);
+        EXPERIMENT_BYTES + per * (n + 2.0 * edges) + self.lists().0
+    }
+
+    /// Estimates the peak memory and the work of running this config, from its sizes only:
+    /// the run, its detection study (every scenario and κ-sweep run, each validated as an
+    /// experiment of its own) and everything validation builds. Every list of the config
+    /// counts, and nothing depends on the machine (see [`ESTIMATE_THREADS`]), so a config is
+    /// accepted or refused alike everywhere.
     pub fn estimate(&self) -> Estimate {
-        let threads = rayon::current_num_threads().max(1) as f64;
-        let (n, edges, build, graph_key) = self.graph.size();
-        let dim = self.formation.dim();
+        let (n, edges, build, graph) = self.graph.size();
+        let (dim, dim_key) = self.formation.dim();
         let trials = self.trials as f64;
         let steps = self.steps as f64;
-        let methods = self.method.len().max(1) as f64;
         let points = steps + 1.0;
-        let per_step = (n + 2.0 * edges) * dim;
-        // Memory: the graph, every trial's curve kept for the summary (and its rows in
-        // curves.parquet), and per running trial its state and per-link arrays (noise is
-        // drawn step by step, so nothing per trial grows with the horizon).
-        let graph_mem = 48.0 * (n + 2.0 * edges);
-        let curves_mem = 48.0 * methods * trials * points;
-        let trial_mem = threads * 8.0 * 16.0 * per_step;
+        let methods = self.method.len().max(1) as f64;
+        let det = self.detection.as_ref();
+        let scenarios = det.map_or(0.0, |d| d.scenario.len() as f64);
+        let kappas = det.map_or(0.0, |d| d.kappa_sweep.len() as f64);
+        // The κ sweep runs each κ on the main attack, every scenario and an attack-free run.
+        let roc_runs = kappas * (scenarios + 2.0);
+        // Experiments validated and held besides this one.
+        let derived = scenarios + roc_runs;
+        let inline = det.filter(|d| d.thresholds == "inline");
+        let cal_trials = inline.map_or(0.0, |d| d.calibration_trials as f64);
+        let nodes_links = n + 2.0 * edges;
+        let per_step = nodes_links * dim;
+        let (list_bytes, list_entries, list_key) = self.lists();
+
+        let f_trials = Factor::scalar("trials", self.trials);
+        let f_steps = Factor::scalar("steps", self.steps);
+        let f_methods = Factor::list("method", self.method.len());
+        let f_scenarios = Factor::list("detection.scenario", det.map_or(0, |d| d.scenario.len()));
+        let f_kappas = Factor::list(
+            "detection.kappa_sweep",
+            det.map_or(0, |d| d.kappa_sweep.len()),
+        );
+        let f_bootstrap = Factor::scalar("metrics.bootstrap", self.metrics.bootstrap);
+        let f_calibration = Factor::scalar(
+            "detection.calibration_trials",
+            inline.map_or(0, |d| d.calibration_trials),
+        );
+        // What one step costs: the graph, or the state dimension.
+        let f_space = largest([graph.sized(nodes_links), dim_key.sized(dim)]);
+
+        // Memory. The experiment: its graph (and thresholds) and its lists.
+        let graph_mem = (GRAPH_BYTES + det.map_or(0.0, |_| THRESHOLD_BYTES)) * nodes_links;
+        // Every scenario and κ-sweep run is an experiment of its own.
+        let one_mem = EXPERIMENT_BYTES + graph_mem + list_bytes;
+        let derived_mem = derived * one_mem;
+        let f_derived = largest([
+            f_kappas.sized(roc_runs),
+            f_scenarios.sized(scenarios),
+            if graph_mem >= list_bytes {
+                graph.sized(one_mem / EXPERIMENT_BYTES)
+            } else {
+                list_key.sized(one_mem / EXPERIMENT_BYTES)
+            },
+        ]);
+        // Every (method, trial) curve of the run and of each scenario, kept for summaries.
+        let curves_mem = CURVE_BYTES * methods * trials * points * (1.0 + scenarios);
+        let f_curves = largest([
+            f_trials.clone(),
+            f_steps.clone(),
+            f_methods.clone(),
+            f_scenarios.sized(1.0 + scenarios),
+        ]);
+        // Per running trial its state and per-link arrays (noise is drawn step by step, so
+        // nothing per trial grows with the horizon but a replayed window).
+        let replay = self
+            .attack
+            .iter()
+            .chain(
+                det.iter()
+                    .flat_map(|d| d.scenario.iter().flat_map(|s| &s.attack)),
+            )
+            .map(|a| replay_bytes(a, n, steps, dim))
+            .fold(0.0, f64::max);
+        let in_flight = (methods * trials)
+            .max(cal_trials)
+            .min(ESTIMATE_THREADS as f64);
+        let calibrator = inline.map_or(0.0, |_| CALIBRATOR_BYTES * nodes_links);
+        let trial_mem = in_flight * (TRIAL_BYTES * per_step + replay + calibrator);
+        let f_trial = if replay > TRIAL_BYTES * per_step {
+            largest([f_steps.clone(), f_space.clone()])
+        } else {
+            f_space.clone()
+        };
         let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
         // Recorded trajectories: state, broadcast and used value per agent and kept step.
-        let traj_mem = self.trajectories.as_ref().map_or(0.0, |t| {
-            24.0 * methods * t.trials.len() as f64 * (points / t.stride.max(1) as f64) * n * dim
-        });
-        let memory = graph_mem + curves_mem + traj_mem + trial_mem + boot_mem;
-        let memory_key = if graph_mem >= curves_mem.max(traj_mem).max(trial_mem).max(boot_mem) {
-            graph_key.clone()
-        } else if traj_mem >= curves_mem.max(trial_mem).max(boot_mem) {
-            // Agents × kept steps: name the larger factor.
-            let stride = self.trajectories.as_ref().map_or(1, |t| t.stride.max(1));
-            if n >= points / stride as f64 {
-                graph_key.clone()
-            } else {
-                ("trajectories.stride", stride.to_string())
-            }
-        } else if curves_mem >= trial_mem.max(boot_mem) {
-            if trials >= steps {
-                ("trials", self.trials.to_string())
-            } else {
-                ("steps", self.steps.to_string())
-            }
-        } else if trial_mem >= boot_mem {
-            graph_key.clone()
-        } else {
-            ("metrics.bootstrap", self.metrics.bootstrap.to_string())
-        };
-        // Work: simulation, inline calibration, bootstrap and graph construction.
+        let (traj_mem, f_traj) = self.trajectories.as_ref().map_or_else(
+            || (0.0, graph.clone()),
+            |t| {
+                let stride = t.stride.max(1);
+                let kept = points / stride as f64;
+                let mem = 24.0 * methods * t.trials.len() as f64 * kept * n * dim;
+                // Agents × kept steps × recorded trials: name the largest factor.
+                let f = largest([
+                    graph.sized(n),
+                    Factor::scalar("trajectories.stride", stride).sized(kept),
+                    Factor::list("trajectories.trials", t.trials.len()),
+                ]);
+                (mem, f)
+            },
+        );
+        let stored = (2.0 * edges * steps * cal_trials).min(CALIBRATION_STORE);
+        let cal_mem = 8.0 * stored;
+        let (memory, f_memory) = total([
+            (graph_mem, graph.clone()),
+            (list_bytes, list_key.clone()),
+            (derived_mem, f_derived),
+            (traj_mem, f_traj),
+            (curves_mem, f_curves),
+            (trial_mem, f_trial),
+            (boot_mem, f_bootstrap.clone()),
+            (cal_mem, f_calibration.clone()),
+        ]);
+
+        // Work: simulation, the detection study's runs, inline calibration (again for the κ
+        // sweep's in-sample rates), bootstrap, graph construction, and validation's passes
+        // over the lists (and W-MSR's over the agents).
         let sim = methods * trials * steps * per_step;
-        let extra_runs = self.detection.as_ref().map_or(0.0, |d| {
-            let scenarios = d.scenario.len() as f64;
-            scenarios * methods + d.kappa_sweep.len() as f64 * (scenarios + 2.0)
-        });
-        let extra = extra_runs * trials * steps * per_step;
-        let cal_trials = self
-            .detection
-            .as_ref()
-            .filter(|d| d.thresholds == "inline")
-            .map_or(0.0, |d| d.calibration_trials as f64);
-        let cal = cal_trials * steps * per_step;
-        let boot = methods * self.metrics.bootstrap as f64 * trials * points;
-        let work = sim + extra + cal + boot + build;
-        let biggest = sim.max(extra).max(cal).max(boot).max(build);
-        let work_key = if biggest == build {
-            graph_key.clone()
-        } else if biggest == cal {
-            (
-                "detection.calibration_trials",
-                self.detection
-                    .as_ref()
-                    .map_or(0, |d| d.calibration_trials)
-                    .to_string(),
-            )
-        } else if biggest == boot {
-            ("metrics.bootstrap", self.metrics.bootstrap.to_string())
-        } else if trials >= steps && trials >= n {
-            ("trials", self.trials.to_string())
-        } else if steps >= n {
-            ("steps", self.steps.to_string())
-        } else {
-            graph_key.clone()
-        };
-        let fmt = |(k, v): (&str, String)| (k.to_string(), v);
+        let f_sim = largest([
+            f_trials.clone(),
+            f_steps.clone(),
+            f_space.clone(),
+            f_methods.clone(),
+        ]);
+        let extra = (scenarios * methods + roc_runs) * trials * steps * per_step;
+        let f_extra = largest([
+            f_kappas.sized(roc_runs),
+            f_scenarios.sized(scenarios * methods),
+            f_trials,
+            f_steps,
+            f_space.clone(),
+        ]);
+        let cal_runs = if kappas > 0.0 { 2.0 } else { 1.0 };
+        let cal = cal_runs * cal_trials * steps * per_step;
+        let boot = methods * self.metrics.bootstrap as f64 * trials * points * (1.0 + scenarios);
+        let builds = build * (1.0 + derived);
+        let f_builds = largest([
+            graph.sized(build),
+            f_kappas.sized(roc_runs),
+            f_scenarios.sized(scenarios),
+        ]);
+        let wmsr = self
+            .method
+            .iter()
+            .filter(|m| matches!(m, MethodSpec::Wmsr { .. }))
+            .count() as f64;
+        let checks = (1.0 + derived) * (list_entries + wmsr * nodes_links);
+        let f_checks = largest([
+            list_key.sized(list_entries),
+            f_space.sized(wmsr * nodes_links),
+            f_kappas.sized(roc_runs),
+            f_scenarios.sized(scenarios),
+        ]);
+        let (work, f_work) = total([
+            (builds, f_builds),
+            (cal, f_calibration),
+            (boot, f_bootstrap),
+            (sim, f_sim),
+            (extra, f_extra),
+            (checks, f_checks),
+        ]);
+        let key = |f: Factor| (f.key.to_string(), f.value);
         Estimate {
             memory_bytes: memory,
-            memory_key: fmt(memory_key),
+            memory_key: key(f_memory),
             work,
-            work_key: fmt(work_key),
+            work_key: key(f_work),
         }
     }
 
-    /// Rejects a config whose estimated memory or work exceeds `limits`.
+    /// Rejects a config with a list longer than [`MAX_LIST_ENTRIES`], or whose estimated
+    /// memory or work exceeds `limits` (memory never beyond [`MAX_ADDRESSABLE_BYTES`]).
     pub fn check_resources(&self, limits: &Limits) -> Result<(), ConfigError> {
-        let e = self.estimate();
-        if e.memory_bytes.is_nan() || e.memory_bytes > limits.memory_bytes {
-            return Err(ConfigError::new(
-                e.memory_key.0.clone(),
-                format!(
-                    "{} needs an estimated {} of memory, above the limit of {} (raise it with --max-memory-gb)",
-                    e.memory_key.1,
-                    human_bytes(e.memory_bytes),
-                    human_bytes(limits.memory_bytes)
-                ),
-            ));
+        let det = self.detection.as_ref();
+        for (key, len) in [
+            ("method", self.method.len()),
+            ("detection.scenario", det.map_or(0, |d| d.scenario.len())),
+            (
+                "detection.kappa_sweep",
+                det.map_or(0, |d| d.kappa_sweep.len()),
+            ),
+            (
+                "trajectories.trials",
+                self.trajectories.as_ref().map_or(0, |t| t.trials.len()),
+            ),
+        ] {
+            if len > MAX_LIST_ENTRIES {
+                return Err(ConfigError::new(
+                    key,
+                    format!("has {len} entries, at most {MAX_LIST_ENTRIES}"),
+                ));
+            }
         }
-        if e.work.is_nan() || e.work > limits.work {
+        let e = self.estimate();
+        // A limit that is not a number is no limit given.
+        let or_default = |limit: f64, default: f64| if limit.is_nan() { default } else { limit };
+        let memory_limit = or_default(limits.memory_bytes, Limits::default().memory_bytes);
+        let work_limit = or_default(limits.work, Limits::default().work);
+        let value = shown(&e.memory_key.1);
+        if e.memory_bytes.is_nan() || e.memory_bytes > memory_limit.min(MAX_ADDRESSABLE_BYTES) {
+            let message = if memory_limit >= MAX_ADDRESSABLE_BYTES {
+                format!(
+                    "{value} needs an estimated {} of memory, more than a 64-bit process can address ({}): it cannot be allocated",
+                    human_bytes(e.memory_bytes),
+                    human_bytes(MAX_ADDRESSABLE_BYTES)
+                )
+            } else {
+                format!(
+                    "{value} needs an estimated {} of memory, above the limit of {} (raise it with --max-memory-gb)",
+                    human_bytes(e.memory_bytes),
+                    human_bytes(memory_limit)
+                )
+            };
+            return Err(ConfigError::new(e.memory_key.0.clone(), message));
+        }
+        if e.work.is_nan() || e.work > work_limit {
             return Err(ConfigError::new(
                 e.work_key.0.clone(),
                 format!(
                     "{} needs an estimated {:.2e} updates of work, above the limit of {:.0e} (raise it with --max-work)",
-                    e.work_key.1, e.work, limits.work
+                    shown(&e.work_key.1),
+                    e.work,
+                    work_limit
                 ),
             ));
         }
@@ -274,13 +594,26 @@ impl ExperimentConfig {
     /// Parses TOML text.
     pub fn from_toml_str(s: &str) -> Result<ExperimentConfig, ConfigError> {
         let value = parse_table(s).map(toml::Value::Table)?;
-        Self::from_value(value)
+        // No copy of the parsed text is kept: an error parses it again to find its key.
+        Self::deserialize(value, || {
+            parse_table(s).map_or(toml::Value::Boolean(false), toml::Value::Table)
+        })
     }
 
     /// Deserializes an already parsed TOML value (used by sweeps that edit the value).
     pub fn from_value(value: toml::Value) -> Result<ExperimentConfig, ConfigError> {
+        let copy = value.clone();
+        Self::deserialize(value, || copy)
+    }
+
+    /// Deserializes `value`; `again` gives the same value to name the key of an error.
+    fn deserialize(
+        value: toml::Value,
+        again: impl FnOnce() -> toml::Value,
+    ) -> Result<ExperimentConfig, ConfigError> {
         reject_keys_of_bare_kinds(&value)?;
-        serde_path_to_error::deserialize(value.clone()).map_err(|e| {
+        serde_path_to_error::deserialize(value).map_err(|e| {
+            let value = again();
             let path = e.path().to_string();
             let message = tidy_serde_message(&e.inner().to_string());
             let key =
@@ -354,6 +687,8 @@ impl ExperimentConfig {
     /// Checks every value as [`ExperimentConfig::validate`] does, without the inline
     /// threshold calibration (nothing is simulated); returns the warnings.
     pub fn check(&self) -> Result<Vec<String>, ConfigError> {
+        // Before the copy: nothing proportional to a list is allocated unless it fits.
+        self.check_resources(&Limits::current())?;
         self.clone()
             .build(None, false, Vec::new())
             .map(|e| e.warnings)
@@ -384,13 +719,16 @@ impl ExperimentConfig {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return Err(ConfigError::new(
                 "dt",
-                format!("must be finite and > 0, got {}", self.dt),
+                format!("must be finite and > 0, got {}", shown_number(self.dt)),
             ));
         }
         if !(self.divergence_bound.is_finite() && self.divergence_bound > 0.0) {
             return Err(ConfigError::new(
                 "divergence_bound",
-                format!("must be finite and > 0, got {}", self.divergence_bound),
+                format!(
+                    "must be finite and > 0, got {}",
+                    shown_number(self.divergence_bound)
+                ),
             ));
         }
         check_file_stem("name", &self.name)?;
@@ -418,7 +756,7 @@ impl ExperimentConfig {
                 if !(kappa.is_finite() && kappa >= 0.0) {
                     return Err(ConfigError::new(
                         format!("detection.kappa_sweep[{i}]"),
-                        format!("must be finite and >= 0, got {kappa}"),
+                        format!("must be finite and >= 0, got {}", shown_number(kappa)),
                     ));
                 }
             }
@@ -719,7 +1057,8 @@ pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
         Err(ConfigError::new(
             key,
             format!(
-                "\"{value}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)"
+                "\"{}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)",
+                shown(value)
             ),
         ))
     }

@@ -20,10 +20,12 @@ use sosh_mitigate::{
 
 /// A config error: the dotted key it concerns and what is wrong with it.
 ///
-/// Its message is `key: reason` and already states the cause; [`ConfigError::kind`] says which
-/// kind of error it is, and [`std::error::Error::source`] gives the underlying error of the
-/// file system, TOML, or a library crate when there is one (an error chain printer may stop
-/// at a `ConfigError`, as the `sosh` binary does, so the cause is not printed twice).
+/// Its message is `key: reason`, one line of at most [`MAX_MESSAGE_CHARS`] characters (long
+/// keys and values are shortened, control characters escaped), and already states the
+/// cause; [`ConfigError::kind`] says which kind of error it is, and
+/// [`std::error::Error::source`] gives the underlying error of the file system, TOML, or a
+/// library crate when there is one (an error chain printer may stop at a `ConfigError`, as
+/// the `sosh` binary does, so the cause is not printed twice).
 #[derive(Debug, Clone)]
 pub struct ConfigError {
     /// Dotted config path, e.g. `attack.vector` or `method[2].gamma`.
@@ -103,9 +105,99 @@ impl std::fmt::Display for ConfigErrorKind {
 }
 
 impl std::fmt::Display for ConfigError {
+    /// `key: reason` on one line of at most [`MAX_MESSAGE_CHARS`] characters.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.key, self.kind)
+        f.write_str(&key_and_reason(&self.key, &self.kind.to_string()))
     }
+}
+
+/// Longest error message (`key: reason`), in characters: a key or value of any length, or a
+/// value with line breaks, still gives one short line.
+pub const MAX_MESSAGE_CHARS: usize = 360;
+
+/// Longest value (a word of a message: a label, a number, a quoted key) kept whole in a
+/// message; a longer one keeps its first [`SHOWN_CHARS`] characters and its length.
+pub const MAX_VALUE_CHARS: usize = 80;
+
+/// Characters kept of a value longer than [`MAX_VALUE_CHARS`].
+pub const SHOWN_CHARS: usize = 60;
+
+/// Longest key kept whole in a message (dotted paths, file paths).
+const MAX_KEY_CHARS: usize = 120;
+
+/// Control characters (and the Unicode line and paragraph separators) escaped as in Rust
+/// source: `\n`, `\r`, `\t`, otherwise `\u{1b}`.
+fn escape_controls(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() || matches!(c, '\u{2028}' | '\u{2029}') => {
+                out.push_str(&format!("\\u{{{:x}}}", c as u32));
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The first `keep` characters of `s` and `…(N chars)` when `s` has more than `max`.
+fn clip(s: &str, max: usize, keep: usize) -> String {
+    let n = s.chars().count();
+    if n <= max {
+        return s.to_string();
+    }
+    let head: String = s.chars().take(keep).collect();
+    format!("{head}…({n} chars)")
+}
+
+/// A value fit for a one-line message: control characters escaped (`\n`, `\t`,
+/// `\u{1b}`), and shortened to its first [`SHOWN_CHARS`] characters and `…(N chars)` when
+/// longer than [`MAX_VALUE_CHARS`] (N counts the characters as written).
+pub fn shown(value: &str) -> String {
+    let n = value.chars().count();
+    if n <= MAX_VALUE_CHARS {
+        return escape_controls(value);
+    }
+    let head: String = value.chars().take(SHOWN_CHARS).collect();
+    format!("{}…({n} chars)", escape_controls(&head))
+}
+
+/// A number for a message: as Rust prints it when short, else in scientific notation, so
+/// `1e308` is not 309 digits.
+pub fn shown_number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 20 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// `text` on one line of at most `max` characters: control characters escaped, every word
+/// longer than [`MAX_VALUE_CHARS`] shortened as by [`shown`], and the rest cut with `…`.
+pub fn one_line(text: &str, max: usize) -> String {
+    let escaped = escape_controls(text);
+    let words: Vec<String> = escaped
+        .split(' ')
+        .map(|w| clip(w, MAX_VALUE_CHARS, SHOWN_CHARS))
+        .collect();
+    let joined = words.join(" ");
+    if joined.chars().count() <= max {
+        joined
+    } else {
+        let head: String = joined.chars().take(max.saturating_sub(1)).collect();
+        format!("{head}…")
+    }
+}
+
+/// `key: reason` bounded as [`ConfigError`]'s message is.
+pub fn key_and_reason(key: &str, reason: &str) -> String {
+    let key = clip(&escape_controls(key), MAX_KEY_CHARS, MAX_KEY_CHARS - 20);
+    let budget = MAX_MESSAGE_CHARS.saturating_sub(key.chars().count() + 2);
+    format!("{key}: {}", one_line(reason, budget))
 }
 
 impl std::error::Error for ConfigError {
@@ -187,9 +279,10 @@ impl ConfigError {
         &self.kind
     }
 
-    /// What is wrong and what is allowed: the message without the key.
+    /// What is wrong and what is allowed: the message without the key, on one line of at
+    /// most [`MAX_MESSAGE_CHARS`] characters.
     pub fn message(&self) -> String {
-        self.kind.to_string()
+        one_line(&self.kind.to_string(), MAX_MESSAGE_CHARS)
     }
 }
 
@@ -381,7 +474,14 @@ impl GraphSpec {
                 Graph::from_edges(*n, &list)
             }
         };
-        g.map_err(|e| ConfigError::with_kind("graph", ConfigErrorKind::Graph(e)))
+        // A parameter out of its domain names its own key (`graph.k` of a circulant).
+        g.map_err(|e| {
+            let key = match &e {
+                GraphError::InvalidParameter { name, .. } => format!("graph.{name}"),
+                _ => "graph".to_string(),
+            };
+            ConfigError::with_kind(key, ConfigErrorKind::Graph(e))
+        })
     }
 
     /// Short label, e.g. `complete5` or `grid3x4`.
@@ -512,7 +612,11 @@ impl InitialSpec {
                 if !(low.is_finite() && high.is_finite() && low <= high) {
                     return Err(ConfigError::new(
                         "initial",
-                        format!("needs finite low <= high, got low = {low}, high = {high}"),
+                        format!(
+                            "needs finite low <= high, got low = {}, high = {}",
+                            shown_number(low),
+                            shown_number(high)
+                        ),
                     ));
                 }
                 Ok(InitialStates::Uniform { low, high })
@@ -538,7 +642,7 @@ impl InitialSpec {
                     if let Some(v) = row.iter().find(|v| !v.is_finite()) {
                         return Err(ConfigError::new(
                             format!("initial.states[{i}]"),
-                            format!("must be finite, got {v}"),
+                            format!("must be finite, got {}", shown_number(*v)),
                         ));
                     }
                     flat.extend_from_slice(row);
@@ -713,7 +817,7 @@ impl NoiseTermSpec {
                     format!("{key}.scale"),
                     format!(
                         "{} is set but kind is \"none\" (no noise); add kind = \"gaussian\" or \"uniform\", or remove scale",
-                        self.scale
+                        shown_number(self.scale)
                     ),
                 ));
             }
@@ -1092,7 +1196,8 @@ impl MethodSpec {
                 return Err(ConfigError::new(
                     format!("{key}.kind"),
                     format!(
-                        "\"custom\" (method \"{name}\") is a method written in Rust: add it with ExperimentBuilder::custom_method"
+                        "\"custom\" (method \"{}\") is a method written in Rust: add it with ExperimentBuilder::custom_method",
+                        shown(name)
                     ),
                 ));
             }

@@ -22,7 +22,10 @@ use serde::Deserialize;
 
 use sosh_detect::Thresholds;
 
-use crate::config::{ConfigError, Experiment, ExperimentConfig, MAX_LABEL_CHARS, check_file_stem};
+use crate::config::{
+    ConfigError, Experiment, ExperimentConfig, Limits, MAX_ADDRESSABLE_BYTES, MAX_LABEL_CHARS,
+    check_file_stem, human_bytes, key_and_reason, shown, shown_number,
+};
 use crate::metrics::METRIC_NAMES;
 use crate::runner::run_trial;
 use crate::stats::{Spread, spread};
@@ -52,11 +55,9 @@ pub enum SweepErrorKind {
 }
 
 impl std::fmt::Display for SweepError {
+    /// `key: reason` on one line of bounded length, as [`ConfigError`]'s.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match &self.kind {
-            SweepErrorKind::Invalid(message) => write!(f, "{}: {message}", self.key),
-            SweepErrorKind::Config(e) => write!(f, "{}: {e}", self.key),
-        }
+        f.write_str(&key_and_reason(&self.key, &self.message()))
     }
 }
 
@@ -77,12 +78,13 @@ impl SweepError {
         }
     }
 
-    /// What is wrong: the message without the key.
+    /// What is wrong: the message without the key, on one line of bounded length.
     pub fn message(&self) -> String {
-        match &self.kind {
+        let message = match &self.kind {
             SweepErrorKind::Invalid(message) => message.clone(),
             SweepErrorKind::Config(e) => e.to_string(),
-        }
+        };
+        crate::config::one_line(&message, crate::config::MAX_MESSAGE_CHARS)
     }
 }
 
@@ -304,11 +306,13 @@ fn finish_axis(
             ));
         }
         // Labels name table rows, figure panels and figure files: checked before anything runs.
+        let mut seen = std::collections::HashSet::new();
         for (j, label) in l.iter().enumerate() {
             let bad = |m: String| Err(SweepError::new(format!("{key}.labels[{j}]"), m));
             if label.trim().is_empty() || label.chars().any(char::is_control) {
                 return bad(format!(
-                    "{label:?}: must be non-blank, without control characters"
+                    "\"{}\": must be non-blank, without control characters",
+                    shown(label)
                 ));
             }
             let n = label.chars().count();
@@ -317,7 +321,7 @@ fn finish_axis(
                     "is {n} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)"
                 ));
             }
-            if l[..j].contains(label) {
+            if !seen.insert(label.as_str()) {
                 return bad(format!("\"{label}\" is used twice"));
             }
         }
@@ -361,7 +365,8 @@ fn range_values(key: &str, r: &RangeSpec) -> Result<Vec<toml::Value>, SweepError
                     "an integer range (step) needs integer start and stop",
                 ));
             };
-            let (start, stop) = (*start, *stop);
+            // In i128: no difference of two i64 overflows.
+            let (start, stop, step) = (i128::from(*start), i128::from(*stop), i128::from(step));
             if step == 0 || (stop - start).signum() * step.signum() < 0 {
                 return Err(SweepError::new(
                     &key,
@@ -369,14 +374,15 @@ fn range_values(key: &str, r: &RangeSpec) -> Result<Vec<toml::Value>, SweepError
                 ));
             }
             let count = (stop - start) / step + 1;
-            if count as u64 > MAX_POINTS as u64 {
+            if count > MAX_POINTS as i128 {
                 return Err(SweepError::new(
                     &key,
                     format!("{count} values, at most {MAX_POINTS}"),
                 ));
             }
+            // Every value lies between start and stop, so it is an i64.
             Ok((0..count)
-                .map(|k| toml::Value::Integer(start + k * step))
+                .map(|k| toml::Value::Integer((start + k * step) as i64))
                 .collect())
         }
         _ => Err(SweepError::new(
@@ -394,7 +400,9 @@ fn logspace_values(key: &str, l: &LogspaceSpec) -> Result<Vec<toml::Value>, Swee
             &key,
             format!(
                 "needs finite start, stop > 0 and 1 <= num <= {MAX_POINTS}, got start = {}, stop = {}, num = {}",
-                l.start, l.stop, l.num
+                shown_number(l.start),
+                shown_number(l.stop),
+                l.num
             ),
         ));
     }
@@ -445,10 +453,44 @@ pub fn product(axes: &[Axis]) -> Vec<Point> {
         .collect()
 }
 
+/// The number of values an axis declares, without expanding it (0 when malformed: its
+/// expansion reports why).
+fn declared_len(a: &AxisSpec) -> usize {
+    match (&a.values, &a.range, &a.logspace) {
+        (Some(v), None, None) => v.len(),
+        (None, Some(r), None) => match (r.num, r.step, &r.start, &r.stop) {
+            (Some(num), None, _, _) => num,
+            (None, Some(step), toml::Value::Integer(start), toml::Value::Integer(stop))
+                if step != 0 =>
+            {
+                let count = (i128::from(*stop) - i128::from(*start)) / i128::from(step) + 1;
+                usize::try_from(count.max(0)).unwrap_or(usize::MAX)
+            }
+            _ => 0,
+        },
+        (None, None, Some(l)) => l.num,
+        _ => 0,
+    }
+}
+
 /// Expands every axis, rejects paths swept twice and products larger than [`MAX_POINTS`].
 pub fn expand_axes(specs: Vec<AxisSpec>) -> Result<Vec<Axis>, SweepError> {
     if specs.is_empty() {
         return Err(SweepError::new("axis", "at least one [[axis]] is required"));
+    }
+    // The product of the declared lengths first: no axis is expanded for a product that is
+    // refused anyway.
+    let declared = specs
+        .iter()
+        .try_fold(1usize, |acc, a| {
+            acc.checked_mul(declared_len(a).clamp(1, MAX_POINTS))
+        })
+        .filter(|&t| t <= MAX_POINTS);
+    if declared.is_none() {
+        return Err(SweepError::new(
+            "axis",
+            format!("the product has more than {MAX_POINTS} points"),
+        ));
     }
     let axes = specs
         .into_iter()
@@ -574,6 +616,7 @@ impl Plan {
             ));
         }
         let axes = expand_axes(file.axis.clone())?;
+        check_plan_size(&axes, base)?;
         let points = product(&axes);
         let base = with_set(base, &file.set)?;
         let configs = points
@@ -605,13 +648,33 @@ impl Plan {
         &self,
         progress: &(dyn Fn() + Sync),
     ) -> Result<Vec<Experiment>, SweepError> {
+        // Every point's experiment is held at once: together they must fit the limit.
+        let held: f64 = self.configs.iter().map(|c| c.resident_bytes()).sum();
+        let limit = memory_limit();
+        if held.is_nan() || held > limit {
+            return Err(SweepError::new(
+                "axis",
+                format!(
+                    "{} points need an estimated {} of memory for their experiments, above the limit of {} (raise it with --max-memory-gb)",
+                    self.configs.len(),
+                    human_bytes(held),
+                    human_bytes(limit)
+                ),
+            ));
+        }
         let keys: Vec<Option<String>> = self.configs.iter().map(calibration_key).collect();
+        // The first point of each calibration key, in plan order.
         let mut first: Vec<usize> = Vec::new();
+        let mut first_of: std::collections::HashMap<&str, usize> = Default::default();
         for (i, k) in keys.iter().enumerate() {
-            if k.is_some() && !first.iter().any(|&j| keys[j] == *k) {
+            if let Some(k) = k
+                && !first_of.contains_key(k.as_str())
+            {
+                first_of.insert(k, first.len());
                 first.push(i);
             }
         }
+        let is_first: std::collections::HashSet<usize> = first.iter().copied().collect();
         let check = |i: usize, thresholds: Option<Thresholds>| {
             let r = self.configs[i]
                 .clone()
@@ -623,15 +686,14 @@ impl Plan {
         let calibrated: Vec<Result<Experiment, SweepError>> =
             first.par_iter().map(|&i| check(i, None)).collect();
         let thresholds = |i: usize| -> Option<Thresholds> {
-            let k = keys[i].as_ref()?;
-            let j = first.iter().position(|&j| keys[j].as_ref() == Some(k))?;
+            let j = *first_of.get(keys[i].as_deref()?)?;
             let exp = calibrated[j].as_ref().ok()?;
             let th = exp.detection.as_ref()?.setup.thresholds.as_ref()?;
             Some((**th).clone())
         };
         let mut results: Vec<Option<Result<Experiment, SweepError>>> = (0..self.configs.len())
             .into_par_iter()
-            .map(|i| (!first.contains(&i)).then(|| check(i, thresholds(i))))
+            .map(|i| (!is_first.contains(&i)).then(|| check(i, thresholds(i))))
             .collect();
         for (j, r) in first.iter().zip(calibrated) {
             results[*j] = Some(r);
@@ -644,6 +706,59 @@ impl Plan {
     pub fn trials(&self) -> Vec<usize> {
         self.configs.iter().map(|c| c.trials).collect()
     }
+}
+
+/// Bytes per value of a TOML document or parsed config held in memory (the value, its key
+/// and its share of the table it sits in), with margin.
+const TOML_VALUE_BYTES: f64 = 128.0;
+
+/// Values in a TOML document (every table entry and array element, nested).
+fn toml_values(v: &toml::Value) -> f64 {
+    1.0 + match v {
+        toml::Value::Table(t) => t.values().map(toml_values).sum(),
+        toml::Value::Array(a) => a.iter().map(toml_values).sum(),
+        _ => 0.0,
+    }
+}
+
+/// The memory limit of this process, never beyond [`MAX_ADDRESSABLE_BYTES`].
+fn memory_limit() -> f64 {
+    let limit = Limits::current().memory_bytes;
+    if limit.is_nan() {
+        Limits::default().memory_bytes
+    } else {
+        limit.min(MAX_ADDRESSABLE_BYTES)
+    }
+}
+
+/// Refuses a plan whose points (each a copy of the base with its values, then a parsed
+/// config) would not fit the memory limit, before any point is built.
+fn check_plan_size(axes: &[Axis], base: &toml::Table) -> Result<(), SweepError> {
+    let points: f64 = axes.iter().map(|a| a.values.len() as f64).product();
+    let base_values: f64 = base.values().map(toml_values).sum();
+    // Per point: its assignments (the largest value of each axis) and the config.
+    let assigned: f64 = axes
+        .iter()
+        .map(|a| {
+            a.values
+                .iter()
+                .map(|vs| vs.iter().map(toml_values).sum::<f64>())
+                .fold(0.0, f64::max)
+        })
+        .sum();
+    let bytes = points * TOML_VALUE_BYTES * (base_values + 2.0 * assigned);
+    let limit = memory_limit();
+    if bytes.is_nan() || bytes > limit {
+        return Err(SweepError::new(
+            "axis",
+            format!(
+                "{points} points of a base of {base_values} values need an estimated {} of memory, above the limit of {} (raise it with --max-memory-gb)",
+                human_bytes(bytes),
+                human_bytes(limit)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The base with the `[set]` overrides written in, shorter paths first.
@@ -702,12 +817,16 @@ fn point_config(p: &Point, e: ConfigError) -> SweepError {
 pub fn trial_work(exp: &Experiment) -> u64 {
     let n = exp.graph.n_nodes() as u64;
     let links = 2 * exp.graph.n_edges() as u64;
-    exp.config.steps as u64 * (n + links) * exp.methods.len() as u64
+    (exp.config.steps as u64)
+        .saturating_mul(n + links)
+        .saturating_mul(exp.methods.len() as u64)
 }
 
 /// Link updates of one trial of every method (the dry run's "edge-updates").
 pub fn edge_updates(exp: &Experiment) -> u64 {
-    exp.config.steps as u64 * 2 * exp.graph.n_edges() as u64 * exp.methods.len() as u64
+    (exp.config.steps as u64)
+        .saturating_mul(2 * exp.graph.n_edges() as u64)
+        .saturating_mul(exp.methods.len() as u64)
 }
 
 /// Rough peak memory of running one point: every curve of the point plus, per worker
@@ -717,15 +836,22 @@ pub fn peak_memory_bytes(exp: &Experiment, threads: usize) -> u64 {
     let n = exp.graph.n_nodes() as u64;
     let dim = exp.formation.dim() as u64;
     let links = 2 * exp.graph.n_edges() as u64;
-    let curves = (exp.methods.len() * c.trials) as u64 * (c.steps as u64 + 1) * 8;
+    // Saturating: a product beyond u64 reads as u64::MAX, never wraps.
+    let curves = (exp.methods.len() as u64)
+        .saturating_mul(c.trials as u64)
+        .saturating_mul(c.steps as u64 + 1)
+        .saturating_mul(8);
     let noise_terms = [exp.noise.process, exp.noise.broadcast]
         .iter()
         .filter(|m| !matches!(m, sosh_detect::Noise::None))
         .count() as u64;
-    let draws = noise_terms * c.steps as u64 * n * dim * 8;
+    let draws = (noise_terms * 8)
+        .saturating_mul(c.steps as u64)
+        .saturating_mul(n)
+        .saturating_mul(dim);
     // States, broadcasts and views (a few copies of n·dim), histories of ~24 values per link.
-    let state = (8 * n * dim + 24 * links * dim) * 8;
-    curves + threads as u64 * (draws + state)
+    let state = (8 * n + 24 * links).saturating_mul(dim).saturating_mul(8);
+    curves.saturating_add((threads as u64).saturating_mul(draws.saturating_add(state)))
 }
 
 /// A slice `I/N` of a sweep's work (`0 <= I < N`).
@@ -1206,6 +1332,89 @@ mod tests {
         assert_eq!(
             expand_axes(twice).unwrap_err().to_string(),
             "axis: path \"a\" is swept twice"
+        );
+    }
+
+    #[test]
+    fn extreme_ranges_are_refused_without_overflow() {
+        let e = |t: &str| axis(t).unwrap_err().to_string();
+        let m = e(
+            "path = \"n\"\nrange = { start = -9223372036854775808, stop = 9223372036854775807, step = 1 }",
+        );
+        assert!(
+            m.starts_with("axis[0].range: 18446744073709551616 values, at most"),
+            "{m}"
+        );
+        let m = e(
+            "path = \"n\"\nrange = { start = 9223372036854775807, stop = -9223372036854775808, step = 1 }",
+        );
+        assert!(m.contains("does not lead"), "{m}");
+        // A step beyond half the i64 range: three values, computed without overflow.
+        let ax = axis("path = \"n\"\nrange = { start = -4611686018427387904, stop = 4611686018427387904, step = 4611686018427387904 }").unwrap();
+        let v: Vec<i64> = ax
+            .values
+            .iter()
+            .map(|v| v[0].as_integer().unwrap())
+            .collect();
+        assert_eq!(v, [-4611686018427387904, 0, 4611686018427387904]);
+        // Axes whose product is too large are refused before any is expanded.
+        let specs: Vec<AxisSpec> = (0..8)
+            .map(|i| {
+                toml::from_str(&format!(
+                    "path = \"a{i}\"\nrange = {{ start = 0.0, stop = 1.0, num = 10000 }}"
+                ))
+                .unwrap()
+            })
+            .collect();
+        let m = expand_axes(specs).unwrap_err().to_string();
+        assert!(m.starts_with("axis: the product has more than"), "{m}");
+        // Many labels are checked in linear time.
+        let labels: Vec<String> = (0..200_000).map(|i| format!("\"l{i}\"")).collect();
+        let values = vec!["1"; 200_000].join(", ");
+        let ax = axis(&format!(
+            "path = \"b\"\nvalues = [{values}]\nlabels = [{}]",
+            labels.join(", ")
+        ))
+        .unwrap();
+        assert_eq!(ax.values.len(), 200_000);
+    }
+
+    #[test]
+    fn sweep_messages_are_one_short_line() {
+        let long = format!("a\\n{}", "b".repeat(100_000));
+        let e = axis(&format!(
+            "path = \"b\"\nvalues = [1, 2]\nlabels = [\"{long}\", \"c\"]"
+        ))
+        .unwrap_err();
+        let m = e.to_string();
+        assert!(!m.contains('\n') && m.chars().count() <= 400, "{m}");
+        let mut d = doc();
+        let path = format!("{}.x", "p".repeat(100_000));
+        let m = set_dotted(&mut d, &path, toml::Value::Integer(1))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            m.chars().count() <= 400 && m.ends_with("unknown key"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn plans_beyond_the_memory_limit_are_refused_before_any_point_is_built() {
+        let base: toml::Table = toml::from_str(&format!(
+            "dt = 0.05\nedges = [{}]\n",
+            vec!["[0, 1]"; 100_000].join(", ")
+        ))
+        .unwrap();
+        let file = SweepFile::parse(
+            "base = \"b.toml\"\n[[axis]]\npath = \"dt\"\nrange = { start = 0.01, stop = 0.1, num = 1000000 }\n",
+        )
+        .unwrap();
+        let e = Plan::new(&file, &base).unwrap_err();
+        assert_eq!(e.key, "axis", "{e}");
+        assert!(
+            e.message().starts_with("1000000 points of a base of"),
+            "{e}"
         );
     }
 
