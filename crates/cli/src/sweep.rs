@@ -23,7 +23,8 @@ use sosh_stability::{Analysis, Coordinates};
 use crate::progress::Progress;
 use sosh_report::export::{Staging, UsageError, parquet_columns, write_parquet};
 use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
-use sosh_sim::theory::{Case, Theory};
+use sosh_sim::theory::{Case, LoopPoint, Theory};
+use sosh_stability::LoopReport;
 
 /// Arguments of `cargo xtask sweep`.
 #[derive(Debug, clap::Args)]
@@ -133,6 +134,14 @@ struct Row {
     gamma_star: f64,
     gamma_star_error_model: f64,
     lambda_max_l: f64,
+    /// The simulated loop (the SOSH oracle as sosh runs it): ρ(J(γ)).
+    loop_rho: f64,
+    loop_decay_rate_sim: f64,
+    loop_stable_sim: Option<bool>,
+    loop_diverged_sim: Option<bool>,
+    loop_gamma_star: f64,
+    loop_gamma_cert_paper_form: f64,
+    loop_gamma_cert_cross_term: f64,
     swept: Vec<String>,
 }
 
@@ -212,6 +221,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .or(file.output.clone().map(PathBuf::from))
         .unwrap_or_else(|| PathBuf::from("results/gamma"));
     crate::sweep_exp::check_default_out(&out, explicit_out, args.force)?;
+    // The committed γ sweep, run from the repository, refreshes the page that quotes it.
+    let refresh_docs = !explicit_out && out == Path::new("results/gamma");
     // Checked before computing: the folder can be written.
     let staging = Staging::create_for(&out, args.force, &[&args.config, &base_path])?;
     let name = file.name.clone().unwrap_or_else(|| {
@@ -241,12 +252,15 @@ pub fn run(args: SweepArgs) -> Result<()> {
             keys.push((&r.analysis_key, r));
         }
     }
-    let analyses: Vec<Analysis> = keys
+    // The theory model's analysis and the simulated loop's boundary and bounds, which depend
+    // on the system only.
+    let analyses: Vec<(Analysis, LoopReport)> = keys
         .par_iter()
-        .map(|(_, r)| {
-            r.case
-                .analyse(r.theory.alpha)
-                .with_context(|| point_name(&r.point))
+        .map(|(_, r)| -> Result<(Analysis, LoopReport)> {
+            let name = || point_name(&r.point);
+            let a = r.case.analyse(r.theory.alpha).with_context(name)?;
+            let lp = r.case.oracle_loop(&r.theory).with_context(name)?;
+            Ok((a, lp.report))
         })
         .collect::<Result<_>>()?;
     crate::tell!(
@@ -259,19 +273,25 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let rows: Vec<Row> = resolved
         .par_iter()
         .map(|r| {
-            let a = &analyses[key_index[&r.analysis_key]];
+            let (a, lp) = &analyses[key_index[&r.analysis_key]];
             let at = r
                 .case
                 .at_gamma(&r.theory)
                 .with_context(|| point_name(&r.point))?;
+            let point = r
+                .case
+                .oracle_loop_point(&r.theory)
+                .with_context(|| point_name(&r.point))?;
             progress.tick();
-            Ok(make_row(r, a, at, &swept_paths))
+            Ok(make_row(r, a, at, (lp, point), &swept_paths))
         })
         .collect::<Result<_>>()?;
     progress.finish();
 
     let t_analyse = started.elapsed().as_secs_f64() - t_validate;
     write_parquet(&staging.path("sweep.parquet"), columns(&rows, &swept_paths))?;
+    let boundaries = boundaries_md(&rows);
+    std::fs::write(staging.path("boundaries.md"), &boundaries).context("writing boundaries.md")?;
     plot_cases(&rows, &staging)?;
     prov.timings = vec![
         ("validate", t_validate),
@@ -326,11 +346,27 @@ pub fn run(args: SweepArgs) -> Result<()> {
         rows.len()
     );
     crate::say!("sweep.parquet: {height} rows, {} columns", names.len());
-    print_summary(&rows);
+    crate::say!();
+    crate::say_raw!("{boundaries}");
+    if refresh_docs
+        && sosh_report::table::sync_doc_block(
+            Path::new(THEORY_DOC),
+            "gamma-boundaries",
+            boundaries.trim_end(),
+        )?
+    {
+        crate::say!("the boundaries block of {THEORY_DOC} is up to date");
+    }
     Ok(())
 }
 
-fn make_row(r: &Resolved, a: &Analysis, at: sosh_sim::theory::AtGamma, swept: &[String]) -> Row {
+fn make_row(
+    r: &Resolved,
+    a: &Analysis,
+    at: sosh_sim::theory::AtGamma,
+    (lp, point): (&LoopReport, LoopPoint),
+    swept: &[String],
+) -> Row {
     let mut certs = BTreeMap::new();
     for c in Coordinates::ALL {
         let rep = a.coordinate(c);
@@ -390,6 +426,13 @@ fn make_row(r: &Resolved, a: &Analysis, at: sosh_sim::theory::AtGamma, swept: &[
         gamma_star: a.gamma_star.unwrap_or(f64::NAN),
         gamma_star_error_model: a.gamma_star_error_model.unwrap_or(f64::NAN),
         lambda_max_l: a.lambda_max_l,
+        loop_rho: point.rho,
+        loop_decay_rate_sim: point.decay_rate_sim.unwrap_or(f64::NAN),
+        loop_stable_sim: point.stable_sim,
+        loop_diverged_sim: point.diverged_sim,
+        loop_gamma_star: lp.gamma_star.unwrap_or(f64::NAN),
+        loop_gamma_cert_paper_form: lp.gamma_cert_paper_form.unwrap_or(f64::NAN),
+        loop_gamma_cert_cross_term: lp.gamma_cert_cross_term.unwrap_or(f64::NAN),
         swept: swept_values,
     }
 }
@@ -450,17 +493,40 @@ fn columns(rows: &[Row], swept: &[String]) -> Vec<Column> {
     cols.push(b("within_cert_but_unstable", &|r| {
         r.gamma < r.certs["disagreement"].0 && !r.stable_linear && r.gamma > 0.0
     }));
+    // The simulated loop, beside the theory model above.
+    let ob = |name: &str, get: &dyn Fn(&Row) -> Option<bool>| {
+        Column::new(
+            name.into(),
+            rows.iter().map(get).collect::<Vec<Option<bool>>>(),
+        )
+    };
+    cols.push(f("loop_rho", &|r| r.loop_rho));
+    cols.push(f("loop_decay_rate_sim", &|r| r.loop_decay_rate_sim));
+    cols.push(b("loop_stable_linear", &|r| r.loop_rho < 1.0));
+    cols.push(ob("loop_stable_sim", &|r| r.loop_stable_sim));
+    cols.push(ob("loop_diverged_sim", &|r| r.loop_diverged_sim));
+    cols.push(f("loop_gamma_star", &|r| r.loop_gamma_star));
+    cols.push(f("loop_gamma_cert_paper_form", &|r| {
+        r.loop_gamma_cert_paper_form
+    }));
+    cols.push(f("loop_gamma_cert_cross_term", &|r| {
+        r.loop_gamma_cert_cross_term
+    }));
     for (k, p) in swept.iter().enumerate() {
         cols.push(s(&format!("sweep.{p}"), &|r| r.swept[k].clone()));
     }
     cols
 }
 
+/// The page whose `gamma-boundaries` block is [`boundaries_md`] of the committed γ sweep.
+const THEORY_DOC: &str = "docs/theory.md";
+
 /// Upper end of the plotted y range: beyond it every curve just says "diverges".
 const Y_CLIP: f64 = 1.5;
 
-/// One plot per (case, Δt): ρ(Γ − γP) and the simulated rate against γ at every swept M,
-/// the stability boundary ρ = 1, and γ_cert and γ* marked.
+/// One plot per (case, Δt): the theory model's ρ(Γ − γP) and simulated rate, and the
+/// simulated loop's ρ(J(γ)) and simulated rate, against γ at every swept M, the stability
+/// boundary ρ = 1, and γ_cert and both boundaries γ* marked.
 fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
     let mut keys: Vec<(&str, f64)> = Vec::new();
     let mut ms: Vec<f64> = Vec::new();
@@ -487,7 +553,7 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
         }
         // The linearisation does not depend on M (it only enters through Δ).
         let mut series = vec![Series {
-            label: "ρ(Γ − γP), linearised".into(),
+            label: "ρ(Γ − γP), theory model, linearised".into(),
             points: g
                 .iter()
                 .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
@@ -495,11 +561,28 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
         }];
         for &m in &ms {
             series.push(Series {
-                label: format!("simulated rate of ‖z‖, M = {m}"),
+                label: format!("theory model's simulated rate, M = {m}"),
                 points: at(m)
                     .iter()
                     .filter(|r| r.decay_rate_sim.is_finite())
                     .map(|r| (r.gamma, r.decay_rate_sim.min(Y_CLIP)))
+                    .collect(),
+            });
+        }
+        series.push(Series {
+            label: "ρ(J(γ)), simulated loop, linearised".into(),
+            points: g
+                .iter()
+                .map(|r| (r.gamma, r.loop_rho.min(Y_CLIP)))
+                .collect(),
+        });
+        for &m in &ms {
+            series.push(Series {
+                label: format!("simulated loop's rate, M = {m}"),
+                points: at(m)
+                    .iter()
+                    .filter(|r| r.loop_decay_rate_sim.is_finite())
+                    .map(|r| (r.gamma, r.loop_decay_rate_sim.min(Y_CLIP)))
                     .collect(),
             });
         }
@@ -515,7 +598,13 @@ fn plot_cases(rows: &[Row], staging: &Staging) -> Result<()> {
         if r0.gamma_star.is_finite() {
             markers.push(Marker {
                 x: r0.gamma_star,
-                label: format!("γ* = {:.3}", r0.gamma_star),
+                label: format!("γ* model = {:.3}", r0.gamma_star),
+            });
+        }
+        if r0.loop_gamma_star.is_finite() {
+            markers.push(Marker {
+                x: r0.loop_gamma_star,
+                label: format!("γ* loop = {:.3}", r0.loop_gamma_star),
             });
         }
         let stem = staging.path(&plot_stem(case, dt));
@@ -594,12 +683,17 @@ fn check_plot_names(resolved: &[Resolved]) -> Result<()> {
 }
 
 /// Prints, per case and Δt, γ_cert beside γ* (the comparison table in docs/theory.md).
-fn print_summary(rows: &[Row]) {
-    crate::say!();
-    crate::say!(
-        "| case | graph | attacked | dt | dt/(2/lambda_max) | rho_nominal | gamma_cert (disagreement) | gamma_cert (tree) | gamma_cert (cross term) | gamma* | gamma* (error model) | first unstable grid gamma in simulation | unstable with gamma < gamma_cert |"
+/// The boundaries of every (case, Δt) as a Markdown table (`boundaries.md`, and the
+/// generated block of docs/theory.md): the theory model's certificate, boundary and simulated
+/// instability beside the simulated loop's boundary, bounds and simulated divergence.
+fn boundaries_md(rows: &[Row]) -> String {
+    use std::fmt::Write as _;
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "| case | Δt | Δt/(2/λ_max) | model γ_cert | model γ* | model: first unstable γ simulated | model: certified but unstable | loop γ* | loop paper-form bound | loop proven bound | loop: first non-decaying γ simulated | loop: paper-form bound certifies unstable γ |"
     );
-    crate::say!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut seen: Vec<(String, u64)> = Vec::new();
     for r in rows {
         let key = (r.case.clone(), r.dt.to_bits());
@@ -607,61 +701,152 @@ fn print_summary(rows: &[Row]) {
             continue;
         }
         seen.push(key);
-        // Grid points (at the first M) with 0 < γ < γ_cert where the linearisation is unstable,
-        // and how many of them the nonlinear simulation confirms.
-        let bad: Vec<&Row> = rows
-            .iter()
-            .filter(|q| q.case == r.case && q.dt == r.dt && q.m == r.m)
-            .filter(|q| q.gamma > 0.0 && q.gamma < q.certs["disagreement"].0 && !q.stable_linear)
-            .collect();
-        let confirmed = bad.iter().filter(|q| !q.stable_sim).count();
-        // Empirical boundary from simulation, per M: first grid γ > 0 that is not stable.
+        let same = |q: &&Row| q.case == r.case && q.dt == r.dt;
         let mut ms: Vec<f64> = Vec::new();
-        for q in rows.iter().filter(|q| q.case == r.case && q.dt == r.dt) {
+        for q in rows.iter().filter(same) {
             if !ms.contains(&q.m) {
                 ms.push(q.m);
             }
         }
-        let sim_star = ms
+        // Per M, the first grid γ > 0 at which `bad` holds.
+        let first = |bad: &dyn Fn(&Row) -> bool| {
+            ms.iter()
+                .map(|&m| {
+                    let mut grid: Vec<&Row> =
+                        rows.iter().filter(same).filter(|q| q.m == m).collect();
+                    grid.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
+                    let g = grid
+                        .iter()
+                        .filter(|q| q.gamma > 0.0)
+                        .find(|q| bad(q))
+                        .map_or_else(|| "none".to_string(), |q| format!("{:.2}", q.gamma));
+                    format!("M = {m}: {g}")
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let grid_first_m: Vec<&Row> = rows.iter().filter(same).filter(|q| q.m == r.m).collect();
+        let certified_unstable = grid_first_m
             .iter()
-            .map(|&m| {
-                let mut grid: Vec<&Row> = rows
-                    .iter()
-                    .filter(|q| q.case == r.case && q.dt == r.dt && q.m == m)
-                    .collect();
-                grid.sort_by(|a, b| a.gamma.total_cmp(&b.gamma));
-                let first = grid
-                    .iter()
-                    .filter(|q| q.gamma > 0.0)
-                    .find(|q| !q.stable_sim)
-                    .map(|q| format!("{:.2}", q.gamma))
-                    .unwrap_or_else(|| "none".into());
-                format!("M={m}: {first}")
+            .filter(|q| q.gamma > 0.0 && q.gamma < q.certs["disagreement"].0 && !q.stable_linear)
+            .count();
+        let loop_wrong = grid_first_m
+            .iter()
+            .filter(|q| {
+                q.gamma > 0.0 && q.gamma < q.loop_gamma_cert_paper_form && q.loop_rho >= 1.0
             })
-            .collect::<Vec<_>>()
-            .join(", ");
-        crate::say!(
-            "| {} | {} | {} | {:.4} | {:.3} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |",
-            r.case,
-            r.graph,
-            r.attacked,
-            r.dt,
-            r.dt_fraction,
-            r.rho_nominal,
-            r.certs["disagreement"].0,
-            r.certs["tree"].0,
-            r.certs["disagreement"].1,
-            r.gamma_star,
-            r.gamma_star_error_model,
-            sim_star,
-            if bad.is_empty() {
+            .count();
+        let yes_no = |n: usize| {
+            if n == 0 {
                 "no".to_string()
             } else {
-                format!(
-                    "yes: {} gamma values, {confirmed} diverge in simulation",
-                    bad.len()
-                )
+                format!("yes ({n} grid values)")
             }
+        };
+        let num = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.3}")
+            } else {
+                "—".to_string()
+            }
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.case,
+            r.dt,
+            r.dt_fraction,
+            num(r.certs["disagreement"].0),
+            num(r.gamma_star),
+            first(&|q| !q.stable_sim),
+            yes_no(certified_unstable),
+            num(r.loop_gamma_star),
+            num(r.loop_gamma_cert_paper_form),
+            num(r.loop_gamma_cert_cross_term),
+            first(&|q| q.loop_stable_sim == Some(false)),
+            yes_no(loop_wrong),
         );
     }
+    md.push('\n');
+    md.push_str(&boundary_findings(rows));
+    md
+}
+
+/// The findings the boundaries table supports, as generated sentences (one row per
+/// (case, Δt) at its first M).
+fn boundary_findings(rows: &[Row]) -> String {
+    let mut cases: Vec<&Row> = Vec::new();
+    for r in rows {
+        if !cases.iter().any(|c| c.case == r.case && c.dt == r.dt) {
+            cases.push(r);
+        }
+    }
+    let label = |r: &Row| format!("{} at Δt/(2/λ_max) = {:.3}", r.case, r.dt_fraction);
+    let grid = |r: &Row| -> Vec<&Row> {
+        rows.iter()
+            .filter(|q| q.case == r.case && q.dt == r.dt && q.m == r.m && q.gamma > 0.0)
+            .collect()
+    };
+    let model_wrong: Vec<String> = cases
+        .iter()
+        .filter(|r| {
+            grid(r)
+                .iter()
+                .any(|q| q.gamma < q.certs["disagreement"].0 && !q.stable_linear)
+        })
+        .map(|r| label(r))
+        .collect();
+    let ratios: Vec<(f64, String)> = cases
+        .iter()
+        .filter(|r| r.gamma_star.is_finite() && r.certs["disagreement"].0 > 0.0)
+        .filter(|r| !model_wrong.contains(&label(r)))
+        .map(|r| (r.gamma_star / r.certs["disagreement"].0, label(r)))
+        .collect();
+    let loop_stars: Vec<f64> = cases.iter().map(|r| r.loop_gamma_star).collect();
+    let loop_wrong: Vec<String> = cases
+        .iter()
+        .filter(|r| {
+            grid(r)
+                .iter()
+                .any(|q| q.gamma < q.loop_gamma_cert_paper_form && q.loop_rho >= 1.0)
+        })
+        .map(|r| label(r))
+        .collect();
+    let proven_below = cases
+        .iter()
+        .filter(|r| r.loop_gamma_cert_cross_term < r.loop_gamma_star)
+        .count();
+    let mut out = String::new();
+    let n = cases.len();
+    out.push_str(&format!(
+        "- Theory model: the paper's bound certifies a linearly unstable γ in {} of {n} cases{}.\n",
+        model_wrong.len(),
+        if model_wrong.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", model_wrong.join("; "))
+        }
+    ));
+    if let (Some(lo), Some(hi)) = (
+        ratios.iter().min_by(|a, b| a.0.total_cmp(&b.0)),
+        ratios.iter().max_by(|a, b| a.0.total_cmp(&b.0)),
+    ) {
+        out.push_str(&format!(
+            "- Theory model, where the bound holds: γ*/γ_cert from {:.2} ({}) to {:.2} ({}).\n",
+            lo.0, lo.1, hi.0, hi.1
+        ));
+    }
+    let (smin, smax) = loop_stars
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    out.push_str(&format!(
+        "- Simulated loop: γ* from {smin:.6} to {smax:.6} over the {n} cases.\n"
+    ));
+    out.push_str(&format!(
+        "- Simulated loop: the paper's bound in the loop's terms certifies a linearly unstable γ in {} of {n} cases; the proven bound lies below γ* in {proven_below} of {n}.\n",
+        loop_wrong.len()
+    ));
+    out
 }

@@ -360,9 +360,47 @@ fn labels_and_sizes_are_refused_before_computing() {
     // Small enough to simulate, too large for the dense stability analysis.
     let err = refused("stability", &config("", 1500).replace("complete", "cycle"));
     assert!(
-        err.starts_with("error: graph.n: 1500 agents (state dimension 3000)"),
+        err.starts_with("error: graph.n: 1500 agents and 1500 links (dense dimension 3000)"),
         "{err}"
     );
+    // A complete graph of 300 agents is small as a state (600) but its full-edge error
+    // coordinates are 89,700-dimensional: refused with the key and the estimate, also as
+    // one point of a stability sweep, instead of failing to allocate 64 GB.
+    let err = refused("stability", &config("", 300));
+    assert!(
+        err.starts_with("error: graph.n: 300 agents and 44850 links (dense dimension 89700)"),
+        "{err}"
+    );
+    let base = dir.join("base.toml");
+    std::fs::write(
+        &base,
+        config(
+            "[attack]\nagents = [0]\nkind = \"bias\"\nvector = [1.0, 1.0]\n",
+            5,
+        ),
+    )
+    .unwrap();
+    let sweep = dir.join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        "base = \"base.toml\"\n[theory]\ngamma = 0.3\n[[axis]]\npath = \"graph\"\nvalues = [{ kind = \"complete\", n = 5 }, { kind = \"complete\", n = 300 }]\n",
+    )
+    .unwrap();
+    let out = dir.join("sweep-out");
+    let o = Command::new(BIN)
+        .arg("sweep")
+        .arg(&sweep)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("graph.n: 300 agents and 44850 links") && err.contains("GB"),
+        "{err}"
+    );
+    assert!(!out.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
 

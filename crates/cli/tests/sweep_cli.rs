@@ -87,7 +87,8 @@ fn s(p: &Path) -> &str {
 }
 
 /// Every file of `a` exists in `b` with the same bytes, and no other; `run.json` (timings,
-/// command line) only has to exist.
+/// command line) and `sosh-manifest.json` (which holds run.json's checksum) only have to
+/// exist.
 fn assert_same_files(a: &Path, b: &Path) {
     let names = |d: &Path| {
         let mut v: Vec<String> = fs::read_dir(d)
@@ -99,7 +100,11 @@ fn assert_same_files(a: &Path, b: &Path) {
     };
     assert_eq!(names(a), names(b));
     assert!(names(a).contains(&"run.json".to_string()));
-    for n in names(a).into_iter().filter(|n| n != "run.json") {
+    assert!(names(a).contains(&"sosh-manifest.json".to_string()));
+    for n in names(a)
+        .into_iter()
+        .filter(|n| n != "run.json" && n != "sosh-manifest.json")
+    {
         assert!(
             fs::read(a.join(&n)).unwrap() == fs::read(b.join(&n)).unwrap(),
             "{n} differs between {} and {}",

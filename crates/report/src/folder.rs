@@ -234,8 +234,15 @@ pub fn abort_in_flight_and_exit(code: i32) -> ! {
                 ));
             }
             Phase::Committed => {
-                if let Ok(old) = Contents::of(&f.path) {
-                    old.remove_ours(&f.path);
+                // The committing thread may be removing the same files: repeat until the
+                // folder is gone (a file it removes meanwhile reads as changed once).
+                for _ in 0..100 {
+                    if let Ok(old) = Contents::of(&f.path) {
+                        old.remove_ours(&f.path);
+                    }
+                    if fs::symlink_metadata(&f.path).is_err() {
+                        break;
+                    }
                 }
                 notes.push(format!("the new results are in place in {}", show(&f.dest)));
             }

@@ -149,22 +149,28 @@ const MAX_THEORY_STEPS: usize = 10_000_000;
 /// powers, the Lyapunov iterate and increment, eigen-decomposition workspace), with margin.
 const DENSE_MATRICES: f64 = 16.0;
 
-/// Refuses a network whose dense analysis (memory ~ s², work ~ s³ in the state dimension
-/// s = agents × dim) exceeds the limits, before any matrix is allocated.
+/// Refuses a network whose dense analysis (memory ~ s², work ~ s³ in the largest dense
+/// dimension s: agents × dim for the state, links × dim for the full-edge coordinates)
+/// exceeds the limits (memory never beyond what can be allocated), before any matrix is
+/// allocated.
 fn check_analysis_size(
     cfg: &ExperimentConfig,
     n_agents: usize,
+    n_links: usize,
     dim: usize,
 ) -> Result<(), ConfigError> {
-    let limits = Limits::current();
-    let s = n_agents as f64 * dim as f64;
+    let mut limits = Limits::current();
+    limits.memory_bytes = limits
+        .memory_bytes
+        .min(crate::config::MAX_ADDRESSABLE_BYTES);
+    let s = n_agents.max(n_links) as f64 * dim as f64;
     let key = graph_size_key(cfg);
     let memory = DENSE_MATRICES * s * s * 8.0;
     if memory > limits.memory_bytes {
         return Err(ConfigError::new(
             key,
             format!(
-                "{n_agents} agents (state dimension {s}) need an estimated {} of memory for the dense stability analysis, above the limit of {} (raise it with --max-memory-gb)",
+                "{n_agents} agents and {n_links} links (dense dimension {s}) need an estimated {} of memory for the dense stability analysis, above the limit of {} (raise it with --max-memory-gb)",
                 human_bytes(memory),
                 human_bytes(limits.memory_bytes)
             ),
@@ -176,7 +182,7 @@ fn check_analysis_size(
         return Err(ConfigError::new(
             key,
             format!(
-                "{n_agents} agents (state dimension {s}) need an estimated {work:.2e} updates of work for the dense stability analysis, above the limit of {:.0e} (raise it with --max-work)",
+                "{n_agents} agents and {n_links} links (dense dimension {s}) need an estimated {work:.2e} updates of work for the dense stability analysis, above the limit of {:.0e} (raise it with --max-work)",
                 limits.work
             ),
         ));
@@ -218,7 +224,7 @@ impl Case {
         cfg.check()?;
         let graph = cfg.graph.build()?;
         let formation = cfg.formation.build(graph.n_nodes())?;
-        check_analysis_size(cfg, graph.n_nodes(), formation.dim())?;
+        check_analysis_size(cfg, graph.n_nodes(), graph.edges().len(), formation.dim())?;
         let network = Network::from_graph(&graph, formation.dim())
             .map_err(|e| ConfigError::new("graph", e.to_string()))?;
         let attacked = cfg
@@ -309,6 +315,19 @@ impl Case {
     pub fn oracle_loop(&self, theory: &Theory) -> Result<LoopAtGamma, TheoryError> {
         let lp = OracleLoop::new(&self.network, self.dt, &self.attacked)?;
         let report = lp.report(theory.gamma, theory.alpha, SearchOptions::default())?;
+        let point = self.loop_point(&lp, theory)?;
+        Ok(LoopAtGamma { report, point })
+    }
+
+    /// The simulated loop's radius and simulated decay at (γ, M) only (what a sweep needs per
+    /// point; the boundary and bounds of [`Case::oracle_loop`] depend on the system alone).
+    pub fn oracle_loop_point(&self, theory: &Theory) -> Result<LoopPoint, TheoryError> {
+        let lp = OracleLoop::new(&self.network, self.dt, &self.attacked)?;
+        self.loop_point(&lp, theory)
+    }
+
+    fn loop_point(&self, lp: &OracleLoop, theory: &Theory) -> Result<LoopPoint, TheoryError> {
+        let rho = lp.rho(theory.gamma)?;
         let sim = lp.simulate(
             &self.formation,
             theory.gamma,
@@ -320,24 +339,39 @@ impl Case {
                 divergence_bound: theory.divergence_norm,
             },
         );
-        Ok(LoopAtGamma {
-            report,
+        Ok(LoopPoint {
+            rho,
             decay_rate_sim: sim.as_ref().map(|s| s.decay_rate),
             diverged_sim: sim.as_ref().map(|s| s.diverged),
+            stable_sim: sim.as_ref().map(|s| {
+                let last = s.v.last().copied().unwrap_or(f64::NAN).sqrt();
+                !s.diverged && s.decay_rate < 1.0 && last < theory.initial_norm
+            }),
         })
     }
 }
 
-/// The simulated loop at one γ.
+/// The simulated loop at one γ: the system's report and the point's values.
 #[derive(Debug, Clone)]
 pub struct LoopAtGamma {
-    /// Linearisation and bounds.
+    /// Linearisation, boundary and bounds.
     pub report: LoopReport,
+    /// Radius and simulated decay at this (γ, M).
+    pub point: LoopPoint,
+}
+
+/// The simulated loop's radius and simulated decay at one (γ, M).
+#[derive(Debug, Clone, Copy)]
+pub struct LoopPoint {
+    /// ρ(J(γ)).
+    pub rho: f64,
     /// Fitted per-step contraction of ‖X − X*‖ under the simulator's update (`None` without
     /// a known equilibrium, i.e. unless exactly one agent is attacked).
     pub decay_rate_sim: Option<f64>,
     /// Whether that run left the divergence bound.
     pub diverged_sim: Option<bool>,
+    /// Not diverged, decay rate < 1 and ‖X − X*‖ at the last step below its start.
+    pub stable_sim: Option<bool>,
 }
 
 /// Linearised and simulated behaviour at one γ.
