@@ -13,7 +13,7 @@ use sosh_sim::{ConfigError, ExperimentConfig, ThresholdsFile};
 /// does too (a file of this kind that sosh wrote).
 const HEADER: &str = "# Residual thresholds δ = max(mean + κ·std, floor)";
 
-/// Arguments of `cargo xtask calibrate`.
+/// Arguments of `sosh calibrate` (`cargo xtask calibrate` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
     /// Config file (needs a `[detection]` section).

@@ -79,7 +79,8 @@ pub enum Command {
     Run(reproduce::RunArgs),
     /// Calibrate residual thresholds (δ = r̄ + κσ) from attack-free Monte Carlo runs.
     Calibrate(calibrate::CalibrateArgs),
-    /// Print the Lyapunov stability certificate γ_cert and the linearised boundary γ*.
+    /// Stability: the paper's certificate γ_cert and boundary γ* of its theory model, beside the
+    /// boundary and bounds of the loop that is simulated.
     Stability(stability::StabilityArgs),
     /// Sweep config values (γ, M, graph family, Δt, ...) and write parquet and plots.
     Sweep(sweep::SweepArgs),

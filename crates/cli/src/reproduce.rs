@@ -12,7 +12,7 @@ use sosh_report::table as report;
 
 use crate::progress::Progress;
 
-/// Arguments of `cargo xtask reproduce`.
+/// Arguments of `sosh reproduce` (`cargo xtask reproduce` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
     /// Experiment config [default: the paper's, configs/paper.toml, compiled in].
@@ -32,7 +32,7 @@ pub struct ReproduceArgs {
     overrides: Overrides,
 }
 
-/// Arguments of `cargo xtask run`.
+/// Arguments of `sosh run` (`cargo xtask run` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Experiment config (TOML).

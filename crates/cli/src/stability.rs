@@ -12,7 +12,7 @@ use sosh_sim::config::ExperimentConfig;
 use sosh_sim::theory::{AtGamma, Case, LoopAtGamma, Theory};
 use sosh_stability::{Analysis, Coordinates};
 
-/// Arguments of `cargo xtask stability`.
+/// Arguments of `sosh stability` (`cargo xtask stability` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct StabilityArgs {
     /// Experiment config (graph, formation, dt, attack.agents; γ and M from the first

@@ -26,7 +26,7 @@ use sosh_report::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_c
 use sosh_sim::theory::{Case, LoopPoint, Theory};
 use sosh_stability::LoopReport;
 
-/// Arguments of `cargo xtask sweep`.
+/// Arguments of `sosh sweep` (`cargo xtask sweep` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct SweepArgs {
     /// Sweep file (e.g. configs/gamma_sweep.toml).

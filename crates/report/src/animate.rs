@@ -7,7 +7,6 @@
 //! flicker), and pixels unchanged since the previous frame are written as transparent, which
 //! keeps the file small.
 
-use std::collections::HashMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -654,27 +653,44 @@ fn palette() -> Vec<RGBColor> {
     p
 }
 
-/// Maps RGB pixels to the nearest palette entry, caching each colour seen.
+/// Maps RGB pixels to the nearest palette entry, through a table over all 2²⁴ colours filled
+/// on first sight (one load per pixel; the table's pages are touched only for the few
+/// colours a frame contains).
 struct Quantizer {
     palette: Vec<RGBColor>,
-    cache: HashMap<[u8; 3], u8>,
+    /// Palette index per colour `r << 16 | g << 8 | b`, [`Quantizer::UNSEEN`] until seen.
+    table: Vec<u8>,
 }
 
 impl Quantizer {
+    /// Marks a colour not looked up yet (palettes hold fewer than 128 entries).
+    const UNSEEN: u8 = u8::MAX;
+
+    fn new(palette: Vec<RGBColor>) -> Self {
+        Self {
+            palette,
+            table: vec![Self::UNSEEN; 1 << 24],
+        }
+    }
+
     fn index(&mut self, px: [u8; 3]) -> u8 {
-        let palette = &self.palette;
-        *self.cache.entry(px).or_insert_with(|| {
-            let d = |c: &RGBColor| {
-                let dr = i32::from(c.0) - i32::from(px[0]);
-                let dg = i32::from(c.1) - i32::from(px[1]);
-                let db = i32::from(c.2) - i32::from(px[2]);
-                dr * dr + dg * dg + db * db
-            };
-            let best = (0..palette.len())
-                .min_by_key(|&i| d(&palette[i]))
-                .unwrap_or(0);
-            u8::try_from(best).unwrap_or(0)
-        })
+        let key = (usize::from(px[0]) << 16) | (usize::from(px[1]) << 8) | usize::from(px[2]);
+        let slot = self.table[key];
+        if slot != Self::UNSEEN {
+            return slot;
+        }
+        let d = |c: &RGBColor| {
+            let dr = i32::from(c.0) - i32::from(px[0]);
+            let dg = i32::from(c.1) - i32::from(px[1]);
+            let db = i32::from(c.2) - i32::from(px[2]);
+            dr * dr + dg * dg + db * db
+        };
+        let best = (0..self.palette.len())
+            .min_by_key(|&i| d(&self.palette[i]))
+            .unwrap_or(0);
+        let best = u8::try_from(best).unwrap_or(0);
+        self.table[key] = best;
+        best
     }
 }
 
@@ -686,10 +702,7 @@ pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
     anyhow::ensure!(frames > 0, "no recorded frames to animate");
     let ranges = scene.panel_ranges();
 
-    let mut quant = Quantizer {
-        palette: palette(),
-        cache: HashMap::new(),
-    };
+    let mut quant = Quantizer::new(palette());
     let transparent = u8::try_from(quant.palette.len()).context("palette too large")?;
     // A GIF palette has a power-of-two size; the spare entries (one is the transparent
     // index) are white.
@@ -936,10 +949,7 @@ mod tests {
             draw_frame(&area, &scene, 11, &scene.panel_ranges()).unwrap();
             area.present().unwrap();
         }
-        let mut quant = Quantizer {
-            palette: palette(),
-            cache: HashMap::new(),
-        };
+        let mut quant = Quantizer::new(palette());
         let expected: Vec<u8> = rgb
             .chunks_exact(3)
             .map(|p| quant.index([p[0], p[1], p[2]]))

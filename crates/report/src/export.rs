@@ -163,23 +163,21 @@ pub fn sanitize(s: &str) -> String {
         .collect()
 }
 
-/// Whether `dir` holds files committed to git (or, without git, any file at all).
+/// Whether `dir` holds files that git tracks. Outside a git checkout, or without git, nothing
+/// is committed (other files are protected by the output folder's manifest instead).
 pub fn holds_committed_files(dir: &Path) -> bool {
     if !dir.is_dir() {
         return false;
     }
-    let listed = std::process::Command::new("git")
-        .arg("ls-files")
-        .arg("--")
+    std::process::Command::new("git")
+        .arg("-C")
         .arg(dir)
+        .args(["ls-files", "--", "."])
         .stderr(std::process::Stdio::null())
         .output()
         .ok()
-        .filter(|o| o.status.success());
-    match listed {
-        Some(o) => !o.stdout.is_empty(),
-        None => fs::read_dir(dir).is_ok_and(|mut e| e.next().is_some()),
-    }
+        .filter(|o| o.status.success())
+        .is_some_and(|o| !o.stdout.is_empty())
 }
 
 /// Provenance of one output folder: the config files that made it, and `run.json`.
@@ -251,7 +249,7 @@ impl Provenance {
             .map(|(k, v)| ((*k).to_string(), serde_json::Value::from(*v)))
             .collect();
         let mut run = serde_json::json!({
-            "tool": "sosh xtask",
+            "tool": "sosh",
             "version": env!("CARGO_PKG_VERSION"),
             "git_commit": commit,
             "git_dirty": dirty,
