@@ -942,3 +942,52 @@ fn fuzzed_thresholds_files_load_or_fail_with_a_config_error() {
     assert!(tally.refused > 1000, "{tally:?}");
     fs::remove_dir_all(&dir).ok();
 }
+
+/// `merge --out` may not name one of its shards, nor a folder holding them (even with
+/// `--force`): the shards stay as they were.
+#[test]
+fn merge_never_writes_over_its_own_shards() {
+    let dir = scratch("merge-into-shard");
+    let [a, b] = shards(&dir);
+    let before = fs::read(a.join("records.parquet")).unwrap();
+    for (out, force) in [(&a, false), (&a, true), (&dir, true)] {
+        let mut args = vec!["merge", "--quiet", "--out", s(out), s(&a), s(&b)];
+        if force {
+            args.push("--force");
+        }
+        let o = sosh(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("an input of this run"), "{err}");
+    }
+    assert_eq!(fs::read(a.join("records.parquet")).unwrap(), before);
+    assert!(b.join("shard.json").is_file() && dir.join("sweep.toml").is_file());
+    fs::remove_dir_all(&dir).ok();
+}
+
+/// A config is read once: a process substitution works; an endless stream stops at the
+/// input size limit with exit 2 and one line.
+#[test]
+fn configs_are_read_once_and_bounded() {
+    let dir = scratch("read-once");
+    let out = dir.join("out");
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "exec \"{}\" run <(cat \"{}\") --out \"{}\" --trials 2 --no-trajectories",
+            env!("CARGO_BIN_EXE_sosh"),
+            s(&dir.join("base.toml")),
+            s(&out)
+        ))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("summary.parquet").is_file());
+    let o = sosh(&["run", "/dev/zero", "--out", s(&dir.join("zero"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("16 MiB"), "{err}");
+    assert!(!dir.join("zero").exists());
+    fs::remove_dir_all(&dir).ok();
+}
