@@ -10,7 +10,8 @@
 //! - [`Truth`] is what no agent has: every true state and who is attacked. Only an
 //!   [`OracleRule`] gets it, so an oracle is visible in the type, never by accident.
 //! - [`Mitigation`] is a method (a factory): it makes one [`AgentRule`] per agent and trial,
-//!   so rules may keep per-agent history.
+//!   so rules may keep per-agent history; or one [`StepRule`] per trial that computes every
+//!   agent's input at once from a [`StepView`] (the agents' views side by side).
 //!
 //! Methods here: [`NoMitigation`], [`Wmsr`] (four trimming variants), [`Huber`], the
 //! paper's experimental SOSH, [`SoshOracle`], and the full decentralized pipeline
@@ -42,6 +43,7 @@ mod none;
 mod pipeline;
 mod rule;
 mod sosh_oracle;
+pub mod step;
 mod view;
 mod wmsr;
 
@@ -52,5 +54,6 @@ pub use none::NoMitigation;
 pub use pipeline::{DetectionSetup, Hallucination, SoshPipeline};
 pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};
 pub use sosh_oracle::{SoshOracle, hallucinate_oracle};
+pub use step::{LocalStepRule, OracleStepRule, StepContext, StepRule, StepView};
 pub use view::{AgentView, Truth};
 pub use wmsr::{Wmsr, WmsrVariant};

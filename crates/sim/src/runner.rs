@@ -1,9 +1,14 @@
-//! The trial loop: broadcasts (with noise), attack, each agent's rule, the update, `V[k]`,
-//! divergence, and the detectors' flags; the choice between the per-agent rules and a
-//! method's monomorphised kernel ([`crate::kernel`]); and [`run_all`].
+//! The trial loop: broadcasts (with noise), attack, each agent's rule (or the method's one
+//! rule for the whole step), the update, `V[k]`, divergence, and the detectors' flags; the
+//! choice between the rules and a method's monomorphised kernel ([`crate::kernel`]); and
+//! [`run_all`], with [`run_all_until`] for runs that may be stopped.
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
-use sosh_mitigate::{AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, Truth};
+use sosh_mitigate::{
+    AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, StepContext, Truth,
+};
 
 use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
@@ -24,6 +29,7 @@ pub fn run_trial(exp: &Experiment, method: usize, trial: usize) -> TrialOutcome 
         trial,
         trial_setup(exp, trial),
         Parallelism::Serial,
+        None,
     )
 }
 
@@ -32,16 +38,19 @@ pub fn simulate(exp: &Experiment, method: usize, trial: usize, x: Vec<f64>) -> T
     assert_calibrated(exp);
     let mut setup = trial_setup(exp, trial);
     setup.x0 = x;
-    run_setup(exp, method, trial, setup, Parallelism::Serial)
+    run_setup(exp, method, trial, setup, Parallelism::Serial, None)
 }
 
-/// One trial of `exp.methods[method]`: its kernel when it has one, else its rules.
+/// One trial of `exp.methods[method]`: its kernel when it has one, else its rules. A trial
+/// through the rules ends early once `stop` is set (its outcome is then incomplete); a
+/// kernel's trial runs to its end.
 pub(crate) fn run_setup(
     exp: &Experiment,
     method: usize,
     trial: usize,
     setup: TrialSetup,
     par: Parallelism,
+    stop: Option<&AtomicBool>,
 ) -> TrialOutcome {
     let m = exp.methods[method].as_ref();
     if let Some(out) = m
@@ -50,7 +59,17 @@ pub(crate) fn run_setup(
     {
         return out;
     }
-    simulate_with(exp, m, method, trial, setup, &mut |_, _, _| {})
+    simulate_rules_until(
+        exp,
+        m,
+        method,
+        trial,
+        setup,
+        &mut |_, _, _| {},
+        &mut |_| {},
+        stop,
+    )
+    .0
 }
 
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the
@@ -92,9 +111,10 @@ pub(crate) struct StepView<'a> {
     pub rules: &'a [AgentRule],
 }
 
-/// The trial loop through the per-agent rules of any mitigation (the way a user's own
-/// method runs). `observer(k, i, links)` sees every agent's detection status after its
-/// step-`k` control.
+/// The trial loop through the per-agent rules of any mitigation, or through its step rule
+/// when it has one (the way a user's own method runs). `observer(k, i, links)` sees every
+/// agent's detection status after its step-`k` control (per-agent rules only: a step rule
+/// reports none).
 pub fn simulate_with(
     exp: &Experiment,
     mitigation: &dyn Mitigation,
@@ -106,6 +126,7 @@ pub fn simulate_with(
     simulate_rules(exp, mitigation, method, trial, setup, observer, &mut |_| {}).0
 }
 
+/// [`simulate_rules_until`] without a stop flag.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate_rules(
     exp: &Experiment,
@@ -115,6 +136,25 @@ pub(crate) fn simulate_rules(
     setup: TrialSetup,
     observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
     recorder: &mut dyn FnMut(&StepView<'_>),
+) -> (TrialOutcome, Vec<f64>) {
+    simulate_rules_until(
+        exp, mitigation, method, trial, setup, observer, recorder, None,
+    )
+}
+
+/// The trial loop through the rules; returns the outcome and the last state. It checks
+/// `stop` before every step and ends there once it is set (the outcome is then incomplete:
+/// the caller discards it).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn simulate_rules_until(
+    exp: &Experiment,
+    mitigation: &dyn Mitigation,
+    method: usize,
+    trial: usize,
+    setup: TrialSetup,
+    observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
+    recorder: &mut dyn FnMut(&StepView<'_>),
+    stop: Option<&AtomicBool>,
 ) -> (TrialOutcome, Vec<f64>) {
     let g = &exp.graph;
     let f = &exp.formation;
@@ -137,16 +177,28 @@ pub(crate) fn simulate_rules(
             f.displacement_into(i, targets[l], &mut desired[l * dim..(l + 1) * dim]);
         }
     }
-    let mut rules: Vec<AgentRule> = (0..n)
-        .map(|agent| {
-            mitigation.agent_rule(&AgentContext {
-                agent,
-                graph: g,
-                formation: f,
-                dt,
+    // A method's step rule, when it has one, replaces its per-agent rules.
+    let mut step_rule = mitigation.step_rule(&StepContext {
+        graph: g,
+        formation: f,
+        dt,
+        trial,
+    });
+    let mut rules: Vec<AgentRule> = if step_rule.is_some() {
+        Vec::new()
+    } else {
+        (0..n)
+            .map(|agent| {
+                mitigation.agent_rule(&AgentContext {
+                    agent,
+                    graph: g,
+                    formation: f,
+                    dt,
+                })
             })
-        })
-        .collect();
+            .collect()
+    };
+    let mut u_step = vec![0.0; if step_rule.is_some() { n * dim } else { 0 }];
 
     let attackers = attack.agents().to_vec();
     let mut detections = new_detections(exp, attack);
@@ -165,7 +217,7 @@ pub(crate) fn simulate_rules(
     for k in 0..=steps {
         let v = formation_error(&x, f);
         curve.push(v);
-        if k == steps {
+        if k == steps || stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             break;
         }
         noise.draw_step();
@@ -198,6 +250,23 @@ pub(crate) fn simulate_rules(
             states: &x,
             attacked: &attacked,
         };
+        if let Some(rule) = step_rule.as_mut() {
+            u_step.iter_mut().for_each(|v| *v = 0.0);
+            let view = sosh_mitigate::StepView {
+                k,
+                dim,
+                offsets,
+                neighbors: targets,
+                own: &x,
+                received: &received,
+                desired: &desired,
+            };
+            rule.control(&view, &truth, &mut u_step);
+            // The per-agent loop's update, x_i − Δt·u_i, coordinate by coordinate.
+            for ((nx, xv), uv) in next.iter_mut().zip(&x).zip(&u_step) {
+                *nx = xv - dt * uv;
+            }
+        }
         for (i, rule) in rules.iter_mut().enumerate() {
             let links = offsets[i] * dim..offsets[i + 1] * dim;
             let view = AgentView {
@@ -317,7 +386,31 @@ pub const AGENT_PARALLEL_MIN: usize = 20_000;
 /// If the experiment [needs calibration](Experiment::needs_calibration): run
 /// [`Experiment::calibrate`] first.
 pub fn run_all(exp: &Experiment, progress: &(dyn Fn() + Sync)) -> Vec<TrialOutcome> {
+    run_jobs(exp, progress, None).expect("a run without a stop flag is never stopped")
+}
+
+/// As [`run_all`], but stopped once `stop` is set (by another thread: an interrupt, or a
+/// rule that failed): no trial starts after that, a trial through the rules ends before its
+/// next step, and the result is `None`. The outcomes of a run that is not stopped are those
+/// of [`run_all`], bit for bit.
+///
+/// # Panics
+/// As [`run_all`].
+pub fn run_all_until(
+    exp: &Experiment,
+    progress: &(dyn Fn() + Sync),
+    stop: &AtomicBool,
+) -> Option<Vec<TrialOutcome>> {
+    run_jobs(exp, progress, Some(stop))
+}
+
+fn run_jobs(
+    exp: &Experiment,
+    progress: &(dyn Fn() + Sync),
+    stop: Option<&AtomicBool>,
+) -> Option<Vec<TrialOutcome>> {
     assert_calibrated(exp);
+    let stopped = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
     let trials = exp.config.trials;
     let jobs: Vec<(usize, usize)> = (0..exp.methods.len())
         .flat_map(|m| (0..trials).map(move |t| (m, t)))
@@ -325,17 +418,24 @@ pub fn run_all(exp: &Experiment, progress: &(dyn Fn() + Sync)) -> Vec<TrialOutco
     let agent_parallel =
         jobs.len() < rayon::current_num_threads() && exp.graph.n_nodes() >= AGENT_PARALLEL_MIN;
     let run = |&(m, t): &(usize, usize), par| {
-        let out = run_setup(exp, m, t, trial_setup(exp, t), par);
+        if stopped() {
+            return None;
+        }
+        let out = run_setup(exp, m, t, trial_setup(exp, t), par, stop);
+        if stopped() {
+            return None;
+        }
         progress();
-        out
+        Some(out)
     };
-    if agent_parallel {
+    let outcomes: Option<Vec<TrialOutcome>> = if agent_parallel {
         jobs.iter().map(|j| run(j, Parallelism::Agents)).collect()
     } else {
         jobs.par_iter()
             .map(|j| run(j, Parallelism::Serial))
             .collect()
-    }
+    };
+    outcomes.filter(|_| !stopped())
 }
 
 /// Runs one trial with an explicit parallelism (benchmarks and tests; [`run_all`] picks one).
@@ -346,7 +446,7 @@ pub fn run_trial_with(
     par: Parallelism,
 ) -> TrialOutcome {
     assert_calibrated(exp);
-    run_setup(exp, method, trial, trial_setup(exp, trial), par)
+    run_setup(exp, method, trial, trial_setup(exp, trial), par, None)
 }
 
 /// Runs one trial through the method's per-agent rules even when it has a kernel (the
@@ -361,4 +461,185 @@ pub fn run_trial_rules(exp: &Experiment, method: usize, trial: usize) -> TrialOu
         trial_setup(exp, trial),
         &mut |_, _, _| {},
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ExperimentBuilder, ExperimentConfig};
+    use sosh_mitigate::{LocalRule, LocalStepRule, OracleStepRule, StepRule, StepView};
+
+    /// Any method's per-agent rules driven as one step rule: for each agent, its own rule on
+    /// its own rows of the step view.
+    struct AsStep(Box<dyn Mitigation>);
+
+    struct Agents(Vec<AgentRule>);
+
+    impl Agents {
+        fn control(&mut self, view: &StepView<'_>, truth: Option<&Truth<'_>>, u: &mut [f64]) {
+            let d = view.dim;
+            for (i, rule) in self.0.iter_mut().enumerate() {
+                let (a, ui) = (view.agent(i), &mut u[i * d..(i + 1) * d]);
+                match (rule, truth) {
+                    (AgentRule::Local(r), _) => r.control(&a, ui),
+                    (AgentRule::Oracle(r), Some(t)) => r.control(&a, t, ui),
+                    (AgentRule::Oracle(_), None) => panic!("an oracle rule in a local step rule"),
+                }
+            }
+        }
+    }
+
+    impl LocalStepRule for Agents {
+        fn control(&mut self, view: &StepView<'_>, u: &mut [f64]) {
+            Agents::control(self, view, None, u);
+        }
+    }
+
+    impl OracleStepRule for Agents {
+        fn control(&mut self, view: &StepView<'_>, truth: &Truth<'_>, u: &mut [f64]) {
+            Agents::control(self, view, Some(truth), u);
+        }
+    }
+
+    impl Mitigation for AsStep {
+        fn name(&self) -> String {
+            format!("{}_step", self.0.name())
+        }
+        fn is_oracle(&self) -> bool {
+            self.0.is_oracle()
+        }
+        fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule {
+            self.0.agent_rule(ctx)
+        }
+        fn step_rule(&self, ctx: &StepContext<'_>) -> Option<StepRule> {
+            let rules: Vec<AgentRule> = (0..ctx.graph.n_nodes())
+                .map(|agent| {
+                    self.0.agent_rule(&AgentContext {
+                        agent,
+                        graph: ctx.graph,
+                        formation: ctx.formation,
+                        dt: ctx.dt,
+                    })
+                })
+                .collect();
+            Some(if rules.iter().any(AgentRule::is_oracle) {
+                StepRule::Oracle(Box::new(Agents(rules)))
+            } else {
+                StepRule::Local(Box::new(Agents(rules)))
+            })
+        }
+    }
+
+    /// The median filter of `crates/cli/examples/custom_method.rs`, per agent.
+    struct Median;
+
+    impl LocalRule for Median {
+        fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]) {
+            let (d, deg) = (view.dim(), view.degree());
+            let mut errors = Vec::with_capacity(deg);
+            for c in 0..d {
+                errors.clear();
+                errors.extend(
+                    (0..deg)
+                        .map(|s| view.own[c] - view.received[s * d + c] - view.desired[s * d + c]),
+                );
+                errors.sort_by(f64::total_cmp);
+                let median = if deg % 2 == 1 {
+                    errors[deg / 2]
+                } else {
+                    0.5 * (errors[deg / 2 - 1] + errors[deg / 2])
+                };
+                u[c] += deg as f64 * median;
+            }
+        }
+    }
+
+    impl Mitigation for Median {
+        fn name(&self) -> String {
+            "median".into()
+        }
+        fn is_oracle(&self) -> bool {
+            false
+        }
+        fn agent_rule(&self, _: &AgentContext<'_>) -> AgentRule {
+            AgentRule::Local(Box::new(Median))
+        }
+    }
+
+    /// The paper's setup with a few trials, its methods, and the median filter.
+    fn paper(trials: usize) -> ExperimentConfig {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../configs/paper.toml");
+        let mut config = ExperimentConfig::load(path.as_ref()).unwrap();
+        config.trials = trials;
+        config.trajectories = None;
+        config
+    }
+
+    /// Every per-agent rule of the paper's methods (the oracle among them) and the median
+    /// filter give the same bits when the same rules are driven as one step rule.
+    #[test]
+    fn step_rules_give_the_bits_of_the_per_agent_rules() {
+        let base = paper(3).validate().unwrap();
+        let mut builder = ExperimentBuilder::from_config(paper(3)).custom_method(Median);
+        for m in paper(3).method {
+            let built = m.build_with("method", None).unwrap();
+            builder = builder.custom_method(AsStep(built));
+        }
+        let exp = builder
+            .custom_method(AsStep(Box::new(Median)))
+            .build()
+            .unwrap();
+        let per_agent = base.methods.len() + 1;
+        assert_eq!(exp.methods.len(), 2 * per_agent);
+        for m in 0..per_agent {
+            let step = per_agent + m;
+            assert_eq!(
+                exp.methods[step].name(),
+                format!("{}_step", exp.methods[m].name())
+            );
+            for t in 0..3 {
+                let rules = run_trial_rules(&exp, m, t);
+                let stepped = run_trial(&exp, step, t);
+                let bits =
+                    |o: &TrialOutcome| o.curve.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&rules),
+                    bits(&stepped),
+                    "{} trial {t}",
+                    exp.methods[m].name()
+                );
+                assert_eq!(rules.diverged_at, stepped.diverged_at);
+            }
+        }
+        // The oracle stays an oracle as a step rule.
+        let oracle = exp
+            .methods
+            .iter()
+            .position(|m| m.name() == "sosh_oracle_step")
+            .unwrap();
+        assert!(exp.methods[oracle].is_oracle());
+    }
+
+    /// A run that is not stopped gives `run_all`'s outcomes; a stopped one gives nothing.
+    #[test]
+    fn run_all_until_stops_and_otherwise_matches_run_all() {
+        let exp = ExperimentBuilder::from_config(paper(4))
+            .custom_method(AsStep(Box::new(Median)))
+            .build()
+            .unwrap();
+        let go = AtomicBool::new(false);
+        let all = run_all(&exp, &|| {});
+        let until = run_all_until(&exp, &|| {}, &go).unwrap();
+        assert_eq!(all.len(), until.len());
+        for (a, b) in all.iter().zip(&until) {
+            assert_eq!((a.method, a.trial), (b.method, b.trial));
+            assert_eq!(a.curve, b.curve);
+        }
+        let stop = AtomicBool::new(true);
+        assert!(run_all_until(&exp, &|| {}, &stop).is_none());
+        // Set while running (by the progress callback after the first trial).
+        let stop = AtomicBool::new(false);
+        let stopped = run_all_until(&exp, &|| stop.store(true, Ordering::Relaxed), &stop);
+        assert!(stopped.is_none());
+    }
 }
