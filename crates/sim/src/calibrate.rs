@@ -243,39 +243,50 @@ pub(crate) fn detection_info(
 ///
 /// `delta` is written for reading only; an experiment recomputes `δ = max(mean + κ·std,
 /// floor)` with its own `κ`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(title = "sosh thresholds file")]
 pub struct ThresholdsFile {
     /// Experiment name of the calibrated config.
     pub experiment: String,
-    /// Predictor (`nominal`, `taylor1`, `taylor2`).
+    /// Predictor the residuals were computed with (`nominal`, `taylor1`, `taylor2`); it must
+    /// be the `detection.predictor` of a config that reads the file.
     pub predictor: String,
-    /// First step used.
+    /// First step whose residuals were used.
+    #[schemars(extend("x-unit" = "step"))]
     pub warm_up: usize,
     /// Attack-free calibration trials.
+    #[schemars(extend("x-unit" = "trials"))]
     pub trials: usize,
     /// κ the `delta` columns were computed with.
+    #[schemars(range(min = 0), extend("x-symbol" = "κ"))]
     pub kappa: f64,
-    /// Threshold floor.
+    /// Threshold floor the `delta` columns were computed with.
+    #[schemars(range(min = 0), extend("x-unit" = "state units"))]
     pub floor: f64,
-    /// In-sample false-alarm rates at `kappa`.
+    /// In-sample false-alarm rates at `kappa` (an experiment at the same κ and floor reports
+    /// them).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub in_sample: Option<FalseAlarmRatesSpec>,
-    /// Per directed link.
+    /// Per directed link: agent `agent` watching neighbour `neighbor` (every link of the
+    /// graph of a config that reads the file).
     pub link: Vec<LinkRow>,
-    /// Per agent (`r_i = Σ_j r_ij`).
+    /// Per agent (`r_i = Σ_j r_ij`), one row for each agent `0..n`.
     pub agent: Vec<AgentRow>,
 }
 
-/// In-sample rates as written in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+/// `[in_sample]`: in-sample false-alarm rates as written in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FalseAlarmRatesSpec {
     /// Fraction of link-steps over threshold.
+    #[schemars(range(min = 0, max = 1))]
     pub per_link_step: f64,
     /// Fraction of agent-steps with some link over threshold.
+    #[schemars(range(min = 0, max = 1))]
     pub per_agent_step: f64,
     /// Fraction of agent-steps with `r_i > δ_i`.
+    #[schemars(range(min = 0, max = 1))]
     pub agent_sum_per_agent_step: f64,
     /// Link-steps in the sample.
     pub link_steps: u64,
@@ -295,8 +306,8 @@ impl FalseAlarmRatesSpec {
     }
 }
 
-/// One link row.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+/// `[[link]]`: the residual statistics of one directed link.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct LinkRow {
     /// Watching agent `i`.
@@ -305,27 +316,33 @@ pub struct LinkRow {
     pub neighbor: usize,
     /// Samples.
     pub count: u64,
-    /// `r̄_ij`.
+    /// Mean residual under nominal conditions.
+    #[schemars(range(min = 0), extend("x-symbol" = "r̄_ij", "x-unit" = "state units"))]
     pub mean: f64,
-    /// `σ_ij`.
+    /// Standard deviation of the residual.
+    #[schemars(range(min = 0), extend("x-symbol" = "σ_ij", "x-unit" = "state units"))]
     pub std: f64,
-    /// `δ_ij` at the file's κ.
+    /// Threshold at the file's κ (for reading only).
+    #[schemars(range(min = 0), extend("x-symbol" = "δ_ij", "x-unit" = "state units"))]
     pub delta: f64,
 }
 
-/// One agent row.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+/// `[[agent]]`: the statistics of one agent's summed residual `r_i = Σ_j r_ij`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AgentRow {
-    /// Agent `i`.
+    /// Agent `i`, below the number of rows, each once.
     pub agent: usize,
     /// Samples.
     pub count: u64,
-    /// `r̄_i`.
+    /// Mean summed residual under nominal conditions.
+    #[schemars(range(min = 0), extend("x-symbol" = "r̄_i", "x-unit" = "state units"))]
     pub mean: f64,
-    /// `σ_i`.
+    /// Standard deviation of the summed residual.
+    #[schemars(range(min = 0), extend("x-symbol" = "σ_i", "x-unit" = "state units"))]
     pub std: f64,
-    /// `δ_i` at the file's κ.
+    /// Threshold at the file's κ (for reading only).
+    #[schemars(range(min = 0), extend("x-symbol" = "δ_i", "x-unit" = "state units"))]
     pub delta: f64,
 }
 

@@ -56,6 +56,7 @@ mod kernel;
 mod kernel_pipeline;
 mod metrics;
 mod noise;
+pub mod reference;
 mod runner;
 mod spec;
 pub mod stats;

@@ -324,57 +324,79 @@ toml_names! {
     }
 }
 
-/// The whole experiment as written in TOML.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// The whole experiment as written in TOML: the network, the formation, initial states, an
+/// optional attack, noise and detection, the metrics, and the methods compared on the same
+/// trials.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(title = "sosh experiment config")]
 pub struct ExperimentConfig {
-    /// Experiment name, used in file names and tables.
+    /// Experiment name, used in file names and tables: letters, digits, `_`, `-` and `.`, not
+    /// starting with `.`.
+    #[schemars(length(min = 1, max = 100), pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"))]
     pub name: String,
-    /// Master seed; trial `t` draws from the ChaCha stream `t` of this seed.
+    /// Master seed; trial `t` draws from the ChaCha stream `t` of this seed, so every method
+    /// sees the same initial states and noise in trial `t`.
     pub seed: u64,
     /// Number of Monte Carlo trials.
+    #[schemars(range(min = 1), extend("x-unit" = "trials"))]
     pub trials: usize,
-    /// Number of updates; `V[k]` is recorded for `k = 0..=steps`.
+    /// Number of updates `k = 0..steps`; the formation error `V[k]` is recorded for
+    /// `k = 0..=steps`.
+    #[schemars(range(min = 1), extend("x-unit" = "steps"))]
     pub steps: usize,
-    /// Step size Δt.
+    /// Step size of the update `x_i[k+1] = x_i[k] − Δt Σ_j (x_i[k] − y_j[k] − d_ij)`. A value
+    /// at or above `2/λ_max(L)` (the attack-free update is unstable) is accepted with a warning.
+    #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "Δt", "x-unit" = "time per step"))]
     pub dt: f64,
-    /// A trial whose state leaves `[−bound, bound]` (or becomes non-finite) is diverged.
+    /// A trial whose state leaves `[−divergence_bound, divergence_bound]` in some coordinate
+    /// (or becomes non-finite) is counted as diverged and stopped. Must also be small enough
+    /// that the formation error of such a state cannot overflow (the message states the
+    /// largest allowed value for the config).
     #[serde(default = "default_divergence_bound")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-unit" = "state units"))]
     pub divergence_bound: f64,
-    /// Communication graph.
+    /// Communication graph: the family (`kind`) and its parameters.
     pub graph: GraphSpec,
-    /// Desired formation.
+    /// Desired formation: the positions `p_i` whose differences are the displacements
+    /// `d_ij = p_i − p_j`; it also sets the state dimension.
     pub formation: FormationSpec,
-    /// Initial states: uniform on a box per trial, or explicit.
+    /// Initial states `x_i[0]`: uniform on a box per trial, or given explicitly.
     pub initial: InitialSpec,
-    /// The attack; absent means attack-free.
+    /// The attack on the broadcasts; absent means attack-free.
     #[serde(default)]
     pub attack: Option<AttackSpec>,
-    /// Metric definitions.
+    /// Metric definitions, on the formation error `V[k]`.
     #[serde(default)]
     pub metrics: MetricsSpec,
     /// Process and broadcast noise; absent means noise-free.
     #[serde(default, skip_serializing_if = "NoiseSpec::is_none")]
     pub noise: NoiseSpec,
-    /// Residual detection settings, required by `kind = "sosh"` methods.
+    /// Residual detection settings, required by `kind = "sosh"` methods (absent: no
+    /// detection).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub detection: Option<DetectionSpec>,
     /// Per-agent trajectories to record (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trajectories: Option<TrajectoriesSpec>,
-    /// Methods compared, in table order.
+    /// Methods compared, in table order, each run on the same trials; their names (e.g.
+    /// `wmsr_standard`, `sosh_taylor2`) must differ.
+    #[schemars(length(min = 1, max = 10_000))]
     pub method: Vec<MethodSpec>,
 }
 
-/// `[trajectories]`: record per-agent states, broadcasts and used values of some trials.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[trajectories]`: record the per-agent states, broadcasts and used values of some trials
+/// (every method), for `trajectories.parquet`, the paths figure and the animation.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrajectoriesSpec {
-    /// Record every `stride`-th step.
+    /// Record the steps `k = 0, stride, 2·stride, …`.
     #[serde(default = "one_usize")]
+    #[schemars(range(min = 1), extend("x-unit" = "steps"))]
     pub stride: usize,
-    /// Trials to record.
+    /// Trials to record, by 0-based index (each below `trials`).
     #[serde(default = "trial_zero")]
+    #[schemars(length(max = 10_000))]
     pub trials: Vec<usize>,
 }
 
@@ -390,67 +412,85 @@ fn default_divergence_bound() -> f64 {
     1e6
 }
 
-/// Graph family and its parameters (`kind` selects the family).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[graph]`: the communication graph (undirected, agents `0..N`), a family selected by
+/// `kind` and its parameters.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum GraphSpec {
-    /// Complete graph `K_n`.
+    /// Complete graph `K_n`: every pair of agents linked (the paper's graph, `n = 5`).
     Complete {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 1), extend("x-symbol" = "N"))]
         n: usize,
     },
-    /// Cycle `C_n`.
+    /// Cycle `C_n`: agent `i` linked to `i ± 1 (mod n)`.
     Cycle {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 3), extend("x-symbol" = "N"))]
         n: usize,
     },
-    /// Path `P_n`.
+    /// Path `P_n`: agent `i` linked to `i + 1`.
     Path {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 1), extend("x-symbol" = "N"))]
         n: usize,
     },
-    /// Star with hub 0.
+    /// Star: agent 0 (the hub) linked to every other agent.
     Star {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 2), extend("x-symbol" = "N"))]
         n: usize,
     },
-    /// `rows × cols` 4-neighbour grid.
+    /// `rows × cols` 4-neighbour grid; cell `(r, c)` is agent `r·cols + c`.
     Grid {
         /// Rows.
+        #[schemars(range(min = 1))]
         rows: usize,
         /// Columns.
+        #[schemars(range(min = 1))]
         cols: usize,
     },
-    /// Ring lattice: each node linked to its `k` nearest on each side.
+    /// Ring lattice: agent `i` linked to `i ± d (mod n)` for `d = 1..=k`, so every agent has
+    /// `2k` neighbours (`k = 1` is the cycle).
     Circulant {
-        /// Nodes.
+        /// Number of agents, more than `2k`.
+        #[schemars(range(min = 3), extend("x-symbol" = "N"))]
         n: usize,
-        /// Neighbours per side.
+        /// Neighbours on each side, with `2k < n`.
+        #[schemars(range(min = 1))]
         k: usize,
     },
-    /// Erdős–Rényi `G(n, p)`.
+    /// Erdős–Rényi `G(n, p)`: each pair linked independently with probability `p`, drawn
+    /// from `seed` (the same `n, p, seed` always give the same graph).
     ErdosRenyi {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 1), extend("x-symbol" = "N"))]
         n: usize,
         /// Edge probability.
+        #[schemars(range(min = 0, max = 1))]
         p: f64,
-        /// Graph seed.
+        /// Seed of the graph's random draws (independent of the experiment's `seed`).
         seed: u64,
     },
-    /// Random geometric graph on the unit square.
+    /// Random geometric graph: `n` points uniform on the unit square `[0, 1]²`, drawn from
+    /// `seed`, linked when at most `radius` apart.
     RandomGeometric {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 1), extend("x-symbol" = "N"))]
         n: usize,
-        /// Connection radius.
+        /// Connection radius, in units of the square's side.
+        #[schemars(range(min = 0))]
         radius: f64,
-        /// Graph seed.
+        /// Seed of the graph's random draws (independent of the experiment's `seed`).
         seed: u64,
     },
     /// Explicit undirected edge list.
     Edges {
-        /// Nodes.
+        /// Number of agents.
+        #[schemars(range(min = 1), extend("x-symbol" = "N"))]
         n: usize,
-        /// Edges `[i, j]`.
+        /// Edges `[i, j]` between agents below `n`, in any order and orientation; no
+        /// self-loop `[i, i]`, no edge twice (`[j, i]` repeats `[i, j]`).
         edges: Vec<[usize; 2]>,
     },
 }
@@ -500,38 +540,54 @@ impl GraphSpec {
     }
 }
 
-/// Formation shape (`kind` selects it).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[formation]`: the desired formation, positions `p_i` (one per agent of the graph) whose
+/// differences are the desired displacements `d_ij = p_i − p_j`; `kind` selects the shape.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum FormationSpec {
-    /// Regular polygon of the given circumradius, agent 0 at angle 0 (the paper's pentagon).
+    /// Regular polygon in the plane (state dimension 2), `p_i = radius · (cos 2πi/N,
+    /// sin 2πi/N)`: agent 0 at angle 0, the centroid at the origin (the paper's pentagon).
     Polygon {
         /// Circumradius.
         #[serde(default = "one")]
+        #[schemars(extend("x-unit" = "state units"))]
         radius: f64,
     },
-    /// Agents evenly spaced on the first axis.
+    /// Agents evenly spaced on the first axis, `p_i = (i·spacing, 0, …, 0)`.
     Line {
-        /// Spacing.
+        /// Distance between neighbouring positions.
         #[serde(default = "one")]
+        #[schemars(extend("x-unit" = "state units"))]
         spacing: f64,
         /// State dimension.
         #[serde(default = "two")]
+        #[schemars(range(min = 1), extend("x-symbol" = "n"))]
         dim: usize,
     },
-    /// Grid positions matching the grid graph's numbering.
+    /// Rectangular lattice in the plane (state dimension 2): agent `r·cols + c` at
+    /// `(c·spacing, r·spacing)`, matching the numbering of `kind = "grid"` graphs;
+    /// `rows · cols` must equal the number of agents.
     Grid {
         /// Rows.
+        #[schemars(range(min = 1))]
         rows: usize,
         /// Columns.
+        #[schemars(range(min = 1))]
         cols: usize,
-        /// Spacing.
+        /// Distance between neighbouring positions.
         #[serde(default = "one")]
+        #[schemars(extend("x-unit" = "state units"))]
         spacing: f64,
     },
-    /// Explicit positions, one per agent.
+    /// Explicit positions, one row per agent; the state dimension is the length of the rows
+    /// (at least 1, the same for every row).
     Positions {
-        /// Positions `p_i`.
+        /// Positions `p_i`, one row per agent of the graph.
+        #[schemars(
+            length(min = 1),
+            inner(length(min = 1)),
+            extend("x-symbol" = "p_i", "x-unit" = "state units")
+        )]
         positions: Vec<Vec<f64>>,
     },
 }
@@ -571,18 +627,24 @@ impl FormationSpec {
 }
 
 /// `[initial]`: initial states, either `x_i[0] ~ U([low, high]^n)` drawn per trial or given
-/// explicitly (`states`, one row per agent, the same in every trial).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+/// explicitly (`states`, one row per agent, the same in every trial): `low` and `high`
+/// together, or `states` alone.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("oneOf" = [{ "required": ["low", "high"] }, { "required": ["states"] }]))]
 pub struct InitialSpec {
-    /// Lower corner of the box (every coordinate).
+    /// Lower corner of the box, the same for every coordinate (at most `high`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-unit" = "state units"))]
     pub low: Option<f64>,
-    /// Upper corner of the box (every coordinate).
+    /// Upper corner of the box, the same for every coordinate.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-unit" = "state units"))]
     pub high: Option<f64>,
-    /// Explicit initial states `x_i[0]`, one row of `dim` coordinates per agent.
+    /// Explicit initial states `x_i[0]`, one row per agent, each with as many coordinates
+    /// as the formation's dimension.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-symbol" = "x_i[0]", "x-unit" = "state units"))]
     pub states: Option<Vec<Vec<f64>>>,
 }
 
@@ -671,62 +733,89 @@ pub enum InitialStates {
     Explicit(Vec<f64>),
 }
 
-/// Attack as written in TOML. Which fields are required depends on `kind`.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+/// `[attack]`: which agents' broadcasts are spoofed, how, and when (their true states
+/// evolve nominally). Which other keys `kind` needs: `vector` for `bias`, `ramp` and
+/// `two_faced`, `scale` for `noise`, `window` for `replay`, none for `frozen`; a key the
+/// kind does not use is an error.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("allOf" = [
+    {
+        "if": { "properties": { "kind": { "enum": ["bias", "ramp", "two_faced"] } } },
+        "then": { "required": ["vector"] }
+    },
+    { "if": { "properties": { "kind": { "const": "noise" } } }, "then": { "required": ["scale"] } },
+    { "if": { "properties": { "kind": { "const": "replay" } } }, "then": { "required": ["window"] } }
+]))]
 pub struct AttackSpec {
-    /// Attacked (spoofed) agents; empty when `random` draws them per trial.
+    /// Attacked (spoofed) agents, 0-based, each below the number of agents and listed once;
+    /// required (non-empty) unless `[attack.random]` draws them per trial, and empty then.
     #[serde(default)]
+    #[schemars(extend("uniqueItems" = true))]
     pub agents: Vec<usize>,
-    /// Attacked set drawn per trial from the trial stream instead of `agents`.
+    /// Attacked set drawn per trial from the trial's stream instead of `agents`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub random: Option<RandomAttackSpec>,
-    /// Attack kind.
+    /// What the attacked agents broadcast.
     pub kind: AttackKindSpec,
-    /// Bias vector (`bias`, `two_faced`) or increment per step (`ramp`).
+    /// The bias `b` added to the broadcast (`bias`; `two_faced`: `+b` to receivers of even
+    /// index, `−b` to odd ones) or its increment per step (`ramp`): one entry per coordinate
+    /// of the formation's dimension.
     #[serde(default)]
+    #[schemars(extend("x-unit" = "state units (ramp: per step)"))]
     pub vector: Option<Vec<f64>>,
-    /// Standard deviation of the injected noise (`noise`).
+    /// Standard deviation per coordinate of the Gaussian noise added to the broadcast
+    /// (`noise`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-unit" = "state units"))]
     pub scale: Option<f64>,
-    /// Replayed window `[from, to]` of the agent's own honest broadcasts (`replay`).
+    /// Steps `[from, to]` of the agent's own honest broadcasts replayed in a loop (`replay`),
+    /// with `from <= to < start`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-unit" = "steps"))]
     pub window: Option<[usize; 2]>,
-    /// First attacked step.
+    /// First attacked step, below `steps` (`frozen` holds the honest broadcast of the step
+    /// before).
     #[serde(default)]
+    #[schemars(extend("x-unit" = "step"))]
     pub start: usize,
-    /// Last attacked step (inclusive); absent means to the end.
+    /// Last attacked step (inclusive, at least `start`); absent means to the end.
     #[serde(default)]
+    #[schemars(extend("x-unit" = "step"))]
     pub end: Option<usize>,
 }
 
-/// A random attacked set: `model = "total"` (`count` agents) or `"local"` (at most `count`
-/// attacked neighbours per agent).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[attack.random]`: an attacked set drawn per trial, `model = "total"` (`count` agents) or
+/// `"local"` (no agent with more than `count` attacked neighbours).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RandomAttackSpec {
     /// How the attackers are drawn.
     pub model: RandomModelSpec,
-    /// `F`.
+    /// The attacker bound: attacked agents (`total`) or attacked neighbours per agent
+    /// (`local`), below the number of agents.
+    #[schemars(range(min = 1), extend("x-symbol" = "F"))]
     pub count: usize,
 }
 
 /// `kind` of an `[attack]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum AttackKindSpec {
-    /// A constant offset `vector` added to the broadcast.
+    /// A constant offset: `y_a = x_a + b` (the paper's attack, `b = [3, 3]`).
     #[default]
     Bias,
-    /// An offset growing by `vector` every step.
+    /// An offset growing by `b` every step: `y_a[k] = x_a[k] + (k − start + 1)·b`.
     Ramp,
-    /// Gaussian noise of standard deviation `scale` added to the broadcast.
+    /// Gaussian noise of standard deviation `scale` per coordinate added to the broadcast.
     Noise,
-    /// The agent's own honest broadcasts of `window` replayed in a loop.
+    /// The agent's own honest broadcasts of steps `window = [from, to]` replayed in a loop.
     Replay,
     /// The last honest broadcast before `start`, held.
     Frozen,
-    /// `+vector` to neighbours of even index, `−vector` to odd ones.
+    /// `+b` to receivers of even index, `−b` to odd ones.
     TwoFaced,
 }
 
@@ -743,60 +832,70 @@ impl AttackSpec {
 }
 
 /// `model` of `[attack.random]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RandomModelSpec {
-    /// `count` attackers drawn among all agents.
+    /// F-total: `count` attackers drawn uniformly among all agents.
     Total,
-    /// `count` attackers drawn per trial so that no agent has more than `count` attacked
-    /// neighbours.
+    /// F-local: a maximal random set of attackers in which no agent has more than `count`
+    /// attacked neighbours.
     Local,
 }
 
 /// `kind` of a noise term.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum NoiseKindSpec {
-    /// No noise.
+    /// No noise (`scale` must be 0 or absent).
     #[default]
     None,
     /// Gaussian, standard deviation `scale`.
     Gaussian,
-    /// Uniform with standard deviation `scale`.
+    /// Uniform on `[−√3·scale, √3·scale]` (standard deviation `scale`).
     Uniform,
 }
 
-/// `predictor` of `[detection]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+/// `predictor` of `[detection]`: agent `i`'s prediction `x̂_j[k]` of neighbour `j`'s
+/// broadcast, whose distance to the broadcast is the residual `r_ij[k]`.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum PredictorSpec {
-    /// The nominal closed-loop model.
+    /// `j`'s nominal update from the values `i` holds (the paper's model).
     #[default]
     Nominal,
-    /// First-order Taylor fit of the sender's recent broadcasts.
+    /// First-order Taylor fit of `j`'s recent broadcasts, extrapolated one step.
     Taylor1,
-    /// Second-order Taylor fit.
+    /// Second-order Taylor fit of `j`'s recent broadcasts, extrapolated one step.
     Taylor2,
 }
 
-/// `flag_rule` of `[detection]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+/// `flag_rule` of `[detection]`: which neighbour an alarm flags.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum FlagRuleSpec {
-    /// `r_ij > δ_ij` flags `j`.
+    /// Per link: `r_ij > δ_ij` flags `j`.
     #[default]
     Link,
-    /// `r_i > δ_i` flags the most outlying `j`.
+    /// Per agent, as in the paper: `r_i = Σ_j r_ij > δ_i` flags the most outlying `j`.
     Agent,
 }
 
-/// One noise term: `kind = "none" | "gaussian" | "uniform"`, `scale` = standard deviation.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// One noise term (`noise.process` or `noise.broadcast`), drawn independently per agent,
+/// step and coordinate: `kind = "none" | "gaussian" | "uniform"`, `scale` its standard
+/// deviation.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseTermSpec {
     /// Distribution.
     pub kind: NoiseKindSpec,
-    /// Standard deviation per coordinate.
+    /// Standard deviation per coordinate (non-zero only with a `kind` other than `none`).
+    #[schemars(range(min = 0), extend("x-unit" = "state units"))]
     pub scale: f64,
 }
 
@@ -831,12 +930,12 @@ impl NoiseTermSpec {
 
 /// `[noise]`: process noise `w_i[k]` added to every update and broadcast noise `v_i[k]` added
 /// to every broadcast (one value per sender and step, heard by all its neighbours).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseSpec {
-    /// `x_i[k+1] = x_i[k] − Δt u_i[k] + w_i[k]`.
+    /// Process noise `w_i[k]` in `x_i[k+1] = x_i[k] − Δt u_i[k] + w_i[k]`.
     pub process: NoiseTermSpec,
-    /// `y_i[k] = x_i[k] + v_i[k]` (before any attack).
+    /// Broadcast noise `v_i[k]` in `y_i[k] = x_i[k] + v_i[k]` (before any attack).
     pub broadcast: NoiseTermSpec,
 }
 
@@ -855,43 +954,64 @@ pub struct NoiseModels {
     pub broadcast: Noise,
 }
 
-/// `[detection]`: residual predictor, thresholds and response policy of the SOSH pipeline.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[detection]`: residual predictor, thresholds and response policy of the SOSH pipeline
+/// (paper, Attack Detection via Residual Threshold), shared by every `kind = "sosh"` method.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct DetectionSpec {
-    /// Predictor of the residuals.
+    /// How agent `i` predicts neighbour `j`'s broadcast; the residual `r_ij[k]` is the
+    /// distance between the broadcast and the prediction.
     #[serde(default)]
+    #[schemars(extend("x-symbol" = "x̂_j[k]"))]
     pub predictor: PredictorSpec,
-    /// Least-squares window of a Taylor predictor (default order + 1).
+    /// Least-squares window of a Taylor predictor, in broadcasts: from order + 1 (2 for
+    /// `taylor1`, 3 for `taylor2`) to 64; only for the Taylor predictors.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(
+        range(min = 2, max = 64),
+        extend("x-default" = "order + 1", "x-unit" = "broadcasts")
+    )]
     pub window: Option<usize>,
-    /// `κ` in `δ = r̄ + κσ`.
+    /// Threshold multiplier in `δ = r̄ + κσ` (the paper takes κ ∈ [3, 5]).
     #[serde(default = "three")]
+    #[schemars(range(min = 0), extend("x-symbol" = "κ"))]
     pub kappa: f64,
-    /// `"inline"` (calibrate while validating) or the path of a thresholds file written by
-    /// `cargo xtask calibrate`.
+    /// Where the thresholds come from: `"inline"` (calibrated from attack-free trials of this
+    /// config when it is run) or the path of a thresholds file written by `cargo xtask
+    /// calibrate`, relative to the config file's folder (its graph and predictor must match).
     #[serde(default = "inline")]
     pub thresholds: String,
-    /// Attack-free trials of inline calibration.
+    /// Attack-free Monte Carlo trials of inline calibration (at least 1 when `thresholds =
+    /// "inline"`), from which `r̄` and `σ` are estimated.
     #[serde(default = "two_hundred")]
+    #[schemars(extend("x-unit" = "trials"))]
     pub calibration_trials: usize,
-    /// First tested step (default: the predictor's history length).
+    /// First step at which residuals are tested, below `steps`; a smaller value is raised to
+    /// the predictor's history length (1 for `nominal`, the window for Taylor predictors).
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("x-default" = "the predictor's history length", "x-unit" = "step"))]
     pub warm_up: Option<usize>,
-    /// Reconnect after this many agreeing steps; absent latches.
+    /// Trust a flagged neighbour again after this many consecutive agreeing steps; absent, a
+    /// flag latches for the rest of the trial.
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 1), extend("x-unit" = "steps"))]
     pub reconnect: Option<usize>,
-    /// Which links an alarm flags.
+    /// Which neighbour an alarm flags: per link or per agent.
     #[serde(default)]
     pub flag_rule: FlagRuleSpec,
-    /// Lower bound of every threshold.
+    /// Lower bound of every threshold: `δ = max(r̄ + κσ, floor)`.
     #[serde(default = "tiny")]
+    #[schemars(range(min = 0), extend("x-unit" = "state units"))]
     pub floor: f64,
-    /// κ values of the ROC sweep written by `cargo xtask run`.
+    /// κ values of the ROC sweep written by `cargo xtask run` (the first detecting method, on
+    /// the main attack, every scenario and an attack-free run).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schemars(length(max = 10_000), inner(range(min = 0)))]
     pub kappa_sweep: Vec<f64>,
-    /// Extra attack scenarios evaluated by `cargo xtask run` (besides the main `[attack]`).
+    /// Extra attack scenarios evaluated by `cargo xtask run` besides the main `[attack]`,
+    /// each with the same methods and thresholds.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[schemars(length(max = 10_000))]
     pub scenario: Vec<ScenarioSpec>,
 }
 
@@ -908,13 +1028,15 @@ fn tiny() -> f64 {
     1e-9
 }
 
-/// A labelled attack scenario; no `attack` means attack-free.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[[detection.scenario]]`: a labelled attack scenario; no `attack` means attack-free.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioSpec {
-    /// Label used in tables and file names.
+    /// Label used in tables and file names, distinct among the scenarios: letters, digits,
+    /// `_`, `-` and `.`, not starting with `.`.
+    #[schemars(length(min = 1, max = 100), pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"))]
     pub label: String,
-    /// The attack.
+    /// The attack, with the keys of `[attack]` (absent: attack-free).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub attack: Option<AttackSpec>,
 }
@@ -969,23 +1091,31 @@ pub struct DetectionInfo {
     pub in_sample: Option<FalseAlarmRates>,
 }
 
-/// Metric definitions (paper, Simulation Setup: Trials & Metrics).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[metrics]`: metric definitions (paper, Simulation Setup: Trials & Metrics), all on the
+/// formation error `V[k]`; every step named is at most `steps`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricsSpec {
-    /// Step of the transient error `V_100 = V[k]`.
+    /// Step of the transient error `V_100 = V[v_at]`.
+    #[schemars(extend("x-symbol" = "V_100", "x-unit" = "step"))]
     pub v_at: usize,
-    /// Inclusive step window averaged for `V_∞`.
+    /// Inclusive step window `[start, end]` (`start <= end`) averaged for the steady-state
+    /// error `V_∞`.
+    #[schemars(extend("x-symbol" = "V_∞", "x-unit" = "steps"))]
     pub steady_window: [usize; 2],
-    /// Last step of the area `AUC = Σ_{k=0}^{auc_end} V[k] Δt`.
+    /// Last step of the transient area `AUC = Σ_{k=0}^{auc_end} V[k] Δt`.
+    #[schemars(extend("x-symbol" = "AUC_{0–100}", "x-unit" = "step"))]
     pub auc_end: usize,
-    /// `T_1% = min{k : V[k] ≤ settle_fraction · V[0]}`.
+    /// Settling fraction of `T_1% = min{k : V[k] <= settle_fraction · V[0]}`.
+    #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 1, "x-symbol" = "T_1%"))]
     pub settle_fraction: f64,
     /// Bootstrap resamples for the Monte Carlo spread of the trial-mean metrics.
+    #[schemars(range(min = 2), extend("x-unit" = "resamples"))]
     pub bootstrap: usize,
     /// Fewest surviving (not diverged) trials a method's metrics are reported from without
-    /// a mark; absent means all trials.
+    /// a mark, at most `trials`; absent means all trials.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 1), extend("x-default" = "trials", "x-unit" = "trials"))]
     pub min_survivors: Option<usize>,
 }
 
@@ -1002,51 +1132,78 @@ impl Default for MetricsSpec {
     }
 }
 
-/// One compared method (`kind` selects it).
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+/// `[[method]]`: one compared method, selected by `kind` (paper, Simulation Setup:
+/// Mitigations).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum MethodSpec {
-    /// Every broadcast accepted.
+    /// No mitigation: every broadcast is accepted (name `none`; takes no other keys).
     None,
-    /// The paper's experimental SOSH on the attacked agent's true state (an oracle).
+    /// The paper's experimental SOSH (name `sosh_oracle`): while an agent is attacked, its
+    /// neighbours use `f(x) = γx + Δ(x)` of its true state (an oracle), no detection.
     SoshOracle {
-        /// Gain γ.
+        /// Linear gain of the hallucination `f(x) = γx + Δ(x)`.
+        #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "γ"))]
         gamma: f64,
-        /// Curvature bound M.
+        /// Curvature bound of the second-order term, `‖Δ(x)‖ <= (M/2)‖x‖²`.
+        #[schemars(range(min = 0), extend("x-symbol" = "M"))]
         m: f64,
     },
-    /// W-MSR.
+    /// W-MSR (name `wmsr_<variant>`): trim up to `F` neighbour values on each side, then
+    /// update with the rest.
     Wmsr {
-        /// Values trimmed per side.
+        /// Values trimmed per side; the graph should be (2F+1)-robust (a warning says when it
+        /// is not).
+        #[schemars(range(min = 1), extend("x-symbol" = "F"))]
         f: usize,
-        /// Which values are trimmed (default `standard`).
+        /// Which values are trimmed.
         #[serde(default)]
         variant: WmsrVariantSpec,
     },
-    /// Huber-weighted consensus.
+    /// Huber-weighted consensus (name `huber`): each link error `e_ij` is weighted by
+    /// `min(1, c/‖e_ij‖)`.
     Huber {
-        /// Threshold c.
+        /// Huber threshold.
+        #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "c", "x-unit" = "state units"))]
         c: f64,
     },
     /// The full SOSH pipeline (needs `[detection]`): detect → disconnect → hallucinate →
-    /// control.
+    /// control. `window` and `horizon` only with a Taylor hallucination, `gamma` and `m`
+    /// only (and both required) with `hallucination = "oracle"`.
     Sosh {
-        /// What replaces a flagged broadcast.
+        /// What replaces a flagged neighbour's broadcast.
+        #[schemars(extend("x-symbol" = "f(·)"))]
         hallucination: HallucinationSpec,
-        /// Least-squares window of a Taylor hallucination (default order + 1).
+        /// Least-squares window of a Taylor hallucination, in trusted broadcasts: from order
+        /// + 1 (2 for `taylor1`, 3 for `taylor2`) to 64.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(
+            range(min = 2, max = 64),
+            extend("x-default" = "order + 1", "x-unit" = "broadcasts")
+        )]
         window: Option<usize>,
-        /// Steps a Taylor hallucination is extrapolated before it is held (default: no limit).
+        /// Steps a Taylor hallucination is extrapolated past the last trusted broadcast
+        /// before it is held; absent, it is extrapolated for as long as the neighbour stays
+        /// flagged.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("x-default" = "no limit", "x-unit" = "steps"))]
         horizon: Option<usize>,
-        /// Gain γ of the oracle hallucination.
+        /// Gain of the oracle hallucination `f(x) = γx + Δ(x)`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "γ"))]
         gamma: Option<f64>,
-        /// Bound M of the oracle hallucination.
+        /// Curvature bound of the oracle hallucination.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(range(min = 0), extend("x-symbol" = "M"))]
         m: Option<f64>,
-        /// Name in tables (default `sosh_<hallucination>`).
+        /// Name in tables and file names: letters, digits, `_`, `-` and `.`, not starting
+        /// with `.`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
+        #[schemars(
+            length(min = 1, max = 100),
+            pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"),
+            extend("x-default" = "`sosh_<hallucination>`, `_h<horizon>` appended with a horizon")
+        )]
         name: Option<String>,
     },
     /// A method written in Rust ([`sosh_mitigate::Mitigation`]) and added to the experiment
@@ -1054,12 +1211,15 @@ pub enum MethodSpec {
     /// resolved `config.toml` of such a run) but cannot supply its code.
     Custom {
         /// The method's [`Mitigation::name`].
+        #[schemars(length(min = 1, max = 100), pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"))]
         name: String,
     },
 }
 
 /// `variant` of a `kind = "wmsr"` method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum WmsrVariantSpec {
     /// LeBlanc et al.: per coordinate, drop up to F values above and F below the own value
@@ -1087,7 +1247,7 @@ impl From<WmsrVariantSpec> for WmsrVariant {
 }
 
 /// `hallucination` of a `kind = "sosh"` method: what replaces a flagged broadcast.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum HallucinationSpec {
     /// Second-order Taylor extrapolation of the sender's last trusted broadcasts.

@@ -91,26 +91,41 @@ impl SweepError {
 /// Largest number of points a sweep may expand to (a typo in `num` should fail, not OOM).
 pub const MAX_POINTS: usize = 10_000_000;
 
-/// The sweep file as written in TOML.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// The sweep file as written in TOML: a base experiment config, optional fixed overrides
+/// (`[set]`) or stability-analysis parameters (`[theory]`), and the axes swept.
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(title = "sosh sweep file")]
 pub struct SweepFile {
-    /// Base experiment config, relative to the sweep file.
+    /// Path of the base experiment config, relative to the folder of the sweep file.
     pub base: String,
     /// Name in titles and in the default output folder `results/<name>` (default: the
-    /// sweep file's stem; a sweep's resolved `sweep.toml` records it).
+    /// sweep file's stem; a sweep's resolved `sweep.toml` records it). Letters, digits,
+    /// `_`, `-` and `.`, not starting with `.`.
     #[serde(default)]
+    #[schemars(
+        length(min = 1, max = 100),
+        pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"),
+        extend("x-default" = "the sweep file's stem")
+    )]
     pub name: Option<String>,
-    /// Output folder, relative to the current directory.
+    /// Default output folder, relative to the current directory (a command line's `--out`
+    /// overrides it).
     #[serde(default)]
+    #[schemars(extend("x-default" = "`results/<name>`"))]
     pub output: Option<String>,
-    /// Parameters of a stability sweep (`cargo xtask sweep` then sweeps the analysis).
+    /// Parameters of the attacked theory dynamics: with this table the file is a stability
+    /// sweep (the analysis is swept, nothing is simulated) and axes may set `theory.*` keys.
     #[serde(default)]
+    #[schemars(with = "Option<crate::theory::Theory>")]
     pub theory: Option<toml::Table>,
-    /// Fixed overrides of the base, dotted path = value, written before the axes.
+    /// Fixed overrides of the base for every point, `"dotted.path" = value`, written before
+    /// the axes (experiment sweeps only).
     #[serde(default)]
+    #[schemars(with = "std::collections::BTreeMap<String, serde_json::Value>")]
     pub set: toml::Table,
-    /// The axes, outermost first.
+    /// The axes, outermost first; the points are their Cartesian product.
+    #[schemars(length(min = 1))]
     pub axis: Vec<AxisSpec>,
 }
 
@@ -142,47 +157,72 @@ impl SweepFile {
     }
 }
 
-/// One `[[axis]]` as written.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// One `[[axis]]`: the dotted path (or zipped paths) it sets and the values it takes,
+/// exactly one of `values`, `range` or `logspace`.
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("allOf" = [
+    { "oneOf": [{ "required": ["path"] }, { "required": ["paths"] }] },
+    { "oneOf": [{ "required": ["values"] }, { "required": ["range"] }, { "required": ["logspace"] }] }
+]))]
 pub struct AxisSpec {
-    /// Dotted path set by this axis.
+    /// Dotted path into the experiment config set by this axis: table keys and decimal
+    /// indices into arrays (`method.3.gamma`, `attack.vector.0`); `theory.*` in a stability
+    /// sweep. Either `path` or `paths`.
     pub path: Option<String>,
-    /// Zipped dotted paths set together.
+    /// Several dotted paths set together (zipped): each value is a list with one entry per
+    /// path, or a scalar that goes to every path. No path may be swept twice.
+    #[schemars(length(min = 1))]
     pub paths: Option<Vec<String>>,
-    /// Explicit values (a list per value for zipped paths).
+    /// Explicit values, each of the TOML type of the value it replaces (integers and floats
+    /// mix); a whole table is allowed (`{ kind = "cycle", n = 8 }`).
+    #[schemars(with = "Option<Vec<serde_json::Value>>", length(min = 1))]
     pub values: Option<Vec<toml::Value>>,
-    /// Linear (`num`) or integer (`step`) range.
+    /// Evenly spaced values: `{ start, stop, num }` (floats, endpoints included) or
+    /// `{ start, stop, step }` (integers, `stop` included when the step reaches it).
     pub range: Option<RangeSpec>,
-    /// Geometric range.
+    /// Geometric range `{ start, stop, num }`: positive floats at a constant ratio,
+    /// endpoints exact.
     pub logspace: Option<LogspaceSpec>,
-    /// Names of the values.
+    /// Names of the values, one per value, in tables, figure panels and the
+    /// `axis<i>_label` column: non-blank, without control characters, distinct.
+    #[schemars(inner(length(min = 1, max = 100)))]
     pub labels: Option<Vec<String>>,
 }
 
-/// `range = {start, stop, num}` (linear, floats) or `{start, stop, step}` (integers).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// `range = { start, stop, num }` (linear, floats) or `{ start, stop, step }` (integers):
+/// exactly one of `num` and `step`. Generated floats are rounded to 12 significant digits.
+#[derive(Debug, Clone, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(extend("oneOf" = [{ "required": ["num"] }, { "required": ["step"] }]))]
 pub struct RangeSpec {
-    /// First value.
+    /// First value (an integer with `step`).
+    #[schemars(with = "f64")]
     pub start: toml::Value,
-    /// Last value (included; for integer ranges when reached by the step).
+    /// Last value: included with `num`; with `step`, included when the step reaches it.
+    #[schemars(with = "f64")]
     pub stop: toml::Value,
-    /// Number of evenly spaced values.
+    /// Number of evenly spaced values (floats).
+    #[schemars(range(min = 1, max = 10_000_000))]
     pub num: Option<usize>,
-    /// Integer increment.
+    /// Integer increment, non-zero and leading from `start` to `stop` (negative to count
+    /// down).
+    #[schemars(extend("not" = { "const": 0 }))]
     pub step: Option<i64>,
 }
 
-/// `logspace = {start, stop, num}`: `num` values from `start` to `stop` at a constant ratio.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+/// `logspace = { start, stop, num }`: `num` values from `start` to `stop` at a constant ratio.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct LogspaceSpec {
-    /// First value (> 0).
+    /// First value.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub start: f64,
-    /// Last value (> 0).
+    /// Last value.
+    #[schemars(extend("exclusiveMinimum" = 0))]
     pub stop: f64,
     /// Number of values.
+    #[schemars(range(min = 1, max = 10_000_000))]
     pub num: usize,
 }
 

@@ -24,25 +24,40 @@ pub enum TheoryError {
     Stability(#[from] StabilityError),
 }
 
-/// Parameters of the attacked theory dynamics that are not part of the experiment schema.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+/// Parameters of the attacked theory dynamics that are not part of the experiment schema:
+/// the `[theory]` table of a stability sweep, where `gamma` and `m` default to those of the
+/// base config's first `sosh_oracle` method (0.3 and 0.5 without one).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = crate::reference::gamma_and_m_from_the_base)]
 pub struct Theory {
     /// Linear gain γ of the hallucination f(x) = γx + Δ(x).
+    #[schemars(
+        range(min = 0),
+        extend("x-symbol" = "γ", "x-default" = "the base's first sosh_oracle γ, else 0.3")
+    )]
     pub gamma: f64,
     /// Curvature bound M of Δ, ‖Δ(x)‖ ≤ (M/2)‖x‖².
+    #[schemars(
+        range(min = 0),
+        extend("x-symbol" = "M", "x-default" = "the base's first sosh_oracle M, else 0.5")
+    )]
     pub m: f64,
-    /// Lyapunov scale α.
+    /// Lyapunov scale α of the certificate `γ² < α/λ_max(Q_e)`.
     #[serde(default = "default_alpha")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "α"))]
     pub alpha: f64,
     /// If set, Δt = dt_fraction · 2/λ_max(L) replaces the config's dt.
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-default" = "the config's dt", "x-unit" = "fraction of 2/λ_max(L)"))]
     pub dt_fraction: Option<f64>,
-    /// `‖z[0]‖` of the simulated decay.
+    /// `‖z[0]‖` of the simulated decay (z = X − p, the deviation from the formation).
     #[serde(default = "default_initial_norm")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-unit" = "state units"))]
     pub initial_norm: f64,
-    /// Steps of the simulated decay.
+    /// Steps of the simulated decay (its rate is fitted on the second half).
     #[serde(default = "default_steps")]
+    #[schemars(range(min = 2, max = 10_000_000), extend("x-unit" = "steps"))]
     pub steps: usize,
     /// Seed of the initial direction.
     #[serde(default = "default_seed")]
@@ -50,6 +65,7 @@ pub struct Theory {
     /// ‖z‖ above this counts as diverged (keep it O(1): beyond it Δ dominates and the fitted
     /// rate no longer measures the local dynamics).
     #[serde(default = "default_divergence_norm")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-unit" = "state units"))]
     pub divergence_norm: f64,
 }
 
