@@ -173,6 +173,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
     let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
     let progress = Progress::new_quiet(format!("{name}: points"), slices.len(), opts.quiet);
     let explicit_out = opts.out.is_some();
+    let writes_default = opts.out.as_ref().is_none_or(|o| *o == default_out);
     let mut prov = src.provenance(&exps, path)?;
     match opts.shard {
         Some(shard) => {
@@ -251,6 +252,9 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 ("simulate", started.elapsed().as_secs_f64() - t_validate),
             ];
             let written = write_outputs(staging, &src, &exps, &rows, &trials, prov)?;
+            if writes_default {
+                refresh_docs(&out)?;
+            }
             print_summary(&src, &exps, &rows, &out, &written, opts.json)?;
         }
     }
@@ -648,8 +652,9 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
-/// Writes summary.parquet, trials.parquet, summary.md, the figures and the provenance
-/// (`sweep.toml`, `base.toml`, `run.json`) into `staging` and switches it in for `out`.
+/// Writes summary.parquet, trials.parquet, summary.md, findings.md, the figures and the
+/// provenance (`sweep.toml`, `base.toml`, `run.json`) into `staging` and switches it in for
+/// `out`.
 fn write_outputs(
     staging: Staging,
     src: &Source,
@@ -783,6 +788,8 @@ fn write_outputs(
 
     let md = render_markdown(src, exps, rows);
     fs::write(staging.path("summary.md"), &md).context("writing summary.md")?;
+    let findings = render_findings(src, exps, rows);
+    fs::write(staging.path("findings.md"), &findings).context("writing findings.md")?;
     plot_metrics(&staging, src, exps, rows)?;
     prov.timings
         .push(("write", started.elapsed().as_secs_f64()));
@@ -901,29 +908,62 @@ fn point_text(src: &Source, p: usize) -> String {
         .join(" | ")
 }
 
-/// Per point, the method with the lowest value of `metric` among non-oracles, and whether
-/// its interval clears every other's ("tie" otherwise).
-fn winner(exps: &[Experiment], rows: &[MetricRow], p: usize, metric: usize) -> String {
+/// The best method of a point for one metric: the non-oracle with the lowest finite value, and
+/// the non-oracles whose interval overlaps its interval (in order of value). This is the rule
+/// of summary.md's `best` column and of findings.md.
+struct Best {
+    /// Method index of the lowest value.
+    best: usize,
+    /// Method indices that tie with it.
+    ties: Vec<usize>,
+}
+
+impl Best {
+    /// `best` and its ties, in method order.
+    fn set(&self) -> Vec<usize> {
+        let mut s: Vec<usize> = std::iter::once(self.best)
+            .chain(self.ties.iter().copied())
+            .collect();
+        s.sort_unstable();
+        s
+    }
+}
+
+/// [`Best`] of `metric` at point `p`; `None` when no non-oracle has a finite value.
+fn best_of(exps: &[Experiment], rows: &[MetricRow], p: usize, metric: usize) -> Option<Best> {
     let mut c: Vec<&MetricRow> = rows
         .iter()
         .filter(|r| r.metric == metric && r.value.is_finite())
         .filter(|r| !exps[p].methods[r.method].is_oracle())
         .collect();
     if c.is_empty() {
-        return "none (all diverged)".into();
+        return None;
     }
     c.sort_by(|a, b| a.value.total_cmp(&b.value));
     let best = c[0];
-    let name = |r: &MetricRow| exps[p].methods[r.method].name();
-    let ties: Vec<String> = c[1..]
+    let ties = c[1..]
         .iter()
         .filter(|r| best.high >= r.low || best.high.is_nan() || r.low.is_nan())
-        .map(|r| name(r))
+        .map(|r| r.method)
         .collect();
-    if ties.is_empty() {
-        name(best)
+    Some(Best {
+        best: best.method,
+        ties,
+    })
+}
+
+/// Per point, the method with the lowest value of `metric` among non-oracles, and whether
+/// its interval clears every other's ("tie" otherwise): [`best_of`] as text.
+fn winner(exps: &[Experiment], rows: &[MetricRow], p: usize, metric: usize) -> String {
+    let Some(b) = best_of(exps, rows, p, metric) else {
+        return "none (all diverged)".into();
+    };
+    let name = |m: usize| exps[p].methods[m].name();
+    if b.ties.is_empty() {
+        name(b.best)
     } else {
-        format!("{} (tie: {})", name(best), ties.join(", "))
+        let ties: Vec<String> = b.ties.iter().map(|&m| name(m)).collect();
+        format!("{} (tie: {})", name(b.best), ties.join(", "))
     }
 }
 
@@ -1051,6 +1091,470 @@ fn render_markdown(src: &Source, exps: &[Experiment], rows: &[Vec<MetricRow>]) -
         s.push('\n');
     }
     s
+}
+
+// ---------------------------------------------------------------------------------------------
+// Findings
+
+/// The document whose generated blocks quote the findings of sweeps written into their
+/// default output folder (relative to the working directory: `cargo xtask` runs from the
+/// checkout). Block `<out>/findings.md#<metric>` holds the `## <metric>` section of
+/// `<out>/findings.md`.
+const SWEEPS_DOC: &str = "docs/sweeps.md";
+
+/// Largest number of value combinations of the axes after the first listed in findings.md.
+const FINDINGS_GROUPS: usize = 100;
+
+/// The points of one value combination of the axes after the first, ordered along the first.
+struct Group {
+    /// Value texts of the axes after the first.
+    label: Vec<String>,
+    /// Point per position along the first axis.
+    points: Vec<usize>,
+}
+
+fn groups(plan: &Plan) -> Vec<Group> {
+    let mut groups: Vec<(Vec<usize>, Group)> = Vec::new();
+    for p in &plan.points {
+        let rest: Vec<usize> = p.picks[1..].to_vec();
+        let i = match groups.iter().position(|(r, _)| *r == rest) {
+            Some(i) => i,
+            None => {
+                let label = rest
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &j)| value_text(&plan.axes[k + 1], j))
+                    .collect();
+                groups.push((
+                    rest,
+                    Group {
+                        label,
+                        points: Vec::new(),
+                    },
+                ));
+                groups.len() - 1
+            }
+        };
+        groups[i].1.points.push(p.index);
+    }
+    for (_, g) in &mut groups {
+        g.points.sort_by_key(|&p| plan.points[p].picks[0]);
+    }
+    groups.into_iter().map(|(_, g)| g).collect()
+}
+
+/// A value to three significant digits: fixed for 1e-3 <= |v| < 1e4, else scientific
+/// (`7.03e-5`), trailing zeros dropped; NaN is `–` and +∞ (T1 not reached) `never`.
+fn sig3(v: f64) -> String {
+    fn trim(s: &str) -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    }
+    if v.is_nan() {
+        return "–".into();
+    }
+    if v.is_infinite() {
+        return if v > 0.0 { "never" } else { "-inf" }.into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    // The exponent after rounding to three digits (9.996 is 1.00e1).
+    let sci = format!("{v:.2e}");
+    let (mantissa, exp) = sci.split_once('e').unwrap_or((&sci, "0"));
+    let e: i32 = exp.parse().unwrap_or(0);
+    if (-3..4).contains(&e) {
+        let decimals = (2 - e).max(0) as usize;
+        trim(&format!("{v:.decimals$}"))
+    } else {
+        format!("{}e{e}", trim(mantissa))
+    }
+}
+
+/// The positions where `on` holds, as ranges of first-axis values (`1.5–3.0, 5.0`), or
+/// `every value`.
+fn spans(xs: &[String], on: &[bool]) -> String {
+    if !on.is_empty() && on.iter().all(|&b| b) {
+        return "every value".into();
+    }
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < on.len() {
+        if !on[i] {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j + 1 < on.len() && on[j + 1] {
+            j += 1;
+        }
+        parts.push(if i == j {
+            xs[i].clone()
+        } else {
+            format!("{}–{}", xs[i], xs[j])
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// The first position from which `pred` holds at every later one.
+fn from_on(pred: &[bool]) -> Option<usize> {
+    let trailing = pred.iter().rev().take_while(|&&b| b).count();
+    (trailing > 0).then(|| pred.len() - trailing)
+}
+
+/// `from X on`, or `at every value` when it holds from the first.
+fn from_text(xs: &[String], i: usize) -> String {
+    if i == 0 {
+        "at every value".into()
+    } else {
+        format!("from {} on", xs[i])
+    }
+}
+
+/// Whether values along the first axis are constant, non-decreasing, non-increasing or
+/// neither (positions without a value skipped).
+fn trend(values: &[f64]) -> &'static str {
+    let v: Vec<f64> = values.iter().copied().filter(|v| !v.is_nan()).collect();
+    let up = v.windows(2).all(|w| w[0] <= w[1]);
+    let down = v.windows(2).all(|w| w[0] >= w[1]);
+    match (up, down) {
+        (true, true) => "constant",
+        (true, false) => "non-decreasing",
+        (false, true) => "non-increasing",
+        (false, false) => "not monotone",
+    }
+}
+
+/// Where a method's values cross the boundaries that matter for `metric`, and where it has
+/// none: for `diverged`, the first diverged trials and all trials diverged; for `detected`,
+/// the first miss and detection failing; for `false_alarms`, none left.
+fn thresholds(metric: usize, xs: &[String], cells: &[Option<&MetricRow>]) -> String {
+    let v: Vec<f64> = cells
+        .iter()
+        .map(|c| c.map_or(f64::NAN, |r| r.value))
+        .collect();
+    let mut notes = Vec::new();
+    let name = SWEEP_METRICS[metric];
+    match name {
+        "diverged" => {
+            let all = from_on(&v.iter().map(|&x| x == 1.0).collect::<Vec<_>>());
+            match v.iter().position(|&x| x > 0.0) {
+                Some(i) if Some(i) != all => notes.push(format!(
+                    "first diverged trials at {} ({})",
+                    xs[i],
+                    sig3(v[i])
+                )),
+                _ => {}
+            }
+            if let Some(i) = all {
+                notes.push(format!("all trials diverge {}", from_text(xs, i)));
+            }
+        }
+        "detected" => {
+            let zero = from_on(&v.iter().map(|&x| x == 0.0).collect::<Vec<_>>());
+            match v.iter().position(|&x| x < 1.0) {
+                Some(i) if Some(i) != zero => {
+                    notes.push(format!("below 1 first at {} ({})", xs[i], sig3(v[i])))
+                }
+                _ => {}
+            }
+            if let Some(i) = zero {
+                notes.push(format!("nothing detected {}", from_text(xs, i)));
+            }
+        }
+        "false_alarms" => {
+            if let Some(i) = from_on(&v.iter().map(|&x| x == 0.0).collect::<Vec<_>>()) {
+                notes.push(format!("0 {}", from_text(xs, i)));
+            }
+        }
+        _ => {}
+    }
+    let curve = metric < 4;
+    let diverged: Vec<bool> = cells
+        .iter()
+        .map(|c| curve && c.is_some_and(|r| r.n == 0))
+        .collect();
+    if diverged.contains(&true) {
+        notes.push(format!("all trials diverged at {}", spans(xs, &diverged)));
+    }
+    let missing: Vec<bool> = cells
+        .iter()
+        .zip(&diverged)
+        .map(|(c, &d)| !d && c.is_none_or(|r| r.value.is_nan()))
+        .collect();
+    if missing.contains(&true) {
+        notes.push(format!("no value at {}", spans(xs, &missing)));
+    }
+    notes.join("; ")
+}
+
+/// The `## <metric>` section of findings.md (without its heading), or `None` when the sweep
+/// has no rows of it.
+fn findings_section(
+    src: &Source,
+    exps: &[Experiment],
+    rows: &[Vec<MetricRow>],
+    groups: &[Group],
+    method_names: &[Vec<String>],
+    metric: usize,
+) -> Option<String> {
+    if !rows.iter().flatten().any(|r| r.metric == metric) {
+        return None;
+    }
+    let plan = &src.plan;
+    let a0 = &plan.axes[0];
+    let x_name = a0.paths.join(" + ");
+    let name = SWEEP_METRICS[metric];
+    let label = metric_label(metric);
+    let mut s = label[..1].to_uppercase() + &label[1..];
+    s.push_str(if name == "detected" {
+        ", higher is better.\n\n"
+    } else {
+        ", lower is better.\n\n"
+    });
+    if name == "diverged"
+        && rows
+            .iter()
+            .flatten()
+            .all(|r| r.metric != metric || r.value == 0.0)
+    {
+        s.push_str("No trial diverged at any point.");
+        return Some(s);
+    }
+    let other_axes: Vec<String> = plan.axes[1..].iter().map(|a| a.paths.join(" + ")).collect();
+    let mut header = other_axes.clone();
+    let xs_of = |g: &Group| -> Vec<String> {
+        g.points
+            .iter()
+            .map(|&p| value_text(a0, plan.points[p].picks[0]))
+            .collect()
+    };
+    let (first, last) = groups.first().map_or((String::new(), String::new()), |g| {
+        let xs = xs_of(g);
+        (xs[0].clone(), xs[xs.len() - 1].clone())
+    });
+    header.extend([
+        "method".to_string(),
+        format!("at {first}"),
+        format!("at {last}"),
+        "min (at)".into(),
+        "max (at)".into(),
+        "trend".into(),
+        "thresholds".into(),
+    ]);
+    s.push_str(&format!(
+        "Along `{x_name}`, per method{}:\n\n",
+        if other_axes.is_empty() {
+            String::new()
+        } else {
+            format!(" and value of `{}`", other_axes.join("`, `"))
+        }
+    ));
+    s.push_str(&format!(
+        "| {} |\n|{}\n",
+        header.join(" | "),
+        "---|".repeat(header.len())
+    ));
+    let mut omitted = false;
+    let mut best_lines = Vec::new();
+    for g in groups.iter().take(FINDINGS_GROUPS) {
+        let xs = xs_of(g);
+        // Methods by name in order of first appearance within the group.
+        let mut names: Vec<(&str, bool)> = Vec::new();
+        for &p in &g.points {
+            for (m, name) in exps[p].methods.iter().zip(&method_names[p]) {
+                if !names.iter().any(|(n, _)| n == name) {
+                    names.push((name, m.is_oracle()));
+                }
+            }
+        }
+        for (method, oracle) in &names {
+            let cells: Vec<Option<&MetricRow>> = g
+                .points
+                .iter()
+                .map(|&p| {
+                    let m = method_names[p].iter().position(|n| n == method)?;
+                    rows[p].iter().find(|r| r.metric == metric && r.method == m)
+                })
+                .collect();
+            if cells.iter().all(Option::is_none) {
+                continue;
+            }
+            let v: Vec<f64> = cells
+                .iter()
+                .map(|c| c.map_or(f64::NAN, |r| r.value))
+                .collect();
+            if name == "diverged" && v.iter().all(|&x| x == 0.0) {
+                omitted = true;
+                continue;
+            }
+            let present: Vec<(usize, f64)> = v
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, x)| !x.is_nan())
+                .collect();
+            let tr = trend(&v);
+            let extreme = |pick: fn(f64, f64) -> bool| -> String {
+                let Some(&(mut i, mut best)) = present.first() else {
+                    return "–".into();
+                };
+                for &(j, x) in &present[1..] {
+                    if pick(x, best) {
+                        (i, best) = (j, x);
+                    }
+                }
+                if tr == "constant" {
+                    sig3(best)
+                } else {
+                    format!("{} ({})", sig3(best), xs[i])
+                }
+            };
+            let mut line: Vec<String> = g.label.clone();
+            line.extend([
+                format!("{method}{}", if *oracle { "†" } else { "" }),
+                sig3(v[0]),
+                sig3(v[v.len() - 1]),
+                extreme(|x, b| x < b),
+                extreme(|x, b| x > b),
+                if present.is_empty() { "–" } else { tr }.into(),
+                thresholds(metric, &xs, &cells),
+            ]);
+            s.push_str(&format!("| {} |\n", line.join(" | ")));
+        }
+        if metric < 4 {
+            let sets: Vec<Option<Vec<String>>> = g
+                .points
+                .iter()
+                .map(|&p| {
+                    best_of(exps, &rows[p], p, metric).map(|b| {
+                        b.set()
+                            .into_iter()
+                            .map(|m| exps[p].methods[m].name())
+                            .collect()
+                    })
+                })
+                .collect();
+            let mut runs: Vec<String> = Vec::new();
+            let mut i = 0;
+            while i < sets.len() {
+                let mut j = i;
+                while j + 1 < sets.len() && sets[j + 1] == sets[i] {
+                    j += 1;
+                }
+                let at: Vec<bool> = (0..sets.len()).map(|k| (i..=j).contains(&k)).collect();
+                let who = match &sets[i] {
+                    None => "no non-oracle value (all diverged)".to_string(),
+                    Some(set) if set.len() == 1 => set[0].clone(),
+                    Some(set) => format!("tie of {}", set.join(", ")),
+                };
+                runs.push(format!("{}: {who}", spans(&xs, &at)));
+                i = j + 1;
+            }
+            let label = if g.label.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "{}: ",
+                    other_axes
+                        .iter()
+                        .zip(&g.label)
+                        .map(|(a, v)| format!("`{a}` = {v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            };
+            best_lines.push(format!("- {label}{}", runs.join("; ")));
+        }
+    }
+    if omitted {
+        s.push_str(&format!(
+            "\nRows not listed: no diverged trial at any value of `{x_name}`.\n"
+        ));
+    }
+    if groups.len() > FINDINGS_GROUPS {
+        s.push_str(&format!(
+            "\n({} more values of `{}` in summary.parquet.)\n",
+            groups.len() - FINDINGS_GROUPS,
+            other_axes.join("`, `")
+        ));
+    }
+    if !best_lines.is_empty() {
+        s.push_str(&format!(
+            "\nBest along `{x_name}` (the non-oracle method with the lowest value; methods whose interval overlaps it tie):\n\n{}\n",
+            best_lines.join("\n")
+        ));
+    }
+    Some(s.trim_end().to_string())
+}
+
+/// Renders findings.md: per metric of the sweep, where each method starts and ends along the
+/// first axis, its range, trend and thresholds, and the best method per point by
+/// summary.md's rule ([`best_of`]), all from `rows`.
+fn render_findings(src: &Source, exps: &[Experiment], rows: &[Vec<MetricRow>]) -> String {
+    let plan = &src.plan;
+    let groups = groups(plan);
+    let method_names: Vec<Vec<String>> = exps
+        .iter()
+        .map(|e| e.methods.iter().map(|m| m.name()).collect())
+        .collect();
+    let a0 = &plan.axes[0];
+    let mut s = format!("# Findings: sweep `{}`\n\n", src.name);
+    s.push_str(&format!(
+        "Generated from the summary rows that also make summary.parquet and summary.md (nothing here is typed by hand); values to three significant digits. {} points: `{}` ({} values, {}–{}){}. Per metric and method: the value at the first and the last value of `{}`, the smallest and largest value (at the first value where it occurs), whether the values are constant, non-decreasing, non-increasing or not monotone along it, and thresholds: for `diverged` the first diverged trials and from where all trials diverge, for `detected` the first miss and from where nothing is detected, for `false_alarms` from where none are left, and where a method has no value. Oracles are marked †.\n",
+        plan.points.len(),
+        a0.paths.join(" + "),
+        a0.values.len(),
+        value_text(a0, 0),
+        value_text(a0, a0.values.len() - 1),
+        plan.axes[1..]
+            .iter()
+            .map(|a| format!(" × `{}` ({} values)", a.paths.join(" + "), a.values.len()))
+            .collect::<String>(),
+        a0.paths.join(" + "),
+    ));
+    for (q, metric) in SWEEP_METRICS.iter().enumerate() {
+        if let Some(body) = findings_section(src, exps, rows, &groups, &method_names, q) {
+            s.push_str(&format!("\n## {metric}\n\n{body}\n"));
+        }
+    }
+    s
+}
+
+/// After a sweep or merge wrote `out`, its default output folder: refreshes every generated
+/// block of [`SWEEPS_DOC`] named `<out>/findings.md#<metric>` with that section of the
+/// findings.md just written.
+fn refresh_docs(out: &Path) -> Result<()> {
+    let doc = Path::new(SWEEPS_DOC);
+    if !doc.exists() {
+        return Ok(());
+    }
+    let path = out.join("findings.md");
+    let findings =
+        fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut refreshed = 0;
+    for metric in SWEEP_METRICS {
+        let Some(body) = sosh_report::table::markdown_section(&findings, metric) else {
+            continue;
+        };
+        let block = format!("{}/findings.md#{metric}", out.display());
+        if sosh_report::table::sync_doc_block(doc, &block, body)? {
+            refreshed += 1;
+        }
+    }
+    if refreshed > 0 {
+        crate::tell!(
+            "refreshed {refreshed} generated block(s) of {} from {}/findings.md",
+            doc.display(),
+            out.display()
+        );
+    }
+    Ok(())
 }
 
 /// Largest number of panels in one figure.
@@ -1819,5 +2323,106 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         ("summarize", started.elapsed().as_secs_f64() - t_validate),
     ];
     let written = write_outputs(staging, &src, &exps, &rows, &trials, prov)?;
+    let default_out = SweepFile::parse(&src.sweep_text)?
+        .output
+        .unwrap_or_else(|| format!("results/{}", src.name));
+    if args.out == Path::new(&default_out) {
+        refresh_docs(&args.out)?;
+    }
     print_summary(&src, &exps, &rows, &args.out, &written, args.json)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn three_significant_digits() {
+        for (v, text) in [
+            (1.44, "1.44"),
+            (0.125, "0.125"),
+            (511.614, "512"),
+            (1600.0, "1600"),
+            (0.004021, "0.00402"),
+            (1.0 / 30.0, "0.0333"),
+            (1.0, "1"),
+            (0.9, "0.9"),
+            (7.0349e-5, "7.03e-5"),
+            (1.5632e7, "1.56e7"),
+            (9.996, "10"),
+            (9999.6, "1e4"),
+            (0.0, "0"),
+            (f64::NAN, "–"),
+            (f64::INFINITY, "never"),
+        ] {
+            assert_eq!(sig3(v), text, "{v}");
+        }
+    }
+
+    #[test]
+    fn spans_thresholds_and_trends() {
+        let xs: Vec<String> = ["1", "2", "3", "4", "5"].map(String::from).into();
+        assert_eq!(spans(&xs, &[true, true, false, true, false]), "1–2, 4");
+        assert_eq!(spans(&xs, &[true; 5]), "every value");
+        assert_eq!(spans(&xs, &[false, false, false, false, true]), "5");
+        assert_eq!(from_on(&[true, false, true, true]), Some(2));
+        assert_eq!(from_on(&[true, true]), Some(0));
+        assert_eq!(from_on(&[true, false]), None);
+        assert_eq!(from_text(&xs, 0), "at every value");
+        assert_eq!(from_text(&xs, 3), "from 4 on");
+        assert_eq!(trend(&[1.0, 1.0, f64::NAN, 1.0]), "constant");
+        assert_eq!(trend(&[1.0, 2.0, f64::NAN, 2.0]), "non-decreasing");
+        assert_eq!(trend(&[3.0, 2.0, 2.0]), "non-increasing");
+        assert_eq!(trend(&[1.0, 3.0, 2.0]), "not monotone");
+    }
+
+    fn row(method: usize, metric: usize, value: f64, n: usize) -> MetricRow {
+        MetricRow {
+            method,
+            metric,
+            trials: 30,
+            diverged: 30 - n,
+            n,
+            value,
+            low: value,
+            high: value,
+            spread: None,
+        }
+    }
+
+    #[test]
+    fn thresholds_name_where_fractions_cross_and_values_are_missing() {
+        let xs: Vec<String> = ["0.2", "0.4", "0.6", "0.8"].map(String::from).into();
+        let rows = [
+            row(0, 4, 0.0, 30),
+            row(0, 4, 0.1, 27),
+            row(0, 4, 1.0, 0),
+            row(0, 4, 1.0, 0),
+        ];
+        let cells: Vec<Option<&MetricRow>> = rows.iter().map(Some).collect();
+        assert_eq!(
+            thresholds(4, &xs, &cells),
+            "first diverged trials at 0.4 (0.1); all trials diverge from 0.6 on"
+        );
+        let detected = [
+            row(0, 5, 1.0, 30),
+            row(0, 5, 0.5, 30),
+            row(0, 5, 0.0, 30),
+            row(0, 5, 0.0, 30),
+        ];
+        let cells: Vec<Option<&MetricRow>> = detected.iter().map(Some).collect();
+        assert_eq!(
+            thresholds(5, &xs, &cells),
+            "below 1 first at 0.4 (0.5); nothing detected from 0.6 on"
+        );
+        let vinf = [row(0, 1, 0.1, 30), row(0, 1, f64::NAN, 0)];
+        let cells = [Some(&vinf[0]), Some(&vinf[1]), Some(&vinf[1]), None];
+        assert_eq!(
+            thresholds(1, &xs, &cells),
+            "all trials diverged at 0.4–0.6; no value at 0.8"
+        );
+        let fa = [row(0, 7, 0.2, 30), row(0, 7, 0.0, 30)];
+        let cells = [Some(&fa[0]), Some(&fa[1]), Some(&fa[0]), Some(&fa[1])];
+        assert_eq!(thresholds(7, &xs, &cells), "0 from 0.8 on");
+    }
 }

@@ -84,7 +84,9 @@ pub fn write_outputs(
     Ok(Some(summary_lines(&rows)))
 }
 
-fn demote(md: &str) -> String {
+/// A detection.md as docs/detection.md quotes it in its `detection` block: every heading one
+/// level lower.
+pub fn demote(md: &str) -> String {
     md.lines()
         .map(|l| {
             if l.starts_with('#') {

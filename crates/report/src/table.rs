@@ -340,6 +340,49 @@ pub fn sync_doc_block(doc: &Path, name: &str, content: &str) -> anyhow::Result<b
     Ok(true)
 }
 
+/// The generated blocks of a document, in order: `(NAME, content)` for every
+/// `<!-- begin generated: NAME -->` … `<!-- end generated: NAME -->` pair, the content as
+/// [`sync_doc_block`] wrote it (without the line breaks after the begin marker and before the
+/// end marker). A begin marker without its end marker yields nothing.
+pub fn doc_blocks(text: &str) -> Vec<(String, String)> {
+    const BEGIN: &str = "<!-- begin generated: ";
+    let mut blocks = Vec::new();
+    let mut rest = text;
+    while let Some(b) = rest.find(BEGIN) {
+        let after = &rest[b + BEGIN.len()..];
+        let Some(close) = after.find(" -->") else {
+            break;
+        };
+        let name = &after[..close];
+        let body = &after[close + " -->".len()..];
+        let end = format!("<!-- end generated: {name} -->");
+        let Some(e) = body.find(&end) else {
+            rest = body;
+            continue;
+        };
+        let content = &body[..e];
+        let content = content.strip_prefix('\n').unwrap_or(content);
+        let content = content.strip_suffix('\n').unwrap_or(content);
+        blocks.push((name.to_string(), content.to_string()));
+        rest = &body[e + end.len()..];
+    }
+    blocks
+}
+
+/// The body of the `## HEADING` section of a Markdown text: the lines after its heading up to
+/// the next `## ` heading or the end, without blank lines at either end; `None` without it.
+pub fn markdown_section<'a>(text: &'a str, heading: &str) -> Option<&'a str> {
+    let head = format!("## {heading}\n");
+    let start = if text.starts_with(&head) {
+        head.len()
+    } else {
+        text.find(&format!("\n{head}"))? + 1 + head.len()
+    };
+    let body = &text[start..];
+    let end = body.find("\n## ").map_or(body.len(), |i| i + 1);
+    Some(body[..end].trim_matches('\n'))
+}
+
 /// ` *` after a metric taken over fewer survivors than `metrics.min_survivors`.
 fn mark(sm: &MethodSummary) -> &'static str {
     if sm.enough_survivors() { "" } else { " *" }
@@ -390,6 +433,39 @@ mod tests {
         assert_eq!(fmt_metric(2, 8.8705071), "8.870507");
         assert_eq!(fmt_metric(3, f64::INFINITY), "never");
         assert_eq!(fmt_metric(3, 8.0), "8");
+    }
+
+    #[test]
+    fn doc_blocks_read_back_what_sync_doc_block_wrote() {
+        let dir = std::env::temp_dir().join(format!("sosh-doc-blocks-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = dir.join("doc.md");
+        let text = "intro\n<!-- begin generated: a/b.md#Vinf -->\nold\n<!-- end generated: a/b.md#Vinf -->\n\
+                    middle\n<!-- begin generated: t -->\n<!-- end generated: t -->\n\
+                    <!-- begin generated: dangling -->\nend\n";
+        std::fs::write(&doc, text).unwrap();
+        assert!(sync_doc_block(&doc, "a/b.md#Vinf", "| x |\n\n- y").unwrap());
+        assert!(sync_doc_block(&doc, "t", "T").unwrap());
+        assert!(!sync_doc_block(&doc, "absent", "z").unwrap());
+        let blocks = doc_blocks(&std::fs::read_to_string(&doc).unwrap());
+        assert_eq!(
+            blocks,
+            [
+                ("a/b.md#Vinf".to_string(), "| x |\n\n- y".to_string()),
+                ("t".to_string(), "T".to_string())
+            ]
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn markdown_sections_end_at_the_next_second_level_heading() {
+        let md = "# Title\n\nintro\n\n## Vinf\n\nbody\n### sub\n\nmore\n\n## diverged\n\nlast\n";
+        assert_eq!(markdown_section(md, "Vinf"), Some("body\n### sub\n\nmore"));
+        assert_eq!(markdown_section(md, "diverged"), Some("last"));
+        assert_eq!(markdown_section("## V\nx\n", "V"), Some("x"));
+        assert_eq!(markdown_section(md, "V"), None);
+        assert_eq!(markdown_section(md, "AUC"), None);
     }
 
     #[test]
