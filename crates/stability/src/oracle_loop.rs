@@ -5,12 +5,16 @@
 //! every neighbour of an attacked agent a uses the hallucination y_a = f(x_a) = γx_a + Δ(x_a),
 //! Δ(x) = (M/2)‖x‖x, computed from a's true state, and y_j = x_j otherwise:
 //!
-//!     X⁺ = Φ(X) = X − Δt [(D ⊗ Iₙ) X − (A ⊗ Iₙ) Y(X) − (L ⊗ Iₙ) p].
+//! ```text
+//! X⁺ = Φ(X) = X − Δt [(D ⊗ Iₙ) X − (A ⊗ Iₙ) Y(X) − (L ⊗ Iₙ) p]
+//! ```
 //!
 //! Since f(0) = 0 and f′(0) = γI, the formation placed with the attacked agent at the origin
 //! is an equilibrium when one agent is attacked, and the linearisation there is
 //!
-//!     J(γ) = Γ + (γ − 1) B,   Γ = I − Δt (L ⊗ Iₙ),   B = Δt (A E_a ⊗ Iₙ),
+//! ```text
+//! J(γ) = Γ + (γ − 1) B,   Γ = I − Δt (L ⊗ Iₙ),   B = Δt (A E_a ⊗ Iₙ)
+//! ```
 //!
 //! E_a selecting the attacked columns; it does not depend on M or on the formation. At γ = 1
 //! it is Γ, whose consensus mode has eigenvalue 1, so γ = 1 is always on the boundary: for
