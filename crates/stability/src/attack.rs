@@ -191,7 +191,7 @@ impl AttackedSystem {
 
 impl Simulation {
     /// The decay rate of `v` (`V[k] = ‖z[k]‖²`, `v[0]` the start): fitted on the second half of
-    /// the run, but only while ‖z‖ ≤ 10‖z[0]‖, since a growing run is soon dominated by Δ and
+    /// the run, but only while ‖z‖ ≤ 10 ‖z₀‖, since a growing run is soon dominated by Δ and
     /// the rate should describe the local dynamics.
     pub(crate) fn fit(v: Vec<f64>, diverged: bool) -> Simulation {
         let v0 = v[0];
