@@ -71,6 +71,12 @@ pub fn write_curves(
     exp: &Experiment,
     outcomes: &[TrialOutcome],
 ) -> anyhow::Result<()> {
+    write_parquet(path, curves_columns(exp, outcomes))
+}
+
+/// The columns of `curves.parquet` ([`write_curves`]), as written (before NaN and ±inf
+/// become null).
+pub fn curves_columns(exp: &Experiment, outcomes: &[TrialOutcome]) -> Vec<Column> {
     let names = method_names(exp);
     let rows: usize = outcomes.iter().map(|o| o.curve.len()).sum();
     let mut method = Vec::with_capacity(rows);
@@ -85,15 +91,12 @@ pub fn write_curves(
             v.push(*val);
         }
     }
-    write_parquet(
-        path,
-        vec![
-            Column::new("method".into(), method),
-            Column::new("trial".into(), trial),
-            Column::new("k".into(), k),
-            Column::new("V".into(), v),
-        ],
-    )
+    vec![
+        Column::new("method".into(), method),
+        Column::new("trial".into(), trial),
+        Column::new("k".into(), k),
+        Column::new("V".into(), v),
+    ]
 }
 
 /// `trials.parquet`: per-trial metrics; null where a trial diverged or never settled.
@@ -103,6 +106,16 @@ pub fn write_trials(
     outcomes: &[TrialOutcome],
     summaries: &[MethodSummary],
 ) -> anyhow::Result<()> {
+    write_parquet(path, trials_columns(exp, outcomes, summaries))
+}
+
+/// The columns of `trials.parquet` ([`write_trials`]), as written (before NaN and ±inf
+/// become null).
+pub fn trials_columns(
+    exp: &Experiment,
+    outcomes: &[TrialOutcome],
+    summaries: &[MethodSummary],
+) -> Vec<Column> {
     let names = method_names(exp);
     let mut method: Vec<&str> = Vec::new();
     let mut trial: Vec<u32> = Vec::new();
@@ -126,19 +139,16 @@ pub fn write_trials(
         t1.push(m.and_then(|m| m.t_settle.map(|t| t as u32)));
     }
     let [v100, vinf, auc] = metrics;
-    write_parquet(
-        path,
-        vec![
-            Column::new("method".into(), method),
-            Column::new("trial".into(), trial),
-            Column::new("diverged".into(), diverged),
-            Column::new("diverged_at".into(), diverged_at),
-            Column::new("V100".into(), v100),
-            Column::new("Vinf".into(), vinf),
-            Column::new("AUC".into(), auc),
-            Column::new("T1".into(), t1),
-        ],
-    )
+    vec![
+        Column::new("method".into(), method),
+        Column::new("trial".into(), trial),
+        Column::new("diverged".into(), diverged),
+        Column::new("diverged_at".into(), diverged_at),
+        Column::new("V100".into(), v100),
+        Column::new("Vinf".into(), vinf),
+        Column::new("AUC".into(), auc),
+        Column::new("T1".into(), t1),
+    ]
 }
 
 /// `summary.parquet`: one row per (method, metric), long format, with the survivors every
@@ -149,6 +159,15 @@ pub fn write_summary(
     summaries: &[MethodSummary],
     paper: Option<&BTreeMap<String, [f64; 4]>>,
 ) -> anyhow::Result<()> {
+    write_parquet(path, summary_columns(summaries, paper))
+}
+
+/// The columns of `summary.parquet` ([`write_summary`]), as written (before NaN and ±inf
+/// become null).
+pub fn summary_columns(
+    summaries: &[MethodSummary],
+    paper: Option<&BTreeMap<String, [f64; 4]>>,
+) -> Vec<Column> {
     let finite = |v: f64| v.is_finite().then_some(v);
     let mut method = Vec::new();
     let mut oracle = Vec::new();
@@ -216,5 +235,5 @@ pub fn write_summary(
         columns.push(Column::new((*n).into(), c));
     }
     columns.push(Column::new("consistent".into(), consistent));
-    write_parquet(path, columns)
+    columns
 }

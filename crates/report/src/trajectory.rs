@@ -72,6 +72,12 @@ fn coord_name(prefix: &str, c: usize) -> String {
 
 /// `trajectories.parquet` (see the module docs for the layout).
 pub fn write_table(path: &Path, names: &[String], trajs: &[Trajectory]) -> anyhow::Result<()> {
+    write_parquet(path, table_columns(names, trajs))
+}
+
+/// The columns of `trajectories.parquet` ([`write_table`]), as written (before NaN and ±inf
+/// become null); `names[m]` names method `m`.
+pub fn table_columns(names: &[String], trajs: &[Trajectory]) -> Vec<Column> {
     let dim = trajs.iter().map(|t| t.dim).max().unwrap_or(2);
     let rows: usize = trajs
         .iter()
@@ -126,7 +132,7 @@ pub fn write_table(path: &Path, names: &[String], trajs: &[Trajectory]) -> anyho
         }
     }
     columns.push(Column::new("flagged".into(), flagged));
-    write_parquet(path, columns)
+    columns
 }
 
 #[cfg(test)]

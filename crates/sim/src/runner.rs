@@ -208,6 +208,8 @@ pub(crate) fn simulate_rules_until(
 
     let mut received = vec![0.0; targets.len() * dim];
     let mut honest = vec![0.0; n * dim];
+    let per_sender = !attack.depends_on_receiver() && dim > 0;
+    let mut sent = vec![0.0; if per_sender { n * dim } else { 0 }];
     let mut next = vec![0.0; n * dim];
     let mut attacked = vec![false; n];
     let mut u = vec![0.0; dim];
@@ -232,18 +234,46 @@ pub(crate) fn simulate_rules_until(
             }
         }
         memory.record(k, |j| &honest[j * dim..(j + 1) * dim]);
-        for i in 0..n {
-            for l in offsets[i]..offsets[i + 1] {
-                let j = targets[l];
+        if per_sender {
+            // What an agent sends does not depend on who receives it: the attacked agents'
+            // broadcasts once, then every link copies its sender's (the values of the
+            // per-link loop below, without a call per link).
+            sent.copy_from_slice(&honest);
+            for &j in &attackers {
                 attack.received_in(
                     j,
-                    i,
+                    j,
                     k,
                     &honest[j * dim..(j + 1) * dim],
                     &memory,
                     noise.injected(j),
-                    &mut received[l * dim..(l + 1) * dim],
+                    &mut sent[j * dim..(j + 1) * dim],
                 );
+            }
+            match dim {
+                1 => gather::<1>(&mut received, &sent, targets),
+                2 => gather::<2>(&mut received, &sent, targets),
+                3 => gather::<3>(&mut received, &sent, targets),
+                _ => {
+                    for (r, &j) in received.chunks_exact_mut(dim).zip(targets) {
+                        r.copy_from_slice(&sent[j * dim..(j + 1) * dim]);
+                    }
+                }
+            }
+        } else {
+            for i in 0..n {
+                for l in offsets[i]..offsets[i + 1] {
+                    let j = targets[l];
+                    attack.received_in(
+                        j,
+                        i,
+                        k,
+                        &honest[j * dim..(j + 1) * dim],
+                        &memory,
+                        noise.injected(j),
+                        &mut received[l * dim..(l + 1) * dim],
+                    );
+                }
             }
         }
         let truth = Truth {
@@ -358,6 +388,16 @@ pub(crate) fn simulate_rules_until(
         alarms,
     };
     (out, x)
+}
+
+/// `received[l] = sent[targets[l]]` for rows of `D` values (a fixed-size copy per link, not
+/// a call).
+fn gather<const D: usize>(received: &mut [f64], sent: &[f64], targets: &[usize]) {
+    let (rows, _) = received.as_chunks_mut::<D>();
+    let (from, _) = sent.as_chunks::<D>();
+    for (r, &j) in rows.iter_mut().zip(targets) {
+        *r = from[j];
+    }
 }
 
 /// Running an experiment whose detection thresholds are unknown would flag nothing and report
