@@ -148,13 +148,14 @@ def main() -> None:
             r.curves, r.trials, r.summary
             r.write(scratch / "py", force=True)
 
-        t_cli, t_write, run_ratio, run_ratios = pairs(cli, py_write, args.runs)
-        _, t_tables, tables_ratio, _ = pairs(cli, py_tables, args.runs)
-
+        # The rule first: the process is then as a notebook's would be before any writing.
         n, k, steps = 10_000, 5, 200
         exp = ring(n, k, steps)
         t_sosh, t_numpy, rule_ratio, rule_ratios = pairs(
             lambda: sosh.run(exp, quiet=True), lambda: numpy_loop(exp, steps), args.runs)
+        t_cli, t_write, run_ratio, run_ratios = pairs(cli, py_write, args.runs)
+        _, t_tables, tables_ratio, _ = pairs(cli, py_tables, args.runs)
+
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
 
@@ -175,7 +176,7 @@ def main() -> None:
         f"(pairs {min(run_ratios):.2f}..{max(run_ratios):.2f}; without the write: "
         f"{tables_ratio:.2f})")
     say(f"- rule ratio (NumPy loop / sosh with the same NumPy rule, target >= 1): "
-        f"{1 / rule_ratio:.2f} (pairs {1 / max(rule_ratios):.2f}..{1 / min(rule_ratios):.2f})")
+        f"{rule_ratio:.2f} (pairs {min(rule_ratios):.2f}..{max(rule_ratios):.2f})")
     if args.write_docs:
         doc = ROOT / "docs" / "python.md"
         text = doc.read_text()
