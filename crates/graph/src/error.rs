@@ -1,9 +1,10 @@
-//! Error types for graph construction ([`GraphError`]) and formation construction
-//! ([`FormationError`]).
+//! Error types for graph and digraph construction and checks ([`GraphError`]) and
+//! formation construction ([`FormationError`]).
 
 use thiserror::Error;
 
-/// Why a [`Graph`](crate::Graph) could not be built.
+/// Why a [`Graph`](crate::Graph) or [`Digraph`](crate::Digraph) could not be built, or a
+/// check on one could not be done.
 ///
 /// Every message is a single lower-case line naming the offending value, so it can be
 /// surfaced directly in CLI output or logs.
@@ -23,6 +24,26 @@ pub enum GraphError {
         i: usize,
         /// Larger endpoint.
         j: usize,
+    },
+    /// The same directed edge (arc) `from -> to` of a [`Digraph`](crate::Digraph) given
+    /// twice. Its reverse `to -> from` is a different arc and is not a repeat.
+    #[error("duplicate directed edge {from} -> {to}")]
+    DuplicateArc {
+        /// The sending node.
+        from: usize,
+        /// The receiving node.
+        to: usize,
+    },
+    /// An exact check that enumerates node sets, asked about a graph with more nodes than
+    /// it accepts.
+    #[error("exact {what} check is limited to {max} nodes, got {n}")]
+    TooLargeForExactCheck {
+        /// The property checked, e.g. `r-robustness`.
+        what: &'static str,
+        /// Number of nodes of the graph.
+        n: usize,
+        /// Largest accepted number of nodes.
+        max: usize,
     },
     /// An edge endpoint `node >= n`.
     #[error("node {node} out of range for {n} nodes")]
@@ -104,6 +125,19 @@ mod tests {
         assert_eq!(
             GraphError::OutOfRange { node: 7, n: 5 }.to_string(),
             "node 7 out of range for 5 nodes"
+        );
+        assert_eq!(
+            GraphError::DuplicateArc { from: 4, to: 1 }.to_string(),
+            "duplicate directed edge 4 -> 1"
+        );
+        assert_eq!(
+            GraphError::TooLargeForExactCheck {
+                what: "r-robustness",
+                n: 30,
+                max: 20
+            }
+            .to_string(),
+            "exact r-robustness check is limited to 20 nodes, got 30"
         );
         assert_eq!(
             GraphError::InvalidParameter {
