@@ -38,6 +38,23 @@ pub enum DetectError {
         /// Entries the graph needs.
         expected: usize,
     },
+    /// A vector argument with the wrong number of coordinates (e.g. a drift direction
+    /// that does not match the broadcast's dimension).
+    #[error("invalid parameter {name}: must have {expected} coordinates, got {got}")]
+    LengthMismatch {
+        /// Parameter name (`direction`, `truthful`, `out`).
+        name: &'static str,
+        /// Coordinates required.
+        expected: usize,
+        /// Coordinates given.
+        got: usize,
+    },
+    /// A calibration input without a single sample to calibrate on.
+    #[error("invalid parameter {name}: must hold at least one link-step, got none")]
+    NoSamples {
+        /// Parameter name (`sequences`).
+        name: &'static str,
+    },
 }
 
 impl DetectError {
@@ -56,6 +73,7 @@ impl DetectError {
             Self::MissingLink { .. } => "links",
             Self::MissingAgent { .. } => "agents",
             Self::SizeMismatch { what, .. } => what,
+            Self::LengthMismatch { name, .. } | Self::NoSamples { name } => name,
         }
     }
 
@@ -79,6 +97,10 @@ impl DetectError {
                 };
                 format!("thresholds for {got} {what}, graph has {expected}")
             }
+            Self::LengthMismatch { expected, got, .. } => {
+                format!("must have {expected} coordinates, got {got}")
+            }
+            Self::NoSamples { .. } => "must hold at least one link-step, got none".to_string(),
         }
     }
 }
@@ -105,5 +127,20 @@ mod tests {
         };
         assert_eq!(e.name(), "links");
         assert_eq!(e.reason(), "thresholds for 3 directed links, graph has 20");
+        let e = DetectError::LengthMismatch {
+            name: "direction",
+            expected: 2,
+            got: 3,
+        };
+        assert_eq!(
+            e.to_string(),
+            "invalid parameter direction: must have 2 coordinates, got 3"
+        );
+        assert_eq!(e.name(), "direction");
+        let e = DetectError::NoSamples { name: "sequences" };
+        assert_eq!(
+            e.to_string(),
+            format!("invalid parameter sequences: {}", e.reason())
+        );
     }
 }
