@@ -19,6 +19,16 @@
 //! most `m` link-steps lie strictly above it. Otherwise (the adaptive threshold, whose
 //! estimates depend on its own decisions) `θ` is found by bisection. Both are deterministic;
 //! the achieved rate is measured by running the detector with the chosen parameter.
+//!
+//! A parameter chosen on normalised sequences applies unchanged to raw residuals: κσ,
+//! CUSUM, χ² and EWMA see only `z`, and the adaptive threshold's estimates move affinely
+//! with `r̄` and `σ` (up to round-off and the threshold floor, which is in residual units
+//! and is best left at `0` when calibrating).
+//!
+//! The rate counts flagged link-steps, not alarm episodes: a sequential statistic that
+//! crosses its threshold stays above it for several steps, so at the same per-link-step rate
+//! CUSUM, χ² and EWMA raise fewer, longer alarms than κσ. A receiver that disconnects at the
+//! first flag sees the time to the first alarm instead ([`first_alarm`]).
 
 use crate::error::DetectError;
 use crate::sequential::{Calibrate, ResidualDetector};
@@ -95,6 +105,22 @@ where
     count
 }
 
+/// The step (counted from 1) at which a reset copy of `detector` first flags `sequence`
+/// of normalised residuals on [`UNIT_STATS`], `None` if it never does: the detection delay
+/// under an attack present from the first step, or the run length to a false alarm on an
+/// attack-free sequence.
+pub fn first_alarm<D>(detector: &D, sequence: &[f64]) -> Option<usize>
+where
+    D: ResidualDetector + Clone,
+{
+    let mut d = detector.clone();
+    d.reset();
+    sequence
+        .iter()
+        .position(|&z| d.step(z, &UNIT_STATS))
+        .map(|k| k + 1)
+}
+
 /// Chooses `detector`'s threshold parameter so that its per-link-step false-alarm rate on
 /// the attack-free normalised `sequences` is at most `target` and as close to it as
 /// possible; the other parameters (drift, window, `λ`, forgetting) are kept.
@@ -167,7 +193,12 @@ where
         }
     }
     let value = if m >= n {
-        min
+        // Everything may be flagged: a level just below the smallest statistic.
+        let lowest = path.iter().copied().fold(f64::INFINITY, f64::min);
+        detector
+            .threshold_for_level(lowest.next_down())
+            .expect("checked by the caller")
+            .max(min)
     } else {
         // The (m+1)-th largest: at most m values lie strictly above it.
         let (_, level, _) = path.select_nth_unstable_by(m as usize, |a, b| b.total_cmp(a));
@@ -305,8 +336,14 @@ mod tests {
             let zero = calibrate_false_alarm(&d, &seqs, 0.0).unwrap();
             assert_eq!(zero.count.alarms, 0, "{}", d.name());
             let one = calibrate_false_alarm(&d, &seqs, 1.0).unwrap();
-            assert_eq!(one.value, d.threshold_min().max(-f64::MAX));
+            assert!(one.rate() <= 1.0 && one.value >= d.threshold_min());
         }
+        // Asked for rate 1, χ² flags every step, κσ every step above its floor 0.
+        let one = calibrate_false_alarm(&detectors()[2], &seqs, 1.0).unwrap();
+        assert_eq!(one.count.alarms, one.count.link_steps);
+        let one = calibrate_false_alarm(&detectors()[0], &seqs, 1.0).unwrap();
+        let positive = seqs.iter().flatten().filter(|&&z| z > 0.0).count() as u64;
+        assert_eq!(one.count.alarms, positive);
         let d = Cusum::new(0.5, 1.0).unwrap();
         assert_eq!(
             calibrate_false_alarm(&d, &seqs, 1.5).unwrap_err().name(),
@@ -318,6 +355,17 @@ mod tests {
                 .unwrap_err()
                 .to_string(),
             "invalid parameter sequences: must hold at least one link-step, got none"
+        );
+    }
+
+    #[test]
+    fn first_alarm_counts_steps_from_one() {
+        let c = Cusum::new(0.5, 2.0).unwrap();
+        assert_eq!(first_alarm(&c, &[1.0; 10]), Some(5));
+        assert_eq!(first_alarm(&c, &[0.5; 10]), None);
+        assert_eq!(
+            first_alarm(&KappaSigma::new(3.0, 0.0).unwrap(), &[0.0, 4.0]),
+            Some(2)
         );
     }
 
@@ -349,12 +397,8 @@ mod tests {
         let (trials, steps) = (200, 2000);
         let mut total = 0usize;
         for seq in gaussian(seed, trials, steps) {
-            let mut d = d.clone();
-            let k = seq
-                .iter()
-                .position(|z| d.step(z + bias, &UNIT_STATS))
-                .map_or(steps, |k| k + 1);
-            total += k;
+            let biased: Vec<f64> = seq.iter().map(|z| z + bias).collect();
+            total += first_alarm(d, &biased).unwrap_or(steps);
         }
         total as f64 / trials as f64
     }

@@ -77,6 +77,7 @@ pub use detector::{Detector, FlagRule};
 pub use error::DetectError;
 pub use false_alarm::{
     FalseAlarmCount, FalseAlarmFit, UNIT_STATS, calibrate_false_alarm, count_false_alarms,
+    first_alarm,
 };
 pub use noise::Noise;
 pub use predictor::{History, MAX_ORDER, MAX_WINDOW, Predictor, TaylorFit, nominal_predict};

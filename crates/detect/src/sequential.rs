@@ -581,8 +581,8 @@ impl AdaptiveThreshold {
         self.floor
     }
 
-    /// The online estimates `(m, sqrt(v))`; the calibration statistics before the first
-    /// step.
+    /// The online estimates `(m, sqrt(v))`; `None` before the first step (the first step
+    /// starts them at the calibration statistics `(r̄, σ)`).
     pub fn estimates(&self) -> Option<(f64, f64)> {
         (self.seen > 0).then(|| (self.mean, self.var.sqrt()))
     }
@@ -1035,6 +1035,35 @@ mod tests {
         }
         let (rk, ra) = (fk as f64 / n as f64, fa as f64 / n as f64);
         assert!(rk > 0.015 && ra < rk / 3.0, "κσ {rk}, adaptive {ra}");
+    }
+
+    #[test]
+    fn decisions_on_raw_residuals_equal_those_on_normalised_ones() {
+        // r = r̄ + σz with r̄ = 1, σ = 0.25: every detector decides as on z with unit
+        // statistics, so parameters calibrated on z apply to raw residuals.
+        let stats = st(1.0, 0.25);
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let g = Noise::gaussian(1.0).unwrap();
+        let zs: Vec<f64> = (0..5000)
+            .map(|k| g.sample(&mut rng) + (k / 1000) as f64 * 0.3)
+            .collect();
+        let detectors: Vec<AnyDetector> = vec![
+            KappaSigma::new(2.5, 0.0).unwrap().into(),
+            Cusum::new(0.25, 6.0).unwrap().into(),
+            WindowedChiSquare::new(10, 25.0).unwrap().into(),
+            Ewma::new(0.1, 3.0).unwrap().into(),
+            AdaptiveThreshold::new(3.0, 0.02, 20, 0.0).unwrap().into(),
+        ];
+        for d in detectors {
+            let (mut a, mut b) = (d.clone(), d.clone());
+            let mut fired = 0;
+            for &z in &zs {
+                let x = a.step(z, &UNIT);
+                assert_eq!(b.step(1.0 + 0.25 * z, &stats), x, "{}", d.name());
+                fired += usize::from(x);
+            }
+            assert!(fired > 0, "{}", d.name());
+        }
     }
 
     #[test]
