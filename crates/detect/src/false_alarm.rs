@@ -433,5 +433,18 @@ mod tests {
         assert!(ks.rate() <= target && cu.rate() <= target);
         assert!(delay_cu < 0.5 * delay_ks, "CUSUM {delay_cu}, κσ {delay_ks}");
         assert!(delay_ew < delay_ks, "EWMA {delay_ew}, κσ {delay_ks}");
+        // A large bias is the instantaneous test's case: at 4 σ κσ flags within a step or
+        // two, while CUSUM must first climb to its (large) h.
+        for bias in [0.25, 1.0, 2.0, 4.0] {
+            let (k, c, e) = (
+                mean_delay(&ks.detector, bias, 7),
+                mean_delay(&cu.detector, bias, 7),
+                mean_delay(&ew.detector, bias, 7),
+            );
+            eprintln!("bias {bias} σ: delay κσ {k:.2}, CUSUM {c:.2}, EWMA {e:.2}");
+            if bias == 4.0 {
+                assert!(k < c, "κσ {k}, CUSUM {c}");
+            }
+        }
     }
 }
