@@ -357,7 +357,7 @@ impl Digraph {
     }
 
     /// Smallest in-degree. W-MSR trimming `F` values per side needs more than `2F`
-    /// in-neighbours at a node for that node ever to keep one.
+    /// in-neighbours at a node for that node to be sure to keep one.
     pub fn min_in_degree(&self) -> usize {
         (0..self.n).map(|i| self.in_degree(i)).min().unwrap_or(0)
     }
