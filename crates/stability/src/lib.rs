@@ -20,6 +20,11 @@
 //!   linearisation J(γ) = Γ + (γ − 1)B, its boundary (γ = 1 among others), a Lyapunov
 //!   certificate of it and the paper's bound in its terms. The theory model above is not the
 //!   simulated system; both are reported side by side.
+//! * [`PipelineLoop`]: the closed loop the simulator runs under the SOSH pipeline with the
+//!   nominal hallucination once its flags have settled, linear in the true states and the
+//!   receivers' beliefs about flagged neighbours: its map M, the quotient R that the formation
+//!   error sees, ρ(R), a Lyapunov certificate of R and the paper's bound on the belief errors'
+//!   injection. It has no γ.
 //! * [`analyse`]: all of the above for one configuration.
 //!
 //! ```
@@ -45,6 +50,7 @@ mod error;
 mod lyapunov;
 mod network;
 mod oracle_loop;
+mod pipeline_loop;
 mod spectral;
 
 pub use analysis::{Analysis, CoordinateReport, analyse};
@@ -57,4 +63,5 @@ pub use lyapunov::{
 };
 pub use network::{Coordinates, ErrorDynamics, Network};
 pub use oracle_loop::{LoopReport, OracleLoop};
+pub use pipeline_loop::{PipelineLoop, PipelineReport};
 pub use spectral::{is_schur, spectral_radius, symmetric_eigenvalues, symmetrize};
