@@ -16,7 +16,7 @@
 //!
 //! | detector | statistic after step `k` | flags when |
 //! |---|---|---|
-//! | [`KappaSigma`] | `r_ij[k]` | `r > max(r̄ + κσ, floor)` (the paper's threshold `δ`) |
+//! | [`KappaSigma`] | `z[k]` (the flag compares `r_ij[k]` itself) | `r > max(r̄ + κσ, floor)` (the paper's threshold `δ`) |
 //! | [`Cusum`] | `S[k] = max(0, S[k−1] + z[k] − drift)` | `S > h` |
 //! | [`WindowedChiSquare`] | `Q[k] = Σ z²` over the last `w` steps | `Q > threshold` |
 //! | [`Ewma`] | `e[k] = λ z[k] + (1 − λ) e[k−1]` | `e > L·sqrt(λ/(2 − λ))` |
