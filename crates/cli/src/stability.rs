@@ -1,7 +1,8 @@
 //! `cargo xtask stability`: the paper's Lyapunov certificate γ_cert for one experiment config,
 //! per error-coordinate choice, beside the boundary γ* of the paper's linearised attack model,
 //! and the same questions for the closed loop that the simulator runs (the SOSH oracle in the
-//! absolute state), each labelled with the system it is about.
+//! absolute state) and under the SOSH pipeline with the nominal hallucination once the attacked
+//! agent is disconnected, each labelled with the system it is about.
 
 use std::path::PathBuf;
 
@@ -10,7 +11,7 @@ use serde_json::{Value, json};
 use sosh_report::export::UsageError;
 use sosh_sim::config::ExperimentConfig;
 use sosh_sim::theory::{AtGamma, Case, LoopAtGamma, Theory};
-use sosh_stability::{Analysis, Coordinates};
+use sosh_stability::{Analysis, Coordinates, PipelineReport};
 
 /// Arguments of `sosh stability` (`cargo xtask stability` in the repository).
 #[derive(Debug, clap::Args)]
@@ -96,6 +97,7 @@ fn build_report(args: &StabilityArgs) -> Result<Value> {
         &at,
     );
     report["simulated_loop"] = loop_json(&theory, &lp);
+    report["pipeline_loop"] = pipeline_json(&case.pipeline_loop(theory.alpha)?);
     Ok(report)
 }
 
@@ -186,6 +188,26 @@ pub fn loop_json(theory: &Theory, lp: &LoopAtGamma) -> Value {
         "stable_linear": r.rho < 1.0,
         "certified_paper_form": r.gamma_cert_paper_form.map(|g| theory.gamma < g),
         "certified_cross_term": r.gamma_cert_cross_term.map(|g| theory.gamma < g),
+    })
+}
+
+/// The pipeline loop's report as JSON (the `pipeline_loop` object): no γ, the hallucination's
+/// gain on the belief errors is 1.
+pub fn pipeline_json(r: &PipelineReport) -> Value {
+    json!({
+        "rho": r.rho,
+        "rho_full": r.rho_full,
+        "marginal_modes": r.marginal_modes,
+        "rho_nominal": r.rho_nominal,
+        "rho_beliefs": r.rho_beliefs,
+        "lyapunov_lambda_max_q": r.lyapunov.as_ref().map(|c| c.lambda_max_q),
+        "lyapunov_residual": r.lyapunov.as_ref().map(|c| c.residual),
+        "injection_norm": r.injection_norm,
+        "gain_cert_paper_form": r.gain_cert_paper_form,
+        "gain_cert_cross_term": r.gain_cert_cross_term,
+        "stable_linear": r.rho < 1.0 && r.marginal_modes == 0,
+        "certified_paper_form": r.certified_paper_form(),
+        "certified_cross_term": r.certified_cross_term(),
     })
 }
 
@@ -353,6 +375,48 @@ fn render_text(r: &Value) -> String {
             num(&l["decay_rate_sim"]),
             l["diverged_sim"],
             num(&l["lyapunov_lambda_max_q"])
+        )
+        .unwrap();
+    }
+    let p = &r["pipeline_loop"];
+    if p.is_object() {
+        writeln!(s).unwrap();
+        writeln!(
+            s,
+            "simulated loop, pipeline with nominal hallucination: every neighbour has flagged the attacked agent and holds a belief h following its nominal update (no gamma)"
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "pipeline rho            {}   (rho(R): formation error per step once flagged; rho(Gamma_e) = {}, beliefs rho(E) = {})",
+            num(&p["rho"]),
+            num(&p["rho_nominal"]),
+            num(&p["rho_beliefs"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "pipeline marginal modes {}   (eigenvalues 1 of R, (c - 1)n when removing the attacked agents leaves c pieces)",
+            p["marginal_modes"]
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "pipeline paper-form     {}   (bound on the belief errors' gain, sqrt(alpha/lambda_max(Q0))/|G|, cross term dropped: not a proof; the pipeline runs gain 1)   |G| = {}",
+            num(&p["gain_cert_paper_form"]),
+            num(&p["injection_norm"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "pipeline proven bound   {}   (cross term kept)",
+            num(&p["gain_cert_cross_term"])
+        )
+        .unwrap();
+        writeln!(
+            s,
+            "pipeline lyapunov lambda_max(Q) = {}   (R^T Q R - Q = -alpha I; none unless R is Schur)",
+            num(&p["lyapunov_lambda_max_q"])
         )
         .unwrap();
     }

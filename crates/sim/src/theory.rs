@@ -7,8 +7,8 @@
 
 use serde::Deserialize;
 use sosh_stability::{
-    Analysis, AttackedSystem, LoopReport, Network, OracleLoop, SearchOptions, SimulationOptions,
-    StabilityError, analyse,
+    Analysis, AttackedSystem, LoopReport, Network, OracleLoop, PipelineLoop, PipelineReport,
+    SearchOptions, SimulationOptions, StabilityError, analyse,
 };
 
 use crate::config::{ConfigError, ExperimentConfig, GraphSpec, Limits, MethodSpec, human_bytes};
@@ -364,6 +364,19 @@ impl Case {
                 !s.diverged && s.decay_rate < 1.0 && last < theory.initial_norm
             }),
         })
+    }
+}
+
+impl Case {
+    /// The closed loop that the simulator runs under the SOSH pipeline with the nominal
+    /// hallucination (`sosh_nominal`) once every neighbour of each attacked agent has flagged
+    /// it and nothing else is flagged (see [`PipelineLoop`]): linear in the true states and
+    /// the beliefs, with no γ. Its radius ρ(R) is the formation error's per-step contraction
+    /// from then on; also its Lyapunov certificate (Lyapunov scale `alpha`) and the paper's
+    /// bound on the belief errors' injection.
+    pub fn pipeline_loop(&self, alpha: f64) -> Result<PipelineReport, TheoryError> {
+        let lp = PipelineLoop::disconnecting(&self.network, self.dt, &self.attacked)?;
+        Ok(lp.report(alpha)?)
     }
 }
 
