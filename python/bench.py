@@ -12,11 +12,13 @@ Prints medians of alternating runs and of the per-pair ratios; `--write-docs` pu
 generated block of docs/python.md.
 
     python python/bench.py [--runs N] [--write-docs]
+    python python/bench.py --rule-only [--runs N] [--steps K]   # one JSON line
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import shutil
@@ -123,7 +125,21 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=7, help="runs per measurement (median)")
     ap.add_argument("--write-docs", action="store_true",
                     help="write the output into docs/python.md's generated block")
+    ap.add_argument("--rule-only", action="store_true",
+                    help="only the rule measurement, printed as one JSON line "
+                         "(what `cargo xtask bench` reads)")
+    ap.add_argument("--steps", type=int, default=200,
+                    help="steps of the rule measurement (with --rule-only)")
     args = ap.parse_args()
+    if args.rule_only:
+        n, k, steps = 10_000, 5, args.steps
+        exp = ring(n, k, steps)
+        t_sosh, t_numpy, ratio, ratios = pairs(
+            lambda: sosh.run(exp, quiet=True), lambda: numpy_loop(exp, steps), args.runs)
+        print(json.dumps({"n": n, "degree": 2 * k, "steps": steps, "runs": args.runs,
+                          "sosh_s": t_sosh, "numpy_s": t_numpy, "ratio": ratio,
+                          "ratio_min": min(ratios), "ratio_max": max(ratios)}))
+        return
     lines = []
 
     def say(s: str = "") -> None:
