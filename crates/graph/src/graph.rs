@@ -345,6 +345,19 @@ impl Graph {
         count
     }
 
+    /// Bytes a graph of `n` nodes and `links` directed links (twice its edges) holds: the
+    /// CSR offsets (8 per node), the neighbour indices (8 per link) and the edge list (16
+    /// per edge, 8 per link). In `f64`, so no size overflows.
+    pub fn estimated_bytes(n: f64, links: f64) -> f64 {
+        8.0 * (n + 1.0) + 16.0 * links
+    }
+
+    /// Bytes that [`Graph::csr`] and [`Graph::neighbors`] allocate on first use beyond
+    /// [`Graph::estimated_bytes`] (none: the CSR is stored as they return it).
+    pub fn wide_view_bytes(_n: f64, _links: f64) -> f64 {
+        0.0
+    }
+
     /// CSR arrays `(offsets, targets)`: the neighbours of `i` are
     /// `targets[offsets[i]..offsets[i + 1]]`, sorted ascending. `offsets` has length
     /// `n + 1` and `targets` length `2m`.

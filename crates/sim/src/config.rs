@@ -57,6 +57,52 @@ impl Limits {
     }
 }
 
+/// Bytes of a run, term by term: what [`ExperimentConfig::estimate`] checks against the
+/// memory limit. Each term sums the buffers the engine allocates for it, from the config's
+/// sizes alone; `crates/sim/tests/memory_estimate.rs` runs workloads in fresh processes and
+/// compares the sum with their measured peak (`VmHWM`). The program itself (code, thread
+/// stacks, allocator arenas: a few MB) and the writers of a command's output folder are not
+/// counted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemoryTerms {
+    /// The validated experiment: the graph's CSR, the formation, detection thresholds and
+    /// the config's lists.
+    pub experiment: f64,
+    /// The experiments of the detection scenarios and κ-sweep runs, each like `experiment`.
+    pub derived: f64,
+    /// What the run keeps for its summaries and tables: curves, trial records, bootstrap.
+    pub outcomes: f64,
+    /// One running trial of the method that needs most: its states, index arrays, per-link
+    /// buffers and noise draws.
+    pub trial: f64,
+    /// Trials running at once: (method, trial) jobs, at most the threads assumed.
+    pub trials_at_once: f64,
+    /// One trial split across a team of threads (fewer jobs than threads on a graph of at
+    /// least [`crate::runner::AGENT_PARALLEL_MIN`] agents; 0 when that cannot happen).
+    pub team_trial: f64,
+    /// Inline calibration, which runs before the run: its experiment copy, calibrators,
+    /// kept residuals and monitoring trials.
+    pub calibration: f64,
+    /// Recorded trajectories, after the run, and the trial recording them.
+    pub trajectories: f64,
+}
+
+impl MemoryTerms {
+    /// The running phase: the trials at once, or one trial on a team.
+    pub fn running(&self) -> f64 {
+        (self.trials_at_once * self.trial).max(self.team_trial)
+    }
+
+    /// The peak: the experiments and outcomes, held throughout, plus the largest of the
+    /// phases that follow each other (calibration, the run, the recording of trajectories).
+    pub fn total(&self) -> f64 {
+        self.experiment
+            + self.derived
+            + self.outcomes
+            + self.running().max(self.calibration).max(self.trajectories)
+    }
+}
+
 /// Estimated peak memory and work of a run, with the config key that dominates each.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Estimate {
@@ -92,20 +138,27 @@ pub const MAX_LIST_ENTRIES: usize = 10_000;
 const EXPERIMENT_BYTES: f64 = 8192.0;
 /// Bytes per `[[method]]`: its spec, built rule and name, per experiment that holds it.
 const METHOD_BYTES: f64 = 1024.0;
-/// Bytes per node or link of a built graph (adjacency, degrees, link indices).
-const GRAPH_BYTES: f64 = 48.0;
-/// Bytes per node or link of detection thresholds.
-const THRESHOLD_BYTES: f64 = 32.0;
+/// Bytes per directed link of detection thresholds ([`sosh_detect::LinkStats`]: agent,
+/// neighbour, count, mean, std).
+const THRESHOLD_LINK_BYTES: f64 = 40.0;
+/// Bytes per agent of detection thresholds ([`sosh_detect::Stats`]).
+const THRESHOLD_AGENT_BYTES: f64 = 24.0;
 /// Bytes per recorded `V[k]` of a (method, trial): the curve, its copies in the summary
 /// and its row of `curves.parquet`.
 const CURVE_BYTES: f64 = 48.0;
-/// Bytes per node or link and coordinate of one running trial (states, broadcasts, views,
-/// per-link histories).
-const TRIAL_BYTES: f64 = 128.0;
-/// Bytes per node or link of one calibrator of inline calibration.
-const CALIBRATOR_BYTES: f64 = 48.0;
+/// Bytes of a trial's outcome besides its curve (the record, its attacked set, flags and
+/// detections of a few entries).
+const OUTCOME_BYTES: f64 = 256.0;
+/// Bytes per directed link of a per-agent calibrator ([`sosh_detect::Calibrator`]): its copy
+/// of the neighbour index (8) and the running statistics (24).
+const CALIBRATOR_LINK_BYTES: f64 = 32.0;
+/// Bytes per agent of a calibrator: its CSR offset (8) and the agent's running statistics.
+const CALIBRATOR_AGENT_BYTES: f64 = 32.0;
 /// Residuals inline calibration keeps at most (beyond, it streams), 8 bytes each.
 const CALIBRATION_STORE: f64 = (1u64 << 22) as f64;
+/// Bytes per agent of a per-agent rule of the trial loop through the rules (the boxed rule
+/// and its small buffers).
+const RULE_AGENT_BYTES: f64 = 96.0;
 
 /// A factor of an estimate: its size and the config key (with its value as shown) it comes
 /// from.
@@ -352,12 +405,275 @@ impl ExperimentConfig {
         (bytes, entries, top)
     }
 
-    /// Estimated bytes of the validated [`Experiment`] itself (its graph, detection
-    /// thresholds and lists, without any run), e.g. for a sweep that holds every point's.
+    /// Estimated bytes of the validated [`Experiment`] itself (its graph, formation,
+    /// detection thresholds and lists, without any run), e.g. for a sweep that holds every
+    /// point's: the `experiment` term of [`ExperimentConfig::memory`].
     pub fn resident_bytes(&self) -> f64 {
-        let (n, edges, _, _) = self.graph.size();
-        let per = GRAPH_BYTES + self.detection.as_ref().map_or(0.0, |_| THRESHOLD_BYTES);
-        EXPERIMENT_BYTES + per * (n + 2.0 * edges) + self.lists().0
+        self.memory().experiment
+    }
+
+    /// The memory of running this config, term by term (see [`MemoryTerms`]), with
+    /// [`ESTIMATE_THREADS`] trials at once: what [`ExperimentConfig::estimate`] checks.
+    pub fn memory(&self) -> MemoryTerms {
+        self.memory_parts(ESTIMATE_THREADS).0
+    }
+
+    /// [`ExperimentConfig::memory`] with at most `threads` trials running at once (a
+    /// machine's actual count, e.g. for a sweep's dry run).
+    pub fn memory_with(&self, threads: usize) -> MemoryTerms {
+        self.memory_parts(threads.max(1)).0
+    }
+
+    /// The terms of [`MemoryTerms`] and the keys that drive the experiment, the derived
+    /// experiments, the outcomes and the largest phase.
+    ///
+    /// Every term is the sum of the buffers the engine allocates for it, from the config's
+    /// sizes alone (`n` agents, `L = 2|E|` directed links, dimension `d`, `s` steps), each
+    /// buffer named beside its bytes. Where a size is not known before building (the lists
+    /// of seen neighbours of the pipeline kernel), the bound the code guarantees is used.
+    fn memory_parts(&self, threads: usize) -> (MemoryTerms, [Factor; 4]) {
+        let (n, edges, _, graph) = self.graph.size();
+        let (d, dim_key) = self.formation.dim();
+        let links = 2.0 * edges;
+        let trials = self.trials as f64;
+        let steps = self.steps as f64;
+        let points = steps + 1.0;
+        let methods = self.method.len().max(1) as f64;
+        let det = self.detection.as_ref();
+        let scenarios = det.map_or(0.0, |dd| dd.scenario.len() as f64);
+        let kappas = det.map_or(0.0, |dd| dd.kappa_sweep.len() as f64);
+        let roc_runs = kappas * (scenarios + 2.0);
+        let derived = scenarios + roc_runs;
+        let (list_bytes, _, list_key) = self.lists();
+        let f_trials = Factor::scalar("trials", self.trials);
+        let f_steps = Factor::scalar("steps", self.steps);
+        let f_methods = Factor::list("method", self.method.len());
+        let f_scenarios = Factor::list("detection.scenario", det.map_or(0, |dd| dd.scenario.len()));
+        let f_kappas = Factor::list(
+            "detection.kappa_sweep",
+            det.map_or(0, |dd| dd.kappa_sweep.len()),
+        );
+        let f_space = largest([graph.sized(n + links), dim_key.sized(d)]);
+
+        // The experiment: the graph in its CSR layout, the formation's positions (8 n d),
+        // the detection thresholds (per link and agent) and the config's lists.
+        let thresholds = det.map_or(0.0, |_| {
+            THRESHOLD_LINK_BYTES * links + THRESHOLD_AGENT_BYTES * n
+        });
+        let built = Graph::estimated_bytes(n, links) + 8.0 * n * d + thresholds;
+        let one = EXPERIMENT_BYTES + built + list_bytes;
+        let f_experiment = if list_bytes > built {
+            list_key.clone()
+        } else {
+            f_space.clone()
+        };
+        // Every scenario and κ-sweep run is an experiment of its own.
+        let derived_bytes = derived * one;
+        let f_derived = largest([
+            f_kappas.sized(roc_runs),
+            f_scenarios.sized(scenarios),
+            if built >= list_bytes {
+                graph.sized(one / EXPERIMENT_BYTES)
+            } else {
+                list_key.sized(one / EXPERIMENT_BYTES)
+            },
+        ]);
+        // Outcomes kept for the summaries and tables: per (method, trial) of the run and of
+        // each scenario its curve (with the summary's and the table's copies) and record;
+        // the bootstrap's resample means and the per-trial metric columns.
+        let runs = methods * trials * (1.0 + scenarios);
+        let curves = runs * (CURVE_BYTES * points + OUTCOME_BYTES);
+        let boot = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
+        let f_outcomes = if boot > curves {
+            Factor::scalar("metrics.bootstrap", self.metrics.bootstrap)
+        } else {
+            largest([
+                f_trials.clone(),
+                f_steps.clone(),
+                f_methods.clone(),
+                f_scenarios.sized(1.0 + scenarios),
+            ])
+        };
+
+        // One running trial. Common to every loop: the initial states (8 n d), the curve
+        // (8 per step), this step's noise draws (8 n d per active term) and an attack's
+        // replayed window.
+        let noise_terms = [&self.noise.process, &self.noise.broadcast]
+            .iter()
+            .filter(|t| t.kind != NoiseKindSpec::None)
+            .count() as f64;
+        let noisy_broadcast = self.noise.broadcast.kind != NoiseKindSpec::None;
+        let replay = self
+            .attack
+            .iter()
+            .chain(
+                det.iter()
+                    .flat_map(|dd| dd.scenario.iter().flat_map(|s| &s.attack)),
+            )
+            .map(|a| replay_bytes(a, n, steps, d))
+            .fold(0.0, f64::max);
+        let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay;
+        // A local kernel (none, Huber, W-MSR, the oracle), one thread: the u32 CSR (4 per
+        // link and agent), positions and initial deviations (16 n d), the states and the
+        // next states (16 n d), the broadcast array under broadcast noise (8 n d), and the
+        // start of each agent's patched links (8 n).
+        let local = common
+            + crate::kernel::layout_bytes(n, links)
+            + 32.0 * n * d
+            + if noisy_broadcast { 8.0 * n * d } else { 0.0 }
+            + 8.0 * n;
+        // The same trial on a team of threads: each block's own CSR (4 per link and agent)
+        // beside the shared one; the blocks' states replace the states above.
+        let team = local + 4.0 * links + 4.0 * n;
+        // The pipeline kernel. Per link: thresholds, means and deviations (24), squared
+        // thresholds (8), neighbour (4), list start (4), the list of seen neighbours (2 per
+        // entry, at most half the degree plus one; one on a complete graph), the held
+        // hallucination (8 d), flag (1), agreement count (4), spoofed and detection slots
+        // (8). Per agent: its threshold and fingerprint (16), positions, states, previous
+        // and next states (32 d), counters (6), and two broadcast arrays under broadcast
+        // noise (16 d). The kernel reads the graph's wide CSR view.
+        let entries = match self.graph {
+            GraphSpec::Complete { .. } => 1.0,
+            _ => links / n.max(1.0) / 2.0 + 1.0,
+        };
+        let pipeline_kernel = common
+            + Graph::wide_view_bytes(n, links)
+            + links * (53.0 + 8.0 * d + 2.0 * entries)
+            + n * (22.0 + 32.0 * d + if noisy_broadcast { 16.0 * d } else { 0.0 });
+        // The trial loop through per-agent rules (dimensions above 3, other predictors and
+        // hallucinations, recorded trajectories): desired displacements and received values
+        // per link (16 d), a flag per link, four state arrays (32 n d), one rule per agent,
+        // and a detecting rule's per-link state: its seen neighbours' values (degree ×
+        // (40 + 8 d)) and two histories of `window` broadcasts.
+        let window = det.map_or(0, |dd| dd.window.unwrap_or(3)) as f64;
+        let detecting_rule_link =
+            links / n.max(1.0) * (40.0 + 8.0 * d) + 16.0 * d * (window + 1.0) + 64.0;
+        let rules = |detecting: bool| {
+            common
+                + Graph::wide_view_bytes(n, links)
+                + links * (16.0 * d + 1.0)
+                + 32.0 * n * d
+                + RULE_AGENT_BYTES * n
+                + if detecting {
+                    links * detecting_rule_link
+                } else {
+                    0.0
+                }
+        };
+        let nominal = det.is_some_and(|dd| dd.predictor == PredictorSpec::Nominal);
+        let kernels = d <= 3.0;
+        let method_trial = |m: &MethodSpec| -> (f64, bool) {
+            match m {
+                MethodSpec::Sosh { hallucination, .. }
+                    if kernels
+                        && nominal
+                        && matches!(
+                            hallucination,
+                            HallucinationSpec::Nominal | HallucinationSpec::Oracle
+                        ) =>
+                {
+                    (pipeline_kernel, false)
+                }
+                MethodSpec::Sosh { .. } => (rules(true), false),
+                MethodSpec::Custom { .. } => (rules(false), false),
+                _ if kernels => (local, true),
+                _ => (rules(false), false),
+            }
+        };
+        let per_method: Vec<(f64, bool)> = self.method.iter().map(method_trial).collect();
+        let trial = per_method.iter().map(|t| t.0).fold(common, f64::max);
+        let jobs = methods * trials;
+        let at_once = jobs.min(threads as f64);
+        // Fewer jobs than threads on a large graph: one trial at a time, split across agents.
+        let team_trial = if n >= crate::runner::AGENT_PARALLEL_MIN as f64 && jobs < threads as f64 {
+            per_method
+                .iter()
+                .map(|&(t, is_local)| if is_local { t - local + team } else { t })
+                .fold(0.0, f64::max)
+        } else {
+            0.0
+        };
+        let f_trial = if replay > trial - replay {
+            largest([f_steps.clone(), f_space.clone()])
+        } else {
+            f_space.clone()
+        };
+
+        // Inline calibration, before the run: the calibration experiment's copy of the graph
+        // and formation, the merged calibrator and one per calibration trial at once, the
+        // kept residuals (at most 2²² of them), each running trial's monitoring pipeline,
+        // and the thresholds it finishes into.
+        let inline = det.filter(|dd| dd.thresholds == "inline");
+        let (calibration, f_calibration) = inline.map_or_else(
+            || (0.0, f_space.clone()),
+            |dd| {
+                let cal_trials = dd.calibration_trials as f64;
+                let cal_at_once = cal_trials.min(threads as f64);
+                let calibrator = CALIBRATOR_LINK_BYTES * links + CALIBRATOR_AGENT_BYTES * n;
+                let stored = (links * steps * cal_trials).min(CALIBRATION_STORE);
+                let monitor = if kernels && nominal {
+                    pipeline_kernel
+                } else {
+                    rules(true)
+                };
+                let bytes = EXPERIMENT_BYTES
+                    + Graph::estimated_bytes(n, links)
+                    + 8.0 * n * d
+                    + (1.0 + cal_at_once) * calibrator
+                    + 8.0 * stored
+                    + cal_at_once * monitor
+                    + thresholds;
+                let f = largest([
+                    f_space.clone(),
+                    Factor::scalar("detection.calibration_trials", dd.calibration_trials)
+                        .sized(cal_at_once),
+                ]);
+                (bytes, f)
+            },
+        );
+        // Recorded trajectories, after the run: per (method, listed trial) and kept frame
+        // the states (8 n d), received and used values (16 L d) and flags (L), its copy of
+        // the CSR, and the trial that records it (through the rules).
+        let (trajectories, f_traj) = self.trajectories.as_ref().map_or_else(
+            || (0.0, f_space.clone()),
+            |t| {
+                let stride = t.stride.max(1);
+                let kept = (steps / stride as f64).ceil();
+                let recorded = methods * t.trials.len() as f64;
+                let frame = 8.0 * n * d + 16.0 * links * d + links + 96.0;
+                let each = kept * frame + 8.0 * (n + 1.0 + links) + 8.0 * n * d;
+                let recorder = self
+                    .method
+                    .iter()
+                    .map(|m| rules(matches!(m, MethodSpec::Sosh { .. })))
+                    .fold(0.0, f64::max);
+                let f = largest([
+                    graph.sized(n),
+                    Factor::scalar("trajectories.stride", stride).sized(kept),
+                    Factor::list("trajectories.trials", t.trials.len()),
+                ]);
+                (recorded * each + recorder, f)
+            },
+        );
+        let terms = MemoryTerms {
+            experiment: one,
+            derived: derived_bytes,
+            outcomes: curves + boot,
+            trial,
+            trials_at_once: at_once,
+            team_trial,
+            calibration,
+            trajectories,
+        };
+        let running = terms.running();
+        let f_phase = if calibration >= running && calibration >= trajectories {
+            f_calibration
+        } else if trajectories >= running {
+            f_traj
+        } else {
+            f_trial
+        };
+        (terms, [f_experiment, f_derived, f_outcomes, f_phase])
     }
 
     /// Estimates the peak memory and the work of running this config, from its sizes only:
@@ -383,7 +699,7 @@ impl ExperimentConfig {
         let cal_trials = inline.map_or(0.0, |d| d.calibration_trials as f64);
         let nodes_links = n + 2.0 * edges;
         let per_step = nodes_links * dim;
-        let (list_bytes, list_entries, list_key) = self.lists();
+        let (_, list_entries, list_key) = self.lists();
 
         let f_trials = Factor::scalar("trials", self.trials);
         let f_steps = Factor::scalar("steps", self.steps);
@@ -401,77 +717,15 @@ impl ExperimentConfig {
         // What one step costs: the graph, or the state dimension.
         let f_space = largest([graph.sized(nodes_links), dim_key.sized(dim)]);
 
-        // Memory. The experiment: its graph (and thresholds) and its lists.
-        let graph_mem = (GRAPH_BYTES + det.map_or(0.0, |_| THRESHOLD_BYTES)) * nodes_links;
-        // Every scenario and κ-sweep run is an experiment of its own.
-        let one_mem = EXPERIMENT_BYTES + graph_mem + list_bytes;
-        let derived_mem = derived * one_mem;
-        let f_derived = largest([
-            f_kappas.sized(roc_runs),
-            f_scenarios.sized(scenarios),
-            if graph_mem >= list_bytes {
-                graph.sized(one_mem / EXPERIMENT_BYTES)
-            } else {
-                list_key.sized(one_mem / EXPERIMENT_BYTES)
-            },
-        ]);
-        // Every (method, trial) curve of the run and of each scenario, kept for summaries.
-        let curves_mem = CURVE_BYTES * methods * trials * points * (1.0 + scenarios);
-        let f_curves = largest([
-            f_trials.clone(),
-            f_steps.clone(),
-            f_methods.clone(),
-            f_scenarios.sized(1.0 + scenarios),
-        ]);
-        // Per running trial its state and per-link arrays (noise is drawn step by step, so
-        // nothing per trial grows with the horizon but a replayed window).
-        let replay = self
-            .attack
-            .iter()
-            .chain(
-                det.iter()
-                    .flat_map(|d| d.scenario.iter().flat_map(|s| &s.attack)),
-            )
-            .map(|a| replay_bytes(a, n, steps, dim))
-            .fold(0.0, f64::max);
-        let in_flight = (methods * trials)
-            .max(cal_trials)
-            .min(ESTIMATE_THREADS as f64);
-        let calibrator = inline.map_or(0.0, |_| CALIBRATOR_BYTES * nodes_links);
-        let trial_mem = in_flight * (TRIAL_BYTES * per_step + replay + calibrator);
-        let f_trial = if replay > TRIAL_BYTES * per_step {
-            largest([f_steps.clone(), f_space.clone()])
-        } else {
-            f_space.clone()
-        };
-        let boot_mem = 32.0 * self.metrics.bootstrap as f64 + 8.0 * trials * points;
-        // Recorded trajectories: state, broadcast and used value per agent and kept step.
-        let (traj_mem, f_traj) = self.trajectories.as_ref().map_or_else(
-            || (0.0, graph.clone()),
-            |t| {
-                let stride = t.stride.max(1);
-                let kept = points / stride as f64;
-                let mem = 24.0 * methods * t.trials.len() as f64 * kept * n * dim;
-                // Agents × kept steps × recorded trials: name the largest factor.
-                let f = largest([
-                    graph.sized(n),
-                    Factor::scalar("trajectories.stride", stride).sized(kept),
-                    Factor::list("trajectories.trials", t.trials.len()),
-                ]);
-                (mem, f)
-            },
-        );
-        let stored = (2.0 * edges * steps * cal_trials).min(CALIBRATION_STORE);
-        let cal_mem = 8.0 * stored;
+        // Memory: the sum of the buffers a run allocates, term by term (see `memory_parts`).
+        let (terms, [f_experiment, f_derived, f_outcomes, f_phase]) =
+            self.memory_parts(ESTIMATE_THREADS);
+        let phase = terms.total() - terms.experiment - terms.derived - terms.outcomes;
         let (memory, f_memory) = total([
-            (graph_mem, graph.clone()),
-            (list_bytes, list_key.clone()),
-            (derived_mem, f_derived),
-            (traj_mem, f_traj),
-            (curves_mem, f_curves),
-            (trial_mem, f_trial),
-            (boot_mem, f_bootstrap.clone()),
-            (cal_mem, f_calibration.clone()),
+            (terms.experiment, f_experiment),
+            (terms.derived, f_derived),
+            (terms.outcomes, f_outcomes),
+            (phase, f_phase),
         ]);
 
         // Work: simulation, the detection study's runs, inline calibration (again for the κ

@@ -179,6 +179,13 @@ fn max_abs_position<const D: usize>(p: &[[f64; D]]) -> f64 {
     p.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
+/// Bytes a trial's [`Layout`] adds to the experiment's for `n` agents and `links` directed
+/// links, besides its positions and initial deviations: the CSR offsets and neighbour indices
+/// as `u32` (4 per agent and link).
+pub(crate) fn layout_bytes(n: f64, links: f64) -> f64 {
+    4.0 * (n + 1.0) + 4.0 * links
+}
+
 /// What a trial's loop needs of the graph and the formation, in the kernels' layout.
 struct Layout<const D: usize> {
     offsets: Vec<u32>,

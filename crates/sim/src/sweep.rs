@@ -869,29 +869,13 @@ pub fn edge_updates(exp: &Experiment) -> u64 {
         .saturating_mul(exp.methods.len() as u64)
 }
 
-/// Rough peak memory of running one point: every curve of the point plus, per worker
-/// thread, one trial's states, broadcasts, noise draws and per-link histories.
+/// Estimated peak memory of running one point with at most `threads` trials at once: the
+/// sum of [`ExperimentConfig::memory_with`], the terms config validation checks (with
+/// [`crate::config::ESTIMATE_THREADS`] trials at once) and a sweep's held experiments
+/// ([`ExperimentConfig::resident_bytes`]) add up.
 pub fn peak_memory_bytes(exp: &Experiment, threads: usize) -> u64 {
-    let c = &exp.config;
-    let n = exp.graph.n_nodes() as u64;
-    let dim = exp.formation.dim() as u64;
-    let links = 2 * exp.graph.n_edges() as u64;
-    // Saturating: a product beyond u64 reads as u64::MAX, never wraps.
-    let curves = (exp.methods.len() as u64)
-        .saturating_mul(c.trials as u64)
-        .saturating_mul(c.steps as u64 + 1)
-        .saturating_mul(8);
-    let noise_terms = [exp.noise.process, exp.noise.broadcast]
-        .iter()
-        .filter(|m| !matches!(m, sosh_detect::Noise::None))
-        .count() as u64;
-    let draws = (noise_terms * 8)
-        .saturating_mul(c.steps as u64)
-        .saturating_mul(n)
-        .saturating_mul(dim);
-    // States, broadcasts and views (a few copies of n·dim), histories of ~24 values per link.
-    let state = (8 * n + 24 * links).saturating_mul(dim).saturating_mul(8);
-    curves.saturating_add((threads as u64).saturating_mul(draws.saturating_add(state)))
+    // Saturating: an estimate beyond u64 reads as u64::MAX.
+    exp.config.memory_with(threads).total() as u64
 }
 
 /// A slice `I/N` of a sweep's work (`0 <= I < N`).
