@@ -502,6 +502,53 @@ mod tests {
         }
     }
 
+    /// One flagged agent a: E = diag(1 − Δt |S_ia|) ⊗ Iₙ, the formation block is Γ_e, and
+    /// C = 0 exactly when every receiver sees all of a's other neighbours (complete graph).
+    #[test]
+    fn belief_blocks_in_closed_form() {
+        let chorded = Network::from_edges(
+            6,
+            &[(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (0, 3)],
+            2,
+        )
+        .unwrap();
+        for (net, dt, sparse) in [(&chorded, 0.1, true), (&complete(5), 0.05, false)] {
+            let lp = PipelineLoop::disconnecting(net, dt, &[0]).unwrap();
+            let r = lp.reduced();
+            let nd = lp.formation_dim;
+            let gamma_e = {
+                let u = net.disagreement_basis();
+                u.transpose() * net.nominal_closed_loop(dt) * &u
+            };
+            for a in 0..nd {
+                for b in 0..nd {
+                    assert!((r[(a, b)] - gamma_e[(a, b)]).abs() < 1e-14);
+                }
+            }
+            for (k, seen) in lp.seen().iter().enumerate() {
+                for c in 0..2 {
+                    let row = nd + 2 * k + c;
+                    for col in nd..r.ncols() {
+                        let want = if col == row {
+                            1.0 - dt * seen.len() as f64
+                        } else {
+                            0.0
+                        };
+                        assert!((r[(row, col)] - want).abs() < 1e-14, "E[{row}, {col}]");
+                    }
+                }
+            }
+            let c_norm: f64 = (nd..r.nrows())
+                .flat_map(|a| (0..nd).map(move |b| (a, b)))
+                .map(|(a, b)| r[(a, b)].abs())
+                .sum();
+            assert_eq!(c_norm > 1e-12, sparse, "C = {c_norm}");
+        }
+        // On the chorded cycle no receiver of agent 0 sees another of its neighbours.
+        let lp = PipelineLoop::disconnecting(&chorded, 0.1, &[0]).unwrap();
+        assert_eq!(lp.seen(), [vec![1], vec![3], vec![5]]);
+    }
+
     /// The marginal modes are (c − 1) n for c components of the graph without the flagged
     /// agents: the hub of a star and the middle of a path cut the formation into pieces.
     #[test]
