@@ -74,7 +74,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 
 /// Edge-updates actually simulated (diverged trials count the steps they ran).
 fn edge_updates(exp: &Experiment, outcomes: &[sosh_sim::TrialOutcome]) -> f64 {
-    let links = exp.graph.csr().1.len() as f64;
+    let links = 2.0 * exp.graph.n_edges() as f64;
     outcomes
         .iter()
         .map(|o| (o.curve.len() - 1) as f64 * links)
@@ -373,7 +373,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let work = edge_updates(&exp, &out);
         sosh_cli::say!(
             "| {n} | {} | {steps} | {t:.3} | {:.2} |",
-            exp.graph.csr().1.len(),
+            2 * exp.graph.n_edges(),
             1e9 * t / work
         );
     }
@@ -458,8 +458,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
     );
 
     // 6. Peak memory, each in a fresh process.
-    header("Peak memory of one trial (fresh process, VmHWM)");
-    sosh_cli::say!("| workload | peak RSS [MB] |\n|---|---|");
+    header("Peak memory of one trial (fresh process, VmHWM) and its estimate");
+    sosh_cli::say!(
+        "| workload | peak RSS [MB] | program [MB] | estimate [MB] | (program + estimate) / peak | bytes per link |\n|---|---|---|---|---|---|"
+    );
     let cases: &[&str] = if quick {
         &["ring:100000:1000:none"]
     } else {
@@ -469,6 +471,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             "ring:100000:1000:none",
             "ring:100000:10000:none",
             "ring:100000:10000:wmsr_standard",
+            "ring:1000000:200:none",
+            "ring:10000000:200:none",
             "ring:100000:200:sosh_nominal",
             "complete:500:3:sosh_nominal",
             "complete:2000:3:sosh_nominal",
@@ -480,26 +484,41 @@ pub fn run(args: BenchArgs) -> Result<()> {
             .output()
             .context("memory child")?;
         let text = String::from_utf8_lossy(&out.stdout);
-        let mb = text.trim();
-        if !out.status.success() || mb.is_empty() {
+        let row = text.trim();
+        if !out.status.success() || row.is_empty() {
             sosh_cli::say!(
                 "| {case} | failed: {} |",
                 String::from_utf8_lossy(&out.stderr).trim()
             );
         } else {
-            sosh_cli::say!("| {case} | {mb} |");
+            sosh_cli::say!("| {case} | {row} |");
         }
         std::io::stdout().flush()?;
     }
     Ok(())
 }
 
-/// One memory workload `graph:n:steps:method` in this process; prints peak RSS in MB.
+/// A `kB` field of `/proc/self/status`, in bytes.
+fn status_bytes(key: &str) -> Result<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").context("/proc/self/status")?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(key))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .map(|kb| kb * 1024.0)
+        .with_context(|| key.to_string())
+}
+
+/// One memory workload `graph:n:steps:method` in this process; prints the cells of its row:
+/// peak RSS, the program's RSS before the workload, the estimate validation checks, their
+/// ratio, and the peak per directed link (MB are 10⁶ bytes).
 fn child(spec: &str) -> Result<()> {
     let parts: Vec<&str> = spec.split(':').collect();
     let [graph, n, steps, method] = parts[..] else {
         bail!("--child: expected graph:n:steps:method, got {spec}");
     };
+    let program = status_bytes("VmRSS:")?;
     let n: usize = n.parse()?;
     let steps: usize = steps.parse()?;
     let g = match graph {
@@ -511,18 +530,20 @@ fn child(spec: &str) -> Result<()> {
     if method == "sosh_nominal" {
         text = text.replace("warm_up = 5", &format!("warm_up = {}", (steps / 2).min(5)));
     }
-    let exp = ExperimentConfig::from_toml_str(&text)?
-        .validate()?
-        .calibrate()?;
+    let config = ExperimentConfig::from_toml_str(&text)?;
+    let estimate = config.estimate().memory_bytes;
+    let exp = config.validate()?.calibrate()?;
     std::hint::black_box(pool(1).install(|| run_all(&exp, &|| {})));
-    let status = std::fs::read_to_string("/proc/self/status").context("/proc/self/status")?;
-    let kb: f64 = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.split_whitespace().next())
-        .and_then(|v| v.parse().ok())
-        .context("VmHWM")?;
-    sosh_cli::say!("{:.1}", kb / 1024.0);
+    let peak = status_bytes("VmHWM:")?;
+    let links = 2 * exp.graph.n_edges();
+    sosh_cli::say!(
+        "{:.1} | {:.1} | {:.1} | {:.2} | {:.1}",
+        peak / 1e6,
+        program / 1e6,
+        estimate / 1e6,
+        (program + estimate) / peak,
+        peak / links as f64
+    );
     Ok(())
 }
 
