@@ -7,6 +7,8 @@
 //! - [`trajectory`], [`animate`]: recorded trajectories as parquet, path figures and a GIF.
 //! - [`run`]: the standard files of a run ([`run::write_run`]).
 //! - [`detection`]: detection delays, false alarms and the κ sweep of a detection study.
+//! - [`sweep_files`]: an experiment sweep's tables, `summary.md`, `findings.md` and figures
+//!   from `sosh-study`'s result tables; [`shard`]: the shard folders of a split sweep.
 //!
 //! Architecture invariant: this crate formats and writes results that `sosh-sim` computed; it
 //! runs no simulation of its own beyond what [`detection`] asks the library to run, and the
@@ -32,6 +34,8 @@ pub mod figures;
 pub mod folder;
 pub mod plot;
 pub mod run;
+pub mod shard;
+pub mod sweep_files;
 pub mod sweep_plot;
 pub mod table;
 pub mod trajectory;

@@ -1,0 +1,577 @@
+//! The shard format of an experiment sweep: a shard folder holds `shard.json` (the sweep and
+//! base texts, the slice), `records.parquet` (per trial: divergence and detection counts) and
+//! `curves.parquet` (the curves of the trials that did not diverge), which is everything the
+//! summaries are computed from, so a merge recomputes them exactly. Reading checks every
+//! field against the others and against the split recomputed from the shards' own texts;
+//! errors name the file and the field.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use polars::prelude::{Column, DataFrame};
+use serde::{Deserialize, Serialize};
+use sosh_sim::Experiment;
+use sosh_sim::sweep::{DetectionCounts, Shard, TrialRecord};
+use sosh_study::Source;
+
+use crate::export::{Staging, UsageError, read_parquet, write_parquet};
+
+/// The `format` of `shard.json`.
+pub const MANIFEST_FORMAT: &str = "sosh-sweep-shard/1";
+
+/// `shard.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// [`MANIFEST_FORMAT`].
+    pub format: String,
+    /// The sweep's name.
+    pub name: String,
+    /// Index of the shard.
+    pub shard: usize,
+    /// Number of shards.
+    pub count: usize,
+    /// Sweep file text.
+    pub sweep: String,
+    /// Base config text.
+    pub base: String,
+    /// `[point, first trial, end trial)` slices.
+    pub units: Vec<[usize; 3]>,
+}
+
+impl Manifest {
+    /// The manifest of shard `shard` of `src`, whose slices are `slices`.
+    pub fn new(src: &Source, shard: Shard, slices: &[(usize, std::ops::Range<usize>)]) -> Self {
+        Self {
+            format: MANIFEST_FORMAT.into(),
+            name: src.name.clone(),
+            shard: shard.index,
+            count: shard.count,
+            sweep: src.sweep_text.clone(),
+            base: src.base_text.clone(),
+            units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
+        }
+    }
+}
+
+/// Writes `shard.json`, `records.parquet` and `curves.parquet` of a shard into `staging`.
+pub fn write_shard(staging: &Staging, manifest: &Manifest, records: &[TrialRecord]) -> Result<()> {
+    fs::write(
+        staging.path("shard.json"),
+        serde_json::to_string_pretty(manifest)?,
+    )
+    .context("writing shard.json")?;
+    let u32s = |f: &dyn Fn(&TrialRecord) -> usize| {
+        records.iter().map(|r| f(r) as u32).collect::<Vec<u32>>()
+    };
+    let det = |f: fn(&DetectionCounts) -> u64| {
+        records
+            .iter()
+            .map(|r| r.detection.as_ref().map(f))
+            .collect::<Vec<Option<u64>>>()
+    };
+    write_parquet(
+        &staging.path("records.parquet"),
+        vec![
+            Column::new("point".into(), u32s(&|r| r.point)),
+            Column::new("method".into(), u32s(&|r| r.method)),
+            Column::new("trial".into(), u32s(&|r| r.trial)),
+            Column::new(
+                "diverged_at".into(),
+                records
+                    .iter()
+                    .map(|r| r.diverged_at.map(|d| d as u64))
+                    .collect::<Vec<_>>(),
+            ),
+            Column::new("pairs".into(), det(|d| d.pairs)),
+            Column::new("detected".into(), det(|d| d.detected)),
+            Column::new("delay_sum".into(), det(|d| d.delay_sum)),
+            Column::new("agent_steps".into(), det(|d| d.agent_steps)),
+            Column::new("false_alarm_steps".into(), det(|d| d.false_alarm_steps)),
+        ],
+    )?;
+    let len: usize = records.iter().map(|r| r.curve.len()).sum();
+    let (mut p, mut m, mut t, mut v) = (
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+        Vec::with_capacity(len),
+    );
+    for r in records {
+        for x in &r.curve {
+            p.push(r.point as u32);
+            m.push(r.method as u32);
+            t.push(r.trial as u32);
+            v.push(*x);
+        }
+    }
+    write_parquet(
+        &staging.path("curves.parquet"),
+        vec![
+            Column::new("point".into(), p),
+            Column::new("method".into(), m),
+            Column::new("trial".into(), t),
+            Column::new("V".into(), v),
+        ],
+    )
+}
+
+/// A parquet file of a shard, read with [`read_parquet`]; a file that cannot be opened or read
+/// is bad input (exit code 2), named by its path.
+fn read_df(path: &Path) -> Result<DataFrame> {
+    read_parquet(path).map_err(|e| match e.downcast::<std::io::Error>() {
+        Ok(io) => sosh_sim::ConfigError::read(path, io).into(),
+        Err(e) => {
+            // The chain is `reading <path>: <polars error>`; the file is named by the key.
+            let reason = e.chain().nth(1).map_or(e.to_string(), ToString::to_string);
+            bad(
+                path,
+                "",
+                format!("not a readable parquet file: {}", reason.replace('\n', " ")),
+            )
+        }
+    })
+}
+
+/// An error about `field` of the shard file at `path`: `path: field: reason`, exit code 2
+/// like any other bad input.
+fn bad(path: &Path, field: impl std::fmt::Display, reason: impl Into<String>) -> anyhow::Error {
+    let field = field.to_string();
+    let key = if field.is_empty() {
+        path.display().to_string()
+    } else {
+        format!("{}: {field}", path.display())
+    };
+    sosh_sim::ConfigError::new(key, reason).into()
+}
+
+/// Reads `shard.json` of the shard folder `dir` (bounded, see [`sosh_sim::read_input`]) and
+/// checks the fields that do not need the sweep: the format, `count >= 1`, `shard < count`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let p = dir.join("shard.json");
+    let text = sosh_sim::read_input(&p)?;
+    let mut de = serde_json::Deserializer::from_str(&text);
+    let m: Manifest = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| {
+            let field = e.path().to_string();
+            let field = if field == "." { String::new() } else { field };
+            bad(
+                &p,
+                field,
+                sosh_sim::config::tidy_message(&e.inner().to_string()),
+            )
+        })
+        .and_then(|m| de.end().map_err(|e| bad(&p, "", e.to_string())).map(|()| m))?;
+    if m.format != MANIFEST_FORMAT {
+        return Err(bad(
+            &p,
+            "format",
+            format!("expected {MANIFEST_FORMAT:?}, got {:?}", m.format),
+        ));
+    }
+    if m.name.is_empty() || m.name.chars().any(char::is_control) {
+        return Err(bad(
+            &p,
+            "name",
+            format!("must be a non-empty line, got {:?}", m.name),
+        ));
+    }
+    if m.count == 0 {
+        return Err(bad(&p, "count", "must be >= 1, got 0"));
+    }
+    if m.shard >= m.count {
+        return Err(bad(
+            &p,
+            "shard",
+            format!("must be < count = {}, got {}", m.count, m.shard),
+        ));
+    }
+    Ok(m)
+}
+
+/// `missing shards 1, 3-5 of 6` for the sorted distinct `given` indices (all `< count`),
+/// from the gaps between them, so a huge `count` costs nothing.
+fn missing_shards(given: &[usize], count: usize) -> String {
+    let mut parts = Vec::new();
+    let mut runs = 0usize;
+    let mut next = 0usize;
+    let ends = given.iter().copied().chain(std::iter::once(count));
+    for g in ends {
+        if g > next {
+            runs += 1;
+            if parts.len() < 6 {
+                parts.push(if g - 1 == next {
+                    next.to_string()
+                } else {
+                    format!("{next}-{}", g - 1)
+                });
+            }
+        }
+        next = g.saturating_add(1);
+    }
+    if runs > parts.len() {
+        parts.push(format!("… ({runs} runs)"));
+    }
+    format!("missing shards {} of {count}", parts.join(", "))
+}
+
+/// The shards of one sweep, read and checked: the recomputed plan, its experiments, and the
+/// records of every (point, method, trial), by point.
+pub struct Shards {
+    /// The sweep, from the shards' texts.
+    pub src: Source,
+    /// Its points' experiments.
+    pub exps: Vec<Experiment>,
+    /// The records of every point.
+    pub by_point: Vec<Vec<TrialRecord>>,
+}
+
+/// Reads every shard folder and checks each field against the others and against the plan
+/// and split recomputed from the shards' own texts, before anything is allocated by a
+/// number read from a file: errors name the file and the field (exit code 2). `open` builds
+/// the sweep and its experiments from the first manifest (errors are given the path of its
+/// `shard.json` as context).
+pub fn read_shards(
+    dirs: &[PathBuf],
+    open: impl FnOnce(&Manifest) -> Result<(Source, Vec<Experiment>)>,
+) -> Result<Shards> {
+    let manifests: Vec<Manifest> = dirs
+        .iter()
+        .map(|d| read_manifest(d))
+        .collect::<Result<_>>()?;
+    let (Some(first), Some(first_dir)) = (manifests.first(), dirs.first()) else {
+        return Err(UsageError("merge: no shard folders given".into()).into());
+    };
+    let first_path = first_dir.join("shard.json");
+    for (m, d) in manifests.iter().zip(dirs) {
+        let differs = [
+            ("sweep", m.sweep != first.sweep),
+            ("base", m.base != first.base),
+            ("count", m.count != first.count),
+        ];
+        if let Some((field, _)) = differs.iter().find(|(_, d)| *d) {
+            let value = |m: &Manifest| match *field {
+                "count" => m.count.to_string(),
+                _ => "its text".to_string(),
+            };
+            return Err(bad(
+                &d.join("shard.json"),
+                field,
+                format!(
+                    "differs from {} ({} against {}): a shard of another sweep or split",
+                    first_path.display(),
+                    value(m),
+                    value(first)
+                ),
+            ));
+        }
+    }
+    let mut given: Vec<(usize, &PathBuf)> = manifests.iter().map(|m| m.shard).zip(dirs).collect();
+    given.sort_by_key(|g| g.0);
+    if let Some(w) = given.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(UsageError(format!(
+            "shard {}/{} given twice: {} and {}",
+            w[0].0,
+            first.count,
+            w[0].1.display(),
+            w[1].1.display()
+        ))
+        .into());
+    }
+    // Distinct indices below `count`: all are there exactly when there are `count` of them.
+    if first.count != given.len() {
+        let indices: Vec<usize> = given.iter().map(|g| g.0).collect();
+        return Err(bad(
+            &first_path,
+            "count",
+            format!(
+                "{} shards, {} given: {}",
+                first.count,
+                given.len(),
+                missing_shards(&indices, first.count)
+            ),
+        ));
+    }
+    let (src, exps) = open(first).with_context(|| first_path.display().to_string())?;
+    let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
+    for (m, d) in manifests.iter().zip(dirs) {
+        let expected: Vec<[usize; 3]> = src
+            .slices(
+                &exps,
+                Shard {
+                    index: m.shard,
+                    count: m.count,
+                },
+            )
+            .iter()
+            .map(|(p, r)| [*p, r.start, r.end])
+            .collect();
+        if let Some(i) =
+            (0..expected.len().max(m.units.len())).find(|&i| expected.get(i) != m.units.get(i))
+        {
+            let show = |u: Option<&[usize; 3]>| {
+                u.map_or("nothing".to_string(), |[p, a, b]| {
+                    format!("[{p}, {a}, {b}]")
+                })
+            };
+            return Err(bad(
+                &d.join("shard.json"),
+                format!("units[{i}]"),
+                format!(
+                    "expected {} (the split of this sweep into {} shards), got {}",
+                    show(expected.get(i)),
+                    m.count,
+                    show(m.units.get(i))
+                ),
+            ));
+        }
+        for r in read_shard_records(d, &exps, &expected)? {
+            let p = r.point;
+            by_point[p].push(r);
+        }
+    }
+    Ok(Shards {
+        src,
+        exps,
+        by_point,
+    })
+}
+
+/// A column of `df` (read from `path`) as `u32` without nulls.
+fn u32_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<u32>> {
+    let c = df
+        .column(name)
+        .map_err(|_| bad(path, name, "missing column"))?;
+    let ca = c.u32().map_err(|_| {
+        bad(
+            path,
+            name,
+            format!("expected u32 values, got {}", c.dtype()),
+        )
+    })?;
+    ca.iter()
+        .enumerate()
+        .map(|(i, v)| v.ok_or_else(|| bad(path, format!("{name}[{i}]"), "null")))
+        .collect()
+}
+
+/// A column of `df` (read from `path`) as optional `u64`.
+fn u64_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<u64>>> {
+    let c = df
+        .column(name)
+        .map_err(|_| bad(path, name, "missing column"))?;
+    let ca = c.u64().map_err(|_| {
+        bad(
+            path,
+            name,
+            format!("expected u64 values, got {}", c.dtype()),
+        )
+    })?;
+    Ok(ca.iter().collect())
+}
+
+/// The records of the shard folder `dir`, whose slice is `units` (checked to be the split of
+/// the sweep): one row of `records.parquet` per (point, method, trial) of the slice in
+/// point, method, trial order, counts consistent with each other and the horizon, and in
+/// `curves.parquet` `steps + 1` finite values of `V` per trial that did not diverge (a
+/// diverged trial has none), record by record.
+fn read_shard_records(
+    dir: &Path,
+    exps: &[Experiment],
+    units: &[[usize; 3]],
+) -> Result<Vec<TrialRecord>> {
+    let keys = || {
+        units.iter().flat_map(|&[p, a, b]| {
+            (0..exps[p].methods.len()).flat_map(move |m| (a..b).map(move |t| (p, m, t)))
+        })
+    };
+    let expected: u128 = units
+        .iter()
+        .map(|&[p, a, b]| exps[p].methods.len() as u128 * (b - a) as u128)
+        .sum();
+    let rp = dir.join("records.parquet");
+    let df = read_df(&rp)?;
+    if df.height() as u128 != expected {
+        return Err(bad(
+            &rp,
+            "rows",
+            format!(
+                "expected {expected} (one per method and trial of the shard's units), got {}",
+                df.height()
+            ),
+        ));
+    }
+    let (point, method, trial) = (
+        u32_column(&df, &rp, "point")?,
+        u32_column(&df, &rp, "method")?,
+        u32_column(&df, &rp, "trial")?,
+    );
+    let diverged = u64_column(&df, &rp, "diverged_at")?;
+    const COUNTS: [&str; 5] = [
+        "pairs",
+        "detected",
+        "delay_sum",
+        "agent_steps",
+        "false_alarm_steps",
+    ];
+    let d: Vec<Vec<Option<u64>>> = COUNTS
+        .iter()
+        .map(|n| u64_column(&df, &rp, n))
+        .collect::<Result<_>>()?;
+    let mut records = Vec::with_capacity(df.height());
+    for (i, (p, m, t)) in keys().enumerate() {
+        for (name, want, got) in [
+            ("point", p, point[i]),
+            ("method", m, method[i]),
+            ("trial", t, trial[i]),
+        ] {
+            if want as u64 != u64::from(got) {
+                return Err(bad(
+                    &rp,
+                    format!("{name}[{i}]"),
+                    format!(
+                        "expected {want}, got {got} (rows list the shard's units by point, method, trial)"
+                    ),
+                ));
+            }
+        }
+        let steps = exps[p].config.steps;
+        let diverged_at = match diverged[i] {
+            Some(s) if s > steps as u64 => {
+                return Err(bad(
+                    &rp,
+                    format!("diverged_at[{i}]"),
+                    format!("must be <= steps = {steps}, got {s}"),
+                ));
+            }
+            s => s.map(|s| s as usize),
+        };
+        let c: Vec<Option<u64>> = d.iter().map(|col| col[i]).collect();
+        let detection = match c[..] {
+            [
+                Some(pairs),
+                Some(detected),
+                Some(delay_sum),
+                Some(agent_steps),
+                Some(false_alarm_steps),
+            ] => {
+                let check = |ok: bool, name: &str, reason: String| {
+                    if ok {
+                        Ok(())
+                    } else {
+                        Err(bad(&rp, format!("{name}[{i}]"), reason))
+                    }
+                };
+                check(
+                    detected <= pairs,
+                    "detected",
+                    format!("must be <= pairs = {pairs}, got {detected}"),
+                )?;
+                let most = u128::from(detected) * steps as u128;
+                check(
+                    u128::from(delay_sum) <= most,
+                    "delay_sum",
+                    format!(
+                        "must be <= detected × steps = {most} (a delay is at most the horizon), got {delay_sum}"
+                    ),
+                )?;
+                check(
+                    false_alarm_steps <= agent_steps,
+                    "false_alarm_steps",
+                    format!("must be <= agent_steps = {agent_steps}, got {false_alarm_steps}"),
+                )?;
+                Some(DetectionCounts {
+                    pairs,
+                    detected,
+                    delay_sum,
+                    agent_steps,
+                    false_alarm_steps,
+                })
+            }
+            [None, None, None, None, None] => None,
+            _ => {
+                let k = c.iter().position(Option::is_none).unwrap_or(0);
+                return Err(bad(
+                    &rp,
+                    format!("{}[{i}]", COUNTS[k]),
+                    "null while other detection counts of the row are set",
+                ));
+            }
+        };
+        records.push(TrialRecord {
+            point: p,
+            method: m,
+            trial: t,
+            diverged_at,
+            detection,
+            curve: Vec::new(),
+        });
+    }
+    // Curves are stored record by record in record order, `steps + 1` values each.
+    let cp = dir.join("curves.parquet");
+    let cf = read_df(&cp)?;
+    let expected: u128 = records
+        .iter()
+        .filter(|r| r.diverged_at.is_none())
+        .map(|r| exps[r.point].config.steps as u128 + 1)
+        .sum();
+    if cf.height() as u128 != expected {
+        return Err(bad(
+            &cp,
+            "rows",
+            format!(
+                "expected {expected} (steps + 1 values of V per trial that did not diverge), got {}",
+                cf.height()
+            ),
+        ));
+    }
+    let (cpt, cm, ct) = (
+        u32_column(&cf, &cp, "point")?,
+        u32_column(&cf, &cp, "method")?,
+        u32_column(&cf, &cp, "trial")?,
+    );
+    let v = cf
+        .column("V")
+        .map_err(|_| bad(&cp, "V", "missing column"))?;
+    let cv = v
+        .f64()
+        .map_err(|_| bad(&cp, "V", format!("expected f64 values, got {}", v.dtype())))?;
+    let mut k = 0usize;
+    for r in records.iter_mut().filter(|r| r.diverged_at.is_none()) {
+        let len = exps[r.point].config.steps + 1;
+        r.curve.reserve_exact(len);
+        for _ in 0..len {
+            for (name, want, got) in [
+                ("point", r.point, cpt[k]),
+                ("method", r.method, cm[k]),
+                ("trial", r.trial, ct[k]),
+            ] {
+                if want as u64 != u64::from(got) {
+                    return Err(bad(
+                        &cp,
+                        format!("{name}[{k}]"),
+                        format!(
+                            "expected {want}, got {got} (curves follow records.parquet, steps + 1 rows per trial that did not diverge)"
+                        ),
+                    ));
+                }
+            }
+            match cv.get(k) {
+                Some(x) if x.is_finite() && x >= 0.0 => r.curve.push(x),
+                x => {
+                    return Err(bad(
+                        &cp,
+                        format!("V[{k}]"),
+                        format!(
+                            "must be finite and >= 0 (a trial that did not diverge), got {}",
+                            x.map_or("null".to_string(), |x| x.to_string())
+                        ),
+                    ));
+                }
+            }
+            k += 1;
+        }
+    }
+    Ok(records)
+}

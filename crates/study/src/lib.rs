@@ -1,0 +1,83 @@
+//! Studies as typed result tables: what a sweep command prints and writes is computed here
+//! and returned as data, never printed or written.
+//!
+//! - [`Source`]: a sweep file and its base config, as texts and as the expanded plan
+//!   (`sosh_sim::sweep::Plan`), its validation into experiments and its work split
+//!   ([`Source::slices`]).
+//! - [`run_records`], [`run_summaries`], [`summarize_all`]: the `(point, trials)` slices run
+//!   in parallel on the rayon pool (progress through a callback), the records of a shard,
+//!   and per point its [`MetricRow`]s and per trial its [`TrialRow`]s ([`SweepResults`]).
+//! - [`Metric`]: the metrics of a sweep summary as an enum, in table order.
+//! - [`best_of`]: the best method of a point for one metric, with the methods whose interval
+//!   overlaps its interval as ties ([`Best`]).
+//! - [`Findings`]: per metric and method along the first axis, values at the ends, range,
+//!   [`Trend`], [`Threshold`]s of change, and the best methods per point ([`BestRun`]).
+//!
+//! Rendering these tables (Markdown, parquet, figures) is sosh-report's business, printing
+//! them the command line's.
+//!
+//! ```
+//! use sosh_study::{Findings, Metric, Source, best_of, run_summaries};
+//!
+//! let base = r#"
+//!     name = "demo"
+//!     seed = 7
+//!     trials = 3
+//!     steps = 200
+//!     dt = 0.05
+//!     [graph]
+//!     kind = "complete"
+//!     n = 5
+//!     [formation]
+//!     kind = "polygon"
+//!     [initial]
+//!     low = -0.5
+//!     high = 1.5
+//!     [attack]
+//!     agents = [2]
+//!     kind = "bias"
+//!     vector = [3.0, 3.0]
+//!     [[method]]
+//!     kind = "none"
+//!     [[method]]
+//!     kind = "huber"
+//!     c = 1.0
+//! "#;
+//! let sweep = r#"
+//!     base = "base.toml"
+//!     [[axis]]
+//!     path = "dt"
+//!     values = [0.05, 0.1]
+//! "#;
+//! let src = Source::from_texts("demo", sweep, base).unwrap();
+//! let exps = src.validate(&|| {}).unwrap();
+//! let slices = src.slices(&exps, sosh_sim::Shard::ALL);
+//! let results = run_summaries(&exps, &slices, &|| {}).unwrap();
+//! assert_eq!(results.rows.len(), 2);
+//! assert_eq!(results.trials.len(), 2 * 2 * 3);
+//! // The best method at the first point for V∞, and the findings along `dt`.
+//! let best = best_of(&exps[0], &results.rows[0], Metric::Vinf).unwrap();
+//! assert!(best.set().contains(&best.best));
+//! let findings = Findings::new(&src, &exps, &results.rows, 100);
+//! assert_eq!(findings.groups[0].xs, ["0.05", "0.1"]);
+//! assert_eq!(findings.metrics[0].metric, Metric::V100);
+//! ```
+
+mod best;
+mod error;
+mod findings;
+mod metric;
+mod run;
+mod source;
+
+pub use best::{Best, best_of};
+pub use error::StudyError;
+pub use findings::{
+    BestRun, Findings, Group, GroupFindings, MethodFindings, MetricFindings, Threshold, Trend,
+    from_on, groups, thresholds,
+};
+pub use metric::Metric;
+pub use run::{
+    MetricRow, SweepResults, TrialRow, run_records, run_summaries, summarize_all, summarize_records,
+};
+pub use source::{Source, assignment_texts, value_text, work};
