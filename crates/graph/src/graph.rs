@@ -3,6 +3,7 @@
 //! and CSR neighbour storage.
 
 use std::collections::HashSet;
+use std::sync::OnceLock;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -12,16 +13,35 @@ use crate::error::GraphError;
 /// Undirected, unweighted simple graph on nodes `0..n` — the communication graph
 /// 𝒢 = (𝒱, ℰ) of the paper's system model.
 ///
-/// Edges are stored once as `(i, j)` with `i < j`, sorted lexicographically; neighbour
-/// lists are kept in CSR form, each sorted ascending. Every graph has `n >= 1` nodes.
-/// All constructors validate their input, so a `Graph` is always simple (no loops, no
-/// repeated edges).
-#[derive(Debug, Clone, PartialEq)]
+/// Neighbour lists are kept in CSR form, each sorted ascending, with 4-byte neighbour
+/// indices (for graphs of at most 2³² nodes): 4 bytes per directed link and 8 per node. The
+/// edge list ([`Graph::edges`]) and the lists as `usize` ([`Graph::neighbors`],
+/// [`Graph::csr`]) are made from them on first use and kept; [`Graph::csr_u32`] reads the
+/// stored lists. Edges are `(i, j)` with `i < j`, sorted lexicographically. Every graph has
+/// `n >= 1` nodes. All constructors validate their input, so a `Graph` is always simple (no
+/// loops, no repeated edges).
+#[derive(Debug, Clone)]
 pub struct Graph {
     n: usize,
-    edges: Vec<(usize, usize)>,
     offsets: Vec<usize>,
-    targets: Vec<usize>,
+    /// Neighbour indices as `u32`; empty when `n` exceeds that range (then `wide` is made
+    /// at construction).
+    narrow: Vec<u32>,
+    wide: OnceLock<Vec<usize>>,
+    edges: OnceLock<Vec<(usize, usize)>>,
+}
+
+impl PartialEq for Graph {
+    /// Same nodes and the same neighbour lists (however they are stored).
+    fn eq(&self, other: &Graph) -> bool {
+        self.n == other.n
+            && self.offsets == other.offsets
+            && if self.narrow.is_empty() == other.narrow.is_empty() && !self.narrow.is_empty() {
+                self.narrow == other.narrow
+            } else {
+                self.csr().1 == other.csr().1
+            }
+    }
 }
 
 /// `InvalidParameter` unless `value >= min`.
@@ -35,40 +55,77 @@ fn require_at_least(name: &'static str, value: usize, min: usize) -> Result<(), 
     Ok(())
 }
 
+/// Sorts each CSR neighbour list ascending.
+fn sort_lists<T: Ord>(targets: &mut [T], offsets: &[usize]) {
+    for w in offsets.windows(2) {
+        let list = &mut targets[w[0]..w[1]];
+        list.sort_unstable();
+        debug_assert!(list.windows(2).all(|p| p[0] < p[1]), "repeated edge");
+    }
+}
+
+/// Whether node indices of a graph of `n` nodes fit the 4-byte lists.
+fn narrow_fits(n: usize) -> bool {
+    u32::try_from(n).is_ok()
+}
+
 impl Graph {
     /// Builds the graph from edges already known to be valid, in range and unique with
     /// `i < j`; only used by constructors that generate such edges by construction.
-    fn from_valid_edges(n: usize, mut edges: Vec<(usize, usize)>) -> Graph {
-        debug_assert!(edges.iter().all(|&(i, j)| i < j && j < n));
-        edges.sort_unstable();
-        debug_assert!(edges.windows(2).all(|w| w[0] != w[1]));
+    fn from_valid_edges(n: usize, edges: Vec<(usize, usize)>) -> Graph {
+        Graph::from_edge_fn(n, || edges.iter().copied())
+    }
 
+    /// Builds the graph from `edges()`, called twice (once to count degrees, once to fill
+    /// the lists), which yields valid edges: in range, unique, `i < j`, in any order. No
+    /// edge list is held beside the lists.
+    fn from_edge_fn<I: Iterator<Item = (usize, usize)>>(n: usize, edges: impl Fn() -> I) -> Graph {
         let mut offsets = vec![0usize; n + 1];
-        for &(i, j) in &edges {
+        for (i, j) in edges() {
+            debug_assert!(i < j && j < n);
             offsets[i + 1] += 1;
             offsets[j + 1] += 1;
         }
         for v in 0..n {
             offsets[v + 1] += offsets[v];
         }
+        let links = offsets[n];
         let mut fill = offsets[..n].to_vec();
-        let mut targets = vec![0usize; 2 * edges.len()];
-        for &(i, j) in &edges {
-            targets[fill[i]] = j;
-            fill[i] += 1;
-            targets[fill[j]] = i;
-            fill[j] += 1;
-        }
-        // Lexicographic edge order already yields ascending lists; sorting keeps the
-        // invariant independent of that subtlety.
-        for v in 0..n {
-            targets[offsets[v]..offsets[v + 1]].sort_unstable();
-        }
-        Graph {
-            n,
-            edges,
-            offsets,
-            targets,
+        if narrow_fits(n) {
+            let mut narrow = vec![0u32; links];
+            for (i, j) in edges() {
+                // In range: `i, j < n <= u32::MAX`.
+                narrow[fill[i]] = j as u32;
+                fill[i] += 1;
+                narrow[fill[j]] = i as u32;
+                fill[j] += 1;
+            }
+            drop(fill);
+            sort_lists(&mut narrow, &offsets);
+            Graph {
+                n,
+                offsets,
+                narrow,
+                wide: OnceLock::new(),
+                edges: OnceLock::new(),
+            }
+        } else {
+            let mut wide = vec![0usize; links];
+            for (i, j) in edges() {
+                wide[fill[i]] = j;
+                fill[i] += 1;
+                wide[fill[j]] = i;
+                fill[j] += 1;
+            }
+            drop(fill);
+            sort_lists(&mut wide, &offsets);
+            Graph {
+                n,
+                offsets,
+                narrow: Vec::new(),
+                wide: OnceLock::from(wide),
+                edges: OnceLock::new(),
+            }
         }
     }
 
@@ -110,10 +167,9 @@ impl Graph {
     /// [`GraphError::InvalidParameter`] if `n == 0`.
     pub fn complete(n: usize) -> Result<Graph, GraphError> {
         require_at_least("n", n, 1)?;
-        let edges = (0..n)
-            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-            .collect();
-        Ok(Graph::from_valid_edges(n, edges))
+        Ok(Graph::from_edge_fn(n, || {
+            (0..n).flat_map(move |i| (i + 1..n).map(move |j| (i, j)))
+        }))
     }
 
     /// Cycle C_n: `i ~ i+1 (mod n)`.
@@ -123,8 +179,9 @@ impl Graph {
     /// or a doubled edge).
     pub fn cycle(n: usize) -> Result<Graph, GraphError> {
         require_at_least("n", n, 3)?;
-        let edges = (0..n).map(|i| ordered(i, (i + 1) % n)).collect();
-        Ok(Graph::from_valid_edges(n, edges))
+        Ok(Graph::from_edge_fn(n, || {
+            (0..n).map(move |i| ordered(i, (i + 1) % n))
+        }))
     }
 
     /// Path P_n: `i ~ i+1` for `i < n - 1`.
@@ -133,8 +190,7 @@ impl Graph {
     /// [`GraphError::InvalidParameter`] if `n == 0`.
     pub fn path(n: usize) -> Result<Graph, GraphError> {
         require_at_least("n", n, 1)?;
-        let edges = (1..n).map(|j| (j - 1, j)).collect();
-        Ok(Graph::from_valid_edges(n, edges))
+        Ok(Graph::from_edge_fn(n, || (1..n).map(|j| (j - 1, j))))
     }
 
     /// Star S_n with hub node 0 joined to every other node.
@@ -143,8 +199,7 @@ impl Graph {
     /// [`GraphError::InvalidParameter`] if `n < 2`.
     pub fn star(n: usize) -> Result<Graph, GraphError> {
         require_at_least("n", n, 2)?;
-        let edges = (1..n).map(|j| (0, j)).collect();
-        Ok(Graph::from_valid_edges(n, edges))
+        Ok(Graph::from_edge_fn(n, || (1..n).map(|j| (0, j))))
     }
 
     /// `rows × cols` 4-neighbour grid; cell `(r, c)` is node `r * cols + c`, matching
@@ -184,10 +239,9 @@ impl Graph {
                 reason: format!("must satisfy 1 <= k and 2k < n, got k = {k} with n = {n}"),
             });
         }
-        let edges = (0..n)
-            .flat_map(|i| (1..=k).map(move |d| ordered(i, (i + d) % n)))
-            .collect();
-        Ok(Graph::from_valid_edges(n, edges))
+        Ok(Graph::from_edge_fn(n, || {
+            (0..n).flat_map(move |i| (1..=k).map(move |d| ordered(i, (i + d) % n)))
+        }))
     }
 
     /// Erdős–Rényi G(n, p): each pair `i < j` (visited in lexicographic order) is an edge
@@ -278,23 +332,44 @@ impl Graph {
 
     /// Number of undirected edges m = |ℰ|.
     pub fn n_edges(&self) -> usize {
-        self.edges.len()
+        self.offsets[self.n] / 2
     }
 
     /// The edges as `(i, j)` with `i < j`, sorted lexicographically. This order fixes the
     /// row order of [`incidence`](Graph::incidence) and hence of the stacked error in
-    /// eq. `global_error_stack`.
+    /// eq. `global_error_stack`. Made from the neighbour lists on first use (16 bytes per
+    /// edge) and kept.
     pub fn edges(&self) -> &[(usize, usize)] {
-        &self.edges
+        self.edges.get_or_init(|| {
+            let mut edges = Vec::with_capacity(self.n_edges());
+            for i in 0..self.n {
+                let links = self.offsets[i]..self.offsets[i + 1];
+                if self.narrow.is_empty() {
+                    let later = self.csr().1[links].iter().filter(|&&j| j > i);
+                    edges.extend(later.map(|&j| (i, j)));
+                } else {
+                    let later = self.narrow[links].iter().map(|&j| j as usize);
+                    edges.extend(later.filter(|&j| j > i).map(|j| (i, j)));
+                }
+            }
+            edges
+        })
     }
 
-    /// Neighbours of node `i`, sorted ascending.
+    /// The neighbour lists as `usize`, made from the stored ones on first use and kept.
+    fn wide(&self) -> &[usize] {
+        self.wide
+            .get_or_init(|| self.narrow.iter().map(|&j| j as usize).collect())
+    }
+
+    /// Neighbours of node `i`, sorted ascending (from the `usize` lists, made on first use:
+    /// 8 bytes per directed link).
     ///
     /// # Panics
     /// If `i >= n_nodes()`.
     pub fn neighbors(&self, i: usize) -> &[usize] {
         assert!(i < self.n, "node {i} out of range for {} nodes", self.n);
-        &self.targets[self.offsets[i]..self.offsets[i + 1]]
+        &self.wide()[self.offsets[i]..self.offsets[i + 1]]
     }
 
     /// Degree of node `i` (the diagonal entry D_ii of eq. `laplacian`).
@@ -302,7 +377,8 @@ impl Graph {
     /// # Panics
     /// If `i >= n_nodes()`.
     pub fn degree(&self, i: usize) -> usize {
-        self.neighbors(i).len()
+        assert!(i < self.n, "node {i} out of range for {} nodes", self.n);
+        self.offsets[i + 1] - self.offsets[i]
     }
 
     /// Largest node degree (0 for an edgeless graph).
@@ -313,7 +389,14 @@ impl Graph {
     /// Whether `i` and `j` are adjacent. Symmetric in its arguments; returns `false`
     /// (rather than panicking) if either node is out of range, and for `i == j`.
     pub fn has_edge(&self, i: usize, j: usize) -> bool {
-        i < self.n && j < self.n && self.neighbors(i).binary_search(&j).is_ok()
+        if i >= self.n || j >= self.n {
+            return false;
+        }
+        let links = self.offsets[i]..self.offsets[i + 1];
+        match u32::try_from(j) {
+            Ok(j32) if !self.narrow.is_empty() => self.narrow[links].binary_search(&j32).is_ok(),
+            _ => self.neighbors(i).binary_search(&j).is_ok(),
+        }
     }
 
     /// Whether the graph is connected; a single node counts as connected.
@@ -334,11 +417,17 @@ impl Graph {
             seen[start] = true;
             stack.push(start);
             while let Some(v) = stack.pop() {
-                for &w in self.neighbors(v) {
+                let links = self.offsets[v]..self.offsets[v + 1];
+                let mut visit = |w: usize| {
                     if !seen[w] {
                         seen[w] = true;
                         stack.push(w);
                     }
+                };
+                if self.narrow.is_empty() {
+                    self.neighbors(v).iter().for_each(|&w| visit(w));
+                } else {
+                    self.narrow[links].iter().for_each(|&w| visit(w as usize));
                 }
             }
         }
@@ -346,23 +435,33 @@ impl Graph {
     }
 
     /// Bytes a graph of `n` nodes and `links` directed links (twice its edges) holds: the
-    /// CSR offsets (8 per node), the neighbour indices (8 per link) and the edge list (16
-    /// per edge, 8 per link). In `f64`, so no size overflows.
+    /// CSR offsets (8 per node) and the 4-byte neighbour indices (4 per link). In `f64`, so
+    /// no size overflows.
     pub fn estimated_bytes(n: f64, links: f64) -> f64 {
-        8.0 * (n + 1.0) + 16.0 * links
+        8.0 * (n + 1.0) + 4.0 * links
     }
 
-    /// Bytes that [`Graph::csr`] and [`Graph::neighbors`] allocate on first use beyond
-    /// [`Graph::estimated_bytes`] (none: the CSR is stored as they return it).
-    pub fn wide_view_bytes(_n: f64, _links: f64) -> f64 {
-        0.0
+    /// Bytes that [`Graph::csr`] and [`Graph::neighbors`] add on first use beyond
+    /// [`Graph::estimated_bytes`]: the neighbour indices as `usize` (8 per link).
+    /// [`Graph::edges`] adds as much again.
+    pub fn wide_view_bytes(_n: f64, links: f64) -> f64 {
+        8.0 * links
     }
 
     /// CSR arrays `(offsets, targets)`: the neighbours of `i` are
     /// `targets[offsets[i]..offsets[i + 1]]`, sorted ascending. `offsets` has length
     /// `n + 1` and `targets` length `2m`.
+    /// The `usize` lists are made on first use (8 bytes per link) and kept.
     pub fn csr(&self) -> (&[usize], &[usize]) {
-        (&self.offsets, &self.targets)
+        (&self.offsets, self.wide())
+    }
+
+    /// The stored CSR arrays `(offsets, targets)` with 4-byte neighbour indices, as
+    /// [`Graph::csr`] without making its `usize` copy; `None` for a graph of more than 2³²
+    /// nodes.
+    pub fn csr_u32(&self) -> Option<(&[usize], &[u32])> {
+        (!self.narrow.is_empty() || self.offsets[self.n] == 0 && narrow_fits(self.n))
+            .then_some((&self.offsets[..], &self.narrow[..]))
     }
 }
 
@@ -558,6 +657,35 @@ mod tests {
         assert_eq!(targets.len(), 2 * g.n_edges());
         assert_eq!(offsets, &[0, 2, 3, 5, 6, 8]);
         assert_eq!(targets, &[3, 4, 2, 1, 4, 0, 0, 2]);
+    }
+
+    #[test]
+    fn narrow_lists_edges_and_wide_views_agree() {
+        let graphs = [
+            Graph::erdos_renyi(60, 0.2, 3).unwrap(),
+            Graph::random_geometric(80, 0.2, 4).unwrap(),
+            Graph::circulant(30, 4).unwrap(),
+            Graph::grid(4, 6).unwrap(),
+            Graph::from_edges(6, &[]).unwrap(),
+        ];
+        for g in graphs {
+            // Equal before and after either view is made.
+            let fresh = g.clone();
+            let (offsets, narrow) = g.csr_u32().unwrap();
+            let (wide_offsets, wide) = g.csr();
+            assert_eq!(offsets, wide_offsets);
+            assert!(narrow.iter().zip(wide).all(|(&a, &b)| a as usize == b));
+            assert_eq!(narrow.len(), 2 * g.n_edges());
+            let mut expected: Vec<(usize, usize)> = (0..g.n_nodes())
+                .flat_map(|i| g.neighbors(i).iter().map(move |&j| (i.min(j), i.max(j))))
+                .collect();
+            expected.sort_unstable();
+            expected.dedup();
+            assert_eq!(g.edges(), &expected[..]);
+            assert_eq!(g, fresh);
+            assert_eq!(fresh, g);
+            assert_eq!(Graph::from_edges(g.n_nodes(), g.edges()).unwrap(), fresh);
+        }
     }
 
     #[test]

@@ -513,18 +513,20 @@ impl ExperimentConfig {
             .map(|a| replay_bytes(a, n, steps, d))
             .fold(0.0, f64::max);
         let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay;
-        // A local kernel (none, Huber, W-MSR, the oracle), one thread: the u32 CSR (4 per
-        // link and agent), positions and initial deviations (16 n d), the states and the
-        // next states (16 n d), the broadcast array under broadcast noise (8 n d), and the
-        // start of each agent's patched links (8 n).
+        // A local kernel (none, Huber, W-MSR, the oracle), one thread: the CSR offsets as
+        // u32 (the neighbour indices and positions are read from the experiment's), the
+        // states (the initial deviations, which replace the initial states above) and the
+        // next states (8 n d more), the broadcast array under broadcast noise (8 n d), and
+        // the start of each agent's patched links (4 n).
         let local = common
             + crate::kernel::layout_bytes(n, links)
-            + 32.0 * n * d
+            + 8.0 * n * d
             + if noisy_broadcast { 8.0 * n * d } else { 0.0 }
-            + 8.0 * n;
-        // The same trial on a team of threads: each block's own CSR (4 per link and agent)
-        // beside the shared one; the blocks' states replace the states above.
-        let team = local + 4.0 * links + 4.0 * n;
+            + 4.0 * n;
+        // The same trial on a team of threads: the initial deviations (8 n d) that both
+        // parities of the blocks' states (in place of the states above) start from, and each
+        // block's own CSR (4 per link and agent).
+        let team = local + 8.0 * n * d + 4.0 * links + 4.0 * n;
         // The pipeline kernel. Per link: thresholds, means and deviations (24), squared
         // thresholds (8), neighbour (4), list start (4), the list of seen neighbours (2 per
         // entry, at most half the degree plus one; one on a complete graph), the held
@@ -600,9 +602,10 @@ impl ExperimentConfig {
         };
 
         // Inline calibration, before the run: the calibration experiment's copy of the graph
-        // and formation, the merged calibrator and one per calibration trial at once, the
-        // kept residuals (at most 2²² of them), each running trial's monitoring pipeline,
-        // and the thresholds it finishes into.
+        // and formation, the kept residuals (at most 2²² of them) and the merged calibrator,
+        // then the larger of two stages: the trials at once, each with its calibrator and
+        // monitoring pipeline; or the finish, into the thresholds, with one trial replayed
+        // when the residuals were not kept.
         let inline = det.filter(|dd| dd.thresholds == "inline");
         let (calibration, f_calibration) = inline.map_or_else(
             || (0.0, f_space.clone()),
@@ -610,19 +613,24 @@ impl ExperimentConfig {
                 let cal_trials = dd.calibration_trials as f64;
                 let cal_at_once = cal_trials.min(threads as f64);
                 let calibrator = CALIBRATOR_LINK_BYTES * links + CALIBRATOR_AGENT_BYTES * n;
-                let stored = (links * steps * cal_trials).min(CALIBRATION_STORE);
+                let samples = links * steps * cal_trials;
+                let stored = samples.min(CALIBRATION_STORE);
                 let monitor = if kernels && nominal {
                     pipeline_kernel
                 } else {
                     rules(true)
                 };
+                let replayed = if samples > CALIBRATION_STORE {
+                    monitor
+                } else {
+                    0.0
+                };
                 let bytes = EXPERIMENT_BYTES
                     + Graph::estimated_bytes(n, links)
                     + 8.0 * n * d
-                    + (1.0 + cal_at_once) * calibrator
                     + 8.0 * stored
-                    + cal_at_once * monitor
-                    + thresholds;
+                    + calibrator
+                    + (cal_at_once * (calibrator + monitor)).max(thresholds + replayed);
                 let f = largest([
                     f_space.clone(),
                     Factor::scalar("detection.calibration_trials", dd.calibration_trials)

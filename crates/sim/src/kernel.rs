@@ -27,13 +27,14 @@ use crate::team::{Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, split_chu
 use crate::trial::{TrialOutcome, TrialSetup};
 
 /// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the
-/// per-agent rules run).
+/// per-agent rules run from `setup`, untouched). A local kernel frees the setup's initial
+/// states once its layout holds them.
 pub(crate) fn simulate(
     exp: &Experiment,
     kernel: Kernel,
     method: usize,
     trial: usize,
-    setup: &TrialSetup,
+    setup: &mut TrialSetup,
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     match exp.formation.dim() {
@@ -49,13 +50,13 @@ fn dispatch<const D: usize>(
     kernel: Kernel,
     method: usize,
     trial: usize,
-    setup: &TrialSetup,
+    setup: &mut TrialSetup,
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     let (m, t) = (method, trial);
     match kernel {
         Kernel::Pipeline { detection, oracle } => {
-            crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, setup, par, None)
+            crate::kernel_pipeline::run::<D>(exp, &detection, oracle, m, t, &*setup, par, None)
         }
         Kernel::None => run::<D, _>(exp, &NoneKernel, None, m, t, setup, par),
         Kernel::Huber { c } => run::<D, _>(exp, &HuberKernel { c }, None, m, t, setup, par),
@@ -179,46 +180,45 @@ fn max_abs_position<const D: usize>(p: &[[f64; D]]) -> f64 {
     p.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
-/// Bytes a trial's [`Layout`] adds to the experiment's for `n` agents and `links` directed
-/// links, besides its positions and initial deviations: the CSR offsets and neighbour indices
-/// as `u32` (4 per agent and link).
-pub(crate) fn layout_bytes(n: f64, links: f64) -> f64 {
-    4.0 * (n + 1.0) + 4.0 * links
+/// Bytes a trial's [`Layout`] adds to the experiment's for `n` agents (its neighbour
+/// indices and positions are the graph's and the formation's): the CSR offsets as `u32`.
+pub(crate) fn layout_bytes(n: f64, _links: f64) -> f64 {
+    4.0 * (n + 1.0)
 }
 
-/// What a trial's loop needs of the graph and the formation, in the kernels' layout.
-struct Layout<const D: usize> {
+/// What a trial's loop needs of the graph and the formation, in the kernels' layout: the
+/// graph's own 4-byte neighbour lists and the formation's positions, read in place.
+struct Layout<'a, const D: usize> {
     offsets: Vec<u32>,
-    targets: Vec<u32>,
-    p: Vec<[f64; D]>,
+    targets: &'a [u32],
+    p: &'a [[f64; D]],
     /// [`max_abs_position`] of `p`.
     p_max: f64,
     /// Initial states in deviation coordinates.
     z0: Vec<[f64; D]>,
 }
 
-impl<const D: usize> Layout<D> {
-    /// `None` when the graph has too many links for `u32` indices.
-    fn new(exp: &Experiment, setup: &TrialSetup) -> Option<Self> {
-        let (offsets, targets) = exp.graph.csr();
-        // Neighbour indices and offsets as u32 halve the bytes the hot loop streams.
-        let narrow = |v: &[usize]| {
-            v.iter()
-                .map(|&j| u32::try_from(j))
-                .collect::<Result<Vec<u32>, _>>()
-                .ok()
-        };
-        let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
+impl<'a, const D: usize> Layout<'a, D> {
+    /// `None` when the graph has too many nodes or links for `u32` indices.
+    fn new(exp: &'a Experiment, setup: &TrialSetup) -> Option<Self> {
+        let (offsets, targets) = exp.graph.csr_u32()?;
+        // Offsets as u32 halve the bytes the hot loop streams per agent.
+        let offsets = offsets
+            .iter()
+            .map(|&o| u32::try_from(o))
+            .collect::<Result<Vec<u32>, _>>()
+            .ok()?;
+        let (p, _) = exp.formation.positions().as_chunks::<D>();
         let mut z0: Vec<[f64; D]> = to_arrays(&setup.x0);
-        for (zi, pi) in z0.iter_mut().zip(&p) {
+        for (zi, pi) in z0.iter_mut().zip(p) {
             for c in 0..D {
                 zi[c] -= pi[c];
             }
         }
         Some(Self {
-            offsets: narrow(offsets)?,
-            targets: narrow(targets)?,
-            p_max: max_abs_position(&p),
+            offsets,
+            targets,
+            p_max: max_abs_position(p),
             p,
             z0,
         })
@@ -238,7 +238,7 @@ struct Spoofing<const D: usize> {
     /// Links from attacked agents, grouped by receiver.
     links: Vec<AttackedLink>,
     /// Per agent its range in `links` (and in `special`).
-    first_special: Vec<usize>,
+    first_special: Vec<u32>,
     /// This step's received value on every link of `links`, when patched.
     special: Vec<(usize, [f64; D])>,
     /// This step's received value per attacked agent and receiver parity.
@@ -250,13 +250,14 @@ struct Spoofing<const D: usize> {
 }
 
 impl<const D: usize> Spoofing<D> {
+    /// For a graph with a [`Layout`] (its 4-byte lists exist).
     fn new(exp: &Experiment, attack: &crate::Attack) -> Self {
-        let (offsets, targets) = exp.graph.csr();
+        let (offsets, targets) = exp.graph.csr_u32().expect("a graph with a kernel layout");
         let n = exp.graph.n_nodes();
         let mut links: Vec<AttackedLink> = Vec::new();
         for i in 0..n {
             for l in offsets[i]..offsets[i + 1] {
-                if let Ok(r) = attack.agents().binary_search(&targets[l]) {
+                if let Ok(r) = attack.agents().binary_search(&(targets[l] as usize)) {
                     links.push(AttackedLink {
                         i,
                         slot: l - offsets[i],
@@ -265,7 +266,8 @@ impl<const D: usize> Spoofing<D> {
                 }
             }
         }
-        let mut first_special = vec![0usize; n + 1];
+        // u32: fewer links than a kernel's u32 CSR holds.
+        let mut first_special = vec![0u32; n + 1];
         for l in &links {
             first_special[l.i + 1] += 1;
         }
@@ -432,16 +434,19 @@ fn run<const D: usize, K: LocalKernel>(
     oracle: Option<(f64, f64)>,
     method: usize,
     trial: usize,
-    setup: &TrialSetup,
+    setup: &mut TrialSetup,
     par: Parallelism,
 ) -> Option<TrialOutcome> {
     let layout = Layout::<D>::new(exp, setup)?;
+    // The layout holds them as deviations; the loop never reads them again.
+    setup.x0 = Vec::new();
+    let setup = &*setup;
     let threads = rayon::current_num_threads().min(layout.chunks());
     let (curve, diverged_at) = match par {
         Parallelism::Agents if threads > 1 => {
             run_team(exp, kernel, oracle, setup, &layout, threads)
         }
-        _ => run_serial(exp, kernel, oracle, setup, &layout),
+        _ => run_serial(exp, kernel, oracle, setup, layout),
     };
     Some(TrialOutcome {
         method,
@@ -464,7 +469,7 @@ fn run_serial<const D: usize, K: LocalKernel>(
     kernel: &K,
     oracle: Option<(f64, f64)>,
     setup: &TrialSetup,
-    layout: &Layout<D>,
+    mut layout: Layout<'_, D>,
 ) -> Curve {
     let n = layout.n();
     let (steps, dt, bound) = (exp.config.steps, exp.config.dt, exp.config.divergence_bound);
@@ -472,8 +477,8 @@ fn run_serial<const D: usize, K: LocalKernel>(
     let mut noise = setup.noise(exp);
     let mut memory = AttackMemory::new(attack, D);
     let mut spoof = Spoofing::<D>::new(exp, attack);
-    let p = &layout.p;
-    let mut z = layout.z0.clone();
+    let p = layout.p;
+    let mut z = std::mem::take(&mut layout.z0);
     let mut next = z.clone();
     // The broadcast array: noisy broadcasts, or on a small graph a copy of the states (a
     // few cache lines) to write spoofed values into. On a large noise-free graph copying the
@@ -536,7 +541,7 @@ fn run_serial<const D: usize, K: LocalKernel>(
         let ctx = StepCtx {
             kernel,
             offsets: &layout.offsets,
-            targets: &layout.targets,
+            targets: layout.targets,
             honest: if reads.from_y { &y[..] } else { &z[..] },
             z: &z[..],
             p,
@@ -631,7 +636,7 @@ fn run_team<const D: usize, K: LocalKernel>(
     kernel: &K,
     oracle: Option<(f64, f64)>,
     setup: &TrialSetup,
-    layout: &Layout<D>,
+    layout: &Layout<'_, D>,
     threads: usize,
 ) -> Curve {
     let n = layout.n();
@@ -641,7 +646,7 @@ fn run_team<const D: usize, K: LocalKernel>(
     let threads = threads.min(MAX_TEAM);
     let blocks: Vec<Block> = split_chunks(&layout.offsets, threads)
         .into_iter()
-        .map(|r| Block::new(&layout.offsets, &layout.targets, n, r))
+        .map(|r| Block::new(&layout.offsets, layout.targets, n, r))
         .collect();
     let starts: Vec<usize> = blocks.iter().map(|b| b.agents.start).collect();
     let mut block_of_chunk = vec![0u8; chunks];
@@ -728,10 +733,10 @@ fn run_team<const D: usize, K: LocalKernel>(
                 diverged |= match (interior, ph.reads.from_y) {
                     (true, _) => local.update_chunk(seg.start, out, scratch, &mut sum),
                     (false, true) => local
-                        .reading(&ph.y[..], &layout.p)
+                        .reading(&ph.y[..], layout.p)
                         .update_chunk(seg.start, out, scratch, &mut sum),
                     (false, false) => local
-                        .reading(&all, &layout.p)
+                        .reading(&all, layout.p)
                         .update_chunk(seg.start, out, scratch, &mut sum),
                 };
             }
@@ -792,7 +797,7 @@ fn run_team<const D: usize, K: LocalKernel>(
                     &mut ph.spoof,
                     &z,
                     &mut ph.y,
-                    &layout.p,
+                    layout.p,
                 );
             }
             barrier.wait();
@@ -830,7 +835,7 @@ struct StepCtx<'a, const D: usize, K, H: ?Sized> {
     p_neighbours: &'a [[f64; D]],
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
-    first_special: &'a [usize],
+    first_special: &'a [u32],
     process: Option<&'a [f64]>,
     dt: f64,
     bound: f64,
@@ -950,7 +955,7 @@ where
         let special = if self.special.is_empty() {
             &[][..]
         } else {
-            &self.special[self.first_special[i]..self.first_special[i + 1]]
+            &self.special[self.first_special[i] as usize..self.first_special[i + 1] as usize]
         };
         let u = if special.is_empty() {
             self.kernel.control(zi, pi, &direct, scratch)

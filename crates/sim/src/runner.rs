@@ -48,14 +48,14 @@ pub(crate) fn run_setup(
     exp: &Experiment,
     method: usize,
     trial: usize,
-    setup: TrialSetup,
+    mut setup: TrialSetup,
     par: Parallelism,
     stop: Option<&AtomicBool>,
 ) -> TrialOutcome {
     let m = exp.methods[method].as_ref();
     if let Some(out) = m
         .kernel()
-        .and_then(|k| kernel::simulate(exp, k, method, trial, &setup, par))
+        .and_then(|k| kernel::simulate(exp, k, method, trial, &mut setup, par))
     {
         return out;
     }
