@@ -1,0 +1,333 @@
+//! `summary.parquet` and `trials.parquet` of a sweep: the point's graph and size, one typed
+//! column per swept scalar, then the method and the values.
+
+use std::collections::BTreeMap;
+
+use anyhow::Result;
+use polars::prelude::Column;
+use sosh_sim::Experiment;
+use sosh_sim::sweep::{DetectionCounts, Plan};
+use sosh_study::{Metric, MetricRow, Source, SweepResults};
+
+use crate::export::{Staging, write_parquet};
+
+#[derive(Debug, Clone, PartialEq)]
+enum Cell {
+    Int(i64),
+    Float(f64),
+    Str(String),
+    Bool(bool),
+}
+
+/// Swept values flattened to named scalar cells: tables by key, arrays by index.
+fn flatten(name: &str, v: &toml::Value, out: &mut Vec<(String, Cell)>) {
+    match v {
+        toml::Value::Integer(i) => out.push((name.into(), Cell::Int(*i))),
+        toml::Value::Float(x) => out.push((name.into(), Cell::Float(*x))),
+        toml::Value::String(s) => out.push((name.into(), Cell::Str(s.clone()))),
+        toml::Value::Boolean(b) => out.push((name.into(), Cell::Bool(*b))),
+        toml::Value::Datetime(d) => out.push((name.into(), Cell::Str(d.to_string()))),
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                flatten(&format!("{name}.{k}"), x, out);
+            }
+        }
+        toml::Value::Array(a) => {
+            for (i, x) in a.iter().enumerate() {
+                flatten(&format!("{name}.{i}"), x, out);
+            }
+        }
+    }
+}
+
+/// Fixed column names a swept column must not shadow.
+const FIXED: [&str; 22] = [
+    "point",
+    "graph",
+    "n_agents",
+    "method",
+    "oracle",
+    "metric",
+    "trials",
+    "diverged",
+    "n",
+    "value",
+    "low",
+    "high",
+    "mean",
+    "ci_low",
+    "ci_high",
+    "median",
+    "q1",
+    "q3",
+    "trial",
+    "diverged_at",
+    "T1",
+    "V100",
+];
+
+/// One typed column per swept scalar, with one entry per point (None where a point lacks it).
+struct SweptColumns {
+    names: Vec<String>,
+    cells: Vec<Vec<Option<Cell>>>,
+}
+
+impl SweptColumns {
+    fn new(plan: &Plan) -> Self {
+        let mut names: Vec<String> = Vec::new();
+        let mut per_point: Vec<BTreeMap<String, Cell>> = Vec::new();
+        for p in &plan.points {
+            let mut flat = Vec::new();
+            let mut a = 0;
+            for (axis_i, axis) in plan.axes.iter().enumerate() {
+                for path in &axis.paths {
+                    flatten(path, &p.assignments[a].1, &mut flat);
+                    a += 1;
+                }
+                if let Some(l) = &axis.labels {
+                    flat.push((
+                        format!("axis{axis_i}_label"),
+                        Cell::Str(l[p.picks[axis_i]].clone()),
+                    ));
+                }
+            }
+            let mut m = BTreeMap::new();
+            for (k, c) in flat {
+                let k = if FIXED.contains(&k.as_str()) {
+                    format!("sweep.{k}")
+                } else {
+                    k
+                };
+                if !names.contains(&k) {
+                    names.push(k.clone());
+                }
+                m.insert(k, c);
+            }
+            per_point.push(m);
+        }
+        let cells = names
+            .iter()
+            .map(|n| per_point.iter().map(|m| m.get(n).cloned()).collect())
+            .collect();
+        Self { names, cells }
+    }
+
+    /// The columns, each repeated per row by `point_of_row`.
+    fn columns(&self, point_of_row: &[usize]) -> Vec<Column> {
+        self.names
+            .iter()
+            .zip(&self.cells)
+            .map(|(name, cells)| {
+                let kinds: Vec<&Cell> = cells.iter().flatten().collect();
+                let all = |f: fn(&Cell) -> bool| kinds.iter().all(|c| f(c));
+                let at = |r: &usize| cells[*r].as_ref();
+                let name = name.as_str().into();
+                if all(|c| matches!(c, Cell::Int(_))) {
+                    let v: Vec<Option<i64>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Int(i)) => Some(*i),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else if all(|c| matches!(c, Cell::Int(_) | Cell::Float(_))) {
+                    let v: Vec<Option<f64>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Int(i)) => Some(*i as f64),
+                            Some(Cell::Float(x)) => Some(*x),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else if all(|c| matches!(c, Cell::Bool(_))) {
+                    let v: Vec<Option<bool>> = point_of_row
+                        .iter()
+                        .map(|r| match at(r) {
+                            Some(Cell::Bool(b)) => Some(*b),
+                            _ => None,
+                        })
+                        .collect();
+                    Column::new(name, v)
+                } else {
+                    let v: Vec<Option<String>> = point_of_row
+                        .iter()
+                        .map(|r| {
+                            at(r).map(|c| match c {
+                                Cell::Int(i) => i.to_string(),
+                                Cell::Float(x) => x.to_string(),
+                                Cell::Str(s) => s.clone(),
+                                Cell::Bool(b) => b.to_string(),
+                            })
+                        })
+                        .collect();
+                    Column::new(name, v)
+                }
+            })
+            .collect()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Outputs
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// Writes `summary.parquet` (one row per point, method and metric) and `trials.parquet` (one
+/// row per point, method and trial) into `staging`.
+pub(super) fn write_tables(
+    staging: &Staging,
+    src: &Source,
+    exps: &[Experiment],
+    results: &SweepResults,
+) -> Result<()> {
+    let (rows, trials) = (&results.rows[..], &results.trials[..]);
+    let swept = SweptColumns::new(&src.plan);
+
+    // summary.parquet
+    let flat: Vec<(usize, &MetricRow)> = rows
+        .iter()
+        .enumerate()
+        .flat_map(|(p, r)| r.iter().map(move |m| (p, m)))
+        .collect();
+    let point_of: Vec<usize> = flat.iter().map(|(p, _)| *p).collect();
+    let mut cols = point_columns(&point_of, exps);
+    cols.extend(swept.columns(&point_of));
+    let name_of = |p: usize, m: usize| exps[p].methods[m].name();
+    cols.push(Column::new(
+        "method".into(),
+        flat.iter()
+            .map(|(p, r)| name_of(*p, r.method))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "oracle".into(),
+        flat.iter()
+            .map(|(p, r)| exps[*p].methods[r.method].is_oracle())
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "metric".into(),
+        flat.iter()
+            .map(|(_, r)| r.metric.name())
+            .collect::<Vec<_>>(),
+    ));
+    let u = |f: &dyn Fn(&MetricRow) -> usize| {
+        flat.iter().map(|(_, r)| f(r) as u32).collect::<Vec<u32>>()
+    };
+    cols.push(Column::new("trials".into(), u(&|r| r.trials)));
+    cols.push(Column::new("diverged".into(), u(&|r| r.diverged)));
+    cols.push(Column::new("n".into(), u(&|r| r.n)));
+    let f = |f: &dyn Fn(&MetricRow) -> f64| {
+        flat.iter()
+            .map(|(_, r)| finite(f(r)))
+            .collect::<Vec<Option<f64>>>()
+    };
+    let sp = |g: fn(&sosh_sim::stats::Spread) -> f64| {
+        flat.iter()
+            .map(|(_, r)| r.spread.as_ref().map(g).and_then(finite))
+            .collect::<Vec<Option<f64>>>()
+    };
+    cols.push(Column::new("value".into(), f(&|r| r.value)));
+    cols.push(Column::new("low".into(), f(&|r| r.low)));
+    cols.push(Column::new("high".into(), f(&|r| r.high)));
+    cols.push(Column::new("mean".into(), sp(|s| s.mean)));
+    cols.push(Column::new("ci_low".into(), sp(|s| s.ci_low)));
+    cols.push(Column::new("ci_high".into(), sp(|s| s.ci_high)));
+    cols.push(Column::new("median".into(), sp(|s| s.median)));
+    cols.push(Column::new("q1".into(), sp(|s| s.q1)));
+    cols.push(Column::new("q3".into(), sp(|s| s.q3)));
+    write_parquet(&staging.path("summary.parquet"), cols)?;
+
+    // trials.parquet
+    let point_of: Vec<usize> = trials.iter().map(|t| t.point).collect();
+    let mut cols = point_columns(&point_of, exps);
+    cols.extend(swept.columns(&point_of));
+    cols.push(Column::new(
+        "method".into(),
+        trials
+            .iter()
+            .map(|t| name_of(t.point, t.method))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "trial".into(),
+        trials.iter().map(|t| t.trial as u32).collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "diverged".into(),
+        trials
+            .iter()
+            .map(|t| t.diverged_at.is_some())
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "diverged_at".into(),
+        trials
+            .iter()
+            .map(|t| t.diverged_at.map(|d| d as u32))
+            .collect::<Vec<_>>(),
+    ));
+    for metric in Metric::CURVE {
+        cols.push(Column::new(
+            metric.name().into(),
+            trials
+                .iter()
+                .map(|t| t.metric(metric).and_then(finite))
+                .collect::<Vec<_>>(),
+        ));
+    }
+    let det = |f: fn(&DetectionCounts) -> f64| {
+        trials
+            .iter()
+            .map(|t| t.detection.as_ref().map(f).and_then(finite))
+            .collect::<Vec<Option<f64>>>()
+    };
+    cols.push(Column::new(
+        "detection_pairs".into(),
+        trials
+            .iter()
+            .map(|t| t.detection.map(|d| d.pairs as u32))
+            .collect::<Vec<_>>(),
+    ));
+    cols.push(Column::new(
+        "detected".into(),
+        det(DetectionCounts::detected_fraction),
+    ));
+    cols.push(Column::new(
+        "delay".into(),
+        det(DetectionCounts::delay_mean),
+    ));
+    cols.push(Column::new(
+        "false_alarms".into(),
+        det(DetectionCounts::false_alarm_rate),
+    ));
+    write_parquet(&staging.path("trials.parquet"), cols)?;
+    Ok(())
+}
+
+fn point_columns(point_of: &[usize], exps: &[Experiment]) -> Vec<Column> {
+    vec![
+        Column::new(
+            "point".into(),
+            point_of.iter().map(|&p| p as u32).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "graph".into(),
+            point_of
+                .iter()
+                .map(|&p| exps[p].config.graph.label())
+                .collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "n_agents".into(),
+            point_of
+                .iter()
+                .map(|&p| exps[p].graph.n_nodes() as u32)
+                .collect::<Vec<_>>(),
+        ),
+    ]
+}
