@@ -78,7 +78,7 @@ pub struct MemoryTerms {
     /// Trials running at once: (method, trial) jobs, at most the threads assumed.
     pub trials_at_once: f64,
     /// One trial split across a team of threads (fewer jobs than threads on a graph of at
-    /// least [`crate::runner::AGENT_PARALLEL_MIN`] agents; 0 when that cannot happen).
+    /// least 20 000 agents; 0 when that cannot happen).
     pub team_trial: f64,
     /// Inline calibration, which runs before the run: its experiment copy, calibrators,
     /// kept residuals and monitoring trials.
