@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{Shard, SweepFile, edge_updates, peak_memory_bytes};
-use sosh_study::{Metric, MetricRow, Source, StudyError, SweepResults};
+use sosh_sim::sweep::{Shard, SweepFile, edge_updates};
+use sosh_study::{
+    Metric, MetricRow, PlanEstimate, ShardEstimate, Source, StudyError, SweepResults,
+};
 
 use crate::progress::Progress;
 use sosh_report::export::{Provenance, Staging, UsageError, holds_committed_files};
@@ -247,28 +249,8 @@ fn mib(b: u64) -> String {
 fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
     let plan = &src.plan;
     let threads = rayon::current_num_threads();
-    let trials: u64 = exps
-        .iter()
-        .map(|e| (e.config.trials * e.methods.len()) as u64)
-        .sum();
-    let edges: u128 = exps
-        .iter()
-        .map(|e| u128::from(edge_updates(e)) * e.config.trials as u128)
-        .sum();
-    let peak = exps
-        .iter()
-        .map(|e| peak_memory_bytes(e, 1))
-        .max()
-        .unwrap_or(0);
-    let minmax = |f: &dyn Fn(&Experiment) -> usize| {
-        let lo = exps.iter().map(f).min().unwrap_or(0);
-        let hi = exps.iter().map(f).max().unwrap_or(0);
-        if lo == hi {
-            lo.to_string()
-        } else {
-            format!("{lo}..{hi}")
-        }
-    };
+    let est = PlanEstimate::new(exps);
+    let (trials, edges, peak) = (est.runs, est.edge_updates, est.peak_bytes_per_thread);
     crate::say!(
         "sweep {}: {} points, all validated",
         src.name,
@@ -276,10 +258,10 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
     );
     crate::say!(
         "  per point: {} trials × {} methods, {} steps, {} agents",
-        minmax(&|e| e.config.trials),
-        minmax(&|e| e.methods.len()),
-        minmax(&|e| e.config.steps),
-        minmax(&|e| e.graph.n_nodes()),
+        est.trials,
+        est.methods,
+        est.steps,
+        est.agents,
     );
     crate::say!("  total: {trials} (point, method, trial) runs, {edges} edge-updates");
     crate::say!(
@@ -287,7 +269,7 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
         mib(peak.saturating_mul(threads as u64)),
         mib(peak)
     );
-    let seeds: std::collections::BTreeSet<u64> = exps.iter().map(|e| e.config.seed).collect();
+    let seeds = &est.seeds;
     if seeds.len() == 1 {
         crate::say!(
             "  common random numbers: every point draws trial t from stream t of seed {}",
@@ -301,11 +283,10 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
     }
     if let Some(s) = shard {
         let slices = src.slices(exps, s);
-        let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
-        let e: u128 = slices
-            .iter()
-            .map(|(p, r)| u128::from(edge_updates(&exps[*p])) * r.len() as u128)
-            .sum();
+        let ShardEstimate {
+            units,
+            edge_updates: e,
+        } = ShardEstimate::new(exps, &slices);
         crate::say!(
             "  shard {s}: {units} (point, trial) units of {} points, {e} edge-updates",
             slices.len()
@@ -321,12 +302,7 @@ fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
     for (a, axis) in plan.axes.iter().enumerate() {
         crate::say!("    axis {a}: {}", axis.paths.join(" + "));
         for j in 0..axis.values.len() {
-            let pts: Vec<usize> = plan
-                .points
-                .iter()
-                .filter(|p| p.picks[a] == j)
-                .map(|p| p.index)
-                .collect();
+            let pts = sosh_study::points_with(plan, a, j);
             crate::say!(
                 "      {} -> points {} ({})",
                 sosh_study::value_text(axis, j),

@@ -7,6 +7,7 @@
 //! - [`run_records`], [`run_summaries`], [`summarize_all`]: the `(point, trials)` slices run
 //!   in parallel on the rayon pool (progress through a callback), the records of a shard,
 //!   and per point its [`MetricRow`]s and per trial its [`TrialRow`]s ([`SweepResults`]).
+//! - [`PlanEstimate`], [`ShardEstimate`]: what a plan or a shard costs before it runs.
 //! - [`Metric`]: the metrics of a sweep summary as an enum, in table order.
 //! - [`best_of`]: the best method of a point for one metric, with the methods whose interval
 //!   overlaps its interval as ties ([`Best`]).
@@ -65,6 +66,7 @@
 
 mod best;
 mod error;
+mod estimate;
 mod findings;
 mod metric;
 mod run;
@@ -72,6 +74,7 @@ mod source;
 
 pub use best::{Best, best_of};
 pub use error::StudyError;
+pub use estimate::{PlanEstimate, ShardEstimate, Span, points_with};
 pub use findings::{
     BestRun, Findings, Group, GroupFindings, MethodFindings, MetricFindings, Threshold, Trend,
     from_on, groups, thresholds,
