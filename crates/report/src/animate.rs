@@ -655,7 +655,7 @@ fn palette() -> Vec<RGBColor> {
 
 /// Maps RGB pixels to the nearest palette entry, through a table over all 2²⁴ colours filled
 /// on first sight (one load per pixel; the table's pages are touched only for the few
-/// colours a frame contains).
+/// colours a frame contains). Runs of one colour, most of a frame, cost a comparison.
 struct Quantizer {
     palette: Vec<RGBColor>,
     /// Palette index per colour `r << 16 | g << 8 | b`, [`Quantizer::UNSEEN`] until seen.
@@ -692,23 +692,81 @@ impl Quantizer {
         self.table[key] = best;
         best
     }
+
+    /// Palette indices of an RGB buffer, into `out` (cleared first).
+    fn indices(&mut self, rgb: &[u8], out: &mut Vec<u8>) {
+        out.clear();
+        out.reserve(rgb.len() / 3);
+        let mut last: Option<([u8; 3], u8)> = None;
+        for p in rgb.chunks_exact(3) {
+            let px = [p[0], p[1], p[2]];
+            let i = match last {
+                Some((c, i)) if c == px => i,
+                _ => {
+                    let i = self.index(px);
+                    last = Some((px, i));
+                    i
+                }
+            };
+            out.push(i);
+        }
+    }
+}
+
+thread_local! {
+    /// One quantiser per thread: its table depends only on the fixed palette, so every
+    /// thread maps a colour to the same index.
+    static QUANTIZER: std::cell::RefCell<Option<Quantizer>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Frames drawn, quantised and compressed together (in parallel) before they are written in
+/// order; bounds the memory to a few frames' indices.
+const GIF_BATCH: usize = 16;
+
+/// Frame `f` of `scene` as palette indices.
+fn frame_indices(
+    scene: &Scene,
+    f: usize,
+    ranges: &[Ranges],
+    (w, h): (u32, u32),
+) -> Result<Vec<u8>> {
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw_frame(&root, scene, f, ranges)?;
+        root.present()?;
+    }
+    let mut indices = Vec::new();
+    QUANTIZER.with(|q| {
+        q.borrow_mut()
+            .get_or_insert_with(|| Quantizer::new(palette()))
+            .indices(&rgb, &mut indices);
+    });
+    Ok(indices)
 }
 
 /// Writes the animation of `scene` to `path`; returns the number of frames.
+///
+/// Frames are drawn, quantised and LZW-compressed in parallel, [`GIF_BATCH`] at a time, and
+/// written in order: the file's bytes do not depend on the thread count.
 pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
+    use rayon::prelude::*;
+
     plot::ensure_font()?;
     let (w, h) = GIF_SIZE;
+    let (w16, h16) = (u16::try_from(w)?, u16::try_from(h)?);
     let frames = scene.frames();
     anyhow::ensure!(frames > 0, "no recorded frames to animate");
     let ranges = scene.panel_ranges();
 
-    let mut quant = Quantizer::new(palette());
-    let transparent = u8::try_from(quant.palette.len()).context("palette too large")?;
+    let palette = palette();
+    anyhow::ensure!(palette.len() < 128, "palette too large");
+    let transparent = u8::try_from(palette.len()).context("palette too large")?;
     // A GIF palette has a power-of-two size; the spare entries (one is the transparent
     // index) are white.
-    let mut table: Vec<u8> = quant.palette.iter().flat_map(|c| [c.0, c.1, c.2]).collect();
+    let mut table: Vec<u8> = palette.iter().flat_map(|c| [c.0, c.1, c.2]).collect();
     table.resize(3 * 128, 255);
-    anyhow::ensure!(quant.palette.len() < 128, "palette too large");
 
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -716,45 +774,51 @@ pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
     }
     let file =
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut encoder = gif::Encoder::new(
-        std::io::BufWriter::new(file),
-        u16::try_from(w)?,
-        u16::try_from(h)?,
-        &table,
-    )?;
+    let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w16, h16, &table)?;
     encoder.set_repeat(gif::Repeat::Infinite)?;
 
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
     let mut previous: Option<Vec<u8>> = None;
-    for f in 0..frames {
-        {
-            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-            draw_frame(&root, scene, f, &ranges)?;
-            root.present()?;
-        }
-        let indices: Vec<u8> = rgb
-            .chunks_exact(3)
-            .map(|p| quant.index([p[0], p[1], p[2]]))
-            .collect();
+    for start in (0..frames).step_by(GIF_BATCH) {
+        let batch: Vec<usize> = (start..frames.min(start + GIF_BATCH)).collect();
+        let indices = batch
+            .par_iter()
+            .map(|&f| frame_indices(scene, f, &ranges, (w, h)))
+            .collect::<Result<Vec<_>>>()?;
         // Unchanged pixels become transparent: the previous frame shows through.
-        let pixels: Vec<u8> = match &previous {
-            Some(prev) => indices
-                .iter()
-                .zip(prev)
-                .map(|(&i, &p)| if i == p { transparent } else { i })
-                .collect(),
-            None => indices.clone(),
-        };
-        let mut frame = gif::Frame::from_indexed_pixels(
-            u16::try_from(w)?,
-            u16::try_from(h)?,
-            pixels,
-            previous.is_some().then_some(transparent),
-        );
-        frame.dispose = gif::DisposalMethod::Keep;
-        frame.delay = if f + 1 == frames { HOLD_CS } else { DELAY_CS };
-        encoder.write_frame(&frame)?;
-        previous = Some(indices);
+        let encoded: Vec<gif::Frame<'static>> = batch
+            .par_iter()
+            .enumerate()
+            .map(|(b, &f)| {
+                let before = if b == 0 {
+                    previous.as_ref()
+                } else {
+                    Some(&indices[b - 1])
+                };
+                let now = &indices[b];
+                let pixels: Vec<u8> = match before {
+                    Some(prev) => now
+                        .iter()
+                        .zip(prev)
+                        .map(|(&i, &p)| if i == p { transparent } else { i })
+                        .collect(),
+                    None => now.clone(),
+                };
+                let mut frame = gif::Frame::from_indexed_pixels(
+                    w16,
+                    h16,
+                    pixels,
+                    before.is_some().then_some(transparent),
+                );
+                frame.dispose = gif::DisposalMethod::Keep;
+                frame.delay = if f + 1 == frames { HOLD_CS } else { DELAY_CS };
+                frame.make_lzw_pre_encoded();
+                frame
+            })
+            .collect();
+        for frame in &encoded {
+            encoder.write_lzw_pre_encoded_frame(frame)?;
+        }
+        previous = indices.into_iter().last();
     }
     encoder.into_inner()?;
     Ok(frames)
@@ -903,6 +967,33 @@ mod tests {
 
     /// The animation decodes to one frame per recorded step at the documented size, and the
     /// path figure renders.
+    #[test]
+    fn animation_bytes_do_not_depend_on_the_thread_count() {
+        let dir = std::env::temp_dir().join(format!("sosh-anim-threads-{}", std::process::id()));
+        // More frames than one batch, so that a batch starts from the previous batch's frame.
+        let a = synthetic(0, GIF_BATCH + 5);
+        let b = synthetic(1, 9);
+        let scene = Scene::from_parts(
+            vec!["first".into(), "second".into()],
+            vec![&a, &b],
+            triangle(),
+            0.05,
+        );
+        let bytes = |threads: usize| {
+            let path = dir.join(format!("t{threads}.gif"));
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| gif(&path, &scene))
+                .unwrap();
+            std::fs::read(&path).unwrap()
+        };
+        let one = bytes(1);
+        assert_eq!(one, bytes(3));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn animation_has_one_frame_per_recorded_step() {
         let dir = std::env::temp_dir().join(format!("sosh-anim-{}", std::process::id()));

@@ -43,21 +43,37 @@ pub fn write_run(
     summaries: &[MethodSummary],
     opts: RunOptions<'_>,
 ) -> anyhow::Result<RunReport> {
-    write_curves(&dir.join("curves.parquet"), exp, outcomes)?;
-    write_trials(&dir.join("trials.parquet"), exp, outcomes, summaries)?;
-    write_summary(&dir.join("summary.parquet"), summaries, opts.paper)?;
-    let table = table::render_table(exp, summaries, opts.paper)?;
-    std::fs::write(dir.join("table.md"), &table).context("writing table.md")?;
-    figures::auc_violin(&dir.join("auc_violin"), exp, summaries)?;
-    let title = format!(
-        "Formation error ({}, {} trials)",
-        exp.config.name, exp.config.trials
-    );
-    figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)?;
-    let detection = crate::detection::write_outputs(exp, outcomes, dir)?;
-    if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
-        crate::trajectory::write_outputs(exp, rec, dir)?;
-    }
+    // Three independent groups of files, written concurrently (each file's bytes do not
+    // depend on it): the tables, the figures, the trajectories with their animation.
+    let tables = || -> anyhow::Result<(String, Option<String>)> {
+        write_curves(&dir.join("curves.parquet"), exp, outcomes)?;
+        write_trials(&dir.join("trials.parquet"), exp, outcomes, summaries)?;
+        write_summary(&dir.join("summary.parquet"), summaries, opts.paper)?;
+        let table = table::render_table(exp, summaries, opts.paper)?;
+        std::fs::write(dir.join("table.md"), &table).context("writing table.md")?;
+        let detection = crate::detection::write_outputs(exp, outcomes, dir)?;
+        Ok((table, detection))
+    };
+    let figures = || -> anyhow::Result<()> {
+        figures::auc_violin(&dir.join("auc_violin"), exp, summaries)?;
+        let title = format!(
+            "Formation error ({}, {} trials)",
+            exp.config.name, exp.config.trials
+        );
+        figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)
+    };
+    let trajectories = || -> anyhow::Result<()> {
+        if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
+            crate::trajectory::write_outputs(exp, rec, dir)?;
+        }
+        Ok(())
+    };
+    let ((tables, figures), trajectories) =
+        rayon::join(|| rayon::join(tables, figures), trajectories);
+    // The first failure in the order the files are listed above.
+    let (table, detection) = tables?;
+    figures?;
+    trajectories?;
     Ok(RunReport { table, detection })
 }
 
