@@ -248,7 +248,7 @@ fn mib(b: u64) -> String {
 
 fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
     let plan = &src.plan;
-    let threads = rayon::current_num_threads();
+    let threads = sosh_study::threads();
     let est = PlanEstimate::new(exps);
     let (trials, edges, peak) = (est.runs, est.edge_updates, est.peak_bytes_per_thread);
     crate::say!(

@@ -81,6 +81,7 @@ pub use findings::{
 };
 pub use metric::Metric;
 pub use run::{
-    MetricRow, SweepResults, TrialRow, run_records, run_summaries, summarize_all, summarize_records,
+    MetricRow, SweepResults, TrialRow, run_records, run_summaries, summarize_all,
+    summarize_records, threads,
 };
 pub use source::{Source, assignment_texts, value_text, work};

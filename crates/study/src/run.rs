@@ -106,6 +106,11 @@ pub struct SweepResults {
     pub trials: Vec<TrialRow>,
 }
 
+/// The number of threads a study's slices run on (the rayon pool's).
+pub fn threads() -> usize {
+    rayon::current_num_threads()
+}
+
 /// The summaries of one point, or why its records do not make one.
 type PointResult = Result<(Vec<MetricRow>, Vec<TrialRow>), SweepError>;
 
