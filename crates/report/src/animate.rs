@@ -748,7 +748,7 @@ fn frame_indices(
 
 /// Writes the animation of `scene` to `path`; returns the number of frames.
 ///
-/// Frames are drawn, quantised and LZW-compressed in parallel, [`GIF_BATCH`] at a time, and
+/// Frames are drawn, quantised and LZW-compressed in parallel, `GIF_BATCH` at a time, and
 /// written in order: the file's bytes do not depend on the thread count.
 pub fn gif(path: &Path, scene: &Scene) -> Result<usize> {
     use rayon::prelude::*;
