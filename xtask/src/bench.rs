@@ -19,10 +19,10 @@ use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_wit
 pub struct BenchArgs {
     /// A representative subset in well under a minute.
     #[arg(long)]
-    quick: bool,
-    /// Skip the NumPy peer.
+    pub(crate) quick: bool,
+    /// Skip the NumPy peer (and the Python package's row).
     #[arg(long)]
-    no_peer: bool,
+    pub(crate) no_peer: bool,
     /// Internal: run one memory workload in this process and print its peak RSS.
     #[arg(long, hide = true)]
     child: Option<String>,
@@ -30,6 +30,13 @@ pub struct BenchArgs {
     /// `paper`, which runs configs/paper.toml) and print it.
     #[arg(long, hide = true)]
     row: Option<String>,
+}
+
+impl BenchArgs {
+    /// Whether this is one of the bench's own child processes (a memory workload or a row).
+    pub(crate) fn is_internal(&self) -> bool {
+        self.child.is_some() || self.row.is_some()
+    }
 }
 
 fn method_table(name: &str) -> &'static str {

@@ -2,6 +2,7 @@
 //! needs the checkout (the NumPy peer in `bench/`).
 
 mod bench;
+mod bench_python;
 
 use std::process::ExitCode;
 
@@ -31,7 +32,15 @@ fn main() -> ExitCode {
         cli.limits.install()?;
         match cli.command {
             Command::Sosh(cmd) => cmd.run(),
-            Command::Bench(args) => bench::run(args),
+            Command::Bench(args) => {
+                let (quick, no_peer) = (args.quick, args.no_peer);
+                let internal = args.is_internal();
+                bench::run(args)?;
+                if internal {
+                    return Ok(());
+                }
+                bench_python::run(quick, no_peer)
+            }
         }
     })
 }
