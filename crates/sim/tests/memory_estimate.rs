@@ -3,8 +3,8 @@
 //! calibrates and runs it, summarises the outcomes and records the config's trajectories,
 //! then reads its own peak resident set (`VmHWM` in `/proc/self/status`). The estimate that
 //! validation checks ([`ExperimentConfig::estimate`]), plus the process's resident set
-//! before the workload (the program itself, which the estimate does not count), must lie
-//! within a factor of 2 of that peak.
+//! before the workload (the program itself and its started thread pool, which the estimate
+//! does not count), must lie within a factor of 2 of that peak.
 //!
 //! `cargo test -p sosh-sim --test memory_estimate -- --nocapture` prints the table.
 
@@ -87,6 +87,9 @@ fn child_process_of_the_memory_test() {
     let Ok(name) = std::env::var(CHILD) else {
         return;
     };
+    // The program: its code and the default pool's threads, each started with its stack and
+    // allocator arena (on a many-core machine these are megabytes the estimate leaves out).
+    rayon::broadcast(|_| std::hint::black_box(vec![0u8; 64]));
     let program = status_bytes("VmRSS:");
     let config = ExperimentConfig::from_toml_str(&workload(&name)).expect("workload config");
     let estimate = config.estimate().memory_bytes;
