@@ -9,6 +9,8 @@
 //! - [`detection`]: detection delays, false alarms and the κ sweep of a detection study.
 //! - [`sweep_files`]: an experiment sweep's tables, `summary.md`, `findings.md` and figures
 //!   from `sosh-study`'s result tables; [`shard`]: the shard folders of a split sweep.
+//! - [`stability_files`]: a stability sweep's `sweep.parquet`, `boundaries.md` and figures
+//!   from `sosh-study`'s stability rows and boundaries.
 //!
 //! Architecture invariant: this crate formats and writes results that `sosh-sim` computed; it
 //! runs no simulation of its own beyond what [`detection`] asks the library to run, and the
@@ -35,6 +37,7 @@ pub mod folder;
 pub mod plot;
 pub mod run;
 pub mod shard;
+pub mod stability_files;
 pub mod sweep_files;
 pub mod sweep_plot;
 pub mod table;

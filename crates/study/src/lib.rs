@@ -14,6 +14,11 @@
 //! - [`Findings`]: per metric and method along the first axis, values at the ends, range,
 //!   [`Trend`], [`Threshold`]s of change, and the best methods per point ([`BestRun`]).
 //!
+//! - [`StabilityPoint`], [`analyse_systems`], [`stability_rows`]: a stability sweep's points
+//!   analysed once per distinct system and evaluated in parallel, one [`StabilityRow`] each
+//!   (radii, [`Certificate`]s by [`Coordinates`], verdicts); [`boundaries`] per (case, Δt)
+//!   ([`Boundary`]) and what they support ([`BoundaryFindings`]).
+//!
 //! Rendering these tables (Markdown, parquet, figures) is sosh-report's business, printing
 //! them the command line's.
 //!
@@ -71,6 +76,7 @@ mod findings;
 mod metric;
 mod run;
 mod source;
+mod stability;
 
 pub use best::{Best, best_of};
 pub use error::StudyError;
@@ -84,4 +90,9 @@ pub use run::{
     MetricRow, SweepResults, TrialRow, run_records, run_summaries, summarize_all,
     summarize_records, threads,
 };
+pub use sosh_stability::Coordinates;
 pub use source::{Source, assignment_texts, value_text, work};
+pub use stability::{
+    Boundary, BoundaryFindings, Certificate, FirstGamma, PointError, StabilityPoint, StabilityRow,
+    Systems, analyse_systems, boundaries, stability_rows,
+};
