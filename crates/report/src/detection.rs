@@ -16,7 +16,7 @@ use std::path::Path;
 use anyhow::Context;
 use polars::prelude::Column;
 use sosh_sim::config::DetectionSpec;
-use sosh_sim::study::{AlarmsOrDelays, DetectionStudy, Row, Scenario};
+use sosh_sim::study::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario};
 use sosh_sim::{Experiment, TrialOutcome};
 
 use crate::export::write_parquet;
@@ -261,13 +261,13 @@ fn write_roc(
 fn sweep_axes(roc: &[(f64, String, AlarmsOrDelays)]) -> (Vec<String>, impl Fn(f64) -> f64 + '_) {
     let mut labels: Vec<String> = Vec::new();
     for r in roc {
-        if r.1 != "attack_free" && !labels.contains(&r.1) {
+        if r.1 != ATTACK_FREE && !labels.contains(&r.1) {
             labels.push(r.1.clone());
         }
     }
     let free = move |k: f64| {
         roc.iter()
-            .find(|r| r.0 == k && r.1 == "attack_free")
+            .find(|r| r.0 == k && r.1 == ATTACK_FREE)
             .map_or(f64::NAN, |r| r.2.fa_agent)
     };
     (labels, free)
@@ -498,7 +498,7 @@ fn render_markdown(
         );
         let mut scen: Vec<&str> = Vec::new();
         for r in roc {
-            if r.1 != "attack_free" && !scen.contains(&r.1.as_str()) {
+            if r.1 != ATTACK_FREE && !scen.contains(&r.1.as_str()) {
                 scen.push(&r.1);
             }
         }
@@ -514,7 +514,7 @@ fn render_markdown(
         let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
         kappas.dedup();
         for k in kappas {
-            let free = roc.iter().find(|r| r.0 == k && r.1 == "attack_free");
+            let free = roc.iter().find(|r| r.0 == k && r.1 == ATTACK_FREE);
             let ins = cal.map_or(f64::NAN, |c| {
                 c.false_alarm_rates(k, spec.floor).per_link_step
             });

@@ -11,41 +11,77 @@ use sosh_sim::{Experiment, MethodSummary, TrialOutcome};
 
 use crate::plot::{self, Curve, Marker, Panel, PanelChart, ViolinGroup};
 
-/// Method families, the facets of the error-curve figures (index = palette slot of the
-/// family's violins).
-const FAMILIES: [&str; 5] = [
-    "no mitigation and robust consensus",
-    "oracles (read the attacked agent's true state)",
-    "SOSH pipeline: nominal and bounded-horizon Taylor",
-    "SOSH pipeline: unbounded Taylor extrapolation",
-    "methods written in Rust through the API",
-];
+/// Method families: the facets of the error-curve figures and the colours of the violins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Family {
+    /// No mitigation, W-MSR and Huber.
+    Baseline,
+    /// Methods that read the attacked agent's true state.
+    Oracle,
+    /// The SOSH pipeline with the nominal or a bounded-horizon Taylor hallucination.
+    BoundedPipeline,
+    /// The SOSH pipeline with unbounded Taylor extrapolation.
+    UnboundedPipeline,
+    /// Methods written in Rust through the API.
+    Custom,
+}
 
-/// Short family names for the colour key of the violins.
-const FAMILY_KEYS: [&str; 5] = [
-    "none, W-MSR, Huber",
-    "oracles",
-    "SOSH, nominal or bounded Taylor",
-    "SOSH, unbounded Taylor",
-    "custom methods",
-];
+impl Family {
+    /// Every family, in facet order.
+    pub const ALL: [Family; 5] = [
+        Family::Baseline,
+        Family::Oracle,
+        Family::BoundedPipeline,
+        Family::UnboundedPipeline,
+        Family::Custom,
+    ];
 
-/// Family index of a method (see `FAMILIES`).
-pub fn family(spec: &MethodSpec) -> usize {
-    match spec {
-        MethodSpec::None | MethodSpec::Wmsr { .. } | MethodSpec::Huber { .. } => 0,
-        MethodSpec::SoshOracle { .. } => 1,
-        MethodSpec::Sosh {
-            hallucination,
-            horizon,
-            ..
-        } => match hallucination {
-            HallucinationSpec::Oracle => 1,
-            HallucinationSpec::Nominal => 2,
-            _ if horizon.is_some() => 2,
-            _ => 3,
-        },
-        MethodSpec::Custom { .. } => 4,
+    /// The family of a method.
+    pub fn of(spec: &MethodSpec) -> Family {
+        match spec {
+            MethodSpec::None | MethodSpec::Wmsr { .. } | MethodSpec::Huber { .. } => {
+                Family::Baseline
+            }
+            MethodSpec::SoshOracle { .. } => Family::Oracle,
+            MethodSpec::Sosh {
+                hallucination,
+                horizon,
+                ..
+            } => match hallucination {
+                HallucinationSpec::Oracle => Family::Oracle,
+                HallucinationSpec::Nominal => Family::BoundedPipeline,
+                _ if horizon.is_some() => Family::BoundedPipeline,
+                _ => Family::UnboundedPipeline,
+            },
+            MethodSpec::Custom { .. } => Family::Custom,
+        }
+    }
+
+    /// The facet's title in the error-curve figure.
+    pub fn title(self) -> &'static str {
+        match self {
+            Family::Baseline => "no mitigation and robust consensus",
+            Family::Oracle => "oracles (read the attacked agent's true state)",
+            Family::BoundedPipeline => "SOSH pipeline: nominal and bounded-horizon Taylor",
+            Family::UnboundedPipeline => "SOSH pipeline: unbounded Taylor extrapolation",
+            Family::Custom => "methods written in Rust through the API",
+        }
+    }
+
+    /// The short name in the violins' colour key.
+    pub fn key(self) -> &'static str {
+        match self {
+            Family::Baseline => "none, W-MSR, Huber",
+            Family::Oracle => "oracles",
+            Family::BoundedPipeline => "SOSH, nominal or bounded Taylor",
+            Family::UnboundedPipeline => "SOSH, unbounded Taylor",
+            Family::Custom => "custom methods",
+        }
+    }
+
+    /// The palette slot of the family's violins.
+    pub fn palette_slot(self) -> usize {
+        self as usize
     }
 }
 
@@ -83,8 +119,8 @@ pub fn auc_violin(
             name: s.name.clone(),
             values: s.per_trial.iter().map(|(_, m)| m.auc).collect(),
             diverged: s.diverged,
-            color: family(spec),
-            color_label: FAMILY_KEYS[family(spec)].to_owned(),
+            color: Family::of(spec).palette_slot(),
+            color_label: Family::of(spec).key().to_owned(),
         })
         .collect();
     plot::violin(
@@ -132,9 +168,10 @@ pub fn error_curves(
         .iter()
         .position(|m| matches!(m, MethodSpec::None));
     let mut panels: Vec<Panel> = Vec::new();
-    for (f, name) in FAMILIES.iter().enumerate() {
+    for family in Family::ALL {
+        let name = family.title();
         let members: Vec<usize> = (0..summaries.len())
-            .filter(|&m| family(&exp.config.method[m]) == f)
+            .filter(|&m| Family::of(&exp.config.method[m]) == family)
             .collect();
         if members.is_empty() {
             continue;
@@ -151,7 +188,7 @@ pub fn error_curves(
         }
         curves.extend(members.into_iter().map(curve_of));
         panels.push(Panel {
-            title: (*name).to_owned(),
+            title: name.to_owned(),
             curves,
         });
     }
@@ -244,18 +281,33 @@ mod tests {
             m: None,
             name: None,
         };
-        assert_eq!(family(&MethodSpec::None), 0);
-        assert_eq!(family(&MethodSpec::Huber { c: 1.0 }), 0);
-        assert_eq!(family(&MethodSpec::SoshOracle { gamma: 0.3, m: 0.5 }), 1);
-        assert_eq!(family(&sosh(HallucinationSpec::Oracle, None)), 1);
-        assert_eq!(family(&sosh(HallucinationSpec::Nominal, None)), 2);
-        assert_eq!(family(&sosh(HallucinationSpec::Taylor2, Some(10))), 2);
-        assert_eq!(family(&sosh(HallucinationSpec::Taylor2, None)), 3);
+        assert_eq!(Family::of(&MethodSpec::None), Family::Baseline);
+        assert_eq!(Family::of(&MethodSpec::Huber { c: 1.0 }), Family::Baseline);
         assert_eq!(
-            family(&MethodSpec::Custom {
+            Family::of(&MethodSpec::SoshOracle { gamma: 0.3, m: 0.5 }),
+            Family::Oracle
+        );
+        assert_eq!(
+            Family::of(&sosh(HallucinationSpec::Oracle, None)),
+            Family::Oracle
+        );
+        assert_eq!(
+            Family::of(&sosh(HallucinationSpec::Nominal, None)),
+            Family::BoundedPipeline
+        );
+        assert_eq!(
+            Family::of(&sosh(HallucinationSpec::Taylor2, Some(10))),
+            Family::BoundedPipeline
+        );
+        assert_eq!(
+            Family::of(&sosh(HallucinationSpec::Taylor2, None)),
+            Family::UnboundedPipeline
+        );
+        assert_eq!(
+            Family::of(&MethodSpec::Custom {
                 name: "median".into()
             }),
-            4
+            Family::Custom
         );
     }
 }

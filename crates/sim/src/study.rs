@@ -64,10 +64,13 @@ pub struct Row {
     pub diverged: usize,
 }
 
+/// The label of the scenario without an attack (where false alarms are counted).
+pub const ATTACK_FREE: &str = "attack_free";
+
 /// The label of a scenario with this attack.
 pub fn label_of(attack: Option<&AttackSpec>) -> String {
     match attack {
-        None => "attack_free".into(),
+        None => ATTACK_FREE.into(),
         Some(a) => format!("{}_k{}", a.kind, a.start),
     }
 }
@@ -251,7 +254,7 @@ impl DetectionStudy {
                     .map(|s| (s.label.clone(), s.attack.clone())),
             );
             if !attacks.iter().any(|(_, a)| a.is_none()) {
-                attacks.push(("attack_free".into(), None));
+                attacks.push((ATTACK_FREE.into(), None));
             }
             for &kappa in &spec.kappa_sweep {
                 for (label, attack) in &attacks {
