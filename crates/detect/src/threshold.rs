@@ -5,7 +5,10 @@
 //! gives the [`Thresholds`] (mean and standard deviation of each). The in-sample false-alarm
 //! rate of any `κ` is read off the samples, kept when small; a streaming calibrator keeps only
 //! the running statistics (memory `O(links)`) and counts exceedances on a [`Replay`] of the
-//! same residuals instead.
+//! same residuals instead. A tail calibrator ([`Calibrator::tail`]) keeps, within a byte
+//! budget, the residuals above a cut per link and per agent, exactly: the counts of any
+//! threshold at or above the cuts are those of every sample (a residual at or below its cut
+//! exceeds no such threshold), and only a threshold below a cut needs the replay.
 
 use std::sync::Arc;
 
@@ -155,6 +158,209 @@ pub struct Calibrator {
     /// Per agent, rows of `degree` link residuals (one row per agent-step); `None` when
     /// streaming.
     samples: Option<Vec<Vec<f64>>>,
+    /// The upper tail of the residuals, kept exactly (a calibration too large to keep).
+    tail: Option<Tail>,
+}
+
+/// The residuals above a cut per link and per agent, kept exactly, with the rows they
+/// belong to: enough to count the exceedances of any threshold that is at least the cut,
+/// without the samples below it (`r ≤ cut ≤ δ` is never an exceedance).
+#[derive(Debug, Clone, PartialEq)]
+struct Tail {
+    /// Per link, the cut (`-∞`: every sample kept).
+    link_cut: Vec<f64>,
+    /// Per agent, the cut of the summed residual.
+    agent_cut: Vec<f64>,
+    /// Kept link residuals above their cut: global link index and value, row after row.
+    link: Vec<u32>,
+    value: Vec<f64>,
+    /// Number of entries of each row that kept at least one.
+    rows: Vec<u32>,
+    /// Kept summed residuals above their agent's cut: agent and value.
+    sum_agent: Vec<u32>,
+    sum: Vec<f64>,
+    /// Link-steps and agent-steps recorded (agents with neighbours).
+    links: u64,
+    steps: u64,
+    /// Bytes of kept entries allowed before the cuts are raised.
+    budget: usize,
+    /// Multiple of σ above the mean at which a raised cut starts.
+    sigmas: f64,
+    /// The tail outgrew its budget: nothing is kept, rates come from a replay.
+    failed: bool,
+}
+
+/// `mean + s·σ` of the samples so far, less twelve standard errors of that estimate (about
+/// `σ·√((1 + s²/2)/n)` for independent samples; successive residuals are not, and thousands
+/// of links each need their cut below their threshold): a cut that the final `mean + s·σ`
+/// of more samples of the same kind stays above. Only the speed depends on it (a threshold below a cut is counted on a
+/// replay); `-∞` below two samples.
+fn lower_bound(st: &RunningStats, s: f64) -> f64 {
+    if st.count < 2 {
+        return f64::NEG_INFINITY;
+    }
+    let st = st.stats();
+    let n = st.count as f64;
+    st.mean + st.std * (s - 12.0 * ((1.0 + 0.5 * s * s) / n).sqrt())
+}
+
+impl Tail {
+    fn bytes(&self) -> usize {
+        12 * self.value.len() + 4 * self.rows.len() + 12 * self.sum.len()
+    }
+
+    /// Drops every entry at or below the present cuts.
+    fn filter(&mut self) {
+        let (mut w, mut r_out, mut at) = (0, 0, 0);
+        for r in 0..self.rows.len() {
+            let len = self.rows[r] as usize;
+            let start = w;
+            for e in at..at + len {
+                let l = self.link[e] as usize;
+                // NaN never exceeds a cut nor a threshold: dropped.
+                if self.value[e] > self.link_cut[l] {
+                    self.link[w] = self.link[e];
+                    self.value[w] = self.value[e];
+                    w += 1;
+                }
+            }
+            at += len;
+            if w > start {
+                self.rows[r_out] = (w - start) as u32;
+                r_out += 1;
+            }
+        }
+        self.link.truncate(w);
+        self.value.truncate(w);
+        self.rows.truncate(r_out);
+        let mut w = 0;
+        for e in 0..self.sum.len() {
+            if self.sum[e] > self.agent_cut[self.sum_agent[e] as usize] {
+                self.sum_agent[w] = self.sum_agent[e];
+                self.sum[w] = self.sum[e];
+                w += 1;
+            }
+        }
+        self.sum_agent.truncate(w);
+        self.sum.truncate(w);
+    }
+
+    /// Raises the cuts towards `mean + s·σ` of `links` and `agents` ([`lower_bound`]; never
+    /// lowers them), `s` from `sigmas` to `sigmas + 1` by half a σ, until the entries fit
+    /// half the budget; then gives up (keeps nothing) if they fill more than three quarters
+    /// of it.
+    fn shrink(&mut self, links: &[RunningStats], agents: &[RunningStats]) {
+        let mut s = self.sigmas;
+        while !self.failed && self.bytes() > self.budget / 2 {
+            if s > self.sigmas + 1.0 {
+                // Room for a quarter of the budget before the next try.
+                if self.bytes() > self.budget / 4 * 3 {
+                    self.fail();
+                }
+                return;
+            }
+            for (c, st) in self.link_cut.iter_mut().zip(links) {
+                *c = c.max(lower_bound(st, s));
+            }
+            for (c, st) in self.agent_cut.iter_mut().zip(agents) {
+                *c = c.max(lower_bound(st, s));
+            }
+            self.filter();
+            s += 0.5;
+        }
+    }
+
+    fn fail(&mut self) {
+        self.failed = true;
+        for v in [&mut self.link, &mut self.rows, &mut self.sum_agent] {
+            *v = Vec::new();
+        }
+        self.value = Vec::new();
+        self.sum = Vec::new();
+    }
+
+    fn record(&mut self, a: usize, agent: usize, row: &[Option<f64>], sum: f64) {
+        self.links += row.len() as u64;
+        self.steps += 1;
+        if self.failed {
+            return;
+        }
+        let before = self.value.len();
+        for (s, &r) in row.iter().flatten().enumerate() {
+            if r > self.link_cut[a + s] {
+                self.link.push((a + s) as u32);
+                self.value.push(r);
+            }
+        }
+        if self.value.len() > before {
+            self.rows.push((self.value.len() - before) as u32);
+        }
+        if sum > self.agent_cut[agent] {
+            self.sum_agent.push(agent as u32);
+            self.sum.push(sum);
+        }
+    }
+
+    /// Appends `o`'s entries, both sides first cut at the larger of their cuts.
+    fn merge(&mut self, o: &Tail) {
+        self.links += o.links;
+        self.steps += o.steps;
+        if self.failed || o.failed {
+            self.fail();
+            return;
+        }
+        let mut o = o.clone();
+        for (a, b) in self.link_cut.iter_mut().zip(o.link_cut.iter_mut()) {
+            *a = a.max(*b);
+            *b = *a;
+        }
+        for (a, b) in self.agent_cut.iter_mut().zip(o.agent_cut.iter_mut()) {
+            *a = a.max(*b);
+            *b = *a;
+        }
+        self.filter();
+        o.filter();
+        self.link.extend_from_slice(&o.link);
+        self.value.extend_from_slice(&o.value);
+        self.rows.extend_from_slice(&o.rows);
+        self.sum_agent.extend_from_slice(&o.sum_agent);
+        self.sum.extend_from_slice(&o.sum);
+    }
+
+    /// The counts at thresholds `delta`, `agent_delta`, or `None` when some threshold is
+    /// below its cut (or the tail was given up).
+    fn tally(&self, delta: &[f64], agent_delta: &[f64]) -> Option<Tally> {
+        // A NaN threshold is below every cut.
+        let below = |d: &[f64], c: &[f64]| {
+            d.iter()
+                .zip(c)
+                .any(|(d, c)| d.partial_cmp(c).is_none_or(|o| o.is_lt()))
+        };
+        if self.failed || below(delta, &self.link_cut) || below(agent_delta, &self.agent_cut) {
+            return None;
+        }
+        let mut t = Tally {
+            links: self.links,
+            steps: self.steps,
+            ..Tally::default()
+        };
+        let mut at = 0;
+        for &len in &self.rows {
+            let hits = (at..at + len as usize)
+                .filter(|&e| self.value[e] > delta[self.link[e] as usize])
+                .count() as u64;
+            t.link_hits += hits;
+            t.agent_any += u64::from(hits > 0);
+            at += len as usize;
+        }
+        t.agent_sum = self
+            .sum
+            .iter()
+            .zip(&self.sum_agent)
+            .filter(|(s, a)| **s > agent_delta[**a as usize])
+            .count() as u64;
+        Some(t)
+    }
 }
 
 impl Calibrator {
@@ -175,7 +381,62 @@ impl Calibrator {
             links: vec![RunningStats::default(); tgt.len()],
             agents: vec![RunningStats::default(); graph.n_nodes()],
             samples: None,
+            tail: None,
         }
+    }
+
+    /// An empty calibrator for `graph` that keeps the residuals exactly while they fit
+    /// `budget` bytes, and beyond keeps only those above a cut per link and per agent, raised
+    /// to `mean + s·σ` of the statistics so far (`s` from `sigmas` on) whenever the kept
+    /// ones outgrow half the budget. Its in-sample rates at any threshold at least the cuts
+    /// come from the kept tail, exactly as from every sample; others from a replay. Finish
+    /// it with [`Calibrator::finish_replayed`].
+    pub fn tail(graph: &Graph, budget: usize, sigmas: f64) -> Self {
+        let mut c = Self::streaming(graph);
+        c.tail = Some(Tail {
+            link_cut: vec![f64::NEG_INFINITY; c.links.len()],
+            agent_cut: vec![f64::NEG_INFINITY; c.agents.len()],
+            link: Vec::new(),
+            value: Vec::new(),
+            rows: Vec::new(),
+            sum_agent: Vec::new(),
+            sum: Vec::new(),
+            links: 0,
+            steps: 0,
+            budget,
+            sigmas,
+            failed: false,
+        });
+        c
+    }
+
+    /// An empty calibrator of the same graph and kind, a tail one starting from this one's
+    /// cuts with `budget` bytes (for the next trial of the same calibration).
+    pub fn empty_like(&self, budget: usize) -> Self {
+        let mut c = Self {
+            offsets: self.offsets.clone(),
+            targets: self.targets.clone(),
+            links: vec![RunningStats::default(); self.links.len()],
+            agents: vec![RunningStats::default(); self.agents.len()],
+            samples: self.samples.as_ref().map(|s| vec![Vec::new(); s.len()]),
+            tail: None,
+        };
+        if let Some(t) = &self.tail {
+            let mut t = t.clone();
+            for v in [&mut t.link, &mut t.rows, &mut t.sum_agent] {
+                *v = Vec::new();
+            }
+            t.value = Vec::new();
+            t.sum = Vec::new();
+            (t.links, t.steps, t.budget) = (0, 0, budget);
+            c.tail = Some(t);
+        }
+        c
+    }
+
+    /// Whether this calibrator keeps a tail that has not been given up.
+    pub fn keeps_tail(&self) -> bool {
+        self.tail.as_ref().is_some_and(|t| !t.failed)
     }
 
     /// Records one step of agent `i`: `residuals[s]` is `r_ij` for its `s`-th neighbour
@@ -198,6 +459,16 @@ impl Calibrator {
             samples[agent].extend(residuals.iter().flatten());
         }
         self.agents[agent].push(sum);
+        if let Some(tail) = &mut self.tail
+            && b > a
+        {
+            // The sum as the exceedance count takes it.
+            let sum = residuals.iter().flatten().sum::<f64>();
+            tail.record(a, agent, residuals, sum);
+            if tail.bytes() > tail.budget {
+                tail.shrink(&self.links, &self.agents);
+            }
+        }
     }
 
     /// Merges another calibrator of the same graph (e.g. another trial), in call order. The
@@ -217,6 +488,16 @@ impl Calibrator {
             }
             (mine, _) => *mine = None,
         }
+        match (&mut self.tail, &other.tail) {
+            (Some(mine), Some(theirs)) => {
+                mine.merge(theirs);
+                if mine.bytes() > mine.budget / 2 {
+                    mine.shrink(&self.links, &self.agents);
+                }
+            }
+            (Some(mine), None) => mine.fail(),
+            _ => {}
+        }
     }
 
     /// The statistics, labelled with the predictor and warm-up used.
@@ -234,12 +515,16 @@ impl Calibrator {
     /// The statistics of a streaming calibrator; in-sample rates are counted on `replay`,
     /// which must feed exactly the residual rows this calibrator recorded.
     pub fn finish_replayed(
-        self,
+        mut self,
         predictor: &str,
         warm_up: usize,
         replay: Arc<dyn Replay>,
     ) -> Calibration {
-        self.finish_with(predictor, warm_up, Samples::Replay(replay))
+        let samples = match self.tail.take() {
+            Some(tail) if !tail.failed => Samples::Tail(Box::new(tail), replay),
+            _ => Samples::Replay(replay),
+        };
+        self.finish_with(predictor, warm_up, samples)
     }
 
     fn finish_with(self, predictor: &str, warm_up: usize, samples: Samples) -> Calibration {
@@ -280,6 +565,8 @@ pub trait Replay: Send + Sync {
 enum Samples {
     Stored(Vec<Vec<f64>>),
     Replay(Arc<dyn Replay>),
+    /// The kept tail, and a replay for thresholds below its cuts.
+    Tail(Box<Tail>, Arc<dyn Replay>),
 }
 
 impl std::fmt::Debug for Samples {
@@ -287,6 +574,7 @@ impl std::fmt::Debug for Samples {
         match self {
             Samples::Stored(s) => f.debug_tuple("Stored").field(&s.len()).finish(),
             Samples::Replay(_) => f.write_str("Replay"),
+            Samples::Tail(t, _) => f.debug_tuple("Tail").field(&t.value.len()).finish(),
         }
     }
 }
@@ -296,6 +584,7 @@ impl PartialEq for Samples {
         match (self, other) {
             (Samples::Stored(a), Samples::Stored(b)) => a == b,
             (Samples::Replay(a), Samples::Replay(b)) => Arc::ptr_eq(a, b),
+            (Samples::Tail(a, r), Samples::Tail(b, s)) => a == b && Arc::ptr_eq(r, s),
             _ => false,
         }
     }
@@ -387,8 +676,29 @@ pub struct FalseAlarmRates {
 }
 
 impl Calibration {
+    /// Whether [`Calibration::false_alarm_rates`] at `κ` and `floor` is counted on a kept
+    /// tail (rather than on the kept samples or a replay).
+    pub fn tail_counts(&self, kappa: f64, floor: f64) -> bool {
+        let Samples::Tail(tail, _) = &self.samples else {
+            return false;
+        };
+        let th = &self.thresholds;
+        let delta: Vec<f64> = th
+            .links
+            .iter()
+            .map(|l| l.stats.threshold(kappa, floor))
+            .collect();
+        let agent: Vec<f64> = th
+            .agents
+            .iter()
+            .map(|s| s.threshold(kappa, floor))
+            .collect();
+        tail.tally(&delta, &agent).is_some()
+    }
+
     /// In-sample false-alarm rates at `κ` (and threshold floor). On a streaming
-    /// calibration this re-runs it.
+    /// calibration this re-runs it, unless it kept a tail whose cuts are at most the
+    /// thresholds (see [`Calibrator::tail`]).
     pub fn false_alarm_rates(&self, kappa: f64, floor: f64) -> FalseAlarmRates {
         let th = &self.thresholds;
         let exc = Exceedance {
@@ -419,6 +729,9 @@ impl Calibration {
                 t
             }
             Samples::Replay(r) => r.replay(&exc),
+            Samples::Tail(tail, r) => tail
+                .tally(&exc.delta, &exc.agent_delta)
+                .unwrap_or_else(|| r.replay(&exc)),
         };
         let frac = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         FalseAlarmRates {
@@ -502,5 +815,82 @@ mod tests {
         assert!((r.per_link_step - 4.0 / 16.0).abs() < 1e-15);
         assert!((r.per_agent_step - 4.0 / 12.0).abs() < 1e-15);
         assert!(th.check_graph(&Graph::complete(3).unwrap()).is_err());
+    }
+
+    /// Rows of a path of 4 agents (degrees 1, 2, 2, 1), a cheap deterministic stream with a
+    /// drift (so early statistics are off) and ties.
+    fn rows(steps: usize, seed: u64) -> Vec<(usize, Vec<Option<f64>>)> {
+        let mut x = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut out = Vec::new();
+        for k in 0..steps {
+            for (i, deg) in [(0, 1), (1, 2), (2, 2), (3, 1)] {
+                let row = (0..deg)
+                    .map(|_| {
+                        let u = next();
+                        Some(if u < 0.05 {
+                            0.5
+                        } else {
+                            u * u * 2.0 + k as f64 * 1e-4
+                        })
+                    })
+                    .collect();
+                out.push((i, row));
+            }
+        }
+        out
+    }
+
+    struct Rows(Vec<Vec<(usize, Vec<Option<f64>>)>>);
+
+    impl Replay for Rows {
+        fn replay(&self, exceedance: &Exceedance) -> Tally {
+            let mut t = Tally::default();
+            for (i, row) in self.0.iter().flatten() {
+                exceedance.count(&mut t, *i, row);
+            }
+            t
+        }
+    }
+
+    #[test]
+    fn a_kept_tail_counts_as_every_sample() {
+        let g = Graph::path(4).unwrap();
+        let trials: Vec<_> = (0..6).map(|t| rows(400, t + 1)).collect();
+        let mut kept = Calibrator::new(&g);
+        for budget in [600, 4000, 40_000, 150_000, 400_000] {
+            let mut all = Calibrator::tail(&g, budget, 1.0);
+            for trial in &trials {
+                let mut part = all.empty_like(budget / 2);
+                let mut k = Calibrator::new(&g);
+                for (i, row) in trial {
+                    part.record(*i, row);
+                    k.record(*i, row);
+                }
+                all.merge(&part);
+                if budget == 600 {
+                    kept.merge(&k);
+                }
+            }
+            let kept = kept.clone().finish("nominal", 0);
+            let cal = all.finish_replayed("nominal", 0, Arc::new(Rows(trials.clone())));
+            assert_eq!(cal.thresholds, kept.thresholds);
+            let mut answered = 0;
+            for kappa in [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0] {
+                for floor in [0.0, 1.0, 2.5] {
+                    let r = kept.false_alarm_rates(kappa, floor);
+                    assert_eq!(cal.false_alarm_rates(kappa, floor), r, "{budget} {kappa}");
+                    answered += usize::from(cal.tail_counts(kappa, floor));
+                }
+            }
+            if budget >= 150_000 {
+                assert!(answered >= 3, "{budget}: {answered}");
+            }
+        }
     }
 }

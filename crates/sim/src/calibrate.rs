@@ -6,8 +6,10 @@
 //! never reuses an evaluation trial's numbers. Every agent runs the pipeline's predictor in
 //! monitoring mode (no flags, dynamics as without mitigation); residuals from the warm-up on
 //! are accumulated per link and per agent ([`sosh_detect::Calibrator`]). In-sample
-//! false-alarm rates come from the kept samples of a small calibration, or from a second,
-//! identical run of its trials.
+//! false-alarm rates come from the kept samples of a small calibration; a larger one keeps,
+//! in the same memory, only the residuals above a cut per link and agent
+//! ([`sosh_detect::Calibrator::tail`]), which give the exact counts of every threshold at or
+//! above the cuts, and counts any other threshold on a second, identical run of its trials.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -36,8 +38,9 @@ pub fn calibration_rng(seed: u64, trial: usize) -> ChaCha8Rng {
 }
 
 /// Residual samples kept in memory for the in-sample false-alarm rates (2²² values, 32 MB);
-/// a larger calibration keeps only running statistics and replays its trials to count
-/// exceedances, so its memory is `O(links)` whatever the horizon and trial count.
+/// a larger calibration keeps running statistics and, in the same 32 MB, the residuals
+/// above a cut (replaying its trials only for a threshold below a cut), so its memory is
+/// `O(links)` whatever the horizon and trial count.
 const STORE_BUDGET: usize = 1 << 22;
 
 /// The attack-free calibration trials of an experiment, runnable again (the second pass of
@@ -135,22 +138,25 @@ fn calibrate_within(
         .saturating_mul(exp.config.steps.saturating_sub(warm_up))
         .saturating_mul(trials);
     let store = samples <= budget;
-    let empty = || {
-        if store {
-            Calibrator::new(&exp.graph)
-        } else {
-            Calibrator::streaming(&exp.graph)
-        }
-    };
     // Trials in parallel a pool's width at a time, merged in trial order (the merge is not
     // associative in floating point), so at most that many per-trial calibrators live.
     let batch = rayon::current_num_threads().max(1);
-    let mut all = empty();
+    // Beyond the budget: the residuals above a cut below the thresholds the experiment will
+    // ask for (its κ and κ sweep, one σ of margin), in the budget's bytes, half for the
+    // merged calibrator and half for the trials under way.
+    let bytes = budget.saturating_mul(8);
+    let mut all = if store {
+        Calibrator::new(&exp.graph)
+    } else if budget == 0 {
+        Calibrator::streaming(&exp.graph)
+    } else {
+        Calibrator::tail(&exp.graph, bytes / 2, tail_sigmas(exp))
+    };
     for first in (0..trials).step_by(batch) {
         let parts: Vec<Calibrator> = (first..(first + batch).min(trials))
             .into_par_iter()
             .map(|t| {
-                let mut cal = empty();
+                let mut cal = all.empty_like(bytes / (2 * batch));
                 run.trial(t, &mut |i, row| cal.record(i, row));
                 cal
             })
@@ -164,6 +170,15 @@ fn calibrate_within(
     } else {
         all.finish_replayed(&predictor.name(), warm_up, run)
     }
+}
+
+/// Where a tail calibration's cuts start, in σ above the mean: one below the smallest κ
+/// the experiment's `[detection]` names (κ and its κ sweep), 2 without one (κ = 3).
+fn tail_sigmas(exp: &Experiment) -> f64 {
+    let smallest = exp.config.detection.as_ref().map_or(3.0, |d| {
+        d.kappa_sweep.iter().fold(d.kappa, |a, &k| a.min(k))
+    });
+    (smallest - 1.0).max(0.0)
 }
 
 /// Builds the experiment's [`DetectionInfo`]: thresholds given, calibrated inline, or read
@@ -654,17 +669,41 @@ kind = "none"
         .unwrap()
         .validate()
         .unwrap();
-        let (warm_up, trials) = (4, 5);
+        let (warm_up, trials) = (4, 40);
         let kept = calibrate_within(&exp, &Predictor::Nominal, warm_up, trials, usize::MAX);
         let replayed = calibrate_within(&exp, &Predictor::Nominal, warm_up, trials, 0);
         assert_eq!(kept.thresholds, replayed.thresholds);
-        for kappa in [0.0, 1.0, 2.0, 3.0] {
-            let (a, b) = (
-                kept.false_alarm_rates(kappa, 0.0),
-                replayed.false_alarm_rates(kappa, 0.0),
-            );
-            assert_eq!(a, b, "kappa {kappa}");
-            assert!(a.link_steps > 0 && a.per_link_step > 0.0);
+        assert!(format!("{replayed:?}").contains("Replay"), "{replayed:?}");
+        // 69120 samples: budgets that keep a tail (the cuts raised from the statistics of
+        // more or fewer trials), and smaller ones that give it up.
+        let tails: Vec<Calibration> = [60_000, 40_000, 20_000, 5000, 1000]
+            .iter()
+            .map(|&b| calibrate_within(&exp, &Predictor::Nominal, warm_up, trials, b))
+            .collect();
+        for t in &tails[..2] {
+            assert!(format!("{t:?}").contains("samples: Tail"), "{t:?}");
+        }
+        for kappa in [0.0, 1.0, 2.0, 2.5, 3.0, 4.0] {
+            for floor in [0.0, 0.02] {
+                let a = kept.false_alarm_rates(kappa, floor);
+                assert_eq!(a, replayed.false_alarm_rates(kappa, floor), "kappa {kappa}");
+                assert!(a.link_steps > 0);
+                if floor == 0.0 && kappa <= 3.0 {
+                    assert!(a.per_link_step > 0.0);
+                }
+                for (b, t) in tails.iter().enumerate() {
+                    assert_eq!(t.thresholds, kept.thresholds);
+                    assert_eq!(a, t.false_alarm_rates(kappa, floor), "kappa {kappa}");
+                    // The kept tails answer κ = 3 and 4 themselves (the cuts aim at 2σ
+                    // without a [detection] κ), the replay the thresholds below their cuts.
+                    if b < 2 && kappa >= 3.0 {
+                        assert!(t.tail_counts(kappa, floor), "{b} {kappa} {floor}");
+                    }
+                    if kappa == 0.0 {
+                        assert!(!t.tail_counts(kappa, floor));
+                    }
+                }
+            }
         }
     }
 }
