@@ -70,12 +70,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     let file = ThresholdsFile::new(&name, &cal, trials, kappa, spec.floor);
     target.commit(&file.to_toml())?;
     let r = cal.false_alarm_rates(kappa, spec.floor);
-    let deltas: Vec<f64> = file.link.iter().map(|l| l.delta).collect();
-    let (lo, hi) = deltas
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
-            (a.min(*d), b.max(*d))
-        });
+    let (lo, hi) = file.link_delta_range();
     if args.json {
         let v = serde_json::json!({
             "out": args.out.display().to_string(),

@@ -10,7 +10,10 @@ use anyhow::Result;
 use serde_json::{Value, json};
 use sosh_report::export::UsageError;
 use sosh_sim::config::ExperimentConfig;
-use sosh_sim::theory::{AtGamma, Case, LoopAtGamma, Theory};
+use sosh_sim::theory::{
+    AtGamma, Case, LoopAtGamma, Theory, full_state_marginal, max_lyapunov_residual,
+    pipeline_stable_linear,
+};
 use sosh_stability::{Analysis, Coordinates, PipelineReport};
 
 /// Arguments of `sosh stability` (`cargo xtask stability` in the repository).
@@ -105,23 +108,19 @@ fn build_report(args: &StabilityArgs) -> Result<Value> {
 /// and a `coordinates` object per choice.
 pub fn to_json(config: &str, case: &Case, theory: &Theory, a: &Analysis, at: &AtGamma) -> Value {
     let mut coords = serde_json::Map::new();
-    let mut max_residual: f64 = 0.0;
     for r in &a.coordinates {
         let entry = match &r.certificate {
-            Ok(c) => {
-                max_residual = max_residual.max(c.residual);
-                json!({
-                    "error_dim": r.error_dim,
-                    "schur": true,
-                    "rho_nominal": r.rho_nominal,
-                    "alpha": c.alpha,
-                    "lambda_max_q": c.lambda_max_q,
-                    "lambda_min_q": c.lambda_min_q,
-                    "gamma_cert": c.gamma_cert,
-                    "gamma_cert_cross_term": c.gamma_cert_cross_term,
-                    "lyapunov_residual": c.residual,
-                })
-            }
+            Ok(c) => json!({
+                "error_dim": r.error_dim,
+                "schur": true,
+                "rho_nominal": r.rho_nominal,
+                "alpha": c.alpha,
+                "lambda_max_q": c.lambda_max_q,
+                "lambda_min_q": c.lambda_min_q,
+                "gamma_cert": c.gamma_cert,
+                "gamma_cert_cross_term": c.gamma_cert_cross_term,
+                "lyapunov_residual": c.residual,
+            }),
             Err(e) => json!({
                 "error_dim": r.error_dim,
                 "schur": false,
@@ -156,7 +155,7 @@ pub fn to_json(config: &str, case: &Case, theory: &Theory, a: &Analysis, at: &At
         "gamma_cert": gamma_cert,
         "gamma_cert_tree": tree.map(|c| c.gamma_cert),
         "gamma_cert_cross_term": cert.map(|c| c.gamma_cert_cross_term),
-        "lyapunov_residual": max_residual,
+        "lyapunov_residual": max_lyapunov_residual(a),
         "gamma_star": a.gamma_star,
         "gamma_star_error_model": a.gamma_star_error_model,
         "coordinates": Value::Object(coords),
@@ -164,9 +163,9 @@ pub fn to_json(config: &str, case: &Case, theory: &Theory, a: &Analysis, at: &At
         "m": theory.m,
         "rho_linear": at.rho_linear,
         "decay_rate_sim": at.decay_rate_sim,
-        "stable_linear": at.rho_linear < 1.0,
+        "stable_linear": at.stable_linear(),
         "stable_sim": at.stable_sim,
-        "certified": gamma_cert.map(|g| theory.gamma < g),
+        "certified": theory.certified_by(gamma_cert),
     })
 }
 
@@ -185,9 +184,9 @@ pub fn loop_json(theory: &Theory, lp: &LoopAtGamma) -> Value {
         "decay_rate_sim": lp.point.decay_rate_sim,
         "diverged_sim": lp.point.diverged_sim,
         "stable_sim": lp.point.stable_sim,
-        "stable_linear": r.rho < 1.0,
-        "certified_paper_form": r.gamma_cert_paper_form.map(|g| theory.gamma < g),
-        "certified_cross_term": r.gamma_cert_cross_term.map(|g| theory.gamma < g),
+        "stable_linear": lp.stable_linear(),
+        "certified_paper_form": theory.certified_by(r.gamma_cert_paper_form),
+        "certified_cross_term": theory.certified_by(r.gamma_cert_cross_term),
     })
 }
 
@@ -205,7 +204,7 @@ pub fn pipeline_json(r: &PipelineReport) -> Value {
         "injection_norm": r.injection_norm,
         "gain_cert_paper_form": r.gain_cert_paper_form,
         "gain_cert_cross_term": r.gain_cert_cross_term,
-        "stable_linear": r.rho < 1.0 && r.marginal_modes == 0,
+        "stable_linear": pipeline_stable_linear(r),
         "certified_paper_form": r.certified_paper_form(),
         "certified_cross_term": r.certified_cross_term(),
     })
@@ -248,7 +247,7 @@ fn render_text(r: &Value) -> String {
     )
     .unwrap();
     let rho_full = r["rho_full_state"].as_f64().unwrap_or(f64::NAN);
-    let why = if (rho_full - 1.0).abs() < 1e-9 {
+    let why = if full_state_marginal(rho_full) {
         "(consensus mode, marginal)"
     } else {
         "(beyond the step-size limit: unstable)"

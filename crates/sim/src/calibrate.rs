@@ -407,6 +407,15 @@ impl ThresholdsFile {
         }
     }
 
+    /// The smallest and largest link threshold `delta` (`(∞, −∞)` without links).
+    pub fn link_delta_range(&self) -> (f64, f64) {
+        self.link
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+                (lo.min(l.delta), hi.max(l.delta))
+            })
+    }
+
     /// TOML text with a short header comment.
     pub fn to_toml(&self) -> String {
         let body = toml::to_string(self).expect("thresholds serialize");
@@ -599,6 +608,18 @@ delta = 0.8
     fn nth(text: &str, from: &str, to: &str, n: usize) -> String {
         let (i, _) = text.match_indices(from).nth(n).unwrap();
         format!("{}{to}{}", &text[..i], &text[i + from.len()..])
+    }
+
+    /// The range spans the links' deltas, not the agents'.
+    #[test]
+    fn link_delta_range_spans_the_links() {
+        let text = nth(FILE, "delta = 0.8", "delta = 0.7", 0);
+        let text = nth(&text, "delta = 0.8", "delta = 5.0", 2);
+        let file = load_text("range", &text).unwrap();
+        assert_eq!(file.link_delta_range(), (0.7, 0.8));
+        let mut none = file.clone();
+        none.link.clear();
+        assert_eq!(none.link_delta_range(), (f64::INFINITY, f64::NEG_INFINITY));
     }
 
     #[test]

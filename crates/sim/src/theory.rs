@@ -108,6 +108,12 @@ impl Theory {
         }
     }
 
+    /// Whether this γ lies strictly below `bound` (a certificate γ_cert or a loop's bound):
+    /// the verdict "certified" (`None` where there is no bound).
+    pub fn certified_by(&self, bound: Option<f64>) -> Option<bool> {
+        bound.map(|g| self.gamma < g)
+    }
+
     /// Checks the domains, naming the offending key under `prefix`.
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         let bad = |name: &str, what: &str, v: String| {
@@ -389,6 +395,34 @@ pub struct LoopAtGamma {
     pub point: LoopPoint,
 }
 
+impl LoopAtGamma {
+    /// ρ(J(γ)) < 1: the simulated loop's linearisation is stable at this γ.
+    pub fn stable_linear(&self) -> bool {
+        self.report.rho < 1.0
+    }
+}
+
+/// The pipeline loop's linearisation is stable: ρ(R) < 1 and no eigenvalue 1 of R (no
+/// marginal mode, which removing the attacked agents leaves when it cuts the graph).
+pub fn pipeline_stable_linear(report: &PipelineReport) -> bool {
+    report.rho < 1.0 && report.marginal_modes == 0
+}
+
+/// The largest Lyapunov residual over the coordinates with a certificate (0 if none has one).
+pub fn max_lyapunov_residual(analysis: &Analysis) -> f64 {
+    analysis
+        .coordinates
+        .iter()
+        .filter_map(|c| c.certificate.as_ref().ok().map(|c| c.residual))
+        .fold(0.0, f64::max)
+}
+
+/// The theory model's full-state radius ρ(Γ) is 1 (within 1e-9): only the consensus mode is
+/// marginal. Otherwise Δt is beyond the step-size limit and the full state is unstable.
+pub fn full_state_marginal(rho_full_state: f64) -> bool {
+    (rho_full_state - 1.0).abs() < 1e-9
+}
+
 /// The simulated loop's radius and simulated decay at one (γ, M).
 #[derive(Debug, Clone, Copy)]
 pub struct LoopPoint {
@@ -414,4 +448,84 @@ pub struct AtGamma {
     pub diverged_sim: bool,
     /// Not diverged, decay rate < 1 and `‖z[K]‖ < ‖z[0]‖`.
     pub stable_sim: bool,
+}
+
+impl AtGamma {
+    /// ρ(Γ − γP) < 1: the theory model's linearisation is stable at this γ.
+    pub fn stable_linear(&self) -> bool {
+        self.rho_linear < 1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_case() -> (Case, Theory) {
+        let text = include_str!("../../../configs/paper.toml");
+        let cfg = ExperimentConfig::from_toml_str(text).unwrap();
+        let theory = Theory::from_config(&cfg);
+        (Case::from_config(&cfg, &theory).unwrap(), theory)
+    }
+
+    /// Stable means a radius strictly below 1; certified means γ strictly below the bound.
+    #[test]
+    fn verdicts_are_strict_at_the_boundary() {
+        let at = |rho_linear| AtGamma {
+            rho_linear,
+            decay_rate_sim: 0.5,
+            diverged_sim: false,
+            stable_sim: true,
+        };
+        assert!(at(0.999).stable_linear());
+        assert!(!at(1.0).stable_linear());
+        assert!(!at(f64::NAN).stable_linear());
+
+        let (case, mut theory) = paper_case();
+        theory.gamma = 0.3;
+        assert_eq!(theory.certified_by(None), None);
+        assert_eq!(theory.certified_by(Some(0.3)), Some(false));
+        assert_eq!(theory.certified_by(Some(0.31)), Some(true));
+        assert_eq!(theory.certified_by(Some(0.2)), Some(false));
+
+        let mut lp = case.oracle_loop(&theory).unwrap();
+        lp.point.rho = 0.5; // the verdict is the report's radius
+        lp.report.rho = 1.0;
+        assert!(!lp.stable_linear());
+        lp.report.rho = 0.999;
+        assert!(lp.stable_linear());
+
+        let mut p = case.pipeline_loop(theory.alpha).unwrap();
+        (p.rho, p.marginal_modes) = (0.999, 0);
+        assert!(pipeline_stable_linear(&p));
+        (p.rho, p.marginal_modes) = (0.999, 2);
+        assert!(!pipeline_stable_linear(&p));
+        (p.rho, p.marginal_modes) = (1.0, 0);
+        assert!(!pipeline_stable_linear(&p));
+
+        // The largest over the certified coordinates, wherever it lies among them.
+        let mut a = case.analyse(theory.alpha).unwrap();
+        assert!(a.coordinates.iter().any(|c| c.certificate.is_err()));
+        assert!(
+            a.coordinates
+                .iter()
+                .filter(|c| c.certificate.is_ok())
+                .count()
+                >= 2
+        );
+        for order in [[1.0, 3.0, 2.0], [3.0, 1.0, 2.0]] {
+            let certs = a
+                .coordinates
+                .iter_mut()
+                .filter_map(|c| c.certificate.as_mut().ok());
+            for (c, r) in certs.zip(order) {
+                c.residual = r;
+            }
+            assert_eq!(max_lyapunov_residual(&a), 3.0);
+        }
+
+        assert!(full_state_marginal(1.0 + 1e-12));
+        assert!(!full_state_marginal(1.2));
+        assert!(!full_state_marginal(f64::NAN));
+    }
 }

@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 use sosh_sim::sweep::Point;
-use sosh_sim::theory::{AtGamma, Case, LoopPoint, Theory, TheoryError};
+use sosh_sim::theory::{AtGamma, Case, LoopPoint, Theory, TheoryError, max_lyapunov_residual};
 use sosh_stability::{Analysis, Coordinates, LoopReport};
 
 /// A stability point that could not be analysed: the point's name and the cause.
@@ -286,11 +286,7 @@ fn make_row(
             })
     });
     let dis = a.coordinate(Coordinates::Disagreement);
-    let residual = a
-        .coordinates
-        .iter()
-        .filter_map(|c| c.certificate.as_ref().ok().map(|c| c.residual))
-        .fold(0.0, f64::max);
+    let residual = max_lyapunov_residual(a);
     StabilityRow {
         index: p.index,
         case: p.case_label.clone(),
@@ -309,7 +305,7 @@ fn make_row(
         gamma: p.theory.gamma,
         rho_linear: at.rho_linear,
         decay_rate_sim: at.decay_rate_sim,
-        stable_linear: at.rho_linear < 1.0,
+        stable_linear: at.stable_linear(),
         stable_sim: at.stable_sim,
         diverged_sim: at.diverged_sim,
         rho_nominal: dis.rho_nominal,
