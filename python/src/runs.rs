@@ -350,7 +350,10 @@ impl Run {
 
     /// Columns of `summary.parquet`.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        convert::columns(py, &summary_columns(&self.summaries, self.paper.as_ref()))
+        convert::columns(
+            py,
+            &summary_columns(&self.exp, &self.summaries, self.paper.as_ref()),
+        )
     }
 
     /// Columns of `trajectories.parquet`, or `None` when none were recorded.

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
-use sosh_sim::{Experiment, METRIC_NAMES, MethodSummary, TrialOutcome};
+use sosh_sim::{Experiment, MethodSummary, Metric, TrialOutcome};
 
 use crate::export::write_parquet;
 use crate::{figures, table};
@@ -48,7 +48,7 @@ pub fn write_run(
     let tables = || -> anyhow::Result<(String, Option<String>)> {
         write_curves(&dir.join("curves.parquet"), exp, outcomes)?;
         write_trials(&dir.join("trials.parquet"), exp, outcomes, summaries)?;
-        write_summary(&dir.join("summary.parquet"), summaries, opts.paper)?;
+        write_summary(&dir.join("summary.parquet"), exp, summaries, opts.paper)?;
         let table = table::render_table(exp, summaries, opts.paper)?;
         std::fs::write(dir.join("table.md"), &table).context("writing table.md")?;
         let detection = crate::detection::write_outputs(exp, outcomes, dir)?;
@@ -172,15 +172,18 @@ pub fn trials_columns(
 /// `no_data`).
 pub fn write_summary(
     path: &Path,
+    exp: &Experiment,
     summaries: &[MethodSummary],
     paper: Option<&BTreeMap<String, [f64; 4]>>,
 ) -> anyhow::Result<()> {
-    write_parquet(path, summary_columns(summaries, paper))
+    write_parquet(path, summary_columns(exp, summaries, paper))
 }
 
 /// The columns of `summary.parquet` ([`write_summary`]), as written (before NaN and ±inf
-/// become null).
+/// become null); `summaries` in the order of `exp`'s methods, whose specs name the paper row
+/// each is compared with ([`table::paper_row_for`]).
 pub fn summary_columns(
+    exp: &Experiment,
     summaries: &[MethodSummary],
     paper: Option<&BTreeMap<String, [f64; 4]>>,
 ) -> Vec<Column> {
@@ -195,21 +198,22 @@ pub fn summary_columns(
     let mut metric = Vec::new();
     let mut cols: [Vec<Option<f64>>; 10] = Default::default();
     let mut consistent: Vec<Option<bool>> = Vec::new();
-    for sm in summaries {
-        for (q, name) in METRIC_NAMES.iter().enumerate() {
+    for (i, sm) in summaries.iter().enumerate() {
+        let spec = exp.config.method.get(i);
+        for (q, name) in Metric::CURVE.into_iter().enumerate() {
             method.push(sm.name.clone());
             oracle.push(sm.oracle);
             trials.push(sm.trials as u32);
             diverged.push(sm.diverged as u32);
             survivors.push(sm.survivors as u32);
             enough.push(sm.enough_survivors());
-            status.push(sm.missing(q).unwrap_or("ok"));
-            metric.push(*name);
-            let est = sm.on_mean.map(|m| m.values()[q]);
+            status.push(sm.missing(name).unwrap_or("ok"));
+            metric.push(name.name());
+            let est = sm.on_mean.and_then(|m| m.get(name));
             let boot = sm.bootstrap.map(|b| b[q]);
             let sp = sm.spread.map(|s| s[q]);
             let pv = paper
-                .and_then(|p| table::paper_row_for(&sm.name).and_then(|r| p.get(r)))
+                .and_then(|p| spec.and_then(table::paper_row_for).and_then(|r| p.get(r)))
                 .map(|v| v[q]);
             let vals = [
                 est,

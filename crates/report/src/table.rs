@@ -6,7 +6,8 @@ use std::path::Path;
 
 use anyhow::Context;
 use serde::Deserialize;
-use sosh_sim::{Experiment, METRIC_NAMES, MethodSummary};
+use sosh_sim::config::MethodSpec;
+use sosh_sim::{Experiment, MethodSummary, Metric};
 
 /// One row of the paper's Table I (`configs/table1.toml`).
 #[derive(Debug, Clone, Deserialize)]
@@ -23,7 +24,7 @@ pub struct PaperRow {
 }
 
 impl PaperRow {
-    /// Values in [`METRIC_NAMES`] order; `T1 = "none"` is +∞ (never reached).
+    /// Values in [`Metric::CURVE`] order; `T1 = "none"` is +∞ (never reached).
     pub fn values(&self) -> anyhow::Result<[f64; 4]> {
         let t1 = match &self.t1 {
             toml::Value::Integer(i) if *i >= 0 => *i as f64,
@@ -67,10 +68,9 @@ fn parse_named(
         let values = row
             .values()
             .map_err(|e| ConfigError::new(key(".T1"), e.to_string()))?;
-        for (q, metric) in METRIC_NAMES.iter().enumerate() {
-            let v = values[q];
+        for (metric, v) in Metric::CURVE.into_iter().zip(values) {
             // T1 = "none" is the one infinity, and it is written as a string.
-            if !(v.is_finite() || (q == 3 && v == f64::INFINITY)) {
+            if !(v.is_finite() || (metric == Metric::T1 && v == f64::INFINITY)) {
                 return Err(ConfigError::new(
                     key(&format!(".{metric}")),
                     format!("must be finite, got {v}"),
@@ -86,14 +86,15 @@ fn parse_named(
 /// outside the checkout.
 pub const PAPER_TABLE: &str = include_str!("../../../configs/table1.toml");
 
-/// Which paper row a method of ours is compared with.
-pub fn paper_row_for(method: &str) -> Option<&'static str> {
+/// Which paper row a method of ours is compared with: `none`, the oracle SOSH, W-MSR (any
+/// variant) and Huber have one; the SOSH pipeline and custom methods do not.
+pub fn paper_row_for(method: &MethodSpec) -> Option<&'static str> {
     match method {
-        "none" => Some("none"),
-        "sosh_oracle" => Some("sosh"),
-        "huber" => Some("huber"),
-        m if m.starts_with("wmsr") => Some("wmsr"),
-        _ => None,
+        MethodSpec::None => Some("none"),
+        MethodSpec::SoshOracle { .. } => Some("sosh"),
+        MethodSpec::Huber { .. } => Some("huber"),
+        MethodSpec::Wmsr { .. } => Some("wmsr"),
+        MethodSpec::Sosh { .. } | MethodSpec::Custom { .. } => None,
     }
 }
 
@@ -134,21 +135,31 @@ pub fn verdict(paper: f64, est: f64, (lo, hi): (f64, f64)) -> Verdict {
 }
 
 /// Formats a metric value: scientific for V, fixed for AUC, integer or "never" for T.
-pub fn fmt_metric(metric: usize, v: f64) -> String {
+pub fn fmt_value(metric: Metric, v: f64) -> String {
     match metric {
-        3 if v.is_infinite() => "never".into(),
-        3 => format!("{}", v.round() as i64),
-        2 => format!("{v:.6}"),
+        Metric::T1 if v.is_infinite() => "never".into(),
+        Metric::T1 => format!("{}", v.round() as i64),
+        Metric::Auc => format!("{v:.6}"),
         _ => sci(v),
     }
 }
 
-/// Like [`fmt_metric`], but a mean of steps keeps one decimal (it is not a step).
-fn fmt_spread(metric: usize, v: f64) -> String {
-    if metric == 3 && v.is_finite() {
+/// [`fmt_value`] of the curve metric at position `q` of [`Metric::CURVE`] (the order of
+/// `CurveMetrics::values`), for callers that still walk those arrays by position.
+///
+/// # Panics
+///
+/// If `q` is not below 4.
+pub fn fmt_metric(q: usize, v: f64) -> String {
+    fmt_value(Metric::CURVE[q], v)
+}
+
+/// Like [`fmt_value`], but a mean of steps keeps one decimal (it is not a step).
+fn fmt_spread(metric: Metric, v: f64) -> String {
+    if metric == Metric::T1 && v.is_finite() {
         format!("{v:.1}")
     } else {
-        fmt_metric(metric, v)
+        fmt_value(metric, v)
     }
 }
 
@@ -205,28 +216,32 @@ pub fn render_table(
             "| method | metric | ours | MC 95% interval | survivors | paper | verdict |"
         )?;
         writeln!(s, "|---|---|---|---|---|---|---|")?;
-        for sm in summaries {
-            let row = paper_row_for(&sm.name).and_then(|r| paper.get(r).map(|v| (r, v)));
+        for (i, sm) in summaries.iter().enumerate() {
+            let row = c
+                .method
+                .get(i)
+                .and_then(paper_row_for)
+                .and_then(|r| paper.get(r).map(|v| (r, v)));
             let label = method_label(sm);
             match (&sm.on_mean, &sm.bootstrap) {
                 (Some(on), Some(boot)) => {
-                    for (q, name) in METRIC_NAMES.iter().enumerate() {
+                    for (q, name) in Metric::CURVE.into_iter().enumerate() {
                         let est = on.values()[q];
                         let (lo, hi) = boot[q];
                         let (pv, vd) = match row {
                             Some((_, vals)) => {
                                 let v = verdict(vals[q], est, (lo, hi));
-                                (fmt_metric(q, vals[q]), format!("{v:?}").to_lowercase())
+                                (fmt_value(name, vals[q]), format!("{v:?}").to_lowercase())
                             }
                             None => ("—".into(), "—".into()),
                         };
                         writeln!(
                             s,
                             "| {label} | {name} | {}{} | [{}, {}] | {} | {pv} | {vd} |",
-                            fmt_metric(q, est),
+                            fmt_value(name, est),
                             mark(sm),
-                            fmt_metric(q, lo),
-                            fmt_metric(q, hi),
+                            fmt_value(name, lo),
+                            fmt_value(name, hi),
                             sm.survivors_label()
                         )?;
                     }
@@ -251,11 +266,10 @@ pub fn render_table(
     writeln!(s, "|---|---|---|---|---|---|")?;
     for sm in summaries {
         let cells = match &sm.on_mean {
-            Some(on) => on
-                .values()
-                .iter()
-                .enumerate()
-                .map(|(q, v)| format!("{}{}", fmt_metric(q, *v), mark(sm)))
+            Some(on) => Metric::CURVE
+                .into_iter()
+                .zip(on.values())
+                .map(|(q, v)| format!("{}{}", fmt_value(q, v), mark(sm)))
                 .collect::<Vec<_>>()
                 .join(" | "),
             None => "— | — | — | —".into(),
@@ -281,18 +295,17 @@ pub fn render_table(
     writeln!(s, "|---|---|---|---|---|---|")?;
     for sm in summaries {
         let Some(sp) = &sm.spread else { continue };
-        for (q, name) in METRIC_NAMES.iter().enumerate() {
-            let p = sp[q];
+        for (name, p) in Metric::CURVE.into_iter().zip(sp) {
             writeln!(
                 s,
                 "| {} | {name} | {} | [{}, {}] | {} | [{}, {}] |",
                 method_label(sm),
-                fmt_metric(q, p.median),
-                fmt_metric(q, p.q1),
-                fmt_metric(q, p.q3),
-                fmt_spread(q, p.mean),
-                fmt_spread(q, p.ci_low),
-                fmt_spread(q, p.ci_high)
+                fmt_value(name, p.median),
+                fmt_value(name, p.q1),
+                fmt_value(name, p.q3),
+                fmt_spread(name, p.mean),
+                fmt_spread(name, p.ci_low),
+                fmt_spread(name, p.ci_high)
             )?;
         }
     }
@@ -428,10 +441,11 @@ mod tests {
 
     #[test]
     fn formats_like_the_paper() {
-        assert_eq!(fmt_metric(0, 1.44), "1.440000e+00");
-        assert_eq!(fmt_metric(1, 8.27492e-6), "8.274920e-06");
-        assert_eq!(fmt_metric(2, 8.8705071), "8.870507");
-        assert_eq!(fmt_metric(3, f64::INFINITY), "never");
+        assert_eq!(fmt_value(Metric::V100, 1.44), "1.440000e+00");
+        assert_eq!(fmt_value(Metric::Vinf, 8.27492e-6), "8.274920e-06");
+        assert_eq!(fmt_value(Metric::Auc, 8.8705071), "8.870507");
+        assert_eq!(fmt_value(Metric::T1, f64::INFINITY), "never");
+        assert_eq!(fmt_value(Metric::T1, 8.0), "8");
         assert_eq!(fmt_metric(3, 8.0), "8");
     }
 

@@ -76,7 +76,7 @@ pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
 pub use config::{
     ConfigError, ConfigErrorKind, Experiment, ExperimentConfig, MAX_INPUT_BYTES, read_input,
 };
-pub use metrics::{CurveMetrics, METRIC_NAMES, MetricSpec, formation_error};
+pub use metrics::{CurveMetrics, METRIC_NAMES, Metric, MetricSpec, formation_error};
 pub use runner::{
     run_all, run_all_until, run_trial, run_trial_rules, run_trial_with, simulate, simulate_with,
 };

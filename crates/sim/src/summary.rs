@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::experiment::Experiment;
-use crate::metrics::{CurveMetrics, MetricSpec};
+use crate::metrics::{CurveMetrics, Metric, MetricSpec};
 use crate::stats::{Spread, quantile, spread};
 use crate::trial::TrialOutcome;
 
@@ -49,11 +49,12 @@ impl MethodSummary {
     }
 
     /// Why a trial-mean metric has no value: `None` if it has one, else `"no_data"` (no
-    /// surviving trial) or `"never_reached"` (`T1` of a curve that never settles).
-    pub fn missing(&self, metric: usize) -> Option<&'static str> {
+    /// surviving trial) or `"never_reached"` (`T1` of a curve that never settles, or a
+    /// metric that is not one of [`Metric::CURVE`]).
+    pub fn missing(&self, metric: Metric) -> Option<&'static str> {
         match &self.on_mean {
             None => Some("no_data"),
-            Some(m) if !m.values()[metric].is_finite() => Some("never_reached"),
+            Some(m) if !m.get(metric).is_some_and(f64::is_finite) => Some("never_reached"),
             Some(_) => None,
         }
     }

@@ -26,7 +26,7 @@ use crate::config::{
     ConfigError, Experiment, ExperimentConfig, Limits, MAX_ADDRESSABLE_BYTES, MAX_LABEL_CHARS,
     check_file_stem, human_bytes, key_and_reason, shown, shown_number,
 };
-use crate::metrics::METRIC_NAMES;
+use crate::metrics::Metric;
 use crate::runner::run_trial;
 use crate::stats::{Spread, spread};
 use crate::summary::summarize;
@@ -1070,26 +1070,16 @@ impl TrialRecord {
     }
 }
 
-/// Metric rows of a sweep summary, in table order: the paper's four metrics, the diverged
-/// fraction, then (detecting methods only) detection metrics.
-pub const SWEEP_METRICS: [&str; 8] = [
-    "V100",
-    "Vinf",
-    "AUC",
-    "T1",
-    "diverged",
-    "detected",
-    "delay",
-    "false_alarms",
-];
+/// A detection metric of one trial's counts.
+type PerTrial = fn(&DetectionCounts) -> f64;
 
 /// One (method, metric) of a point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricRow {
     /// Method index.
     pub method: usize,
-    /// Index into [`SWEEP_METRICS`].
-    pub metric: usize,
+    /// The metric.
+    pub metric: Metric,
     /// Trials run.
     pub trials: usize,
     /// Trials diverged.
@@ -1151,7 +1141,7 @@ pub fn summarize_point(
     for (mi, sm) in summaries.iter().enumerate() {
         let base = MetricRow {
             method: mi,
-            metric: 0,
+            metric: Metric::Diverged,
             trials: sm.trials,
             diverged: sm.diverged,
             n: sm.per_trial.len(),
@@ -1160,11 +1150,11 @@ pub fn summarize_point(
             high: f64::NAN,
             spread: None,
         };
-        for q in 0..METRIC_NAMES.len() {
+        for (q, metric) in Metric::CURVE.into_iter().enumerate() {
             let (low, high) = sm.bootstrap.map_or((f64::NAN, f64::NAN), |b| b[q]);
             rows.push(MetricRow {
-                metric: q,
-                value: sm.on_mean.map_or(f64::NAN, |m| m.values()[q]),
+                metric,
+                value: sm.on_mean.and_then(|m| m.get(metric)).unwrap_or(f64::NAN),
                 low,
                 high,
                 spread: sm.spread.map(|s| s[q]),
@@ -1172,7 +1162,7 @@ pub fn summarize_point(
             });
         }
         rows.push(MetricRow {
-            metric: 4,
+            metric: Metric::Diverged,
             n: sm.trials,
             value: sm.diverged as f64 / sm.trials as f64,
             ..base.clone()
@@ -1184,16 +1174,16 @@ pub fn summarize_point(
         if mine.is_empty() {
             continue;
         }
-        let per_trial: [fn(&DetectionCounts) -> f64; 3] = [
-            DetectionCounts::detected_fraction,
-            DetectionCounts::delay_mean,
-            DetectionCounts::false_alarm_rate,
+        let per_trial: [(Metric, PerTrial); 3] = [
+            (Metric::Detected, DetectionCounts::detected_fraction),
+            (Metric::Delay, DetectionCounts::delay_mean),
+            (Metric::FalseAlarms, DetectionCounts::false_alarm_rate),
         ];
-        for (k, f) in per_trial.iter().enumerate() {
+        for (metric, f) in per_trial {
             let values: Vec<f64> = mine.iter().map(f).filter(|v| !v.is_nan()).collect();
             let sp = spread(&values);
             rows.push(MetricRow {
-                metric: 5 + k,
+                metric,
                 n: values.len(),
                 value: sp.map_or(f64::NAN, |s| s.mean),
                 low: sp.map_or(f64::NAN, |s| s.ci_low),

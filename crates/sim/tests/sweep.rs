@@ -5,7 +5,7 @@ use sosh_sim::sweep::{
     MetricRow, Plan, Shard, SweepFile, TrialRecord, run_trials, split_work, summarize_point,
     trial_work,
 };
-use sosh_sim::{Experiment, ExperimentConfig, run_all, summarize};
+use sosh_sim::{Experiment, ExperimentConfig, Metric, run_all, summarize};
 
 const BASE: &str = r#"
 name = "t"
@@ -85,8 +85,8 @@ fn summaries_from_sharded_records_equal_the_run() {
         for (m, sm) in run.iter().enumerate() {
             let mine: Vec<&MetricRow> = rows.iter().filter(|r| r.method == m).collect();
             let on_mean = sm.on_mean.unwrap().values();
-            for q in 0..4 {
-                let r = mine.iter().find(|r| r.metric == q).unwrap();
+            for (q, metric) in Metric::CURVE.into_iter().enumerate() {
+                let r = mine.iter().find(|r| r.metric == metric).unwrap();
                 assert_eq!(
                     r.value.to_bits(),
                     on_mean[q].to_bits(),
@@ -97,7 +97,7 @@ fn summaries_from_sharded_records_equal_the_run() {
             }
             // Detection metrics for the pipeline only.
             assert_eq!(
-                mine.iter().any(|r| r.metric >= 5),
+                mine.iter().any(|r| Metric::DETECTION.contains(&r.metric)),
                 exp.methods[m].name() == "sosh_nominal"
             );
         }

@@ -1,7 +1,7 @@
 //! Validation of configs beyond their types: sizes, silent acceptances, warnings, and how
 //! summaries report survivors.
 
-use sosh_sim::{ConfigError, ExperimentConfig, run_all, summarize};
+use sosh_sim::{ConfigError, ExperimentConfig, Metric, run_all, summarize};
 
 const BASE: &str = r#"
 name = "v"
@@ -191,10 +191,10 @@ fn summaries_report_survivors_and_why_a_value_is_missing() {
     assert!(!s[0].enough_survivors());
     assert_eq!(s[0].min_survivors, 3);
     // The bias keeps the formation off by b/N for good: T1 is never reached.
-    assert_eq!(s[0].missing(3), Some("never_reached"));
-    assert_eq!(s[0].missing(0), None);
+    assert_eq!(s[0].missing(Metric::T1), Some("never_reached"));
+    assert_eq!(s[0].missing(Metric::V100), None);
     assert_eq!(s[1].survivors_label(), "0/4");
-    assert_eq!(s[1].missing(0), Some("no_data"));
+    assert_eq!(s[1].missing(Metric::V100), Some("no_data"));
     // Default minimum: all trials.
     let exp = ExperimentConfig::from_toml_str(BASE)
         .unwrap()

@@ -5,56 +5,13 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 use sosh_sim::Experiment;
-use sosh_sim::stats::Spread;
 use sosh_sim::sweep::{DetectionCounts, SweepError, TrialRecord, run_trials, summarize_point};
 
 use crate::Metric;
 
-/// One (method, metric) of a point: the headline value with its Monte Carlo interval.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MetricRow {
-    /// Method index in the point's experiment.
-    pub method: usize,
-    /// The metric.
-    pub metric: Metric,
-    /// Trials run.
-    pub trials: usize,
-    /// Trials diverged.
-    pub diverged: usize,
-    /// Trials with a value of this metric.
-    pub n: usize,
-    /// Headline value: the metric of the trial-mean curve for the curve metrics (as in
-    /// Table I), the fraction for `diverged`, the trial mean for detection metrics.
-    pub value: f64,
-    /// Lower end of the Monte Carlo interval of `value`: bootstrap 95% for curve metrics,
-    /// Student-t 95% for detection metrics (NaN where undefined).
-    pub low: f64,
-    /// Upper end of the interval.
-    pub high: f64,
-    /// Spread of the per-trial values.
-    pub spread: Option<Spread>,
-}
-
-impl MetricRow {
-    /// The row of the engine's summary row (whose metric is an index in table order).
-    ///
-    /// # Panics
-    ///
-    /// If the index is not one of [`Metric::ALL`] (the engine writes no other).
-    pub fn of(r: sosh_sim::sweep::MetricRow) -> Self {
-        Self {
-            method: r.method,
-            metric: Metric::from_index(r.metric).expect("a sweep metric index"),
-            trials: r.trials,
-            diverged: r.diverged,
-            n: r.n,
-            value: r.value,
-            low: r.low,
-            high: r.high,
-            spread: r.spread,
-        }
-    }
-}
+/// One (method, metric) of a point: the headline value with its Monte Carlo interval (the
+/// engine's row, whose metric is a [`Metric`]).
+pub use sosh_sim::sweep::MetricRow;
 
 /// Per-trial metrics of one (point, method, trial).
 #[derive(Debug, Clone, PartialEq)]
@@ -91,7 +48,7 @@ impl TrialRow {
 
     /// The value of a curve metric (`None` for a diverged trial or another metric).
     pub fn metric(&self, metric: Metric) -> Option<f64> {
-        let q = Metric::CURVE.iter().position(|&m| m == metric)?;
+        let q = metric.curve_index()?;
         self.metrics.map(|m| m[q])
     }
 }
@@ -176,10 +133,7 @@ pub fn summarize_records(
     exp: &Experiment,
     records: &[TrialRecord],
 ) -> Result<(Vec<MetricRow>, Vec<TrialRow>), SweepError> {
-    let rows = summarize_point(exp, records)?
-        .into_iter()
-        .map(MetricRow::of)
-        .collect();
+    let rows = summarize_point(exp, records)?;
     let mut trials: Vec<TrialRow> = records.iter().map(|r| TrialRow::of(exp, r)).collect();
     trials.sort_by_key(|t| (t.method, t.trial));
     Ok((rows, trials))
