@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use sosh_sim::{Experiment, ExperimentConfig, METRIC_NAMES, TrialOutcome};
+use sosh_sim::{Experiment, ExperimentConfig, Metric, TrialOutcome};
 
 use sosh_report::export::{Provenance, Staging, UsageError, parquet_columns};
 use sosh_report::run::{RunOptions, write_run};
@@ -269,8 +269,8 @@ pub fn execute(
             Some(m) => m
                 .values()
                 .iter()
-                .enumerate()
-                .map(|(q, v)| format!("{}={}", METRIC_NAMES[q], report::fmt_metric(q, *v)))
+                .zip(Metric::CURVE)
+                .map(|(v, metric)| format!("{}={}", metric.name(), report::fmt_value(metric, *v)))
                 .collect::<Vec<_>>()
                 .join("  "),
             None => "all trials diverged".into(),
@@ -291,13 +291,13 @@ pub fn execute(
 fn summary_json(sm: &sosh_sim::MethodSummary) -> serde_json::Value {
     let metrics = sm.on_mean.map(|m| {
         let mut map = serde_json::Map::new();
-        for (q, v) in m.values().iter().enumerate() {
+        for (v, metric) in m.values().iter().zip(Metric::CURVE) {
             let value = if v.is_finite() {
                 serde_json::json!(v)
             } else {
                 serde_json::Value::Null
             };
-            map.insert(METRIC_NAMES[q].to_string(), value);
+            map.insert(metric.name().to_string(), value);
         }
         serde_json::Value::Object(map)
     });

@@ -144,16 +144,6 @@ pub fn fmt_value(metric: Metric, v: f64) -> String {
     }
 }
 
-/// [`fmt_value`] of the curve metric at position `q` of [`Metric::CURVE`] (the order of
-/// `CurveMetrics::values`), for callers that still walk those arrays by position.
-///
-/// # Panics
-///
-/// If `q` is not below 4.
-pub fn fmt_metric(q: usize, v: f64) -> String {
-    fmt_value(Metric::CURVE[q], v)
-}
-
 /// Like [`fmt_value`], but a mean of steps keeps one decimal (it is not a step).
 fn fmt_spread(metric: Metric, v: f64) -> String {
     if metric == Metric::T1 && v.is_finite() {
@@ -446,7 +436,6 @@ mod tests {
         assert_eq!(fmt_value(Metric::Auc, 8.8705071), "8.870507");
         assert_eq!(fmt_value(Metric::T1, f64::INFINITY), "never");
         assert_eq!(fmt_value(Metric::T1, 8.0), "8");
-        assert_eq!(fmt_metric(3, 8.0), "8");
     }
 
     #[test]
