@@ -61,3 +61,21 @@ pub fn certify(gamma_e: MatRef<'_, f64>, alpha: f64) -> Result<Certificate, Stab
         q: sol.q,
     })
 }
+
+/// The paper's bound and the cross-term bound on the gain of an injection of norm
+/// `injection_norm` into the Schur matrix `base`: each certificate of `base` divided by the
+/// norm, as the loops' reports state them (`None` for both when there is no injection).
+pub(crate) fn injection_bounds(
+    base: MatRef<'_, f64>,
+    injection_norm: f64,
+    alpha: f64,
+) -> Result<(Option<f64>, Option<f64>), StabilityError> {
+    if injection_norm <= 0.0 {
+        return Ok((None, None));
+    }
+    let c = certify(base, alpha)?;
+    Ok((
+        Some(c.gamma_cert / injection_norm),
+        Some(c.gamma_cert_cross_term / injection_norm),
+    ))
+}

@@ -28,9 +28,9 @@ use crate::StabilityError;
 use crate::attack::{
     SearchOptions, Simulation, SimulationOptions, first_instability, initial_direction,
 };
-use crate::certificate::{Certificate, certify};
+use crate::certificate::{Certificate, certify, injection_bounds};
 use crate::network::Network;
-use crate::spectral::{spectral_radius, symmetric_eigenvalues};
+use crate::spectral::{spectral_norm, spectral_radius};
 
 /// The simulated oracle loop of one network, step size and attacked set.
 #[derive(Debug, Clone)]
@@ -226,19 +226,9 @@ impl OracleLoop {
         };
         let j0 = &self.nominal - &self.injection;
         let rho_disconnected = spectral_radius(j0.as_ref())?;
-        let btb = self.injection.transpose() * &self.injection;
-        let injection_norm = symmetric_eigenvalues(btb.as_ref())?
-            .last()
-            .copied()
-            .unwrap_or(0.0)
-            .max(0.0)
-            .sqrt();
-        let (paper, cross) = if rho_disconnected < 1.0 && injection_norm > 0.0 {
-            let c0 = certify(j0.as_ref(), alpha)?;
-            (
-                Some(c0.gamma_cert / injection_norm),
-                Some(c0.gamma_cert_cross_term / injection_norm),
-            )
+        let injection_norm = spectral_norm(self.injection.as_ref())?;
+        let (paper, cross) = if rho_disconnected < 1.0 {
+            injection_bounds(j0.as_ref(), injection_norm, alpha)?
         } else {
             (None, None)
         };

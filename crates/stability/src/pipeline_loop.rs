@@ -49,9 +49,9 @@
 use faer::Mat;
 
 use crate::StabilityError;
-use crate::certificate::{Certificate, certify};
+use crate::certificate::{Certificate, certify, injection_bounds};
 use crate::network::Network;
-use crate::spectral::{spectral_radius, symmetric_eigenvalues};
+use crate::spectral::{spectral_norm, spectral_radius};
 
 /// Distance to 1 below which an eigenvalue of R counts as a marginal (undamped) mode.
 const MARGINAL: f64 = 1e-8;
@@ -408,20 +408,10 @@ impl PipelineLoop {
         let rho_nominal = spectral_radius(block(0, nd).as_ref())?;
         let rho_beliefs = spectral_radius(block(nd, r.nrows()).as_ref())?;
         let g = self.injection();
-        let gtg = g.transpose() * &g;
-        let injection_norm = symmetric_eigenvalues(gtg.as_ref())?
-            .last()
-            .copied()
-            .unwrap_or(0.0)
-            .max(0.0)
-            .sqrt();
+        let injection_norm = spectral_norm(g.as_ref())?;
         let r0 = r - &g;
-        let (paper, cross) = if rho_nominal.max(rho_beliefs) < 1.0 && injection_norm > 0.0 {
-            let c0 = certify(r0.as_ref(), alpha)?;
-            (
-                Some(c0.gamma_cert / injection_norm),
-                Some(c0.gamma_cert_cross_term / injection_norm),
-            )
+        let (paper, cross) = if rho_nominal.max(rho_beliefs) < 1.0 {
+            injection_bounds(r0.as_ref(), injection_norm, alpha)?
         } else {
             (None, None)
         };

@@ -47,6 +47,17 @@ pub fn symmetric_eigenvalues(a: MatRef<'_, f64>) -> Result<Vec<f64>, StabilityEr
         .map_err(|e| StabilityError::Eigen(e.to_string()))
 }
 
+/// The spectral norm ‖B‖₂ = √λ_max(BᵀB) of a real matrix (0 for an empty one).
+pub(crate) fn spectral_norm(b: MatRef<'_, f64>) -> Result<f64, StabilityError> {
+    let btb = b.transpose() * b;
+    Ok(symmetric_eigenvalues(btb.as_ref())?
+        .last()
+        .copied()
+        .unwrap_or(0.0)
+        .max(0.0)
+        .sqrt())
+}
+
 /// (A + Aᵀ)/2, used to remove rounding asymmetry before a symmetric eigen solve.
 pub fn symmetrize(a: MatRef<'_, f64>) -> Mat<f64> {
     Mat::from_fn(a.nrows(), a.ncols(), |i, j| 0.5 * (a[(i, j)] + a[(j, i)]))
