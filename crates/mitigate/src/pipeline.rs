@@ -26,7 +26,8 @@
 use std::sync::Arc;
 
 use sosh_detect::{
-    Detector, FlagRule, History, Predictor, TaylorFit, Thresholds, link_residual, nominal_predict,
+    AnyDetector, Detector, FlagRule, History, Predictor, ResidualDetector, Stats, TaylorFit,
+    Thresholds, link_residual, nominal_predict,
 };
 
 use crate::error::MitigationError;
@@ -97,6 +98,10 @@ pub struct DetectionSetup {
     pub warm_up: usize,
     /// Reconnect after this many consecutive agreeing steps; `None` latches.
     pub reconnect: Option<usize>,
+    /// A per-link residual test in place of the paper's `r > δ` (a copy per link, fed the
+    /// link's residual with its calibration statistics); `None` is the paper's κσ test.
+    /// Needs the per-link flag rule.
+    pub sequential: Option<AnyDetector>,
 }
 
 impl DetectionSetup {
@@ -110,6 +115,7 @@ impl DetectionSetup {
             rule: FlagRule::Link,
             warm_up,
             reconnect: None,
+            sequential: None,
         }
     }
 
@@ -224,6 +230,8 @@ struct PipelineCore {
     predictor: Predictor,
     hallucination: Hallucination,
     detector: Detector,
+    /// Per-slot sequential detectors and their links' statistics (empty: the κσ test).
+    sequential: Vec<(AnyDetector, Stats)>,
     warm_up: usize,
     reconnect: Option<usize>,
     /// For each slot: the neighbours of `j` that `i` sees, with `d_jl`.
@@ -258,6 +266,18 @@ impl PipelineCore {
             Some(th) => Detector::new(th, i, &neighbors, det.kappa, det.floor, det.rule)
                 .unwrap_or_else(|e| panic!("thresholds were validated against the graph: {e}")),
         };
+        let sequential = match (&det.sequential, &det.thresholds) {
+            (Some(proto), Some(th)) => neighbors
+                .iter()
+                .map(|&j| {
+                    let stats = *th
+                        .link(i, j)
+                        .unwrap_or_else(|| panic!("thresholds were validated against the graph"));
+                    (proto.clone(), stats)
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
         let seen = neighbors
             .iter()
             .map(|&j| {
@@ -289,6 +309,7 @@ impl PipelineCore {
             predictor: det.predictor.clone(),
             hallucination,
             detector,
+            sequential,
             warm_up: det.warm_up.max(det.predictor.min_history()),
             reconnect: det.reconnect,
             seen,
@@ -355,8 +376,14 @@ impl PipelineCore {
             let trusted = !self.status[s].flagged;
             self.tested[s] = if trusted { self.residuals[s] } else { None };
         }
-        // Test the trusted links (eq. residual_detect).
-        self.detector.alarms(&self.tested, &mut self.alarms);
+        // Test the trusted links (eq. residual_detect), or feed their sequential detectors.
+        if self.sequential.is_empty() {
+            self.detector.alarms(&self.tested, &mut self.alarms);
+        } else {
+            for (s, (det, stats)) in self.sequential.iter_mut().enumerate() {
+                self.alarms[s] = self.tested[s].is_some_and(|r| det.step(r, stats));
+            }
+        }
         // 3. Disconnect, or reconnect after m agreeing steps.
         for s in 0..deg {
             let st = &mut self.status[s];
@@ -383,11 +410,20 @@ impl PipelineCore {
                     };
                 }
             } else if let (Some(m), Some(r)) = (self.reconnect, self.residuals[s]) {
-                if r <= self.detector.link_threshold(s) {
+                // A flagged link's sequential detector keeps being fed: it agrees while it
+                // would not alarm, and starts over once the link is trusted again.
+                let agrees = match self.sequential.get_mut(s) {
+                    None => r <= self.detector.link_threshold(s),
+                    Some((det, stats)) => !det.step(r, stats),
+                };
+                if agrees {
                     self.agree[s] += 1;
                     if self.agree[s] >= m {
                         st.flagged = false;
                         self.fit[s] = None;
+                        if let Some((det, _)) = self.sequential.get_mut(s) {
+                            det.reset();
+                        }
                     }
                 } else {
                     self.agree[s] = 0;
@@ -515,6 +551,7 @@ mod tests {
             rule: FlagRule::Link,
             warm_up: 1,
             reconnect,
+            sequential: None,
         })
     }
 

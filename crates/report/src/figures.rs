@@ -279,6 +279,7 @@ mod tests {
             horizon,
             gamma: None,
             m: None,
+            detector: None,
             name: None,
         };
         assert_eq!(Family::of(&MethodSpec::None), Family::Baseline);

@@ -45,7 +45,7 @@ const STORE_BUDGET: usize = 1 << 22;
 
 /// The attack-free calibration trials of an experiment, runnable again (the second pass of
 /// a streaming calibration sees the same residuals, bit for bit, as the first).
-struct CalibrationRun {
+pub(crate) struct CalibrationRun {
     /// The scenario without methods, detection or attack.
     exp: Experiment,
     monitor: SoshPipeline,
@@ -54,7 +54,12 @@ struct CalibrationRun {
 }
 
 impl CalibrationRun {
-    fn new(exp: &Experiment, predictor: &Predictor, warm_up: usize, trials: usize) -> Self {
+    pub(crate) fn new(
+        exp: &Experiment,
+        predictor: &Predictor,
+        warm_up: usize,
+        trials: usize,
+    ) -> Self {
         let setup = Arc::new(DetectionSetup::monitor(predictor.clone(), warm_up));
         let monitor = SoshPipeline::new(setup, Hallucination::Nominal, Some("monitor".into()))
             .expect("monitoring setup is valid");
@@ -80,7 +85,7 @@ impl CalibrationRun {
     }
 
     /// Calibration trial `t`: `row(i, residuals)` for every agent-step from the warm-up on.
-    fn trial(&self, t: usize, row: &mut dyn FnMut(usize, &[Option<f64>])) {
+    pub(crate) fn trial(&self, t: usize, row: &mut dyn FnMut(usize, &[Option<f64>])) {
         let exp = &self.exp;
         let setup = TrialSetup::draw(exp, &exp.attack, calibration_rng(exp.config.seed, t));
         let mut buf: Vec<Option<f64>> = Vec::new();

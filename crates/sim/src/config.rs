@@ -9,9 +9,11 @@
 
 use std::path::Path;
 
-use sosh_detect::Thresholds;
+use std::sync::Arc;
+
+use sosh_detect::{FlagRule, Thresholds};
 use sosh_graph::{Formation, Graph};
-use sosh_mitigate::Mitigation;
+use sosh_mitigate::{DetectionSetup, Mitigation};
 
 use crate::attack::Attack;
 pub use crate::experiment::Experiment;
@@ -1100,21 +1102,25 @@ impl ExperimentConfig {
             )?);
         }
         let setup = exp.detection.as_ref().map(|d| &d.setup);
-        let methods = exp
-            .config
-            .method
-            .iter()
-            .enumerate()
-            .map(|(i, m)| match m {
+        let mut methods = Vec::with_capacity(exp.config.method.len());
+        for (i, m) in exp.config.method.iter().enumerate() {
+            let key = format!("method[{i}]");
+            methods.push(match m {
                 MethodSpec::Custom { name } => {
                     match custom.iter().position(|c| c.name() == *name) {
-                        Some(at) => Ok(custom.swap_remove(at)),
-                        None => m.build_with(&format!("method[{i}]"), setup),
+                        Some(at) => custom.swap_remove(at),
+                        None => m.build_with(&key, setup)?,
                     }
                 }
-                _ => m.build_with(&format!("method[{i}]"), setup),
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+                MethodSpec::Sosh {
+                    detector: Some(d), ..
+                } if !d.is_paper() && setup.is_some() => {
+                    let own = with_detector(&exp, setup.expect("checked"), d, &key)?;
+                    m.build_with(&key, Some(&own))?
+                }
+                _ => m.build_with(&key, setup)?,
+            });
+        }
         let mut names: Vec<String> = methods.iter().map(|m| m.name()).collect();
         names.sort();
         if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
@@ -1126,6 +1132,43 @@ impl ExperimentConfig {
         exp.methods = methods;
         Ok(exp)
     }
+}
+
+/// The experiment's detection settings with method `key`'s own detector: built, and with
+/// `false_alarm_rate` calibrated once the thresholds are known (before that, validation
+/// builds it with its smallest parameter).
+fn with_detector(
+    exp: &Experiment,
+    base: &Arc<DetectionSetup>,
+    spec: &DetectorSpec,
+    key: &str,
+) -> Result<Arc<DetectionSetup>, ConfigError> {
+    let key = format!("{key}.detector");
+    if base.rule != FlagRule::Link {
+        return Err(ConfigError::new(
+            "detection.flag_rule",
+            format!(
+                "must be \"link\" with {key}.kind = \"{}\" (the agent rule pools κσ residuals)",
+                spec.name()
+            ),
+        ));
+    }
+    let trials = exp
+        .config
+        .detection
+        .as_ref()
+        .map_or(0, |d| d.calibration_trials);
+    let detector = match (spec.false_alarm_rate(), &base.thresholds) {
+        (Some(rate), Some(_)) => {
+            spec.build(&key, base.floor)?;
+            crate::false_alarm::calibrate_detector(exp, base, trials, spec, rate, &key)?
+        }
+        _ => spec.build(&key, base.floor)?,
+    };
+    Ok(Arc::new(DetectionSetup {
+        sequential: Some(detector),
+        ..(**base).clone()
+    }))
 }
 
 impl Experiment {

@@ -19,7 +19,7 @@ use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
 use crate::step::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
-use sosh_detect::FlagRule;
+use sosh_detect::{AnyDetector, FlagRule, ResidualDetector, Stats};
 
 /// Entries of the per-link lists of seen neighbours beyond which the kernel declines (and
 /// the per-agent rules run): 2²⁶ entries, 256 MB.
@@ -90,6 +90,11 @@ pub(crate) fn run<const D: usize>(
         }
     };
     let delta_sq: Vec<f64> = delta.iter().map(|&d| square_threshold(d)).collect();
+    // A sequential detector per link (none for the paper's κσ test, or a monitor).
+    let mut seq: Vec<AnyDetector> = match (&det.sequential, &det.thresholds) {
+        (Some(proto), Some(_)) => vec![proto.clone(); links],
+        _ => Vec::new(),
+    };
     // Neighbour indices as u32, list entries (slots) as u16: fewer bytes per link-step.
     let Ok(tgt) = targets
         .iter()
@@ -333,6 +338,7 @@ pub(crate) fn run<const D: usize>(
             flagged: &mut flagged,
             agree: &mut agree,
             n_flagged: &mut n_flagged,
+            seq: &mut seq,
         };
         // Agents split into fixed chunks: each chunk's counts and events are kept apart and
         // merged in chunk order, so the result is the same serial or parallel.
@@ -453,6 +459,8 @@ struct Links<'a, const D: usize> {
     flagged: &'a mut [bool],
     agree: &'a mut [u32],
     n_flagged: &'a mut [u32],
+    /// Per-link sequential detectors (empty for the κσ test).
+    seq: &'a mut [AnyDetector],
 }
 
 impl<'a, const D: usize> Links<'a, D> {
@@ -465,6 +473,9 @@ impl<'a, const D: usize> Links<'a, D> {
         let (h0, h1) = self.halluc.split_at_mut(lo);
         let (f0, f1) = self.flagged.split_at_mut(lo);
         let (g0, g1) = self.agree.split_at_mut(lo);
+        let (s0, s1) = self
+            .seq
+            .split_at_mut(if self.seq.is_empty() { 0 } else { lo });
         (
             Links {
                 first: self.first,
@@ -473,6 +484,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 flagged: f0,
                 agree: g0,
                 n_flagged: c0,
+                seq: s0,
             },
             Links {
                 first: at,
@@ -481,6 +493,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 flagged: f1,
                 agree: g1,
                 n_flagged: c1,
+                seq: s1,
             },
         )
     }
@@ -514,6 +527,16 @@ impl<const D: usize> Default for Acc<D> {
 }
 
 impl<const D: usize> Step<'_, D> {
+    /// Link `l`'s calibration statistics, for a sequential detector.
+    #[inline(always)]
+    fn stats(&self, l: usize) -> Stats {
+        Stats {
+            count: 0,
+            mean: self.mean[l],
+            std: self.std[l],
+        }
+    }
+
     /// What link `l`'s receiver gets at this step.
     #[inline]
     fn received(&self, l: usize) -> [f64; D] {
@@ -623,6 +646,7 @@ impl<const D: usize> Step<'_, D> {
             flagged,
             agree,
             n_flagged,
+            seq,
         } = links;
         let base = self.offsets[first];
         let count = next.len().min(last - first);
@@ -634,6 +658,11 @@ impl<const D: usize> Step<'_, D> {
             let i = first + r;
             let range = self.offsets[i] - base..self.offsets[i + 1] - base;
             let deg = range.len();
+            let sq: &mut [AnyDetector] = if seq.is_empty() {
+                &mut []
+            } else {
+                &mut seq[range.clone()]
+            };
             let (u, nf) = if fast && !self.near_attacked[i] && deg <= GATHER {
                 let (h, f, a) = (
                     &mut halluc[range.clone()],
@@ -641,9 +670,9 @@ impl<const D: usize> Step<'_, D> {
                     &mut agree[range],
                 );
                 if deg < 16 {
-                    self.unspoofed::<16>(i, h, f, a, n_flagged[r], acc)
+                    self.unspoofed::<16>(i, h, f, a, sq, n_flagged[r], acc)
                 } else {
-                    self.unspoofed::<32>(i, h, f, a, n_flagged[r], acc)
+                    self.unspoofed::<32>(i, h, f, a, sq, n_flagged[r], acc)
                 }
             } else {
                 self.general(
@@ -651,6 +680,7 @@ impl<const D: usize> Step<'_, D> {
                     &mut halluc[range.clone()],
                     &mut flagged[range.clone()],
                     &mut agree[range],
+                    sq,
                     acc,
                     observer.as_mut(),
                 )
@@ -670,6 +700,7 @@ impl<const D: usize> Step<'_, D> {
         halluc: &mut [[f64; D]],
         flagged: &mut [bool],
         agree: &mut [u32],
+        seq: &mut [AnyDetector],
         was_flagged: u32,
         acc: &mut Acc<D>,
     ) -> ([f64; D], u32) {
@@ -737,7 +768,12 @@ impl<const D: usize> Step<'_, D> {
                 }
                 if !was {
                     tests += 1;
-                    if sq > limit {
+                    let alarm = if seq.is_empty() {
+                        sq > limit
+                    } else {
+                        seq[q].step(sq.sqrt(), &self.stats(l))
+                    };
+                    if alarm {
                         alarms += 1;
                         flagged[q] = true;
                         agree[q] = 0;
@@ -749,10 +785,18 @@ impl<const D: usize> Step<'_, D> {
                         });
                     }
                 } else if let Some(m) = self.reconnect {
-                    if sq <= limit {
+                    let agrees = if seq.is_empty() {
+                        sq <= limit
+                    } else {
+                        !seq[q].step(sq.sqrt(), &self.stats(l))
+                    };
+                    if agrees {
                         agree[q] += 1;
                         if agree[q] as usize >= m {
                             flagged[q] = false;
+                            if let Some(d) = seq.get_mut(q) {
+                                d.reset();
+                            }
                         }
                     } else {
                         agree[q] = 0;
@@ -815,6 +859,7 @@ impl<const D: usize> Step<'_, D> {
         halluc: &mut [[f64; D]],
         flagged: &mut [bool],
         agree: &mut [u32],
+        seq: &mut [AnyDetector],
         acc: &mut Acc<D>,
         observer: Option<&mut Observer<'_>>,
     ) -> ([f64; D], u32) {
@@ -899,6 +944,7 @@ impl<const D: usize> Step<'_, D> {
             let r = acc.res[q];
             let tested = warm && !flagged[q];
             let alarm = match self.rule {
+                FlagRule::Link if !seq.is_empty() => tested && seq[q].step(r, &self.stats(l)),
                 FlagRule::Link => tested && r > self.delta[l],
                 FlagRule::Agent => agent_pick == Some(l),
             };
@@ -909,10 +955,18 @@ impl<const D: usize> Step<'_, D> {
                     agree[q] = 0;
                 }
             } else if let (Some(m), true) = (self.reconnect, warm) {
-                if r <= self.delta[l] {
+                let agrees = if seq.is_empty() {
+                    r <= self.delta[l]
+                } else {
+                    !seq[q].step(r, &self.stats(l))
+                };
+                if agrees {
                     agree[q] += 1;
                     if agree[q] as usize >= m {
                         flagged[q] = false;
+                        if let Some(d) = seq.get_mut(q) {
+                            d.reset();
+                        }
                     }
                 } else {
                     agree[q] = 0;

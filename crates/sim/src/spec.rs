@@ -8,6 +8,7 @@
 
 use std::sync::Arc;
 
+pub use crate::detector_spec::DetectorSpec;
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
     DetectError, FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds,
@@ -1196,13 +1197,16 @@ pub enum MethodSpec {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(range(min = 0), extend("x-symbol" = "M"))]
         m: Option<f64>,
+        /// The residual test of its links (default: the paper's κσ at `detection.kappa`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        detector: Option<DetectorSpec>,
         /// Name in tables and file names: letters, digits, `_`, `-` and `.`, not starting
         /// with `.`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(
             length(min = 1, max = 100),
             pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"),
-            extend("x-default" = "`sosh_<hallucination>`, `_h<horizon>` appended with a horizon")
+            extend("x-default" = "`sosh_<hallucination>`, `_h<horizon>` appended with a horizon, `_<detector>` with a detector other than the paper's")
         )]
         name: Option<String>,
     },
@@ -1281,6 +1285,7 @@ impl MethodSpec {
                 horizon,
                 gamma,
                 m,
+                detector,
                 name,
             } => {
                 let det = detection.ok_or_else(|| {
@@ -1342,7 +1347,29 @@ impl MethodSpec {
                         }
                     }
                 };
-                Box::new(SoshPipeline::new(det.clone(), h, name.clone()).map_err(err)?)
+                let detector = detector.as_ref().filter(|d| !d.is_paper());
+                let det = match detector {
+                    // Built (and calibrated) by the experiment.
+                    Some(_) if det.sequential.is_some() => det.clone(),
+                    Some(d) if d.false_alarm_rate().is_some() => {
+                        return Err(ConfigError::new(
+                            format!("{key}.detector.false_alarm_rate"),
+                            "is calibrated when the experiment is built (Experiment::calibrate)",
+                        ));
+                    }
+                    Some(d) => {
+                        let proto = d.build(&format!("{key}.detector"), det.floor)?;
+                        Arc::new(DetectionSetup {
+                            sequential: Some(proto),
+                            ..(**det).clone()
+                        })
+                    }
+                    None => det.clone(),
+                };
+                let name = name
+                    .clone()
+                    .or_else(|| detector.map(|d| format!("sosh_{}_{}", h.name(), d.name())));
+                Box::new(SoshPipeline::new(det, h, name).map_err(err)?)
             }
             MethodSpec::None => Box::new(NoMitigation),
             MethodSpec::SoshOracle { gamma, m } => {
@@ -1380,6 +1407,7 @@ impl DetectionSpec {
             floor: self.floor,
             rule: self.flag_rule()?,
             reconnect: self.reconnect,
+            sequential: None,
         };
         setup
             .validate()
