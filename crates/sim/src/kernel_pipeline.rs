@@ -499,6 +499,15 @@ impl<'a, const D: usize> Links<'a, D> {
     }
 }
 
+/// One agent's per-link state: hallucinations, flags, agreeing-step counts and sequential
+/// detectors (empty for the κσ test) of its links.
+struct AgentLinks<'a, const D: usize> {
+    halluc: &'a mut [[f64; D]],
+    flagged: &'a mut [bool],
+    agree: &'a mut [u32],
+    seq: &'a mut [AnyDetector],
+}
+
 /// What a chunk of agents reports from one step, and its scratch.
 struct Acc<const D: usize> {
     alarms: AlarmCounts,
@@ -669,21 +678,25 @@ impl<const D: usize> Step<'_, D> {
                     &mut flagged[range.clone()],
                     &mut agree[range],
                 );
+                let own = AgentLinks {
+                    halluc: h,
+                    flagged: f,
+                    agree: a,
+                    seq: sq,
+                };
                 if deg < 16 {
-                    self.unspoofed::<16>(i, h, f, a, sq, n_flagged[r], acc)
+                    self.unspoofed::<16>(i, own, n_flagged[r], acc)
                 } else {
-                    self.unspoofed::<32>(i, h, f, a, sq, n_flagged[r], acc)
+                    self.unspoofed::<32>(i, own, n_flagged[r], acc)
                 }
             } else {
-                self.general(
-                    i,
-                    &mut halluc[range.clone()],
-                    &mut flagged[range.clone()],
-                    &mut agree[range],
-                    sq,
-                    acc,
-                    observer.as_mut(),
-                )
+                let own = AgentLinks {
+                    halluc: &mut halluc[range.clone()],
+                    flagged: &mut flagged[range.clone()],
+                    agree: &mut agree[range],
+                    seq: sq,
+                };
+                self.general(i, own, acc, observer.as_mut())
             };
             n_flagged[r] = nf;
             self.finish(i, u, &mut next[r], acc);
@@ -697,13 +710,16 @@ impl<const D: usize> Step<'_, D> {
     fn unspoofed<const B: usize>(
         &self,
         i: usize,
-        halluc: &mut [[f64; D]],
-        flagged: &mut [bool],
-        agree: &mut [u32],
-        seq: &mut [AnyDetector],
+        own: AgentLinks<'_, D>,
         was_flagged: u32,
         acc: &mut Acc<D>,
     ) -> ([f64; D], u32) {
+        let AgentLinks {
+            halluc,
+            flagged,
+            agree,
+            seq,
+        } = own;
         let (k, warm) = (self.k, self.warm);
         let range = self.offsets[i]..self.offsets[i + 1];
         let deg = range.len();
@@ -856,13 +872,16 @@ impl<const D: usize> Step<'_, D> {
     fn general(
         &self,
         i: usize,
-        halluc: &mut [[f64; D]],
-        flagged: &mut [bool],
-        agree: &mut [u32],
-        seq: &mut [AnyDetector],
+        own: AgentLinks<'_, D>,
         acc: &mut Acc<D>,
         observer: Option<&mut Observer<'_>>,
     ) -> ([f64; D], u32) {
+        let AgentLinks {
+            halluc,
+            flagged,
+            agree,
+            seq,
+        } = own;
         let (k, warm) = (self.k, self.warm);
         let range = self.offsets[i]..self.offsets[i + 1];
         let zi = self.z[i];
