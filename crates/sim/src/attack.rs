@@ -14,6 +14,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use sosh_graph::Graph;
 
+use sosh_detect::StealthyAttack;
+
 use crate::spec::{AttackKindSpec, AttackSpec, ConfigError, RandomModelSpec};
 
 /// What a spoofed broadcast carries instead of the true state.
@@ -49,6 +51,22 @@ pub enum AttackKind {
         /// The bias `b`.
         vector: Vec<f64>,
     },
+    /// `x̂_j + ρδ_ij·u` to receiver `i`: the receiver's nominal prediction (as the attacker
+    /// reconstructs it from what it hears) pushed along `u` to a fraction `ρ` of the
+    /// threshold. The runner computes it (it needs the receivers' last values and
+    /// thresholds), through the per-agent rules.
+    Stealthy {
+        /// `ρ` and the unit drift direction `u`.
+        attack: StealthyAttack,
+        /// The κ̂ of an attacker who knows only `r̄`, `σ`; `None`: it knows each `δ`.
+        assumed_kappa: Option<f64>,
+    },
+    /// `x_a + c[k]` for every attacked agent, `c` interpolated linearly between waypoints
+    /// `(steps after start, offset)` and held after the last.
+    Coordinated {
+        /// Waypoints, steps strictly increasing from 0.
+        path: Vec<(f64, Vec<f64>)>,
+    },
 }
 
 impl AttackKind {
@@ -61,6 +79,8 @@ impl AttackKind {
             AttackKind::Replay { .. } => "replay",
             AttackKind::Frozen => "frozen",
             AttackKind::TwoFaced { .. } => "two_faced",
+            AttackKind::Stealthy { .. } => "stealthy",
+            AttackKind::Coordinated { .. } => "coordinated",
         }
     }
 }
@@ -276,7 +296,79 @@ impl Attack {
                 Ok(())
             }
         };
+        let name = spec.kind.as_str();
+        if spec.kind != AttackKindSpec::Stealthy {
+            unused("rho", spec.rho.is_some(), name)?;
+            unused("assumed_kappa", spec.assumed_kappa.is_some(), name)?;
+        }
+        if spec.kind != AttackKindSpec::Coordinated {
+            unused("path", spec.path.is_some(), name)?;
+        }
         let kind = match spec.kind {
+            AttackKindSpec::Stealthy => {
+                unused("scale", spec.scale.is_some(), name)?;
+                unused("window", spec.window.is_some(), name)?;
+                let u = vector(name)?;
+                let norm = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if !(norm > 0.0 && norm.is_finite()) {
+                    return Err(ConfigError::new(
+                        "attack.vector",
+                        "the drift direction must be a non-zero vector",
+                    ));
+                }
+                let rho = spec.rho.ok_or_else(|| {
+                    ConfigError::new("attack.rho", "required for kind \"stealthy\" (ρ > 0)")
+                })?;
+                let u: Vec<f64> = u.iter().map(|x| x / norm).collect();
+                let attack =
+                    StealthyAttack::new(rho, &u).map_err(|e| ConfigError::detect("attack", e))?;
+                if let Some(k) = spec.assumed_kappa
+                    && !(k.is_finite() && k >= 0.0)
+                {
+                    return Err(ConfigError::new(
+                        "attack.assumed_kappa",
+                        format!("must be finite and >= 0, got {k}"),
+                    ));
+                }
+                AttackKind::Stealthy {
+                    attack,
+                    assumed_kappa: spec.assumed_kappa,
+                }
+            }
+            AttackKindSpec::Coordinated => {
+                unused("vector", spec.vector.is_some(), name)?;
+                unused("scale", spec.scale.is_some(), name)?;
+                unused("window", spec.window.is_some(), name)?;
+                let rows = spec.path.as_ref().ok_or_else(|| {
+                    ConfigError::new(
+                        "attack.path",
+                        "required for kind \"coordinated\" ([[steps after start, offset...], ...])",
+                    )
+                })?;
+                let mut path = Vec::with_capacity(rows.len());
+                for (r, row) in rows.iter().enumerate() {
+                    let ok = row.len() == dim + 1 && row.iter().all(|x| x.is_finite());
+                    let after = path
+                        .last()
+                        .is_none_or(|(t, _): &(f64, Vec<f64>)| row[0] > *t);
+                    if !ok || !after || (r == 0 && row[0] != 0.0) || row[0] < 0.0 {
+                        return Err(ConfigError::new(
+                            format!("attack.path[{r}]"),
+                            format!(
+                                "needs [step, {dim} offsets], finite, steps strictly increasing from 0, got {row:?}"
+                            ),
+                        ));
+                    }
+                    path.push((row[0], row[1..].to_vec()));
+                }
+                if path.is_empty() {
+                    return Err(ConfigError::new(
+                        "attack.path",
+                        "needs at least one waypoint",
+                    ));
+                }
+                AttackKind::Coordinated { path }
+            }
             k @ (AttackKindSpec::Bias | AttackKindSpec::Ramp | AttackKindSpec::TwoFaced) => {
                 let name = k.as_str();
                 unused("scale", spec.scale.is_some(), name)?;
@@ -391,7 +483,21 @@ impl Attack {
 
     /// Whether what a receiver gets depends on who it is (`two_faced`: on its parity).
     pub fn depends_on_receiver(&self) -> bool {
-        matches!(self.kind, Some(AttackKind::TwoFaced { .. }))
+        matches!(
+            self.kind,
+            Some(AttackKind::TwoFaced { .. } | AttackKind::Stealthy { .. })
+        )
+    }
+
+    /// The stealthy attack's parameters, when it is one.
+    pub fn stealthy(&self) -> Option<(&StealthyAttack, Option<f64>)> {
+        match &self.kind {
+            Some(AttackKind::Stealthy {
+                attack,
+                assumed_kappa,
+            }) => Some((attack, *assumed_kappa)),
+            _ => None,
+        }
     }
 
     /// Whether agent `a`'s broadcast is spoofed at step `k`.
@@ -467,7 +573,26 @@ impl Attack {
                 past(from + (k - self.start) % (to - from + 1), out);
             }
             Some(AttackKind::Frozen) => past(self.start.max(1) - 1, out),
-            None => {}
+            Some(AttackKind::Coordinated { path }) => {
+                let t = (k - self.start) as f64;
+                let at = path.partition_point(|(s, _)| *s <= t);
+                let (t0, c0) = &path[at - 1];
+                match path.get(at) {
+                    None => {
+                        for (o, c) in out.iter_mut().zip(c0) {
+                            *o += c;
+                        }
+                    }
+                    Some((t1, c1)) => {
+                        let w = (t - t0) / (t1 - t0);
+                        for ((o, a), b) in out.iter_mut().zip(c0).zip(c1) {
+                            *o += a + w * (b - a);
+                        }
+                    }
+                }
+            }
+            // Computed by the runner from the receivers' predictions.
+            Some(AttackKind::Stealthy { .. }) | None => {}
         }
     }
 }

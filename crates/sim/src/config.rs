@@ -1101,6 +1101,12 @@ impl ExperimentConfig {
                 &exp, &spec, thresholds, calibrate,
             )?);
         }
+        if exp.attack.stealthy().is_some() && exp.detection.is_none() {
+            return Err(ConfigError::new(
+                "attack.kind",
+                "\"stealthy\" needs a [detection] section (the thresholds it stays under)",
+            ));
+        }
         let setup = exp.detection.as_ref().map(|d| &d.setup);
         let mut methods = Vec::with_capacity(exp.config.method.len());
         for (i, m) in exp.config.method.iter().enumerate() {

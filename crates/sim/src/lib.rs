@@ -62,6 +62,7 @@ pub mod reference;
 mod runner;
 mod spec;
 pub mod stats;
+mod stealth;
 mod step;
 pub mod study;
 mod summary;

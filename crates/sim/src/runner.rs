@@ -14,6 +14,7 @@ use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
+use crate::stealth::Stealth;
 use crate::step::Parallelism;
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup};
 
@@ -53,9 +54,9 @@ pub(crate) fn run_setup(
     stop: Option<&AtomicBool>,
 ) -> TrialOutcome {
     let m = exp.methods[method].as_ref();
-    if let Some(out) = m
-        .kernel()
-        .and_then(|k| kernel::simulate(exp, k, method, trial, &mut setup, par))
+    // A stealthy attack reads the receivers' last values: the per-agent loop computes it.
+    let kernel = m.kernel().filter(|_| setup.attack.stealthy().is_none());
+    if let Some(out) = kernel.and_then(|k| kernel::simulate(exp, k, method, trial, &mut setup, par))
     {
         return out;
     }
@@ -82,7 +83,10 @@ pub(crate) fn simulate_observed(
     setup: TrialSetup,
     observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
 ) -> TrialOutcome {
-    if let Some(sosh_mitigate::Kernel::Pipeline { detection, oracle }) = mitigation.kernel() {
+    let kernel = mitigation
+        .kernel()
+        .filter(|_| setup.attack.stealthy().is_none());
+    if let Some(sosh_mitigate::Kernel::Pipeline { detection, oracle }) = kernel {
         let out = match exp.formation.dim() {
             1 => kernel::pipeline_observed::<1>(
                 exp, &detection, oracle, method, trial, &setup, observer,
@@ -168,6 +172,7 @@ pub(crate) fn simulate_rules_until(
     let attack = &setup.attack;
     let mut x = setup.x0;
     let mut memory = AttackMemory::new(attack, dim);
+    let mut stealth = Stealth::new(exp, attack);
 
     // Desired displacements per directed link, laid out like the CSR neighbour lists: the
     // public setup an `AgentView` carries.
@@ -275,6 +280,9 @@ pub(crate) fn simulate_rules_until(
                     );
                 }
             }
+        }
+        if let Some(st) = stealth.as_mut() {
+            st.apply(k, attack, dt, &honest, &mut received);
         }
         let truth = Truth {
             states: &x,

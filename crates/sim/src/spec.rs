@@ -310,7 +310,8 @@ macro_rules! toml_names {
 toml_names! {
     AttackKindSpec {
         Bias => "bias", Ramp => "ramp", Noise => "noise", Replay => "replay",
-        Frozen => "frozen", TwoFaced => "two_faced",
+        Frozen => "frozen", TwoFaced => "two_faced", Stealthy => "stealthy",
+        Coordinated => "coordinated",
     }
     RandomModelSpec { Total => "total", Local => "local" }
     NoiseKindSpec { None => "none", Gaussian => "gaussian", Uniform => "uniform" }
@@ -746,7 +747,9 @@ pub enum InitialStates {
         "then": { "required": ["vector"] }
     },
     { "if": { "properties": { "kind": { "const": "noise" } } }, "then": { "required": ["scale"] } },
-    { "if": { "properties": { "kind": { "const": "replay" } } }, "then": { "required": ["window"] } }
+    { "if": { "properties": { "kind": { "const": "replay" } } }, "then": { "required": ["window"] } },
+    { "if": { "properties": { "kind": { "const": "stealthy" } } }, "then": { "required": ["rho", "vector"] } },
+    { "if": { "properties": { "kind": { "const": "coordinated" } } }, "then": { "required": ["path"] } }
 ]))]
 pub struct AttackSpec {
     /// Attacked (spoofed) agents, 0-based, each below the number of agents and listed once;
@@ -775,6 +778,20 @@ pub struct AttackSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(extend("x-unit" = "steps"))]
     pub window: Option<[usize; 2]>,
+    /// Fraction `ρ > 0` of the receiver's threshold the residual is kept at (`stealthy`;
+    /// `ρ < 1` is never flagged by the κσ test it was built against).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "ρ"))]
+    pub rho: Option<f64>,
+    /// The κ a `stealthy` attacker who knows only the calibration statistics assumes;
+    /// absent, it knows each exact `δ`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(min = 0), extend("x-symbol" = "κ̂"))]
+    pub assumed_kappa: Option<f64>,
+    /// Waypoints `[steps after start, offset...]` of a `coordinated` attack's shared offset,
+    /// steps strictly increasing from 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<Vec<Vec<f64>>>,
     /// First attacked step, below `steps` (`frozen` holds the honest broadcast of the step
     /// before).
     #[serde(default)]
@@ -818,6 +835,15 @@ pub enum AttackKindSpec {
     Frozen,
     /// `+b` to receivers of even index, `−b` to odd ones.
     TwoFaced,
+    /// Knows each receiver's nominal predictor and threshold: sends `x̂_j + ρδ_ij·u` to
+    /// receiver `i` (`u = vector/‖vector‖`), the farthest point along `u` whose residual is
+    /// `ρδ_ij`; with `assumed_kappa`, `δ̂ = max(r̄ + κ̂σ, floor)` from the calibration
+    /// statistics instead of the exact `δ`. Needs `[detection]`.
+    Stealthy,
+    /// A consistent lie shared by every attacked agent: the offset `c[k]` interpolated
+    /// linearly between the waypoints of `path` (`[step after start, offset...]`, held after
+    /// the last) added to each broadcast, so the attackers stay in formation with each other.
+    Coordinated,
 }
 
 impl AttackSpec {
