@@ -11,7 +11,10 @@ fn read(rel: &str) -> String {
 /// The rows of `### <scenario>` in a detection.md.
 fn scenario_rows<'a>(md: &'a str, scenario: &str) -> Vec<&'a str> {
     let head = format!("### {scenario}\n");
-    let at = md.find(&head).unwrap_or_else(|| panic!("no scenario {scenario}")) + head.len();
+    let at = md
+        .find(&head)
+        .unwrap_or_else(|| panic!("no scenario {scenario}"))
+        + head.len();
     let rest = &md[at..];
     let end = rest.find("\n### ").unwrap_or(rest.len());
     rest[..end].lines().filter(|l| l.starts_with('|')).collect()
@@ -22,11 +25,17 @@ fn the_adversary_page_quotes_the_committed_results() {
     let doc = read("docs/adversary.md");
     let md = read("results/adversary/detection.md");
     let mut quoted = 0;
-    for block in doc.split("<!-- quoted: results/adversary/detection.md, ").skip(1) {
+    for block in doc
+        .split("<!-- quoted: results/adversary/detection.md, ")
+        .skip(1)
+    {
         let (scenario, body) = block.split_once(" -->\n").expect("a marker line");
         let rows = scenario_rows(&md, scenario);
         for line in body.lines().take_while(|l| l.starts_with('|')) {
-            assert!(rows.contains(&line), "{scenario}: {line} is not in detection.md");
+            assert!(
+                rows.contains(&line),
+                "{scenario}: {line} is not in detection.md"
+            );
             quoted += 1;
         }
     }

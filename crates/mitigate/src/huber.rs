@@ -44,7 +44,7 @@ impl LocalRule for Huber {
             heap = vec![0.0; d];
             &mut heap
         };
-        for s in 0..view.degree() {
+        for s in (0..view.degree()).filter(|&s| view.in_use(s)) {
             view.link_error_into(s, e);
             let w = self.weight(norm(e));
             for c in 0..d {
@@ -94,6 +94,8 @@ mod tests {
             neighbors: &[1, 2],
             received: &[0.5, 0.0, -6.0, -8.0],
             desired: &[0.0, 0.0, 0.0, 0.0],
+            missing: &[],
+            hold_missing: true,
         };
         let mut u = [0.0; 2];
         Huber::new(2.0).unwrap().control(&view, &mut u);

@@ -29,6 +29,8 @@
 //!     neighbors: &[1],
 //!     received: &[3.0, 4.0],
 //!     desired: &[0.0, 0.0],
+//!     missing: &[],
+//!     hold_missing: true,
 //! };
 //! let mut u = [0.0; 2];
 //! Huber::new(1.0).unwrap().control(&view, &mut u);

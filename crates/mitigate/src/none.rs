@@ -10,7 +10,7 @@ pub struct NoMitigation;
 impl LocalRule for NoMitigation {
     fn control(&mut self, view: &AgentView<'_>, u: &mut [f64]) {
         let d = view.dim();
-        for s in 0..view.degree() {
+        for s in (0..view.degree()).filter(|&s| view.in_use(s)) {
             let y = &view.received[s * d..(s + 1) * d];
             let dij = &view.desired[s * d..(s + 1) * d];
             for c in 0..d {
@@ -48,6 +48,8 @@ mod tests {
             neighbors: &[1, 2],
             received: &[0.0, 0.0, 4.0, 1.0],
             desired: &[1.0, 0.0, 0.0, 1.0],
+            missing: &[],
+            hold_missing: true,
         };
         let mut u = [0.0; 2];
         NoMitigation.control(&view, &mut u);

@@ -362,7 +362,9 @@ impl PipelineCore {
         let mut p = std::mem::take(&mut self.scratch);
         for s in 0..deg {
             p.iter_mut().for_each(|v| *v = 0.0);
+            // Nothing arrived: no residual, and the detector's state waits for the next one.
             let ok = warm
+                && view.arrived(s)
                 && self.raw[s].len() >= self.predictor.min_history()
                 && match &self.predictor {
                     Predictor::Nominal => {
@@ -453,8 +455,12 @@ impl PipelineCore {
             self.held[s * d..(s + 1) * d].copy_from_slice(&b);
         }
         self.scratch = b;
-        // 4. Control on the held values.
+        // 4. Control on the held values (a trusted link on which nothing arrived holds what
+        // arrived last, or is left out under the `absent` rule).
         for s in 0..deg {
+            if !self.status[s].flagged && !view.in_use(s) {
+                continue;
+            }
             let b = &self.held[s * d..(s + 1) * d];
             let dij = view.desired_to(s);
             for c in 0..d {
@@ -463,7 +469,10 @@ impl PipelineCore {
         }
         for s in 0..deg {
             self.beliefs[s].push(&self.held[s * d..(s + 1) * d]);
-            self.raw[s].push(view.received_from(s));
+            // The predictor's base is j's last message that arrived.
+            if view.arrived(s) {
+                self.raw[s].push(view.received_from(s));
+            }
         }
         self.own_prev.clear();
         self.own_prev.extend_from_slice(view.own);
@@ -578,6 +587,8 @@ mod tests {
                 neighbors: &[1],
                 received: &[y],
                 desired: &[0.0],
+                missing: &[],
+                hold_missing: true,
             };
             let mut u = [0.0];
             rule.control(&view, &mut u);

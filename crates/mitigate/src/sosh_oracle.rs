@@ -82,9 +82,13 @@ impl OracleRule for SoshOracleRule {
                 hallucinate_oracle(gamma, m, truth.state(j, d), &mut self.y);
                 view.link_error_with(s, &self.y, &mut self.e);
                 self.used.extend_from_slice(&self.y);
-            } else {
+            } else if view.in_use(s) {
                 view.link_error_into(s, &mut self.e);
                 self.used.extend_from_slice(view.received_from(s));
+            } else {
+                // An absent link adds nothing; `used` keeps what arrived last.
+                self.used.extend_from_slice(view.received_from(s));
+                continue;
             }
             for c in 0..d {
                 u[c] += self.e[c];
@@ -167,6 +171,8 @@ mod tests {
             neighbors: &[1, 2],
             received: &[1.0, 1.0, 100.0, 100.0],
             desired: &[0.0; 4],
+            missing: &[],
+            hold_missing: true,
         };
         let states = [0.0, 0.0, 1.0, 1.0, 2.0, 0.0];
         let truth = Truth {

@@ -43,6 +43,8 @@
 //!     own: &[0.0, 2.0],
 //!     received: &[2.0, 0.0],
 //!     desired: &[-1.0, 1.0],
+//!     missing: &[],
+//!     hold_missing: true,
 //! };
 //! let mut u = [0.0; 2];
 //! Plain.control(&view, &mut u);
@@ -90,6 +92,11 @@ pub struct StepView<'a> {
     pub received: &'a [f64],
     /// Desired displacements, one row per link (`links·dim` values).
     pub desired: &'a [f64],
+    /// Per link, whether nothing arrived at this step (empty: everything arrived); see
+    /// [`AgentView::missing`].
+    pub missing: &'a [bool],
+    /// The network's missing-message rule; see [`AgentView::hold_missing`].
+    pub hold_missing: bool,
 }
 
 impl<'a> StepView<'a> {
@@ -116,6 +123,8 @@ impl<'a> StepView<'a> {
             neighbors: &self.neighbors[links.clone()],
             received: &self.received[links.start * d..links.end * d],
             desired: &self.desired[links.start * d..links.end * d],
+            missing: self.missing.get(links.clone()).unwrap_or(&[]),
+            hold_missing: self.hold_missing,
         }
     }
 }
@@ -184,6 +193,8 @@ fn one_agent<'a>(view: &AgentView<'a>, offsets: &'a [usize; 2]) -> StepView<'a> 
         own: view.own,
         received: view.received,
         desired: view.desired,
+        missing: view.missing,
+        hold_missing: view.hold_missing,
     }
 }
 
@@ -228,6 +239,8 @@ mod tests {
             own: &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
             received,
             desired,
+            missing: &[],
+            hold_missing: true,
         }
     }
 

@@ -19,6 +19,12 @@ pub struct AgentView<'a> {
     pub received: &'a [f64],
     /// Desired displacements `d_ij = p_i − p_j`, one block per neighbour slot.
     pub desired: &'a [f64],
+    /// Per neighbour slot, whether nothing arrived from it at this step (empty: everything
+    /// arrived). `received` then holds the last value that did arrive.
+    pub missing: &'a [bool],
+    /// What a slot with nothing arrived means for control (the network's missing-message
+    /// rule): `true` holds the last value received, `false` leaves the link out this step.
+    pub hold_missing: bool,
 }
 
 impl<'a> AgentView<'a> {
@@ -30,6 +36,17 @@ impl<'a> AgentView<'a> {
     /// Number of neighbours.
     pub fn degree(&self) -> usize {
         self.neighbors.len()
+    }
+
+    /// Whether slot `s`'s message arrived at this step.
+    pub fn arrived(&self, s: usize) -> bool {
+        !self.missing.get(s).copied().unwrap_or(false)
+    }
+
+    /// Whether slot `s` takes part in this step's control: its message arrived, or the
+    /// network holds the last value of a missing one.
+    pub fn in_use(&self, s: usize) -> bool {
+        self.hold_missing || self.arrived(s)
     }
 
     /// Broadcast of neighbour slot `s`.

@@ -79,7 +79,8 @@ impl Wmsr {
         let deg = view.degree();
         let own = view.own[c];
         self.ranked.clear();
-        for s in 0..deg {
+        // Links left out this step (nothing arrived, `absent` rule) are neither ranked nor kept.
+        for s in (0..deg).filter(|&s| view.in_use(s)) {
             let v = view.received_from(s)[c] + view.desired_to(s)[c];
             self.ranked.push((v, s));
         }
@@ -87,7 +88,8 @@ impl Wmsr {
         self.ranked
             .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         self.keep.clear();
-        self.keep.resize(deg, true);
+        self.keep.extend((0..deg).map(|s| view.in_use(s)));
+        let ranked = self.ranked.len();
         match self.variant {
             WmsrVariant::Standard => {
                 let below = self.ranked.iter().take_while(|(v, _)| *v < own).count();
@@ -100,7 +102,7 @@ impl Wmsr {
                 for &(_, s) in &self.ranked[..below.min(self.f)] {
                     self.keep[s] = false;
                 }
-                for &(_, s) in &self.ranked[deg - above.min(self.f)..] {
+                for &(_, s) in &self.ranked[ranked - above.min(self.f)..] {
                     self.keep[s] = false;
                 }
             }
@@ -134,7 +136,7 @@ impl LocalRule for Wmsr {
             let mut e = std::mem::take(&mut self.e);
             e.resize(d, 0.0);
             self.ranked.clear();
-            for s in 0..view.degree() {
+            for s in (0..view.degree()).filter(|&s| view.in_use(s)) {
                 let rank = if self.variant == WmsrVariant::Distance {
                     let y = view.received_from(s);
                     view.own
@@ -152,7 +154,7 @@ impl LocalRule for Wmsr {
             self.ranked
                 .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             self.keep.clear();
-            self.keep.resize(view.degree(), true);
+            self.keep.extend((0..view.degree()).map(|s| view.in_use(s)));
             self.drop_extremes();
             for s in 0..view.degree() {
                 if self.keep[s] {
@@ -209,6 +211,8 @@ mod tests {
             neighbors: &neighbors,
             received: values,
             desired: &desired,
+            missing: &[],
+            hold_missing: true,
         };
         let mut u = [0.0];
         Wmsr::new(f, variant).unwrap().control(&view, &mut u);
@@ -277,6 +281,8 @@ mod tests {
             neighbors: &[1, 2, 3, 4],
             received: &[0.1, 0.0, 1.0, 0.0, 0.0, -2.0, 9.0, 9.0],
             desired: &[0.0; 8],
+            missing: &[],
+            hold_missing: true,
         };
         let mut u = [0.0; 2];
         Wmsr::new(1, WmsrVariant::Distance)
@@ -297,6 +303,8 @@ mod tests {
             neighbors: &[1, 2, 3, 4],
             received: &[1.0, 2.0, 3.0, 4.0],
             desired: &[-1.0, 0.0, 0.0, -3.5],
+            missing: &[],
+            hold_missing: true,
         };
         let run = |variant| {
             let mut u = [0.0];
@@ -318,6 +326,8 @@ mod tests {
             neighbors: &[1, 2, 3],
             received: &[5.0, -1.0, 1.0, 5.0, -1.0, 1.0],
             desired: &[0.0; 6],
+            missing: &[],
+            hold_missing: true,
         };
         let mut u = [0.0; 2];
         Wmsr::new(1, WmsrVariant::Standard)

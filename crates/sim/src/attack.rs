@@ -67,6 +67,12 @@ pub enum AttackKind {
         /// Waypoints, steps strictly increasing from 0.
         path: Vec<(f64, Vec<f64>)>,
     },
+    /// Denial of service: nothing arrives from the attacked agents (at `receivers`, or at
+    /// every receiver) while active; the runner applies the network's missing-message rule.
+    Dos {
+        /// Receivers whose links are silenced, ascending; `None`: all.
+        receivers: Option<Vec<usize>>,
+    },
 }
 
 impl AttackKind {
@@ -81,6 +87,7 @@ impl AttackKind {
             AttackKind::TwoFaced { .. } => "two_faced",
             AttackKind::Stealthy { .. } => "stealthy",
             AttackKind::Coordinated { .. } => "coordinated",
+            AttackKind::Dos { .. } => "dos",
         }
     }
 }
@@ -304,7 +311,40 @@ impl Attack {
         if spec.kind != AttackKindSpec::Coordinated {
             unused("path", spec.path.is_some(), name)?;
         }
+        if spec.kind != AttackKindSpec::Dos {
+            unused("receivers", spec.receivers.is_some(), name)?;
+        }
         let kind = match spec.kind {
+            AttackKindSpec::Dos => {
+                unused("vector", spec.vector.is_some(), name)?;
+                unused("scale", spec.scale.is_some(), name)?;
+                unused("window", spec.window.is_some(), name)?;
+                if spec.start == 0 {
+                    return Err(ConfigError::new(
+                        "attack.start",
+                        "must be >= 1 for kind \"dos\" (every link delivers step 0)",
+                    ));
+                }
+                let receivers = match &spec.receivers {
+                    None => None,
+                    Some(r) => {
+                        if let Some(&a) = r.iter().find(|&&a| a >= n) {
+                            return Err(ConfigError::new(
+                                "attack.receivers",
+                                format!(
+                                    "agent {a} out of range for {n} agents (allowed 0..={})",
+                                    n - 1
+                                ),
+                            ));
+                        }
+                        let mut r = r.clone();
+                        r.sort_unstable();
+                        r.dedup();
+                        Some(r)
+                    }
+                };
+                AttackKind::Dos { receivers }
+            }
             AttackKindSpec::Stealthy => {
                 unused("scale", spec.scale.is_some(), name)?;
                 unused("window", spec.window.is_some(), name)?;
@@ -489,6 +529,24 @@ impl Attack {
         )
     }
 
+    /// Whether nothing arrives from `sender` at `receiver` at step `k` (denial of service).
+    pub fn drops(&self, sender: usize, receiver: usize, k: usize) -> bool {
+        match &self.kind {
+            Some(AttackKind::Dos { receivers }) => {
+                self.is_active(sender, k)
+                    && receivers
+                        .as_ref()
+                        .is_none_or(|r| r.binary_search(&receiver).is_ok())
+            }
+            _ => false,
+        }
+    }
+
+    /// Whether the attack silences links (denial of service).
+    pub fn is_dos(&self) -> bool {
+        matches!(self.kind, Some(AttackKind::Dos { .. }))
+    }
+
     /// The stealthy attack's parameters, when it is one.
     pub fn stealthy(&self) -> Option<(&StealthyAttack, Option<f64>)> {
         match &self.kind {
@@ -591,8 +649,8 @@ impl Attack {
                     }
                 }
             }
-            // Computed by the runner from the receivers' predictions.
-            Some(AttackKind::Stealthy { .. }) | None => {}
+            // Computed by the runner from the receivers' predictions; or silenced links.
+            Some(AttackKind::Stealthy { .. } | AttackKind::Dos { .. }) | None => {}
         }
     }
 }

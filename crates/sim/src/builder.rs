@@ -65,6 +65,7 @@ impl ExperimentBuilder {
                 attack: None,
                 metrics: MetricsSpec::default(),
                 noise: NoiseSpec::default(),
+                network: Default::default(),
                 detection: None,
                 trajectories: None,
                 method: Vec::new(),

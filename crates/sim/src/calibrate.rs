@@ -72,6 +72,7 @@ impl CalibrationRun {
             metrics: exp.metrics,
             methods: Vec::new(),
             noise: exp.noise,
+            network: exp.network,
             detection: None,
             warnings: Vec::new(),
             trajectories: None,

@@ -1083,6 +1083,7 @@ impl ExperimentConfig {
             }
         }
         let warnings = self.warnings(&graph);
+        let network = crate::network::Network::from_spec(&self.network)?;
         let mut exp = Experiment {
             config: self,
             graph,
@@ -1092,6 +1093,7 @@ impl ExperimentConfig {
             metrics,
             methods: Vec::new(),
             noise,
+            network,
             detection: None,
             warnings,
             trajectories,

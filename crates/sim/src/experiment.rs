@@ -26,6 +26,8 @@ pub struct Experiment {
     pub methods: Vec<Box<dyn Mitigation>>,
     /// Process and broadcast noise.
     pub noise: NoiseModels,
+    /// Packet loss and the missing-message rule.
+    pub network: crate::network::Network,
     /// Detection settings and calibration, when the config has `[detection]`.
     pub detection: Option<DetectionInfo>,
     /// Things that are valid but probably not meant (printed on stderr by the command line).

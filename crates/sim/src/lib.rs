@@ -57,6 +57,7 @@ mod false_alarm;
 mod kernel;
 mod kernel_pipeline;
 mod metrics;
+pub mod network;
 mod noise;
 pub mod reference;
 mod runner;

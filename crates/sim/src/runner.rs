@@ -14,6 +14,7 @@ use crate::attack::AttackMemory;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
+use crate::network::{draw_losses, loss_rng};
 use crate::stealth::Stealth;
 use crate::step::Parallelism;
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup};
@@ -55,7 +56,7 @@ pub(crate) fn run_setup(
 ) -> TrialOutcome {
     let m = exp.methods[method].as_ref();
     // A stealthy attack reads the receivers' last values: the per-agent loop computes it.
-    let kernel = m.kernel().filter(|_| setup.attack.stealthy().is_none());
+    let kernel = m.kernel().filter(|_| kernel_allowed(exp, &setup.attack));
     if let Some(out) = kernel.and_then(|k| kernel::simulate(exp, k, method, trial, &mut setup, par))
     {
         return out;
@@ -73,6 +74,12 @@ pub(crate) fn run_setup(
     .0
 }
 
+/// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
+/// last values, nor when links can be silent (loss, denial of service).
+fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
+    attack.stealthy().is_none() && !attack.is_dos() && !exp.network.lossy()
+}
+
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the
 /// mitigation has one (same statuses, far less memory on dense graphs), else the rules.
 pub(crate) fn simulate_observed(
@@ -85,7 +92,7 @@ pub(crate) fn simulate_observed(
 ) -> TrialOutcome {
     let kernel = mitigation
         .kernel()
-        .filter(|_| setup.attack.stealthy().is_none());
+        .filter(|_| kernel_allowed(exp, &setup.attack));
     if let Some(sosh_mitigate::Kernel::Pipeline { detection, oracle }) = kernel {
         let out = match exp.formation.dim() {
             1 => kernel::pipeline_observed::<1>(
@@ -173,6 +180,13 @@ pub(crate) fn simulate_rules_until(
     let mut x = setup.x0;
     let mut memory = AttackMemory::new(attack, dim);
     let mut stealth = Stealth::new(exp, attack);
+    // Links on which nothing arrives (packet loss, denial of service): what arrived last.
+    let net = exp.network;
+    let hold_missing = net.hold;
+    let silencing = net.lossy() || attack.is_dos();
+    let mut missing = vec![false; if silencing { targets.len() } else { 0 }];
+    let mut last = Vec::new();
+    let mut losses = net.lossy().then(|| loss_rng(exp.config.seed, trial));
 
     // Desired displacements per directed link, laid out like the CSR neighbour lists: the
     // public setup an `AgentView` carries.
@@ -284,6 +298,26 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
+        if silencing {
+            if k == 0 {
+                last.clone_from(&received);
+            } else {
+                if let Some(rng) = losses.as_mut() {
+                    draw_losses(&net, offsets, targets, rng, &mut missing);
+                }
+                for i in 0..n {
+                    for l in offsets[i]..offsets[i + 1] {
+                        missing[l] |= attack.drops(targets[l], i, k);
+                        let row = l * dim..(l + 1) * dim;
+                        if missing[l] {
+                            received[row.clone()].copy_from_slice(&last[row]);
+                        } else {
+                            last[row.clone()].copy_from_slice(&received[row]);
+                        }
+                    }
+                }
+            }
+        }
         let truth = Truth {
             states: &x,
             attacked: &attacked,
@@ -298,6 +332,8 @@ pub(crate) fn simulate_rules_until(
                 own: &x,
                 received: &received,
                 desired: &desired,
+                missing: &missing,
+                hold_missing,
             };
             rule.control(&view, &truth, &mut u_step);
             // The per-agent loop's update, x_i − Δt·u_i, coordinate by coordinate.
@@ -314,6 +350,8 @@ pub(crate) fn simulate_rules_until(
                 neighbors: &targets[offsets[i]..offsets[i + 1]],
                 received: &received[links.clone()],
                 desired: &desired[links],
+                missing: missing.get(offsets[i]..offsets[i + 1]).unwrap_or(&[]),
+                hold_missing,
             };
             u.iter_mut().for_each(|v| *v = 0.0);
             match rule {

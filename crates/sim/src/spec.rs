@@ -9,6 +9,7 @@
 use std::sync::Arc;
 
 pub use crate::detector_spec::DetectorSpec;
+pub use crate::network::{MissingSpec, NetworkSpec};
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
     DetectError, FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds,
@@ -311,8 +312,9 @@ toml_names! {
     AttackKindSpec {
         Bias => "bias", Ramp => "ramp", Noise => "noise", Replay => "replay",
         Frozen => "frozen", TwoFaced => "two_faced", Stealthy => "stealthy",
-        Coordinated => "coordinated",
+        Coordinated => "coordinated", Dos => "dos",
     }
+    MissingSpec { Hold => "hold", Absent => "absent" }
     RandomModelSpec { Total => "total", Local => "local" }
     NoiseKindSpec { None => "none", Gaussian => "gaussian", Uniform => "uniform" }
     PredictorSpec { Nominal => "nominal", Taylor1 => "taylor1", Taylor2 => "taylor2" }
@@ -374,6 +376,10 @@ pub struct ExperimentConfig {
     /// Process and broadcast noise; absent means noise-free.
     #[serde(default, skip_serializing_if = "NoiseSpec::is_none")]
     pub noise: NoiseSpec,
+    /// What the links deliver: packet loss and the missing-message rule (absent: every
+    /// message arrives, as in the paper).
+    #[serde(default, skip_serializing_if = "NetworkSpec::is_reliable")]
+    pub network: NetworkSpec,
     /// Residual detection settings, required by `kind = "sosh"` methods (absent: no
     /// detection).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -749,7 +755,8 @@ pub enum InitialStates {
     { "if": { "properties": { "kind": { "const": "noise" } } }, "then": { "required": ["scale"] } },
     { "if": { "properties": { "kind": { "const": "replay" } } }, "then": { "required": ["window"] } },
     { "if": { "properties": { "kind": { "const": "stealthy" } } }, "then": { "required": ["rho", "vector"] } },
-    { "if": { "properties": { "kind": { "const": "coordinated" } } }, "then": { "required": ["path"] } }
+    { "if": { "properties": { "kind": { "const": "coordinated" } } }, "then": { "required": ["path"] } },
+    { "if": { "properties": { "kind": { "const": "dos" } } }, "then": { "properties": { "start": { "minimum": 1 } } } }
 ]))]
 pub struct AttackSpec {
     /// Attacked (spoofed) agents, 0-based, each below the number of agents and listed once;
@@ -792,6 +799,9 @@ pub struct AttackSpec {
     /// steps strictly increasing from 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub path: Option<Vec<Vec<f64>>>,
+    /// The receivers whose links a `dos` attack silences (absent: all of them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub receivers: Option<Vec<usize>>,
     /// First attacked step, below `steps` (`frozen` holds the honest broadcast of the step
     /// before).
     #[serde(default)]
@@ -844,6 +854,9 @@ pub enum AttackKindSpec {
     /// linearly between the waypoints of `path` (`[step after start, offset...]`, held after
     /// the last) added to each broadcast, so the attackers stay in formation with each other.
     Coordinated,
+    /// Denial of service: the attacked agents' messages are dropped (to every receiver, or to
+    /// `receivers` only) from `start` to `end`; receivers follow `network.missing`.
+    Dos,
 }
 
 impl AttackSpec {
