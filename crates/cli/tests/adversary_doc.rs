@@ -1,5 +1,6 @@
-//! docs/adversary.md quotes results/adversary/detection.md: every quoted table row is a row
-//! of the scenario it names, so the page changes when the committed results do.
+//! docs/adversary.md quotes committed results: every table row under a `<!-- quoted: FILE -->`
+//! marker is a line of FILE (for a detection.md, `FILE, SCENARIO`: a row of that scenario),
+//! so the page changes when the committed results do.
 
 use std::path::Path;
 
@@ -11,10 +12,7 @@ fn read(rel: &str) -> String {
 /// The rows of `### <scenario>` in a detection.md.
 fn scenario_rows<'a>(md: &'a str, scenario: &str) -> Vec<&'a str> {
     let head = format!("### {scenario}\n");
-    let at = md
-        .find(&head)
-        .unwrap_or_else(|| panic!("no scenario {scenario}"))
-        + head.len();
+    let at = md.find(&head).unwrap_or_else(|| panic!("no scenario {scenario}")) + head.len();
     let rest = &md[at..];
     let end = rest.find("\n### ").unwrap_or(rest.len());
     rest[..end].lines().filter(|l| l.starts_with('|')).collect()
@@ -23,21 +21,22 @@ fn scenario_rows<'a>(md: &'a str, scenario: &str) -> Vec<&'a str> {
 #[test]
 fn the_adversary_page_quotes_the_committed_results() {
     let doc = read("docs/adversary.md");
-    let md = read("results/adversary/detection.md");
     let mut quoted = 0;
-    for block in doc
-        .split("<!-- quoted: results/adversary/detection.md, ")
-        .skip(1)
-    {
-        let (scenario, body) = block.split_once(" -->\n").expect("a marker line");
-        let rows = scenario_rows(&md, scenario);
+    for block in doc.split("<!-- quoted: ").skip(1) {
+        let (what, body) = block.split_once(" -->\n").expect("a marker line");
+        let (file, scenario) = match what.split_once(", ") {
+            Some((f, s)) => (f, Some(s)),
+            None => (what, None),
+        };
+        let text = read(file);
+        let rows: Vec<&str> = match scenario {
+            Some(s) => scenario_rows(&text, s),
+            None => text.lines().collect(),
+        };
         for line in body.lines().take_while(|l| l.starts_with('|')) {
-            assert!(
-                rows.contains(&line),
-                "{scenario}: {line} is not in detection.md"
-            );
+            assert!(rows.contains(&line), "{what}: {line} is not there");
             quoted += 1;
         }
     }
-    assert!(quoted > 50, "only {quoted} rows quoted");
+    assert!(quoted > 60, "only {quoted} rows quoted");
 }
