@@ -66,6 +66,7 @@ impl ExperimentBuilder {
                 metrics: MetricsSpec::default(),
                 noise: NoiseSpec::default(),
                 network: Default::default(),
+                dynamics: Default::default(),
                 detection: None,
                 trajectories: None,
                 method: Vec::new(),

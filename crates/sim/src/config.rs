@@ -1084,6 +1084,7 @@ impl ExperimentConfig {
         }
         let warnings = self.warnings(&graph);
         let network = crate::network::Network::from_spec(&self.network)?;
+        let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
             config: self,
             graph,
@@ -1094,6 +1095,7 @@ impl ExperimentConfig {
             methods: Vec::new(),
             noise,
             network,
+            dynamics,
             detection: None,
             warnings,
             trajectories,
@@ -1316,9 +1318,27 @@ impl ExperimentConfig {
                 }
             }
         }
+        // Double integrators: the closed-form condition on λ_max (the eigenvalue for small
+        // graphs, the Gershgorin bound 2 d_max beyond).
+        let d = graph.max_degree() as f64;
+        if let Some(k_v) = self
+            .dynamics
+            .k_v
+            .filter(|_| self.dynamics.kind == DynamicsKindSpec::Double)
+        {
+            if d > 0.0 {
+                let lambda = (n <= 300)
+                    .then(|| graph.lambda_max().ok())
+                    .flatten()
+                    .unwrap_or(2.0 * d);
+                out.extend(crate::dynamics::double_integrator_warning(
+                    self.dt, k_v, lambda,
+                ));
+            }
+            return out;
+        }
         // Attack-free update x ← (I − Δt L) x is stable iff Δt < 2/λ_max(L); Gershgorin
         // bounds d_max + 1 <= λ_max <= 2 d_max spare the eigenvalues on large graphs.
-        let d = graph.max_degree() as f64;
         if d > 0.0 && self.dt >= 1.0 / d {
             // Should the eigensolver fail, the bound d_max + 1 decides.
             let exact = (n <= 300).then(|| graph.lambda_max().ok()).flatten();

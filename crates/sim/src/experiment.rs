@@ -28,6 +28,8 @@ pub struct Experiment {
     pub noise: NoiseModels,
     /// Packet loss and the missing-message rule.
     pub network: crate::network::Network,
+    /// Single or double integrators.
+    pub dynamics: crate::dynamics::Dynamics,
     /// Detection settings and calibration, when the config has `[detection]`.
     pub detection: Option<DetectionInfo>,
     /// Things that are valid but probably not meant (printed on stderr by the command line).

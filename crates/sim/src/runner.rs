@@ -11,6 +11,7 @@ use sosh_mitigate::{
 };
 
 use crate::attack::AttackMemory;
+use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
@@ -77,7 +78,10 @@ pub(crate) fn run_setup(
 /// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
 /// last values, nor when links can be silent (loss, denial of service).
 fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
-    attack.stealthy().is_none() && !attack.is_dos() && !exp.network.lossy()
+    attack.stealthy().is_none()
+        && !attack.is_dos()
+        && !exp.network.lossy()
+        && exp.dynamics == Dynamics::Single
 }
 
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the
@@ -187,6 +191,12 @@ pub(crate) fn simulate_rules_until(
     let mut missing = vec![false; if silencing { targets.len() } else { 0 }];
     let mut last = Vec::new();
     let mut losses = net.lossy().then(|| loss_rng(exp.config.seed, trial));
+    // Double integrators: velocities, zero at k = 0.
+    let dynamics = exp.dynamics;
+    let mut velocity = match dynamics {
+        Dynamics::Single => Vec::new(),
+        Dynamics::Double { .. } => vec![0.0; n * dim],
+    };
 
     // Desired displacements per directed link, laid out like the CSR neighbour lists: the
     // public setup an `AgentView` carries.
@@ -337,8 +347,8 @@ pub(crate) fn simulate_rules_until(
             };
             rule.control(&view, &truth, &mut u_step);
             // The per-agent loop's update, x_i − Δt·u_i, coordinate by coordinate.
-            for ((nx, xv), uv) in next.iter_mut().zip(&x).zip(&u_step) {
-                *nx = xv - dt * uv;
+            for (e, ((nx, xv), uv)) in next.iter_mut().zip(&x).zip(&u_step).enumerate() {
+                *nx = integrate(dynamics, dt, *xv, *uv, &mut velocity, e);
             }
         }
         for (i, rule) in rules.iter_mut().enumerate() {
@@ -359,7 +369,8 @@ pub(crate) fn simulate_rules_until(
                 AgentRule::Oracle(r) => r.control(&view, &truth, &mut u),
             }
             for c in 0..dim {
-                next[i * dim + c] = x[i * dim + c] - dt * u[c];
+                let e = i * dim + c;
+                next[e] = integrate(dynamics, dt, x[e], u[c], &mut velocity, e);
             }
             let status = rule.links();
             if !status.is_empty() {
@@ -434,6 +445,20 @@ pub(crate) fn simulate_rules_until(
         alarms,
     };
     (out, x)
+}
+
+/// The next value of state coordinate `e` from its input `u`: `x − Δt u` for single
+/// integrators; for double integrators `v ← v − Δt (u + k_v v)`, then `x + Δt v`.
+#[inline]
+fn integrate(dynamics: Dynamics, dt: f64, x: f64, u: f64, velocity: &mut [f64], e: usize) -> f64 {
+    match dynamics {
+        Dynamics::Single => x - dt * u,
+        Dynamics::Double { k_v } => {
+            let v = velocity[e] - dt * (u + k_v * velocity[e]);
+            velocity[e] = v;
+            x + dt * v
+        }
+    }
 }
 
 /// `received[l] = sent[targets[l]]` for rows of `D` values (a fixed-size copy per link, not

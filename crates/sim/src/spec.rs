@@ -9,6 +9,7 @@
 use std::sync::Arc;
 
 pub use crate::detector_spec::DetectorSpec;
+pub use crate::dynamics::{DynamicsKindSpec, DynamicsSpec};
 pub use crate::network::{MissingSpec, NetworkSpec};
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
@@ -315,6 +316,7 @@ toml_names! {
         Coordinated => "coordinated", Dos => "dos",
     }
     MissingSpec { Hold => "hold", Absent => "absent" }
+    DynamicsKindSpec { Single => "single", Double => "double" }
     RandomModelSpec { Total => "total", Local => "local" }
     NoiseKindSpec { None => "none", Gaussian => "gaussian", Uniform => "uniform" }
     PredictorSpec { Nominal => "nominal", Taylor1 => "taylor1", Taylor2 => "taylor2" }
@@ -380,6 +382,9 @@ pub struct ExperimentConfig {
     /// message arrives, as in the paper).
     #[serde(default, skip_serializing_if = "NetworkSpec::is_reliable")]
     pub network: NetworkSpec,
+    /// The agents' model (absent: single integrators, as in the paper).
+    #[serde(default, skip_serializing_if = "DynamicsSpec::is_single")]
+    pub dynamics: DynamicsSpec,
     /// Residual detection settings, required by `kind = "sosh"` methods (absent: no
     /// detection).
     #[serde(default, skip_serializing_if = "Option::is_none")]

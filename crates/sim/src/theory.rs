@@ -244,6 +244,18 @@ impl Case {
     /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case, TheoryError> {
         cfg.check()?;
+        if !cfg.dynamics.is_single() || !cfg.network.is_reliable() {
+            let key = if cfg.dynamics.is_single() {
+                "network"
+            } else {
+                "dynamics.kind"
+            };
+            return Err(ConfigError::new(
+                key,
+                "the stability analysis covers single integrators on a network that delivers every message",
+            )
+            .into());
+        }
         let graph = cfg.graph.build()?;
         let formation = cfg.formation.build(graph.n_nodes())?;
         check_analysis_size(cfg, graph.n_nodes(), graph.edges().len(), formation.dim())?;
