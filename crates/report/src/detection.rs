@@ -20,7 +20,7 @@ use sosh_sim::study::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario
 use sosh_sim::{Experiment, TrialOutcome};
 
 use crate::export::write_parquet;
-use crate::plot::{self, Curve, Panel, PanelChart};
+use crate::plot::{self, Bounds, Curve, Panel, PanelChart};
 
 /// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
 /// that use detection and returns a one-line-per-row summary; does nothing (and returns
@@ -300,6 +300,7 @@ fn plot_roc(
                             .collect(),
                     )
                 }],
+                note: "no attacked links".into(),
             }
         })
         .collect();
@@ -310,12 +311,11 @@ fn plot_roc(
             subtitle: "one point per threshold δ = r̄ + κσ; false alarms from the attack-free run",
             x_label: "false-alarm rate (alarms per agent-step, attack-free)",
             y_label: "detection rate",
-            log_y: false,
             columns: 2,
             shared_y: true,
-            markers: &[],
-            h_lines: &[],
             panels: &panels,
+            y_bounds: Bounds::FRACTION,
+            ..PanelChart::default()
         },
     )
 }
@@ -342,6 +342,7 @@ fn plot_delays(
                     .map(|r| (r.0, r.2.delay_mean))
                     .collect(),
             )],
+            note: "not detected at any κ".into(),
         })
         .collect();
     plot::panel_chart(
@@ -351,12 +352,11 @@ fn plot_delays(
             subtitle: "mean steps from attack onset to the flag, over detected pairs (0 = at onset)",
             x_label: "κ (threshold δ = r̄ + κσ)",
             y_label: "delay (steps)",
-            log_y: false,
             columns: 2,
             shared_y: false,
-            markers: &[],
-            h_lines: &[],
             panels: &panels,
+            y_bounds: Bounds::NON_NEGATIVE,
+            ..PanelChart::default()
         },
     )
 }

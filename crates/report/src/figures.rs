@@ -9,7 +9,7 @@ use sosh_sim::config::{HallucinationSpec, MethodSpec};
 use sosh_sim::stats::quantile;
 use sosh_sim::{Experiment, MethodSummary, TrialOutcome};
 
-use crate::plot::{self, Curve, Marker, Panel, PanelChart, ViolinGroup};
+use crate::plot::{self, Bounds, Curve, Marker, Panel, PanelChart, ViolinGroup};
 
 /// Method families: the facets of the error-curve figures and the colours of the violins.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -136,9 +136,24 @@ pub fn auc_violin(
     .context("drawing the AUC violin plot")
 }
 
+/// How far outside its IQR band a trial mean must be to be marked atypical: one decade on
+/// the figure's log axis.
+const ATYPICAL_FACTOR: f64 = 10.0;
+
+/// Per step, whether the trial mean `mean` lies more than [`ATYPICAL_FACTOR`] outside the
+/// interquartile band `band` (a few trials far from the rest set it).
+pub fn atypical_means(mean: &[f64], band: &[(f64, f64)]) -> Vec<bool> {
+    mean.iter()
+        .zip(band)
+        .map(|(&m, &(q1, q3))| m > ATYPICAL_FACTOR * q3 || m * ATYPICAL_FACTOR < q1)
+        .collect()
+}
+
 /// Formation error per method, one panel per method family on common log axes: the
 /// trial-mean `V̄[k]` with the IQR over trials as a band, "none" repeated as a dashed
-/// reference, the attack onset marked when it is after k = 0.
+/// reference, the attack onset marked when it is after k = 0. A method keeps its palette
+/// colour (its position in the config) in every figure of a run; where its mean leaves its
+/// band by more than a decade the curve is dotted and its legend says so.
 pub fn error_curves(
     stem: &Path,
     title: &str,
@@ -148,17 +163,23 @@ pub fn error_curves(
 ) -> anyhow::Result<()> {
     let curve_of = |m: usize| -> Curve {
         let s = &summaries[m];
-        let label = if s.diverged > 0 {
-            format!("{} ({} diverged)", s.name, s.diverged)
-        } else {
-            s.name.clone()
-        };
+        let band = iqr_band(outcomes, m);
+        let atypical = atypical_means(&s.mean_curve, &band);
+        let mut label = s.name.clone();
+        if s.diverged > 0 {
+            label.push_str(&format!(" ({} diverged)", s.diverged));
+        }
+        if atypical.iter().any(|&a| a) {
+            label.push_str(" · mean ≫ IQR");
+        }
         Curve {
-            band: iqr_band(outcomes, m)
+            band: band
                 .into_iter()
                 .enumerate()
                 .map(|(k, (lo, hi))| (k as f64, lo, hi))
                 .collect(),
+            color: Some(m),
+            atypical,
             ..Curve::new(label, indexed(&s.mean_curve))
         }
     };
@@ -169,7 +190,6 @@ pub fn error_curves(
         .position(|m| matches!(m, MethodSpec::None));
     let mut panels: Vec<Panel> = Vec::new();
     for family in Family::ALL {
-        let name = family.title();
         let members: Vec<usize> = (0..summaries.len())
             .filter(|&m| Family::of(&exp.config.method[m]) == family)
             .collect();
@@ -188,8 +208,9 @@ pub fn error_curves(
         }
         curves.extend(members.into_iter().map(curve_of));
         panels.push(Panel {
-            title: name.to_owned(),
+            title: family.title().to_owned(),
             curves,
+            note: "no trial survived".into(),
         });
     }
     let markers: Vec<Marker> = exp
@@ -203,19 +224,29 @@ pub fn error_curves(
         })
         .into_iter()
         .collect();
+    let marked = panels
+        .iter()
+        .flat_map(|p| &p.curves)
+        .any(|c| c.atypical.iter().any(|&a| a));
+    let mut subtitle =
+        "lines: trial mean V̄[k] · bands: interquartile range over trials · log scale".to_owned();
+    if marked {
+        subtitle.push_str(" · dotted: mean > 10× outside the IQR (a few trials dominate)");
+    }
     plot::panel_chart(
         stem,
         &PanelChart {
             title,
-            subtitle: "lines: trial mean V̄[k] · bands: interquartile range over trials · log scale",
+            subtitle: &subtitle,
             x_label: &format!("step k (Δt = {})", exp.config.dt),
             y_label: "V[k]",
             log_y: true,
             columns: 1,
             shared_y: true,
             markers: &markers,
-            h_lines: &[],
             panels: &panels,
+            y_bounds: Bounds::NON_NEGATIVE,
+            ..PanelChart::default()
         },
     )
     .context("drawing the error curves")

@@ -3,7 +3,8 @@
 //! - [`export`]: parquet tables (NaN written as null, provenance as key-value metadata) and
 //!   output folders written complete or not at all ([`export::Staging`]).
 //! - [`table`]: the Markdown report, Table I beside the paper's with verdicts.
-//! - [`plot`], [`figures`], [`sweep_plot`]: SVG and PNG figures with an embedded font.
+//! - [`plot`], [`figures`]: SVG and PNG figures with an embedded font (one plotting stack:
+//!   one palette, one text pen; the sweep figures of [`sweep_files`] are drawn with it too).
 //! - [`trajectory`], [`animate`]: recorded trajectories as parquet, path figures and a GIF.
 //! - [`run`]: the standard files of a run ([`run::write_run`]).
 //! - [`detection`]: detection delays, false alarms and the κ sweep of a detection study.
@@ -39,6 +40,5 @@ pub mod run;
 pub mod shard;
 pub mod stability_files;
 pub mod sweep_files;
-pub mod sweep_plot;
 pub mod table;
 pub mod trajectory;

@@ -12,7 +12,7 @@ use sosh_sim::ConfigError;
 use sosh_study::{Boundary, BoundaryFindings, Coordinates, FirstGamma, StabilityRow};
 
 use crate::export::{Staging, sanitize, write_parquet};
-use crate::plot::{Curve, HLine, Marker, Panel, PanelChart, Series, panel_chart};
+use crate::plot::{Bounds, Curve, HLine, Marker, Panel, PanelChart, panel_chart};
 
 /// Writes `sweep.parquet`: one row per point, the swept paths last as `sweep.<path>` text
 /// columns.
@@ -228,40 +228,45 @@ pub fn write_figures(rows: &[StabilityRow], staging: &Staging) -> Result<()> {
         if g.len() < 2 {
             continue;
         }
-        // The linearisation does not depend on M (it only enters through Δ).
-        let mut series = vec![Series {
-            label: "ρ(Γ − γP), theory model, linearised".into(),
-            points: g
-                .iter()
-                .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
-                .collect(),
+        // The linearisation does not depend on M (it only enters through Δ). It is drawn as
+        // a wide translucent halo under the simulated rates, which often lie right on it.
+        let mut curves = vec![Curve {
+            halo: true,
+            ..Curve::new(
+                "ρ(Γ − γP), theory model, linearised",
+                g.iter()
+                    .map(|r| (r.gamma, r.rho_linear.min(Y_CLIP)))
+                    .collect(),
+            )
         }];
         for &m in &ms {
-            series.push(Series {
-                label: format!("theory model's simulated rate, M = {m}"),
-                points: at(m)
+            curves.push(Curve::new(
+                format!("theory model's simulated rate, M = {m}"),
+                at(m)
                     .iter()
                     .filter(|r| r.decay_rate_sim.is_finite())
                     .map(|r| (r.gamma, r.decay_rate_sim.min(Y_CLIP)))
                     .collect(),
-            });
+            ));
         }
-        series.push(Series {
-            label: "ρ(J(γ)), simulated loop, linearised".into(),
-            points: g
-                .iter()
-                .map(|r| (r.gamma, r.loop_rho.min(Y_CLIP)))
-                .collect(),
+        curves.push(Curve {
+            halo: true,
+            ..Curve::new(
+                "ρ(J(γ)), simulated loop, linearised",
+                g.iter()
+                    .map(|r| (r.gamma, r.loop_rho.min(Y_CLIP)))
+                    .collect(),
+            )
         });
         for &m in &ms {
-            series.push(Series {
-                label: format!("simulated loop's rate, M = {m}"),
-                points: at(m)
+            curves.push(Curve::new(
+                format!("simulated loop's rate, M = {m}"),
+                at(m)
                     .iter()
                     .filter(|r| r.loop_decay_rate_sim.is_finite())
                     .map(|r| (r.gamma, r.loop_decay_rate_sim.min(Y_CLIP)))
                     .collect(),
-            });
+            ));
         }
         let r0 = g[0];
         let mut markers = Vec::new();
@@ -286,20 +291,19 @@ pub fn write_figures(rows: &[StabilityRow], staging: &Staging) -> Result<()> {
         }
         let stem = staging.path(&figure_stem(case, dt));
         let panel = Panel {
-            title: String::new(),
-            curves: series
-                .into_iter()
-                .map(|s| Curve::new(s.label, s.points))
-                .collect(),
+            curves,
+            note: "no finite rate".into(),
+            ..Panel::default()
         };
         panel_chart(
             &stem,
             &PanelChart {
                 title: &format!("{case}, Δt = {dt:.4}"),
-                subtitle: &format!("per-step growth factor of ‖z‖; values above {Y_CLIP} clipped"),
+                subtitle: &format!(
+                    "per-step growth factor of ‖z‖ · wide pale lines: linearisations · values above {Y_CLIP} clipped"
+                ),
                 x_label: "γ (hallucination gain)",
                 y_label: "per-step factor ρ",
-                log_y: false,
                 columns: 1,
                 shared_y: true,
                 markers: &markers,
@@ -308,6 +312,8 @@ pub fn write_figures(rows: &[StabilityRow], staging: &Staging) -> Result<()> {
                     label: "ρ = 1: stability boundary".into(),
                 }],
                 panels: std::slice::from_ref(&panel),
+                y_bounds: Bounds::NON_NEGATIVE,
+                ..PanelChart::default()
             },
         )?;
     }

@@ -3,7 +3,19 @@
 use sosh_sim::Experiment;
 use sosh_study::{Metric, MetricRow, Source, best_of};
 
-use crate::sweep_plot;
+/// Short number text: 3 significant digits, scientific outside [1e-3, 1e4).
+fn short_number(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e4).contains(&a) {
+        return format!("{v:.1e}");
+    }
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
 
 fn fmt_v(v: f64) -> String {
     if v.is_nan() {
@@ -11,7 +23,7 @@ fn fmt_v(v: f64) -> String {
     } else if v.is_infinite() {
         "never".into()
     } else {
-        sweep_plot::fmt_tick(v)
+        short_number(v)
     }
 }
 

@@ -15,10 +15,11 @@ use crate::export::{Provenance, Staging};
 
 pub mod figures;
 pub mod findings;
+mod labels;
 pub mod markdown;
 pub mod tables;
 
-pub use figures::check_figure_names;
+pub use figures::{check_figure_names, feasible};
 pub use findings::{FINDINGS_GROUPS, render_findings, sig3, spans};
 pub use markdown::{render_markdown, winner_text};
 
