@@ -138,7 +138,7 @@ pub fn auc_violin(
 
 /// How far outside its IQR band a trial mean must be to be marked atypical: one decade on
 /// the figure's log axis.
-const ATYPICAL_FACTOR: f64 = 10.0;
+pub const ATYPICAL_FACTOR: f64 = 10.0;
 
 /// Per step, whether the trial mean `mean` lies more than [`ATYPICAL_FACTOR`] outside the
 /// interquartile band `band` (a few trials far from the rest set it).

@@ -4,7 +4,7 @@
 //! file names. They are drawn by [`crate::plot`] like every other figure: each method keeps
 //! its palette colour (its position in the config) in every figure of the sweep, the legend
 //! is one key above the grid, axes stay within the metric's feasible range and are named in
-//! words ([`labels`](super::labels)).
+//! words (`labels.rs`).
 
 use std::collections::BTreeMap;
 

@@ -73,7 +73,7 @@ impl ViolinFigure<'_> {
             s.push_str(" · log scale");
         }
         if self.scale.clipped {
-            s.push_str(" · axis fits the typical methods");
+            s.push_str(" · axis fits the typical methods, ↑ n: trials above it");
         }
         s
     }

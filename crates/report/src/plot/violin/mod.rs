@@ -24,7 +24,7 @@ pub(crate) const KDE_STEPS: usize = 200;
 /// bandwidth, mirrored), with the median marked by a white dot and the IQR by a thick central
 /// bar, like the classic seaborn/matplotlib violin. Writes `{stem}.svg` and `{stem}.png`.
 ///
-/// Non-finite values are ignored. The y axis is set by the typical groups ([`Scale::robust`]):
+/// Non-finite values are ignored. The y axis is set by the typical groups (`scale.rs`):
 /// a group far from the others, or a few extreme trials, are cut at the axis edge and
 /// counted there instead of stretching it for everyone. When the typical values span more
 /// than two decades the axis is logarithmic and the density is estimated on log10 of the
