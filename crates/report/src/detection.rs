@@ -333,16 +333,29 @@ fn plot_delays(
     let (labels, _) = sweep_axes(roc);
     let panels: Vec<Panel> = labels
         .iter()
-        .map(|l| Panel {
-            title: l.clone(),
-            curves: vec![Curve::new(
-                "",
-                roc.iter()
-                    .filter(|r| &r.1 == l && r.2.detected > 0)
-                    .map(|r| (r.0, r.2.delay_mean))
-                    .collect(),
-            )],
-            note: "not detected at any κ".into(),
+        .map(|l| {
+            let rows = || roc.iter().filter(|r| &r.1 == l);
+            // A κ without a detection has no delay: its gap in the curve is named.
+            let missed: Vec<String> = rows()
+                .filter(|r| r.2.detected == 0)
+                .map(|r| r.0.to_string())
+                .collect();
+            let title = if missed.is_empty() || missed.len() == rows().count() {
+                l.clone()
+            } else {
+                format!("{l} (not detected at κ = {})", missed.join(", "))
+            };
+            Panel {
+                title,
+                curves: vec![Curve::new(
+                    "",
+                    rows()
+                        .filter(|r| r.2.detected > 0)
+                        .map(|r| (r.0, r.2.delay_mean))
+                        .collect(),
+                )],
+                note: "not detected at any κ".into(),
+            }
         })
         .collect();
     plot::panel_chart(
