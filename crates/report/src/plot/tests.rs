@@ -555,7 +555,12 @@ fn empty_panels_carry_a_note_and_shared_keys_list_each_label_once() {
         curves: vec![Curve::new("alpha", vec![(0.0, f64::NAN)])],
         note: "no delay at any point".into(),
     };
-    let panels = [full.clone(), empty, full];
+    let partial = Panel {
+        title: "alpha only".into(),
+        curves: vec![Curve::new("alpha", vec![(0.0, 1.0), (1.0, 3.0)])],
+        ..Panel::default()
+    };
+    let panels = [full.clone(), empty, full, partial];
     let stem = dir.join("notes");
     panel_chart(
         &stem,
@@ -571,6 +576,9 @@ fn empty_panels_carry_a_note_and_shared_keys_list_each_label_once() {
     let svg = std::fs::read_to_string(with_suffix(&stem, "svg")).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(svg.contains("no delay at any point"));
+    // A panel without one of the figure's curves says so; the empty one has its note only.
+    assert_eq!(svg.matches("no value: beta").count(), 1, "{svg}");
+    assert!(!svg.contains("no value: alpha"));
     // One key for the figure: each label once, not once per panel.
     assert_eq!(svg.matches("\nalpha\n").count(), 1, "{svg}");
     assert_eq!(svg.matches("\nbeta\n").count(), 1);

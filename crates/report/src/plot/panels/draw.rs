@@ -14,13 +14,21 @@ use crate::plot::{LABEL_PX, LINE_PX};
 
 /// Height of one row of marker labels above a panel's data.
 const MARKER_ROW: i32 = 18;
+/// Height of the line naming a panel's missing curves.
+const MISSING_ROW: i32 = 17;
 
 impl PanelFigure<'_> {
     /// Pixels above a panel's data: its title, then one row per marker label.
     fn top(&self, panel: &PreparedPanel) -> i32 {
         let title = if panel.title.is_empty() { 8 } else { 30 };
+        // The same for every panel, so that all keep the same height.
+        let missing = if self.panels.iter().any(|p| p.missing.is_some()) {
+            MISSING_ROW
+        } else {
+            0
+        };
         let rows = i32::try_from(self.markers.len()).unwrap_or(0);
-        title + rows * MARKER_ROW
+        title + missing + rows * MARKER_ROW
     }
 
     pub(super) fn draw_panel<DB: DrawingBackend>(
@@ -49,6 +57,15 @@ impl PanelFigure<'_> {
         self.draw_data(&mut chart, panel)?;
         draw_point_labels(root, &chart, pen, panel)?;
         self.draw_markers(root, &mut chart, pen, panel)?;
+        if let Some(missing) = &panel.missing {
+            let (xs, ys) = chart.plotting_area().get_pixel_range();
+            let spec = TextSpec {
+                color: NOTE,
+                ..TextSpec::new(LABEL_PX - 1.0, HPos::Center, VAlign::Top)
+            };
+            let y = ys.start - frame.top + 8 + MISSING_ROW + 4;
+            pen.text(root, missing, ((xs.start + xs.end) / 2, y), spec)?;
+        }
         if let Some(note) = &panel.note {
             let (xs, ys) = chart.plotting_area().get_pixel_range();
             let spec = TextSpec {

@@ -67,8 +67,6 @@ pub fn line_chart(
 
 /// Draws a [`PanelChart`] to `{stem}.svg` and `{stem}.png`.
 pub fn panel_chart(stem: &Path, chart: &PanelChart) -> Result<()> {
-    // Laying out the legend measures text, which needs the font.
-    ensure_font()?;
     let figure = PanelFigure::new(chart)?;
     render(stem, &figure).with_context(|| format!("line chart {:?}", chart.title))
 }
@@ -92,6 +90,8 @@ pub(crate) struct PreparedPanel {
     pub(crate) y: AxisSpec,
     /// Written in the middle when no curve has a point to draw.
     pub(crate) note: Option<String>,
+    /// Under the title, with a shared key: the figure's curves that have no point here.
+    pub(crate) missing: Option<String>,
 }
 
 pub(crate) struct PanelFigure<'a> {
@@ -201,6 +201,7 @@ fn prepare_panel(p: &Panel, s: Space) -> PreparedPanel {
         curves,
         y: AxisSpec::default(),
         note,
+        missing: None,
     }
 }
 
@@ -230,8 +231,38 @@ fn ys_of(p: &PreparedPanel) -> Vec<f64> {
         .collect()
 }
 
+/// With one key for the whole grid, a curve absent from a panel is easy to miss: each panel
+/// that lacks some of the figure's labelled curves names them (a count when that is long),
+/// unless it is empty altogether (its note says so).
+fn name_missing(panels: &mut [PreparedPanel]) {
+    let mut labels: Vec<String> = Vec::new();
+    for c in panels.iter().flat_map(|p| &p.curves) {
+        if !c.reference && !c.label.is_empty() && !labels.contains(&c.label) {
+            labels.push(c.label.clone());
+        }
+    }
+    for p in panels.iter_mut().filter(|p| p.note.is_none()) {
+        let missing: Vec<&str> = labels
+            .iter()
+            .filter(|l| {
+                !p.curves
+                    .iter()
+                    .any(|c| &c.label == *l && !c.points.is_empty())
+            })
+            .map(String::as_str)
+            .collect();
+        p.missing = match missing.len() {
+            0 => None,
+            1 | 2 => Some(format!("no value: {}", missing.join(", "))),
+            n => Some(format!("no value: {n} of {}", labels.len())),
+        };
+    }
+}
+
 impl<'a> PanelFigure<'a> {
     pub(crate) fn new(spec: &'a PanelChart<'a>) -> Result<Self> {
+        // Laying out the legend measures text, which needs the font.
+        ensure_font()?;
         let s = Space {
             log_x: spec.x_scale == XScale::Log,
             log_y: spec.log_y,
@@ -283,6 +314,9 @@ impl<'a> PanelFigure<'a> {
             for p in &mut panels {
                 p.y = y_axis(ys_of(p));
             }
+        }
+        if spec.legend == Legend::Shared {
+            name_missing(&mut panels);
         }
         let key = match spec.legend {
             Legend::Shared => Key::new(&panels, &h_lines, WIDTH)?,
