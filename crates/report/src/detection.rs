@@ -20,7 +20,7 @@ use sosh_sim::study::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario
 use sosh_sim::{Experiment, TrialOutcome};
 
 use crate::export::write_parquet;
-use crate::plot::{self, Curve, Panel, PanelChart};
+use crate::plot::{self, Bounds, Curve, Panel, PanelChart};
 
 /// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
 /// that use detection and returns a one-line-per-row summary; does nothing (and returns
@@ -300,6 +300,7 @@ fn plot_roc(
                             .collect(),
                     )
                 }],
+                note: "no attacked links".into(),
             }
         })
         .collect();
@@ -310,12 +311,11 @@ fn plot_roc(
             subtitle: "one point per threshold δ = r̄ + κσ; false alarms from the attack-free run",
             x_label: "false-alarm rate (alarms per agent-step, attack-free)",
             y_label: "detection rate",
-            log_y: false,
             columns: 2,
             shared_y: true,
-            markers: &[],
-            h_lines: &[],
             panels: &panels,
+            y_bounds: Bounds::FRACTION,
+            ..PanelChart::default()
         },
     )
 }
@@ -333,15 +333,29 @@ fn plot_delays(
     let (labels, _) = sweep_axes(roc);
     let panels: Vec<Panel> = labels
         .iter()
-        .map(|l| Panel {
-            title: l.clone(),
-            curves: vec![Curve::new(
-                "",
-                roc.iter()
-                    .filter(|r| &r.1 == l && r.2.detected > 0)
-                    .map(|r| (r.0, r.2.delay_mean))
-                    .collect(),
-            )],
+        .map(|l| {
+            let rows = || roc.iter().filter(|r| &r.1 == l);
+            // A κ without a detection has no delay: its gap in the curve is named.
+            let missed: Vec<String> = rows()
+                .filter(|r| r.2.detected == 0)
+                .map(|r| r.0.to_string())
+                .collect();
+            let title = if missed.is_empty() || missed.len() == rows().count() {
+                l.clone()
+            } else {
+                format!("{l} (not detected at κ = {})", missed.join(", "))
+            };
+            Panel {
+                title,
+                curves: vec![Curve::new(
+                    "",
+                    rows()
+                        .filter(|r| r.2.detected > 0)
+                        .map(|r| (r.0, r.2.delay_mean))
+                        .collect(),
+                )],
+                note: "not detected at any κ".into(),
+            }
         })
         .collect();
     plot::panel_chart(
@@ -351,12 +365,11 @@ fn plot_delays(
             subtitle: "mean steps from attack onset to the flag, over detected pairs (0 = at onset)",
             x_label: "κ (threshold δ = r̄ + κσ)",
             y_label: "delay (steps)",
-            log_y: false,
             columns: 2,
             shared_y: false,
-            markers: &[],
-            h_lines: &[],
             panels: &panels,
+            y_bounds: Bounds::NON_NEGATIVE,
+            ..PanelChart::default()
         },
     )
 }
