@@ -9,13 +9,22 @@ use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with, worklo
 
 const DETECTORS: [(&str, &str); 6] = [
     ("paper_kappa_sigma", ""),
-    ("kappa_sigma", "detector = { kind = \"kappa_sigma\", kappa = 3.0 }"),
-    ("cusum", "detector = { kind = \"cusum\", drift = 0.5, h = 5.0 }"),
+    (
+        "kappa_sigma",
+        "detector = { kind = \"kappa_sigma\", kappa = 3.0 }",
+    ),
+    (
+        "cusum",
+        "detector = { kind = \"cusum\", drift = 0.5, h = 5.0 }",
+    ),
     (
         "chi_square",
         "detector = { kind = \"chi_square\", window = 5, threshold = 30.0 }",
     ),
-    ("ewma", "detector = { kind = \"ewma\", lambda = 0.2, l = 3.0 }"),
+    (
+        "ewma",
+        "detector = { kind = \"ewma\", lambda = 0.2, l = 3.0 }",
+    ),
     (
         "adaptive",
         "detector = { kind = \"adaptive\", forgetting = 0.02, warm_up = 20, kappa = 3.0 }",
