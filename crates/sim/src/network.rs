@@ -25,6 +25,16 @@ pub struct NetworkSpec {
     /// Lose both directions of a link together (one draw per undirected link and step).
     #[serde(default)]
     pub loss_symmetric: bool,
+    /// Steps every message takes to arrive (0: at once). Receivers know their neighbours'
+    /// broadcasts of step 0 from the start.
+    #[serde(default)]
+    #[schemars(range(max = 1000), extend("x-symbol" = "τ", "x-unit" = "steps"))]
+    pub delay: usize,
+    /// With it, each message's delay is drawn uniformly from `delay..=delay_max` (its own
+    /// stream); a receiver uses the newest message that has arrived.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schemars(range(max = 1000), extend("x-unit" = "steps"))]
+    pub delay_max: Option<usize>,
 }
 
 impl NetworkSpec {
@@ -47,11 +57,16 @@ pub enum MissingSpec {
     Absent,
 }
 
+/// Longest message delay, in steps.
+pub const MAX_DELAY: usize = 1000;
+
 /// The checked network model of an experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Network {
     /// Loss probability per directed link and step, in `[0, 1]`.
     pub loss: f64,
+    /// Message delays `delay..=delay_max`, in steps (`(0, 0)`: at once).
+    pub delay: (usize, usize),
     /// One draw per undirected link.
     pub symmetric: bool,
     /// The missing-message rule: hold the last value (`true`) or leave the link out.
@@ -62,6 +77,7 @@ impl Network {
     /// The static network of the paper: every message arrives.
     pub const RELIABLE: Network = Network {
         loss: 0.0,
+        delay: (0, 0),
         symmetric: false,
         hold: true,
     };
@@ -74,8 +90,29 @@ impl Network {
                 format!("must be a probability in [0, 1], got {}", spec.loss),
             ));
         }
+        let hi = spec.delay_max.unwrap_or(spec.delay);
+        if spec.delay > MAX_DELAY || hi > MAX_DELAY {
+            return Err(ConfigError::new(
+                if spec.delay > MAX_DELAY {
+                    "network.delay"
+                } else {
+                    "network.delay_max"
+                },
+                format!(
+                    "must be at most {MAX_DELAY} steps, got {}",
+                    spec.delay.max(hi)
+                ),
+            ));
+        }
+        if hi < spec.delay {
+            return Err(ConfigError::new(
+                "network.delay_max",
+                format!("must be >= network.delay = {}, got {hi}", spec.delay),
+            ));
+        }
         Ok(Network {
             loss: spec.loss,
+            delay: (spec.delay, hi),
             symmetric: spec.loss_symmetric,
             hold: spec.missing == MissingSpec::Hold,
         })
@@ -84,6 +121,96 @@ impl Network {
     /// Whether messages can be lost.
     pub fn lossy(&self) -> bool {
         self.loss > 0.0
+    }
+
+    /// Whether messages can be delayed.
+    pub fn delayed(&self) -> bool {
+        self.delay.1 > 0
+    }
+}
+
+/// The stream of a trial's random message delays (`2⁶⁰ + trial` of the seed).
+pub fn delay_rng(seed: u64, trial: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream((1u64 << 60) + trial as u64);
+    rng
+}
+
+/// The messages in flight on every link: what was sent in the last `delay_max + 1` steps and
+/// when each arrives.
+pub(crate) struct DelayLine {
+    lo: usize,
+    hi: usize,
+    links: usize,
+    dim: usize,
+    /// Per slot `s mod (hi + 1)`: the values sent at step `s` (`links × dim`) and their
+    /// arrival steps (`usize::MAX`: lost).
+    sent: Vec<f64>,
+    arrive: Vec<usize>,
+    /// Per link: the send step of the newest message delivered.
+    newest: Vec<usize>,
+    rng: Option<ChaCha8Rng>,
+}
+
+impl DelayLine {
+    /// `None` when messages arrive at once.
+    pub(crate) fn new(
+        net: &Network,
+        links: usize,
+        dim: usize,
+        seed: u64,
+        trial: usize,
+    ) -> Option<Self> {
+        let (lo, hi) = net.delay;
+        (hi > 0).then(|| DelayLine {
+            lo,
+            hi,
+            links,
+            dim,
+            sent: vec![0.0; (hi + 1) * links * dim],
+            arrive: vec![0; (hi + 1) * links],
+            newest: vec![0; links],
+            rng: (hi > lo).then(|| delay_rng(seed, trial)),
+        })
+    }
+
+    /// Step `k`: `received` holds what was sent on every link and `missing[l]` whether it is
+    /// lost. Rewrites `received` with the newest message that has arrived by `k` on each link
+    /// and sets `missing[l]` where nothing newer than the last delivered one arrived. The
+    /// messages of step 0 arrive at once.
+    pub(crate) fn deliver(&mut self, k: usize, received: &mut [f64], missing: &mut [bool]) {
+        let (slots, d, w) = (self.hi + 1, self.dim, self.links * self.dim);
+        let slot = k % slots;
+        self.sent[slot * w..(slot + 1) * w].copy_from_slice(received);
+        for l in 0..self.links {
+            let delay = match self.rng.as_mut() {
+                Some(rng) => rng.random_range(self.lo..=self.hi),
+                None => self.lo,
+            };
+            self.arrive[slot * self.links + l] = if k == 0 {
+                0
+            } else if missing[l] {
+                usize::MAX
+            } else {
+                k + delay
+            };
+        }
+        for l in 0..self.links {
+            let first = k.saturating_sub(self.hi);
+            let from = (first..=k)
+                .rev()
+                .take_while(|&s| k == 0 || s > self.newest[l])
+                .find(|&s| self.arrive[(s % slots) * self.links + l] <= k);
+            match from {
+                Some(s) => {
+                    self.newest[l] = s;
+                    let at = (s % slots) * w + l * d;
+                    received[l * d..(l + 1) * d].copy_from_slice(&self.sent[at..at + d]);
+                    missing[l] = false;
+                }
+                None => missing[l] = true,
+            }
+        }
     }
 }
 

@@ -15,7 +15,7 @@ use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
-use crate::network::{draw_losses, loss_rng};
+use crate::network::{DelayLine, draw_losses, loss_rng};
 use crate::stealth::Stealth;
 use crate::step::Parallelism;
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup};
@@ -81,6 +81,7 @@ fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
     attack.stealthy().is_none()
         && !attack.is_dos()
         && !exp.network.lossy()
+        && !exp.network.delayed()
         && exp.dynamics == Dynamics::Single
 }
 
@@ -187,7 +188,8 @@ pub(crate) fn simulate_rules_until(
     // Links on which nothing arrives (packet loss, denial of service): what arrived last.
     let net = exp.network;
     let hold_missing = net.hold;
-    let silencing = net.lossy() || attack.is_dos();
+    let silencing = net.lossy() || net.delayed() || attack.is_dos();
+    let mut delays = DelayLine::new(&net, targets.len(), dim, exp.config.seed, trial);
     let mut missing = vec![false; if silencing { targets.len() } else { 0 }];
     let mut last = Vec::new();
     let mut losses = net.lossy().then(|| loss_rng(exp.config.seed, trial));
@@ -309,21 +311,30 @@ pub(crate) fn simulate_rules_until(
             st.apply(k, attack, dt, &honest, &mut received);
         }
         if silencing {
-            if k == 0 {
-                last.clone_from(&received);
-            } else {
+            // What is lost this step (every link delivers step 0), then what arrives.
+            missing.iter_mut().for_each(|m| *m = false);
+            if k > 0 {
                 if let Some(rng) = losses.as_mut() {
                     draw_losses(&net, offsets, targets, rng, &mut missing);
                 }
                 for i in 0..n {
                     for l in offsets[i]..offsets[i + 1] {
                         missing[l] |= attack.drops(targets[l], i, k);
-                        let row = l * dim..(l + 1) * dim;
-                        if missing[l] {
-                            received[row.clone()].copy_from_slice(&last[row]);
-                        } else {
-                            last[row.clone()].copy_from_slice(&received[row]);
-                        }
+                    }
+                }
+            }
+            if let Some(line) = delays.as_mut() {
+                line.deliver(k, &mut received, &mut missing);
+            }
+            if k == 0 {
+                last.clone_from(&received);
+            } else {
+                for (l, &m) in missing.iter().enumerate() {
+                    let row = l * dim..(l + 1) * dim;
+                    if m {
+                        received[row.clone()].copy_from_slice(&last[row]);
+                    } else {
+                        last[row.clone()].copy_from_slice(&received[row]);
                     }
                 }
             }

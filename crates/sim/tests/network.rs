@@ -2,7 +2,8 @@
 //! missing-message rule (`hold` or `absent`).
 
 use sosh_sim::{
-    Experiment, ExperimentConfig, Parallelism, run_all, run_trial_rules, run_trial_with,
+    Experiment, ExperimentConfig, Parallelism, record_trajectory, run_all, run_trial_rules,
+    run_trial_with,
 };
 
 fn text(network: &str, attack: &str) -> String {
@@ -79,6 +80,7 @@ fn a_lossless_network_gives_the_static_bits_for_either_rule() {
         "[network]\nloss = 0.0",
         "[network]\nmissing = \"absent\"",
         "[network]\nloss = 0.0\nloss_symmetric = true\nmissing = \"hold\"",
+        "[network]\ndelay = 0\ndelay_max = 0",
     ] {
         assert_eq!(all(&build(&text(net, BIAS))), base, "{net}");
     }
@@ -210,4 +212,115 @@ fn network_and_dos_keys_are_checked() {
             .unwrap_or_else(|| panic!("{net} {attack} accepted"));
         assert_eq!(e.to_string(), msg);
     }
+}
+
+/// Noise-free, attack-free: what agent 0 receives from each neighbour against that
+/// neighbour's true states, per step, `(received, the states of steps 0..=k)`.
+/// Per step: what agent 0 received per neighbour slot, and those neighbours' states at
+/// every step up to it.
+type ReceivedAndStates = Vec<(Vec<[f64; 2]>, Vec<Vec<[f64; 2]>>)>;
+
+fn received_and_states(net: &str) -> ReceivedAndStates {
+    let text = text(net, "").replace("[detection]", "[detection.unused]");
+    let cut = text.find("[detection.unused]").unwrap();
+    let exp = build(&format!("{}[[method]]\nkind = \"none\"\n", &text[..cut]));
+    let tr = record_trajectory(&exp, 0, 0, 1);
+    let (offsets, targets) = exp.graph.csr();
+    let state = |f: &sosh_sim::TrajectoryFrame, j: usize| [f.states[2 * j], f.states[2 * j + 1]];
+    tr.frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let got = (offsets[0]..offsets[1])
+                .map(|l| [f.received[2 * l], f.received[2 * l + 1]])
+                .collect();
+            let past = tr.frames[..=k]
+                .iter()
+                .map(|g| {
+                    (offsets[0]..offsets[1])
+                        .map(|l| state(g, targets[l]))
+                        .collect()
+                })
+                .collect();
+            (got, past)
+        })
+        .collect()
+}
+
+#[test]
+fn a_constant_delay_delivers_the_broadcast_of_tau_steps_before() {
+    for (k, (got, past)) in received_and_states("[network]\ndelay = 3")
+        .iter()
+        .enumerate()
+    {
+        // Receivers know the broadcasts of step 0 from the start.
+        let sent = k.saturating_sub(3);
+        assert_eq!(got, &past[sent], "k = {k}");
+    }
+}
+
+#[test]
+fn random_delays_deliver_the_newest_message_within_the_window() {
+    let steps = received_and_states("[network]\ndelay = 1\ndelay_max = 4");
+    let mut newest = [0usize; 4];
+    let mut lagged = 0;
+    // While the states still move (later they repeat to the last bit and a value no longer
+    // names its step).
+    for (k, (got, past)) in steps.iter().enumerate().take(40) {
+        for (s, value) in got.iter().enumerate() {
+            // The message of some step within the window (or step 0 early on), never older
+            // than the one delivered before.
+            let from = (0..=k)
+                .rev()
+                .find(|&t| past[t][s] == *value)
+                .expect("a sent value");
+            assert!(
+                k < 4 || (k > from && k <= from + 4) || from == newest[s],
+                "k = {k}, sent {from}"
+            );
+            assert!(
+                from >= newest[s],
+                "k = {k}: {from} older than {}",
+                newest[s]
+            );
+            lagged += usize::from(from + 1 < k);
+            newest[s] = from;
+        }
+    }
+    assert!(lagged > 0, "some messages must wait more than the minimum");
+    // Bit-identical for any thread count.
+    let exp = build(&text("[network]\ndelay = 1\ndelay_max = 4", BIAS));
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    assert_eq!(one.install(|| all(&exp)), two.install(|| all(&exp)));
+}
+
+#[test]
+fn messages_arrive_again_after_a_denial_of_service_ends() {
+    let text = text(
+        "",
+        "[attack]\nagents = [1]\nkind = \"dos\"\nstart = 5\nend = 20",
+    );
+    let exp = build(&text);
+    let tr = record_trajectory(&exp, 0, 0, 1);
+    let (offsets, targets) = exp.graph.csr();
+    let l = (offsets[0]..offsets[1]).find(|&l| targets[l] == 1).unwrap();
+    let got = |k: usize| tr.frames[k].received[2 * l];
+    let state = |k: usize| tr.frames[k].states[2];
+    assert_eq!(got(10), got(5 - 1), "held during the attack");
+    assert_ne!(got(10), state(10));
+    // The honest broadcast with its noise: close to the state again.
+    assert!(
+        (got(30) - state(30)).abs() < 0.1,
+        "{} vs {}",
+        got(30),
+        state(30)
+    );
+    assert_ne!(got(30), got(29));
 }
