@@ -7,13 +7,46 @@
 pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     assert!(!sorted.is_empty(), "quantile of an empty sample");
     assert!((0.0..=1.0).contains(&q), "quantile level outside [0, 1]");
-    let h = (sorted.len() - 1) as f64 * q;
-    let lo = h.floor() as usize;
-    let hi = h.ceil() as usize;
-    if lo == hi || sorted[lo] == sorted[hi] {
-        return sorted[lo];
+    let (h, lo, hi) = ranks(sorted.len(), q);
+    interpolate(h, lo, hi, sorted[lo], sorted[hi])
+}
+
+/// The fractional rank `h` of level `q` in a sample of `len` and the ranks on either side.
+pub(crate) fn ranks(len: usize, q: f64) -> (f64, usize, usize) {
+    let h = (len - 1) as f64 * q;
+    (h, h.floor() as usize, h.ceil() as usize)
+}
+
+/// Type-7 interpolation between the order statistics of ranks `lo` and `hi` (`lo` or `lo + 1`).
+pub(crate) fn interpolate(h: f64, lo: usize, hi: usize, at_lo: f64, at_hi: f64) -> f64 {
+    if lo == hi || at_lo == at_hi {
+        return at_lo;
     }
-    sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
+    at_lo + (h - lo as f64) * (at_hi - at_lo)
+}
+
+/// [`quantile`] of `values` in the order of [`f64::total_cmp`] without sorting them: the
+/// same bits as `quantile` of the sorted slice, since the order statistics of a total order
+/// are unique, found by selection in `O(n)`. Reorders `values`.
+///
+/// # Panics
+/// If `values` is empty or `q` is outside `[0, 1]`.
+pub fn quantile_select(values: &mut [f64], q: f64) -> f64 {
+    assert!(!values.is_empty(), "quantile of an empty sample");
+    assert!((0.0..=1.0).contains(&q), "quantile level outside [0, 1]");
+    let (h, lo, hi) = ranks(values.len(), q);
+    let (_, &mut at_lo, above) = values.select_nth_unstable_by(lo, f64::total_cmp);
+    let at_hi = if hi == lo {
+        at_lo
+    } else {
+        // Rank lo + 1 is the least of the elements above rank lo.
+        above
+            .iter()
+            .copied()
+            .min_by(f64::total_cmp)
+            .expect("hi < len")
+    };
+    interpolate(h, lo, hi, at_lo, at_hi)
 }
 
 /// Spread of one metric across trials.
@@ -103,6 +136,50 @@ mod tests {
         assert!((sp.ci_high - 5.0 - half).abs() < 1e-12);
         assert!(spread(&[]).is_none());
         assert!(spread(&[1.0, f64::NAN]).is_none());
+    }
+
+    #[test]
+    fn selection_gives_the_sorted_quantiles_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let specials = [
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1.0,
+            f64::MIN_POSITIVE / 4.0,
+        ];
+        let levels = [0.0, 0.025, 0.25, 0.5, 0.75, 0.975, 1.0, 0.1234];
+        for len in [1, 2, 3, 7, 40, 200, 2001] {
+            for case in 0..20 {
+                // Few distinct values for heavy ties; specials in some cases only.
+                let distinct = [2, 5, 1000][case % 3];
+                let v: Vec<f64> = (0..len)
+                    .map(|_| {
+                        if case % 4 == 3 && rng.random_bool(0.2) {
+                            specials[rng.random_range(0..specials.len())]
+                        } else {
+                            rng.random_range(0..distinct) as f64 * 0.37 - 1.0
+                        }
+                    })
+                    .collect();
+                let mut sorted = v.clone();
+                sorted.sort_by(f64::total_cmp);
+                for q in levels {
+                    let mut w = v.clone();
+                    let got = quantile_select(&mut w, q);
+                    let want = quantile(&sorted, q);
+                    assert_eq!(got.to_bits(), want.to_bits(), "len {len} case {case} q {q}");
+                }
+            }
+        }
+        // Interpolation across the two ranks and across a NaN at the top.
+        assert_eq!(quantile_select(&mut [4.0, 1.0, 3.0, 2.0], 0.5), 2.5);
+        assert!(quantile_select(&mut [f64::NAN, 1.0], 0.9).is_nan());
+        assert_eq!(quantile_select(&mut [f64::NAN, 1.0], 0.0), 1.0);
     }
 
     #[test]
