@@ -27,7 +27,7 @@ pub struct BenchArgs {
     #[arg(long, hide = true)]
     child: Option<String>,
     /// Internal: time one per-core row `graph:n:steps:method` (graph `ring`, `rgg` or
-    /// `paper`, which runs configs/paper.toml) and print it.
+    /// `paper`, which runs configs/paper.toml) and print it; `sweep` prints the sweep rows.
     #[arg(long, hide = true)]
     row: Option<String>,
 }
@@ -502,6 +502,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
         }
         std::io::stdout().flush()?;
     }
+
+    // 7. Sweeps of the paper's setup.
+    sweep_rows(quick)?;
     Ok(())
 }
 
@@ -557,6 +560,9 @@ fn child(spec: &str) -> Result<()> {
 /// One timed workload `graph:n:steps:method` (median of 5, one thread; `paper` on the
 /// available threads, median of 21).
 fn row(spec: &str) -> Result<()> {
+    if spec == "sweep" {
+        return sweep_rows(false);
+    }
     let parts: Vec<&str> = spec.split(':').collect();
     let [graph, n, steps, method] = parts[..] else {
         bail!("--row: expected graph:n:steps:method, got {spec}");
@@ -601,5 +607,57 @@ fn row(spec: &str) -> Result<()> {
         "{spec}: {t:.3} s, {} per second",
         rate(edge_updates(&exp, &out) / t)
     );
+    Ok(())
+}
+
+/// A 200-point sweep of the paper's setup: `configs/bench_sweep.toml` (bias magnitude ×
+/// Δt, seven methods × 30 trials of 200 steps per point) with its Δt axis cut to two values,
+/// run and summarised in this process as `cargo xtask sweep` does before it writes, on the
+/// available threads. Points per second with the bench file's 200 resamples and with
+/// paper.toml's 2000, and the share of the summaries (bootstrap, metrics, spreads), timed on
+/// the same records.
+fn sweep_rows(quick: bool) -> Result<()> {
+    use sosh_sim::sweep::TrialRecord;
+    header(
+        "Sweeps: 200 points of configs/bench_sweep.toml (100 bias magnitudes × 2 Δt), 7 methods × 30 trials × 200 steps per point",
+    );
+    let full = std::fs::read_to_string("configs/bench_sweep.toml")?;
+    let cut = full.replace(
+        "range = { start = 0.01, stop = 0.1, num = 100 }",
+        "range = { start = 0.01, stop = 0.1, num = 2 }",
+    );
+    if cut == full {
+        bail!("configs/bench_sweep.toml: no Δt axis of 100 values to cut");
+    }
+    let base = std::fs::read_to_string("configs/paper.toml")?;
+    let reps = if quick { 3 } else { 11 };
+    sosh_cli::say!(
+        "| bootstrap resamples | sweep wall [s] (median of {reps}) | points/s | summaries alone [s] | summaries' share |\n|---|---|---|---|---|"
+    );
+    for resamples in [200, 2000] {
+        let text = cut.replace(
+            "\"metrics.bootstrap\" = 200",
+            &format!("\"metrics.bootstrap\" = {resamples}"),
+        );
+        let src = sosh_study::Source::from_texts("bench_sweep", &text, &base)?;
+        let exps = src.validate(&|| {})?;
+        let slices = src.slices(&exps, sosh_sim::Shard::ALL);
+        let points = exps.len();
+        let t = median_time(reps, || {
+            std::hint::black_box(sosh_study::run_summaries(&exps, &slices, &|| {}).expect("sweep"));
+        });
+        let mut by_point: Vec<Vec<TrialRecord>> = vec![Vec::new(); points];
+        for r in sosh_study::run_records(&exps, &slices, &|| {}) {
+            by_point[r.point].push(r);
+        }
+        let s = median_time(reps, || {
+            std::hint::black_box(sosh_study::summarize_all(&exps, &by_point).expect("summaries"));
+        });
+        sosh_cli::say!(
+            "| {resamples} | {t:.3} | {:.0} | {s:.3} | {:.0}% |",
+            points as f64 / t,
+            100.0 * s / t
+        );
+    }
     Ok(())
 }
