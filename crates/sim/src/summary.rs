@@ -535,6 +535,6 @@ mod tests {
             read_steps(&spec(200, 150, [10, 20], 5, 2)),
             [0..6, 10..21, 150..151]
         );
-        assert_eq!(read_steps(&spec(200, 6, [7, 9], 5, 2)), [0..10]);
+        assert_eq!(read_steps(&spec(200, 6, [7, 9], 5, 2)), vec![(0..10)]);
     }
 }
