@@ -9,10 +9,11 @@
 //! output does not depend on [`Parallelism`] or the thread count.
 
 use std::sync::{Mutex, RwLock, RwLockReadGuard};
+use std::time::Instant;
 
 use sosh_mitigate::Kernel;
 use sosh_mitigate::kernel::{
-    HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, WmsrKernel,
+    HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, ReceivedLanes, WmsrKernel,
     hallucinate_oracle_deviation,
 };
 
@@ -23,7 +24,9 @@ use crate::step::{
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
     to_arrays,
 };
-use crate::team::{Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, split_chunks};
+use crate::team::{
+    Block, Blocks, MAX_TEAM, PoisonOnPanic, SpinBarrier, Split, SplitChooser, split_chunks,
+};
 use crate::trial::{TrialOutcome, TrialSetup};
 
 /// Runs one trial with `kernel`; `None` when the dimension has no kernel (then the
@@ -110,6 +113,62 @@ impl<const D: usize, H: StateView<D> + ?Sized> Received<D> for Direct<'_, D, H> 
     #[inline(always)]
     fn position(&self, s: usize) -> [f64; D] {
         self.p[self.targets[s] as usize]
+    }
+}
+
+/// Runs `f` compiled for the widest vector instructions this machine has (AVX2 on x86-64),
+/// chosen at run time: the lanes' loops then work on 4 doubles per instruction. The
+/// operations are the same IEEE ones (no contraction into fused multiply-adds), so the
+/// same bits on any machine.
+#[inline(always)]
+fn vectorized<R>(f: impl FnOnce() -> R) -> R {
+    pulp::Arch::new().dispatch(f)
+}
+
+/// Agents updated side by side by a kernel with lanes ([`LocalKernel::control_lanes`]).
+const LANES: usize = 4;
+
+/// The neighbour slots of [`LANES`] consecutive agents read straight from the broadcast
+/// array; `PADDED` when their degrees differ (a lane past its degree reads agent 0, which
+/// the kernel leaves out).
+struct DirectLanes<'a, const D: usize, const L: usize, const PADDED: bool> {
+    targets: [&'a [u32]; L],
+    degrees: [usize; L],
+    slots: usize,
+    y: &'a [[f64; D]],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize, const L: usize, const PADDED: bool> DirectLanes<'_, D, L, PADDED> {
+    #[inline(always)]
+    fn index(&self, l: usize, s: usize) -> usize {
+        if PADDED {
+            self.targets[l].get(s).map_or(0, |&j| j as usize)
+        } else {
+            self.targets[l][s] as usize
+        }
+    }
+}
+
+impl<const D: usize, const L: usize, const PADDED: bool> ReceivedLanes<D, L>
+    for DirectLanes<'_, D, L, PADDED>
+{
+    const PADDED: bool = PADDED;
+    #[inline(always)]
+    fn slots(&self) -> usize {
+        self.slots
+    }
+    #[inline(always)]
+    fn degrees(&self) -> [usize; L] {
+        self.degrees
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.y[self.index(l, s)])
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.p[self.index(l, s)])
     }
 }
 
@@ -444,7 +503,7 @@ fn run<const D: usize, K: LocalKernel>(
     let threads = rayon::current_num_threads().min(layout.chunks());
     let (curve, diverged_at) = match par {
         Parallelism::Agents if threads > 1 => {
-            run_team(exp, kernel, oracle, setup, &layout, threads)
+            run_team(exp, kernel, oracle, setup, &layout, threads, None)
         }
         _ => run_serial(exp, kernel, oracle, setup, layout),
     };
@@ -557,7 +616,9 @@ fn run_serial<const D: usize, K: LocalKernel>(
         if chunks == 1 {
             // One chunk: `V[k]` reads the states from cache; adding them up here as well
             // made the W-MSR loops slower.
-            diverged = ctx.update::<false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D]);
+            diverged = vectorized(|| {
+                ctx.update::<false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+            });
         } else {
             for (c, ((out, sum), q)) in next
                 .chunks_mut(CHUNK)
@@ -638,6 +699,7 @@ fn run_team<const D: usize, K: LocalKernel>(
     setup: &TrialSetup,
     layout: &Layout<'_, D>,
     threads: usize,
+    force: Option<Split>,
 ) -> Curve {
     let n = layout.n();
     let (steps, dt, bound) = (exp.config.steps, exp.config.dt, exp.config.divergence_bound);
@@ -745,23 +807,28 @@ fn run_team<const D: usize, K: LocalKernel>(
     };
 
     std::thread::scope(|s| {
-        for t in 1..threads {
-            let (barrier, update_block, phase) = (&barrier, &update_block, &phase);
-            s.spawn(move || {
-                let _poison = PoisonOnPanic(barrier);
-                let mut scratch = KernelScratch::default();
-                loop {
-                    barrier.wait();
-                    if phase.read().expect("team phase").done {
-                        break;
+        // The team's other threads, started at the first step run as a team.
+        let spawn_helpers = || {
+            for t in 1..threads {
+                let (barrier, update_block, phase) = (&barrier, &update_block, &phase);
+                s.spawn(move || {
+                    let _poison = PoisonOnPanic(barrier);
+                    let mut scratch = KernelScratch::default();
+                    loop {
+                        barrier.wait();
+                        if phase.read().expect("team phase").done {
+                            break;
+                        }
+                        update_block(t, &mut scratch);
+                        barrier.wait();
                     }
-                    update_block(t, &mut scratch);
-                    barrier.wait();
-                }
-            });
-        }
+                });
+            }
+        };
+        let mut helpers = false;
 
         let _poison = PoisonOnPanic(&barrier);
+        let mut chooser = SplitChooser::default();
         let mut memory = AttackMemory::new(attack, D);
         let mut scratch = KernelScratch::default();
         let mut partial_sums: Vec<[f64; D]> = outs
@@ -800,9 +867,34 @@ fn run_team<const D: usize, K: LocalKernel>(
                     layout.p,
                 );
             }
-            barrier.wait();
-            update_block(0, &mut scratch);
-            barrier.wait();
+            let split = match force {
+                Some(f) => f,
+                None => chooser.split(),
+            };
+            let started = Instant::now();
+            match split {
+                Split::Team => {
+                    if !helpers {
+                        spawn_helpers();
+                        helpers = true;
+                    }
+                    barrier.wait();
+                    update_block(0, &mut scratch);
+                    barrier.wait();
+                }
+                Split::Alone => {
+                    for t in 0..threads {
+                        update_block(t, &mut scratch);
+                    }
+                }
+            }
+            chooser.record(split, started.elapsed().as_secs_f64());
+            if helpers && force.is_none() && chooser.alone_for_good() {
+                // The team was not faster: its threads stop, the leader goes on alone.
+                phase.write().expect("team phase").done = true;
+                barrier.wait();
+                helpers = false;
+            }
             let mut diverged = false;
             for ((o, sum), q) in outs.iter().zip(&mut partial_sums).zip(&mut partial) {
                 let o = o.lock().expect("team chunk");
@@ -815,8 +907,10 @@ fn run_team<const D: usize, K: LocalKernel>(
                 break;
             }
         }
-        phase.write().expect("team phase").done = true;
-        barrier.wait();
+        if helpers {
+            phase.write().expect("team phase").done = true;
+            barrier.wait();
+        }
         (curve, diverged_at)
     })
 }
@@ -890,7 +984,7 @@ where
     /// states to `sum` in agent order when `SUM` (the [`chunk_sum`] of a chunk when started
     /// from zero); returns whether any of them left the
     /// divergence bound (on the absolute state `x = z + p`).
-    #[inline]
+    #[inline(always)]
     fn update<const SUM: bool, O: Put<D>>(
         &self,
         first: usize,
@@ -898,6 +992,11 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
+        if self.kernel.has_lanes()
+            && let Some(y) = self.honest.as_slice()
+        {
+            return self.update_lanes::<SUM, O>(first, out, scratch, sum, y);
+        }
         let count = out.len();
         // Slices of exactly this chunk, so the loop indexes without bounds checks.
         let ps = &self.p[first..first + count];
@@ -922,6 +1021,95 @@ where
         !inside
     }
 
+    /// [`Self::update`] with [`LANES`] agents at a time through the kernel's lanes, when the
+    /// broadcasts are one array `y`: each group of consecutive agents without patched links
+    /// runs side by side (padded to the largest degree of the group when the degrees differ
+    /// and the padding at most doubles the work), the others and the last few one by one.
+    /// Each agent's arithmetic is that of [`Self::agent`], and the states are summed and
+    /// written in agent order, so the same bits.
+    #[inline(always)]
+    fn update_lanes<const SUM: bool, O: Put<D>>(
+        &self,
+        first: usize,
+        mut out: impl ExactSizeIterator<Item = O>,
+        scratch: &mut KernelScratch,
+        sum: &mut [f64; D],
+        y: &[[f64; D]],
+    ) -> bool {
+        let count = out.len();
+        let zs = &self.z[first..first + count];
+        let ps = &self.p[first..first + count];
+        let offs = &self.offsets[first..=first + count];
+        let mut inside = true;
+        let mut s = *sum;
+        let mut emit = |v: [f64; D], ok: bool, o: Option<O>| {
+            inside &= ok;
+            if SUM {
+                for c in 0..D {
+                    s[c] += v[c];
+                }
+            }
+            o.expect("one output per agent").put(v);
+        };
+        let mut r = 0;
+        while r + LANES <= count {
+            let at = |l: usize| offs[r + l] as usize;
+            let degrees: [usize; LANES] = std::array::from_fn(|l| at(l + 1) - at(l));
+            let slots = degrees.iter().copied().max().unwrap_or(0);
+            let links: usize = degrees.iter().sum();
+            let patched = !self.special.is_empty()
+                && self.first_special[first + r] != self.first_special[first + r + LANES];
+            let z4: [[f64; D]; LANES] = std::array::from_fn(|l| zs[r + l]);
+            let p4: [[f64; D]; LANES] = std::array::from_fn(|l| ps[r + l]);
+            let u = if patched || slots * LANES > 2 * links {
+                None
+            } else if degrees.iter().all(|&d| d == slots) {
+                let o = at(0);
+                let lanes = DirectLanes::<D, LANES, false> {
+                    targets: std::array::from_fn(|l| {
+                        &self.targets[o + l * slots..o + (l + 1) * slots]
+                    }),
+                    degrees,
+                    slots,
+                    y,
+                    p: self.p_neighbours,
+                };
+                Some(self.kernel.control_lanes(&z4, &p4, &lanes))
+            } else {
+                let lanes = DirectLanes::<D, LANES, true> {
+                    targets: std::array::from_fn(|l| &self.targets[at(l)..at(l + 1)]),
+                    degrees,
+                    slots,
+                    y,
+                    p: self.p_neighbours,
+                };
+                Some(self.kernel.control_lanes(&z4, &p4, &lanes))
+            };
+            for l in 0..LANES {
+                let i = first + r + l;
+                let (v, ok) = match u {
+                    Some(u) => self.finish(i, &z4[l], &p4[l], u[l]),
+                    None => {
+                        let targets = &self.targets[at(l)..at(l + 1)];
+                        self.agent(i, &z4[l], &p4[l], targets, scratch)
+                    }
+                };
+                emit(v, ok, out.next());
+            }
+            r += LANES;
+        }
+        while r < count {
+            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
+            let (v, ok) = self.agent(first + r, &zs[r], &ps[r], targets, scratch);
+            emit(v, ok, out.next());
+            r += 1;
+        }
+        if SUM {
+            *sum = s;
+        }
+        !inside
+    }
+
     /// [`Self::update`] with the chunk sum, kept out of the trial loops: inlined into them it
     /// spilled registers in the link loop. (One chunk is updated inline: on a small graph
     /// the call's setup is a part of the step.)
@@ -933,7 +1121,7 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
-        self.update::<true, O>(first, out, scratch, sum)
+        vectorized(|| self.update::<true, O>(first, out, scratch, sum))
     }
 
     /// Agent `i`'s new state from state `zi`, and whether `x = z + p` stayed inside
@@ -962,6 +1150,13 @@ where
         } else {
             self.patched(zi, pi, direct, special, scratch)
         };
+        self.finish(i, zi, pi, u)
+    }
+
+    /// Agent `i`'s new state from state `zi` and input `u`, and whether `x = z + p` stayed
+    /// inside `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
+    #[inline(always)]
+    fn finish(&self, i: usize, zi: &[f64; D], pi: &[f64; D], u: [f64; D]) -> ([f64; D], bool) {
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
         // Loops over the coordinates without branches inside, so they run side by side in one
         // register.
@@ -1009,6 +1204,129 @@ where
         } else {
             let patched = Patched { direct, special };
             self.kernel.control(zi, pi, &patched, scratch)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The lanes and the team's splits against the agent-by-agent loop, bit for bit.
+
+    use sosh_mitigate::WmsrVariant;
+
+    use super::*;
+    use crate::ExperimentConfig;
+    use crate::trial::trial_setup;
+
+    /// A kernel with its lanes hidden: the simulator runs it agent by agent.
+    struct OneByOne<K>(K);
+
+    impl<K: LocalKernel> LocalKernel for OneByOne<K> {
+        fn control<const D: usize, R: Received<D>>(
+            &self,
+            z: &[f64; D],
+            p: &[f64; D],
+            received: &R,
+            scratch: &mut KernelScratch,
+        ) -> [f64; D] {
+            self.0.control(z, p, received, scratch)
+        }
+    }
+
+    fn experiment(graph: &str, dim: usize, attack: &str, noise: &str) -> Experiment {
+        let text = format!(
+            "name = \"lanes\"\nseed = 3\ntrials = 1\nsteps = 12\ndt = 0.05\n\
+             [graph]\n{graph}\n[formation]\nkind = \"line\"\nspacing = 0.3\ndim = {dim}\n\
+             [initial]\nlow = -0.5\nhigh = 1.5\n[attack]\n{attack}\n\
+             [metrics]\nv_at = 3\nsteady_window = [8, 11]\nauc_end = 3\nbootstrap = 10\n\
+             {noise}\n[[method]]\nkind = \"none\"\n"
+        );
+        ExperimentConfig::from_toml_str(&text)
+            .unwrap()
+            .validate()
+            .unwrap()
+    }
+
+    /// The curve of one trial of `kernel` through [`run`], and on a team of 2 with each
+    /// forced split.
+    fn curves<const D: usize, K: LocalKernel>(exp: &Experiment, kernel: &K) -> Vec<Curve> {
+        let mut setup = trial_setup(exp, 0);
+        let serial = run::<D, K>(exp, kernel, None, 0, 0, &mut setup, Parallelism::Serial)
+            .expect("a kernel layout");
+        let mut out = vec![(serial.curve, serial.diverged_at)];
+        let setup = trial_setup(exp, 0);
+        let layout = Layout::<D>::new(exp, &setup).expect("a kernel layout");
+        if layout.chunks() > 1 {
+            for force in [Some(Split::Alone), Some(Split::Team), None] {
+                out.push(run_team(exp, kernel, None, &setup, &layout, 2, force));
+            }
+        }
+        out
+    }
+
+    fn same_bits<const D: usize, K: LocalKernel>(exp: &Experiment, kernel: K, what: &str) {
+        let lanes = curves::<D, K>(exp, &kernel);
+        let one = curves::<D, _>(exp, &OneByOne(kernel));
+        let bits = |c: &Curve| (c.0.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), c.1);
+        for (a, b) in lanes
+            .iter()
+            .chain(&one[1..])
+            .zip(std::iter::repeat(&one[0]))
+        {
+            assert_eq!(bits(a), bits(b), "{what}");
+        }
+        assert!(lanes[0].0.iter().all(|v| v.is_finite()), "{what}");
+    }
+
+    fn all_kernels<const D: usize>(exp: &Experiment, what: &str) {
+        same_bits::<D, _>(exp, NoneKernel, &format!("none {what}"));
+        for c in [0.05, 1.0] {
+            same_bits::<D, _>(exp, HuberKernel { c }, &format!("huber {c} {what}"));
+        }
+        for variant in [
+            WmsrVariant::Standard,
+            WmsrVariant::Trimmed,
+            WmsrVariant::Distance,
+            WmsrVariant::Residual,
+        ] {
+            for f in [1, 2] {
+                let k = WmsrKernel { f, variant };
+                same_bits::<D, _>(exp, k, &format!("wmsr {variant:?} F = {f} {what}"));
+            }
+        }
+    }
+
+    #[test]
+    fn lanes_and_splits_give_the_bits_of_one_agent_at_a_time() {
+        let graphs = [
+            // Every degree equal; two chunks, so the team runs.
+            "kind = \"circulant\"\nn = 4500\nk = 2",
+            // Degrees from 0 to over 20 in one graph: padded groups, groups with too much
+            // padding, isolated agents.
+            "kind = \"random_geometric\"\nn = 700\nradius = 0.08\nseed = 4",
+            "kind = \"random_geometric\"\nn = 5000\nradius = 0.02\nseed = 5",
+        ];
+        let noisy = "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n\
+                     [noise.broadcast]\nkind = \"gaussian\"\nscale = 0.02";
+        for g in graphs {
+            for dim in 1..=3 {
+                let v = vec!["2.0"; dim].join(", ");
+                let attacks = [
+                    format!("agents = [2, 9, 690]\nkind = \"bias\"\nvector = [{v}]"),
+                    format!("agents = [3]\nkind = \"two_faced\"\nvector = [{v}]\nstart = 2"),
+                ];
+                for a in &attacks {
+                    for noise in ["", noisy] {
+                        let exp = experiment(g, dim, a, noise);
+                        let what = format!("{g} / dim {dim} / {a} / noise {}", !noise.is_empty());
+                        match dim {
+                            1 => all_kernels::<1>(&exp, &what),
+                            2 => all_kernels::<2>(&exp, &what),
+                            _ => all_kernels::<3>(&exp, &what),
+                        }
+                    }
+                }
+            }
         }
     }
 }

@@ -29,6 +29,10 @@ pub(crate) trait StateView<const D: usize>: Sync {
     fn states(&self, range: Range<usize>) -> impl ExactSizeIterator<Item = [f64; D]>;
     /// Replaces `out` by a copy of every state.
     fn copy_into(&self, out: &mut Vec<[f64; D]>);
+    /// The states as one array, when they are held as one.
+    fn as_slice(&self) -> Option<&[[f64; D]]> {
+        None
+    }
 }
 
 impl<const D: usize> StateView<D> for [[f64; D]] {
@@ -43,6 +47,10 @@ impl<const D: usize> StateView<D> for [[f64; D]] {
     fn copy_into(&self, out: &mut Vec<[f64; D]>) {
         out.clear();
         out.extend_from_slice(self);
+    }
+    #[inline(always)]
+    fn as_slice(&self) -> Option<&[[f64; D]]> {
+        Some(self)
     }
 }
 

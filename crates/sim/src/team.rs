@@ -6,6 +6,12 @@
 //! costs a tenth of the step on this kind of machine. A team instead keeps one thread per
 //! core inside the trial, each always updating the same agents, and waits between phases by
 //! spinning for a short while before yielding.
+//!
+//! A team is not always faster: on a small step, or a machine whose other cores are busy,
+//! the barriers cost more than the second thread saves. The leader therefore times its
+//! steps both ways ([`SplitChooser`]: every block on the leader alone, or one per thread)
+//! and stays alone for the rest of the trial when the team is not faster. Both ways
+//! update the same blocks with the same arithmetic, so the choice never changes a bit.
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -194,6 +200,70 @@ pub(crate) fn split_chunks(offsets: &[u32], threads: usize) -> Vec<Range<usize>>
     runs
 }
 
+/// How the leader of a team runs a step's update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Split {
+    /// The leader updates every block, the other threads parked or not yet started.
+    Alone,
+    /// Each thread updates its own block.
+    Team,
+}
+
+/// Steps timed each way in one comparison.
+const PROBE: usize = 5;
+/// A comparison every this many steps, while the team is faster (the machine's load may
+/// change during a long trial).
+const REPROBE: usize = 100;
+
+/// Chooses each step's [`Split`] from the measured times of both: in every [`REPROBE`]
+/// steps the first [`PROBE`] run alone and the next [`PROBE`] as a team; when the median
+/// team step is not faster than the median step alone, every later step runs alone.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct SplitChooser {
+    k: usize,
+    alone_for_good: bool,
+    alone: Vec<f64>,
+    team: Vec<f64>,
+}
+
+impl SplitChooser {
+    /// The split of the next step.
+    pub(crate) fn split(&self) -> Split {
+        if self.alone_for_good || self.k % REPROBE < PROBE {
+            Split::Alone
+        } else {
+            Split::Team
+        }
+    }
+
+    /// Whether every later step runs alone (the team's threads may stop).
+    pub(crate) fn alone_for_good(&self) -> bool {
+        self.alone_for_good
+    }
+
+    /// Records that the step just run with `split` took `seconds`.
+    pub(crate) fn record(&mut self, split: Split, seconds: f64) {
+        let phase = self.k % REPROBE;
+        if !self.alone_for_good && phase < 2 * PROBE {
+            match split {
+                Split::Alone => self.alone.push(seconds),
+                Split::Team => self.team.push(seconds),
+            }
+            if phase == 2 * PROBE - 1 {
+                self.alone_for_good = median(&mut self.alone) <= median(&mut self.team);
+                self.alone.clear();
+                self.team.clear();
+            }
+        }
+        self.k += 1;
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::INFINITY)
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::atomic::AtomicU64;
@@ -234,6 +304,62 @@ mod tests {
             skewed.push(skewed[i] + d);
         }
         assert_eq!(split_chunks(&skewed, 2), vec![0..1, 1..4]);
+    }
+
+    /// Runs a chooser over `steps` steps whose time is `alone` or `team` seconds (per the
+    /// step index and split); returns the splits taken.
+    fn choose(steps: usize, time: impl Fn(usize, Split) -> f64) -> Vec<Split> {
+        let mut c = SplitChooser::default();
+        (0..steps)
+            .map(|k| {
+                let split = c.split();
+                c.record(split, time(k, split));
+                split
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_slower_team_is_dropped_after_one_comparison() {
+        let splits = choose(300, |_, s| if s == Split::Team { 2.0 } else { 1.0 });
+        assert!(splits[..PROBE].iter().all(|&s| s == Split::Alone));
+        assert!(splits[PROBE..2 * PROBE].iter().all(|&s| s == Split::Team));
+        assert!(splits[2 * PROBE..].iter().all(|&s| s == Split::Alone));
+    }
+
+    #[test]
+    fn a_faster_team_keeps_running_and_is_checked_again() {
+        let splits = choose(300, |_, s| if s == Split::Team { 0.6 } else { 1.0 });
+        let alone = splits.iter().filter(|&&s| s == Split::Alone).count();
+        // PROBE steps alone in each of the three comparisons, the rest as a team.
+        assert_eq!(alone, 3 * PROBE);
+        assert_eq!(
+            splits[2 * PROBE..REPROBE],
+            [Split::Team; REPROBE - 2 * PROBE]
+        );
+        // Load arriving later: the second comparison drops the team for good.
+        let splits = choose(300, |k, s| match s {
+            Split::Team if k >= REPROBE => 3.0,
+            Split::Team => 0.6,
+            Split::Alone => 1.0,
+        });
+        assert!(
+            splits[REPROBE + 2 * PROBE..]
+                .iter()
+                .all(|&s| s == Split::Alone)
+        );
+        assert_eq!(splits[2 * PROBE], Split::Team);
+    }
+
+    #[test]
+    fn one_slow_step_does_not_decide() {
+        // The median of each probe: one outlier (a page fault, a preemption) is ignored.
+        let splits = choose(50, |k, s| match s {
+            Split::Team if k == PROBE => 50.0,
+            Split::Team => 0.5,
+            Split::Alone => 1.0,
+        });
+        assert_eq!(splits[2 * PROBE], Split::Team);
     }
 
     #[test]
