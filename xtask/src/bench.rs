@@ -44,6 +44,7 @@ fn method_table(name: &str) -> &'static str {
         "none" => "[[method]]\nkind = \"none\"\n",
         "huber" => "[[method]]\nkind = \"huber\"\nc = 1.0\n",
         "wmsr_standard" => "[[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"standard\"\n",
+        "wmsr_standard_f2" => "[[method]]\nkind = \"wmsr\"\nf = 2\nvariant = \"standard\"\n",
         "sosh_nominal" => {
             "[detection]\npredictor = \"nominal\"\nkappa = 3.0\nthresholds = \"inline\"\n\
              calibration_trials = 1\nwarm_up = 5\n\
@@ -191,6 +192,20 @@ impl Peer {
     }
 }
 
+/// Bytes a no-mitigation edge-update streams on a ring lattice of degree 10 in the present
+/// layout (see the limit section of the run).
+const BYTES_PER_EDGE_UPDATE: f64 = 7.6;
+
+/// How the kernel of `method` runs on `graph` (the bench's per-core rows).
+fn kernel_shape(graph: &str, method: &str) -> &'static str {
+    match (graph, method) {
+        ("ring", "none" | "huber" | "wmsr_standard") => "4 agents side by side",
+        (_, "none" | "huber" | "wmsr_standard") => "4 side by side, padded to the largest degree",
+        (_, "wmsr_standard_f2") => "one agent at a time, selection networks",
+        _ => "per link (pipeline)",
+    }
+}
+
 fn rate(x: f64) -> String {
     format!("{x:.2e}")
 }
@@ -311,7 +326,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "Per core: n = 10⁵, degree ≈ 10, {steps} steps, formation error every step, 1 thread"
     ));
     sosh_cli::say!(
-        "| graph | method | wall [s] | edge-updates/s | NumPy peer edge-updates/s | ratio |\n|---|---|---|---|---|---|"
+        "| graph | method | kernel shape | wall [s] | edge-updates/s | NumPy peer edge-updates/s | ratio |\n|---|---|---|---|---|---|---|"
     );
     let one = pool(1);
     let graphs: Vec<(&str, String)> = if quick {
@@ -319,20 +334,23 @@ pub fn run(args: BenchArgs) -> Result<()> {
     } else {
         vec![("ring", ring(100_000, 5)), ("rgg", rgg(100_000))]
     };
-    let bench_methods: &[&str] = if quick {
-        &["none", "wmsr_standard", "sosh_nominal"]
-    } else {
-        &["none", "huber", "wmsr_standard", "sosh_nominal"]
-    };
+    let bench_methods = [
+        "none",
+        "huber",
+        "wmsr_standard",
+        "wmsr_standard_f2",
+        "sosh_nominal",
+    ];
+    let mut none_rate = None;
     for (gname, g) in &graphs {
-        for &m in bench_methods {
+        for m in bench_methods {
             let exp = experiment(g, steps, 1, &[m])?;
             let mut out = Vec::new();
             let t = median_time(if quick { 1 } else { 3 }, || {
                 out = one.install(|| run_all(&exp, &|| {}));
             });
             let work = edge_updates(&exp, &out);
-            let peer_rate = if *gname == "ring" && m != "sosh_nominal" {
+            let peer_rate = if *gname == "ring" && m != "sosh_nominal" && m != "wmsr_standard_f2" {
                 peer.run(&[
                     "ring1e5".into(),
                     "--n".into(),
@@ -351,14 +369,37 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 None
             };
             let ours_rate = work / t;
+            if *gname == "ring" && m == "none" {
+                none_rate = Some(ours_rate);
+            }
             sosh_cli::say!(
-                "| {gname} | {m} | {t:.3} | {} | {} | {} |",
+                "| {gname} | {m} | {} | {t:.3} | {} | {} | {} |",
+                kernel_shape(gname, m),
                 rate(ours_rate),
                 peer_rate.map_or("–".into(), rate),
                 peer_rate.map_or("–".into(), |p| format!("{:.0}×", ours_rate / p)),
             );
         }
     }
+
+    // 3a. Early steps against late ones: W-MSR's rate over a short trial and a long one.
+    header("W-MSR (F = 1) over 20 steps against 200: ring n = 10⁵, 1 thread");
+    sosh_cli::say!("| steps | wall [s] | edge-updates/s |\n|---|---|---|");
+    let mut rates = Vec::new();
+    for steps in [20, 200] {
+        let exp = experiment(&ring(100_000, 5), steps, 1, &["wmsr_standard"])?;
+        let mut out = Vec::new();
+        let t = median_time(if quick { 3 } else { 5 }, || {
+            out = one.install(|| run_all(&exp, &|| {}));
+        });
+        let r = edge_updates(&exp, &out) / t;
+        rates.push(r);
+        sosh_cli::say!("| {steps} | {t:.3} | {} |", rate(r));
+    }
+    sosh_cli::say!(
+        "\nThe 20-step rate is {:.0}% of the 200-step rate.",
+        100.0 * rates[0] / rates[1]
+    );
 
     // 3b. Time against N·degree: the no-mitigation kernel on ring lattices of growing size.
     header("Time against N·degree: ring lattices (degree 10), none, 1 thread");
@@ -453,16 +494,40 @@ pub fn run(args: BenchArgs) -> Result<()> {
     });
     let gbs = (words * 8) as f64 / t / 1e9;
     drop(buf);
+    let bound = gbs * 1e9 / BYTES_PER_EDGE_UPDATE;
     sosh_cli::say!(
         "{gbs:.1} GB/s read over {} MB. A no-mitigation edge-update on a ring lattice streams \
-         about 7.6 bytes (its 4-byte neighbour index, plus per agent its state read once (the \
+         about {BYTES_PER_EDGE_UPDATE} bytes (its 4-byte neighbour index, plus per agent its state read once (the \
          second pass of V[k] reads the chunk just before the update does), its 4-byte offset \
          and the new state written: 36 bytes over 10 links; neighbours' states are cache hits \
          and the position is read only near the divergence bound), so memory bounds it at {} \
-         edge-updates/s per core.",
+         edge-updates/s per core.\n",
         words * 8 / (1 << 20),
-        rate(gbs * 1e9 / 7.6)
+        rate(bound)
     );
+    sosh_cli::say!(
+        "| agents | steps | none, edge-updates/s | bound | fraction of the bound |\n|---|---|---|---|---|"
+    );
+    let big_steps = if quick { 20 } else { 50 };
+    for (n, steps, measured) in [(100_000, steps, none_rate), (1_000_000, big_steps, None)] {
+        let r = match measured {
+            Some(r) => r,
+            None => {
+                let exp = experiment(&ring(n, 5), steps, 1, &["none"])?;
+                let mut out = Vec::new();
+                let t = median_time(3, || {
+                    out = one.install(|| run_all(&exp, &|| {}));
+                });
+                edge_updates(&exp, &out) / t
+            }
+        };
+        sosh_cli::say!(
+            "| {n} | {steps} | {} | {} | {:.0}% |",
+            rate(r),
+            rate(bound),
+            100.0 * r / bound
+        );
+    }
 
     // 6. Peak memory, each in a fresh process.
     header("Peak memory of one trial (fresh process, VmHWM) and its estimate");
