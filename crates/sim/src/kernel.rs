@@ -128,47 +128,32 @@ fn vectorized<R>(f: impl FnOnce() -> R) -> R {
 /// Agents updated side by side by a kernel with lanes ([`LocalKernel::control_lanes`]).
 const LANES: usize = 4;
 
-/// The neighbour slots of [`LANES`] consecutive agents read straight from the broadcast
-/// array; `PADDED` when their degrees differ (a lane past its degree reads agent 0, which
-/// the kernel leaves out).
-struct DirectLanes<'a, const D: usize, const L: usize, const PADDED: bool> {
+/// The neighbour slots of [`LANES`] consecutive agents of one degree, read straight from
+/// the broadcast array.
+struct DirectLanes<'a, const D: usize, const L: usize> {
     targets: [&'a [u32]; L],
-    degrees: [usize; L],
     slots: usize,
     y: &'a [[f64; D]],
     p: &'a [[f64; D]],
 }
 
-impl<const D: usize, const L: usize, const PADDED: bool> DirectLanes<'_, D, L, PADDED> {
-    #[inline(always)]
-    fn index(&self, l: usize, s: usize) -> usize {
-        if PADDED {
-            self.targets[l].get(s).map_or(0, |&j| j as usize)
-        } else {
-            self.targets[l][s] as usize
-        }
-    }
-}
-
-impl<const D: usize, const L: usize, const PADDED: bool> ReceivedLanes<D, L>
-    for DirectLanes<'_, D, L, PADDED>
-{
-    const PADDED: bool = PADDED;
+impl<const D: usize, const L: usize> ReceivedLanes<D, L> for DirectLanes<'_, D, L> {
+    const PADDED: bool = false;
     #[inline(always)]
     fn slots(&self) -> usize {
         self.slots
     }
     #[inline(always)]
     fn degrees(&self) -> [usize; L] {
-        self.degrees
+        [self.slots; L]
     }
     #[inline(always)]
     fn get(&self, s: usize) -> [[f64; D]; L] {
-        std::array::from_fn(|l| self.y[self.index(l, s)])
+        std::array::from_fn(|l| self.y[self.targets[l][s] as usize])
     }
     #[inline(always)]
     fn position(&self, s: usize) -> [[f64; D]; L] {
-        std::array::from_fn(|l| self.p[self.index(l, s)])
+        std::array::from_fn(|l| self.p[self.targets[l][s] as usize])
     }
 }
 
@@ -1022,11 +1007,9 @@ where
     }
 
     /// [`Self::update`] with [`LANES`] agents at a time through the kernel's lanes, when the
-    /// broadcasts are one array `y`: each group of consecutive agents without patched links
-    /// runs side by side (padded to the largest degree of the group when the degrees differ
-    /// and the padding at most doubles the work), the others and the last few one by one.
-    /// Each agent's arithmetic is that of [`Self::agent`], and the states are summed and
-    /// written in agent order, so the same bits.
+    /// broadcasts are one array `y`: each group of consecutive agents of one degree without
+    /// patched links runs side by side, the others and the last few one by one. Each agent's arithmetic is that of [`Self::agent`], and the
+    /// states are summed and written in agent order, so the same bits.
     #[inline(always)]
     fn update_lanes<const SUM: bool, O: Put<D>>(
         &self,
@@ -1056,29 +1039,21 @@ where
             let at = |l: usize| offs[r + l] as usize;
             let degrees: [usize; LANES] = std::array::from_fn(|l| at(l + 1) - at(l));
             let slots = degrees.iter().copied().max().unwrap_or(0);
-            let links: usize = degrees.iter().sum();
             let patched = !self.special.is_empty()
                 && self.first_special[first + r] != self.first_special[first + r + LANES];
             let z4: [[f64; D]; LANES] = std::array::from_fn(|l| zs[r + l]);
             let p4: [[f64; D]; LANES] = std::array::from_fn(|l| ps[r + l]);
-            let u = if patched || slots * LANES > 2 * links {
+            // Groups whose degrees differ run one by one: padded to the largest degree (which
+            // the kernels' lanes allow) they ran slower on a random geometric graph.
+            let uniform = degrees.iter().all(|&d| d == slots);
+            let u = if patched || !uniform {
                 None
-            } else if degrees.iter().all(|&d| d == slots) {
+            } else {
                 let o = at(0);
-                let lanes = DirectLanes::<D, LANES, false> {
+                let lanes = DirectLanes::<D, LANES> {
                     targets: std::array::from_fn(|l| {
                         &self.targets[o + l * slots..o + (l + 1) * slots]
                     }),
-                    degrees,
-                    slots,
-                    y,
-                    p: self.p_neighbours,
-                };
-                Some(self.kernel.control_lanes(&z4, &p4, &lanes))
-            } else {
-                let lanes = DirectLanes::<D, LANES, true> {
-                    targets: std::array::from_fn(|l| &self.targets[at(l)..at(l + 1)]),
-                    degrees,
                     slots,
                     y,
                     p: self.p_neighbours,
