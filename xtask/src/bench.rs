@@ -200,7 +200,9 @@ const BYTES_PER_EDGE_UPDATE: f64 = 7.6;
 fn kernel_shape(graph: &str, method: &str) -> &'static str {
     match (graph, method) {
         ("ring", "none" | "huber" | "wmsr_standard") => "4 agents side by side",
-        (_, "none" | "huber" | "wmsr_standard") => "4 side by side, padded to the largest degree",
+        (_, "none" | "huber" | "wmsr_standard") => {
+            "4 side by side where their degrees agree, else one by one"
+        }
         (_, "wmsr_standard_f2") => "one agent at a time, selection networks",
         _ => "per link (pipeline)",
     }
