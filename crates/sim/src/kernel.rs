@@ -1276,8 +1276,8 @@ mod tests {
         let graphs = [
             // Every degree equal; two chunks, so the team runs.
             "kind = \"circulant\"\nn = 4500\nk = 2",
-            // Degrees from 0 to over 20 in one graph: padded groups, groups with too much
-            // padding, isolated agents.
+            // Degrees from 0 to over 20 in one graph: groups of one degree side by side
+            // beside groups of differing degrees and isolated agents, one by one.
             "kind = \"random_geometric\"\nn = 700\nradius = 0.08\nseed = 4",
             "kind = \"random_geometric\"\nn = 5000\nradius = 0.02\nseed = 5",
         ];
