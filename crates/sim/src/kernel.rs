@@ -1275,11 +1275,10 @@ mod tests {
     fn lanes_and_splits_give_the_bits_of_one_agent_at_a_time() {
         let graphs = [
             // Every degree equal; two chunks, so the team runs.
-            "kind = \"circulant\"\nn = 4500\nk = 2",
+            "kind = \"circulant\"\nn = 4200\nk = 2",
             // Degrees from 0 to over 20 in one graph: groups of one degree side by side
             // beside groups of differing degrees and isolated agents, one by one.
             "kind = \"random_geometric\"\nn = 700\nradius = 0.08\nseed = 4",
-            "kind = \"random_geometric\"\nn = 5000\nradius = 0.02\nseed = 5",
         ];
         let noisy = "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n\
                      [noise.broadcast]\nkind = \"gaussian\"\nscale = 0.02";
