@@ -136,6 +136,82 @@ pub fn delay_rng(seed: u64, trial: usize) -> ChaCha8Rng {
     rng
 }
 
+/// What the links of one trial deliver when some can be silent or late: per link whether
+/// nothing (new) arrived at a step, and the last value that did.
+pub(crate) struct Delivery {
+    net: Network,
+    dim: usize,
+    missing: Vec<bool>,
+    last: Vec<f64>,
+    losses: Option<ChaCha8Rng>,
+    delays: Option<DelayLine>,
+}
+
+impl Delivery {
+    /// `None` when every message arrives at once (no loss, delay or denial of service).
+    pub(crate) fn new(
+        exp: &crate::Experiment,
+        attack: &crate::Attack,
+        trial: usize,
+    ) -> Option<Self> {
+        let net = exp.network;
+        if !(net.lossy() || net.delayed() || attack.is_dos()) {
+            return None;
+        }
+        let (links, dim) = (exp.graph.csr().1.len(), exp.formation.dim());
+        let seed = exp.config.seed;
+        Some(Delivery {
+            net,
+            dim,
+            missing: vec![false; links],
+            last: Vec::new(),
+            losses: net.lossy().then(|| loss_rng(seed, trial)),
+            delays: DelayLine::new(&net, links, dim, seed, trial),
+        })
+    }
+
+    /// Step `k`: `received` holds what was sent on every link. Marks what is lost (every link
+    /// delivers step 0) or silenced by the attack, lets the delays deliver, and writes the
+    /// last value that arrived where nothing did; returns the missing mask.
+    pub(crate) fn deliver(
+        &mut self,
+        k: usize,
+        attack: &crate::Attack,
+        offsets: &[usize],
+        targets: &[usize],
+        received: &mut [f64],
+    ) -> &[bool] {
+        self.missing.iter_mut().for_each(|m| *m = false);
+        if k > 0 {
+            if let Some(rng) = self.losses.as_mut() {
+                draw_losses(&self.net, offsets, targets, rng, &mut self.missing);
+            }
+            for i in 0..offsets.len() - 1 {
+                for l in offsets[i]..offsets[i + 1] {
+                    self.missing[l] |= attack.drops(targets[l], i, k);
+                }
+            }
+        }
+        if let Some(line) = self.delays.as_mut() {
+            line.deliver(k, received, &mut self.missing);
+        }
+        let d = self.dim;
+        if k == 0 {
+            self.last = received.to_vec();
+        } else {
+            for (l, &m) in self.missing.iter().enumerate() {
+                let row = l * d..(l + 1) * d;
+                if m {
+                    received[row.clone()].copy_from_slice(&self.last[row]);
+                } else {
+                    self.last[row.clone()].copy_from_slice(&received[row]);
+                }
+            }
+        }
+        &self.missing
+    }
+}
+
 /// The messages in flight on every link: what was sent in the last `delay_max + 1` steps and
 /// when each arrives.
 pub(crate) struct DelayLine {
@@ -226,7 +302,7 @@ pub fn loss_rng(seed: u64, trial: usize) -> ChaCha8Rng {
 /// Marks the links lost at one step: `lost[l]` for every CSR link, one uniform draw per
 /// directed link in CSR order, or per undirected link `i < j` (in `i`'s CSR order) when
 /// symmetric.
-pub(crate) fn draw_losses(
+fn draw_losses(
     net: &Network,
     offsets: &[usize],
     targets: &[usize],

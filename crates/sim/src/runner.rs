@@ -15,7 +15,7 @@ use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
-use crate::network::{DelayLine, draw_losses, loss_rng};
+use crate::network::Delivery;
 use crate::stealth::Stealth;
 use crate::step::Parallelism;
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup};
@@ -76,7 +76,8 @@ pub(crate) fn run_setup(
 }
 
 /// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
-/// last values, nor when links can be silent (loss, denial of service).
+/// last values, when links can be silent or late (loss, delays, denial of service), or for
+/// double integrators.
 fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
     attack.stealthy().is_none()
         && !attack.is_dos()
@@ -185,14 +186,9 @@ pub(crate) fn simulate_rules_until(
     let mut x = setup.x0;
     let mut memory = AttackMemory::new(attack, dim);
     let mut stealth = Stealth::new(exp, attack);
-    // Links on which nothing arrives (packet loss, denial of service): what arrived last.
-    let net = exp.network;
-    let hold_missing = net.hold;
-    let silencing = net.lossy() || net.delayed() || attack.is_dos();
-    let mut delays = DelayLine::new(&net, targets.len(), dim, exp.config.seed, trial);
-    let mut missing = vec![false; if silencing { targets.len() } else { 0 }];
-    let mut last = Vec::new();
-    let mut losses = net.lossy().then(|| loss_rng(exp.config.seed, trial));
+    // What the links deliver (loss, delays, denial of service).
+    let hold_missing = exp.network.hold;
+    let mut delivery = Delivery::new(exp, attack, trial);
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -310,35 +306,10 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
-        if silencing {
-            // What is lost this step (every link delivers step 0), then what arrives.
-            missing.iter_mut().for_each(|m| *m = false);
-            if k > 0 {
-                if let Some(rng) = losses.as_mut() {
-                    draw_losses(&net, offsets, targets, rng, &mut missing);
-                }
-                for i in 0..n {
-                    for l in offsets[i]..offsets[i + 1] {
-                        missing[l] |= attack.drops(targets[l], i, k);
-                    }
-                }
-            }
-            if let Some(line) = delays.as_mut() {
-                line.deliver(k, &mut received, &mut missing);
-            }
-            if k == 0 {
-                last.clone_from(&received);
-            } else {
-                for (l, &m) in missing.iter().enumerate() {
-                    let row = l * dim..(l + 1) * dim;
-                    if m {
-                        received[row.clone()].copy_from_slice(&last[row]);
-                    } else {
-                        last[row.clone()].copy_from_slice(&received[row]);
-                    }
-                }
-            }
-        }
+        let missing: &[bool] = match delivery.as_mut() {
+            Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
+            None => &[],
+        };
         let truth = Truth {
             states: &x,
             attacked: &attacked,
@@ -353,7 +324,7 @@ pub(crate) fn simulate_rules_until(
                 own: &x,
                 received: &received,
                 desired: &desired,
-                missing: &missing,
+                missing,
                 hold_missing,
             };
             rule.control(&view, &truth, &mut u_step);
