@@ -94,8 +94,7 @@ mod tests {
             neighbors: &[1, 2],
             received: &[0.5, 0.0, -6.0, -8.0],
             desired: &[0.0, 0.0, 0.0, 0.0],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let mut u = [0.0; 2];
         Huber::new(2.0).unwrap().control(&view, &mut u);

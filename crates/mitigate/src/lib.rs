@@ -29,8 +29,7 @@
 //!     neighbors: &[1],
 //!     received: &[3.0, 4.0],
 //!     desired: &[0.0, 0.0],
-//!     missing: &[],
-//!     hold_missing: true,
+//!     arrivals: &[],
 //! };
 //! let mut u = [0.0; 2];
 //! Huber::new(1.0).unwrap().control(&view, &mut u);
@@ -57,5 +56,5 @@ pub use pipeline::{DetectionSetup, Hallucination, SoshPipeline};
 pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};
 pub use sosh_oracle::{SoshOracle, hallucinate_oracle};
 pub use step::{LocalStepRule, OracleStepRule, StepContext, StepRule, StepView};
-pub use view::{AgentView, Truth};
+pub use view::{AgentView, Arrival, Truth};
 pub use wmsr::{Wmsr, WmsrVariant};

@@ -48,8 +48,7 @@ mod tests {
             neighbors: &[1, 2],
             received: &[0.0, 0.0, 4.0, 1.0],
             desired: &[1.0, 0.0, 0.0, 1.0],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let mut u = [0.0; 2];
         NoMitigation.control(&view, &mut u);

@@ -587,8 +587,7 @@ mod tests {
                 neighbors: &[1],
                 received: &[y],
                 desired: &[0.0],
-                missing: &[],
-                hold_missing: true,
+                arrivals: &[],
             };
             let mut u = [0.0];
             rule.control(&view, &mut u);

@@ -171,8 +171,7 @@ mod tests {
             neighbors: &[1, 2],
             received: &[1.0, 1.0, 100.0, 100.0],
             desired: &[0.0; 4],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let states = [0.0, 0.0, 1.0, 1.0, 2.0, 0.0];
         let truth = Truth {

@@ -43,8 +43,7 @@
 //!     own: &[0.0, 2.0],
 //!     received: &[2.0, 0.0],
 //!     desired: &[-1.0, 1.0],
-//!     missing: &[],
-//!     hold_missing: true,
+//!     arrivals: &[],
 //! };
 //! let mut u = [0.0; 2];
 //! Plain.control(&view, &mut u);
@@ -54,7 +53,7 @@
 use sosh_graph::{Formation, Graph};
 
 use crate::rule::{AgentRule, LocalRule, OracleRule};
-use crate::view::{AgentView, Truth};
+use crate::view::{AgentView, Arrival, Truth};
 
 /// What is public when a method's step rule is made for one trial: the topology, the
 /// formation, Δt and the trial's index.
@@ -92,11 +91,9 @@ pub struct StepView<'a> {
     pub received: &'a [f64],
     /// Desired displacements, one row per link (`links·dim` values).
     pub desired: &'a [f64],
-    /// Per link, whether nothing arrived at this step (empty: everything arrived); see
-    /// [`AgentView::missing`].
-    pub missing: &'a [bool],
-    /// The network's missing-message rule; see [`AgentView::hold_missing`].
-    pub hold_missing: bool,
+    /// Per link, what arrived at this step (empty: every message arrived); see
+    /// [`AgentView::arrivals`].
+    pub arrivals: &'a [Arrival],
 }
 
 impl<'a> StepView<'a> {
@@ -123,8 +120,7 @@ impl<'a> StepView<'a> {
             neighbors: &self.neighbors[links.clone()],
             received: &self.received[links.start * d..links.end * d],
             desired: &self.desired[links.start * d..links.end * d],
-            missing: self.missing.get(links.clone()).unwrap_or(&[]),
-            hold_missing: self.hold_missing,
+            arrivals: self.arrivals.get(links.clone()).unwrap_or(&[]),
         }
     }
 }
@@ -193,8 +189,7 @@ fn one_agent<'a>(view: &AgentView<'a>, offsets: &'a [usize; 2]) -> StepView<'a> 
         own: view.own,
         received: view.received,
         desired: view.desired,
-        missing: view.missing,
-        hold_missing: view.hold_missing,
+        arrivals: view.arrivals,
     }
 }
 
@@ -239,8 +234,7 @@ mod tests {
             own: &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
             received,
             desired,
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         }
     }
 

@@ -19,12 +19,24 @@ pub struct AgentView<'a> {
     pub received: &'a [f64],
     /// Desired displacements `d_ij = p_i − p_j`, one block per neighbour slot.
     pub desired: &'a [f64],
-    /// Per neighbour slot, whether nothing arrived from it at this step (empty: everything
-    /// arrived). `received` then holds the last value that did arrive.
-    pub missing: &'a [bool],
-    /// What a slot with nothing arrived means for control (the network's missing-message
-    /// rule): `true` holds the last value received, `false` leaves the link out this step.
-    pub hold_missing: bool,
+    /// Per neighbour slot, what arrived from it at this step (empty: every message arrived).
+    /// Where nothing arrived, `received` holds the last value that did.
+    pub arrivals: &'a [Arrival],
+}
+
+/// What a link delivered at one step, as its receiver knows it.
+#[repr(u8)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Arrival {
+    /// The message arrived.
+    #[default]
+    Fresh,
+    /// Nothing arrived and the network's missing-message rule holds the last value received
+    /// (`network.missing = "hold"`): it takes part in control, not in detection.
+    Held,
+    /// The link is out of this step: nothing arrived under `network.missing = "absent"`, or
+    /// the link is not in this step's topology. It takes part in neither control nor detection.
+    Absent,
 }
 
 impl<'a> AgentView<'a> {
@@ -38,15 +50,20 @@ impl<'a> AgentView<'a> {
         self.neighbors.len()
     }
 
+    /// What arrived on slot `s` at this step.
+    pub fn arrival(&self, s: usize) -> Arrival {
+        self.arrivals.get(s).copied().unwrap_or_default()
+    }
+
     /// Whether slot `s`'s message arrived at this step.
     pub fn arrived(&self, s: usize) -> bool {
-        !self.missing.get(s).copied().unwrap_or(false)
+        self.arrival(s) == Arrival::Fresh
     }
 
     /// Whether slot `s` takes part in this step's control: its message arrived, or the
     /// network holds the last value of a missing one.
     pub fn in_use(&self, s: usize) -> bool {
-        self.hold_missing || self.arrived(s)
+        self.arrival(s) != Arrival::Absent
     }
 
     /// Broadcast of neighbour slot `s`.

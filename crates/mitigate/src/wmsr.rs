@@ -211,8 +211,7 @@ mod tests {
             neighbors: &neighbors,
             received: values,
             desired: &desired,
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let mut u = [0.0];
         Wmsr::new(f, variant).unwrap().control(&view, &mut u);
@@ -281,8 +280,7 @@ mod tests {
             neighbors: &[1, 2, 3, 4],
             received: &[0.1, 0.0, 1.0, 0.0, 0.0, -2.0, 9.0, 9.0],
             desired: &[0.0; 8],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let mut u = [0.0; 2];
         Wmsr::new(1, WmsrVariant::Distance)
@@ -303,8 +301,7 @@ mod tests {
             neighbors: &[1, 2, 3, 4],
             received: &[1.0, 2.0, 3.0, 4.0],
             desired: &[-1.0, 0.0, 0.0, -3.5],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let run = |variant| {
             let mut u = [0.0];
@@ -326,8 +323,7 @@ mod tests {
             neighbors: &[1, 2, 3],
             received: &[5.0, -1.0, 1.0, 5.0, -1.0, 1.0],
             desired: &[0.0; 6],
-            missing: &[],
-            hold_missing: true,
+            arrivals: &[],
         };
         let mut u = [0.0; 2];
         Wmsr::new(1, WmsrVariant::Standard)

@@ -62,8 +62,7 @@ fn worst_hull_violation(mut make: impl FnMut() -> Box<dyn LocalRule>, seed: u64)
                 neighbors: nb,
                 received: &received,
                 desired: &desired,
-                missing: &[],
-                hold_missing: true,
+                arrivals: &[],
             };
             let mut u = [0.0; 2];
             rules[i].control(&view, &mut u);

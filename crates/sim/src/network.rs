@@ -5,6 +5,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sosh_mitigate::Arrival;
 
 use crate::spec::ConfigError;
 
@@ -142,6 +143,7 @@ pub(crate) struct Delivery {
     net: Network,
     dim: usize,
     missing: Vec<bool>,
+    arrivals: Vec<Arrival>,
     last: Vec<f64>,
     losses: Option<ChaCha8Rng>,
     delays: Option<DelayLine>,
@@ -164,6 +166,7 @@ impl Delivery {
             net,
             dim,
             missing: vec![false; links],
+            arrivals: vec![Arrival::Fresh; links],
             last: Vec::new(),
             losses: net.lossy().then(|| loss_rng(seed, trial)),
             delays: DelayLine::new(&net, links, dim, seed, trial),
@@ -172,7 +175,7 @@ impl Delivery {
 
     /// Step `k`: `received` holds what was sent on every link. Marks what is lost (every link
     /// delivers step 0) or silenced by the attack, lets the delays deliver, and writes the
-    /// last value that arrived where nothing did; returns the missing mask.
+    /// last value that arrived where nothing did; returns what arrived on every link.
     pub(crate) fn deliver(
         &mut self,
         k: usize,
@@ -180,7 +183,7 @@ impl Delivery {
         offsets: &[usize],
         targets: &[usize],
         received: &mut [f64],
-    ) -> &[bool] {
+    ) -> &[Arrival] {
         self.missing.iter_mut().for_each(|m| *m = false);
         if k > 0 {
             if let Some(rng) = self.losses.as_mut() {
@@ -208,7 +211,15 @@ impl Delivery {
                 }
             }
         }
-        &self.missing
+        let gone = if self.net.hold {
+            Arrival::Held
+        } else {
+            Arrival::Absent
+        };
+        for (a, &m) in self.arrivals.iter_mut().zip(&self.missing) {
+            *a = if m { gone } else { Arrival::Fresh };
+        }
+        &self.arrivals
     }
 }
 

@@ -187,7 +187,6 @@ pub(crate) fn simulate_rules_until(
     let mut memory = AttackMemory::new(attack, dim);
     let mut stealth = Stealth::new(exp, attack);
     // What the links deliver (loss, delays, denial of service).
-    let hold_missing = exp.network.hold;
     let mut delivery = Delivery::new(exp, attack, trial);
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
@@ -306,7 +305,7 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
-        let missing: &[bool] = match delivery.as_mut() {
+        let arrivals: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
@@ -324,8 +323,7 @@ pub(crate) fn simulate_rules_until(
                 own: &x,
                 received: &received,
                 desired: &desired,
-                missing,
-                hold_missing,
+                arrivals,
             };
             rule.control(&view, &truth, &mut u_step);
             // The per-agent loop's update, x_i − Δt·u_i, coordinate by coordinate.
@@ -342,8 +340,7 @@ pub(crate) fn simulate_rules_until(
                 neighbors: &targets[offsets[i]..offsets[i + 1]],
                 received: &received[links.clone()],
                 desired: &desired[links],
-                missing: missing.get(offsets[i]..offsets[i + 1]).unwrap_or(&[]),
-                hold_missing,
+                arrivals: arrivals.get(offsets[i]..offsets[i + 1]).unwrap_or(&[]),
             };
             u.iter_mut().for_each(|v| *v = 0.0);
             match rule {
