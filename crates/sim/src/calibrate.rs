@@ -73,6 +73,7 @@ impl CalibrationRun {
             methods: Vec::new(),
             noise: exp.noise,
             network: exp.network,
+            switching: exp.switching.clone(),
             dynamics: exp.dynamics,
             detection: None,
             warnings: Vec::new(),

@@ -1082,7 +1082,18 @@ impl ExperimentConfig {
                 check_file_stem(&format!("method[{i}].name"), name)?;
             }
         }
-        let warnings = self.warnings(&graph);
+        let switching = match &self.network.switching {
+            None => None,
+            Some(spec) => {
+                check_switching_size(spec, &graph, &Limits::current())?;
+                let model = crate::topology::Switching::from_spec(spec, &graph)?;
+                Some(std::sync::Arc::new(model))
+            }
+        };
+        let mut warnings = self.warnings(&graph);
+        if let Some(sw) = &switching {
+            warnings.extend(sw.warnings(&graph, self.steps));
+        }
         let network = crate::network::Network::from_spec(&self.network)?;
         let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
@@ -1095,6 +1106,7 @@ impl ExperimentConfig {
             methods: Vec::new(),
             noise,
             network,
+            switching,
             dynamics,
             detection: None,
             warnings,
@@ -1359,6 +1371,60 @@ impl ExperimentConfig {
         }
         out
     }
+}
+
+/// Before the listed graphs of `[network.switching]` are built: each has the agents of
+/// `[graph]`, building them all fits the work limit and their link masks the memory limit.
+fn check_switching_size(
+    spec: &crate::topology::SwitchingSpec,
+    graph: &Graph,
+    limits: &Limits,
+) -> Result<(), ConfigError> {
+    let key = "network.switching.graphs";
+    let n = graph.n_nodes();
+    let mut pairs = 0.0;
+    for (i, g) in spec.graphs.iter().enumerate() {
+        let (nodes, _, build, _) = g.size();
+        if nodes != n as f64 {
+            return Err(ConfigError::new(
+                format!("{key}[{i}]"),
+                format!("every listed graph must have the agents of [graph], N = {n}, got {nodes}"),
+            ));
+        }
+        pairs += build;
+    }
+    let work = if limits.work.is_nan() {
+        Limits::default().work
+    } else {
+        limits.work
+    };
+    if pairs > work {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "building the listed graphs needs an estimated {pairs:.2e} pairs of work, above the limit of {work:.0e} (raise it with --max-work)"
+            ),
+        ));
+    }
+    let masks = spec.graphs.len() as f64 * graph.csr().1.len() as f64;
+    let memory = if limits.memory_bytes.is_nan() {
+        Limits::default().memory_bytes
+    } else {
+        limits.memory_bytes
+    };
+    if masks > memory {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "the link masks of {} graphs over {} links need {}, above the limit of {} (raise it with --max-memory-gb)",
+                spec.graphs.len(),
+                graph.csr().1.len(),
+                human_bytes(masks),
+                human_bytes(memory)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting

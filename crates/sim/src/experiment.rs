@@ -28,6 +28,8 @@ pub struct Experiment {
     pub noise: NoiseModels,
     /// Packet loss and the missing-message rule.
     pub network: crate::network::Network,
+    /// The switching network of `[network.switching]`, whose links are those of `graph`.
+    pub switching: Option<std::sync::Arc<crate::topology::Switching>>,
     /// Single or double integrators.
     pub dynamics: crate::dynamics::Dynamics,
     /// Detection settings and calibration, when the config has `[detection]`.

@@ -71,6 +71,7 @@ mod summary;
 pub mod sweep;
 mod team;
 pub mod theory;
+pub mod topology;
 mod trajectory;
 mod trial;
 mod workload;

@@ -36,6 +36,10 @@ pub struct NetworkSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schemars(range(max = 1000), extend("x-unit" = "steps"))]
     pub delay_max: Option<usize>,
+    /// A network that switches among listed graphs (absent: the top-level `[graph]` at every
+    /// step).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switching: Option<crate::topology::SwitchingSpec>,
 }
 
 impl NetworkSpec {

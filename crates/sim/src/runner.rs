@@ -76,13 +76,14 @@ pub(crate) fn run_setup(
 }
 
 /// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
-/// last values, when links can be silent or late (loss, delays, denial of service), or for
-/// double integrators.
+/// last values, when links can be silent or late (loss, delays, denial of service), on a
+/// switching network, or for double integrators.
 fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
     attack.stealthy().is_none()
         && !attack.is_dos()
         && !exp.network.lossy()
         && !exp.network.delayed()
+        && exp.switching.is_none()
         && exp.dynamics == Dynamics::Single
 }
 
@@ -188,6 +189,20 @@ pub(crate) fn simulate_rules_until(
     let mut stealth = Stealth::new(exp, attack);
     // What the links deliver (loss, delays, denial of service).
     let mut delivery = Delivery::new(exp, attack, trial);
+    // A switching network marks the links outside the current graph absent, over what the
+    // links delivered (all fresh without a `Delivery`).
+    let mut switching = exp
+        .switching
+        .as_deref()
+        .map(|s| s.trial(exp.config.seed, trial));
+    let mut marked = vec![
+        sosh_mitigate::Arrival::Fresh;
+        if switching.is_some() {
+            targets.len()
+        } else {
+            0
+        }
+    ];
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -305,10 +320,19 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
-        let arrivals: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
+        let mut arrivals: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
+        if let Some(sw) = switching.as_mut() {
+            if arrivals.is_empty() {
+                marked.fill(sosh_mitigate::Arrival::Fresh);
+            } else {
+                marked.copy_from_slice(arrivals);
+            }
+            sw.mark(k, &mut marked);
+            arrivals = &marked;
+        }
         let truth = Truth {
             states: &x,
             attacked: &attacked,
