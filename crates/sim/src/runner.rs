@@ -195,14 +195,13 @@ pub(crate) fn simulate_rules_until(
         .switching
         .as_deref()
         .map(|s| s.trial(exp.config.seed, trial));
-    let mut marked = vec![
-        sosh_mitigate::Arrival::Fresh;
-        if switching.is_some() {
-            targets.len()
-        } else {
-            0
-        }
-    ];
+    let switched_links = if switching.is_some() {
+        targets.len()
+    } else {
+        0
+    };
+    let mut marked = vec![sosh_mitigate::Arrival::Fresh; switched_links];
+    let mut switched_last = vec![0.0; switched_links * dim];
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -332,6 +331,19 @@ pub(crate) fn simulate_rules_until(
             }
             sw.mark(k, &mut marked);
             arrivals = &marked;
+            // Where nothing arrived (a link out of the graph, or a lost message on one in
+            // it), the view holds the last value that arrived while the link was in.
+            if k == 0 {
+                switched_last.copy_from_slice(&received);
+            }
+            for (l, a) in marked.iter().enumerate() {
+                let row = l * dim..(l + 1) * dim;
+                if *a == sosh_mitigate::Arrival::Fresh {
+                    switched_last[row.clone()].copy_from_slice(&received[row]);
+                } else {
+                    received[row.clone()].copy_from_slice(&switched_last[row]);
+                }
+            }
         }
         let truth = Truth {
             states: &x,

@@ -140,9 +140,7 @@ variant = "residual"
             .and_then(Experiment::calibrate)
             .unwrap()
     };
-    let exp = build(&format!(
-        "[network.switching]\ngraphs = [{{ kind = \"complete\", n = 5 }}]\nperiod = 4"
-    ));
+    let exp = build("[network.switching]\ngraphs = [{ kind = \"complete\", n = 5 }]\nperiod = 4");
     let thresholds = exp.detection.as_ref().unwrap().setup.thresholds.clone();
     // The static calibration (through the pipeline kernel) agrees to rounding.
     let own = build("")
@@ -168,8 +166,8 @@ variant = "residual"
     assert_eq!(run_all(&exp, &|| {}), expected);
 }
 
-/// What one agent's rule saw at one step: `(k, agent, neighbours, arrivals)`.
-type Seen = (usize, usize, Vec<usize>, Vec<Arrival>);
+/// What one agent's rule saw at one step: `(k, agent, neighbours, arrivals, received)`.
+type Seen = (usize, usize, Vec<usize>, Vec<Arrival>, Vec<f64>);
 
 /// Plain consensus on the links in use, recording what every view carried.
 #[derive(Clone, Default)]
@@ -188,6 +186,7 @@ impl LocalRule for Recorder {
             view.agent,
             view.neighbors.to_vec(),
             view.arrivals.to_vec(),
+            view.received.to_vec(),
         ));
     }
 }
@@ -222,7 +221,17 @@ fn seen(network: &str, trial: usize) -> (Vec<Seen>, TrialOutcome) {
 /// absent at each step, and the others are `present(arrival)`.
 fn check_marks(log: &[Seen], graph_at: impl Fn(usize) -> usize, present: impl Fn(Arrival) -> bool) {
     assert_eq!(log.len(), 60 * 5);
-    for (k, i, nbrs, arrivals) in log {
+    // Per link, the last value that arrived: what the view holds where nothing did.
+    let mut last = std::collections::HashMap::new();
+    for (k, i, nbrs, arrivals, received) in log {
+        for (s, (&j, &a)) in nbrs.iter().zip(arrivals).enumerate() {
+            let got = &received[2 * s..2 * s + 2];
+            if a == Arrival::Fresh || *k == 0 {
+                last.insert((*i, j), got.to_vec());
+            } else {
+                assert_eq!(got, &last[&(*i, j)][..], "k = {k}, link {i} <- {j}: {a:?}");
+            }
+        }
         assert_eq!(nbrs.len(), 4, "the slots are the universe's");
         assert_eq!(arrivals.len(), 4);
         let ring = graph_at(*k) == 0;
