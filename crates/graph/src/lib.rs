@@ -21,6 +21,8 @@
 //!   [`Digraph::complete`], [`Digraph::ring`], [`Digraph::path`], [`Digraph::circulant`],
 //!   seeded [`Digraph::erdos_renyi`] and [`Digraph::random_k_in`]), the directed Laplacian
 //!   L = D_in − A ([`Digraph::laplacian`]), strong components and spanning-tree roots.
+//! * [`Proximity`] and [`ProximityGrid`] — the graph of agents at most a radius apart
+//!   (with hysteresis), rebuilt from positions with a cell grid into [`ProximityLinks`].
 //! * [`Formation`] — desired positions p_i and displacements d_ij = p_i − p_j.
 //! * [`robustness`]: exact r-robustness of small graphs, the condition of W-MSR; for
 //!   digraphs [`digraph_robustness`], (r, s)-robustness ([`digraph_rs_violation`]) and the
@@ -81,6 +83,7 @@ mod error;
 mod formation;
 mod graph;
 mod matrices;
+mod proximity;
 pub mod robust;
 
 pub use digraph::Digraph;
@@ -89,6 +92,7 @@ pub use faer::{Mat, MatMut, MatRef};
 pub use formation::Formation;
 pub use graph::Graph;
 pub use matrices::{edge_incidence, kron, kron_identity, symmetric_eigenvalues};
+pub use proximity::{Proximity, ProximityGrid, ProximityLinks, proximity_brute_force};
 pub use robust::{
     Robustness, SetPair, WmsrCheck, digraph_robustness, digraph_rs_violation,
     necessary_robustness_violation, robustness, wmsr_check,

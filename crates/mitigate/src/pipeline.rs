@@ -33,7 +33,7 @@ use sosh_detect::{
 use crate::error::MitigationError;
 use crate::rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};
 use crate::sosh_oracle::hallucinate_oracle;
-use crate::view::{AgentView, Truth};
+use crate::view::{AgentView, Arrival, Truth};
 
 /// How a disconnected neighbour's state is hallucinated.
 #[derive(Debug, Clone, PartialEq)]
@@ -152,6 +152,7 @@ pub struct SoshPipeline {
     name: String,
     detection: Arc<DetectionSetup>,
     hallucination: Hallucination,
+    hallucinate_missing: bool,
 }
 
 impl SoshPipeline {
@@ -170,7 +171,23 @@ impl SoshPipeline {
             name,
             detection,
             hallucination,
+            hallucinate_missing: false,
         })
+    }
+
+    /// With `on`, a trusted link on which nothing arrived and whose last value the network
+    /// holds ([`Arrival::Held`](crate::Arrival::Held)) is controlled on the hallucination, as
+    /// a flagged one is, instead of on the held value. The detector is not involved: the
+    /// link is still trusted and is tested again when a message arrives. A pipeline with it
+    /// runs through its rules (it has no kernel).
+    pub fn hallucinating_missing(mut self, on: bool) -> Self {
+        self.hallucinate_missing = on;
+        self
+    }
+
+    /// Whether held links are hallucinated (see [`SoshPipeline::hallucinating_missing`]).
+    pub fn hallucinates_missing(&self) -> bool {
+        self.hallucinate_missing
     }
 
     /// The detection settings.
@@ -192,6 +209,9 @@ impl Mitigation for SoshPipeline {
         matches!(self.hallucination, Hallucination::Oracle { .. })
     }
     fn kernel(&self) -> Option<crate::Kernel> {
+        if self.hallucinate_missing {
+            return None;
+        }
         let oracle = match (&self.detection.predictor, &self.hallucination) {
             (Predictor::Nominal, Hallucination::Nominal) => None,
             (Predictor::Nominal, Hallucination::Oracle { gamma, m }) => Some((*gamma, *m)),
@@ -203,7 +223,8 @@ impl Mitigation for SoshPipeline {
         })
     }
     fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule {
-        let core = PipelineCore::new(ctx, &self.detection, self.hallucination.clone());
+        let mut core = PipelineCore::new(ctx, &self.detection, self.hallucination.clone());
+        core.hallucinate_missing = self.hallucinate_missing;
         if self.is_oracle() {
             AgentRule::Oracle(Box::new(OraclePipelineRule(core)))
         } else {
@@ -234,6 +255,8 @@ struct PipelineCore {
     sequential: Vec<(AnyDetector, Stats)>,
     warm_up: usize,
     reconnect: Option<usize>,
+    /// Control held links on the hallucination.
+    hallucinate_missing: bool,
     /// For each slot: the neighbours of `j` that `i` sees, with `d_jl`.
     seen: Vec<Vec<(Source, Vec<f64>)>>,
     /// Values held for each neighbour (trusted broadcasts or hallucinations), oldest first.
@@ -312,6 +335,7 @@ impl PipelineCore {
             sequential,
             warm_up: det.warm_up.max(det.predictor.min_history()),
             reconnect: det.reconnect,
+            hallucinate_missing: false,
             seen,
             beliefs: vec![History::new(dim, cap); deg],
             raw: vec![History::new(dim, det.predictor.min_history().max(1)); deg],
@@ -436,10 +460,17 @@ impl PipelineCore {
         let mut b = p;
         for s in 0..deg {
             b.iter_mut().for_each(|v| *v = 0.0);
-            if !self.status[s].flagged {
+            let lost = self.hallucinate_missing && view.arrival(s) == Arrival::Held;
+            if !self.status[s].flagged && !lost {
                 b.copy_from_slice(view.received_from(s));
             } else {
                 match &self.hallucination {
+                    // A held link: the fit of its last W values, one step ahead.
+                    Hallucination::Taylor { fit: t, .. } if !self.status[s].flagged => {
+                        if !t.predict(&self.beliefs[s], &mut b) {
+                            b.copy_from_slice(view.received_from(s));
+                        }
+                    }
                     Hallucination::Taylor { horizon, .. } => {
                         let (coef, at) = self.fit[s].as_ref().expect("fitted when flagged");
                         let ahead = horizon.map_or(k - at, |h| (k - at).min(h));

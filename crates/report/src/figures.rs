@@ -311,6 +311,7 @@ mod tests {
             gamma: None,
             m: None,
             detector: None,
+            hallucinate_missing: false,
             name: None,
         };
         assert_eq!(Family::of(&MethodSpec::None), Family::Baseline);

@@ -1082,8 +1082,13 @@ impl ExperimentConfig {
                 check_file_stem(&format!("method[{i}].name"), name)?;
             }
         }
-        let warnings = self.warnings(&graph);
+        let mut warnings = self.warnings(&graph);
         let network = crate::network::Network::from_spec(&self.network)?;
+        warnings.extend(hallucinate_missing_warnings(
+            &self.method,
+            &network,
+            attack.is_dos(),
+        ));
         let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
             config: self,
@@ -1142,6 +1147,37 @@ impl ExperimentConfig {
         exp.methods = methods;
         Ok(exp)
     }
+}
+
+/// `hallucinate_missing` where no link is ever held: on a network where every message
+/// arrives (no loss, delay or denial of service), or under `network.missing = "absent"`.
+fn hallucinate_missing_warnings(
+    methods: &[MethodSpec],
+    network: &crate::network::Network,
+    dos: bool,
+) -> Vec<String> {
+    let silent = network.lossy() || network.delayed() || dos;
+    let why = if !network.hold {
+        "network.missing = \"absent\" leaves links out instead of holding them"
+    } else if !silent {
+        "every message arrives (no loss, delay or denial of service)"
+    } else {
+        return Vec::new();
+    };
+    methods
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| {
+            matches!(
+                m,
+                MethodSpec::Sosh {
+                    hallucinate_missing: true,
+                    ..
+                }
+            )
+        })
+        .map(|(i, _)| format!("method[{i}].hallucinate_missing has no effect: {why}"))
+        .collect()
 }
 
 /// The experiment's detection settings with method `key`'s own detector: built, and with

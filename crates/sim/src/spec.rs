@@ -1244,13 +1244,18 @@ pub enum MethodSpec {
         /// The residual test of its links (default: the paper's κσ at `detection.kappa`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         detector: Option<DetectorSpec>,
+        /// On a lossy or delayed network with `network.missing = "hold"`: control a trusted
+        /// link on which nothing arrived on the hallucination of the neighbour (as a flagged
+        /// one), instead of on the last value received. Runs through the per-agent rules.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        hallucinate_missing: bool,
         /// Name in tables and file names: letters, digits, `_`, `-` and `.`, not starting
         /// with `.`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         #[schemars(
             length(min = 1, max = 100),
             pattern(r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"),
-            extend("x-default" = "`sosh_<hallucination>`, `_h<horizon>` appended with a horizon, `_<detector>` with a detector other than the paper's")
+            extend("x-default" = "`sosh_<hallucination>`, `_h<horizon>` appended with a horizon, `_<detector>` with a detector other than the paper's, `_hallucinate_missing` with `hallucinate_missing`")
         )]
         name: Option<String>,
     },
@@ -1330,6 +1335,7 @@ impl MethodSpec {
                 gamma,
                 m,
                 detector,
+                hallucinate_missing,
                 name,
             } => {
                 let det = detection.ok_or_else(|| {
@@ -1410,10 +1416,22 @@ impl MethodSpec {
                     }
                     None => det.clone(),
                 };
-                let name = name
-                    .clone()
-                    .or_else(|| detector.map(|d| format!("sosh_{}_{}", h.name(), d.name())));
-                Box::new(SoshPipeline::new(det, h, name).map_err(err)?)
+                let name = name.clone().or_else(|| {
+                    let base = match detector {
+                        Some(d) => format!("sosh_{}_{}", h.name(), d.name()),
+                        None => format!("sosh_{}", h.name()),
+                    };
+                    if *hallucinate_missing {
+                        Some(format!("{base}_hallucinate_missing"))
+                    } else {
+                        detector.is_some().then_some(base)
+                    }
+                });
+                Box::new(
+                    SoshPipeline::new(det, h, name)
+                        .map_err(err)?
+                        .hallucinating_missing(*hallucinate_missing),
+                )
             }
             MethodSpec::None => Box::new(NoMitigation),
             MethodSpec::SoshOracle { gamma, m } => {

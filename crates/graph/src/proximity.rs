@@ -1,0 +1,538 @@
+//! Proximity graphs: agents linked when their positions are at most a radius `r` apart,
+//! rebuilt step after step from a cell grid (no O(N²) scan), with optional hysteresis.
+//!
+//! With hysteresis `h ≥ 0` a link forms when two agents come within `r` and breaks only
+//! when they move more than `r(1 + h)` apart, so agents near the boundary do not flicker
+//! in and out of each other's neighbourhoods:
+//!
+//! ```text
+//! (i, j) ∈ 𝒢[k]  ⇔  ‖p_i − p_j‖ ≤ r   or   (‖p_i − p_j‖ ≤ r(1 + h) and (i, j) ∈ 𝒢[k−1])
+//! ```
+//!
+//! The grid's cells have side `r(1 + h)`, so every pair within that distance lies in the
+//! same or an adjacent cell; cells are found through a hash table of `2N` buckets, which
+//! keeps the memory at O(N) however far apart the agents are. A position that is not
+//! finite (a diverged agent) has no neighbours.
+
+use crate::GraphError;
+
+/// The linking rule of a proximity graph: radius and hysteresis, checked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Proximity {
+    radius: f64,
+    hysteresis: f64,
+}
+
+impl Proximity {
+    /// Links within `radius` (finite, `> 0`) that break beyond `radius·(1 + hysteresis)`
+    /// (`hysteresis` finite, `≥ 0`; `0` is the plain disk graph).
+    pub fn new(radius: f64, hysteresis: f64) -> Result<Self, GraphError> {
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(GraphError::InvalidParameter {
+                name: "radius",
+                reason: format!("must be finite and > 0, got {radius}"),
+            });
+        }
+        if !(hysteresis.is_finite() && hysteresis >= 0.0) {
+            return Err(GraphError::InvalidParameter {
+                name: "hysteresis",
+                reason: format!("must be finite and >= 0, got {hysteresis}"),
+            });
+        }
+        Ok(Self { radius, hysteresis })
+    }
+
+    /// The radius within which a link forms.
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// The distance beyond which a link breaks, `r(1 + h)`.
+    pub fn outer_radius(&self) -> f64 {
+        self.radius * (1.0 + self.hysteresis)
+    }
+
+    /// Whether a pair at squared distance `d2` is linked, given whether it was before.
+    fn links(&self, d2: f64, before: bool) -> bool {
+        let (r, out) = (self.radius, self.outer_radius());
+        d2 <= r * r || (before && d2 <= out * out)
+    }
+}
+
+/// Neighbour lists of a proximity graph in CSR form: `targets[offsets[i]..offsets[i + 1]]`
+/// are agent `i`'s neighbours, ascending. Symmetric by construction.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ProximityLinks {
+    offsets: Vec<usize>,
+    targets: Vec<u32>,
+}
+
+impl ProximityLinks {
+    /// Number of agents.
+    pub fn n_nodes(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// Number of directed links (twice the number of edges).
+    pub fn n_links(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// Agent `i`'s neighbours, ascending.
+    ///
+    /// # Panics
+    /// If `i >= self.n_nodes()`.
+    pub fn neighbors(&self, i: usize) -> &[u32] {
+        &self.targets[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Whether `i` and `j` are linked.
+    pub fn has_link(&self, i: usize, j: usize) -> bool {
+        u32::try_from(j).is_ok_and(|j| self.neighbors(i).binary_search(&j).is_ok())
+    }
+
+    /// The undirected edges `(i, j)`, `i < j`, in CSR order.
+    pub fn edges(&self) -> Vec<(usize, usize)> {
+        (0..self.n_nodes())
+            .flat_map(|i| {
+                self.neighbors(i)
+                    .iter()
+                    .map(|&j| j as usize)
+                    .filter(move |&j| i < j)
+                    .map(move |j| (i, j))
+            })
+            .collect()
+    }
+}
+
+/// A reusable cell grid that rebuilds proximity graphs from positions (agent-major,
+/// `dim` coordinates per agent) without allocating once it has seen the largest graph.
+///
+/// Agents are sorted by cell (a counting sort over a row-major grid of at most about `4N`
+/// cells), with their positions copied in that order, so the candidates of an agent are
+/// `3^(dim−1)` contiguous runs of the sorted arrays (a row of three cells each). Cells have side at least `r(1 + h)`;
+/// when the agents are spread so thinly that such cells would outnumber `4N` the grid covers
+/// the central 99% of the agents along each axis with larger cells and clamps the others
+/// into its border cells (clamping never separates two agents within `r(1 + h)`).
+#[derive(Debug, Clone, Default)]
+pub struct ProximityGrid {
+    /// Per agent: its cell, `u32::MAX` when its position is not finite.
+    cell: Vec<u32>,
+    /// Per cell: where its agents start in the sorted order (one more entry than cells).
+    start: Vec<u32>,
+    next: Vec<u32>,
+    /// Agents and their positions in cell order.
+    order: Vec<u32>,
+    sorted: Vec<f64>,
+    /// Scratch for the quantiles of one axis.
+    axis: Vec<f64>,
+}
+
+/// Cells of the grid per agent, at most.
+const CELLS_PER_AGENT: f64 = 4.0;
+
+impl ProximityGrid {
+    /// An empty grid.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The proximity graph of `positions` (`n·dim` values, `dim` in `1..=3`) under `rule`,
+    /// given the graph of the previous step for hysteresis (`None`: no link existed). Writes
+    /// it into `out`.
+    ///
+    /// # Errors
+    /// `dim` outside `1..=3`, `positions` not a multiple of `dim`, more than `u32::MAX - 1`
+    /// agents, or a `previous` graph with another number of agents.
+    pub fn rebuild(
+        &mut self,
+        rule: &Proximity,
+        positions: &[f64],
+        dim: usize,
+        previous: Option<&ProximityLinks>,
+        out: &mut ProximityLinks,
+    ) -> Result<(), GraphError> {
+        if !(1..=3).contains(&dim) || !positions.len().is_multiple_of(dim) {
+            return Err(GraphError::InvalidParameter {
+                name: "dim",
+                reason: format!(
+                    "must be 1, 2 or 3 and divide the {} coordinates, got {dim}",
+                    positions.len()
+                ),
+            });
+        }
+        let n = positions.len() / dim;
+        if n >= u32::MAX as usize {
+            return Err(GraphError::InvalidParameter {
+                name: "positions",
+                reason: format!("fewer than {} agents, got {n}", u32::MAX),
+            });
+        }
+        if let Some(p) = previous.filter(|p| p.n_nodes() != n) {
+            return Err(GraphError::InvalidParameter {
+                name: "previous",
+                reason: format!("has {} agents, the positions {n}", p.n_nodes()),
+            });
+        }
+        let grid = self.sort_into_cells(rule.outer_radius(), positions, dim);
+        out.offsets.clear();
+        out.targets.clear();
+        out.offsets.push(0);
+        match dim {
+            1 => self.scan::<1>(rule, &grid, positions, previous, out),
+            2 => self.scan::<2>(rule, &grid, positions, previous, out),
+            _ => self.scan::<3>(rule, &grid, positions, previous, out),
+        }
+        Ok(())
+    }
+
+    /// The neighbours of every agent, in agent order, into `out`.
+    fn scan<const D: usize>(
+        &mut self,
+        rule: &Proximity,
+        grid: &Grid,
+        positions: &[f64],
+        previous: Option<&ProximityLinks>,
+        out: &mut ProximityLinks,
+    ) {
+        let (r2, out2) = (rule.radius * rule.radius, rule.outer_radius().powi(2));
+        let rows = 3usize.pow(D as u32 - 1);
+        let sorted: &[[f64; D]] = as_points(&self.sorted);
+        for (i, pi) in as_points::<D>(positions).iter().enumerate() {
+            let from = out.targets.len();
+            if self.cell[i] != u32::MAX {
+                let c = grid.coords(self.cell[i]);
+                let before = previous.map(|g| g.neighbors(i));
+                for row in 0..rows {
+                    // The row of cells (c₀ − 1 ..= c₀ + 1, c₁ + δ₁, c₂ + δ₂): one run.
+                    let mut at = c;
+                    let mut o = row;
+                    let mut inside = true;
+                    for a in 1..D {
+                        let w = at[a] as i64 + (o % 3) as i64 - 1;
+                        o /= 3;
+                        inside &= (0..grid.cells[a] as i64).contains(&w);
+                        at[a] = w.max(0) as usize;
+                    }
+                    if !inside {
+                        continue;
+                    }
+                    let lo = grid.linear([c[0].saturating_sub(1), at[1], at[2]]);
+                    let hi = grid.linear([(c[0] + 1).min(grid.cells[0] - 1), at[1], at[2]]);
+                    let run = self.start[lo] as usize..self.start[hi + 1] as usize;
+                    // Branch-free on the common test: every candidate is written, and the
+                    // length advances over the linked ones.
+                    let at = out.targets.len();
+                    out.targets.resize(at + run.len(), 0);
+                    let mut len = at;
+                    for (pj, &j) in sorted[run.clone()].iter().zip(&self.order[run]) {
+                        let mut d2 = 0.0;
+                        for a in 0..D {
+                            d2 += (pi[a] - pj[a]) * (pi[a] - pj[a]);
+                        }
+                        let mut link = d2 <= r2;
+                        if !link && d2 <= out2 {
+                            link = before.is_some_and(|nb| nb.binary_search(&j).is_ok());
+                        }
+                        out.targets[len] = j;
+                        len += usize::from(link & (j as usize != i));
+                    }
+                    out.targets.truncate(len);
+                }
+                out.targets[from..].sort_unstable();
+            }
+            out.offsets.push(out.targets.len());
+        }
+    }
+
+    /// Lays the grid over the agents and sorts them by cell (`order`, `sorted`, `start`).
+    fn sort_into_cells(&mut self, min_side: f64, positions: &[f64], dim: usize) -> Grid {
+        let n = positions.len() / dim;
+        let finite = |p: &[f64]| p.iter().all(|v| v.is_finite());
+        let mut lo = [0.0f64; 3];
+        let mut extent = [0.0f64; 3];
+        let count = positions.chunks_exact(dim).filter(|p| finite(p)).count();
+        for a in 0..dim {
+            let vals = positions
+                .chunks_exact(dim)
+                .filter(|p| finite(p))
+                .map(|p| p[a]);
+            let (mn, mx) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+            lo[a] = mn;
+            // Finite even for agents at ±f64::MAX, so the cells can always be counted.
+            extent[a] = (mx - mn).clamp(0.0, f64::MAX);
+        }
+        let budget = (CELLS_PER_AGENT * count.max(1) as f64).max(1.0);
+        let cells_at = |side: f64, extent: &[f64; 3]| -> f64 {
+            (0..dim).map(|a| (extent[a] / side).floor() + 1.0).product()
+        };
+        let mut side = min_side;
+        if cells_at(side, &extent) > budget {
+            // Too thin for cells of the minimum side: the central 99% per axis, larger cells.
+            for a in 0..dim {
+                self.axis.clear();
+                self.axis.extend(
+                    positions
+                        .chunks_exact(dim)
+                        .filter(|p| finite(p))
+                        .map(|p| p[a]),
+                );
+                let m = self.axis.len();
+                let (k0, k1) = (m / 200, m - 1 - m / 200);
+                let q0 = *self.axis.select_nth_unstable_by(k0, f64::total_cmp).1;
+                let q1 = *self.axis.select_nth_unstable_by(k1, f64::total_cmp).1;
+                lo[a] = q0;
+                extent[a] = (q1 - q0).clamp(0.0, f64::MAX);
+            }
+            let volume: f64 = (0..dim).map(|a| extent[a].max(min_side)).product();
+            side = side.max((volume / budget).powf(1.0 / dim as f64));
+            while cells_at(side, &extent) > budget {
+                side *= 1.25;
+            }
+        }
+        let mut cells = [1usize; 3];
+        for a in 0..dim {
+            cells[a] = (extent[a] / side).floor() as usize + 1;
+        }
+        let grid = Grid { cells };
+        let total = cells[0] * cells[1] * cells[2];
+        self.cell.clear();
+        self.cell.extend(positions.chunks_exact(dim).map(|p| {
+            if !finite(p) {
+                return u32::MAX;
+            }
+            let mut c = [0usize; 3];
+            for a in 0..dim {
+                let v = ((p[a] - lo[a]) / side).floor();
+                // `as` saturates; clamping keeps outliers in the border cells.
+                c[a] = (v.max(0.0) as usize).min(cells[a] - 1);
+            }
+            grid.linear(c) as u32
+        }));
+        self.start.clear();
+        self.start.resize(total + 1, 0);
+        for &c in &self.cell {
+            if c != u32::MAX {
+                self.start[c as usize + 1] += 1;
+            }
+        }
+        for c in 0..total {
+            self.start[c + 1] += self.start[c];
+        }
+        self.next.clear();
+        self.next.extend_from_slice(&self.start[..total]);
+        self.order.clear();
+        self.order.resize(count, 0);
+        self.sorted.clear();
+        self.sorted.resize(count * dim, 0.0);
+        for (i, &c) in self.cell.iter().enumerate() {
+            if c != u32::MAX {
+                let p = self.next[c as usize] as usize;
+                self.next[c as usize] += 1;
+                self.order[p] = i as u32;
+                self.sorted[p * dim..(p + 1) * dim]
+                    .copy_from_slice(&positions[i * dim..(i + 1) * dim]);
+            }
+        }
+        debug_assert_eq!(n, self.cell.len());
+        grid
+    }
+}
+
+/// Coordinates as points of `D` values (`values.len()` a multiple of `D`).
+fn as_points<const D: usize>(values: &[f64]) -> &[[f64; D]] {
+    let (points, rest) = values.as_chunks::<D>();
+    debug_assert!(rest.is_empty());
+    points
+}
+
+/// The shape of a row-major grid of cells (unused axes have one cell).
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    cells: [usize; 3],
+}
+
+impl Grid {
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
+    }
+
+    fn coords(&self, linear: u32) -> [usize; 3] {
+        let l = linear as usize;
+        let (x, rest) = (l % self.cells[0], l / self.cells[0]);
+        [x, rest % self.cells[1], rest / self.cells[1]]
+    }
+}
+
+/// The proximity graph by the definition, comparing every pair: O(N²), for tests and
+/// small graphs.
+///
+/// # Panics
+/// If `positions.len()` is not a multiple of `dim`, or `previous` has another size.
+pub fn proximity_brute_force(
+    rule: &Proximity,
+    positions: &[f64],
+    dim: usize,
+    previous: Option<&ProximityLinks>,
+) -> ProximityLinks {
+    assert!(dim > 0 && positions.len().is_multiple_of(dim));
+    let n = positions.len() / dim;
+    let mut out = ProximityLinks {
+        offsets: vec![0],
+        targets: Vec::new(),
+    };
+    let p = |i: usize| &positions[i * dim..(i + 1) * dim];
+    for i in 0..n {
+        for j in (0..n).filter(|&j| j != i) {
+            let finite = p(i).iter().chain(p(j)).all(|v| v.is_finite());
+            let d2: f64 = p(i).iter().zip(p(j)).map(|(a, b)| (a - b) * (a - b)).sum();
+            let was = previous.is_some_and(|g| g.has_link(i, j));
+            if finite && rule.links(d2, was) {
+                out.targets.push(j as u32);
+            }
+        }
+        out.offsets.push(out.targets.len());
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_positions(n: usize, dim: usize, side: f64, seed: u64) -> Vec<f64> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n * dim).map(|_| rng.random::<f64>() * side).collect()
+    }
+
+    fn symmetric(g: &ProximityLinks) -> bool {
+        (0..g.n_nodes()).all(|i| {
+            g.neighbors(i)
+                .iter()
+                .all(|&j| g.has_link(j as usize, i) && j as usize != i)
+        })
+    }
+
+    #[test]
+    fn grid_equals_brute_force_in_one_to_three_dimensions() {
+        let mut grid = ProximityGrid::new();
+        for dim in 1..=3 {
+            for (seed, side) in [(1, 1.0), (2, 10.0), (3, 0.05)] {
+                let x = random_positions(300, dim, side, seed + 10 * dim as u64);
+                let rule = Proximity::new(0.1 * side.max(1.0), 0.0).unwrap();
+                let mut out = ProximityLinks::default();
+                grid.rebuild(&rule, &x, dim, None, &mut out).unwrap();
+                let want = proximity_brute_force(&rule, &x, dim, None);
+                assert_eq!(out, want, "dim {dim}, side {side}");
+                assert!(symmetric(&out));
+                assert!(out.n_links() > 0);
+            }
+        }
+    }
+
+    #[test]
+    fn hysteresis_keeps_links_until_the_outer_radius() {
+        // Two agents moving apart: linked at 0.9, still at 1.1 (< 1.2), broken at 1.3, and
+        // not relinked at 1.1 on the way back (it was not linked before).
+        let rule = Proximity::new(1.0, 0.2).unwrap();
+        let mut grid = ProximityGrid::new();
+        let mut prev: Option<ProximityLinks> = None;
+        let mut seen = Vec::new();
+        for d in [0.9, 1.1, 1.3, 1.1, 1.0] {
+            let mut out = ProximityLinks::default();
+            grid.rebuild(&rule, &[0.0, 0.0, d, 0.0], 2, prev.as_ref(), &mut out)
+                .unwrap();
+            seen.push(out.has_link(0, 1));
+            prev = Some(out);
+        }
+        assert_eq!(seen, [true, true, false, false, true]);
+    }
+
+    #[test]
+    fn hysteresis_over_random_walks_equals_brute_force() {
+        let rule = Proximity::new(0.08, 0.5).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut x = random_positions(400, 2, 1.0, 8);
+        let mut grid = ProximityGrid::new();
+        let (mut fast, mut slow): (Option<ProximityLinks>, Option<ProximityLinks>) = (None, None);
+        for _ in 0..20 {
+            let mut out = ProximityLinks::default();
+            grid.rebuild(&rule, &x, 2, fast.as_ref(), &mut out).unwrap();
+            let want = proximity_brute_force(&rule, &x, 2, slow.as_ref());
+            assert_eq!(out, want);
+            assert!(symmetric(&out));
+            fast = Some(out);
+            slow = Some(want);
+            for v in x.iter_mut() {
+                *v += 0.02 * (rng.random::<f64>() - 0.5);
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_positions_are_isolated_and_far_ones_are_fine() {
+        let rule = Proximity::new(1.0, 0.0).unwrap();
+        let x = [
+            0.0,
+            0.0,
+            f64::NAN,
+            0.0,
+            0.5,
+            0.0,
+            1e300,
+            1e300,
+            1e300,
+            1e300,
+        ];
+        let mut out = ProximityLinks::default();
+        ProximityGrid::new()
+            .rebuild(&rule, &x, 2, None, &mut out)
+            .unwrap();
+        assert_eq!(out.neighbors(0), &[2]);
+        assert!(out.neighbors(1).is_empty());
+        assert_eq!(out.neighbors(3), &[4]);
+        assert_eq!(out, proximity_brute_force(&rule, &x, 2, None));
+    }
+
+    #[test]
+    fn thinly_spread_agents_use_larger_cells_and_stay_exact() {
+        // Two tight clusters a million radii apart, plus agents at the extremes of f64:
+        // cells of side r would number ~10¹², so the grid falls back to larger, clamped cells.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut x = Vec::new();
+        for centre in [0.0, 1e4] {
+            for _ in 0..200 {
+                x.push(centre + rng.random::<f64>() * 0.1);
+                x.push(centre - rng.random::<f64>() * 0.1);
+            }
+        }
+        x.extend([f64::MAX, f64::MAX, -f64::MAX, 0.0, f64::MAX, f64::MAX]);
+        let rule = Proximity::new(0.01, 0.2).unwrap();
+        let mut out = ProximityLinks::default();
+        let mut grid = ProximityGrid::new();
+        grid.rebuild(&rule, &x, 2, None, &mut out).unwrap();
+        assert_eq!(out, proximity_brute_force(&rule, &x, 2, None));
+        assert!(out.has_link(400, 402) && out.n_links() > 400);
+        let prev = out.clone();
+        grid.rebuild(&rule, &x, 2, Some(&prev), &mut out).unwrap();
+        assert_eq!(out, proximity_brute_force(&rule, &x, 2, Some(&prev)));
+    }
+
+    #[test]
+    fn bad_parameters_name_themselves() {
+        let e = Proximity::new(0.0, 0.0).unwrap_err().to_string();
+        assert_eq!(e, "invalid parameter radius: must be finite and > 0, got 0");
+        let e = Proximity::new(1.0, -0.5).unwrap_err().to_string();
+        assert!(e.starts_with("invalid parameter hysteresis"), "{e}");
+        let rule = Proximity::new(1.0, 0.0).unwrap();
+        let mut out = ProximityLinks::default();
+        let e = ProximityGrid::new()
+            .rebuild(&rule, &[0.0; 8], 4, None, &mut out)
+            .unwrap_err();
+        assert!(e.to_string().starts_with("invalid parameter dim"), "{e}");
+    }
+}
