@@ -178,8 +178,10 @@ impl SoshPipeline {
     /// With `on`, a trusted link on which nothing arrived and whose last value the network
     /// holds ([`Arrival::Held`](crate::Arrival::Held)) is controlled on the hallucination, as
     /// a flagged one is, instead of on the held value. The detector is not involved: the
-    /// link is still trusted and is tested again when a message arrives. A pipeline with it
-    /// runs through its rules (it has no kernel).
+    /// link is still trusted and is tested again when a message arrives. The stand-in also
+    /// becomes the predictor's base for the link, so the first message after a gap is tested
+    /// against a prediction of the present, not of the step after the last message that
+    /// arrived. A pipeline with it runs through its rules (it has no kernel).
     pub fn hallucinating_missing(mut self, on: bool) -> Self {
         self.hallucinate_missing = on;
         self
@@ -500,9 +502,16 @@ impl PipelineCore {
         }
         for s in 0..deg {
             self.beliefs[s].push(&self.held[s * d..(s + 1) * d]);
-            // The predictor's base is j's last message that arrived.
+            // The predictor's base is j's last message that arrived, or, with
+            // `hallucinate_missing`, the hallucination that stood in for a missing one (so the
+            // first message after a gap is tested against a current prediction).
             if view.arrived(s) {
                 self.raw[s].push(view.received_from(s));
+            } else if self.hallucinate_missing
+                && view.arrival(s) == Arrival::Held
+                && !self.status[s].flagged
+            {
+                self.raw[s].push(&self.held[s * d..(s + 1) * d]);
             }
         }
         self.own_prev.clear();
