@@ -514,7 +514,33 @@ impl ExperimentConfig {
             )
             .map(|a| replay_bytes(a, n, steps, d))
             .fold(0.0, f64::max);
-        let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay;
+        // Links that can be silent or late: per link whether a message arrived, what the
+        // receiver uses (1 + 1 bytes) and the last value received (8 d); with delays, the
+        // messages in flight over `delay_max + 1` steps (8 d + 8 per link and step) and the
+        // newest delivered (8). Double integrators keep velocities (8 n d).
+        let net = &self.network;
+        let dos = self
+            .attack
+            .iter()
+            .chain(
+                det.iter()
+                    .flat_map(|dd| dd.scenario.iter().flat_map(|s| &s.attack)),
+            )
+            .any(|a| a.kind == AttackKindSpec::Dos);
+        let in_flight = net.delay_max.unwrap_or(net.delay) as f64;
+        let silent = net.loss > 0.0 || in_flight > 0.0 || dos;
+        let network = if silent { links * (2.0 + 8.0 * d) } else { 0.0 }
+            + if in_flight > 0.0 {
+                links * ((in_flight + 1.0) * (8.0 * d + 8.0) + 8.0)
+            } else {
+                0.0
+            }
+            + if self.dynamics.kind == DynamicsKindSpec::Double {
+                8.0 * n * d
+            } else {
+                0.0
+            };
+        let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay + network;
         // A local kernel (none, Huber, W-MSR, the oracle), one thread: the CSR offsets as
         // u32 (the neighbour indices and positions are read from the experiment's), the
         // states (the initial deviations, which replace the initial states above) and the
@@ -565,7 +591,13 @@ impl ExperimentConfig {
                 }
         };
         let nominal = det.is_some_and(|dd| dd.predictor == PredictorSpec::Nominal);
-        let kernels = d <= 3.0;
+        // Trials the kernels decline run through the rules (see `runner::kernel_allowed`).
+        let stealthy = self
+            .attack
+            .iter()
+            .any(|a| a.kind == AttackKindSpec::Stealthy);
+        let kernels =
+            d <= 3.0 && !silent && !stealthy && self.dynamics.kind != DynamicsKindSpec::Double;
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {
                 MethodSpec::Sosh { hallucination, .. }

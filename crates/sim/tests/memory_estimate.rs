@@ -48,6 +48,12 @@ fn workload(name: &str) -> String {
             "[[method]]\nkind = \"wmsr\"\nf = 1\nvariant = \"standard\"\n",
         ),
         "ring2e4_pipeline" => workload_toml(&ring(20_000), 12, 1, PIPELINE),
+        // Lossy, delayed links: the messages in flight over `delay_max + 1` steps.
+        "ring1e5_delayed" => workload_toml(&ring(100_000), 12, 1, "[[method]]\nkind = \"none\"\n")
+            .replace(
+                "[graph]",
+                "[network]\nloss = 0.1\ndelay = 2\ndelay_max = 6\n[graph]",
+            ),
         other => panic!("no workload {other}"),
     }
 }
@@ -61,6 +67,7 @@ fn workloads() -> Vec<&'static str> {
         "ring1e5_none",
         "ring1e5_wmsr",
         "ring2e4_pipeline",
+        "ring1e5_delayed",
     ];
     if !cfg!(debug_assertions) {
         w.push("ring1e6_none");
