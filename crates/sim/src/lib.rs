@@ -59,6 +59,7 @@ mod kernel;
 mod kernel_pipeline;
 mod metrics;
 pub mod network;
+pub mod proximity;
 mod noise;
 pub mod reference;
 mod runner;
