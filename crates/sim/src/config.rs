@@ -539,6 +539,14 @@ impl ExperimentConfig {
                 8.0 * n * d
             } else {
                 0.0
+            }
+            // A proximity network: the marks per link (1), and the cell grid's agents, cells
+            // and sorted positions (4 + 16 + 4 + 8 d per agent) with this and the last
+            // step's graphs (at most the graph's links, 8 per link, and 16 per agent).
+            + if net.proximity.is_some() {
+                links * 9.0 + n * (40.0 + 8.0 * d)
+            } else {
+                0.0
             };
         let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay + network;
         // A local kernel (none, Huber, W-MSR, the oracle), one thread: the CSR offsets as
@@ -1126,7 +1134,10 @@ impl ExperimentConfig {
         if let Some(sw) = &switching {
             warnings.extend(sw.warnings(&graph, self.steps));
         }
-        let network = crate::network::Network::from_spec(&self.network)?;
+        let network = crate::network::Network::from_spec(&self.network, formation.dim())?;
+        if let Some(rule) = &network.proximity {
+            warnings.extend(crate::proximity::formation_warning(rule, &formation));
+        }
         warnings.extend(hallucinate_missing_warnings(
             &self.method,
             &network,

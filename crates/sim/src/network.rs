@@ -40,6 +40,10 @@ pub struct NetworkSpec {
     /// step).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switching: Option<crate::topology::SwitchingSpec>,
+    /// A proximity network: a link of `[graph]` exists at a step only while its two agents'
+    /// true positions are within `radius` (absent: every link of the graph exists).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub proximity: Option<crate::proximity::ProximitySpec>,
 }
 
 impl NetworkSpec {
@@ -76,6 +80,8 @@ pub struct Network {
     pub symmetric: bool,
     /// The missing-message rule: hold the last value (`true`) or leave the link out.
     pub hold: bool,
+    /// Links only between agents within a radius (`[network.proximity]`).
+    pub proximity: Option<sosh_graph::Proximity>,
 }
 
 impl Network {
@@ -85,10 +91,11 @@ impl Network {
         delay: (0, 0),
         symmetric: false,
         hold: true,
+        proximity: None,
     };
 
     /// Checks `network.loss`.
-    pub fn from_spec(spec: &NetworkSpec) -> Result<Network, ConfigError> {
+    pub fn from_spec(spec: &NetworkSpec, dim: usize) -> Result<Network, ConfigError> {
         if !(0.0..=1.0).contains(&spec.loss) {
             return Err(ConfigError::new(
                 "network.loss",
@@ -120,6 +127,7 @@ impl Network {
             delay: (spec.delay, hi),
             symmetric: spec.loss_symmetric,
             hold: spec.missing == MissingSpec::Hold,
+            proximity: spec.proximity.as_ref().map(|p| p.check(dim)).transpose()?,
         })
     }
 

@@ -3,7 +3,7 @@
 //! marks over the experiment's graph, which holds every pair that may ever be linked.
 
 use serde::{Deserialize, Serialize};
-use sosh_graph::{Formation, Proximity, ProximityGrid, ProximityLinks};
+use sosh_graph::{Formation, GraphError, Proximity, ProximityGrid, ProximityLinks};
 use sosh_mitigate::Arrival;
 
 use crate::spec::ConfigError;
@@ -25,13 +25,11 @@ pub struct ProximitySpec {
 impl ProximitySpec {
     /// Checks the radius and hysteresis, and that the formation has 1 to 3 coordinates.
     pub(crate) fn check(&self, dim: usize) -> Result<Proximity, ConfigError> {
-        let rule = Proximity::new(self.radius, self.hysteresis).map_err(|e| {
-            let key = if self.radius.is_finite() && self.radius > 0.0 {
-                "network.proximity.hysteresis"
-            } else {
-                "network.proximity.radius"
-            };
-            ConfigError::new(key, e.to_string())
+        let rule = Proximity::new(self.radius, self.hysteresis).map_err(|e| match e {
+            GraphError::InvalidParameter { name, reason } => {
+                ConfigError::new(format!("network.proximity.{name}"), reason)
+            }
+            other => ConfigError::new("network.proximity", other.to_string()),
         })?;
         if !(1..=3).contains(&dim) {
             return Err(ConfigError::new(
@@ -150,10 +148,14 @@ mod tests {
 
     #[test]
     fn a_formation_too_wide_for_the_radius_warns() {
-        let f = Formation::from_positions(vec![vec![0.0, 0.0], vec![1.0, 0.0], vec![5.0, 0.0]]).unwrap();
+        let f = Formation::from_positions(vec![vec![0.0, 0.0], vec![1.0, 0.0], vec![5.0, 0.0]])
+            .unwrap();
         let near = formation_warning(&Proximity::new(4.5, 0.0).unwrap(), &f);
         assert_eq!(near, None);
         let far = formation_warning(&Proximity::new(1.5, 0.0).unwrap(), &f).unwrap();
-        assert!(far.contains("(1 of 3 agents cannot reach agent 0)"), "{far}");
+        assert!(
+            far.contains("(1 of 3 agents cannot reach agent 0)"),
+            "{far}"
+        );
     }
 }

@@ -84,6 +84,7 @@ fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
         && !exp.network.lossy()
         && !exp.network.delayed()
         && exp.switching.is_none()
+        && exp.network.proximity.is_none()
         && exp.dynamics == Dynamics::Single
 }
 
@@ -195,9 +196,14 @@ pub(crate) fn simulate_rules_until(
         .switching
         .as_deref()
         .map(|s| s.trial(exp.config.seed, trial));
+    // A proximity network marks the links between agents too far apart.
+    let mut proximity = exp
+        .network
+        .proximity
+        .map(|rule| crate::proximity::ProximityTopology::new(rule, dim));
     let mut marked = vec![
         sosh_mitigate::Arrival::Fresh;
-        if switching.is_some() {
+        if switching.is_some() || proximity.is_some() {
             targets.len()
         } else {
             0
@@ -324,13 +330,18 @@ pub(crate) fn simulate_rules_until(
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
-        if let Some(sw) = switching.as_mut() {
+        if switching.is_some() || proximity.is_some() {
             if arrivals.is_empty() {
                 marked.fill(sosh_mitigate::Arrival::Fresh);
             } else {
                 marked.copy_from_slice(arrivals);
             }
-            sw.mark(k, &mut marked);
+            if let Some(sw) = switching.as_mut() {
+                sw.mark(k, &mut marked);
+            }
+            if let Some(p) = proximity.as_mut() {
+                p.apply(&x, offsets, targets, &mut marked);
+            }
             arrivals = &marked;
         }
         let truth = Truth {

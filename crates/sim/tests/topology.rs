@@ -140,9 +140,7 @@ variant = "residual"
             .and_then(Experiment::calibrate)
             .unwrap()
     };
-    let exp = build(&format!(
-        "[network.switching]\ngraphs = [{{ kind = \"complete\", n = 5 }}]\nperiod = 4"
-    ));
+    let exp = build("[network.switching]\ngraphs = [{ kind = \"complete\", n = 5 }]\nperiod = 4");
     let thresholds = exp.detection.as_ref().unwrap().setup.thresholds.clone();
     // The static calibration (through the pipeline kernel) agrees to rounding.
     let own = build("")
