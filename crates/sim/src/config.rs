@@ -514,7 +514,41 @@ impl ExperimentConfig {
             )
             .map(|a| replay_bytes(a, n, steps, d))
             .fold(0.0, f64::max);
-        let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay;
+        // Links that can be silent or late: per link whether a message arrived, what the
+        // receiver uses (1 + 1 bytes) and the last value received (8 d); with delays, the
+        // messages in flight over `delay_max + 1` steps (8 d + 8 per link and step) and the
+        // newest delivered (8). Double integrators keep velocities (8 n d).
+        let net = &self.network;
+        let dos = self
+            .attack
+            .iter()
+            .chain(
+                det.iter()
+                    .flat_map(|dd| dd.scenario.iter().flat_map(|s| &s.attack)),
+            )
+            .any(|a| a.kind == AttackKindSpec::Dos);
+        let in_flight = net.delay_max.unwrap_or(net.delay) as f64;
+        let silent = net.loss > 0.0 || in_flight > 0.0 || dos;
+        let network = if silent { links * (2.0 + 8.0 * d) } else { 0.0 }
+            + if in_flight > 0.0 {
+                links * ((in_flight + 1.0) * (8.0 * d + 8.0) + 8.0)
+            } else {
+                0.0
+            }
+            + if self.dynamics.kind == DynamicsKindSpec::Double {
+                8.0 * n * d
+            } else {
+                0.0
+            }
+            // A proximity network: the marks per link (1), and the cell grid's agents, cells
+            // and sorted positions (4 + 16 + 4 + 8 d per agent) with this and the last
+            // step's graphs (at most the graph's links, 8 per link, and 16 per agent).
+            + if net.proximity.is_some() {
+                links * 9.0 + n * (40.0 + 8.0 * d)
+            } else {
+                0.0
+            };
+        let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay + network;
         // A local kernel (none, Huber, W-MSR, the oracle), one thread: the CSR offsets as
         // u32 (the neighbour indices and positions are read from the experiment's), the
         // states (the initial deviations, which replace the initial states above) and the
@@ -565,7 +599,13 @@ impl ExperimentConfig {
                 }
         };
         let nominal = det.is_some_and(|dd| dd.predictor == PredictorSpec::Nominal);
-        let kernels = d <= 3.0;
+        // Trials the kernels decline run through the rules (see `runner::kernel_allowed`).
+        let stealthy = self
+            .attack
+            .iter()
+            .any(|a| a.kind == AttackKindSpec::Stealthy);
+        let kernels =
+            d <= 3.0 && !silent && !stealthy && self.dynamics.kind != DynamicsKindSpec::Double;
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {
                 MethodSpec::Sosh { hallucination, .. }
@@ -1094,7 +1134,15 @@ impl ExperimentConfig {
         if let Some(sw) = &switching {
             warnings.extend(sw.warnings(&graph, self.steps));
         }
-        let network = crate::network::Network::from_spec(&self.network)?;
+        let network = crate::network::Network::from_spec(&self.network, formation.dim())?;
+        if let Some(rule) = &network.proximity {
+            warnings.extend(crate::proximity::formation_warning(rule, &formation));
+        }
+        warnings.extend(hallucinate_missing_warnings(
+            &self.method,
+            &network,
+            attack.is_dos(),
+        ));
         let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
             config: self,
@@ -1154,6 +1202,37 @@ impl ExperimentConfig {
         exp.methods = methods;
         Ok(exp)
     }
+}
+
+/// `hallucinate_missing` where no link is ever held: on a network where every message
+/// arrives (no loss, delay or denial of service), or under `network.missing = "absent"`.
+fn hallucinate_missing_warnings(
+    methods: &[MethodSpec],
+    network: &crate::network::Network,
+    dos: bool,
+) -> Vec<String> {
+    let silent = network.lossy() || network.delayed() || dos;
+    let why = if !network.hold {
+        "network.missing = \"absent\" leaves links out instead of holding them"
+    } else if !silent {
+        "every message arrives (no loss, delay or denial of service)"
+    } else {
+        return Vec::new();
+    };
+    methods
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| {
+            matches!(
+                m,
+                MethodSpec::Sosh {
+                    hallucinate_missing: true,
+                    ..
+                }
+            )
+        })
+        .map(|(i, _)| format!("method[{i}].hallucinate_missing has no effect: {why}"))
+        .collect()
 }
 
 /// The experiment's detection settings with method `key`'s own detector: built, and with

@@ -60,6 +60,7 @@ mod kernel_pipeline;
 mod metrics;
 pub mod network;
 mod noise;
+pub mod proximity;
 pub mod reference;
 mod runner;
 mod spec;

@@ -84,6 +84,7 @@ fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
         && !exp.network.lossy()
         && !exp.network.delayed()
         && exp.switching.is_none()
+        && exp.network.proximity.is_none()
         && exp.dynamics == Dynamics::Single
 }
 
@@ -195,13 +196,19 @@ pub(crate) fn simulate_rules_until(
         .switching
         .as_deref()
         .map(|s| s.trial(exp.config.seed, trial));
-    let switched_links = if switching.is_some() {
+    // A proximity network marks the links between agents too far apart.
+    let mut proximity = exp
+        .network
+        .proximity
+        .map(|rule| crate::proximity::ProximityTopology::new(rule, dim));
+    let marked_links = if switching.is_some() || proximity.is_some() {
         targets.len()
     } else {
         0
     };
-    let mut marked = vec![sosh_mitigate::Arrival::Fresh; switched_links];
-    let mut switched_last = vec![0.0; switched_links * dim];
+    let mut marked = vec![sosh_mitigate::Arrival::Fresh; marked_links];
+    // Per link, the last value that arrived while it was in the graph.
+    let mut in_last = vec![0.0; marked_links * dim];
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -323,25 +330,30 @@ pub(crate) fn simulate_rules_until(
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
-        if let Some(sw) = switching.as_mut() {
+        if switching.is_some() || proximity.is_some() {
             if arrivals.is_empty() {
                 marked.fill(sosh_mitigate::Arrival::Fresh);
             } else {
                 marked.copy_from_slice(arrivals);
             }
-            sw.mark(k, &mut marked);
+            if let Some(sw) = switching.as_mut() {
+                sw.mark(k, &mut marked);
+            }
+            if let Some(p) = proximity.as_mut() {
+                p.apply(&x, offsets, targets, &mut marked);
+            }
             arrivals = &marked;
             // Where nothing arrived (a link out of the graph, or a lost message on one in
             // it), the view holds the last value that arrived while the link was in.
             if k == 0 {
-                switched_last.copy_from_slice(&received);
+                in_last.copy_from_slice(&received);
             }
             for (l, a) in marked.iter().enumerate() {
                 let row = l * dim..(l + 1) * dim;
                 if *a == sosh_mitigate::Arrival::Fresh {
-                    switched_last[row.clone()].copy_from_slice(&received[row]);
+                    in_last[row.clone()].copy_from_slice(&received[row]);
                 } else {
-                    received[row.clone()].copy_from_slice(&switched_last[row]);
+                    received[row.clone()].copy_from_slice(&in_last[row]);
                 }
             }
         }
