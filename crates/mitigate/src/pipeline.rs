@@ -4,7 +4,7 @@
 //! At step `k` agent `i`
 //!
 //! 1. predicts each neighbour's broadcast `x̂_j[k]` with its [`Predictor`] from the values it
-//!    held for `j` (and, for the nominal model, for `j`'s neighbours that it sees) at `k − 1`;
+//!    held for `j` (and, for the nominal model, for `j`'s in-neighbours that it hears) at `k − 1`;
 //! 2. forms the residuals `r_ij = ‖y_j[k] − x̂_j[k]‖` (eq. residual) and, once warmed up,
 //!    tests the trusted links with its [`Detector`] (eq. residual_detect);
 //! 3. disconnects every flagged `j` and from then on uses a hallucinated value `h_j[k]`,
@@ -278,17 +278,28 @@ impl PipelineCore {
                 .collect(),
             _ => Vec::new(),
         };
+        // The nominal model of `j` sums over `j`'s in-neighbours `l` (those `j` receives
+        // from) whose values `i` holds: itself, or a neighbour `i` receives from. On an
+        // undirected network these are `j`'s neighbours in `i`'s closed neighbourhood; a
+        // neighbour `i` does not hear at all gets no model.
+        let hears = |from: usize, to: usize| ctx.digraph.is_none_or(|d| d.has_arc(from, to));
         let seen = neighbors
             .iter()
             .map(|&j| {
+                if !hears(j, i) {
+                    return Vec::new();
+                }
                 ctx.graph
                     .neighbors(j)
                     .iter()
+                    .filter(|&&l| hears(l, j))
                     .filter_map(|&l| {
                         let src = if l == i {
                             Some(Source::Own)
-                        } else {
+                        } else if hears(l, i) {
                             neighbors.binary_search(&l).ok().map(Source::Slot)
+                        } else {
+                            None
                         };
                         src.map(|s| (s, ctx.formation.displacement(j, l)))
                     })
@@ -571,6 +582,7 @@ mod tests {
         let ctx = AgentContext {
             agent: 0,
             graph: &g,
+            digraph: None,
             formation: &f,
             dt: 0.1,
         };
@@ -754,6 +766,7 @@ mod tests {
         let ctx = AgentContext {
             agent: 0,
             graph: &g,
+            digraph: None,
             formation: &f,
             dt: 0.1,
         };

@@ -1,7 +1,7 @@
 //! The traits every method implements: [`Mitigation`] makes one [`AgentRule`] per agent, or
 //! one [`StepRule`] for all agents of a step.
 
-use sosh_graph::{Formation, Graph};
+use sosh_graph::{Digraph, Formation, Graph};
 
 use crate::kernel::Kernel;
 use crate::step::{StepContext, StepRule};
@@ -101,12 +101,30 @@ impl AgentRule {
 pub struct AgentContext<'a> {
     /// Agent index.
     pub agent: usize,
-    /// Communication graph.
+    /// Communication graph: on a directed network, its underlying undirected graph, whose
+    /// neighbour slots the views use (a slot whose arc is missing is always
+    /// [`Arrival::Absent`](crate::Arrival::Absent)).
     pub graph: &'a Graph,
+    /// The directed network's arcs (`j → i`: `i` receives from `j`), `None` when every link
+    /// of `graph` carries messages both ways.
+    pub digraph: Option<&'a Digraph>,
     /// Desired formation.
     pub formation: &'a Formation,
     /// Step size Δt.
     pub dt: f64,
+}
+
+impl AgentContext<'_> {
+    /// Whether `to` receives from `from`: the arc `from → to` on a directed network, the
+    /// edge of `graph` otherwise.
+    pub fn receives(&self, from: usize, to: usize) -> bool {
+        match self.digraph {
+            Some(d) => d.has_arc(from, to),
+            None => {
+                to < self.graph.n_nodes() && self.graph.neighbors(to).binary_search(&from).is_ok()
+            }
+        }
+    }
 }
 
 /// A mitigation method: a factory of per-agent rules (or of one rule for a whole step).

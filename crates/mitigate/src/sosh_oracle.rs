@@ -61,6 +61,9 @@ impl SoshOracle {
 #[derive(Debug, Clone)]
 struct SoshOracleRule {
     method: SoshOracle,
+    /// On a directed network, per neighbour slot whether the agent receives from it at all
+    /// (empty: every slot does); a slot without its arc is never replaced.
+    hears: Vec<bool>,
     y: Vec<f64>,
     e: Vec<f64>,
     used: Vec<f64>,
@@ -77,7 +80,7 @@ impl OracleRule for SoshOracleRule {
         self.e.resize(d, 0.0);
         self.used.clear();
         for (s, &j) in view.neighbors.iter().enumerate() {
-            if truth.attacked[j] {
+            if truth.attacked[j] && self.hears.get(s).is_none_or(|&h| h) {
                 let SoshOracle { gamma, m } = self.method;
                 hallucinate_oracle(gamma, m, truth.state(j, d), &mut self.y);
                 view.link_error_with(s, &self.y, &mut self.e);
@@ -104,9 +107,20 @@ impl Mitigation for SoshOracle {
     fn is_oracle(&self) -> bool {
         true
     }
-    fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
+    fn agent_rule(&self, ctx: &AgentContext<'_>) -> AgentRule {
+        let i = ctx.agent;
+        let hears = match ctx.digraph {
+            None => Vec::new(),
+            Some(d) => ctx
+                .graph
+                .neighbors(i)
+                .iter()
+                .map(|&j| d.has_arc(j, i))
+                .collect(),
+        };
         AgentRule::Oracle(Box::new(SoshOracleRule {
             method: *self,
+            hears,
             y: Vec::new(),
             e: Vec::new(),
             used: Vec::new(),
@@ -157,6 +171,7 @@ mod tests {
         AgentContext {
             agent: 0,
             graph: g,
+            digraph: None,
             formation: f,
             dt: 0.05,
         }

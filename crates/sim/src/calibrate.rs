@@ -66,6 +66,7 @@ impl CalibrationRun {
         let exp = Experiment {
             config: exp.config.clone(),
             graph: exp.graph.clone(),
+            directed: exp.directed.clone(),
             formation: exp.formation.clone(),
             initial: exp.initial.clone(),
             attack: Attack::none(exp.graph.n_nodes()),

@@ -12,7 +12,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use sosh_detect::{FlagRule, Thresholds};
-use sosh_graph::{Formation, Graph};
+use sosh_graph::{Digraph, Formation, Graph};
 use sosh_mitigate::{DetectionSetup, Mitigation};
 
 use crate::attack::Attack;
@@ -269,6 +269,53 @@ impl GraphSpec {
                 };
                 (*n as f64, edges.len() as f64, edges.len() as f64, key)
             }
+            // Directed kinds: the edges of the underlying graph (at most one per arc and
+            // pair), and every arc looked at while building.
+            GraphSpec::DirectedEdges { n, arcs } => {
+                let key = if arcs.len() > *n {
+                    Factor::list("graph.arcs", arcs.len())
+                } else {
+                    key_n(n)
+                };
+                let e = (arcs.len() as f64).min(pairs(*n));
+                (*n as f64, e, arcs.len() as f64, key)
+            }
+            GraphSpec::DirectedComplete { n } => (*n as f64, pairs(*n), 2.0 * pairs(*n), key_n(n)),
+            GraphSpec::DirectedRing { n } | GraphSpec::DirectedPath { n } => {
+                (*n as f64, *n as f64, *n as f64, key_n(n))
+            }
+            GraphSpec::DirectedCirculant { n, k } => {
+                let arcs = *n as f64 * *k as f64;
+                let key = if k >= n {
+                    Factor::scalar("graph.k", *k)
+                } else {
+                    key_n(n)
+                };
+                (*n as f64, arcs.min(pairs(*n)), arcs, key)
+            }
+            GraphSpec::DirectedErdosRenyi { n, p, .. } => {
+                let pp = if p.is_finite() {
+                    p.clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let e = (2.0 * pp * pairs(*n)).min(pairs(*n));
+                (*n as f64, e, 2.0 * pairs(*n), key_n(n))
+            }
+            GraphSpec::KIn { n, k, .. } => {
+                let arcs = *n as f64 * *k as f64;
+                let key = if k >= n {
+                    Factor::scalar("graph.k", *k)
+                } else {
+                    key_n(n)
+                };
+                (
+                    *n as f64,
+                    arcs.min(pairs(*n)),
+                    arcs * (*k as f64).max(1.0),
+                    key,
+                )
+            }
         }
     }
 }
@@ -346,6 +393,15 @@ impl ExperimentConfig {
                 32.0 * len as f64,
                 len as f64,
                 Factor::list("graph.edges", len),
+            ));
+        }
+        if let GraphSpec::DirectedEdges { arcs, .. } = &self.graph {
+            // The spec, the arc list, its check's set and the digraph's arcs and lists.
+            let len = arcs.len();
+            lists.push((
+                96.0 * len as f64,
+                len as f64,
+                Factor::list("graph.arcs", len),
             ));
         }
         if let FormationSpec::Positions { positions } = &self.formation {
@@ -462,7 +518,14 @@ impl ExperimentConfig {
         let thresholds = det.map_or(0.0, |_| {
             THRESHOLD_LINK_BYTES * links + THRESHOLD_AGENT_BYTES * n
         });
-        let built = Graph::estimated_bytes(n, links) + 8.0 * n * d + thresholds;
+        // A digraph's arcs (16 each, at most one per link), in- and out-lists (8 per arc,
+        // 16 per agent) and the mask of its missing arcs (1 per link).
+        let directed = if self.graph.is_directed() {
+            25.0 * links + 16.0 * n
+        } else {
+            0.0
+        };
+        let built = Graph::estimated_bytes(n, links) + 8.0 * n * d + thresholds + directed;
         let one = EXPERIMENT_BYTES + built + list_bytes;
         let f_experiment = if list_bytes > built {
             list_key.clone()
@@ -996,7 +1059,7 @@ impl ExperimentConfig {
             ));
         }
         check_file_stem("name", &self.name)?;
-        let graph = self.graph.build()?;
+        let (graph, digraph) = self.graph.build_network()?;
         let formation = self.formation.build(graph.n_nodes())?;
         self.check_divergence_bound(&formation)?;
         if let Some(det) = &self.detection {
@@ -1082,12 +1145,22 @@ impl ExperimentConfig {
                 check_file_stem(&format!("method[{i}].name"), name)?;
             }
         }
-        let warnings = self.warnings(&graph);
+        let warnings = self.warnings(&graph, digraph.as_ref());
+        if digraph.is_some()
+            && let Some(key) = self.stealthy_attack_key()
+        {
+            return Err(ConfigError::new(
+                key,
+                "\"stealthy\" is not available on a directed graph (the attacker reconstructs its receivers' predictions over undirected links; use an undirected graph kind)",
+            ));
+        }
+        let directed = digraph.map(|d| crate::directed::Directed::new(d, &graph));
         let network = crate::network::Network::from_spec(&self.network)?;
         let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
             config: self,
             graph,
+            directed,
             formation,
             initial,
             attack,
@@ -1276,7 +1349,91 @@ impl ExperimentConfig {
 
     /// Warnings about a valid config: W-MSR on a graph that does not support its `F`, and a
     /// step size at which the attack-free update is unstable.
-    fn warnings(&self, graph: &Graph) -> Vec<String> {
+    /// The key of a stealthy attack (the main one or a scenario's), if any.
+    fn stealthy_attack_key(&self) -> Option<String> {
+        let stealthy = |a: &AttackSpec| a.kind == AttackKindSpec::Stealthy;
+        if self.attack.as_ref().is_some_and(stealthy) {
+            return Some("attack.kind".into());
+        }
+        let scenarios = self.detection.iter().flat_map(|d| d.scenario.iter());
+        scenarios
+            .enumerate()
+            .find(|(_, sc)| sc.attack.as_ref().is_some_and(stealthy))
+            .map(|(i, _)| format!("detection.scenario[{i}].attack.kind"))
+    }
+
+    /// On a digraph: W-MSR's in-degree and (2F+1)-robustness conditions (exact with a
+    /// witness pair of sets up to [`sosh_graph::robust::MAX_EXACT_DIGRAPH_NODES`] agents,
+    /// the necessary conditions beyond) and the stability of the attack-free update
+    /// `x ← (I − Δt L) x` with the directed Laplacian.
+    fn digraph_warnings(&self, d: &Digraph) -> Vec<String> {
+        let mut out = Vec::new();
+        let n = d.n_nodes();
+        for (i, m) in self.method.iter().enumerate() {
+            let MethodSpec::Wmsr { f, .. } = m else {
+                continue;
+            };
+            let need = 2 * f + 1;
+            let starved: Vec<usize> = (0..n).filter(|&a| d.in_degree(a) <= 2 * f).collect();
+            if !starved.is_empty() && starved.len() == n {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} every agent receives from at most 2F = {} in-neighbours, so W-MSR may trim every link and the agents never move",
+                    2 * f
+                ));
+            } else if !starved.is_empty() {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} agents {starved:?} receive from at most 2F = {} in-neighbours, so W-MSR may trim all their links",
+                    2 * f
+                ));
+            }
+            match sosh_graph::wmsr_check(d, *f) {
+                Ok(check) => out.extend(check.warning().map(|w| format!("method[{i}].f: {w}"))),
+                Err(_) => {
+                    // Too large for the exact check: the necessary conditions.
+                    if let Some((a, b)) = sosh_graph::necessary_robustness_violation(d, need) {
+                        out.push(format!(
+                            "method[{i}].f: the digraph is not (2F+1) = {need}-robust (no node of {a:?} nor of {b:?} has {need} in-neighbours outside its set), so W-MSR is not guaranteed to tolerate F = {f} attackers"
+                        ));
+                    }
+                }
+            }
+        }
+        // (Double integrators on a digraph: no closed-form check is made.)
+        if self.dynamics.kind == DynamicsKindSpec::Double {
+            return out;
+        }
+        // Stable iff |1 − Δt λ| < 1 for every eigenvalue λ ≠ 0 of L = D_in − A (λ = 0 is
+        // the agreement). Eigenvalues for small digraphs; Gershgorin's discs (centre and
+        // radius d_i) make Δt·d_max ≤ 1 enough, and nothing is said beyond.
+        let dmax = d.max_in_degree() as f64;
+        if n <= 300 && self.dt * dmax > 1.0 {
+            let worst = d
+                .laplacian()
+                .eigenvalues()
+                .ok()
+                .into_iter()
+                .flatten()
+                .filter(|z| z.re.hypot(z.im) > 1e-9)
+                .map(|z| ((1.0 - self.dt * z.re).hypot(self.dt * z.im), z))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((rate, z)) = worst.filter(|w| w.0 >= 1.0) {
+                out.push(format!(
+                    "dt: Δt = {}: |1 − Δt λ| = {rate:.6} >= 1 for the eigenvalue λ = {:.6}{:+.6}i of the directed Laplacian: the attack-free update is unstable",
+                    self.dt, z.re, z.im
+                ));
+            }
+        }
+        out
+    }
+
+    fn warnings(&self, graph: &Graph, digraph: Option<&Digraph>) -> Vec<String> {
+        match digraph {
+            Some(d) => self.digraph_warnings(d),
+            None => self.undirected_warnings(graph),
+        }
+    }
+
+    fn undirected_warnings(&self, graph: &Graph) -> Vec<String> {
         let mut out = Vec::new();
         let n = graph.n_nodes();
         let robustness = std::cell::OnceCell::new();

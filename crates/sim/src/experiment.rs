@@ -12,8 +12,11 @@ use crate::spec::{DetectionInfo, ExperimentConfig, InitialStates, NoiseModels};
 pub struct Experiment {
     /// The config it came from (kept for provenance in outputs).
     pub config: ExperimentConfig,
-    /// Communication graph.
+    /// Communication graph: for a directed kind, the digraph's underlying undirected graph,
+    /// whose CSR slots every rule and kernel uses.
     pub graph: Graph,
+    /// The digraph and the mask of the slots whose arc is missing, for a directed kind.
+    pub directed: Option<crate::directed::Directed>,
     /// Desired formation.
     pub formation: Formation,
     /// Initial states.

@@ -52,6 +52,7 @@ pub mod calibrate;
 pub mod config;
 pub mod density;
 mod detector_spec;
+pub mod directed;
 pub mod dynamics;
 mod experiment;
 mod false_alarm;

@@ -6,6 +6,11 @@ use crate::spec::{ConfigError, MetricsSpec};
 
 /// Formation error over all formation pairs, `V = ½ Σ_{i<j} ‖x_i − x_j − d_ij‖²`.
 ///
+/// The sum runs over every pair of agents, not over the communication links: it measures
+/// the shape, whatever the network. On a directed graph it is therefore neither a sum over
+/// arcs nor over the underlying edges, and a digraph and the undirected graph with the same
+/// states have the same `V`.
+///
 /// Computed as `(N/2) Σ_i ‖z_i − z̄‖²` with deviations `z_i = x_i − p_i`, the same sum in
 /// `O(N)`; centring first keeps tiny errors exact even when the whole formation has drifted
 /// far from the origin.

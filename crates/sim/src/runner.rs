@@ -76,10 +76,14 @@ pub(crate) fn run_setup(
 }
 
 /// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
-/// last values, when links can be silent or late (loss, delays, denial of service), or for
-/// double integrators.
+/// last values, when links can be silent or late (loss, delays, denial of service), on a
+/// digraph with a one-way link, or for double integrators.
 fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
     attack.stealthy().is_none()
+        && exp
+            .directed
+            .as_ref()
+            .is_none_or(crate::directed::Directed::is_symmetric)
         && !attack.is_dos()
         && !exp.network.lossy()
         && !exp.network.delayed()
@@ -188,6 +192,7 @@ pub(crate) fn simulate_rules_until(
     let mut stealth = Stealth::new(exp, attack);
     // What the links deliver (loss, delays, denial of service).
     let mut delivery = Delivery::new(exp, attack, trial);
+    let mut arrivals_buf = Vec::new();
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -218,6 +223,10 @@ pub(crate) fn simulate_rules_until(
                 mitigation.agent_rule(&AgentContext {
                     agent,
                     graph: g,
+                    digraph: exp
+                        .directed
+                        .as_ref()
+                        .map(crate::directed::Directed::digraph),
                     formation: f,
                     dt,
                 })
@@ -305,10 +314,13 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
-        let arrivals: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
+        let delivered: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
+        // A digraph's missing arcs are absent at every step.
+        let arrivals =
+            crate::directed::arrivals(exp.directed.as_ref(), delivered, &mut arrivals_buf);
         let truth = Truth {
             states: &x,
             attacked: &attacked,
@@ -607,6 +619,7 @@ mod tests {
                     self.0.agent_rule(&AgentContext {
                         agent,
                         graph: ctx.graph,
+                        digraph: None,
                         formation: ctx.formation,
                         dt: ctx.dt,
                     })

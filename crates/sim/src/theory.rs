@@ -244,6 +244,16 @@ impl Case {
     /// nothing large is allocated; input errors are [`ConfigError`]s naming their key.
     pub fn from_config(cfg: &ExperimentConfig, theory: &Theory) -> Result<Case, TheoryError> {
         cfg.check()?;
+        if cfg.graph.is_directed() {
+            return Err(ConfigError::new(
+                "graph.kind",
+                format!(
+                    "\"{}\" is directed: the stability analysis assumes an undirected graph (a symmetric Laplacian L = HᵀH and its error coordinates); use an undirected kind",
+                    cfg.graph.kind_name()
+                ),
+            )
+            .into());
+        }
         if !cfg.dynamics.is_single() || !cfg.network.is_reliable() {
             let key = if cfg.dynamics.is_single() {
                 "network"

@@ -184,9 +184,15 @@ pub fn trial_setup(exp: &Experiment, trial: usize) -> TrialSetup {
     TrialSetup::draw(exp, &exp.attack, trial_rng(exp.config.seed, trial))
 }
 
-/// One pending [`Detection`] per attacked agent and normal neighbour of it.
+/// One pending [`Detection`] per attacked agent and normal neighbour of it that receives
+/// from it.
 pub(crate) fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection> {
     let attackers = attack.agents();
+    let hears = |a: usize, i: usize| {
+        exp.directed
+            .as_ref()
+            .is_none_or(|d| d.digraph().has_arc(a, i))
+    };
     attackers
         .iter()
         .flat_map(|&a| {
@@ -194,6 +200,7 @@ pub(crate) fn new_detections(exp: &Experiment, attack: &Attack) -> Vec<Detection
                 .neighbors(a)
                 .iter()
                 .filter(|i| !attackers.contains(i))
+                .filter(move |&&i| hears(a, i))
                 .map(move |&i| Detection {
                     attacker: a,
                     observer: i,
