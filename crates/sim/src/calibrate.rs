@@ -92,10 +92,18 @@ impl CalibrationRun {
         let exp = &self.exp;
         let setup = TrialSetup::draw(exp, &exp.attack, calibration_rng(exp.config.seed, t));
         let mut buf: Vec<Option<f64>> = Vec::new();
+        let offsets = exp.graph.csr().0;
+        let directed = exp.directed.as_ref();
         simulate_observed(exp, &self.monitor, 0, t, setup, &mut |k, i, links| {
             if k >= self.warm_up {
                 buf.clear();
-                buf.extend(links.iter().map(|l| l.residual));
+                // A digraph's slot without its arc never has a residual; it is recorded as
+                // 0 (never tested: it adds nothing to the agent's sum and raises no alarm)
+                // so that the agent's rows are not left out as a lost message's are.
+                buf.extend(links.iter().enumerate().map(|(s, l)| match directed {
+                    Some(d) if !d.present(offsets[i] + s) => Some(0.0),
+                    _ => l.residual,
+                }));
                 row(i, &buf);
             }
         });

@@ -210,6 +210,19 @@ fn wmsr_keeps_normal_agents_in_the_normal_hull_on_a_robust_digraph() {
         "{:?}",
         exp.warnings
     );
+    // The calibration has samples on every arc (an agent's slots without their arc do not
+    // keep its rows out).
+    let th = exp
+        .detection
+        .as_ref()
+        .unwrap()
+        .setup
+        .thresholds
+        .clone()
+        .unwrap();
+    for &(j, i) in d.arcs() {
+        assert!(th.link(i, j).unwrap().count > 100, "{j} → {i}");
+    }
     let name = |m: usize| exp.methods[m].name();
     let standard = (0..exp.methods.len())
         .find(|&m| name(m).starts_with("wmsr_standard"))
