@@ -77,9 +77,14 @@ pub(crate) fn run_setup(
 
 /// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
 /// last values, when links can be silent or late (loss, delays, denial of service), on a
-/// switching network, or for double integrators.
+/// switching or proximity network, on a digraph with a one-way link, or for double
+/// integrators.
 fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
     attack.stealthy().is_none()
+        && exp
+            .directed
+            .as_ref()
+            .is_none_or(crate::directed::Directed::is_symmetric)
         && !attack.is_dos()
         && !exp.network.lossy()
         && !exp.network.delayed()
@@ -209,6 +214,7 @@ pub(crate) fn simulate_rules_until(
     let mut marked = vec![sosh_mitigate::Arrival::Fresh; marked_links];
     // Per link, the last value that arrived while it was in the graph.
     let mut in_last = vec![0.0; marked_links * dim];
+    let mut arrivals_buf = Vec::new();
     // Double integrators: velocities, zero at k = 0.
     let dynamics = exp.dynamics;
     let mut velocity = match dynamics {
@@ -239,6 +245,10 @@ pub(crate) fn simulate_rules_until(
                 mitigation.agent_rule(&AgentContext {
                     agent,
                     graph: g,
+                    digraph: exp
+                        .directed
+                        .as_ref()
+                        .map(crate::directed::Directed::digraph),
                     formation: f,
                     dt,
                 })
@@ -326,10 +336,13 @@ pub(crate) fn simulate_rules_until(
         if let Some(st) = stealth.as_mut() {
             st.apply(k, attack, dt, &honest, &mut received);
         }
-        let mut arrivals: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
+        let delivered: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
             Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
             None => &[],
         };
+        // A digraph's missing arcs are absent at every step.
+        let mut arrivals =
+            crate::directed::arrivals(exp.directed.as_ref(), delivered, &mut arrivals_buf);
         if switching.is_some() || proximity.is_some() {
             if arrivals.is_empty() {
                 marked.fill(sosh_mitigate::Arrival::Fresh);
@@ -655,6 +668,7 @@ mod tests {
                     self.0.agent_rule(&AgentContext {
                         agent,
                         graph: ctx.graph,
+                        digraph: None,
                         formation: ctx.formation,
                         dt: ctx.dt,
                     })
