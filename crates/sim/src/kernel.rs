@@ -8,6 +8,7 @@
 //! a step is the same however it is split (fixed chunks, reduced in chunk order), so the
 //! output does not depend on [`Parallelism`] or the thread count.
 
+use std::cell::Cell;
 use std::sync::{Mutex, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
@@ -18,7 +19,9 @@ use sosh_mitigate::kernel::{
 };
 
 use crate::attack::AttackMemory;
+use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
+use crate::network::Delivery;
 use crate::step::{
     CHUNK, Parallelism, StateView, chunk_sq, chunk_sum, formation_error_chunked,
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
@@ -216,6 +219,59 @@ impl<const D: usize> Received<D> for Gathered<'_, D> {
 
 /// Largest degree gathered on the stack.
 const GATHER: usize = 12;
+
+/// Largest degree whose links in use are gathered on the stack when some are left out.
+const COMPACT: usize = 64;
+
+/// The links in use of an agent of a larger degree, some left out: slot `s` is the `s`-th
+/// link in use.
+struct Masked<'a, const D: usize> {
+    row: &'a [[f64; D]],
+    targets: &'a [u32],
+    slots: &'a [usize],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize> Received<D> for Masked<'_, D> {
+    fn degree(&self) -> usize {
+        self.slots.len()
+    }
+    fn get(&self, s: usize) -> [f64; D] {
+        self.row[self.slots[s]]
+    }
+    fn position(&self, s: usize) -> [f64; D] {
+        self.p[self.targets[self.slots[s]] as usize]
+    }
+}
+
+/// The delivered links of [`LANES`] consecutive agents of one degree (`links`, their links
+/// in CSR order), side by side.
+struct LinkLanes<'a, const D: usize, const L: usize> {
+    links: &'a [[f64; D]],
+    targets: [&'a [u32]; L],
+    slots: usize,
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize, const L: usize> ReceivedLanes<D, L> for LinkLanes<'_, D, L> {
+    const PADDED: bool = false;
+    #[inline(always)]
+    fn slots(&self) -> usize {
+        self.slots
+    }
+    #[inline(always)]
+    fn degrees(&self) -> [usize; L] {
+        [self.slots; L]
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.links[l * self.slots + s])
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.p[self.targets[l][s] as usize])
+    }
+}
 
 /// The largest `|p|` of any coordinate. `|z| + p_max <= bound` implies `|z + p| <= bound`
 /// for every agent, in floating point too, because rounding is monotone:
@@ -486,11 +542,13 @@ fn run<const D: usize, K: LocalKernel>(
     setup.x0 = Vec::new();
     let setup = &*setup;
     let threads = rayon::current_num_threads().min(layout.chunks());
+    // Links that can be silent or late, and double integrators, run on the calling thread.
+    let team = !delivers(exp, &setup.attack) && exp.dynamics == Dynamics::Single;
     let (curve, diverged_at) = match par {
-        Parallelism::Agents if threads > 1 => {
+        Parallelism::Agents if threads > 1 && team => {
             run_team(exp, kernel, oracle, setup, &layout, threads, None)
         }
-        _ => run_serial(exp, kernel, oracle, setup, layout),
+        _ => run_serial(exp, kernel, oracle, trial, setup, layout),
     };
     Some(TrialOutcome {
         method,
@@ -507,11 +565,98 @@ fn run<const D: usize, K: LocalKernel>(
 /// A trial's formation errors `V[k]` and the step it diverged at.
 type Curve = (Vec<f64>, Option<usize>);
 
+/// Whether a trial's links can be silent or late (packet loss, delays, denial of service):
+/// its loop then keeps the value received on every link ([`Delivery`]).
+fn delivers(exp: &Experiment, attack: &crate::Attack) -> bool {
+    exp.network.lossy() || exp.network.delayed() || attack.is_dos()
+}
+
+/// What the links deliver at one step when they can be silent or late: the received value
+/// on every link (deviation coordinates, CSR order) and which links take part in control,
+/// as the per-agent rules see them.
+struct Delivered<'a, const D: usize> {
+    delivery: Delivery,
+    /// The CSR lists as [`Delivery::deliver`] takes them.
+    offsets: &'a [usize],
+    targets: &'a [usize],
+    /// The network's missing-message rule: hold the last value (`true`) or leave it out.
+    hold: bool,
+    links: Vec<[f64; D]>,
+    /// Per link whether it takes part in this step's control (empty: every link does).
+    in_use: Vec<bool>,
+}
+
+impl<'a, const D: usize> Delivered<'a, D> {
+    /// `None` when every message arrives at once.
+    fn new(exp: &'a Experiment, attack: &crate::Attack, trial: usize) -> Option<Self> {
+        let delivery = Delivery::new(exp, attack, trial)?;
+        let (offsets, targets) = exp.graph.csr();
+        Some(Self {
+            delivery,
+            offsets,
+            targets,
+            hold: exp.network.hold,
+            links: vec![[0.0; D]; targets.len()],
+            in_use: Vec::new(),
+        })
+    }
+
+    /// Step `k`: every link's sent value (the broadcast read through `honest`, or the
+    /// patched value of a link out of an attacked agent), delivered (loss, delays, silence,
+    /// the last value that arrived); then for the SOSH oracle the substitute of every
+    /// attacked agent on its links, used whatever arrived (as its rule does).
+    #[allow(clippy::too_many_arguments)]
+    fn step<H: StateView<D> + ?Sized>(
+        &mut self,
+        k: usize,
+        attack: &crate::Attack,
+        oracle: Option<(f64, f64)>,
+        honest: &H,
+        spoof: &Spoofing<D>,
+        patched: bool,
+        z: &[[f64; D]],
+        p: &[[f64; D]],
+    ) {
+        for (r, &j) in self.links.iter_mut().zip(self.targets) {
+            *r = honest.at(j);
+        }
+        if patched {
+            for (e, l) in spoof.special.iter().zip(&spoof.links) {
+                self.links[self.offsets[l.i] + e.0] = e.1;
+            }
+        }
+        let missing = self.delivery.deliver(
+            k,
+            attack,
+            self.offsets,
+            self.targets,
+            self.links.as_flattened_mut(),
+        );
+        self.in_use.clear();
+        if !self.hold {
+            self.in_use.extend(missing.iter().map(|&m| !m));
+        }
+        if let Some((gamma, m)) = oracle {
+            for l in &spoof.links {
+                let j = attack.agents()[l.r];
+                if attack.is_active(j, k) {
+                    let at = self.offsets[l.i] + l.slot;
+                    self.links[at] = hallucinate_oracle_deviation(gamma, m, &z[j], &p[j]);
+                    if let Some(u) = self.in_use.get_mut(at) {
+                        *u = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// The trial loop on the calling thread.
 fn run_serial<const D: usize, K: LocalKernel>(
     exp: &Experiment,
     kernel: &K,
     oracle: Option<(f64, f64)>,
+    trial: usize,
     setup: &TrialSetup,
     mut layout: Layout<'_, D>,
 ) -> Curve {
@@ -532,6 +677,15 @@ fn run_serial<const D: usize, K: LocalKernel>(
     } else {
         Vec::new()
     };
+
+    // Links that can be silent or late: every link's value is kept (else none is).
+    let mut delivered = Delivered::<D>::new(exp, attack, trial);
+    // Double integrators: velocities, zero at k = 0, updated in place by their own agent.
+    let (mut velocity, k_v) = match exp.dynamics {
+        Dynamics::Single => (Vec::new(), None),
+        Dynamics::Double { k_v } => (vec![[0.0; D]; n], Some(k_v)),
+    };
+    let velocity = Cell::from_mut(&mut velocity[..]).as_slice_of_cells();
 
     let chunks = layout.chunks();
     let mut scratch = KernelScratch::default();
@@ -570,10 +724,11 @@ fn run_serial<const D: usize, K: LocalKernel>(
             }
             break;
         }
+        // Delivered links carry the attack's values; the oracle's substitutes come after.
         let reads = before_update(
             k,
             attack,
-            oracle,
+            if delivered.is_some() { None } else { oracle },
             n <= CHUNK,
             &mut noise,
             &mut memory,
@@ -582,16 +737,26 @@ fn run_serial<const D: usize, K: LocalKernel>(
             &mut y,
             p,
         );
+        let honest: &[[f64; D]] = if reads.from_y { &y[..] } else { &z[..] };
+        if let Some(d) = delivered.as_mut() {
+            d.step(k, attack, oracle, honest, &spoof, reads.patched, &z, p);
+        }
         let ctx = StepCtx {
             kernel,
             offsets: &layout.offsets,
             targets: layout.targets,
-            honest: if reads.from_y { &y[..] } else { &z[..] },
+            honest,
             z: &z[..],
             p,
             p_neighbours: p,
-            special: if reads.patched { &spoof.special } else { &[] },
+            special: if reads.patched && delivered.is_none() {
+                &spoof.special
+            } else {
+                &[]
+            },
             first_special: &spoof.first_special,
+            delivered: delivered.as_ref().map(|d| (&d.links[..], &d.in_use[..])),
+            velocity: k_v.map(|k_v| (velocity, k_v)),
             process: noise.process(),
             dt,
             bound,
@@ -763,6 +928,8 @@ fn run_team<const D: usize, K: LocalKernel>(
                 &[]
             },
             first_special: &ph.spoof.first_special[a.start..=a.end],
+            delivered: None,
+            velocity: None,
             process: ph.noise.process().map(|w| &w[a.start * D..a.end * D]),
             dt,
             bound,
@@ -915,6 +1082,12 @@ struct StepCtx<'a, const D: usize, K, H: ?Sized> {
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
     first_special: &'a [u32],
+    /// Links that can be silent or late: the value delivered on every link and which take
+    /// part in control (empty: all), read instead of `honest` and `special` (serial only:
+    /// indexed by the global link).
+    delivered: Option<(&'a [[f64; D]], &'a [bool])>,
+    /// Double integrators: each agent's velocity (updated by its own agent) and `k_v`.
+    velocity: Option<(&'a [Cell<[f64; D]>], f64)>,
     process: Option<&'a [f64]>,
     dt: f64,
     bound: f64,
@@ -958,6 +1131,8 @@ where
             p_neighbours,
             special: self.special,
             first_special: self.first_special,
+            delivered: self.delivered,
+            velocity: self.velocity,
             process: self.process,
             dt: self.dt,
             bound: self.bound,
@@ -990,8 +1165,9 @@ where
         // Carried on from `sum`, so a chunk may be updated in several runs of agents.
         let mut s = *sum;
         for (r, ((o, zi), pi)) in out.zip(&self.z[first..first + count]).zip(ps).enumerate() {
-            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, zi, pi, targets, scratch);
+            let at = offs[r] as usize;
+            let targets = &self.targets[at..offs[r + 1] as usize];
+            let (v, ok) = self.agent(first + r, zi, pi, at, targets, scratch);
             inside &= ok;
             if SUM {
                 for c in 0..D {
@@ -1041,6 +1217,11 @@ where
             let slots = degrees.iter().copied().max().unwrap_or(0);
             let patched = !self.special.is_empty()
                 && self.first_special[first + r] != self.first_special[first + r + LANES];
+            // Delivered links: side by side when every link of the group takes part.
+            let delivered = self.delivered.map(|(links, in_use)| {
+                let (a, b) = (at(0), at(LANES));
+                (&links[a..b], in_use.is_empty() || in_use[a..b].iter().all(|&u| u))
+            });
             let z4: [[f64; D]; LANES] = std::array::from_fn(|l| zs[r + l]);
             let p4: [[f64; D]; LANES] = std::array::from_fn(|l| ps[r + l]);
             // Groups whose degrees differ run one by one: padded to the largest degree (which
@@ -1048,6 +1229,19 @@ where
             let uniform = degrees.iter().all(|&d| d == slots);
             let u = if patched || !uniform {
                 None
+            } else if let Some((links, all_in_use)) = delivered {
+                all_in_use.then(|| {
+                    let o = at(0);
+                    let lanes = LinkLanes::<D, LANES> {
+                        links,
+                        targets: std::array::from_fn(|l| {
+                            &self.targets[o + l * slots..o + (l + 1) * slots]
+                        }),
+                        slots,
+                        p: self.p_neighbours,
+                    };
+                    self.kernel.control_lanes(&z4, &p4, &lanes)
+                })
             } else {
                 let o = at(0);
                 let lanes = DirectLanes::<D, LANES> {
@@ -1066,7 +1260,7 @@ where
                     Some(u) => self.finish(i, &z4[l], &p4[l], u[l]),
                     None => {
                         let targets = &self.targets[at(l)..at(l + 1)];
-                        self.agent(i, &z4[l], &p4[l], targets, scratch)
+                        self.agent(i, &z4[l], &p4[l], at(l), targets, scratch)
                     }
                 };
                 emit(v, ok, out.next());
@@ -1074,8 +1268,9 @@ where
             r += LANES;
         }
         while r < count {
-            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, &zs[r], &ps[r], targets, scratch);
+            let at = offs[r] as usize;
+            let targets = &self.targets[at..offs[r + 1] as usize];
+            let (v, ok) = self.agent(first + r, &zs[r], &ps[r], at, targets, scratch);
             emit(v, ok, out.next());
             r += 1;
         }
@@ -1107,9 +1302,16 @@ where
         i: usize,
         zi: &[f64; D],
         pi: &[f64; D],
+        at: usize,
         targets: &[u32],
         scratch: &mut KernelScratch,
     ) -> ([f64; D], bool) {
+        if let Some((links, in_use)) = self.delivered {
+            let row = &links[at..at + targets.len()];
+            let mask = in_use.get(at..at + targets.len()).unwrap_or(&[]);
+            let u = self.delivered_control(zi, pi, row, mask, targets, scratch);
+            return self.finish(i, zi, pi, u);
+        }
         let direct = Direct {
             targets,
             y: self.honest,
@@ -1135,7 +1337,16 @@ where
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
         // Loops over the coordinates without branches inside, so they run side by side in one
         // register.
-        let mut o: [f64; D] = std::array::from_fn(|c| zi[c] - self.dt * u[c]);
+        let mut o: [f64; D] = match self.velocity {
+            None => std::array::from_fn(|c| zi[c] - self.dt * u[c]),
+            // The rules' semi-implicit Euler step: v ← v − Δt (u + k_v v), then z + Δt v.
+            Some((velocity, k_v)) => {
+                let v0 = velocity[i].get();
+                let v: [f64; D] = std::array::from_fn(|c| v0[c] - self.dt * (u[c] + k_v * v0[c]));
+                velocity[i].set(v);
+                std::array::from_fn(|c| zi[c] + self.dt * v[c])
+            }
+        };
         if let Some(w) = w {
             for c in 0..D {
                 o[c] += w[c];
@@ -1148,6 +1359,50 @@ where
         // from it `|z| + p_max <= bound` already implies `|x| <= bound`.
         let inside = away || (0..D).all(|c| (o[c] + pi[c]).abs() <= self.bound);
         (o, inside)
+    }
+
+    /// An agent's input from the values delivered on its links (`row`), leaving out the
+    /// links `mask` marks as not in use (empty: all in use): the kernel sees the links in
+    /// use in slot order, as the rules rank and sum only those.
+    #[inline(never)]
+    fn delivered_control(
+        &self,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        row: &[[f64; D]],
+        mask: &[bool],
+        targets: &[u32],
+        scratch: &mut KernelScratch,
+    ) -> [f64; D] {
+        let p = self.p_neighbours;
+        if mask.iter().all(|&u| u) {
+            let g = Gathered { y: row, targets, p };
+            return self.kernel.control(zi, pi, &g, scratch);
+        }
+        if row.len() <= COMPACT {
+            let (mut y, mut t) = ([[0.0; D]; COMPACT], [0u32; COMPACT]);
+            let mut m = 0;
+            for ((v, &j), &u) in row.iter().zip(targets).zip(mask) {
+                y[m] = *v;
+                t[m] = j;
+                m += usize::from(u);
+            }
+            let g = Gathered {
+                y: &y[..m],
+                targets: &t[..m],
+                p,
+            };
+            self.kernel.control(zi, pi, &g, scratch)
+        } else {
+            let slots: Vec<usize> = (0..row.len()).filter(|&s| mask[s]).collect();
+            let g = Masked {
+                row,
+                targets,
+                slots: &slots,
+                p,
+            };
+            self.kernel.control(zi, pi, &g, scratch)
+        }
     }
 
     /// An agent with patched links (spoofed or substituted), gathered on the stack when its

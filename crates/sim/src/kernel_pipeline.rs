@@ -188,6 +188,11 @@ pub(crate) fn run<const D: usize>(
     }
     let mut z_prev = z.clone();
     let mut next = z.clone();
+    // Double integrators: velocities, zero at k = 0, each updated by its own agent.
+    let (mut velocity, k_v) = match exp.dynamics {
+        crate::dynamics::Dynamics::Single => (Vec::new(), None),
+        crate::dynamics::Dynamics::Double { k_v } => (vec![[0.0; D]; n], Some(k_v)),
+    };
     let noisy_broadcast = noise.broadcast().is_some();
     let mut honest_buf: Vec<[f64; D]> = if noisy_broadcast {
         z.clone()
@@ -330,6 +335,7 @@ pub(crate) fn run<const D: usize>(
             attacked_now: &attacked_now,
             det_at: &det_at,
             process: noise.process(),
+            k_v,
         };
         let whole = Links {
             first: 0,
@@ -339,6 +345,7 @@ pub(crate) fn run<const D: usize>(
             agree: &mut agree,
             n_flagged: &mut n_flagged,
             seq: &mut seq,
+            velocity: &mut velocity,
         };
         // Agents split into fixed chunks: each chunk's counts and events are kept apart and
         // merged in chunk order, so the result is the same serial or parallel.
@@ -448,6 +455,8 @@ struct Step<'a, const D: usize> {
     attacked_now: &'a [bool],
     det_at: &'a [u32],
     process: Option<&'a [f64]>,
+    /// Double integrators' `k_v` (`None`: single integrators).
+    k_v: Option<f64>,
 }
 
 /// The per-agent and per-link outputs of a run of consecutive agents from `first` on (link
@@ -461,6 +470,8 @@ struct Links<'a, const D: usize> {
     n_flagged: &'a mut [u32],
     /// Per-link sequential detectors (empty for the κσ test).
     seq: &'a mut [AnyDetector],
+    /// Double integrators: the agents' velocities (empty for single integrators).
+    velocity: &'a mut [[f64; D]],
 }
 
 impl<'a, const D: usize> Links<'a, D> {
@@ -476,6 +487,11 @@ impl<'a, const D: usize> Links<'a, D> {
         let (s0, s1) = self
             .seq
             .split_at_mut(if self.seq.is_empty() { 0 } else { lo });
+        let (v0, v1) = self.velocity.split_at_mut(if self.velocity.is_empty() {
+            0
+        } else {
+            at - self.first
+        });
         (
             Links {
                 first: self.first,
@@ -485,6 +501,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 agree: g0,
                 n_flagged: c0,
                 seq: s0,
+                velocity: v0,
             },
             Links {
                 first: at,
@@ -494,6 +511,7 @@ impl<'a, const D: usize> Links<'a, D> {
                 agree: g1,
                 n_flagged: c1,
                 seq: s1,
+                velocity: v1,
             },
         )
     }
@@ -656,6 +674,7 @@ impl<const D: usize> Step<'_, D> {
             agree,
             n_flagged,
             seq,
+            velocity,
         } = links;
         let base = self.offsets[first];
         let count = next.len().min(last - first);
@@ -699,7 +718,7 @@ impl<const D: usize> Step<'_, D> {
                 self.general(i, own, acc, observer.as_mut())
             };
             n_flagged[r] = nf;
-            self.finish(i, u, &mut next[r], acc);
+            self.finish(i, u, &mut next[r], velocity.get_mut(r), acc);
         }
     }
 
@@ -855,9 +874,31 @@ impl<const D: usize> Step<'_, D> {
 
     /// Agent `i`'s update from its control input `u`.
     #[inline(always)]
-    fn finish(&self, i: usize, u: [f64; D], out: &mut [f64; D], acc: &mut Acc<D>) {
+    fn finish(
+        &self,
+        i: usize,
+        u: [f64; D],
+        out: &mut [f64; D],
+        velocity: Option<&mut [f64; D]>,
+        acc: &mut Acc<D>,
+    ) {
+        // Double integrators: the rules' semi-implicit Euler step, v ← v − Δt (u + k_v v).
+        let step: [f64; D] = match (self.k_v, velocity) {
+            (Some(k_v), Some(vel)) => {
+                for c in 0..D {
+                    vel[c] -= self.dt * (u[c] + k_v * vel[c]);
+                }
+                *vel
+            }
+            _ => u,
+        };
+        let double = self.k_v.is_some();
         for c in 0..D {
-            let mut v = self.z[i][c] - self.dt * u[c];
+            let mut v = if double {
+                self.z[i][c] + self.dt * step[c]
+            } else {
+                self.z[i][c] - self.dt * step[c]
+            };
             if let Some(w) = self.process {
                 v += w[i * D + c];
             }

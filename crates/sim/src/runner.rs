@@ -57,7 +57,7 @@ pub(crate) fn run_setup(
 ) -> TrialOutcome {
     let m = exp.methods[method].as_ref();
     // A stealthy attack reads the receivers' last values: the per-agent loop computes it.
-    let kernel = m.kernel().filter(|_| kernel_allowed(exp, &setup.attack));
+    let kernel = m.kernel().filter(|k| kernel_allowed(exp, &setup.attack, k));
     if let Some(out) = kernel.and_then(|k| kernel::simulate(exp, k, method, trial, &mut setup, par))
     {
         return out;
@@ -75,15 +75,14 @@ pub(crate) fn run_setup(
     .0
 }
 
-/// Whether a trial may run through a kernel: not when a stealthy attack reads the receivers'
-/// last values, when links can be silent or late (loss, delays, denial of service), or for
-/// double integrators.
-fn kernel_allowed(exp: &Experiment, attack: &crate::Attack) -> bool {
+/// Whether a trial may run through `kernel`: not when a stealthy attack reads the receivers'
+/// last values, nor the pipeline's when links can be silent or late (loss, delays, denial
+/// of service). The local kernels run every network and both dynamics; the pipeline's runs
+/// both dynamics.
+fn kernel_allowed(exp: &Experiment, attack: &crate::Attack, kernel: &sosh_mitigate::Kernel) -> bool {
+    let delivers = attack.is_dos() || exp.network.lossy() || exp.network.delayed();
     attack.stealthy().is_none()
-        && !attack.is_dos()
-        && !exp.network.lossy()
-        && !exp.network.delayed()
-        && exp.dynamics == Dynamics::Single
+        && !(delivers && matches!(kernel, sosh_mitigate::Kernel::Pipeline { .. }))
 }
 
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the
@@ -98,7 +97,7 @@ pub(crate) fn simulate_observed(
 ) -> TrialOutcome {
     let kernel = mitigation
         .kernel()
-        .filter(|_| kernel_allowed(exp, &setup.attack));
+        .filter(|k| kernel_allowed(exp, &setup.attack, k));
     if let Some(sosh_mitigate::Kernel::Pipeline { detection, oracle }) = kernel {
         let out = match exp.formation.dim() {
             1 => kernel::pipeline_observed::<1>(
