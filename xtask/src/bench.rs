@@ -27,7 +27,8 @@ pub struct BenchArgs {
     #[arg(long, hide = true)]
     child: Option<String>,
     /// Internal: time one per-core row `graph:n:steps:method` (graph `ring`, `rgg` or
-    /// `paper`, which runs configs/paper.toml) and print it; `sweep` prints the sweep rows.
+    /// `paper`, which runs configs/paper.toml; the method may end in `+loss`, 10% packet
+    /// loss, or `+double`, double integrators) and print it; `sweep` prints the sweep rows.
     #[arg(long, hide = true)]
     row: Option<String>,
 }
@@ -54,8 +55,25 @@ fn method_table(name: &str) -> &'static str {
     }
 }
 
+/// The sections a method's `+model` suffix adds: `loss` (10% packet loss per link and step,
+/// held values) or `double` (double integrators, k_v = 2).
+fn model_section(model: &str) -> Result<&'static str> {
+    Ok(match model {
+        "loss" => "[network]\nloss = 0.1\n",
+        "double" => "[dynamics]\nkind = \"double\"\nk_v = 2.0\n",
+        other => bail!("no bench model {other} (loss or double)"),
+    })
+}
+
 fn experiment(graph: &str, steps: usize, trials: usize, methods: &[&str]) -> Result<Experiment> {
-    let m: String = methods.iter().map(|m| method_table(m)).collect();
+    let mut m = String::new();
+    for spec in methods {
+        let mut parts = spec.split('+');
+        m.push_str(method_table(parts.next().unwrap_or_default()));
+        for model in parts {
+            m.push_str(model_section(model)?);
+        }
+    }
     Ok(
         ExperimentConfig::from_toml_str(&workload_toml(graph, steps, trials, &m))?
             .validate()?
@@ -403,6 +421,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         100.0 * rates[0] / rates[1]
     );
 
+    // 3a'. Networks and dynamics: lossy links and double integrators against the static
+    // single-integrator row of the same method, timed alternately in this run.
+    networks_and_dynamics(&one, steps, quick)?;
+
     // 3b. Time against N·degree: the no-mitigation kernel on ring lattices of growing size.
     header("Time against N·degree: ring lattices (degree 10), none, 1 thread");
     sosh_cli::say!(
@@ -620,6 +642,62 @@ fn child(spec: &str) -> Result<()> {
         estimate / 1e6,
         (program + estimate) / peak,
         peak / links as f64
+    );
+    Ok(())
+}
+
+/// Per core on a 10⁵-agent ring (degree 10, 2-D): each method static, with 10% packet loss
+/// and with double integrators, the three timed alternately (median of 3, one of each per
+/// round, so all see the same drift of a shared machine); the ratios are against the static
+/// row of the same method.
+fn networks_and_dynamics(one: &rayon::ThreadPool, steps: usize, quick: bool) -> Result<()> {
+    header(&format!(
+        "Networks and dynamics: ring n = 10⁵ (degree 10), {steps} steps, 1 thread, against the static single-integrator row"
+    ));
+    sosh_cli::say!(
+        "| method | static edge-updates/s | 10% loss | ratio | double integrators | ratio |\n|---|---|---|---|---|---|"
+    );
+    let methods: &[&str] = if quick {
+        &["none", "wmsr_standard"]
+    } else {
+        &["none", "huber", "wmsr_standard", "sosh_nominal"]
+    };
+    let reps = if quick { 1 } else { 3 };
+    for &m in methods {
+        let variants = [m.to_string(), format!("{m}+loss"), format!("{m}+double")];
+        let exps = variants
+            .iter()
+            .map(|v| experiment(&ring(100_000, 5), steps, 1, &[v]))
+            .collect::<Result<Vec<_>>>()?;
+        let mut times = vec![Vec::new(); exps.len()];
+        let mut work = vec![0.0; exps.len()];
+        for _ in 0..reps {
+            for (e, exp) in exps.iter().enumerate() {
+                let s = Instant::now();
+                let out = one.install(|| run_all(exp, &|| {}));
+                times[e].push(s.elapsed().as_secs_f64());
+                work[e] = edge_updates(exp, &out);
+            }
+        }
+        let rates: Vec<f64> = times
+            .iter_mut()
+            .zip(&work)
+            .map(|(t, w)| {
+                t.sort_by(f64::total_cmp);
+                w / t[t.len() / 2]
+            })
+            .collect();
+        sosh_cli::say!(
+            "| {m} | {} | {} | {:.2} | {} | {:.2} |",
+            rate(rates[0]),
+            rate(rates[1]),
+            rates[1] / rates[0],
+            rate(rates[2]),
+            rates[2] / rates[0],
+        );
+    }
+    sosh_cli::say!(
+        "\nThe pipeline runs lossy links through its per-agent rules (its kernel does not take them)."
     );
     Ok(())
 }

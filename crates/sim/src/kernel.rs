@@ -12,11 +12,11 @@ use std::cell::Cell;
 use std::sync::{Mutex, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
-use sosh_mitigate::Kernel;
 use sosh_mitigate::kernel::{
     HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, ReceivedLanes, WmsrKernel,
     hallucinate_oracle_deviation,
 };
+use sosh_mitigate::{Arrival, Kernel};
 
 use crate::attack::AttackMemory;
 use crate::dynamics::Dynamics;
@@ -579,14 +579,23 @@ struct Delivered<'a, const D: usize> {
     /// The CSR lists as [`Delivery::deliver`] takes them.
     offsets: &'a [usize],
     targets: &'a [usize],
-    /// The network's missing-message rule: hold the last value (`true`) or leave it out.
-    hold: bool,
     links: Vec<[f64; D]>,
-    /// Per link whether it takes part in this step's control (empty: every link does).
-    in_use: Vec<bool>,
+    /// What arrived on every link, when some link is [`Arrival::Absent`] (else empty: every
+    /// link takes part in control).
+    arrivals: Vec<Arrival>,
+    /// The delivered values the oracle's substitutes stand over for one step, put back by
+    /// [`Self::restore`] (what arrived last stays what a link holds).
+    saved: Vec<(usize, [f64; D])>,
 }
 
 impl<'a, const D: usize> Delivered<'a, D> {
+    /// Puts back the delivered values under this step's oracle substitutes.
+    fn restore(&mut self) {
+        for (at, v) in self.saved.drain(..) {
+            self.links[at] = v;
+        }
+    }
+
     /// `None` when every message arrives at once.
     fn new(exp: &'a Experiment, attack: &crate::Attack, trial: usize) -> Option<Self> {
         let delivery = Delivery::new(exp, attack, trial)?;
@@ -595,9 +604,9 @@ impl<'a, const D: usize> Delivered<'a, D> {
             delivery,
             offsets,
             targets,
-            hold: exp.network.hold,
             links: vec![[0.0; D]; targets.len()],
-            in_use: Vec::new(),
+            arrivals: Vec::new(),
+            saved: Vec::new(),
         })
     }
 
@@ -617,33 +626,55 @@ impl<'a, const D: usize> Delivered<'a, D> {
         z: &[[f64; D]],
         p: &[[f64; D]],
     ) {
-        for (r, &j) in self.links.iter_mut().zip(self.targets) {
-            *r = honest.at(j);
-        }
-        if patched {
-            for (e, l) in spoof.special.iter().zip(&spoof.links) {
-                self.links[self.offsets[l.i] + e.0] = e.1;
+        let arrivals = if self.delivery.undelayed() {
+            // `links` holds every link's last delivered value: only what arrives is written.
+            let arrivals = self
+                .delivery
+                .arrivals(k, attack, self.offsets, self.targets);
+            for ((r, &j), &a) in self.links.iter_mut().zip(self.targets).zip(arrivals) {
+                if a == Arrival::Fresh {
+                    *r = honest.at(j);
+                }
             }
-        }
-        let missing = self.delivery.deliver(
-            k,
-            attack,
-            self.offsets,
-            self.targets,
-            self.links.as_flattened_mut(),
-        );
-        self.in_use.clear();
-        if !self.hold {
-            self.in_use.extend(missing.iter().map(|&m| !m));
+            if patched {
+                for (e, l) in spoof.special.iter().zip(&spoof.links) {
+                    let at = self.offsets[l.i] + e.0;
+                    if arrivals[at] == Arrival::Fresh {
+                        self.links[at] = e.1;
+                    }
+                }
+            }
+            arrivals
+        } else {
+            for (r, &j) in self.links.iter_mut().zip(self.targets) {
+                *r = honest.at(j);
+            }
+            if patched {
+                for (e, l) in spoof.special.iter().zip(&spoof.links) {
+                    self.links[self.offsets[l.i] + e.0] = e.1;
+                }
+            }
+            self.delivery.deliver(
+                k,
+                attack,
+                self.offsets,
+                self.targets,
+                self.links.as_flattened_mut(),
+            )
+        };
+        self.arrivals.clear();
+        if arrivals.contains(&Arrival::Absent) {
+            self.arrivals.extend_from_slice(arrivals);
         }
         if let Some((gamma, m)) = oracle {
             for l in &spoof.links {
                 let j = attack.agents()[l.r];
                 if attack.is_active(j, k) {
                     let at = self.offsets[l.i] + l.slot;
+                    self.saved.push((at, self.links[at]));
                     self.links[at] = hallucinate_oracle_deviation(gamma, m, &z[j], &p[j]);
-                    if let Some(u) = self.in_use.get_mut(at) {
-                        *u = true;
+                    if let Some(a) = self.arrivals.get_mut(at) {
+                        *a = Arrival::Fresh;
                     }
                 }
             }
@@ -755,7 +786,7 @@ fn run_serial<const D: usize, K: LocalKernel>(
                 &[]
             },
             first_special: &spoof.first_special,
-            delivered: delivered.as_ref().map(|d| (&d.links[..], &d.in_use[..])),
+            delivered: delivered.as_ref().map(|d| (&d.links[..], &d.arrivals[..])),
             velocity: k_v.map(|k_v| (velocity, k_v)),
             process: noise.process(),
             dt,
@@ -782,6 +813,9 @@ fn run_serial<const D: usize, K: LocalKernel>(
                 diverged |= ctx.update_chunk(first, out.iter_mut(), &mut scratch, sum);
             }
             curve.push(formation_error_from_partials(n, &partial));
+        }
+        if let Some(d) = delivered.as_mut() {
+            d.restore();
         }
         std::mem::swap(&mut z, &mut next);
         if diverged {
@@ -1082,10 +1116,10 @@ struct StepCtx<'a, const D: usize, K, H: ?Sized> {
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
     first_special: &'a [u32],
-    /// Links that can be silent or late: the value delivered on every link and which take
-    /// part in control (empty: all), read instead of `honest` and `special` (serial only:
-    /// indexed by the global link).
-    delivered: Option<(&'a [[f64; D]], &'a [bool])>,
+    /// Links that can be silent or late: the value delivered on every link and what arrived
+    /// on each (empty: every link takes part in control), read instead of `honest` and
+    /// `special` (serial only: indexed by the global link).
+    delivered: Option<(&'a [[f64; D]], &'a [Arrival])>,
     /// Double integrators: each agent's velocity (updated by its own agent) and `k_v`.
     velocity: Option<(&'a [Cell<[f64; D]>], f64)>,
     process: Option<&'a [f64]>,
@@ -1218,9 +1252,12 @@ where
             let patched = !self.special.is_empty()
                 && self.first_special[first + r] != self.first_special[first + r + LANES];
             // Delivered links: side by side when every link of the group takes part.
-            let delivered = self.delivered.map(|(links, in_use)| {
+            let delivered = self.delivered.map(|(links, arrivals)| {
                 let (a, b) = (at(0), at(LANES));
-                (&links[a..b], in_use.is_empty() || in_use[a..b].iter().all(|&u| u))
+                let absent = arrivals
+                    .get(a..b)
+                    .is_some_and(|r| r.contains(&Arrival::Absent));
+                (&links[a..b], !absent)
             });
             let z4: [[f64; D]; LANES] = std::array::from_fn(|l| zs[r + l]);
             let p4: [[f64; D]; LANES] = std::array::from_fn(|l| ps[r + l]);
@@ -1306,9 +1343,9 @@ where
         targets: &[u32],
         scratch: &mut KernelScratch,
     ) -> ([f64; D], bool) {
-        if let Some((links, in_use)) = self.delivered {
+        if let Some((links, arrivals)) = self.delivered {
             let row = &links[at..at + targets.len()];
-            let mask = in_use.get(at..at + targets.len()).unwrap_or(&[]);
+            let mask = arrivals.get(at..at + targets.len()).unwrap_or(&[]);
             let u = self.delivered_control(zi, pi, row, mask, targets, scratch);
             return self.finish(i, zi, pi, u);
         }
@@ -1362,7 +1399,7 @@ where
     }
 
     /// An agent's input from the values delivered on its links (`row`), leaving out the
-    /// links `mask` marks as not in use (empty: all in use): the kernel sees the links in
+    /// links `mask` marks [`Arrival::Absent`] (empty: none): the kernel sees the links in
     /// use in slot order, as the rules rank and sum only those.
     #[inline(never)]
     fn delivered_control(
@@ -1370,12 +1407,12 @@ where
         zi: &[f64; D],
         pi: &[f64; D],
         row: &[[f64; D]],
-        mask: &[bool],
+        mask: &[Arrival],
         targets: &[u32],
         scratch: &mut KernelScratch,
     ) -> [f64; D] {
         let p = self.p_neighbours;
-        if mask.iter().all(|&u| u) {
+        if !mask.contains(&Arrival::Absent) {
             let g = Gathered { y: row, targets, p };
             return self.kernel.control(zi, pi, &g, scratch);
         }
@@ -1385,7 +1422,7 @@ where
             for ((v, &j), &u) in row.iter().zip(targets).zip(mask) {
                 y[m] = *v;
                 t[m] = j;
-                m += usize::from(u);
+                m += usize::from(u != Arrival::Absent);
             }
             let g = Gathered {
                 y: &y[..m],
@@ -1394,7 +1431,9 @@ where
             };
             self.kernel.control(zi, pi, &g, scratch)
         } else {
-            let slots: Vec<usize> = (0..row.len()).filter(|&s| mask[s]).collect();
+            let slots: Vec<usize> = (0..row.len())
+                .filter(|&s| mask[s] != Arrival::Absent)
+                .collect();
             let g = Masked {
                 row,
                 targets,
@@ -1522,6 +1561,66 @@ mod tests {
             for f in [1, 2] {
                 let k = WmsrKernel { f, variant };
                 same_bits::<D, _>(exp, k, &format!("wmsr {variant:?} F = {f} {what}"));
+            }
+        }
+    }
+
+    /// Links that can be silent or late and double integrators through the kernels
+    /// themselves (called here directly, so not the rules), against the rules of the same
+    /// methods: the same curves to rounding (the kernels work in deviation coordinates).
+    #[test]
+    fn kernels_run_lossy_links_and_double_integrators_as_the_rules_do() {
+        use sosh_mitigate::{Huber, Mitigation, NoMitigation, SoshOracle, Wmsr};
+        let methods: Vec<Box<dyn Mitigation>> = vec![
+            Box::new(NoMitigation),
+            Box::new(Huber::new(0.5).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Standard).unwrap()),
+            Box::new(Wmsr::new(2, WmsrVariant::Trimmed).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Distance).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Residual).unwrap()),
+            Box::new(SoshOracle::new(0.3, 0.5).unwrap()),
+        ];
+        // Degrees of about 20, and about 100 (beyond the stack buffer of links in use).
+        let graphs = [
+            "kind = \"random_geometric\"\nn = 60\nradius = 0.35\nseed = 4",
+            "kind = \"random_geometric\"\nn = 150\nradius = 0.6\nseed = 4",
+        ];
+        let bias = "agents = [2, 9]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 7";
+        let dos = "agents = [5]\nkind = \"dos\"\nstart = 2\nend = 9";
+        for (attack, extra) in [
+            (bias, "[network]\nloss = 0.3\nmissing = \"absent\""),
+            (bias, "[network]\nloss = 0.2\ndelay = 1\ndelay_max = 3"),
+            (bias, "[dynamics]\nkind = \"double\"\nk_v = 2.0"),
+            (
+                dos,
+                "[network]\nmissing = \"absent\"\n[dynamics]\nkind = \"double\"\nk_v = 2.0",
+            ),
+        ] {
+            for graph in graphs {
+                let exp = experiment(graph, 2, attack, extra);
+                for mitigation in &methods {
+                    let kernel = mitigation.kernel().expect("a built-in kernel");
+                    let mut setup = trial_setup(&exp, 0);
+                    let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
+                        .expect("a kernel layout");
+                    let slow = crate::runner::simulate_with(
+                        &exp,
+                        mitigation.as_ref(),
+                        0,
+                        0,
+                        trial_setup(&exp, 0),
+                        &mut |_, _, _| {},
+                    );
+                    let what = format!("{} / {attack} / {extra}", mitigation.name());
+                    assert_eq!(fast.diverged_at, slow.diverged_at, "{what}");
+                    assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
+                    for (a, b) in fast.curve.iter().zip(&slow.curve) {
+                        assert!(
+                            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
+                            "{what}: {a} vs {b}"
+                        );
+                    }
+                }
             }
         }
     }

@@ -184,17 +184,7 @@ impl Delivery {
         targets: &[usize],
         received: &mut [f64],
     ) -> &[Arrival] {
-        self.missing.iter_mut().for_each(|m| *m = false);
-        if k > 0 {
-            if let Some(rng) = self.losses.as_mut() {
-                draw_losses(&self.net, offsets, targets, rng, &mut self.missing);
-            }
-            for i in 0..offsets.len() - 1 {
-                for l in offsets[i]..offsets[i + 1] {
-                    self.missing[l] |= attack.drops(targets[l], i, k);
-                }
-            }
-        }
+        self.mark(k, attack, offsets, targets);
         if let Some(line) = self.delays.as_mut() {
             line.deliver(k, received, &mut self.missing);
         }
@@ -211,6 +201,48 @@ impl Delivery {
                 }
             }
         }
+        self.arrivals_from_missing()
+    }
+
+    /// Whether messages arrive at once or not at all (no delays): then
+    /// [`Self::arrivals`] alone says what [`Self::deliver`] would deliver, and a caller that
+    /// keeps every link's last value writes only the links whose message arrived.
+    pub(crate) fn undelayed(&self) -> bool {
+        self.delays.is_none()
+    }
+
+    /// Step `k` without delays ([`Self::undelayed`]): what arrives on every link, from the
+    /// same draws as [`Self::deliver`], without touching any value.
+    pub(crate) fn arrivals(
+        &mut self,
+        k: usize,
+        attack: &crate::Attack,
+        offsets: &[usize],
+        targets: &[usize],
+    ) -> &[Arrival] {
+        debug_assert!(self.undelayed());
+        self.mark(k, attack, offsets, targets);
+        self.arrivals_from_missing()
+    }
+
+    /// Marks in `missing` the links lost or silenced at step `k` (none at step 0).
+    fn mark(&mut self, k: usize, attack: &crate::Attack, offsets: &[usize], targets: &[usize]) {
+        self.missing.iter_mut().for_each(|m| *m = false);
+        if k > 0 {
+            if let Some(rng) = self.losses.as_mut() {
+                draw_losses(&self.net, offsets, targets, rng, &mut self.missing);
+            }
+            if attack.is_dos() {
+                for i in 0..offsets.len() - 1 {
+                    for l in offsets[i]..offsets[i + 1] {
+                        self.missing[l] |= attack.drops(targets[l], i, k);
+                    }
+                }
+            }
+        }
+    }
+
+    fn arrivals_from_missing(&mut self) -> &[Arrival] {
         let gone = if self.net.hold {
             Arrival::Held
         } else {

@@ -79,7 +79,11 @@ pub(crate) fn run_setup(
 /// last values, nor the pipeline's when links can be silent or late (loss, delays, denial
 /// of service). The local kernels run every network and both dynamics; the pipeline's runs
 /// both dynamics.
-fn kernel_allowed(exp: &Experiment, attack: &crate::Attack, kernel: &sosh_mitigate::Kernel) -> bool {
+fn kernel_allowed(
+    exp: &Experiment,
+    attack: &crate::Attack,
+    kernel: &sosh_mitigate::Kernel,
+) -> bool {
     let delivers = attack.is_dos() || exp.network.lossy() || exp.network.delayed();
     attack.stealthy().is_none()
         && !(delivers && matches!(kernel, sosh_mitigate::Kernel::Pipeline { .. }))

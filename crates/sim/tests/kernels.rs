@@ -387,3 +387,186 @@ fn calibration_through_the_kernel_equals_calibration_through_the_rules() {
         assert!((a.stats.std - b.stats.std).abs() <= 1e-7 * b.stats.std.abs() + 1e-15);
     }
 }
+
+/// Networks whose links can be silent or late, each with its missing-message rule.
+const NETWORKS: [&str; 6] = [
+    "[network]\nloss = 0.2",
+    "[network]\nloss = 0.3\nmissing = \"absent\"",
+    "[network]\nloss = 0.25\nloss_symmetric = true\nmissing = \"absent\"",
+    "[network]\ndelay = 2",
+    "[network]\ndelay = 1\ndelay_max = 3\nloss = 0.1\nmissing = \"absent\"",
+    "[network]\ndelay = 0\ndelay_max = 2\nmissing = \"hold\"",
+];
+
+/// Double integrators (stable at Δt = 0.05 on these graphs).
+const DOUBLE: &str = "[dynamics]\nkind = \"double\"\nk_v = 2.0";
+
+#[test]
+fn kernels_match_the_rules_on_lossy_delayed_and_silenced_links() {
+    let graphs = [
+        "kind = \"complete\"\nn = 5",
+        "kind = \"circulant\"\nn = 12\nk = 3",
+        "kind = \"random_geometric\"\nn = 15\nradius = 0.5\nseed = 3",
+    ];
+    // A spoofed value that ends (so that held values of the attack outlive it), a
+    // receiver-dependent one, and links that a denial of service silences.
+    let attacks = [
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]\nend = 25",
+        "agents = [2]\nkind = \"two_faced\"\nvector = [1.0, 2.0]\nstart = 2\nend = 20",
+        "agents = [1]\nkind = \"dos\"\nstart = 5\nend = 30",
+        "agents = [3]\nkind = \"dos\"\nreceivers = [0, 4]\nstart = 3",
+    ];
+    let noisy = "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.02";
+    let mut cases = Vec::new();
+    for net in NETWORKS {
+        for a in &attacks[..2] {
+            cases.push((net, *a));
+        }
+    }
+    for a in &attacks[2..] {
+        cases.push(("", *a));
+        cases.push(("[network]\nmissing = \"absent\"", *a));
+        cases.push(("[network]\nloss = 0.2\nmissing = \"absent\"", *a));
+    }
+    for g in graphs {
+        // Every other case with double integrators.
+        for (c, &(net, a)) in cases.iter().enumerate() {
+            for noise in ["", noisy] {
+                for dynamics in [["", DOUBLE][c % 2]] {
+                    let step = format!("dt = 0.05\n{net}\n{dynamics}");
+                    let exp = experiment_with_step(g, a, noise, 40, &step);
+                    for m in 0..exp.methods.len() {
+                        for t in 0..exp.config.trials {
+                            let fast = run_trial_with(&exp, m, t, Parallelism::Serial);
+                            let slow = run_trial_rules(&exp, m, t);
+                            let what = format!(
+                                "{} / {g} / {net} / {a} / noise {} / {dynamics}",
+                                exp.methods[m].name(),
+                                !noise.is_empty()
+                            );
+                            assert_close(&fast, &slow, &what);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn kernels_match_the_rules_for_double_integrators() {
+    let graphs = [
+        "kind = \"complete\"\nn = 5",
+        "kind = \"random_geometric\"\nn = 15\nradius = 0.5\nseed = 3",
+    ];
+    let attacks = [
+        "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+        "agents = [1]\nkind = \"ramp\"\nvector = [0.1, -0.05]\nstart = 3",
+        "agents = [3]\nkind = \"replay\"\nwindow = [0, 4]\nstart = 6",
+    ];
+    for g in graphs {
+        for a in attacks {
+            let exp = experiment_with_step(g, a, "", 60, &format!("dt = 0.05\n{DOUBLE}"));
+            for m in 0..exp.methods.len() {
+                let fast = run_trial_with(&exp, m, 0, Parallelism::Serial);
+                let slow = run_trial_rules(&exp, m, 0);
+                assert_close(
+                    &fast,
+                    &slow,
+                    &format!("{} / {g} / {a}", exp.methods[m].name()),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn lossy_and_double_integrator_trials_are_identical_for_one_and_two_threads() {
+    // More agents than one chunk, attacked agents on both sides of a chunk boundary.
+    let attack = "agents = [2, 4000, 4096]\nkind = \"bias\"\nvector = [3.0, 3.0]\nend = 8";
+    let noisy = "[noise.process]\nkind = \"gaussian\"\nscale = 0.01\n\
+                 [noise.broadcast]\nkind = \"gaussian\"\nscale = 0.01";
+    for (net, dynamics) in [
+        ("[network]\nloss = 0.1\nmissing = \"absent\"", ""),
+        ("[network]\ndelay = 1\ndelay_max = 2", DOUBLE),
+        ("", DOUBLE),
+    ] {
+        let step = format!("dt = 0.05\n{net}\n{dynamics}");
+        let exp = experiment_with_step(
+            "kind = \"circulant\"\nn = 4500\nk = 2",
+            attack,
+            noisy,
+            12,
+            &step,
+        );
+        for m in 0..exp.methods.len() {
+            let serial = run_trial_with(&exp, m, 1, Parallelism::Serial);
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let par = pool.install(|| run_trial_with(&exp, m, 1, Parallelism::Agents));
+                assert_eq!(
+                    serial,
+                    par,
+                    "{} with {threads} threads / {net} / {dynamics}",
+                    exp.methods[m].name()
+                );
+            }
+        }
+        let small = experiment_with_step(
+            "kind = \"circulant\"\nn = 30\nk = 2",
+            "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]",
+            noisy,
+            30,
+            &step,
+        );
+        let runs: Vec<Vec<TrialOutcome>> = [1, 2]
+            .iter()
+            .map(|&t| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .unwrap()
+                    .install(|| run_all(&small, &|| {}))
+            })
+            .collect();
+        assert_eq!(runs[0], runs[1], "{net} / {dynamics}");
+    }
+}
+
+#[test]
+fn pipeline_kernel_matches_the_rules_for_double_integrators() {
+    let mut flagged_any = false;
+    for g in [
+        "kind = \"complete\"\nn = 6",
+        "kind = \"circulant\"\nn = 14\nk = 3",
+    ] {
+        for a in [
+            "agents = [2]\nkind = \"bias\"\nvector = [3.0, 3.0]\nstart = 20",
+            "agents = [3]\nkind = \"frozen\"\nstart = 15",
+        ] {
+            let text = pipeline_text(g, a, "link", "reconnect = 3")
+                .replace("[graph]", &format!("{DOUBLE}\n[graph]"));
+            let exp = ExperimentConfig::from_toml_str(&text)
+                .unwrap()
+                .validate()
+                .and_then(Experiment::calibrate)
+                .unwrap();
+            for m in 0..exp.methods.len() {
+                for t in 0..exp.config.trials {
+                    let fast = run_trial_with(&exp, m, t, Parallelism::Serial);
+                    let slow = run_trial_rules(&exp, m, t);
+                    let what = format!("{} / {g} / {a} / double", exp.methods[m].name());
+                    assert_close(&fast, &slow, &what);
+                    assert_eq!(fast.flags, slow.flags, "{what}");
+                    assert_eq!(fast.detections, slow.detections, "{what}");
+                    assert_eq!(fast.alarms, slow.alarms, "{what}");
+                    flagged_any |= !fast.flags.is_empty();
+                }
+            }
+        }
+    }
+    assert!(flagged_any, "the scenarios must exercise flagging");
+}
