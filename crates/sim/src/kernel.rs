@@ -798,7 +798,11 @@ fn run_serial<const D: usize, K: LocalKernel>(
             // One chunk: `V[k]` reads the states from cache; adding them up here as well
             // made the W-MSR loops slower.
             diverged = vectorized(|| {
-                ctx.update::<false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                if ctx.plain() {
+                    ctx.update::<false, true, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                } else {
+                    ctx.update::<false, false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                }
             });
         } else {
             for (c, ((out, sum), q)) in next
@@ -1174,12 +1178,18 @@ where
         }
     }
 
+    /// Whether the step reads no delivered links and moves single integrators: its update
+    /// is then compiled without either (`PLAIN`), as the static loop was.
+    fn plain(&self) -> bool {
+        self.delivered.is_none() && self.velocity.is_none()
+    }
+
     /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`, adding the new
     /// states to `sum` in agent order when `SUM` (the [`chunk_sum`] of a chunk when started
     /// from zero); returns whether any of them left the
     /// divergence bound (on the absolute state `x = z + p`).
     #[inline(always)]
-    fn update<const SUM: bool, O: Put<D>>(
+    fn update<const SUM: bool, const PLAIN: bool, O: Put<D>>(
         &self,
         first: usize,
         out: impl ExactSizeIterator<Item = O>,
@@ -1189,7 +1199,7 @@ where
         if self.kernel.has_lanes()
             && let Some(y) = self.honest.as_slice()
         {
-            return self.update_lanes::<SUM, O>(first, out, scratch, sum, y);
+            return self.update_lanes::<SUM, PLAIN, O>(first, out, scratch, sum, y);
         }
         let count = out.len();
         // Slices of exactly this chunk, so the loop indexes without bounds checks.
@@ -1201,7 +1211,7 @@ where
         for (r, ((o, zi), pi)) in out.zip(&self.z[first..first + count]).zip(ps).enumerate() {
             let at = offs[r] as usize;
             let targets = &self.targets[at..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, zi, pi, at, targets, scratch);
+            let (v, ok) = self.agent::<PLAIN>(first + r, zi, pi, at, targets, scratch);
             inside &= ok;
             if SUM {
                 for c in 0..D {
@@ -1221,7 +1231,7 @@ where
     /// patched links runs side by side, the others and the last few one by one. Each agent's arithmetic is that of [`Self::agent`], and the
     /// states are summed and written in agent order, so the same bits.
     #[inline(always)]
-    fn update_lanes<const SUM: bool, O: Put<D>>(
+    fn update_lanes<const SUM: bool, const PLAIN: bool, O: Put<D>>(
         &self,
         first: usize,
         mut out: impl ExactSizeIterator<Item = O>,
@@ -1252,7 +1262,7 @@ where
             let patched = !self.special.is_empty()
                 && self.first_special[first + r] != self.first_special[first + r + LANES];
             // Delivered links: side by side when every link of the group takes part.
-            let delivered = self.delivered.map(|(links, arrivals)| {
+            let delivered = self.delivered.filter(|_| !PLAIN).map(|(links, arrivals)| {
                 let (a, b) = (at(0), at(LANES));
                 let absent = arrivals
                     .get(a..b)
@@ -1294,10 +1304,10 @@ where
             for l in 0..LANES {
                 let i = first + r + l;
                 let (v, ok) = match u {
-                    Some(u) => self.finish(i, &z4[l], &p4[l], u[l]),
+                    Some(u) => self.finish::<PLAIN>(i, &z4[l], &p4[l], u[l]),
                     None => {
                         let targets = &self.targets[at(l)..at(l + 1)];
-                        self.agent(i, &z4[l], &p4[l], at(l), targets, scratch)
+                        self.agent::<PLAIN>(i, &z4[l], &p4[l], at(l), targets, scratch)
                     }
                 };
                 emit(v, ok, out.next());
@@ -1307,7 +1317,7 @@ where
         while r < count {
             let at = offs[r] as usize;
             let targets = &self.targets[at..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, &zs[r], &ps[r], at, targets, scratch);
+            let (v, ok) = self.agent::<PLAIN>(first + r, &zs[r], &ps[r], at, targets, scratch);
             emit(v, ok, out.next());
             r += 1;
         }
@@ -1328,13 +1338,17 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
-        vectorized(|| self.update::<true, O>(first, out, scratch, sum))
+        if self.plain() {
+            vectorized(|| self.update::<true, true, O>(first, out, scratch, sum))
+        } else {
+            vectorized(|| self.update::<true, false, O>(first, out, scratch, sum))
+        }
     }
 
     /// Agent `i`'s new state from state `zi`, and whether `x = z + p` stayed inside
     /// `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
     #[inline(always)]
-    fn agent(
+    fn agent<const PLAIN: bool>(
         &self,
         i: usize,
         zi: &[f64; D],
@@ -1343,11 +1357,11 @@ where
         targets: &[u32],
         scratch: &mut KernelScratch,
     ) -> ([f64; D], bool) {
-        if let Some((links, arrivals)) = self.delivered {
+        if let Some((links, arrivals)) = self.delivered.filter(|_| !PLAIN) {
             let row = &links[at..at + targets.len()];
             let mask = arrivals.get(at..at + targets.len()).unwrap_or(&[]);
             let u = self.delivered_control(zi, pi, row, mask, targets, scratch);
-            return self.finish(i, zi, pi, u);
+            return self.finish::<PLAIN>(i, zi, pi, u);
         }
         let direct = Direct {
             targets,
@@ -1364,17 +1378,23 @@ where
         } else {
             self.patched(zi, pi, direct, special, scratch)
         };
-        self.finish(i, zi, pi, u)
+        self.finish::<PLAIN>(i, zi, pi, u)
     }
 
     /// Agent `i`'s new state from state `zi` and input `u`, and whether `x = z + p` stayed
     /// inside `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
     #[inline(always)]
-    fn finish(&self, i: usize, zi: &[f64; D], pi: &[f64; D], u: [f64; D]) -> ([f64; D], bool) {
+    fn finish<const PLAIN: bool>(
+        &self,
+        i: usize,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        u: [f64; D],
+    ) -> ([f64; D], bool) {
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
         // Loops over the coordinates without branches inside, so they run side by side in one
         // register.
-        let mut o: [f64; D] = match self.velocity {
+        let mut o: [f64; D] = match self.velocity.filter(|_| !PLAIN) {
             None => std::array::from_fn(|c| zi[c] - self.dt * u[c]),
             // The rules' semi-implicit Euler step: v ← v − Δt (u + k_v v), then z + Δt v.
             Some((velocity, k_v)) => {

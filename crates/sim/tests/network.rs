@@ -88,13 +88,18 @@ fn a_lossless_network_gives_the_static_bits_for_either_rule() {
 
 #[test]
 fn denial_of_service_on_no_receiver_is_no_attack() {
-    // Through the per-agent rules both (a denial of service never takes a kernel).
+    // Through the per-agent rules both, bit for bit (the kernels of a static run and of a
+    // denial of service differ in layout: crates/sim/tests/kernels.rs compares them with
+    // the rules).
     let exp = build(&text("", ""));
-    let free: Vec<_> = (0..exp.methods.len())
-        .flat_map(|m| (0..3).map(move |t| (m, t)))
-        .map(|(m, t)| run_trial_rules(&exp, m, t))
-        .collect();
-    let dos = all(&build(&text(
+    let rules = |exp: &Experiment| -> Vec<_> {
+        (0..exp.methods.len())
+            .flat_map(|m| (0..3).map(move |t| (m, t)))
+            .map(|(m, t)| run_trial_rules(exp, m, t))
+            .collect()
+    };
+    let free = rules(&exp);
+    let dos = rules(&build(&text(
         "",
         "[attack]\nagents = [2]\nkind = \"dos\"\nreceivers = []\nstart = 10",
     )));
