@@ -667,17 +667,22 @@ impl ExperimentConfig {
             .attack
             .iter()
             .any(|a| a.kind == AttackKindSpec::Stealthy);
-        let kernels =
-            d <= 3.0 && !silent && !stealthy && self.dynamics.kind != DynamicsKindSpec::Double;
+        let marked = net.switching.is_some() || net.proximity.is_some() || self.graph.is_directed();
+        let kernels = d <= 3.0 && !stealthy && !marked;
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {
-                MethodSpec::Sosh { hallucination, .. }
-                    if kernels
-                        && nominal
-                        && matches!(
-                            hallucination,
-                            HallucinationSpec::Nominal | HallucinationSpec::Oracle
-                        ) =>
+                MethodSpec::Sosh {
+                    hallucination,
+                    hallucinate_missing,
+                    ..
+                } if kernels
+                    && !silent
+                    && !hallucinate_missing
+                    && nominal
+                    && matches!(
+                        hallucination,
+                        HallucinationSpec::Nominal | HallucinationSpec::Oracle
+                    ) =>
                 {
                     (pipeline_kernel, false)
                 }

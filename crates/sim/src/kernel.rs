@@ -8,17 +8,20 @@
 //! a step is the same however it is split (fixed chunks, reduced in chunk order), so the
 //! output does not depend on [`Parallelism`] or the thread count.
 
+use std::cell::Cell;
 use std::sync::{Mutex, RwLock, RwLockReadGuard};
 use std::time::Instant;
 
-use sosh_mitigate::Kernel;
 use sosh_mitigate::kernel::{
     HuberKernel, KernelScratch, LocalKernel, NoneKernel, Received, ReceivedLanes, WmsrKernel,
     hallucinate_oracle_deviation,
 };
+use sosh_mitigate::{Arrival, Kernel};
 
 use crate::attack::AttackMemory;
+use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
+use crate::network::Delivery;
 use crate::step::{
     CHUNK, Parallelism, StateView, chunk_sq, chunk_sum, formation_error_chunked,
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
@@ -216,6 +219,59 @@ impl<const D: usize> Received<D> for Gathered<'_, D> {
 
 /// Largest degree gathered on the stack.
 const GATHER: usize = 12;
+
+/// Largest degree whose links in use are gathered on the stack when some are left out.
+const COMPACT: usize = 64;
+
+/// The links in use of an agent of a larger degree, some left out: slot `s` is the `s`-th
+/// link in use.
+struct Masked<'a, const D: usize> {
+    row: &'a [[f64; D]],
+    targets: &'a [u32],
+    slots: &'a [usize],
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize> Received<D> for Masked<'_, D> {
+    fn degree(&self) -> usize {
+        self.slots.len()
+    }
+    fn get(&self, s: usize) -> [f64; D] {
+        self.row[self.slots[s]]
+    }
+    fn position(&self, s: usize) -> [f64; D] {
+        self.p[self.targets[self.slots[s]] as usize]
+    }
+}
+
+/// The delivered links of [`LANES`] consecutive agents of one degree (`links`, their links
+/// in CSR order), side by side.
+struct LinkLanes<'a, const D: usize, const L: usize> {
+    links: &'a [[f64; D]],
+    targets: [&'a [u32]; L],
+    slots: usize,
+    p: &'a [[f64; D]],
+}
+
+impl<const D: usize, const L: usize> ReceivedLanes<D, L> for LinkLanes<'_, D, L> {
+    const PADDED: bool = false;
+    #[inline(always)]
+    fn slots(&self) -> usize {
+        self.slots
+    }
+    #[inline(always)]
+    fn degrees(&self) -> [usize; L] {
+        [self.slots; L]
+    }
+    #[inline(always)]
+    fn get(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.links[l * self.slots + s])
+    }
+    #[inline(always)]
+    fn position(&self, s: usize) -> [[f64; D]; L] {
+        std::array::from_fn(|l| self.p[self.targets[l][s] as usize])
+    }
+}
 
 /// The largest `|p|` of any coordinate. `|z| + p_max <= bound` implies `|z + p| <= bound`
 /// for every agent, in floating point too, because rounding is monotone:
@@ -486,11 +542,13 @@ fn run<const D: usize, K: LocalKernel>(
     setup.x0 = Vec::new();
     let setup = &*setup;
     let threads = rayon::current_num_threads().min(layout.chunks());
+    // Links that can be silent or late, and double integrators, run on the calling thread.
+    let team = !delivers(exp, &setup.attack) && exp.dynamics == Dynamics::Single;
     let (curve, diverged_at) = match par {
-        Parallelism::Agents if threads > 1 => {
+        Parallelism::Agents if threads > 1 && team => {
             run_team(exp, kernel, oracle, setup, &layout, threads, None)
         }
-        _ => run_serial(exp, kernel, oracle, setup, layout),
+        _ => run_serial(exp, kernel, oracle, trial, setup, layout),
     };
     Some(TrialOutcome {
         method,
@@ -507,11 +565,129 @@ fn run<const D: usize, K: LocalKernel>(
 /// A trial's formation errors `V[k]` and the step it diverged at.
 type Curve = (Vec<f64>, Option<usize>);
 
+/// Whether a trial's links can be silent or late (packet loss, delays, denial of service):
+/// its loop then keeps the value received on every link ([`Delivery`]).
+fn delivers(exp: &Experiment, attack: &crate::Attack) -> bool {
+    exp.network.lossy() || exp.network.delayed() || attack.is_dos()
+}
+
+/// What the links deliver at one step when they can be silent or late: the received value
+/// on every link (deviation coordinates, CSR order) and which links take part in control,
+/// as the per-agent rules see them.
+struct Delivered<'a, const D: usize> {
+    delivery: Delivery,
+    /// The CSR lists as [`Delivery::deliver`] takes them.
+    offsets: &'a [usize],
+    targets: &'a [usize],
+    links: Vec<[f64; D]>,
+    /// What arrived on every link, when some link is [`Arrival::Absent`] (else empty: every
+    /// link takes part in control).
+    arrivals: Vec<Arrival>,
+    /// The delivered values the oracle's substitutes stand over for one step, put back by
+    /// [`Self::restore`] (what arrived last stays what a link holds).
+    saved: Vec<(usize, [f64; D])>,
+}
+
+impl<'a, const D: usize> Delivered<'a, D> {
+    /// Puts back the delivered values under this step's oracle substitutes.
+    fn restore(&mut self) {
+        for (at, v) in self.saved.drain(..) {
+            self.links[at] = v;
+        }
+    }
+
+    /// `None` when every message arrives at once.
+    fn new(exp: &'a Experiment, attack: &crate::Attack, trial: usize) -> Option<Self> {
+        let delivery = Delivery::new(exp, attack, trial)?;
+        let (offsets, targets) = exp.graph.csr();
+        Some(Self {
+            delivery,
+            offsets,
+            targets,
+            links: vec![[0.0; D]; targets.len()],
+            arrivals: Vec::new(),
+            saved: Vec::new(),
+        })
+    }
+
+    /// Step `k`: every link's sent value (the broadcast read through `honest`, or the
+    /// patched value of a link out of an attacked agent), delivered (loss, delays, silence,
+    /// the last value that arrived); then for the SOSH oracle the substitute of every
+    /// attacked agent on its links, used whatever arrived (as its rule does).
+    #[allow(clippy::too_many_arguments)]
+    fn step<H: StateView<D> + ?Sized>(
+        &mut self,
+        k: usize,
+        attack: &crate::Attack,
+        oracle: Option<(f64, f64)>,
+        honest: &H,
+        spoof: &Spoofing<D>,
+        patched: bool,
+        z: &[[f64; D]],
+        p: &[[f64; D]],
+    ) {
+        let arrivals = if self.delivery.undelayed() {
+            // `links` holds every link's last delivered value: only what arrives is written.
+            let arrivals = self
+                .delivery
+                .arrivals(k, attack, self.offsets, self.targets);
+            for ((r, &j), &a) in self.links.iter_mut().zip(self.targets).zip(arrivals) {
+                if a == Arrival::Fresh {
+                    *r = honest.at(j);
+                }
+            }
+            if patched {
+                for (e, l) in spoof.special.iter().zip(&spoof.links) {
+                    let at = self.offsets[l.i] + e.0;
+                    if arrivals[at] == Arrival::Fresh {
+                        self.links[at] = e.1;
+                    }
+                }
+            }
+            arrivals
+        } else {
+            for (r, &j) in self.links.iter_mut().zip(self.targets) {
+                *r = honest.at(j);
+            }
+            if patched {
+                for (e, l) in spoof.special.iter().zip(&spoof.links) {
+                    self.links[self.offsets[l.i] + e.0] = e.1;
+                }
+            }
+            self.delivery.deliver(
+                k,
+                attack,
+                self.offsets,
+                self.targets,
+                self.links.as_flattened_mut(),
+            )
+        };
+        self.arrivals.clear();
+        if arrivals.contains(&Arrival::Absent) {
+            self.arrivals.extend_from_slice(arrivals);
+        }
+        if let Some((gamma, m)) = oracle {
+            for l in &spoof.links {
+                let j = attack.agents()[l.r];
+                if attack.is_active(j, k) {
+                    let at = self.offsets[l.i] + l.slot;
+                    self.saved.push((at, self.links[at]));
+                    self.links[at] = hallucinate_oracle_deviation(gamma, m, &z[j], &p[j]);
+                    if let Some(a) = self.arrivals.get_mut(at) {
+                        *a = Arrival::Fresh;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// The trial loop on the calling thread.
 fn run_serial<const D: usize, K: LocalKernel>(
     exp: &Experiment,
     kernel: &K,
     oracle: Option<(f64, f64)>,
+    trial: usize,
     setup: &TrialSetup,
     mut layout: Layout<'_, D>,
 ) -> Curve {
@@ -532,6 +708,15 @@ fn run_serial<const D: usize, K: LocalKernel>(
     } else {
         Vec::new()
     };
+
+    // Links that can be silent or late: every link's value is kept (else none is).
+    let mut delivered = Delivered::<D>::new(exp, attack, trial);
+    // Double integrators: velocities, zero at k = 0, updated in place by their own agent.
+    let (mut velocity, k_v) = match exp.dynamics {
+        Dynamics::Single => (Vec::new(), None),
+        Dynamics::Double { k_v } => (vec![[0.0; D]; n], Some(k_v)),
+    };
+    let velocity = Cell::from_mut(&mut velocity[..]).as_slice_of_cells();
 
     let chunks = layout.chunks();
     let mut scratch = KernelScratch::default();
@@ -570,10 +755,11 @@ fn run_serial<const D: usize, K: LocalKernel>(
             }
             break;
         }
+        // Delivered links carry the attack's values; the oracle's substitutes come after.
         let reads = before_update(
             k,
             attack,
-            oracle,
+            if delivered.is_some() { None } else { oracle },
             n <= CHUNK,
             &mut noise,
             &mut memory,
@@ -582,16 +768,26 @@ fn run_serial<const D: usize, K: LocalKernel>(
             &mut y,
             p,
         );
+        let honest: &[[f64; D]] = if reads.from_y { &y[..] } else { &z[..] };
+        if let Some(d) = delivered.as_mut() {
+            d.step(k, attack, oracle, honest, &spoof, reads.patched, &z, p);
+        }
         let ctx = StepCtx {
             kernel,
             offsets: &layout.offsets,
             targets: layout.targets,
-            honest: if reads.from_y { &y[..] } else { &z[..] },
+            honest,
             z: &z[..],
             p,
             p_neighbours: p,
-            special: if reads.patched { &spoof.special } else { &[] },
+            special: if reads.patched && delivered.is_none() {
+                &spoof.special
+            } else {
+                &[]
+            },
             first_special: &spoof.first_special,
+            delivered: delivered.as_ref().map(|d| (&d.links[..], &d.arrivals[..])),
+            velocity: k_v.map(|k_v| (velocity, k_v)),
             process: noise.process(),
             dt,
             bound,
@@ -602,7 +798,11 @@ fn run_serial<const D: usize, K: LocalKernel>(
             // One chunk: `V[k]` reads the states from cache; adding them up here as well
             // made the W-MSR loops slower.
             diverged = vectorized(|| {
-                ctx.update::<false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                if ctx.plain() {
+                    ctx.update::<false, true, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                } else {
+                    ctx.update::<false, false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
+                }
             });
         } else {
             for (c, ((out, sum), q)) in next
@@ -617,6 +817,9 @@ fn run_serial<const D: usize, K: LocalKernel>(
                 diverged |= ctx.update_chunk(first, out.iter_mut(), &mut scratch, sum);
             }
             curve.push(formation_error_from_partials(n, &partial));
+        }
+        if let Some(d) = delivered.as_mut() {
+            d.restore();
         }
         std::mem::swap(&mut z, &mut next);
         if diverged {
@@ -763,6 +966,8 @@ fn run_team<const D: usize, K: LocalKernel>(
                 &[]
             },
             first_special: &ph.spoof.first_special[a.start..=a.end],
+            delivered: None,
+            velocity: None,
             process: ph.noise.process().map(|w| &w[a.start * D..a.end * D]),
             dt,
             bound,
@@ -915,6 +1120,12 @@ struct StepCtx<'a, const D: usize, K, H: ?Sized> {
     /// Patched links of this step, grouped by receiver (empty when no attack is active).
     special: &'a [(usize, [f64; D])],
     first_special: &'a [u32],
+    /// Links that can be silent or late: the value delivered on every link and what arrived
+    /// on each (empty: every link takes part in control), read instead of `honest` and
+    /// `special` (serial only: indexed by the global link).
+    delivered: Option<(&'a [[f64; D]], &'a [Arrival])>,
+    /// Double integrators: each agent's velocity (updated by its own agent) and `k_v`.
+    velocity: Option<(&'a [Cell<[f64; D]>], f64)>,
     process: Option<&'a [f64]>,
     dt: f64,
     bound: f64,
@@ -958,6 +1169,8 @@ where
             p_neighbours,
             special: self.special,
             first_special: self.first_special,
+            delivered: self.delivered,
+            velocity: self.velocity,
             process: self.process,
             dt: self.dt,
             bound: self.bound,
@@ -965,12 +1178,18 @@ where
         }
     }
 
+    /// Whether the step reads no delivered links and moves single integrators: its update
+    /// is then compiled without either (`PLAIN`), as the static loop was.
+    fn plain(&self) -> bool {
+        self.delivered.is_none() && self.velocity.is_none()
+    }
+
     /// `z_i ← z_i − Δt u_i (+ w_i)` for agents `first..first + out.len()`, adding the new
     /// states to `sum` in agent order when `SUM` (the [`chunk_sum`] of a chunk when started
     /// from zero); returns whether any of them left the
     /// divergence bound (on the absolute state `x = z + p`).
     #[inline(always)]
-    fn update<const SUM: bool, O: Put<D>>(
+    fn update<const SUM: bool, const PLAIN: bool, O: Put<D>>(
         &self,
         first: usize,
         out: impl ExactSizeIterator<Item = O>,
@@ -980,7 +1199,7 @@ where
         if self.kernel.has_lanes()
             && let Some(y) = self.honest.as_slice()
         {
-            return self.update_lanes::<SUM, O>(first, out, scratch, sum, y);
+            return self.update_lanes::<SUM, PLAIN, O>(first, out, scratch, sum, y);
         }
         let count = out.len();
         // Slices of exactly this chunk, so the loop indexes without bounds checks.
@@ -990,8 +1209,9 @@ where
         // Carried on from `sum`, so a chunk may be updated in several runs of agents.
         let mut s = *sum;
         for (r, ((o, zi), pi)) in out.zip(&self.z[first..first + count]).zip(ps).enumerate() {
-            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, zi, pi, targets, scratch);
+            let at = offs[r] as usize;
+            let targets = &self.targets[at..offs[r + 1] as usize];
+            let (v, ok) = self.agent::<PLAIN>(first + r, zi, pi, at, targets, scratch);
             inside &= ok;
             if SUM {
                 for c in 0..D {
@@ -1011,7 +1231,7 @@ where
     /// patched links runs side by side, the others and the last few one by one. Each agent's arithmetic is that of [`Self::agent`], and the
     /// states are summed and written in agent order, so the same bits.
     #[inline(always)]
-    fn update_lanes<const SUM: bool, O: Put<D>>(
+    fn update_lanes<const SUM: bool, const PLAIN: bool, O: Put<D>>(
         &self,
         first: usize,
         mut out: impl ExactSizeIterator<Item = O>,
@@ -1041,6 +1261,14 @@ where
             let slots = degrees.iter().copied().max().unwrap_or(0);
             let patched = !self.special.is_empty()
                 && self.first_special[first + r] != self.first_special[first + r + LANES];
+            // Delivered links: side by side when every link of the group takes part.
+            let delivered = self.delivered.filter(|_| !PLAIN).map(|(links, arrivals)| {
+                let (a, b) = (at(0), at(LANES));
+                let absent = arrivals
+                    .get(a..b)
+                    .is_some_and(|r| r.contains(&Arrival::Absent));
+                (&links[a..b], !absent)
+            });
             let z4: [[f64; D]; LANES] = std::array::from_fn(|l| zs[r + l]);
             let p4: [[f64; D]; LANES] = std::array::from_fn(|l| ps[r + l]);
             // Groups whose degrees differ run one by one: padded to the largest degree (which
@@ -1048,6 +1276,19 @@ where
             let uniform = degrees.iter().all(|&d| d == slots);
             let u = if patched || !uniform {
                 None
+            } else if let Some((links, all_in_use)) = delivered {
+                all_in_use.then(|| {
+                    let o = at(0);
+                    let lanes = LinkLanes::<D, LANES> {
+                        links,
+                        targets: std::array::from_fn(|l| {
+                            &self.targets[o + l * slots..o + (l + 1) * slots]
+                        }),
+                        slots,
+                        p: self.p_neighbours,
+                    };
+                    self.kernel.control_lanes(&z4, &p4, &lanes)
+                })
             } else {
                 let o = at(0);
                 let lanes = DirectLanes::<D, LANES> {
@@ -1063,10 +1304,10 @@ where
             for l in 0..LANES {
                 let i = first + r + l;
                 let (v, ok) = match u {
-                    Some(u) => self.finish(i, &z4[l], &p4[l], u[l]),
+                    Some(u) => self.finish::<PLAIN>(i, &z4[l], &p4[l], u[l]),
                     None => {
                         let targets = &self.targets[at(l)..at(l + 1)];
-                        self.agent(i, &z4[l], &p4[l], targets, scratch)
+                        self.agent::<PLAIN>(i, &z4[l], &p4[l], at(l), targets, scratch)
                     }
                 };
                 emit(v, ok, out.next());
@@ -1074,8 +1315,9 @@ where
             r += LANES;
         }
         while r < count {
-            let targets = &self.targets[offs[r] as usize..offs[r + 1] as usize];
-            let (v, ok) = self.agent(first + r, &zs[r], &ps[r], targets, scratch);
+            let at = offs[r] as usize;
+            let targets = &self.targets[at..offs[r + 1] as usize];
+            let (v, ok) = self.agent::<PLAIN>(first + r, &zs[r], &ps[r], at, targets, scratch);
             emit(v, ok, out.next());
             r += 1;
         }
@@ -1096,20 +1338,31 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
-        vectorized(|| self.update::<true, O>(first, out, scratch, sum))
+        if self.plain() {
+            vectorized(|| self.update::<true, true, O>(first, out, scratch, sum))
+        } else {
+            vectorized(|| self.update::<true, false, O>(first, out, scratch, sum))
+        }
     }
 
     /// Agent `i`'s new state from state `zi`, and whether `x = z + p` stayed inside
     /// `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
     #[inline(always)]
-    fn agent(
+    fn agent<const PLAIN: bool>(
         &self,
         i: usize,
         zi: &[f64; D],
         pi: &[f64; D],
+        at: usize,
         targets: &[u32],
         scratch: &mut KernelScratch,
     ) -> ([f64; D], bool) {
+        if let Some((links, arrivals)) = self.delivered.filter(|_| !PLAIN) {
+            let row = &links[at..at + targets.len()];
+            let mask = arrivals.get(at..at + targets.len()).unwrap_or(&[]);
+            let u = self.delivered_control(zi, pi, row, mask, targets, scratch);
+            return self.finish::<PLAIN>(i, zi, pi, u);
+        }
         let direct = Direct {
             targets,
             y: self.honest,
@@ -1125,17 +1378,32 @@ where
         } else {
             self.patched(zi, pi, direct, special, scratch)
         };
-        self.finish(i, zi, pi, u)
+        self.finish::<PLAIN>(i, zi, pi, u)
     }
 
     /// Agent `i`'s new state from state `zi` and input `u`, and whether `x = z + p` stayed
     /// inside `[−bound, bound]` (false when it is not finite: `!(|x| <= bound)`).
     #[inline(always)]
-    fn finish(&self, i: usize, zi: &[f64; D], pi: &[f64; D], u: [f64; D]) -> ([f64; D], bool) {
+    fn finish<const PLAIN: bool>(
+        &self,
+        i: usize,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        u: [f64; D],
+    ) -> ([f64; D], bool) {
         let w = self.process.map(|w| &w[i * D..(i + 1) * D]);
         // Loops over the coordinates without branches inside, so they run side by side in one
         // register.
-        let mut o: [f64; D] = std::array::from_fn(|c| zi[c] - self.dt * u[c]);
+        let mut o: [f64; D] = match self.velocity.filter(|_| !PLAIN) {
+            None => std::array::from_fn(|c| zi[c] - self.dt * u[c]),
+            // The rules' semi-implicit Euler step: v ← v − Δt (u + k_v v), then z + Δt v.
+            Some((velocity, k_v)) => {
+                let v0 = velocity[i].get();
+                let v: [f64; D] = std::array::from_fn(|c| v0[c] - self.dt * (u[c] + k_v * v0[c]));
+                velocity[i].set(v);
+                std::array::from_fn(|c| zi[c] + self.dt * v[c])
+            }
+        };
         if let Some(w) = w {
             for c in 0..D {
                 o[c] += w[c];
@@ -1148,6 +1416,52 @@ where
         // from it `|z| + p_max <= bound` already implies `|x| <= bound`.
         let inside = away || (0..D).all(|c| (o[c] + pi[c]).abs() <= self.bound);
         (o, inside)
+    }
+
+    /// An agent's input from the values delivered on its links (`row`), leaving out the
+    /// links `mask` marks [`Arrival::Absent`] (empty: none): the kernel sees the links in
+    /// use in slot order, as the rules rank and sum only those.
+    #[inline(never)]
+    fn delivered_control(
+        &self,
+        zi: &[f64; D],
+        pi: &[f64; D],
+        row: &[[f64; D]],
+        mask: &[Arrival],
+        targets: &[u32],
+        scratch: &mut KernelScratch,
+    ) -> [f64; D] {
+        let p = self.p_neighbours;
+        if !mask.contains(&Arrival::Absent) {
+            let g = Gathered { y: row, targets, p };
+            return self.kernel.control(zi, pi, &g, scratch);
+        }
+        if row.len() <= COMPACT {
+            let (mut y, mut t) = ([[0.0; D]; COMPACT], [0u32; COMPACT]);
+            let mut m = 0;
+            for ((v, &j), &u) in row.iter().zip(targets).zip(mask) {
+                y[m] = *v;
+                t[m] = j;
+                m += usize::from(u != Arrival::Absent);
+            }
+            let g = Gathered {
+                y: &y[..m],
+                targets: &t[..m],
+                p,
+            };
+            self.kernel.control(zi, pi, &g, scratch)
+        } else {
+            let slots: Vec<usize> = (0..row.len())
+                .filter(|&s| mask[s] != Arrival::Absent)
+                .collect();
+            let g = Masked {
+                row,
+                targets,
+                slots: &slots,
+                p,
+            };
+            self.kernel.control(zi, pi, &g, scratch)
+        }
     }
 
     /// An agent with patched links (spoofed or substituted), gathered on the stack when its
@@ -1267,6 +1581,66 @@ mod tests {
             for f in [1, 2] {
                 let k = WmsrKernel { f, variant };
                 same_bits::<D, _>(exp, k, &format!("wmsr {variant:?} F = {f} {what}"));
+            }
+        }
+    }
+
+    /// Links that can be silent or late and double integrators through the kernels
+    /// themselves (called here directly, so not the rules), against the rules of the same
+    /// methods: the same curves to rounding (the kernels work in deviation coordinates).
+    #[test]
+    fn kernels_run_lossy_links_and_double_integrators_as_the_rules_do() {
+        use sosh_mitigate::{Huber, Mitigation, NoMitigation, SoshOracle, Wmsr};
+        let methods: Vec<Box<dyn Mitigation>> = vec![
+            Box::new(NoMitigation),
+            Box::new(Huber::new(0.5).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Standard).unwrap()),
+            Box::new(Wmsr::new(2, WmsrVariant::Trimmed).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Distance).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Residual).unwrap()),
+            Box::new(SoshOracle::new(0.3, 0.5).unwrap()),
+        ];
+        // Degrees of about 20, and about 100 (beyond the stack buffer of links in use).
+        let graphs = [
+            "kind = \"random_geometric\"\nn = 60\nradius = 0.35\nseed = 4",
+            "kind = \"random_geometric\"\nn = 150\nradius = 0.6\nseed = 4",
+        ];
+        let bias = "agents = [2, 9]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 7";
+        let dos = "agents = [5]\nkind = \"dos\"\nstart = 2\nend = 9";
+        for (attack, extra) in [
+            (bias, "[network]\nloss = 0.3\nmissing = \"absent\""),
+            (bias, "[network]\nloss = 0.2\ndelay = 1\ndelay_max = 3"),
+            (bias, "[dynamics]\nkind = \"double\"\nk_v = 2.0"),
+            (
+                dos,
+                "[network]\nmissing = \"absent\"\n[dynamics]\nkind = \"double\"\nk_v = 2.0",
+            ),
+        ] {
+            for graph in graphs {
+                let exp = experiment(graph, 2, attack, extra);
+                for mitigation in &methods {
+                    let kernel = mitigation.kernel().expect("a built-in kernel");
+                    let mut setup = trial_setup(&exp, 0);
+                    let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
+                        .expect("a kernel layout");
+                    let slow = crate::runner::simulate_with(
+                        &exp,
+                        mitigation.as_ref(),
+                        0,
+                        0,
+                        trial_setup(&exp, 0),
+                        &mut |_, _, _| {},
+                    );
+                    let what = format!("{} / {attack} / {extra}", mitigation.name());
+                    assert_eq!(fast.diverged_at, slow.diverged_at, "{what}");
+                    assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
+                    for (a, b) in fast.curve.iter().zip(&slow.curve) {
+                        assert!(
+                            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
+                            "{what}: {a} vs {b}"
+                        );
+                    }
+                }
             }
         }
     }
