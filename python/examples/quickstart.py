@@ -18,7 +18,7 @@ import sosh  # noqa: E402
 # Table I: the paper's experiment (7 methods x 30 trials) beside the paper's values.
 result = sosh.reproduce(quiet=True)
 print(result.table())
-print(result.summary.filter(pl.col("metric") == "Vinf").select("method", "on_mean", "paper"))
+print(result.summary.filter(pl.col("metric") == "Vinf").select("method", "value", "paper"))
 
 # The paths of trial 0, one panel per method: every agent's true state at every step.
 out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(tempfile.mkdtemp(), "paths.png")

@@ -14,17 +14,22 @@ use crate::runs::detached;
 /// complete results are then in place, and `KeyboardInterrupt` says so).
 #[pyfunction]
 pub fn cli(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
-    use clap::{FromArgMatches as _, Subcommand as _};
-    let app = sosh_cli::Command::augment_subcommands(
+    use clap::{Args as _, FromArgMatches as _, Subcommand as _};
+    let app = sosh_cli::GlobalArgs::augment_args(sosh_cli::Command::augment_subcommands(
         clap::Command::new("sosh")
             .subcommand_required(true)
             .no_binary_name(true),
-    );
+    ));
     let matches = app
         .try_get_matches_from(&args)
         .map_err(|e| errors::usage(py, &e.to_string()))?;
     let command = sosh_cli::Command::from_arg_matches(&matches)
         .map_err(|e| errors::usage(py, &e.to_string()))?;
+    // `--quiet`, `--json` and the limits, as the command line takes them.
+    sosh_cli::GlobalArgs::from_arg_matches(&matches)
+        .map_err(|e| errors::usage(py, &e.to_string()))?
+        .install()
+        .map_err(|e| errors::anyhow(py, &e))?;
     let shared = Shared::default();
     let result = detached(py, &shared, None, || command.run());
     // What the command printed is out before Python prints anything else.

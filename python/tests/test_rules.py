@@ -115,7 +115,7 @@ def test_oracle_rules_see_the_truth_and_are_marked_as_oracles():
     s = result.summary.filter(pl.col("metric") == "Vinf")
     oracle = dict(zip(s["method"].to_list(), s["oracle"].to_list()))
     assert oracle == {"none": False, "true_consensus": True}
-    vinf = dict(zip(s["method"].to_list(), s["on_mean"].to_list()))
+    vinf = dict(zip(s["method"].to_list(), s["value"].to_list()))
     assert abs(vinf["none"] - 1.44) < 1e-9 and vinf["true_consensus"] < 1e-12
 
 

@@ -1,5 +1,6 @@
 //! `cargo xtask`: the repository's task runner. Every `sosh` command, plus `bench`, which
-//! needs the checkout (the NumPy peer in `bench/`).
+//! needs the checkout (the NumPy peer in `bench/`). It names itself `sosh` (help texts, usage
+//! lines, errors, `run.json`), since it runs the same commands.
 
 mod bench;
 mod bench_python;
@@ -10,12 +11,12 @@ use clap::{Parser, Subcommand};
 
 /// sosh's commands run from the repository, plus its benchmark.
 #[derive(Debug, Parser)]
-#[command(name = "cargo xtask", version, about, long_about = None)]
+#[command(name = "sosh", bin_name = sosh_cli::BIN_NAME, version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
     #[command(flatten)]
-    limits: sosh_cli::LimitArgs,
+    global: sosh_cli::GlobalArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -29,7 +30,7 @@ enum Command {
 fn main() -> ExitCode {
     sosh_cli::exit_code(|| {
         let cli = Cli::parse();
-        cli.limits.install()?;
+        cli.global.install()?;
         match cli.command {
             Command::Sosh(cmd) => cmd.run(),
             Command::Bench(args) => {

@@ -1,4 +1,4 @@
-//! `cargo xtask calibrate <config> --out <file>`: residual thresholds `δ = r̄ + κσ` per link
+//! `sosh calibrate <config> --out <file>`: residual thresholds `δ = r̄ + κσ` per link
 //! and per agent from attack-free Monte Carlo runs of the config's own scenario (paper,
 //! "Threshold Selection"), written as a readable TOML file that a config names with
 //! `[detection] thresholds = "<file>"`.
@@ -13,7 +13,7 @@ use sosh_sim::{ConfigError, ExperimentConfig, ThresholdsFile};
 /// does too (a file of this kind that sosh wrote).
 const HEADER: &str = "# Residual thresholds δ = max(mean + κ·std, floor)";
 
-/// Arguments of `sosh calibrate` (`cargo xtask calibrate` in the repository).
+/// Arguments of `sosh calibrate`.
 #[derive(Debug, clap::Args)]
 pub struct CalibrateArgs {
     /// Config file (needs a `[detection]` section).
@@ -27,9 +27,6 @@ pub struct CalibrateArgs {
     /// κ of the `delta` columns and of the reported in-sample rates [default: detection.kappa].
     #[arg(long)]
     kappa: Option<f64>,
-    /// Print the summary as JSON on stdout.
-    #[arg(long)]
-    json: bool,
 }
 
 /// Runs the subcommand.
@@ -71,8 +68,9 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
     target.commit(&file.to_toml())?;
     let r = cal.false_alarm_rates(kappa, spec.floor);
     let (lo, hi) = file.link_delta_range();
-    if args.json {
+    if crate::output::json() {
         let v = serde_json::json!({
+            "command": "calibrate",
             "out": args.out.display().to_string(),
             "experiment": name,
             "links": file.link.len(),
@@ -89,8 +87,7 @@ pub fn run(args: CalibrateArgs) -> anyhow::Result<()> {
                 "agent_sum_per_agent_step": r.agent_sum_per_agent_step,
             },
         });
-        crate::say!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        return crate::output::say_json(&v);
     }
     crate::say!(
         "calibrated {} links of {name} ({} predictor, warm-up {warm_up}, {trials} attack-free trials)",

@@ -1,7 +1,9 @@
-//! The `sosh` command line (also `cargo xtask` in the repository), one module per subcommand.
+//! The `sosh` command line (also `cargo xtask` in the repository, which names itself `sosh`
+//! too), one module per subcommand.
 //!
 //! [`main`] parses arguments and hands them to a subcommand's `run`; every error is printed
-//! as one chain of causes on stderr, never a panic. Exit codes: 0 success, 2 usage or config
+//! as one chain of causes on stderr, never a panic. Every command takes `--quiet` (nothing
+//! but errors) and `--json` (one JSON document on stdout), see [`output`]. Exit codes: 0 success, 2 usage or config
 //! error, 1 runtime failure, 130 interrupted (SIGINT; 143 for SIGTERM).
 //!
 //! The commands are thin: experiments are built and run by `sosh-sim`, analysed by
@@ -23,14 +25,35 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// The name the command line gives itself in help texts, usage lines, errors and `run.json`,
+/// also when it runs as `cargo xtask`.
+pub const BIN_NAME: &str = "sosh";
+
 /// Adversarially robust formation control: experiments, calibration and stability analysis.
 #[derive(Debug, Parser)]
-#[command(name = "sosh", version, about, long_about = None)]
+#[command(name = "sosh", bin_name = BIN_NAME, version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
     #[command(flatten)]
+    global: GlobalArgs,
+}
+
+/// The flags every command takes: resource limits and the output mode.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct GlobalArgs {
+    #[command(flatten)]
     limits: LimitArgs,
+    #[command(flatten)]
+    output: output::OutputArgs,
+}
+
+impl GlobalArgs {
+    /// Sets the output mode, then installs the limits (whose errors respect the mode).
+    pub fn install(&self) -> anyhow::Result<()> {
+        self.output.install();
+        self.limits.install()
+    }
 }
 
 /// Resource limits every command checks its estimate against before computing.
@@ -86,7 +109,7 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Merge the shard folders of a sweep run with --shard into its unsharded outputs.
     Merge(sweep_exp::MergeArgs),
-    /// Print a shell completion script (e.g. `sosh completions bash > ~/.local/share/bash-completion/completions/sosh`).
+    /// Print a shell completion script (e.g. `mkdir -p ~/.local/share/bash-completion/completions && sosh completions bash > ~/.local/share/bash-completion/completions/sosh`).
     Completions {
         /// Shell to complete for.
         #[arg(value_enum)]
@@ -108,8 +131,16 @@ impl Command {
                 let mut cmd = <Cli as clap::CommandFactory>::command();
                 // Into memory first: the generator panics on a failed write.
                 let mut script = Vec::new();
-                clap_complete::generate(shell, &mut cmd, "sosh", &mut script);
-                crate::say_raw!("{}", String::from_utf8_lossy(&script));
+                clap_complete::generate(shell, &mut cmd, BIN_NAME, &mut script);
+                let script = String::from_utf8_lossy(&script);
+                if output::json() {
+                    return output::say_json(&serde_json::json!({
+                        "command": "completions",
+                        "shell": shell.to_string(),
+                        "script": script,
+                    }));
+                }
+                crate::say_raw!("{script}");
                 Ok(())
             }
         }
@@ -162,7 +193,9 @@ pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     match work() {
         Ok(()) if output::stdout_ok() => ExitCode::SUCCESS,
         Ok(()) => {
-            crate::tell!("error: writing to stdout failed; the results were written");
+            output::tell_error(format_args!(
+                "error: writing to stdout failed; the results were written"
+            ));
             ExitCode::FAILURE
         }
         // The handler is removing our staging folder and exits with the signal's code.
@@ -170,7 +203,7 @@ pub fn exit_code(work: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
             std::thread::park();
         },
         Err(err) => {
-            crate::tell!("error: {}", error_line(&err));
+            output::tell_error(format_args!("error: {}", error_line(&err)));
             if is_usage_error(&err) {
                 ExitCode::from(USAGE)
             } else {
@@ -203,7 +236,7 @@ pub fn error_line(err: &anyhow::Error) -> String {
 pub fn main() -> ExitCode {
     exit_code(|| {
         let cli = Cli::parse();
-        cli.limits.install()?;
+        cli.global.install()?;
         cli.command.run()
     })
 }

@@ -36,7 +36,7 @@ impl Progress {
     /// A counter that reports nothing when `quiet`.
     pub fn new_quiet(label: impl Into<String>, total: usize, quiet: bool) -> Self {
         let label = label.into();
-        let sink = if quiet {
+        let sink = if quiet || crate::output::quiet() {
             Sink::Quiet
         } else if std::io::stderr().is_terminal() {
             let bar = ProgressBar::new(total as u64);

@@ -1,4 +1,4 @@
-//! `cargo xtask reproduce` (the paper's Table I) and `cargo xtask run` (any experiment config).
+//! `sosh reproduce` (the paper's Table I) and `sosh run` (any experiment config).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -6,13 +6,13 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use sosh_sim::{Experiment, ExperimentConfig, Metric, TrialOutcome};
 
-use sosh_report::export::{Provenance, Staging, UsageError, parquet_columns};
+use sosh_report::export::{Provenance, Staging, parquet_columns};
 use sosh_report::run::{RunOptions, write_run};
 use sosh_report::table as report;
 
 use crate::progress::Progress;
 
-/// Arguments of `sosh reproduce` (`cargo xtask reproduce` in the repository).
+/// Arguments of `sosh reproduce`.
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
     /// Experiment config [default: the paper's, configs/paper.toml, compiled in].
@@ -32,7 +32,7 @@ pub struct ReproduceArgs {
     overrides: Overrides,
 }
 
-/// Arguments of `sosh run` (`cargo xtask run` in the repository).
+/// Arguments of `sosh run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// Experiment config (TOML).
@@ -56,18 +56,14 @@ pub struct Overrides {
     /// Master seed (overrides `seed`).
     #[arg(long)]
     seed: Option<u64>,
-    /// Replace an output folder that does not look like results, or write a `run` without
-    /// `--out` over committed results.
+    /// Replace a committed result (an output folder whose files git tracks), or write beside
+    /// files sosh did not write (they are kept).
     #[arg(long)]
     force: bool,
     /// Skip the config's `[trajectories]` (trajectories.parquet, paths, formation.gif); the
     /// resolved config.toml then has no `[trajectories]` table, so re-running it does the same.
     #[arg(long)]
     no_trajectories: bool,
-    /// Print the summary as JSON on stdout (per method: trials, diverged, survivors and the
-    /// trial-mean metrics; the output folder and its files).
-    #[arg(long)]
-    json: bool,
 }
 
 /// Runs `reproduce`.
@@ -81,13 +77,24 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<()> {
         None => report::parse_paper_table(report::PAPER_TABLE)?,
     };
     let inputs: Vec<&Path> = args.paper_table.iter().map(PathBuf::as_path).collect();
-    let table = execute(&source, &args.out, Some(&paper), &inputs, &args.overrides)?;
+    let (table, mut summary) = execute(&source, &args.out, Some(&paper), &inputs, &args.overrides)?;
     let canonical = args.out == Path::new("results/paper")
         && args.config.is_none()
         && args.overrides.trials.is_none()
         && args.overrides.seed.is_none();
-    if canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))? {
+    let synced =
+        canonical && report::sync_doc_block(&args.docs, "table1", &report::docs_excerpt(&table))?;
+    if synced {
         crate::say!("Table I block of {} is up to date", args.docs.display());
+    }
+    if crate::output::json() {
+        summary["command"] = "reproduce".into();
+        summary["docs"] = if synced {
+            args.docs.display().to_string().into()
+        } else {
+            serde_json::Value::Null
+        };
+        crate::output::say_json(&summary)?;
     }
     Ok(())
 }
@@ -99,16 +106,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&config.name));
-    if args.out.is_none()
-        && !args.overrides.force
-        && sosh_report::export::holds_committed_files(&out)
-    {
-        return Err(UsageError(format!(
-            "{} holds committed results; pass --out DIR to write elsewhere or --force to replace them",
-            out.display()
-        ))
-        .into());
-    }
+    crate::sweep_exp::check_default_out(&out, args.out.is_some(), args.overrides.force)?;
     let paper = args
         .paper_table
         .as_deref()
@@ -123,7 +121,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &inputs,
         &args.overrides,
     )
-    .map(|_| ())
+    .and_then(|(_, mut summary)| {
+        if crate::output::json() {
+            summary["command"] = "run".into();
+            crate::output::say_json(&summary)?;
+        }
+        Ok(())
+    })
 }
 
 /// The paper's experiment config (`configs/paper.toml`), compiled in so that
@@ -175,7 +179,8 @@ pub fn load_experiment(source: &ConfigSource, overrides: &Overrides) -> anyhow::
     Ok(config.validate()?.calibrate()?)
 }
 
-/// Runs an experiment and writes all its outputs to `out`; returns the Markdown table.
+/// Runs an experiment and writes all its outputs to `out`; returns the Markdown table and the
+/// summary that `--json` prints (the caller prints it, adding what it did besides).
 /// `inputs` are files read besides the config and its thresholds file (a paper table): none
 /// of them may lie inside `out`.
 pub fn execute(
@@ -184,7 +189,7 @@ pub fn execute(
     paper: Option<&BTreeMap<String, [f64; 4]>>,
     inputs: &[&Path],
     overrides: &Overrides,
-) -> anyhow::Result<String> {
+) -> anyhow::Result<(String, serde_json::Value)> {
     // Everything that can fail on bad input is checked before anything is computed.
     let t0 = std::time::Instant::now();
     let exp = load_experiment(source, overrides)?;
@@ -249,18 +254,14 @@ pub fn execute(
     ];
     provenance.write(staging.dir())?;
     let written = staging.commit()?;
-    if overrides.json {
-        let methods: Vec<serde_json::Value> = summaries.iter().map(summary_json).collect();
-        let v = serde_json::json!({
-            "out": out.display().to_string(),
-            "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-            "trials": exp.config.trials,
-            "seed": exp.config.seed,
-            "methods": methods,
-        });
-        crate::say!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(report.table);
-    }
+    let methods: Vec<serde_json::Value> = summaries.iter().map(summary_json).collect();
+    let summary = serde_json::json!({
+        "out": out.display().to_string(),
+        "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "trials": exp.config.trials,
+        "seed": exp.config.seed,
+        "methods": methods,
+    });
     if let Some(lines) = &report.detection {
         crate::say_raw!("{lines}");
     }
@@ -283,7 +284,7 @@ pub fn execute(
         );
     }
     crate::say!("wrote {} files to {}", written.len(), out.display());
-    Ok(report.table)
+    Ok((report.table, summary))
 }
 
 /// One method's summary for `--json`: trial-mean metrics (null where never reached or no
@@ -336,7 +337,7 @@ mod tests {
     #[test]
     fn committed_paper_results_are_current() {
         let out = std::env::temp_dir().join(format!("sosh-paper-{}", std::process::id()));
-        let table = execute(
+        let (table, _) = execute(
             &ConfigSource::Paper,
             &out,
             Some(&report::load_paper_table(&root().join("configs/table1.toml")).unwrap()),

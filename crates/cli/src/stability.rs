@@ -1,4 +1,4 @@
-//! `cargo xtask stability`: the paper's Lyapunov certificate γ_cert for one experiment config,
+//! `sosh stability`: the paper's Lyapunov certificate γ_cert for one experiment config,
 //! per error-coordinate choice, beside the boundary γ* of the paper's linearised attack model,
 //! and the same questions for the closed loop that the simulator runs (the SOSH oracle in the
 //! absolute state) and under the SOSH pipeline with the nominal hallucination once the attacked
@@ -16,15 +16,12 @@ use sosh_sim::theory::{
 };
 use sosh_stability::{Analysis, Coordinates, PipelineReport};
 
-/// Arguments of `sosh stability` (`cargo xtask stability` in the repository).
+/// Arguments of `sosh stability` (`--json` prints the report as one JSON object).
 #[derive(Debug, clap::Args)]
 pub struct StabilityArgs {
     /// Experiment config (graph, formation, dt, attack.agents; γ and M from the first
     /// `sosh_oracle` method).
     config: PathBuf,
-    /// Print one JSON object instead of the text report.
-    #[arg(long)]
-    json: bool,
     /// Override γ (default: the first `sosh_oracle` method's gamma, else 0.3).
     #[arg(long)]
     gamma: Option<f64>,
@@ -42,8 +39,8 @@ pub struct StabilityArgs {
 /// Runs the subcommand.
 pub fn run(args: StabilityArgs) -> Result<()> {
     let report = build_report(&args)?;
-    if args.json {
-        crate::say!("{}", serde_json::to_string_pretty(&report)?);
+    if crate::output::json() {
+        crate::output::say_json(&report)?;
     } else {
         crate::say_raw!("{}", render_text(&report));
     }
@@ -435,7 +432,6 @@ mod doc_tests {
         for (dt, gamma) in [(None, None), (Some(0.38), Some(0.3))] {
             let args = StabilityArgs {
                 config: "configs/paper.toml".into(),
-                json: false,
                 gamma,
                 m: None,
                 dt,

@@ -1,4 +1,4 @@
-//! `cargo xtask sweep`: with a `[theory]` table, evaluates the stability analysis over the
+//! `sosh sweep`: with a `[theory]` table, evaluates the stability analysis over the
 //! Cartesian product of config values and writes one parquet row per point plus one plot per
 //! case; without one, runs an experiment sweep (`sweep_exp`).
 //!
@@ -23,31 +23,26 @@ use sosh_study::{Coordinates, StabilityPoint};
 
 use crate::progress::Progress;
 
-/// Arguments of `sosh sweep` (`cargo xtask sweep` in the repository).
+/// Arguments of `sosh sweep` (`sosh sweep` in the repository).
 #[derive(Debug, clap::Args)]
 pub struct SweepArgs {
     /// Sweep file (e.g. configs/gamma_sweep.toml).
     config: PathBuf,
-    /// Output folder (default: the sweep file's `output`, else results/gamma).
+    /// Output folder [default: the sweep file's `output`, relative to the sweep file, else
+    /// results/NAME for an experiment sweep, results/gamma for a stability sweep].
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run only slice I of N of the (point × trial) work and write a shard folder for
-    /// `cargo xtask merge` (experiment sweeps).
+    /// `sosh merge` (experiment sweeps).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
     /// Print the expanded plan (points, trials, work, memory, shared values) and stop.
     #[arg(long)]
     dry_run: bool,
-    /// No progress output on stderr.
-    #[arg(long)]
-    quiet: bool,
-    /// Replace an output folder that does not look like results, or write to the sweep's
-    /// default output (`output`, else `results/<name>`) over committed results.
+    /// Replace a committed result (an output folder whose files git tracks), or write beside
+    /// files sosh did not write (they are kept).
     #[arg(long)]
     force: bool,
-    /// Print the summary as JSON on stdout.
-    #[arg(long)]
-    json: bool,
 }
 
 /// Validates a point into a stability point: the experiment config, the theory parameters,
@@ -111,8 +106,6 @@ pub fn run(args: SweepArgs) -> Result<()> {
             out: args.out,
             shard,
             dry_run: args.dry_run,
-            quiet: args.quiet,
-            json: args.json,
             force: args.force,
         };
         return crate::sweep_exp::run(&args.config, &text, &file, opts);
@@ -131,11 +124,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         )
         .into());
     }
-    let base_path = args
-        .config
-        .parent()
-        .unwrap_or(Path::new("."))
-        .join(&file.base);
+    let base_path = SweepFile::resolve_path(&args.config, &file.base);
     let base_text = sosh_sim::read_input(&base_path).map_err(|e| e.within("base"))?;
     let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
         .map(toml::Value::Table)
@@ -146,12 +135,14 @@ pub fn run(args: SweepArgs) -> Result<()> {
             toml::Value::Table(file.theory.clone().unwrap_or_default()),
         );
     }
+    let default_out = file.output_path(&args.config);
     let axes = expand_axes(file.axis)?;
     let swept_paths: Vec<String> = axes.iter().flat_map(|a| a.paths.clone()).collect();
     let points = product(&axes);
     // Validate every point before computing or writing anything.
     let resolved: Vec<StabilityPoint> = points
-        .into_iter()
+        .iter()
+        .cloned()
         .map(|p| {
             let name = p.name();
             resolve(&doc, p, &swept_paths).with_context(|| name)
@@ -165,7 +156,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     let explicit_out = args.out.is_some();
     let out = args
         .out
-        .or(file.output.clone().map(PathBuf::from))
+        .or(default_out)
         .unwrap_or_else(|| PathBuf::from("results/gamma"));
     crate::sweep_exp::check_default_out(&out, explicit_out, args.force)?;
     // The committed γ sweep, run from the repository, refreshes the page that quotes it.
@@ -198,12 +189,12 @@ pub fn run(args: SweepArgs) -> Result<()> {
         systems.len()
     );
 
-    let progress = Progress::new_quiet("sweep: points", resolved.len(), args.quiet);
+    let progress = Progress::new("sweep: points", resolved.len());
     let rows = sosh_study::stability_rows(&resolved, &systems, &|| progress.tick())?;
     progress.finish();
 
     let t_analyse = started.elapsed().as_secs_f64() - t_validate;
-    stability_files::write_table(&staging.path("sweep.parquet"), &rows, &swept_paths)?;
+    stability_files::write_table(&staging.path("sweep.parquet"), &rows, &axes, &points)?;
     let bounds = sosh_study::boundaries(&rows);
     let boundaries =
         stability_files::boundaries_md(&bounds, &sosh_study::BoundaryFindings::new(&bounds));
@@ -219,7 +210,13 @@ pub fn run(args: SweepArgs) -> Result<()> {
     ];
     prov.write(staging.dir())?;
     let written = staging.commit()?;
-    if args.json {
+    let synced = refresh_docs
+        && sosh_report::table::sync_doc_block(
+            Path::new(THEORY_DOC),
+            "gamma-boundaries",
+            boundaries.trim_end(),
+        )?;
+    if crate::output::json() {
         let num = |v: f64| {
             if v.is_finite() {
                 serde_json::json!(v)
@@ -248,12 +245,14 @@ pub fn run(args: SweepArgs) -> Result<()> {
             })
             .collect();
         let v = serde_json::json!({
+            "command": "sweep",
+            "kind": "stability",
             "out": out.display().to_string(),
             "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
             "points": points,
+            "docs": if synced { serde_json::Value::from(THEORY_DOC) } else { serde_json::Value::Null },
         });
-        crate::say!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+        return crate::output::say_json(&v);
     }
     for p in &written {
         crate::say!("wrote {}", p.display());
@@ -268,13 +267,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     crate::say!("sweep.parquet: {height} rows, {} columns", names.len());
     crate::say!();
     crate::say_raw!("{boundaries}");
-    if refresh_docs
-        && sosh_report::table::sync_doc_block(
-            Path::new(THEORY_DOC),
-            "gamma-boundaries",
-            boundaries.trim_end(),
-        )?
-    {
+    if synced {
         crate::say!("the boundaries block of {THEORY_DOC} is up to date");
     }
     Ok(())

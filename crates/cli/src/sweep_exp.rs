@@ -1,5 +1,5 @@
-//! Experiment sweeps: `cargo xtask sweep FILE` over any experiment config value, `--dry-run`
-//! plans, `--shard I/N` slices and `cargo xtask merge`, which turns shard folders into exactly
+//! Experiment sweeps: `sosh sweep FILE` over any experiment config value, `--dry-run`
+//! plans, `--shard I/N` slices and `sosh merge`, which turns shard folders into exactly
 //! the files an unsharded run writes.
 //!
 //! This module parses options, prints the plan and the summary, and calls the libraries: the
@@ -18,11 +18,11 @@ use sosh_study::{
 };
 
 use crate::progress::Progress;
-use sosh_report::export::{Provenance, Staging, UsageError, holds_committed_files};
+use sosh_report::export::{Provenance, Staging, UsageError, tracked_files};
 use sosh_report::shard::{self, Manifest, Shards};
 use sosh_report::sweep_files::{self, check_figure_names, winner_text};
 
-/// Options of an experiment sweep (from `cargo xtask sweep`).
+/// Options of an experiment sweep (from `sosh sweep`).
 #[derive(Debug, Clone, Default)]
 pub struct Options {
     /// Output folder.
@@ -31,21 +31,18 @@ pub struct Options {
     pub shard: Option<Shard>,
     /// Print the plan only.
     pub dry_run: bool,
-    /// No progress output.
-    pub quiet: bool,
-    /// Replace an output folder that does not look like results, or write to the sweep's
-    /// default output over committed results.
+    /// Replace a committed result, or write beside files sosh did not write.
     pub force: bool,
-    /// Print the summary as JSON on stdout.
-    pub json: bool,
 }
 
 /// The sweep file as recorded beside its results: the text parsed and written back with
-/// `base = "base.toml"` (the base is written beside it) and its `name`, so
-/// `cargo xtask sweep OUT/sweep.toml` runs the same sweep again.
+/// `base = "base.toml"` (the base is written beside it), its `name` and without `output`
+/// (a path relative to the original file), so `sosh sweep OUT/sweep.toml` runs the same
+/// sweep again.
 pub fn resolved_sweep_text(sweep_text: &str, name: &str) -> Result<String> {
     let mut table: toml::Table = toml::from_str(sweep_text).context("sweep file")?;
     table.insert("base".into(), toml::Value::String("base.toml".into()));
+    table.remove("output");
     table.insert("name".into(), toml::Value::String(name.into()));
     toml::to_string(&table).context("serializing the resolved sweep file")
 }
@@ -78,12 +75,18 @@ pub fn sweep_provenance(
     })
 }
 
-/// Refuses to write the sweep's default output over committed results without `--force`
-/// (as `run` does); an explicit `--out` is the user's choice.
+/// Refuses to write a command's default output (a run's `results/<name>`, a sweep's
+/// `output`) over a committed result, a folder whose files git tracks, without `--force`;
+/// an explicit `--out` is the user's choice. Folders outside any git checkout, or holding
+/// only untracked files, are protected by their manifest instead (see `Staging`).
 pub fn check_default_out(out: &Path, explicit: bool, force: bool) -> Result<()> {
-    if !explicit && !force && holds_committed_files(out) {
+    if explicit || force {
+        return Ok(());
+    }
+    let tracked = tracked_files(out);
+    if tracked > 0 {
         return Err(UsageError(format!(
-            "{} holds committed results; pass --out DIR to write elsewhere or --force to replace them",
+            "{} holds committed results ({tracked} files tracked by git); pass --out DIR to write elsewhere or --force to replace them",
             out.display()
         ))
         .into());
@@ -123,7 +126,7 @@ fn provenance(src: &Source, exps: &[Experiment], config_path: &Path) -> Result<P
 
 /// Runs an experiment sweep whose file text is `sweep_text`.
 pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Result<()> {
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(&file.base);
+    let base_path = SweepFile::resolve_path(path, &file.base);
     let base_text = sosh_sim::read_input(&base_path).map_err(|e| {
         let reason = e.message();
         sosh_sim::ConfigError::new("base", format!("reading {}: {reason}", base_path.display()))
@@ -134,21 +137,22 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             .unwrap_or_else(|| "sweep".into())
     });
     let src = source(&name, sweep_text, &base_text)?;
-    let default_out = PathBuf::from(
-        file.output
-            .clone()
-            .unwrap_or_else(|| format!("results/{name}")),
-    );
+    let default_out = file
+        .output_path(path)
+        .unwrap_or_else(|| PathBuf::from(format!("results/{name}")));
     let started = std::time::Instant::now();
-    let exps = validate(&src, opts.quiet)?;
+    let exps = validate(&src)?;
     let t_validate = started.elapsed().as_secs_f64();
     if opts.dry_run {
+        if crate::output::json() {
+            return crate::output::say_json(&plan_json(&src, &exps, opts.shard));
+        }
         print_plan(&src, &exps, opts.shard);
         return Ok(());
     }
     let slices = src.slices(&exps, opts.shard.unwrap_or(Shard::ALL));
     let units: usize = slices.iter().map(|(_, r)| r.len()).sum();
-    let progress = Progress::new_quiet(format!("{name}: points"), slices.len(), opts.quiet);
+    let progress = Progress::new(format!("{name}: points"), slices.len());
     let explicit_out = opts.out.is_some();
     let writes_default = opts.out.as_ref().is_none_or(|o| *o == default_out);
     let mut prov = provenance(&src, &exps, path)?;
@@ -162,7 +166,8 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             let staging = Staging::create_for(&out, opts.force, &[path, &base_path])?;
             let records = sosh_study::run_records(&exps, &slices, &|| progress.tick());
             progress.finish();
-            let manifest = Manifest::new(&src, shard, &slices);
+            let mut manifest = Manifest::new(&src, shard, &slices);
+            manifest.output = Some(default_out.display().to_string());
             let t_simulate = started.elapsed().as_secs_f64() - t_validate;
             shard::write_shard(&staging, &manifest, &records)?;
             prov.extra
@@ -176,7 +181,18 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
                 ),
             ];
             prov.write(staging.dir())?;
-            staging.commit()?;
+            let written = staging.commit()?;
+            if crate::output::json() {
+                crate::output::say_json(&serde_json::json!({
+                    "command": "sweep",
+                    "kind": "shard",
+                    "shard": shard.to_string(),
+                    "units": units,
+                    "points": slices.len(),
+                    "out": out.display().to_string(),
+                    "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+                }))?;
+            }
             crate::say!(
                 "shard {shard}: {units} (point, trial) units of {} points in {:.1} s, wrote {}",
                 slices.len(),
@@ -203,14 +219,14 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             if writes_default {
                 refresh_docs(&out)?;
             }
-            print_summary(&src, &exps, &results.rows, &out, &written, opts.json)?;
+            print_summary(&src, &exps, &results.rows, &out, &written, "sweep")?;
         }
     }
     Ok(())
 }
 
-fn validate(src: &Source, quiet: bool) -> Result<Vec<Experiment>> {
-    let progress = Progress::new_quiet("sweep: validating points", src.plan.points.len(), quiet);
+fn validate(src: &Source) -> Result<Vec<Experiment>> {
+    let progress = Progress::new("sweep: validating points", src.plan.points.len());
     let exps = src.validate(&|| progress.tick())?;
     progress.finish();
     Ok(exps)
@@ -244,6 +260,67 @@ fn ranges(indices: &[usize]) -> String {
 
 fn mib(b: u64) -> String {
     format!("{:.1} MiB", b as f64 / (1024.0 * 1024.0))
+}
+
+/// A span of counts over the points as `{min, max}`.
+fn span(s: &sosh_study::Span) -> serde_json::Value {
+    serde_json::json!({ "min": s.min, "max": s.max })
+}
+
+/// `--dry-run --json`: the plan [`print_plan`] prints, as one document.
+fn plan_json(src: &Source, exps: &[Experiment], shard: Option<Shard>) -> serde_json::Value {
+    let plan = &src.plan;
+    let threads = sosh_study::threads();
+    let est = PlanEstimate::new(exps);
+    let shard_v = shard.map(|s| {
+        let slices = src.slices(exps, s);
+        let e = ShardEstimate::new(exps, &slices);
+        serde_json::json!({
+            "shard": s.to_string(),
+            "units": e.units,
+            "edge_updates": e.edge_updates as f64,
+            "slices": slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect::<Vec<_>>(),
+        })
+    });
+    let axes: Vec<serde_json::Value> = plan
+        .axes
+        .iter()
+        .map(|axis| {
+            let values: Vec<String> = (0..axis.values.len())
+                .map(|j| sosh_study::value_text(axis, j))
+                .collect();
+            serde_json::json!({ "paths": axis.paths, "values": values })
+        })
+        .collect();
+    let points: Vec<serde_json::Value> = plan
+        .points
+        .iter()
+        .zip(exps)
+        .map(|(p, e)| {
+            serde_json::json!({
+                "point": p.index,
+                "values": sosh_study::assignment_texts(p),
+                "edge_updates_per_trial": edge_updates(e),
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "command": "sweep",
+        "kind": "plan",
+        "name": src.name,
+        "trials_per_point": span(&est.trials),
+        "methods": span(&est.methods),
+        "steps": span(&est.steps),
+        "agents": span(&est.agents),
+        "runs": est.runs,
+        "edge_updates": est.edge_updates as f64,
+        "threads": threads,
+        "peak_bytes_per_thread": est.peak_bytes_per_thread,
+        "seeds": est.seeds.iter().collect::<Vec<_>>(),
+        "shard": shard_v,
+        "axes": axes,
+        "points": points,
+    })
 }
 
 fn print_plan(src: &Source, exps: &[Experiment], shard: Option<Shard>) {
@@ -334,12 +411,13 @@ fn print_summary(
     rows: &[Vec<MetricRow>],
     out: &Path,
     written: &[PathBuf],
-    json: bool,
+    command: &str,
 ) -> Result<()> {
-    if json {
-        let v = summary_json(src, exps, rows, out, written);
-        crate::say!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
+    if crate::output::json() {
+        let mut v = summary_json(src, exps, rows, out, written);
+        v["command"] = command.into();
+        v["kind"] = "experiment".into();
+        return crate::output::say_json(&v);
     }
     crate::say!("wrote {} files to {}", written.len(), out.display());
     for line in winners(src, exps, rows, Metric::Vinf) {
@@ -418,7 +496,7 @@ fn winners(
 
 /// The document whose generated blocks quote the findings of sweeps written into their
 /// default output folder (relative to the working directory: `cargo xtask` runs from the
-/// checkout). Block `<out>/findings.md#<metric>` holds the `## <metric>` section of
+/// checkout, and the configs' `output` paths resolve to `results/<name>` from there). Block `<out>/findings.md#<metric>` holds the `## <metric>` section of
 /// `<out>/findings.md`.
 const SWEEPS_DOC: &str = "docs/sweeps.md";
 
@@ -453,27 +531,21 @@ fn refresh_docs(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Arguments of `cargo xtask merge`.
+/// Arguments of `sosh merge`.
 #[derive(Debug, clap::Args)]
 pub struct MergeArgs {
     /// Output folder of the merged sweep.
     #[arg(long)]
     out: PathBuf,
-    /// Do not report progress.
-    #[arg(long)]
-    quiet: bool,
-    /// Replace an output folder that does not look like results.
+    /// Write beside files sosh did not write (they are kept).
     #[arg(long)]
     force: bool,
-    /// Print the summary as JSON on stdout.
-    #[arg(long)]
-    json: bool,
-    /// Shard folders written by `cargo xtask sweep FILE --shard I/N`.
+    /// Shard folders written by `sosh sweep FILE --shard I/N`.
     #[arg(required = true)]
     shards: Vec<PathBuf>,
 }
 
-/// Runs `cargo xtask merge`.
+/// Runs `sosh merge`.
 pub fn merge(args: MergeArgs) -> Result<()> {
     let started = std::time::Instant::now();
     // Every shard is read and checked before the output folder is touched.
@@ -483,7 +555,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         by_point,
     } = shard::read_shards(&args.shards, |m: &Manifest| {
         let src = source(&m.name, &m.sweep, &m.base)?;
-        let exps = validate(&src, args.quiet)?;
+        let exps = validate(&src)?;
         Ok((src, exps))
     })?;
     let shards: Vec<&Path> = args.shards.iter().map(PathBuf::as_path).collect();
@@ -504,11 +576,11 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         ("summarize", started.elapsed().as_secs_f64() - t_validate),
     ];
     let written = sweep_files::write_sweep(staging, &src, &exps, &results, prov)?;
-    let default_out = SweepFile::parse(&src.sweep_text)?
+    let default_out = shard::read_manifest(&args.shards[0])?
         .output
         .unwrap_or_else(|| format!("results/{}", src.name));
     if args.out == Path::new(&default_out) {
         refresh_docs(&args.out)?;
     }
-    print_summary(&src, &exps, &results.rows, &args.out, &written, args.json)
+    print_summary(&src, &exps, &results.rows, &args.out, &written, "merge")
 }

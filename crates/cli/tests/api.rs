@@ -141,8 +141,9 @@ fn custom_method_goes_through_every_output_like_a_built_in() {
     let exp = paper_builder().custom_method(Plain).build().unwrap();
     let outcomes = sosh_sim::run_all(&exp, &|| {});
     let summaries = sosh_sim::summarize(&exp, &outcomes);
-    let from_api = dir.join("api");
-    std::fs::create_dir_all(&from_api).unwrap();
+    // `write_run` creates its folder and the folders above it.
+    let from_api = dir.join("new").join("api");
+    assert!(!dir.join("new").exists());
     let report = sosh_report::run::write_run(
         &from_api,
         &exp,

@@ -357,9 +357,9 @@ fn table1_block_quotes_the_committed_summary() {
     let df = parquet("results/paper/summary.parquet");
     let (method, metric) = (strs(&df, "method"), strs(&df, "metric"));
     let (on, lo, hi, paper) = (
-        f64s(&df, "on_mean"),
-        f64s(&df, "mc_low"),
-        f64s(&df, "mc_high"),
+        f64s(&df, "value"),
+        f64s(&df, "low"),
+        f64s(&df, "high"),
         f64s(&df, "paper"),
     );
     let consistent = strs(&df, "consistent");
@@ -865,7 +865,7 @@ impl Paper {
             .unwrap_or_else(|| panic!("no {metric} of {method}"))
     }
 
-    /// Column `col` (`on_mean`, `paper`, ...) of a cell; a value never reached (T1) is +∞.
+    /// Column `col` (`value`, `paper`, ...) of a cell; a value never reached (T1) is +∞.
     fn get(&self, method: &str, metric: &str, col: &str) -> f64 {
         f64s(&self.df, col)[self.index(method, metric)].unwrap_or(f64::INFINITY)
     }
@@ -975,7 +975,7 @@ fn reproduction_closed_forms_match_the_committed_results() {
         for metric in ["V100", "Vinf"] {
             // Exact cells: ours and the paper's are the closed form.
             assert!(
-                (p.get(method, metric, "on_mean") - v).abs() < 1e-6,
+                (p.get(method, metric, "value") - v).abs() < 1e-6,
                 "{method} {metric}"
             );
             assert_eq!(p.get(method, metric, "paper"), v, "{method} {metric}");
@@ -1031,14 +1031,14 @@ fn reproduction_verdicts_are_the_committed_ones() {
     // The standard algorithm converges orders of magnitude faster than printed.
     assert_eq!(consistent("wmsr_standard"), [false; 4]);
     for q in ["V100", "Vinf"] {
-        let ratio = p.get("wmsr_standard", q, "paper") / p.get("wmsr_standard", q, "on_mean");
+        let ratio = p.get("wmsr_standard", q, "paper") / p.get("wmsr_standard", q, "value");
         assert!(ratio > 100.0, "{q}: {ratio}");
     }
     // wmsr_trimmed and wmsr_residual match the AUC, wmsr_trimmed also T1%, not the tail.
     assert_eq!(consistent("wmsr_trimmed"), [false, false, true, true]);
     assert_eq!(consistent("wmsr_residual"), [false, false, true, false]);
     // SOSH has the smallest AUC and the fastest T1%, in ours and in the paper's table.
-    for col in ["on_mean", "paper"] {
+    for col in ["value", "paper"] {
         for q in ["AUC", "T1"] {
             let sosh = p.get("sosh_oracle", q, col);
             for m in p.methods().iter().filter(|m| *m != "sosh_oracle") {
@@ -1049,7 +1049,7 @@ fn reproduction_verdicts_are_the_committed_ones() {
     // Its V∞ is about eight orders of magnitude above W-MSR's (distance) in both tables, and
     // fourteen above the standard W-MSR's in ours.
     let decades = |a: f64, b: f64| (a / b).log10().round();
-    for col in ["on_mean", "paper"] {
+    for col in ["value", "paper"] {
         let d = decades(
             p.get("sosh_oracle", "Vinf", col),
             p.get("wmsr_distance", "Vinf", col),
@@ -1058,8 +1058,8 @@ fn reproduction_verdicts_are_the_committed_ones() {
     }
     assert_eq!(
         decades(
-            p.get("sosh_oracle", "Vinf", "on_mean"),
-            p.get("wmsr_standard", "Vinf", "on_mean")
+            p.get("sosh_oracle", "Vinf", "value"),
+            p.get("wmsr_standard", "Vinf", "value")
         ),
         14.0
     );

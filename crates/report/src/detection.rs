@@ -33,10 +33,8 @@ pub fn write_outputs(
     let (Some(info), Some(spec)) = (&exp.detection, &exp.config.detection) else {
         return Ok(None);
     };
-    let Some(study) = DetectionStudy::run(exp, outcomes, &|label| {
-        eprintln!("detection scenario {label}");
-    })?
-    else {
+    // Writing prints nothing (the command's `--quiet` and `--json` own the terminal).
+    let Some(study) = DetectionStudy::run(exp, outcomes, &|_| {})? else {
         return Ok(None);
     };
     let DetectionStudy {

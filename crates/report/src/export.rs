@@ -163,21 +163,52 @@ pub fn sanitize(s: &str) -> String {
         .collect()
 }
 
-/// Whether `dir` holds files that git tracks. Outside a git checkout, or without git, nothing
-/// is committed (other files are protected by the output folder's manifest instead).
-pub fn holds_committed_files(dir: &Path) -> bool {
+/// How many files in `dir` (or below it) the git checkout holding `dir` tracks and that are
+/// present there: a committed result. Outside a git checkout, without git, or for a folder
+/// of untracked files it is 0 (such files are protected by the output folder's manifest
+/// instead). Git's own environment (`GIT_DIR`, `GIT_WORK_TREE`, `GIT_INDEX_FILE`) is not
+/// passed on: it would make git answer for another repository.
+pub fn tracked_files(dir: &Path) -> usize {
     if !dir.is_dir() {
-        return false;
+        return 0;
     }
-    std::process::Command::new("git")
+    let Some(out) = std::process::Command::new("git")
         .arg("-C")
         .arg(dir)
-        .args(["ls-files", "--", "."])
+        .args(["ls-files", "-z", "--", "."])
+        .env_remove("GIT_DIR")
+        .env_remove("GIT_WORK_TREE")
+        .env_remove("GIT_INDEX_FILE")
+        .stdin(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .output()
         .ok()
         .filter(|o| o.status.success())
-        .is_some_and(|o| !o.stdout.is_empty())
+    else {
+        return 0;
+    };
+    out.stdout
+        .split(|&b| b == 0)
+        .filter(|p| !p.is_empty())
+        .filter(|p| dir.join(String::from_utf8_lossy(p).as_ref()).is_file())
+        .count()
+}
+
+/// Whether `dir` holds a committed result (see [`tracked_files`]).
+pub fn holds_committed_files(dir: &Path) -> bool {
+    tracked_files(dir) > 0
+}
+
+/// The command line as `run.json` records it: the program named `sosh` (whether it ran as the
+/// installed binary, as `cargo xtask` or from a build folder), then its arguments.
+pub fn command_line() -> Vec<String> {
+    std::iter::once("sosh".to_string())
+        .chain(
+            std::env::args_os()
+                .skip(1)
+                .map(|a| a.to_string_lossy().into_owned()),
+        )
+        .collect()
 }
 
 /// Provenance of one output folder: the config files that made it, and `run.json`.
@@ -253,7 +284,7 @@ impl Provenance {
             "version": env!("CARGO_PKG_VERSION"),
             "git_commit": commit,
             "git_dirty": dirty,
-            "command": std::env::args().collect::<Vec<_>>(),
+            "command": command_line(),
             "config_path": self.config_path.display().to_string(),
             "configs": self.configs.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
             "seed": self.seed,
@@ -276,6 +307,50 @@ impl Provenance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Only files git tracks make a committed result; a folder outside any checkout, or of
+    /// untracked files, is not one.
+    #[test]
+    fn committed_results_are_the_files_git_tracks() {
+        let git = |dir: &Path, args: &[&str]| {
+            let ok = std::process::Command::new("git")
+                .arg("-C")
+                .arg(dir)
+                .args(args)
+                .env_remove("GIT_DIR")
+                .env_remove("GIT_WORK_TREE")
+                .env_remove("GIT_INDEX_FILE")
+                .output()
+                .expect("git runs")
+                .status
+                .success();
+            assert!(ok, "git {args:?}");
+        };
+        let root = std::env::temp_dir().join(format!("sosh-tracked-{}", std::process::id()));
+        std::fs::remove_dir_all(&root).ok();
+        let outside = root.join("outside");
+        std::fs::create_dir_all(&outside).unwrap();
+        std::fs::write(outside.join("table.md"), "x").unwrap();
+        assert_eq!(tracked_files(&outside), 0);
+        assert!(!holds_committed_files(&outside));
+        assert_eq!(tracked_files(&root.join("missing")), 0);
+
+        let repo = root.join("repo");
+        let out = repo.join("results").join("x");
+        std::fs::create_dir_all(&out).unwrap();
+        git(&repo, &["init", "-q"]);
+        std::fs::write(out.join("table.md"), "x").unwrap();
+        std::fs::write(out.join("summary.parquet"), "y").unwrap();
+        assert_eq!(tracked_files(&out), 0, "untracked files are not committed");
+        git(&repo, &["add", "results/x/table.md"]);
+        assert_eq!(tracked_files(&out), 1);
+        assert!(holds_committed_files(&out));
+        assert_eq!(tracked_files(&repo), 1, "files below the folder count");
+        // A tracked file deleted from the folder is not there to protect.
+        std::fs::remove_file(out.join("table.md")).unwrap();
+        assert_eq!(tracked_files(&out), 0);
+        std::fs::remove_dir_all(&root).ok();
+    }
 
     #[test]
     fn provenance_metadata_survives_the_stamp() {

@@ -31,7 +31,7 @@ pub struct RunReport {
     pub detection: Option<String>,
 }
 
-/// Writes every output of a run into `dir`.
+/// Writes every output of a run into `dir`, creating it (and its parents) if needed.
 ///
 /// `outcomes` and `summaries` are those of [`sosh_sim::run_all`] and
 /// [`sosh_sim::summarize`] on `exp`. A user's own method appears in every file exactly like a
@@ -43,6 +43,7 @@ pub fn write_run(
     summaries: &[MethodSummary],
     opts: RunOptions<'_>,
 ) -> anyhow::Result<RunReport> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     // Three independent groups of files, written concurrently (each file's bytes do not
     // depend on it): the tables, the figures, the trajectories with their animation.
     let tables = || -> anyhow::Result<(String, Option<String>)> {
@@ -168,7 +169,8 @@ pub fn trials_columns(
 }
 
 /// `summary.parquet`: one row per (method, metric), long format, with the survivors every
-/// trial-mean value is taken over; a null value's `status` says why (`never_reached`,
+/// trial-mean value is taken over (the columns a sweep's summary.parquet names alike:
+/// `value`, `low`, `high`, `mean`, `ci_low`, `ci_high`, `median`, `q1`, `q3`); a null value's `status` says why (`never_reached`,
 /// `no_data`).
 pub fn write_summary(
     path: &Path,
@@ -219,12 +221,12 @@ pub fn summary_columns(
                 est,
                 boot.map(|b| b.0),
                 boot.map(|b| b.1),
-                sp.map(|s| s.median),
-                sp.map(|s| s.q1),
-                sp.map(|s| s.q3),
                 sp.map(|s| s.mean),
                 sp.map(|s| s.ci_low),
                 sp.map(|s| s.ci_high),
+                sp.map(|s| s.median),
+                sp.map(|s| s.q1),
+                sp.map(|s| s.q3),
                 pv,
             ];
             for (c, v) in cols.iter_mut().zip(vals) {
@@ -238,17 +240,20 @@ pub fn summary_columns(
             });
         }
     }
+    // The names and order of a sweep's summary.parquet: the headline `value` (the metric of
+    // the trial-mean curve) with its Monte Carlo interval `low`..`high`, then the per-trial
+    // spread.
     let names = [
-        "on_mean", "mc_low", "mc_high", "median", "q1", "q3", "mean", "ci_low", "ci_high", "paper",
+        "value", "low", "high", "mean", "ci_low", "ci_high", "median", "q1", "q3", "paper",
     ];
     let mut columns = vec![
         Column::new("method".into(), method),
         Column::new("oracle".into(), oracle),
+        Column::new("metric".into(), metric),
         Column::new("trials".into(), trials),
         Column::new("diverged".into(), diverged),
         Column::new("survivors".into(), survivors),
         Column::new("enough_survivors".into(), enough),
-        Column::new("metric".into(), metric),
         Column::new("status".into(), status),
     ];
     for (n, c) in names.iter().zip(cols) {

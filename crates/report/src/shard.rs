@@ -38,6 +38,11 @@ pub struct Manifest {
     pub base: String,
     /// `[point, first trial, end trial)` slices.
     pub units: Vec<[usize; 3]>,
+    /// The sweep's default output folder as the sharded run resolved it (its `output`,
+    /// relative to the sweep file, else `results/<name>`), as seen from the folder it ran in:
+    /// a merge into it refreshes the pages that quote it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<String>,
 }
 
 impl Manifest {
@@ -51,6 +56,7 @@ impl Manifest {
             sweep: src.sweep_text.clone(),
             base: src.base_text.clone(),
             units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
+            output: None,
         }
     }
 }

@@ -13,14 +13,23 @@ use sosh_study::{Boundary, BoundaryFindings, Coordinates, FirstGamma, StabilityR
 
 use crate::export::{Staging, sanitize, write_parquet};
 use crate::plot::{Bounds, Curve, HLine, Marker, Panel, PanelChart, panel_chart};
+use crate::sweep_files::tables::SweptColumns;
+use sosh_sim::sweep::{Axis, Point};
 
-/// Writes `sweep.parquet`: one row per point, the swept paths last as `sweep.<path>` text
-/// columns.
-pub fn write_table(path: &Path, rows: &[StabilityRow], swept: &[String]) -> Result<()> {
-    write_parquet(path, columns(rows, swept))
+/// Writes `sweep.parquet`: one row per point, the swept values last as typed columns named
+/// as in an experiment sweep's tables (`theory.gamma`, `graph.kind`, `graph.n`,
+/// `attack.agents.0`, `axis0_label`; `sweep.<name>` where a name is taken). `points` are the
+/// plan's points over `axes`, in plan order (a row's `index` is its point's position).
+pub fn write_table(
+    path: &Path,
+    rows: &[StabilityRow],
+    axes: &[Axis],
+    points: &[Point],
+) -> Result<()> {
+    write_parquet(path, columns(rows, axes, points))
 }
 
-fn columns(rows: &[StabilityRow], swept: &[String]) -> Vec<Column> {
+fn columns(rows: &[StabilityRow], axes: &[Axis], points: &[Point]) -> Vec<Column> {
     let f = |name: &str, get: &dyn Fn(&StabilityRow) -> f64| {
         Column::new(name.into(), rows.iter().map(get).collect::<Vec<f64>>())
     };
@@ -89,9 +98,10 @@ fn columns(rows: &[StabilityRow], swept: &[String]) -> Vec<Column> {
     cols.push(f("loop_gamma_cert_cross_term", &|r| {
         r.loop_gamma_cert_cross_term
     }));
-    for (k, p) in swept.iter().enumerate() {
-        cols.push(s(&format!("sweep.{p}"), &|r| r.swept[k].clone()));
-    }
+    let fixed: Vec<String> = cols.iter().map(|c| c.name().to_string()).collect();
+    let fixed: Vec<&str> = fixed.iter().map(String::as_str).collect();
+    let point_of_row: Vec<usize> = rows.iter().map(|r| r.index).collect();
+    cols.extend(SweptColumns::of(axes, points, &fixed).columns(&point_of_row));
     cols
 }
 

@@ -109,8 +109,8 @@ pub struct SweepFile {
         extend("x-default" = "the sweep file's stem")
     )]
     pub name: Option<String>,
-    /// Default output folder, relative to the current directory (a command line's `--out`
-    /// overrides it).
+    /// Default output folder, relative to the folder of the sweep file like `base` (a
+    /// command line's `--out` overrides it).
     #[serde(default)]
     #[schemars(extend("x-default" = "`results/<name>`"))]
     pub output: Option<String>,
@@ -130,6 +130,39 @@ pub struct SweepFile {
 }
 
 impl SweepFile {
+    /// Where a path written in the sweep file at `sweep_path` (`base`, `output`) lies: in the
+    /// folder of the sweep file unless absolute, with `.` and `name/..` steps removed so that
+    /// `configs/../results/x` reads `results/x`.
+    pub fn resolve_path(sweep_path: &std::path::Path, written: &str) -> std::path::PathBuf {
+        use std::path::{Component, Path, PathBuf};
+        let joined = sweep_path.parent().unwrap_or(Path::new("")).join(written);
+        let mut out = PathBuf::new();
+        for c in joined.components() {
+            match c {
+                Component::CurDir => {}
+                Component::ParentDir
+                    if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+                {
+                    out.pop();
+                }
+                c => out.push(c),
+            }
+        }
+        if out.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            out
+        }
+    }
+
+    /// The default output folder: `output` resolved like `base` (see
+    /// [`SweepFile::resolve_path`]), if the file sets one.
+    pub fn output_path(&self, sweep_path: &std::path::Path) -> Option<std::path::PathBuf> {
+        self.output
+            .as_deref()
+            .map(|o| Self::resolve_path(sweep_path, o))
+    }
+
     /// Parses sweep-file text.
     /// Syntax errors name their line and column, schema errors the key path (e.g.
     /// `axis[1].bogus`).
@@ -1199,6 +1232,33 @@ pub fn summarize_point(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paths_in_a_sweep_file_are_relative_to_it() {
+        use std::path::{Path, PathBuf};
+        let at = |file: &str, written: &str| SweepFile::resolve_path(Path::new(file), written);
+        assert_eq!(
+            at("configs/sweep_kappa.toml", "../results/sweep_kappa"),
+            PathBuf::from("results/sweep_kappa")
+        );
+        assert_eq!(
+            at("configs/sweep_kappa.toml", "sweep_base.toml"),
+            PathBuf::from("configs/sweep_base.toml")
+        );
+        assert_eq!(at("a/b/s.toml", "./../../x"), PathBuf::from("x"));
+        assert_eq!(at("s.toml", "../x"), PathBuf::from("../x"));
+        assert_eq!(at("s.toml", "."), PathBuf::from("."));
+        assert_eq!(at("/cfg/s.toml", "/abs/out"), PathBuf::from("/abs/out"));
+        assert_eq!(at("/cfg/s.toml", "../out"), PathBuf::from("/out"));
+        let file = SweepFile::parse(
+            "base = \"b.toml\"\noutput = \"../results/o\"\n[[axis]]\npath = \"dt\"\nvalues = [0.1]\n",
+        )
+        .unwrap();
+        assert_eq!(
+            file.output_path(Path::new("configs/s.toml")),
+            Some(PathBuf::from("results/o"))
+        );
+    }
 
     #[test]
     fn sweep_file_errors_name_the_key_path_or_line() {

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use anyhow::Result;
 use polars::prelude::Column;
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{DetectionCounts, Plan};
+use sosh_sim::sweep::{Axis, DetectionCounts, Plan, Point};
 use sosh_study::{Metric, MetricRow, Source, SweepResults};
 
 use crate::export::{Staging, write_parquet};
@@ -67,19 +67,27 @@ const FIXED: [&str; 22] = [
 ];
 
 /// One typed column per swept scalar, with one entry per point (None where a point lacks it).
-struct SweptColumns {
+pub(crate) struct SweptColumns {
     names: Vec<String>,
     cells: Vec<Vec<Option<Cell>>>,
 }
 
 impl SweptColumns {
+    /// The swept columns of an experiment sweep's plan.
     fn new(plan: &Plan) -> Self {
+        Self::of(&plan.axes, &plan.points, &FIXED)
+    }
+
+    /// The swept columns of `points` (indexed by their position) over `axes`: tables
+    /// flattened by key, arrays by index, a labelled axis's label as `axis<i>_label`; a name
+    /// that is one of `fixed` gets the prefix `sweep.`.
+    pub(crate) fn of(axes: &[Axis], points: &[Point], fixed: &[&str]) -> Self {
         let mut names: Vec<String> = Vec::new();
         let mut per_point: Vec<BTreeMap<String, Cell>> = Vec::new();
-        for p in &plan.points {
+        for p in points {
             let mut flat = Vec::new();
             let mut a = 0;
-            for (axis_i, axis) in plan.axes.iter().enumerate() {
+            for (axis_i, axis) in axes.iter().enumerate() {
                 for path in &axis.paths {
                     flatten(path, &p.assignments[a].1, &mut flat);
                     a += 1;
@@ -93,7 +101,7 @@ impl SweptColumns {
             }
             let mut m = BTreeMap::new();
             for (k, c) in flat {
-                let k = if FIXED.contains(&k.as_str()) {
+                let k = if fixed.contains(&k.as_str()) {
                     format!("sweep.{k}")
                 } else {
                     k
@@ -113,7 +121,7 @@ impl SweptColumns {
     }
 
     /// The columns, each repeated per row by `point_of_row`.
-    fn columns(&self, point_of_row: &[usize]) -> Vec<Column> {
+    pub(crate) fn columns(&self, point_of_row: &[usize]) -> Vec<Column> {
         self.names
             .iter()
             .zip(&self.cells)
@@ -272,13 +280,16 @@ pub(super) fn write_tables(
             .collect::<Vec<_>>(),
     ));
     for metric in Metric::CURVE {
-        cols.push(Column::new(
-            metric.name().into(),
-            trials
-                .iter()
-                .map(|t| t.metric(metric).and_then(finite))
-                .collect::<Vec<_>>(),
-        ));
+        let values = trials.iter().map(|t| t.metric(metric).and_then(finite));
+        cols.push(if metric == Metric::T1 {
+            // A step index, UInt32 as in a run's trials.parquet (null where never reached).
+            Column::new(
+                metric.name().into(),
+                values.map(|v| v.map(|k| k as u32)).collect::<Vec<_>>(),
+            )
+        } else {
+            Column::new(metric.name().into(), values.collect::<Vec<_>>())
+        });
     }
     let det = |f: fn(&DetectionCounts) -> f64| {
         trials
