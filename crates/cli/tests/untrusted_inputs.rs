@@ -719,10 +719,17 @@ fn mutate_json(rng: &mut Rng, v: &mut serde_json::Value) {
 
 /// Runs a `sosh` command line in this process; `Err` if it panicked.
 fn in_process(args: &[&str]) -> std::thread::Result<anyhow::Result<()>> {
-    use clap::{FromArgMatches, Subcommand};
-    let cmd = sosh_cli::Command::augment_subcommands(clap::Command::new("sosh"));
+    use clap::{Args, FromArgMatches, Subcommand};
+    let cmd = sosh_cli::GlobalArgs::augment_args(sosh_cli::Command::augment_subcommands(
+        clap::Command::new("sosh"),
+    ));
     let matches = cmd.try_get_matches_from(args).expect("arguments parse");
     let command = sosh_cli::Command::from_arg_matches(&matches).expect("a command");
+    // `--quiet` and the limits, as the command line takes them.
+    sosh_cli::GlobalArgs::from_arg_matches(&matches)
+        .expect("global flags")
+        .install()
+        .expect("limits");
     std::panic::catch_unwind(AssertUnwindSafe(|| command.run()))
 }
 
