@@ -176,7 +176,7 @@ impl SoshPipeline {
     }
 
     /// With `on`, a trusted link on which nothing arrived and whose last value the network
-    /// holds ([`Arrival::Held`](crate::Arrival::Held)) is controlled on the hallucination, as
+    /// holds ([`Arrival::Held`]) is controlled on the hallucination, as
     /// a flagged one is, instead of on the held value. The detector is not involved: the
     /// link is still trusted and is tested again when a message arrives. The stand-in also
     /// becomes the predictor's base for the link, so the first message after a gap is tested
