@@ -55,13 +55,27 @@ fn method_table(name: &str) -> &'static str {
     }
 }
 
-/// The sections a method's `+model` suffix adds: `loss` (10% packet loss per link and step,
-/// held values) or `double` (double integrators, k_v = 2).
-fn model_section(model: &str) -> Result<&'static str> {
+/// The sections a method's `+model` suffix adds to a workload on `graph`: `loss` (10%
+/// packet loss per link and step, held values), `double` (double integrators, k_v = 2) or
+/// `switch` (a ring lattice `graph` of k = 5 switching every 10 steps between itself and its
+/// k = 3 sublattice).
+fn model_section(model: &str, graph: &str) -> Result<String> {
     Ok(match model {
-        "loss" => "[network]\nloss = 0.1\n",
-        "double" => "[dynamics]\nkind = \"double\"\nk_v = 2.0\n",
-        other => bail!("no bench model {other} (loss or double)"),
+        "loss" => "[network]\nloss = 0.1\n".into(),
+        "double" => "[dynamics]\nkind = \"double\"\nk_v = 2.0\n".into(),
+        "switch" => {
+            let inline = |g: &str| format!("{{ {} }}", g.replace('\n', ", "));
+            let sub = graph.replace("k = 5", "k = 3");
+            if sub == graph {
+                bail!("the switch model needs a ring lattice of k = 5");
+            }
+            format!(
+                "[network.switching]\nperiod = 10\ngraphs = [{}, {}]\n",
+                inline(graph),
+                inline(&sub)
+            )
+        }
+        other => bail!("no bench model {other} (loss, double or switch)"),
     })
 }
 
@@ -71,7 +85,7 @@ fn experiment(graph: &str, steps: usize, trials: usize, methods: &[&str]) -> Res
         let mut parts = spec.split('+');
         m.push_str(method_table(parts.next().unwrap_or_default()));
         for model in parts {
-            m.push_str(model_section(model)?);
+            m.push_str(&model_section(model, graph)?);
         }
     }
     Ok(
@@ -98,12 +112,26 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .expect("thread pool")
 }
 
-/// Edge-updates actually simulated (diverged trials count the steps they ran).
+/// Edge-updates actually simulated (diverged trials count the steps they ran; on a
+/// switching network, the links of each step's graph).
 fn edge_updates(exp: &Experiment, outcomes: &[sosh_sim::TrialOutcome]) -> f64 {
     let links = 2.0 * exp.graph.n_edges() as f64;
     outcomes
         .iter()
-        .map(|o| (o.curve.len() - 1) as f64 * links)
+        .map(|o| {
+            let steps = o.curve.len() - 1;
+            match &exp.switching {
+                None => steps as f64 * links,
+                Some(model) => {
+                    let e = exp.graph.csr().1.len();
+                    let per_graph: Vec<usize> = (0..model.len())
+                        .map(|g| (0..e).filter(|&l| model.present(g, l)).count())
+                        .collect();
+                    let mut state = model.trial(exp.config.seed, o.trial);
+                    (0..steps).map(|k| per_graph[state.advance(k)] as f64).sum()
+                }
+            }
+        })
         .sum()
 }
 

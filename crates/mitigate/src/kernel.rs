@@ -104,6 +104,12 @@ pub trait LocalKernel: Sync {
         false
     }
 
+    /// Whether the kernel reads its neighbours' desired positions
+    /// ([`Received::position`]); a simulator may then leave them out of its layout.
+    fn reads_positions(&self) -> bool {
+        true
+    }
+
     /// [`Self::control`] of `L` agents at once, each lane with the operations of `control`
     /// in the same order. Called only when [`Self::has_lanes`].
     fn control_lanes<const D: usize, const L: usize, R: ReceivedLanes<D, L>>(
@@ -144,6 +150,10 @@ impl LocalKernel for NoneKernel {
 
     fn has_lanes(&self) -> bool {
         true
+    }
+
+    fn reads_positions(&self) -> bool {
+        false
     }
 
     #[inline(always)]
@@ -210,6 +220,10 @@ impl LocalKernel for HuberKernel {
 
     fn has_lanes(&self) -> bool {
         true
+    }
+
+    fn reads_positions(&self) -> bool {
+        false
     }
 
     #[inline(always)]
@@ -501,6 +515,11 @@ impl WmsrKernel {
 }
 
 impl LocalKernel for WmsrKernel {
+    /// Only the distance variant ranks by `‖x_i − y_j‖`, which needs `p_j`.
+    fn reads_positions(&self) -> bool {
+        self.variant == WmsrVariant::Distance
+    }
+
     fn control<const D: usize, R: Received<D>>(
         &self,
         z: &[f64; D],

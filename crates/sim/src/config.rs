@@ -592,7 +592,17 @@ impl ExperimentConfig {
             .any(|a| a.kind == AttackKindSpec::Dos);
         let in_flight = net.delay_max.unwrap_or(net.delay) as f64;
         let silent = net.loss > 0.0 || in_flight > 0.0 || dos;
-        let network = if silent { links * (2.0 + 8.0 * d) } else { 0.0 }
+        // Loss with held values and nothing else silent: the local kernels' extended
+        // broadcast array (`HeldLinks`), else every link's delivered value.
+        let held = net.loss > 0.0 && in_flight == 0.0 && !dos && net.missing == MissingSpec::Hold;
+        let delivered = links * (2.0 + 8.0 * d);
+        let network = if held {
+            delivered.max(crate::kernel_links::HeldLinks::<1>::bytes(n, links, net.loss, d))
+        } else if silent {
+            delivered
+        } else {
+            0.0
+        }
             + if in_flight > 0.0 {
                 links * ((in_flight + 1.0) * (8.0 * d + 8.0) + 8.0)
             } else {
@@ -667,8 +677,15 @@ impl ExperimentConfig {
             .attack
             .iter()
             .any(|a| a.kind == AttackKindSpec::Stealthy);
-        let marked = net.switching.is_some() || net.proximity.is_some() || self.graph.is_directed();
+        let switching = net.switching.as_ref().map(|sw| sw.graphs.len() as f64);
+        let marked =
+            (switching.is_some() && silent) || net.proximity.is_some() || self.graph.is_directed();
         let kernels = d <= 3.0 && !stealthy && !marked;
+        // A switching network through the local kernels: each listed graph's own lists.
+        let local = local
+            + switching.map_or(0.0, |g| {
+                crate::kernel_links::SwitchedLinks::<1>::bytes(g, n, links)
+            });
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {
                 MethodSpec::Sosh {
@@ -687,6 +704,7 @@ impl ExperimentConfig {
                     (pipeline_kernel, false)
                 }
                 MethodSpec::Sosh { .. } => (rules(true), false),
+                MethodSpec::SoshOracle { .. } if switching.is_some() => (rules(false), false),
                 MethodSpec::Custom { .. } => (rules(false), false),
                 _ if kernels => (local, true),
                 _ => (rules(false), false),

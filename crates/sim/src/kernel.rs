@@ -21,7 +21,8 @@ use sosh_mitigate::{Arrival, Kernel};
 use crate::attack::AttackMemory;
 use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
-use crate::network::Delivery;
+use crate::kernel_links::{HeldLinks, SwitchedLinks};
+use crate::network::{Delivery, Losses};
 use crate::step::{
     CHUNK, Parallelism, StateView, chunk_sq, chunk_sum, formation_error_chunked,
     formation_error_from_partials, formation_error_from_sums, mean_from_sums, record_memory,
@@ -543,12 +544,14 @@ fn run<const D: usize, K: LocalKernel>(
     let setup = &*setup;
     let threads = rayon::current_num_threads().min(layout.chunks());
     // Links that can be silent or late, and double integrators, run on the calling thread.
-    let team = !delivers(exp, &setup.attack) && exp.dynamics == Dynamics::Single;
+    let team = !delivers(exp, &setup.attack)
+        && exp.dynamics == Dynamics::Single
+        && exp.switching.is_none();
     let (curve, diverged_at) = match par {
         Parallelism::Agents if threads > 1 && team => {
             run_team(exp, kernel, oracle, setup, &layout, threads, None)
         }
-        _ => run_serial(exp, kernel, oracle, trial, setup, layout),
+        _ => run_serial(exp, kernel, oracle, trial, setup, layout, true),
     };
     Some(TrialOutcome {
         method,
@@ -682,7 +685,28 @@ impl<'a, const D: usize> Delivered<'a, D> {
     }
 }
 
-/// The trial loop on the calling thread.
+/// The held links of a trial with packet loss and held values, when its messages are never
+/// late nor silenced by the attack and no oracle substitutes: [`HeldLinks`] (else the
+/// general [`Delivered`]).
+fn held_links_for<const D: usize>(
+    exp: &Experiment,
+    attack: &crate::Attack,
+    oracle: Option<(f64, f64)>,
+    trial: usize,
+    layout: &Layout<'_, D>,
+    positions: bool,
+) -> Option<HeldLinks<D>> {
+    let net = exp.network;
+    if !net.lossy() || net.delayed() || !net.hold || attack.is_dos() || oracle.is_some() {
+        return None;
+    }
+    let (offsets, targets) = exp.graph.csr();
+    let losses = Losses::new(&net, offsets, targets, exp.config.seed, trial)?;
+    HeldLinks::new(losses, layout.p, layout.targets, positions)
+}
+
+/// The trial loop on the calling thread (`held_links`: lossy links through [`HeldLinks`]
+/// where they can, else all through [`Delivered`]).
 fn run_serial<const D: usize, K: LocalKernel>(
     exp: &Experiment,
     kernel: &K,
@@ -690,6 +714,7 @@ fn run_serial<const D: usize, K: LocalKernel>(
     trial: usize,
     setup: &TrialSetup,
     mut layout: Layout<'_, D>,
+    held_links: bool,
 ) -> Curve {
     let n = layout.n();
     let (steps, dt, bound) = (exp.config.steps, exp.config.dt, exp.config.divergence_bound);
@@ -709,8 +734,30 @@ fn run_serial<const D: usize, K: LocalKernel>(
         Vec::new()
     };
 
-    // Links that can be silent or late: every link's value is kept (else none is).
-    let mut delivered = Delivered::<D>::new(exp, attack, trial);
+    // Lost links holding their last value: the static update on an extended broadcast
+    // array. Other links that can be silent or late: every link's value is kept (else none
+    // is). A switching network: the static update on the current graph's lists.
+    let mut held = held_links
+        .then(|| {
+            held_links_for(
+                exp,
+                attack,
+                oracle,
+                trial,
+                &layout,
+                kernel.reads_positions(),
+            )
+        })
+        .flatten();
+    let mut delivered = if held.is_some() {
+        None
+    } else {
+        Delivered::<D>::new(exp, attack, trial)
+    };
+    let mut switched = exp
+        .switching
+        .as_ref()
+        .map(|model| SwitchedLinks::<D>::new(model, exp.config.seed, trial));
     // Double integrators: velocities, zero at k = 0, updated in place by their own agent.
     let (mut velocity, k_v) = match exp.dynamics {
         Dynamics::Single => (Vec::new(), None),
@@ -772,20 +819,39 @@ fn run_serial<const D: usize, K: LocalKernel>(
         if let Some(d) = delivered.as_mut() {
             d.step(k, attack, oracle, honest, &spoof, reads.patched, &z, p);
         }
+        let (mut offsets, mut targets, mut honest, mut p_neighbours) =
+            (&layout.offsets[..], layout.targets, honest, p);
+        let (mut special, mut first_special) = if reads.patched && delivered.is_none() {
+            (&spoof.special[..], &spoof.first_special[..])
+        } else {
+            (&[][..], &spoof.first_special[..])
+        };
+        if let Some(h) = held.as_mut() {
+            let spoofed = special
+                .iter()
+                .zip(&spoof.links)
+                .map(|(e, l)| (layout.offsets[l.i] as usize + e.0, e.1));
+            h.step(k, honest, spoofed, layout.targets);
+            (honest, p_neighbours, targets) = h.view();
+            special = &[];
+        }
+        if let Some(sw) = switched.as_mut() {
+            let at = spoof.links.iter().map(|l| (l.i, l.slot));
+            sw.advance(k, &layout.offsets, layout.targets, at);
+            let g = sw.view((!special.is_empty()).then_some(special));
+            (offsets, targets, special, first_special) =
+                (g.offsets, g.targets, g.special, g.first_special);
+        }
         let ctx = StepCtx {
             kernel,
-            offsets: &layout.offsets,
-            targets: layout.targets,
+            offsets,
+            targets,
             honest,
             z: &z[..],
             p,
-            p_neighbours: p,
-            special: if reads.patched && delivered.is_none() {
-                &spoof.special
-            } else {
-                &[]
-            },
-            first_special: &spoof.first_special,
+            p_neighbours,
+            special,
+            first_special,
             delivered: delivered.as_ref().map(|d| (&d.links[..], &d.arrivals[..])),
             velocity: k_v.map(|k_v| (velocity, k_v)),
             process: noise.process(),
@@ -1511,6 +1577,9 @@ mod tests {
     struct OneByOne<K>(K);
 
     impl<K: LocalKernel> LocalKernel for OneByOne<K> {
+        fn reads_positions(&self) -> bool {
+            self.0.reads_positions()
+        }
         fn control<const D: usize, R: Received<D>>(
             &self,
             z: &[f64; D],
@@ -1607,8 +1676,12 @@ mod tests {
         ];
         let bias = "agents = [2, 9]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 7";
         let dos = "agents = [5]\nkind = \"dos\"\nstart = 2\nend = 9";
+        let two_faced = "agents = [2]\nkind = \"two_faced\"\nvector = [1.0, -1.0]\nend = 9";
         for (attack, extra) in [
             (bias, "[network]\nloss = 0.3\nmissing = \"absent\""),
+            (bias, "[network]\nloss = 0.3"),
+            (two_faced, "[network]\nloss = 0.4\nloss_symmetric = true"),
+            (two_faced, "[network]\nloss = 1.0"),
             (bias, "[network]\nloss = 0.2\ndelay = 1\ndelay_max = 3"),
             (bias, "[dynamics]\nkind = \"double\"\nk_v = 2.0"),
             (
@@ -1641,6 +1714,134 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    /// A switching network through the kernels (each step on the current graph's own
+    /// lists) against the rules, which leave the links outside it out: the same curves to
+    /// rounding, with spoofed links in and out of the current graph.
+    #[test]
+    fn kernels_run_switching_networks_as_the_rules_do() {
+        use sosh_mitigate::{Huber, Mitigation, NoMitigation, Wmsr};
+        let methods: Vec<Box<dyn Mitigation>> = vec![
+            Box::new(NoMitigation),
+            Box::new(Huber::new(0.5).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Standard).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Distance).unwrap()),
+            Box::new(Wmsr::new(2, WmsrVariant::Residual).unwrap()),
+        ];
+        let graph = "kind = \"circulant\"\nn = 40\nk = 3";
+        let graphs = "graphs = [{ kind = \"circulant\", n = 40, k = 3 }, \
+                      { kind = \"cycle\", n = 40 }, \
+                      { kind = \"edges\", n = 40, edges = [[0, 2], [2, 4], [1, 3]] }]";
+        let bias = "agents = [2, 9]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 9";
+        let two_faced = "agents = [3]\nkind = \"two_faced\"\nvector = [1.0, -1.0]\nstart = 2";
+        for (attack, schedule) in [
+            (bias, "period = 2"),
+            (two_faced, "at = [1, 4, 5, 9]"),
+            (
+                two_faced,
+                "markov = [[0.5, 0.5, 0.0], [0.2, 0.5, 0.3], [0.6, 0.0, 0.4]]",
+            ),
+        ] {
+            let extra = format!("[network.switching]\n{graphs}\n{schedule}");
+            let exp = experiment(graph, 2, attack, &extra);
+            let fixed = experiment(graph, 2, attack, "");
+            for mitigation in &methods {
+                let kernel = mitigation.kernel().expect("a built-in kernel");
+                let mut setup = trial_setup(&fixed, 0);
+                let still = simulate(&fixed, kernel, 0, 0, &mut setup, Parallelism::Serial)
+                    .expect("a kernel layout");
+                let kernel = mitigation.kernel().expect("a built-in kernel");
+                let mut setup = trial_setup(&exp, 0);
+                let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
+                    .expect("a kernel layout");
+                let slow = crate::runner::simulate_with(
+                    &exp,
+                    mitigation.as_ref(),
+                    0,
+                    0,
+                    trial_setup(&exp, 0),
+                    &mut |_, _, _| {},
+                );
+                let what = format!("{} / {attack} / {schedule}", mitigation.name());
+                assert_ne!(
+                    fast.curve, still.curve,
+                    "{what}: the switching changes the run"
+                );
+                assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
+                for (a, b) in fast.curve.iter().zip(&slow.curve) {
+                    assert!(
+                        (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
+                        "{what}: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Lossy links holding their last value through [`HeldLinks`] against the general
+    /// [`Delivered`] path, bit for bit: the same values in the same order reach every
+    /// kernel. Two chunks, so the spoofed links are patched rather than written in place.
+    #[test]
+    fn held_links_give_the_bits_of_every_delivered_link() {
+        let bias = "agents = [2, 4100]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 7";
+        let two_faced = "agents = [3]\nkind = \"two_faced\"\nvector = [1.0, -1.0]\nstart = 2";
+        let noisy = "[noise.broadcast]\nkind = \"gaussian\"\nscale = 0.02";
+        for (graph, attack, extra) in [
+            (
+                "kind = \"circulant\"\nn = 4200\nk = 2",
+                bias,
+                "[network]\nloss = 0.3",
+            ),
+            (
+                "kind = \"circulant\"\nn = 4200\nk = 2",
+                two_faced,
+                "[network]\nloss = 0.5",
+            ),
+            (
+                "kind = \"random_geometric\"\nn = 300\nradius = 0.2\nseed = 4",
+                two_faced,
+                &format!("[network]\nloss = 0.2\nloss_symmetric = true\n{noisy}"),
+            ),
+            (
+                "kind = \"random_geometric\"\nn = 300\nradius = 0.2\nseed = 4",
+                "agents = [2, 250]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 7",
+                "[network]\nloss = 0.9\n[dynamics]\nkind = \"double\"\nk_v = 2.0",
+            ),
+        ] {
+            let exp = experiment(graph, 2, attack, extra);
+            let bits = |c: &Curve| (c.0.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), c.1);
+            let run = |kernel: &dyn Fn(bool) -> Curve| (kernel(true), kernel(false));
+            let check = |name: &str, (held, general): (Curve, Curve)| {
+                assert_eq!(bits(&held), bits(&general), "{name} / {attack} / {extra}");
+                assert!(held.0.iter().all(|v| v.is_finite()), "{name}");
+            };
+            fn serial<const D: usize, K: LocalKernel>(
+                exp: &Experiment,
+                k: &K,
+                held: bool,
+            ) -> Curve {
+                let setup = trial_setup(exp, 0);
+                let layout = Layout::<D>::new(exp, &setup).expect("a kernel layout");
+                run_serial(exp, k, None, 0, &setup, layout, held)
+            }
+            check("none", run(&|h| serial::<2, _>(&exp, &NoneKernel, h)));
+            check(
+                "huber",
+                run(&|h| serial::<2, _>(&exp, &HuberKernel { c: 0.5 }, h)),
+            );
+            for variant in [
+                WmsrVariant::Standard,
+                WmsrVariant::Distance,
+                WmsrVariant::Residual,
+            ] {
+                let k = WmsrKernel { f: 1, variant };
+                check(
+                    &format!("{variant:?}"),
+                    run(&|h| serial::<2, _>(&exp, &k, h)),
+                );
             }
         }
     }

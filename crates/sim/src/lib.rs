@@ -57,6 +57,7 @@ pub mod dynamics;
 mod experiment;
 mod false_alarm;
 mod kernel;
+mod kernel_links;
 mod kernel_pipeline;
 mod metrics;
 pub mod network;

@@ -2,7 +2,7 @@
 //! receiver uses when nothing arrives (the missing-message rule, shared with denial-of-service
 //! attacks).
 
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sosh_mitigate::Arrival;
@@ -157,7 +157,7 @@ pub(crate) struct Delivery {
     missing: Vec<bool>,
     arrivals: Vec<Arrival>,
     last: Vec<f64>,
-    losses: Option<ChaCha8Rng>,
+    losses: Option<Losses>,
     delays: Option<DelayLine>,
 }
 
@@ -172,7 +172,8 @@ impl Delivery {
         if !(net.lossy() || net.delayed() || attack.is_dos()) {
             return None;
         }
-        let (links, dim) = (exp.graph.csr().1.len(), exp.formation.dim());
+        let (offsets, targets) = exp.graph.csr();
+        let (links, dim) = (targets.len(), exp.formation.dim());
         let seed = exp.config.seed;
         Some(Delivery {
             net,
@@ -180,7 +181,7 @@ impl Delivery {
             missing: vec![false; links],
             arrivals: vec![Arrival::Fresh; links],
             last: Vec::new(),
-            losses: net.lossy().then(|| loss_rng(seed, trial)),
+            losses: Losses::new(&net, offsets, targets, seed, trial),
             delays: DelayLine::new(&net, links, dim, seed, trial),
         })
     }
@@ -241,8 +242,10 @@ impl Delivery {
     fn mark(&mut self, k: usize, attack: &crate::Attack, offsets: &[usize], targets: &[usize]) {
         self.missing.iter_mut().for_each(|m| *m = false);
         if k > 0 {
-            if let Some(rng) = self.losses.as_mut() {
-                draw_losses(&self.net, offsets, targets, rng, &mut self.missing);
+            if let Some(losses) = self.losses.as_mut() {
+                for &l in losses.draw() {
+                    self.missing[l] = true;
+                }
             }
             if attack.is_dos() {
                 for i in 0..offsets.len() - 1 {
@@ -345,6 +348,29 @@ impl DelayLine {
     }
 }
 
+/// The draws whose byte is at most `top`, in order, a block of 32 at a time: a mask per
+/// block that the compiler builds with vector compares (inlined into a vectorised caller).
+#[inline(always)]
+fn candidates(bytes: &[u8], top: u8, lost: &mut Vec<usize>) {
+    let (blocks, rest) = bytes.as_chunks::<32>();
+    for (c, block) in blocks.iter().enumerate() {
+        let mut mask: u32 = 0;
+        for (i, &b) in block.iter().enumerate() {
+            mask |= u32::from(b <= top) << i;
+        }
+        while mask != 0 {
+            lost.push(c * 32 + mask.trailing_zeros() as usize);
+            mask &= mask - 1;
+        }
+    }
+    let base = blocks.len() * 32;
+    lost.extend(
+        (0..rest.len())
+            .filter(|&i| rest[i] <= top)
+            .map(|i| base + i),
+    );
+}
+
 /// The stream of a trial's packet losses: its own ChaCha stream of the experiment's seed
 /// (`2⁶¹ + trial`), so that a lossless network draws nothing and the other draws of the
 /// trial are those of a static run.
@@ -354,34 +380,103 @@ pub fn loss_rng(seed: u64, trial: usize) -> ChaCha8Rng {
     rng
 }
 
-/// Marks the links lost at one step: `lost[l]` for every CSR link, one uniform draw per
-/// directed link in CSR order, or per undirected link `i < j` (in `i`'s CSR order) when
-/// symmetric.
-fn draw_losses(
-    net: &Network,
-    offsets: &[usize],
-    targets: &[usize],
-    rng: &mut ChaCha8Rng,
-    lost: &mut [bool],
-) {
-    let n = offsets.len() - 1;
-    if !net.symmetric {
-        for v in lost.iter_mut() {
-            *v = rng.random::<f64>() < net.loss;
+/// The packet losses of one trial: per step the CSR links whose message is lost.
+///
+/// Link `l` is lost when a uniform 64-bit draw `U` is below `⌊p·2⁶⁴⌋` (probability `p` to
+/// within 2⁻⁶⁴). `U`'s top byte comes from one block of bytes per step, one byte per draw in
+/// link order (a `fill_bytes` of the stream); only when that byte ties the threshold's top
+/// byte (probability 1/256) are its 56 lower bits drawn (`next_u64() >> 8`), after the block
+/// and in link order. A draw per directed link in CSR order, or per undirected link `i < j`
+/// in `i`'s CSR order when symmetric (both directions lost together). A byte per link
+/// instead of a 64-bit uniform makes the stream 8 times shorter; compared a block at a time,
+/// the draw is a small part of a step.
+pub(crate) struct Losses {
+    rng: ChaCha8Rng,
+    /// Every message is lost (`p = 1`): nothing is drawn.
+    all: bool,
+    /// The threshold's top byte and its lower 56 bits.
+    top: u8,
+    low: u64,
+    bytes: Vec<u8>,
+    /// Symmetric losses: per undirected link its CSR link `i → j` (`i < j`) and the reverse.
+    pairs: Option<(Vec<usize>, Vec<usize>)>,
+    lost: Vec<usize>,
+}
+
+impl Losses {
+    /// `None` on a lossless network.
+    pub(crate) fn new(
+        net: &Network,
+        offsets: &[usize],
+        targets: &[usize],
+        seed: u64,
+        trial: usize,
+    ) -> Option<Self> {
+        if !net.lossy() {
+            return None;
         }
-        return;
-    }
-    for i in 0..n {
-        for l in offsets[i]..offsets[i + 1] {
-            let j = targets[l];
-            if i < j {
-                let drop = rng.random::<f64>() < net.loss;
-                lost[l] = drop;
-                let back = targets[offsets[j]..offsets[j + 1]]
-                    .binary_search(&i)
-                    .expect("an undirected graph");
-                lost[offsets[j] + back] = drop;
+        // Exact: `p` times a power of two, truncated by the cast.
+        let t = (net.loss * 18_446_744_073_709_551_616.0) as u64;
+        let pairs = net.symmetric.then(|| {
+            let (mut fwd, mut rev) = (Vec::new(), Vec::new());
+            for i in 0..offsets.len() - 1 {
+                for l in offsets[i]..offsets[i + 1] {
+                    let j = targets[l];
+                    if i < j {
+                        let back = targets[offsets[j]..offsets[j + 1]]
+                            .binary_search(&i)
+                            .expect("an undirected graph");
+                        fwd.push(l);
+                        rev.push(offsets[j] + back);
+                    }
+                }
             }
+            (fwd, rev)
+        });
+        let draws = pairs.as_ref().map_or(targets.len(), |p| p.0.len());
+        Some(Losses {
+            rng: loss_rng(seed, trial),
+            all: net.loss >= 1.0,
+            top: (t >> 56) as u8,
+            low: t & ((1 << 56) - 1),
+            bytes: vec![0; draws],
+            pairs,
+            lost: Vec::new(),
+        })
+    }
+
+    /// The links lost at step `k >= 1`, in ascending order when the losses are per directed
+    /// link; symmetric losses list each undirected link's two directions side by side.
+    pub(crate) fn draw(&mut self) -> &[usize] {
+        self.lost.clear();
+        let draws = self.bytes.len();
+        if self.all {
+            match &self.pairs {
+                None => self.lost.extend(0..draws),
+                Some((fwd, rev)) => {
+                    for (&a, &b) in fwd.iter().zip(rev) {
+                        self.lost.extend([a, b]);
+                    }
+                }
+            }
+            return &self.lost;
         }
+        self.rng.fill_bytes(&mut self.bytes);
+        let (top, low) = (self.top, self.low);
+        let (bytes, lost) = (&self.bytes, &mut self.lost);
+        pulp::Arch::new().dispatch(|| candidates(bytes, top, lost));
+        // Ties on the top byte draw the lower bits, in draw order.
+        let rng = &mut self.rng;
+        lost.retain(|&d| bytes[d] < top || (rng.next_u64() >> 8) < low);
+        if let Some((fwd, rev)) = &self.pairs {
+            let draws = lost.len();
+            for m in 0..draws {
+                let d = lost[m];
+                lost.push(fwd[d]);
+                lost.push(rev[d]);
+            }
+            lost.drain(..draws);
+        }
+        &self.lost
     }
 }

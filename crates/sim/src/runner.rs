@@ -76,24 +76,27 @@ pub(crate) fn run_setup(
 }
 
 /// Whether a trial may run through `kernel`: not when a stealthy attack reads the receivers'
-/// last values, on a switching or proximity network, on a digraph with a one-way link, nor
-/// the pipeline's when links can be silent or late (loss, delays, denial of service). The
-/// local kernels run every other network and both dynamics; the pipeline's runs both
-/// dynamics.
+/// last values, on a proximity network, on a digraph with a one-way link, nor the
+/// pipeline's when links can be silent or late (loss, delays, denial of service) or the
+/// network switches. A switching network runs through the local kernels other than the
+/// oracle's when nothing else silences a link. The local kernels run every other network
+/// and both dynamics; the pipeline's runs both dynamics.
 fn kernel_allowed(
     exp: &Experiment,
     attack: &crate::Attack,
     kernel: &sosh_mitigate::Kernel,
 ) -> bool {
+    use sosh_mitigate::Kernel;
     let delivers = attack.is_dos() || exp.network.lossy() || exp.network.delayed();
+    let switching = exp.switching.is_some();
     attack.stealthy().is_none()
         && exp
             .directed
             .as_ref()
             .is_none_or(crate::directed::Directed::is_symmetric)
-        && exp.switching.is_none()
         && exp.network.proximity.is_none()
-        && !(delivers && matches!(kernel, sosh_mitigate::Kernel::Pipeline { .. }))
+        && !(switching && (delivers || matches!(kernel, Kernel::SoshOracle { .. })))
+        && !((delivers || switching) && matches!(kernel, Kernel::Pipeline { .. }))
 }
 
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the

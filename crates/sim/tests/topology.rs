@@ -93,12 +93,18 @@ fn one_graph(graph: GraphSpec) -> Vec<SwitchingSpec> {
     ]
 }
 
-/// The static run of every method and trial through the per-agent rules (a switching
-/// trial takes no kernel; the kernels agree with the rules to rounding, not to the bit).
+/// The static run of every method and trial as a switching trial runs it: through the local
+/// kernels for no mitigation, Huber and W-MSR (which take switching networks), through the
+/// per-agent rules for the rest (the kernels agree with the rules to rounding, not to the
+/// bit).
 fn static_rules(exp: &Experiment) -> Vec<TrialOutcome> {
+    use sosh_mitigate::Kernel;
     (0..exp.methods.len())
         .flat_map(|m| (0..exp.config.trials).map(move |t| (m, t)))
-        .map(|(m, t)| run_trial_rules(exp, m, t))
+        .map(|(m, t)| match exp.methods[m].kernel() {
+            Some(Kernel::None | Kernel::Huber { .. } | Kernel::Wmsr { .. }) => run_trial(exp, m, t),
+            _ => run_trial_rules(exp, m, t),
+        })
         .collect()
 }
 
