@@ -674,8 +674,9 @@ fn child(spec: &str) -> Result<()> {
     Ok(())
 }
 
-/// Per core on a 10⁵-agent ring (degree 10, 2-D): each method static, with 10% packet loss
-/// and with double integrators, the three timed alternately (median of 3, one of each per
+/// Per core on a 10⁵-agent ring (degree 10, 2-D): each method static, with 10% packet loss,
+/// with double integrators and on a switching network (the ring and its k = 3 sublattice,
+/// every 10 steps; its rate counts the links of each step's graph), the four timed alternately (median of 3, one of each per
 /// round, so all see the same drift of a shared machine); the ratios are against the static
 /// row of the same method.
 fn networks_and_dynamics(one: &rayon::ThreadPool, steps: usize, quick: bool) -> Result<()> {
@@ -683,7 +684,7 @@ fn networks_and_dynamics(one: &rayon::ThreadPool, steps: usize, quick: bool) -> 
         "Networks and dynamics: ring n = 10⁵ (degree 10), {steps} steps, 1 thread, against the static single-integrator row"
     ));
     sosh_cli::say!(
-        "| method | static edge-updates/s | 10% loss | ratio | double integrators | ratio |\n|---|---|---|---|---|---|"
+        "| method | static edge-updates/s | 10% loss | ratio | double integrators | ratio | switching | ratio |\n|---|---|---|---|---|---|---|---|"
     );
     let methods: &[&str] = if quick {
         &["none", "wmsr_standard"]
@@ -692,7 +693,12 @@ fn networks_and_dynamics(one: &rayon::ThreadPool, steps: usize, quick: bool) -> 
     };
     let reps = if quick { 1 } else { 3 };
     for &m in methods {
-        let variants = [m.to_string(), format!("{m}+loss"), format!("{m}+double")];
+        let variants = [
+            m.to_string(),
+            format!("{m}+loss"),
+            format!("{m}+double"),
+            format!("{m}+switch"),
+        ];
         let exps = variants
             .iter()
             .map(|v| experiment(&ring(100_000, 5), steps, 1, &[v]))
@@ -716,16 +722,18 @@ fn networks_and_dynamics(one: &rayon::ThreadPool, steps: usize, quick: bool) -> 
             })
             .collect();
         sosh_cli::say!(
-            "| {m} | {} | {} | {:.2} | {} | {:.2} |",
+            "| {m} | {} | {} | {:.2} | {} | {:.2} | {} | {:.2} |",
             rate(rates[0]),
             rate(rates[1]),
             rates[1] / rates[0],
             rate(rates[2]),
             rates[2] / rates[0],
+            rate(rates[3]),
+            rates[3] / rates[0],
         );
     }
     sosh_cli::say!(
-        "\nThe pipeline runs lossy links through its per-agent rules (its kernel does not take them)."
+        "\nThe pipeline runs lossy links and switching networks through its per-agent rules (its kernel does not take them)."
     );
     Ok(())
 }
