@@ -29,9 +29,8 @@ pub(crate) struct HeldLinks<const D: usize> {
     /// Empty when the kernel reads no positions.
     positions: Vec<[f64; D]>,
     p: Vec<[f64; D]>,
-    sources: Vec<u32>,
-    /// The links reading the tail this step and the last, in tail order.
-    own: [Vec<u32>; 2],
+    /// This step's slot per link and the last step's.
+    sources: [Vec<u32>; 2],
 }
 
 impl<const D: usize> HeldLinks<D> {
@@ -50,8 +49,7 @@ impl<const D: usize> HeldLinks<D> {
             values: [p.to_vec(), p.to_vec()],
             positions: if positions { p.to_vec() } else { Vec::new() },
             p: p.to_vec(),
-            sources: targets.to_vec(),
-            own: [Vec::new(), Vec::new()],
+            sources: [targets.to_vec(), targets.to_vec()],
         })
     }
 
@@ -73,40 +71,36 @@ impl<const D: usize> HeldLinks<D> {
             positions,
             p,
             sources,
-            own,
         } = self;
         values.swap(0, 1);
-        own.swap(0, 1);
+        sources.swap(0, 1);
         let [new, old] = values;
-        let [now, last] = own;
+        let [now, last] = sources;
         new.clear();
         new.extend_from_slice(honest);
+        // Every link reads its sender, except those set below (a copy streams, where undoing
+        // last step's slots one by one touched a cache line per link).
+        now.copy_from_slice(targets);
         let lay_out = !positions.is_empty();
         positions.truncate(n);
-        now.clear();
         let lost: &[usize] = if k == 0 { &[] } else { losses.draw() };
         // A lost link holds what it read at step k − 1: its sender's broadcast then, or its
         // tail slot (held, or spoofed).
-        new.extend(lost.iter().map(|&l| old[sources[l] as usize]));
+        for (m, &l) in lost.iter().enumerate() {
+            new.push(old[last[l] as usize]);
+            // In range: `n + e` fits u32 (checked in `new`).
+            now[l] = (n + m) as u32;
+        }
         if lay_out {
             positions.extend(lost.iter().map(|&l| p[targets[l] as usize]));
         }
-        for &l in last.iter() {
-            sources[l as usize] = targets[l as usize];
-        }
-        for (m, &l) in lost.iter().enumerate() {
-            // In range: `n + e` fits u32 (checked in `new`).
-            sources[l] = (n + m) as u32;
-        }
-        now.extend(lost.iter().map(|&l| l as u32));
         for (l, v) in spoofed {
-            if (sources[l] as usize) < n {
-                sources[l] = new.len() as u32;
+            if (now[l] as usize) < n {
+                now[l] = new.len() as u32;
                 new.push(v);
                 if lay_out {
                     positions.push(p[targets[l] as usize]);
                 }
-                now.push(l as u32);
             }
         }
     }
@@ -119,14 +113,14 @@ impl<const D: usize> HeldLinks<D> {
         } else {
             &self.positions
         };
-        (&self.values[0], positions, &self.sources)
+        (&self.values[0], positions, &self.sources[0])
     }
 
     /// Bytes of this layout for `n` agents and `links` links lost with probability `loss`:
-    /// per link its source (4), the draw's byte (1), and the lost list (8); per agent and
-    /// tail slot two buffers of values, the positions and their copy (32 d).
+    /// per link its two sources (8), the draw's byte (1), and the lost list (8); per agent
+    /// and tail slot two buffers of values, the positions and their copy (32 d).
     pub(crate) fn bytes(n: f64, links: f64, loss: f64, dim: f64) -> f64 {
-        links * 13.0 + (n + loss * links) * 32.0 * dim
+        links * 17.0 + (n + loss * links) * 32.0 * dim
     }
 }
 

@@ -348,27 +348,41 @@ impl DelayLine {
     }
 }
 
-/// The draws whose byte is at most `top`, in order, a block of 32 at a time: a mask per
-/// block that the compiler builds with vector compares (inlined into a vectorised caller).
+/// The draws whose byte is below `top`, and those whose byte equals it for which `tie()`
+/// says so (called in draw order), in order. Eight bytes at a time as one word: a per-byte
+/// comparison without borrows between bytes sets each byte's high bit when the byte is at
+/// most `top`, which a multiplication gathers into a byte of a 64-bit mask of 64 draws; the
+/// draws are then read off the mask's set bits.
 #[inline(always)]
-fn candidates(bytes: &[u8], top: u8, lost: &mut Vec<usize>) {
-    let (blocks, rest) = bytes.as_chunks::<32>();
+fn candidates(bytes: &[u8], top: u8, lost: &mut Vec<usize>, mut tie: impl FnMut() -> bool) {
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    let low = u64::from_ne_bytes([(top & 0x7f) | 0x80; 8]);
+    let (blocks, rest) = bytes.as_chunks::<64>();
     for (c, block) in blocks.iter().enumerate() {
-        let mut mask: u32 = 0;
-        for (i, &b) in block.iter().enumerate() {
-            mask |= u32::from(b <= top) << i;
+        let (words, _) = block.as_chunks::<8>();
+        let mut mask = 0u64;
+        for (w, word) in words.iter().enumerate() {
+            let x = u64::from_le_bytes(*word);
+            // High bit of each byte: its low seven bits are at most `top`'s.
+            let d = low - (x & !HIGH);
+            let le = if top < 0x80 { d & !x } else { d | !x } & HIGH;
+            mask |= ((le >> 7).wrapping_mul(GATHER) >> 56) << (8 * w);
         }
         while mask != 0 {
-            lost.push(c * 32 + mask.trailing_zeros() as usize);
+            let i = mask.trailing_zeros() as usize;
+            if block[i] < top || tie() {
+                lost.push(c * 64 + i);
+            }
             mask &= mask - 1;
         }
     }
-    let base = blocks.len() * 32;
-    lost.extend(
-        (0..rest.len())
-            .filter(|&i| rest[i] <= top)
-            .map(|i| base + i),
-    );
+    let base = blocks.len() * 64;
+    for (i, &b) in rest.iter().enumerate() {
+        if b < top || (b == top && tie()) {
+            lost.push(base + i);
+        }
+    }
 }
 
 /// The stream of a trial's packet losses: its own ChaCha stream of the experiment's seed
@@ -462,12 +476,12 @@ impl Losses {
             return &self.lost;
         }
         self.rng.fill_bytes(&mut self.bytes);
-        let (top, low) = (self.top, self.low);
-        let (bytes, lost) = (&self.bytes, &mut self.lost);
-        pulp::Arch::new().dispatch(|| candidates(bytes, top, lost));
+        let (top, low, rng) = (self.top, self.low, &mut self.rng);
         // Ties on the top byte draw the lower bits, in draw order.
-        let rng = &mut self.rng;
-        lost.retain(|&d| bytes[d] < top || (rng.next_u64() >> 8) < low);
+        candidates(&self.bytes, top, &mut self.lost, || {
+            (rng.next_u64() >> 8) < low
+        });
+        let lost = &mut self.lost;
         if let Some((fwd, rev)) = &self.pairs {
             let draws = lost.len();
             for m in 0..draws {
@@ -478,5 +492,94 @@ impl Losses {
             lost.drain(..draws);
         }
         &self.lost
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngCore, SeedableRng};
+
+    use super::*;
+
+    /// The word-at-a-time comparison picks exactly the bytes below `top` and the ties kept,
+    /// in order, for every `top` and lengths that leave a remainder.
+    #[test]
+    fn candidates_are_the_bytes_at_most_the_threshold() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for len in [0, 7, 64, 200, 1000] {
+            let mut bytes = vec![0u8; len];
+            rng.fill_bytes(&mut bytes);
+            for top in 0..=255u8 {
+                // Ties kept alternately, so both outcomes of a tie are checked.
+                let mut flip = false;
+                let mut got = Vec::new();
+                candidates(&bytes, top, &mut got, || {
+                    flip = !flip;
+                    flip
+                });
+                let mut flip = false;
+                let want: Vec<usize> = (0..len)
+                    .filter(|&i| {
+                        bytes[i] < top
+                            || (bytes[i] == top && {
+                                flip = !flip;
+                                flip
+                            })
+                    })
+                    .collect();
+                assert_eq!(got, want, "len {len}, top {top}");
+            }
+        }
+    }
+
+    /// Links are lost with probability `p` (within 5 standard deviations of the binomial
+    /// count), ties on the top byte included (`p = 25.5/256` loses half the ties), and
+    /// symmetric losses take both directions of a link together.
+    #[test]
+    fn links_are_lost_with_probability_p_and_symmetric_losses_in_pairs() {
+        // A ring lattice of 500 agents, 4 links each.
+        let n = 500;
+        let mut offsets = vec![0];
+        let mut targets = Vec::new();
+        for i in 0..n {
+            let mut row: Vec<usize> = [n - 2, n - 1, 1, 2].iter().map(|d| (i + d) % n).collect();
+            row.sort_unstable();
+            targets.extend(row);
+            offsets.push(targets.len());
+        }
+        for (loss, symmetric) in [
+            (0.1, false),
+            (25.5 / 256.0, false),
+            (0.9, false),
+            (0.3, true),
+        ] {
+            let net = Network {
+                loss,
+                symmetric,
+                ..Network::RELIABLE
+            };
+            let mut losses = Losses::new(&net, &offsets, &targets, 9, 2).unwrap();
+            let (steps, mut count) = (400, 0usize);
+            for _ in 0..steps {
+                let lost = losses.draw().to_vec();
+                count += lost.len();
+                if symmetric {
+                    for pair in lost.chunks(2) {
+                        let (a, b) = (pair[0], pair[1]);
+                        let row = |l: usize| offsets.partition_point(|&o| o <= l) - 1;
+                        assert_eq!((row(a), targets[a]), (targets[b], row(b)));
+                    }
+                } else {
+                    assert!(lost.windows(2).all(|w| w[0] < w[1]));
+                }
+            }
+            let trials = (steps * targets.len()) as f64;
+            let sd = (trials * loss * (1.0 - loss)).sqrt();
+            let z = (count as f64 - trials * loss) / sd;
+            assert!(
+                z.abs() < 5.0,
+                "p = {loss}: {count} lost of {trials} (z = {z})"
+            );
+        }
     }
 }
