@@ -1057,6 +1057,23 @@ impl ExperimentConfig {
         }
     }
 
+    /// This config with the defaults that depend on other keys written out, so that the
+    /// resolved `config.toml` of a run says what ran: the metric steps (which follow
+    /// `steps`), the detector's warm-up (raised to the predictor's history length) and a
+    /// Taylor predictor's window. Validating it again gives the same experiment.
+    fn with_defaults_written(mut self) -> Self {
+        self.metrics = self.metrics.resolved(self.steps);
+        if let Some(d) = self.detection.as_mut()
+            && let Ok(predictor) = d.predictor()
+        {
+            d.warm_up = Some(d.warm_up_for(&predictor));
+            if let sosh_detect::Predictor::Taylor(fit) = &predictor {
+                d.window = Some(fit.window());
+            }
+        }
+        self
+    }
+
     /// Checks every value and builds the [`Experiment`]: cheap, and free of I/O. With
     /// `[detection]` its thresholds are not known yet: [`Experiment::calibrate`] is the
     /// explicit step that reads the thresholds file or runs the inline calibration.
@@ -1246,7 +1263,7 @@ impl ExperimentConfig {
         ));
         let dynamics = crate::dynamics::Dynamics::from_spec(&self.dynamics)?;
         let mut exp = Experiment {
-            config: self,
+            config: self.with_defaults_written(),
             graph,
             directed,
             formation,

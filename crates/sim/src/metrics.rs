@@ -213,23 +213,25 @@ impl CurveMetrics {
 impl MetricSpec {
     /// Validates a [`MetricsSpec`] for a run of `steps` updates.
     pub fn from_spec(spec: &MetricsSpec, steps: usize, dt: f64) -> Result<Self, ConfigError> {
-        let [a, b] = spec.steady_window;
+        let spec = &spec.resolved(steps);
+        let (v_at, auc_end) = (spec.v_at.unwrap_or(0), spec.auc_end.unwrap_or(0));
+        let [a, b] = spec.steady_window.unwrap_or([0, 0]);
         if a > b || b > steps {
             return Err(ConfigError::new(
                 "metrics.steady_window",
                 format!("needs start <= end <= steps = {steps}, got [{a}, {b}]"),
             ));
         }
-        if spec.v_at > steps {
+        if v_at > steps {
             return Err(ConfigError::new(
                 "metrics.v_at",
-                format!("must be <= steps = {steps}, got {}", spec.v_at),
+                format!("must be <= steps = {steps}, got {v_at}"),
             ));
         }
-        if spec.auc_end > steps {
+        if auc_end > steps {
             return Err(ConfigError::new(
                 "metrics.auc_end",
-                format!("must be <= steps = {steps}, got {}", spec.auc_end),
+                format!("must be <= steps = {steps}, got {auc_end}"),
             ));
         }
         if spec.bootstrap < 2 {
@@ -245,9 +247,9 @@ impl MetricSpec {
             ));
         }
         Ok(Self {
-            v_at: spec.v_at,
+            v_at,
             window: (a, b),
-            auc_end: spec.auc_end,
+            auc_end,
             settle_fraction: spec.settle_fraction,
             dt,
             bootstrap: spec.bootstrap,
@@ -308,9 +310,9 @@ mod tests {
     fn metrics_of_a_geometric_curve() {
         let spec = MetricSpec::from_spec(
             &MetricsSpec {
-                v_at: 2,
-                steady_window: [3, 4],
-                auc_end: 2,
+                v_at: Some(2),
+                steady_window: Some([3, 4]),
+                auc_end: Some(2),
                 settle_fraction: 0.01,
                 bootstrap: 2,
                 min_survivors: None,

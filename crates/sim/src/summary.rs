@@ -400,9 +400,9 @@ mod tests {
 
     fn spec(steps: usize, v_at: usize, window: [usize; 2], auc_end: usize, b: usize) -> MetricSpec {
         let m = MetricsSpec {
-            v_at,
-            steady_window: window,
-            auc_end,
+            v_at: Some(v_at),
+            steady_window: Some(window),
+            auc_end: Some(auc_end),
             settle_fraction: 0.01,
             bootstrap: b,
             min_survivors: None,

@@ -25,9 +25,9 @@ fn with_network(network: &str) -> ExperimentConfig {
     let mut c = ExperimentConfig::from_toml_str(&format!("{text}\n{network}")).unwrap();
     c.trials = 3;
     c.steps = 80;
-    c.metrics.steady_window = [60, 79];
-    c.metrics.v_at = 50;
-    c.metrics.auc_end = 50;
+    c.metrics.steady_window = Some([60, 79]);
+    c.metrics.v_at = Some(50);
+    c.metrics.auc_end = Some(50);
     c.metrics.bootstrap = 10;
     c
 }

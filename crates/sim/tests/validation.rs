@@ -589,3 +589,45 @@ fn a_circulant_with_a_huge_k_names_graph_k() {
     ));
     assert_eq!(e.key, "graph.p", "{e}");
 }
+
+/// Absent metric steps follow `steps` (half, the last quarter, half: the paper's 100,
+/// `[150, 199]` and 100 at 200 steps), and the experiment's config writes them out, with the
+/// detector's warm-up and a Taylor window, so that it validates to the same experiment.
+#[test]
+fn metric_steps_follow_steps_and_the_resolved_config_writes_every_default() {
+    let text = BASE
+        .replace("v_at = 20\nsteady_window = [30, 39]\nauc_end = 20\n", "")
+        .replace("steps = 40", "steps = 81")
+        + "[detection]\npredictor = \"taylor2\"\ncalibration_trials = 2\n\
+           [[method]]\nkind = \"sosh\"\nhallucination = \"nominal\"\n";
+    let exp = ExperimentConfig::from_toml_str(&text)
+        .unwrap()
+        .validate()
+        .unwrap();
+    assert_eq!(
+        (exp.metrics.v_at, exp.metrics.window, exp.metrics.auc_end),
+        (40, (61, 80), 40)
+    );
+    let written = toml::to_string(&exp.config).unwrap();
+    for line in [
+        "v_at = 40",
+        "steady_window = [61, 80]",
+        "auc_end = 40",
+        "warm_up = 3",
+        "window = 3",
+    ] {
+        assert!(written.contains(line), "{line} missing from\n{written}");
+    }
+    let again = ExperimentConfig::from_toml_str(&written)
+        .unwrap()
+        .validate()
+        .unwrap();
+    assert_eq!(again.config, exp.config);
+    assert_eq!(again.metrics, exp.metrics);
+    // At the paper's 200 steps the defaults are the paper's windows.
+    let paper = sosh_sim::config::MetricsSpec::paper();
+    assert_eq!(
+        (paper.v_at, paper.steady_window, paper.auc_end),
+        (Some(100), Some([150, 199]), Some(100))
+    );
+}
