@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# The crate layering of docs/architecture.md, checked on the resolved dependency graph:
+# each crate's direct sosh-* dependencies stay within the layers below it, the numeric crates
+# pull in no serialization, and the output stack (polars, plotters, gif) enters the build in
+# sosh-report and nowhere below. Prints what breaks a rule and exits 1.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+fail=0
+direct() { cargo tree -p "$1" -e normal --depth 1 --prefix none --offline 2>/dev/null | tail -n +2 | grep -oE '^sosh[a-z-]*' | sort -u || true; }
+everything() { cargo tree -p "$1" -e normal --prefix none --offline 2>/dev/null | awk '{print $1}' | sort -u; }
+
+# crate: the sosh-* crates it may depend on directly.
+declare -A allowed=(
+  [sosh-graph]=""
+  [sosh-detect]="sosh-graph"
+  [sosh-mitigate]="sosh-graph sosh-detect"
+  [sosh-stability]="sosh-graph"
+  [sosh-sim]="sosh-graph sosh-detect sosh-mitigate sosh-stability"
+  [sosh-study]="sosh-sim sosh-stability"
+  [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-sim sosh-study"
+  [sosh]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-study sosh-report"
+  [sosh-python]="sosh sosh-graph sosh-mitigate sosh-sim sosh-study sosh-report"
+)
+for crate in "${!allowed[@]}"; do
+  for dep in $(direct "$crate"); do
+    if [[ " ${allowed[$crate]} " != *" $dep "* ]]; then
+      echo "layering: $crate depends on $dep" >&2
+      fail=1
+    fi
+  done
+done
+for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability; do
+  for dep in $(everything "$crate" | grep -xE 'serde|toml|serde_json|polars|plotters|gif|clap|anyhow' || true); do
+    echo "layering: numeric crate $crate pulls in $dep" >&2
+    fail=1
+  done
+done
+for crate in sosh-sim sosh-study; do
+  for dep in $(everything "$crate" | grep -xE 'polars|plotters|gif|clap|anyhow' || true); do
+    echo "layering: $crate pulls in $dep" >&2
+    fail=1
+  done
+done
+exit $fail
