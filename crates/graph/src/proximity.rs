@@ -9,10 +9,10 @@
 //! (i, j) ∈ 𝒢[k]  ⇔  ‖p_i − p_j‖ ≤ r   or   (‖p_i − p_j‖ ≤ r(1 + h) and (i, j) ∈ 𝒢[k−1])
 //! ```
 //!
-//! The grid's cells have side `r(1 + h)`, so every pair within that distance lies in the
-//! same or an adjacent cell; cells are found through a hash table of `2N` buckets, which
-//! keeps the memory at O(N) however far apart the agents are. A position that is not
-//! finite (a diverged agent) has no neighbours.
+//! The grid's cells have side at least `r(1 + h)`, so every pair within that distance lies
+//! in the same or an adjacent cell, and there are at most about `4N` of them, which keeps
+//! the memory at O(N) however far apart the agents are. A position that is not finite (a
+//! diverged agent) has no neighbours.
 
 use crate::GraphError;
 
@@ -109,11 +109,14 @@ impl ProximityLinks {
 /// `dim` coordinates per agent) without allocating once it has seen the largest graph.
 ///
 /// Agents are sorted by cell (a counting sort over a row-major grid of at most about `4N`
-/// cells), with their positions copied in that order, so the candidates of an agent are
-/// `3^(dim−1)` contiguous runs of the sorted arrays (a row of three cells each). Cells have side at least `r(1 + h)`;
-/// when the agents are spread so thinly that such cells would outnumber `4N` the grid covers
-/// the central 99% of the agents along each axis with larger cells and clamps the others
-/// into its border cells (clamping never separates two agents within `r(1 + h)`).
+/// cells of side at least `r(1 + h)`), each with its position and id copied into one
+/// contiguous entry, so the candidates of an agent are a few contiguous runs of the sorted
+/// entries: per row of cells (fixed coordinates on every axis but the first) that can hold
+/// a point within `r(1 + h)`, the cells along the first axis that the chord of the ball
+/// through that row meets. When the agents are spread so thinly that such cells would
+/// outnumber `4N` the grid covers the central 99% of the agents along each axis with larger
+/// cells and clamps the others into its border cells (clamping never separates two agents
+/// within `r(1 + h)`: the runs are bounds on cell coordinates, and clamping keeps their order).
 #[derive(Debug, Clone, Default)]
 pub struct ProximityGrid {
     /// Per agent: its cell, `u32::MAX` when its position is not finite.
@@ -121,15 +124,37 @@ pub struct ProximityGrid {
     /// Per cell: where its agents start in the sorted order (one more entry than cells).
     start: Vec<u32>,
     next: Vec<u32>,
-    /// Agents and their positions in cell order.
-    order: Vec<u32>,
+    /// Per agent in cell order: its `dim` coordinates, then its id (as the bits of an
+    /// `f64`), `dim + 1` values an entry.
     sorted: Vec<f64>,
     /// Scratch for the quantiles of one axis.
     axis: Vec<f64>,
+    /// Scratch of one agent: its links within `r`, and its candidates in the ring between
+    /// `r` and `r(1 + h)` (linked if they were before).
+    row: Vec<u32>,
+    ring: Vec<u32>,
+    /// The candidate runs of a batch of agents: first and last cells, then the ranges of
+    /// sorted entries they hold.
+    runs: Vec<[u32; 2]>,
 }
 
 /// Cells of the grid per agent, at most.
 const CELLS_PER_AGENT: f64 = 4.0;
+
+/// Cells per outer radius along each axis, at most. Finer cells fit the runs closer to the
+/// ball but give more runs per agent, each a load from a random place: at 2 the benchmark
+/// (docs/performance.md) was slower.
+const CELLS_PER_RADIUS: f64 = 1.0;
+
+/// Relative widening of the outer radius when choosing runs, far above the rounding of the
+/// squared-distance test, so that no pair the test would link is left out of the runs.
+const RUN_SLACK: f64 = 1e-9;
+
+/// Agents whose runs are found together before their candidates are tested.
+const BATCH: usize = 16;
+
+/// How many agents ahead of the one being tested the first entries of the runs are loaded.
+const AHEAD: usize = 2;
 
 impl ProximityGrid {
     /// An empty grid.
@@ -177,17 +202,22 @@ impl ProximityGrid {
         let grid = self.sort_into_cells(rule.outer_radius(), positions, dim);
         out.offsets.clear();
         out.targets.clear();
+        out.offsets.reserve(n + 1);
         out.offsets.push(0);
         match dim {
-            1 => self.scan::<1>(rule, &grid, positions, previous, out),
-            2 => self.scan::<2>(rule, &grid, positions, previous, out),
-            _ => self.scan::<3>(rule, &grid, positions, previous, out),
+            1 => self.scan::<1, 2>(rule, &grid, positions, previous, out),
+            2 => self.scan::<2, 3>(rule, &grid, positions, previous, out),
+            _ => self.scan::<3, 4>(rule, &grid, positions, previous, out),
         }
         Ok(())
     }
 
-    /// The neighbours of every agent, in agent order, into `out`.
-    fn scan<const D: usize>(
+    /// The neighbours of every agent, in agent order, into `out` (`S = D + 1` values per
+    /// sorted entry). An agent's runs lie at random places of the sorted entries, so agents
+    /// go in batches: the runs of a whole batch are found first (the cells' starts are
+    /// independent loads, which the processor overlaps), and the first entry of each run is
+    /// loaded `AHEAD` agents before its candidates are tested, so that it arrives meanwhile.
+    fn scan<const D: usize, const S: usize>(
         &mut self,
         rule: &Proximity,
         grid: &Grid,
@@ -195,59 +225,97 @@ impl ProximityGrid {
         previous: Option<&ProximityLinks>,
         out: &mut ProximityLinks,
     ) {
-        let (r2, out2) = (rule.radius * rule.radius, rule.outer_radius().powi(2));
-        let rows = 3usize.pow(D as u32 - 1);
-        let sorted: &[[f64; D]] = as_points(&self.sorted);
-        for (i, pi) in as_points::<D>(positions).iter().enumerate() {
-            let from = out.targets.len();
-            if self.cell[i] != u32::MAX {
-                let c = grid.coords(self.cell[i]);
-                let before = previous.map(|g| g.neighbors(i));
-                for row in 0..rows {
-                    // The row of cells (c₀ − 1 ..= c₀ + 1, c₁ + δ₁, c₂ + δ₂): one run.
-                    let mut at = c;
-                    let mut o = row;
-                    let mut inside = true;
-                    for a in 1..D {
-                        let w = at[a] as i64 + (o % 3) as i64 - 1;
-                        o /= 3;
-                        inside &= (0..grid.cells[a] as i64).contains(&w);
-                        at[a] = w.max(0) as usize;
+        debug_assert_eq!(S, D + 1);
+        // The same products as `Proximity::links`, so the test is the definition's.
+        let r2 = rule.radius * rule.radius;
+        let outer = rule.outer_radius();
+        let out2 = outer * outer;
+        let reach = outer * (1.0 + RUN_SLACK);
+        let reach2 = reach * reach;
+        let ring_wanted = previous.is_some() && out2 > r2;
+        let sorted: &[[f64; S]] = as_points(&self.sorted);
+        let points: &[[f64; D]] = as_points(positions);
+        let (row, ring, runs) = (&mut self.row, &mut self.ring, &mut self.runs);
+        // The early loads, folded into a value that is kept so they are not optimised away.
+        let mut touched = 0u64;
+        for (batch, chunk) in points.chunks(BATCH).enumerate() {
+            let base = batch * BATCH;
+            // Each agent's runs: per row of cells within reach, the cells its chord meets
+            // (first and last cell), then where those cells start in the sorted entries.
+            runs.clear();
+            let mut ends = [0usize; BATCH];
+            for (b, pi) in chunk.iter().enumerate() {
+                if self.cell[base + b] != u32::MAX {
+                    grid.runs(pi, reach, reach2, runs);
+                }
+                ends[b] = runs.len();
+            }
+            for run in runs.iter_mut() {
+                *run = [self.start[run[0] as usize], self.start[run[1] as usize + 1]];
+            }
+            for &[from, _] in &runs[..ends[AHEAD.min(chunk.len()) - 1]] {
+                touched ^= self
+                    .sorted
+                    .get(from as usize * S)
+                    .map_or(0, |v| v.to_bits());
+            }
+            let mut first = 0;
+            for (b, pi) in chunk.iter().enumerate() {
+                let i = base + b;
+                let me = i as u32;
+                // The first entries of the runs of the agent `AHEAD` places on.
+                if b + AHEAD < chunk.len() {
+                    for &[from, _] in &runs[ends[b + AHEAD - 1]..ends[b + AHEAD]] {
+                        touched ^= self
+                            .sorted
+                            .get(from as usize * S)
+                            .map_or(0, |v| v.to_bits());
                     }
-                    if !inside {
-                        continue;
-                    }
-                    let lo = grid.linear([c[0].saturating_sub(1), at[1], at[2]]);
-                    let hi = grid.linear([(c[0] + 1).min(grid.cells[0] - 1), at[1], at[2]]);
-                    let run = self.start[lo] as usize..self.start[hi + 1] as usize;
-                    // Branch-free on the common test: every candidate is written, and the
-                    // length advances over the linked ones.
-                    let at = out.targets.len();
-                    out.targets.resize(at + run.len(), 0);
-                    let mut len = at;
-                    for (pj, &j) in sorted[run.clone()].iter().zip(&self.order[run]) {
+                }
+                let mine = &runs[first..ends[b]];
+                let total: usize = mine.iter().map(|&[f, t]| (t - f) as usize).sum();
+                if total > row.len() {
+                    row.resize(total, 0);
+                    ring.resize(total, 0);
+                }
+                let (row, ring) = (&mut row[..], &mut ring[..]);
+                let (mut len, mut rings) = (0usize, 0usize);
+                for &[from, to] in mine {
+                    // Branch-free: every candidate is written to both lists, and each length
+                    // advances over the ones that belong there.
+                    for e in &sorted[from as usize..to as usize] {
+                        let j = e[D].to_bits() as u32;
                         let mut d2 = 0.0;
                         for a in 0..D {
-                            d2 += (pi[a] - pj[a]) * (pi[a] - pj[a]);
+                            d2 += (pi[a] - e[a]) * (pi[a] - e[a]);
                         }
-                        let mut link = d2 <= r2;
-                        if !link && d2 <= out2 {
-                            link = before.is_some_and(|nb| nb.binary_search(&j).is_ok());
-                        }
-                        out.targets[len] = j;
-                        len += usize::from(link & (j as usize != i));
+                        row[len] = j;
+                        len += usize::from((d2 <= r2) & (j != me));
+                        ring[rings] = j;
+                        rings += usize::from(ring_wanted & (d2 > r2) & (d2 <= out2));
                     }
-                    out.targets.truncate(len);
                 }
-                out.targets[from..].sort_unstable();
+                first = ends[b];
+                if rings > 0
+                    && let Some(before) = previous
+                {
+                    let before = before.neighbors(i);
+                    for &j in &ring[..rings] {
+                        row[len] = j;
+                        len += usize::from(before.binary_search(&j).is_ok());
+                    }
+                }
+                push_sorted(&row[..len], &mut out.targets);
+                out.offsets.push(out.targets.len());
             }
-            out.offsets.push(out.targets.len());
         }
+        std::hint::black_box(touched);
     }
 
-    /// Lays the grid over the agents and sorts them by cell (`order`, `sorted`, `start`).
-    fn sort_into_cells(&mut self, min_side: f64, positions: &[f64], dim: usize) -> Grid {
+    /// Lays the grid over the agents and sorts them by cell (`sorted`, `start`).
+    fn sort_into_cells(&mut self, outer: f64, positions: &[f64], dim: usize) -> Grid {
         let n = positions.len() / dim;
+        let min_side = outer / CELLS_PER_RADIUS;
         let finite = |p: &[f64]| p.iter().all(|v| v.is_finite());
         let mut lo = [0.0f64; 3];
         let mut extent = [0.0f64; 3];
@@ -260,7 +328,7 @@ impl ProximityGrid {
             let (mn, mx) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
                 (l.min(v), h.max(v))
             });
-            lo[a] = mn;
+            lo[a] = if mn.is_finite() { mn } else { 0.0 };
             // Finite even for agents at ±f64::MAX, so the cells can always be counted.
             extent[a] = (mx - mn).clamp(0.0, f64::MAX);
         }
@@ -296,7 +364,12 @@ impl ProximityGrid {
         for a in 0..dim {
             cells[a] = (extent[a] / side).floor() as usize + 1;
         }
-        let grid = Grid { cells };
+        let grid = Grid {
+            cells,
+            lo,
+            side,
+            per_side: 1.0 / side,
+        };
         let total = cells[0] * cells[1] * cells[2];
         self.cell.clear();
         self.cell.extend(positions.chunks_exact(dim).map(|p| {
@@ -305,9 +378,7 @@ impl ProximityGrid {
             }
             let mut c = [0usize; 3];
             for a in 0..dim {
-                let v = ((p[a] - lo[a]) / side).floor();
-                // `as` saturates; clamping keeps outliers in the border cells.
-                c[a] = (v.max(0.0) as usize).min(cells[a] - 1);
+                c[a] = grid.cell_of(a, p[a]);
             }
             grid.linear(c) as u32
         }));
@@ -323,22 +394,54 @@ impl ProximityGrid {
         }
         self.next.clear();
         self.next.extend_from_slice(&self.start[..total]);
-        self.order.clear();
-        self.order.resize(count, 0);
+        let stride = dim + 1;
         self.sorted.clear();
-        self.sorted.resize(count * dim, 0.0);
+        self.sorted.resize(count * stride, 0.0);
         for (i, &c) in self.cell.iter().enumerate() {
             if c != u32::MAX {
                 let p = self.next[c as usize] as usize;
                 self.next[c as usize] += 1;
-                self.order[p] = i as u32;
-                self.sorted[p * dim..(p + 1) * dim]
-                    .copy_from_slice(&positions[i * dim..(i + 1) * dim]);
+                let entry = &mut self.sorted[p * stride..(p + 1) * stride];
+                entry[..dim].copy_from_slice(&positions[i * dim..(i + 1) * dim]);
+                entry[dim] = f64::from_bits(i as u64);
             }
         }
         debug_assert_eq!(n, self.cell.len());
         grid
     }
+}
+
+/// Appends `row` (distinct values) to `out` in ascending order: small rows by rank (each
+/// value's count of smaller ones, compared branch-free), longer ones by a sort.
+#[inline]
+fn push_sorted(row: &[u32], out: &mut Vec<u32>) {
+    if row.len() <= 16 {
+        push_ranked::<16>(row, out);
+    } else if row.len() <= 32 {
+        push_ranked::<32>(row, out);
+    } else {
+        let at = out.len();
+        out.extend_from_slice(row);
+        out[at..].sort_unstable();
+    }
+}
+
+/// [`push_sorted`] for `row.len() <= W`, `W` a power of two.
+#[inline]
+fn push_ranked<const W: usize>(row: &[u32], out: &mut Vec<u32>) {
+    let mut keys = [u32::MAX; W];
+    keys[..row.len()].copy_from_slice(row);
+    let mut rank = [0u32; W];
+    for &v in row {
+        for (r, &k) in rank.iter_mut().zip(&keys) {
+            *r += u32::from(k > v);
+        }
+    }
+    let mut ranked = [0u32; W];
+    for (&r, &k) in rank.iter().zip(&keys).take(row.len()) {
+        ranked[r as usize & (W - 1)] = k;
+    }
+    out.extend_from_slice(&ranked[..row.len()]);
 }
 
 /// Coordinates as points of `D` values (`values.len()` a multiple of `D`).
@@ -348,10 +451,15 @@ fn as_points<const D: usize>(values: &[f64]) -> &[[f64; D]] {
     points
 }
 
-/// The shape of a row-major grid of cells (unused axes have one cell).
+/// A row-major grid of cells of side `side` from `lo` (unused axes have one cell); the
+/// cells on each axis's border also hold every agent beyond it.
 #[derive(Debug, Clone, Copy)]
 struct Grid {
     cells: [usize; 3],
+    lo: [f64; 3],
+    side: f64,
+    /// `1 / side`.
+    per_side: f64,
 }
 
 impl Grid {
@@ -359,10 +467,89 @@ impl Grid {
         c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
     }
 
-    fn coords(&self, linear: u32) -> [usize; 3] {
-        let l = linear as usize;
-        let (x, rest) = (l % self.cells[0], l / self.cells[0]);
-        [x, rest % self.cells[1], rest / self.cells[1]]
+    /// Appends to `runs` the first and last cells of runs of cells that hold every agent
+    /// within `reach` of `p`: per row of cells (coordinates on axes 1..) within reach,
+    /// the cells along axis 0 that the chord of the ball (`reach2 = reach²`) through the row
+    /// meets.
+    fn runs<const D: usize>(
+        &self,
+        p: &[f64; D],
+        reach: f64,
+        reach2: f64,
+        runs: &mut Vec<[u32; 2]>,
+    ) {
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        let mut u = [0.0; 3];
+        for a in 1..D {
+            lo[a] = self.cell_of(a, p[a] - reach);
+            hi[a] = self.cell_of(a, p[a] + reach);
+            u[a] = self.unit(a, p[a]);
+        }
+        let mut w = lo;
+        loop {
+            let mut gap2 = 0.0;
+            for a in 1..D {
+                let g = self.gap(a, u[a], w[a]);
+                gap2 += g * g;
+            }
+            let rest = reach2 - gap2;
+            if rest >= 0.0 || rest.is_nan() {
+                // NaN only from an infinite reach: every cell of the row.
+                let half = if rest >= 0.0 {
+                    rest.sqrt()
+                } else {
+                    f64::INFINITY
+                };
+                w[0] = self.cell_of(0, p[0] - half);
+                let first = self.linear(w);
+                w[0] = self.cell_of(0, p[0] + half);
+                let last = self.linear(w);
+                runs.push([first as u32, last as u32]);
+            }
+            // The next row, axis 1 fastest.
+            let mut a = 1;
+            while a < D && w[a] == hi[a] {
+                w[a] = lo[a];
+                a += 1;
+            }
+            if a >= D {
+                return;
+            }
+            w[a] += 1;
+        }
+    }
+
+    /// The coordinate on axis `a` in cells from `lo`, unclamped.
+    fn unit(&self, a: usize, v: f64) -> f64 {
+        (v - self.lo[a]) * self.per_side
+    }
+
+    /// The cell on axis `a` of coordinate `v`, clamped into the grid; monotone in `v` (every
+    /// step rounds monotonically), so bounds on coordinates give bounds on cells.
+    fn cell_of(&self, a: usize, v: f64) -> usize {
+        // The floor of a value `>= 0` is its truncation; `as` saturates (and takes NaN to
+        // 0); clamping keeps outliers in the border cells.
+        (self.unit(a, v).max(0.0) as usize).min(self.cells[a] - 1)
+    }
+
+    /// A lower bound on the distance along axis `a` from the point at `u` (its [`Self::unit`])
+    /// to any agent in cell `w` of that
+    /// axis (border cells reach to infinity), widened for rounding: never more than the
+    /// distance, and `0` when that cannot be told.
+    fn gap(&self, a: usize, u: f64, w: usize) -> f64 {
+        let last = self.cells[a] - 1;
+        let below = if w == 0 { f64::NEG_INFINITY } else { w as f64 };
+        let above = if w == last {
+            f64::INFINITY
+        } else {
+            (w + 1) as f64
+        };
+        // The rounding of `u` and of the agents' own cell coordinates, in cells.
+        let slack = 1e-3 + 1e-12 * (u.abs() + last as f64);
+        // `f64::max` ignores a NaN operand; an infinite `u` leaves a NaN that ends as `0`.
+        let cells = ((below - u).max(u - above) - slack).max(0.0);
+        if cells > 0.0 { cells * self.side } else { 0.0 }
     }
 }
 
