@@ -20,7 +20,7 @@ fn main() -> anyhow::Result<()> {
         .formation(FormationSpec::Polygon { radius: 1.0 })
         .initial(InitialSpec::uniform(-0.5, 1.5))
         .attack(AttackSpec::bias(vec![2], vec![3.0, 3.0]))
-        .metrics(MetricsSpec::default())
+        .metrics(MetricsSpec::paper())
         .method(MethodSpec::None)
         .method(MethodSpec::SoshOracle { gamma: 0.3, m: 0.5 });
     for variant in [

@@ -63,7 +63,7 @@ fn paper_builder() -> sosh_sim::ExperimentBuilder {
         .formation(FormationSpec::Polygon { radius: 1.0 })
         .initial(InitialSpec::uniform(-0.5, 1.5))
         .attack(AttackSpec::bias(vec![2], vec![3.0, 3.0]))
-        .metrics(MetricsSpec::default())
+        .metrics(MetricsSpec::paper())
         .trajectories(TrajectoriesSpec {
             stride: 1,
             trials: vec![0],

@@ -251,7 +251,11 @@ pub fn render_table(
     writeln!(s, "## Trial-mean metrics\n")?;
     writeln!(
         s,
-        "Each metric is taken over the surviving (not diverged) trials; — marks no data.\n"
+        "Each metric is taken over the surviving trials; — marks no data. A trial diverges (and \
+         is stopped and left out) when a coordinate of an agent's state leaves ±{} \
+         (`divergence_bound`) or stops being finite; V itself is not bounded, so a large V∞ \
+         can come with every trial surviving.\n",
+        shown_bound(c.divergence_bound)
     )?;
     writeln!(s, "| method | V100 | Vinf | AUC | T1 | survivors |")?;
     writeln!(s, "|---|---|---|---|---|---|")?;
@@ -408,6 +412,15 @@ fn method_label(sm: &MethodSummary) -> String {
         format!("{} (oracle)", sm.name)
     } else {
         sm.name.clone()
+    }
+}
+
+/// `divergence_bound` as a table shows it (`1e6`, `2.5e3`, `0.5`).
+fn shown_bound(b: f64) -> String {
+    if b != 0.0 && (b.abs() >= 1e4 || b.abs() < 1e-3) {
+        format!("{b:e}")
+    } else {
+        format!("{b}")
     }
 }
 

@@ -677,14 +677,20 @@ impl ExperimentConfig {
             .attack
             .iter()
             .any(|a| a.kind == AttackKindSpec::Stealthy);
-        let switching = net.switching.as_ref().map(|sw| sw.graphs.len() as f64);
-        let marked =
-            (switching.is_some() && silent) || net.proximity.is_some() || self.graph.is_directed();
+        // One-way arcs count as one listed graph (a digraph given with both arcs of every
+        // link is counted alike, an overestimate).
+        let switching = net
+            .switching
+            .as_ref()
+            .map(|sw| sw.graphs.len() as f64)
+            .or(self.graph.is_directed().then_some(1.0));
+        let marked = (switching.is_some() && silent) || net.proximity.is_some();
         let kernels = d <= 3.0 && !stealthy && !marked;
-        // A switching network through the local kernels: each listed graph's own lists.
+        // A switching network or one-way arcs through the local kernels: each listed graph's
+        // own lists.
         let local = local
             + switching.map_or(0.0, |g| {
-                crate::kernel_links::SwitchedLinks::<1>::bytes(g, n, links)
+                crate::kernel_links::SubgraphLinks::<1>::bytes(g, n, links)
             });
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {

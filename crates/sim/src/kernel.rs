@@ -21,7 +21,7 @@ use sosh_mitigate::{Arrival, Kernel};
 use crate::attack::AttackMemory;
 use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
-use crate::kernel_links::{HeldLinks, SwitchedLinks};
+use crate::kernel_links::{HeldLinks, SubgraphLinks};
 use crate::network::{Delivery, Losses};
 use crate::step::{
     CHUNK, Parallelism, StateView, chunk_sq, chunk_sum, formation_error_chunked,
@@ -546,7 +546,8 @@ fn run<const D: usize, K: LocalKernel>(
     // Links that can be silent or late, and double integrators, run on the calling thread.
     let team = !delivers(exp, &setup.attack)
         && exp.dynamics == Dynamics::Single
-        && exp.switching.is_none();
+        && exp.switching.is_none()
+        && exp.directed.as_ref().is_none_or(|d| d.is_symmetric());
     let (curve, diverged_at) = match par {
         Parallelism::Agents if threads > 1 && team => {
             run_team(exp, kernel, oracle, setup, &layout, threads, None)
@@ -736,7 +737,8 @@ fn run_serial<const D: usize, K: LocalKernel>(
 
     // Lost links holding their last value: the static update on an extended broadcast
     // array. Other links that can be silent or late: every link's value is kept (else none
-    // is). A switching network: the static update on the current graph's lists.
+    // is). A switching network or one-way arcs: the static update on the current graph's
+    // lists.
     let mut held = held_links
         .then(|| {
             held_links_for(
@@ -754,10 +756,11 @@ fn run_serial<const D: usize, K: LocalKernel>(
     } else {
         Delivered::<D>::new(exp, attack, trial)
     };
-    let mut switched = exp
-        .switching
-        .as_ref()
-        .map(|model| SwitchedLinks::<D>::new(model, exp.config.seed, trial));
+    let mut switched = match (&exp.switching, &exp.directed) {
+        (Some(model), _) => Some(SubgraphLinks::<D>::switching(model, exp.config.seed, trial)),
+        (None, Some(d)) if !d.is_symmetric() => Some(SubgraphLinks::<D>::directed(d)),
+        _ => None,
+    };
     // Double integrators: velocities, zero at k = 0, updated in place by their own agent.
     let (mut velocity, k_v) = match exp.dynamics {
         Dynamics::Single => (Vec::new(), None),
@@ -1776,6 +1779,54 @@ mod tests {
                         (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
                         "{what}: {a} vs {b}"
                     );
+                }
+            }
+        }
+    }
+
+    /// A digraph with one-way arcs through the kernels (the static update on its arcs'
+    /// own lists) against the rules, which leave the missing arcs out: the same curves to
+    /// rounding, with spoofed links on one-way arcs.
+    #[test]
+    fn kernels_run_one_way_digraphs_as_the_rules_do() {
+        use sosh_mitigate::{Huber, Mitigation, NoMitigation, Wmsr};
+        let methods: Vec<Box<dyn Mitigation>> = vec![
+            Box::new(NoMitigation),
+            Box::new(Huber::new(0.5).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Standard).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Distance).unwrap()),
+            Box::new(Wmsr::new(1, WmsrVariant::Residual).unwrap()),
+        ];
+        let bias = "agents = [2, 9]\nkind = \"bias\"\nvector = [2.0, 2.0]\nend = 9";
+        let two_faced = "agents = [3]\nkind = \"two_faced\"\nvector = [1.0, -1.0]\nstart = 2";
+        for graph in [
+            "kind = \"directed_circulant\"\nn = 30\nk = 4",
+            "kind = \"directed_ring\"\nn = 30",
+        ] {
+            for attack in [bias, two_faced] {
+                let exp = experiment(graph, 2, attack, "");
+                assert!(exp.directed.as_ref().is_some_and(|d| !d.is_symmetric()));
+                for mitigation in &methods {
+                    let kernel = mitigation.kernel().expect("a built-in kernel");
+                    let mut setup = trial_setup(&exp, 0);
+                    let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
+                        .expect("a kernel layout");
+                    let slow = crate::runner::simulate_with(
+                        &exp,
+                        mitigation.as_ref(),
+                        0,
+                        0,
+                        trial_setup(&exp, 0),
+                        &mut |_, _, _| {},
+                    );
+                    let what = format!("{} / {graph} / {attack}", mitigation.name());
+                    assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
+                    for (a, b) in fast.curve.iter().zip(&slow.curve) {
+                        assert!(
+                            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
+                            "{what}: {a} vs {b}"
+                        );
+                    }
                 }
             }
         }

@@ -1,6 +1,7 @@
 //! What the local kernels read on links that come and go, laid out so that a step is the
 //! static update on other arrays: [`HeldLinks`] for packet loss with held values, and
-//! [`SwitchedLinks`] for a network that switches among listed graphs.
+//! [`SubgraphLinks`] for a network that switches among listed graphs or a digraph whose
+//! one-way arcs leave slots of the undirected layout empty.
 //!
 //! The static update reads agent `i`'s neighbours through its CSR row: value
 //! `y[targets[l]]` and position `p[targets[l]]` per link `l`. Under loss it reads instead
@@ -9,6 +10,7 @@
 //! included, are those of the static run, and a step adds work only for the links that
 //! changed.
 
+use crate::directed::Directed;
 use crate::network::Losses;
 use crate::topology::{Switching, SwitchingState};
 
@@ -145,12 +147,19 @@ pub(crate) struct CurrentGraph<'a, const D: usize> {
     pub(crate) first_special: &'a [u32],
 }
 
-/// A switching network through the kernels, when nothing else silences a link (no loss,
-/// delays or denial of service): each step runs the static update on the current graph's
-/// own CSR lists, built when the graph first comes up.
-pub(crate) struct SwitchedLinks<'a, const D: usize> {
-    state: SwitchingState<'a>,
-    model: &'a Switching,
+/// Where a trial's links in use come from.
+enum InUse<'a> {
+    /// A switching network: its listed graphs, and the trial's schedule.
+    Switching(&'a Switching, Box<SwitchingState<'a>>),
+    /// A digraph: the arcs present, at every step (one graph).
+    Directed(&'a Directed),
+}
+
+/// A switching network or a digraph with one-way arcs through the kernels, when nothing
+/// else silences a link (no loss, delays or denial of service): each step runs the static
+/// update on the current graph's own CSR lists, built when the graph first comes up.
+pub(crate) struct SubgraphLinks<'a, const D: usize> {
+    in_use: InUse<'a>,
     graphs: Vec<Option<SubGraph>>,
     current: usize,
     /// This step's spoofed values on the current graph's links (slot, value), grouped by
@@ -158,14 +167,31 @@ pub(crate) struct SwitchedLinks<'a, const D: usize> {
     special: Vec<(usize, [f64; D])>,
 }
 
-impl<'a, const D: usize> SwitchedLinks<'a, D> {
-    pub(crate) fn new(model: &'a Switching, seed: u64, trial: usize) -> Self {
+impl<'a, const D: usize> SubgraphLinks<'a, D> {
+    /// A switching network's trial `trial` (its schedule's stream of `seed`).
+    pub(crate) fn switching(model: &'a Switching, seed: u64, trial: usize) -> Self {
         Self {
-            state: model.trial(seed, trial),
-            model,
+            in_use: InUse::Switching(model, Box::new(model.trial(seed, trial))),
             graphs: (0..model.len()).map(|_| None).collect(),
             current: 0,
             special: Vec::new(),
+        }
+    }
+
+    /// A digraph's arcs over the undirected layout.
+    pub(crate) fn directed(digraph: &'a Directed) -> Self {
+        Self {
+            in_use: InUse::Directed(digraph),
+            graphs: vec![None],
+            current: 0,
+            special: Vec::new(),
+        }
+    }
+
+    fn present(&self, g: usize, l: usize) -> bool {
+        match &self.in_use {
+            InUse::Switching(model, _) => model.present(g, l),
+            InUse::Directed(d) => d.present(l),
         }
     }
 
@@ -179,7 +205,10 @@ impl<'a, const D: usize> SwitchedLinks<'a, D> {
         targets: &[u32],
         spoofed_at: impl Iterator<Item = (usize, usize)> + Clone,
     ) {
-        let g = self.state.advance(k);
+        let g = match &mut self.in_use {
+            InUse::Switching(_, state) => state.advance(k),
+            InUse::Directed(_) => 0,
+        };
         self.current = g;
         if self.graphs[g].is_none() {
             self.graphs[g] = Some(self.build(g, offsets, targets, spoofed_at));
@@ -206,7 +235,7 @@ impl<'a, const D: usize> SwitchedLinks<'a, D> {
         for i in 0..n {
             let start = sub.targets.len();
             for l in offsets[i] as usize..offsets[i + 1] as usize {
-                if self.model.present(g, l) {
+                if self.present(g, l) {
                     slot[l] = (sub.targets.len() - start) as u32;
                     sub.targets.push(targets[l]);
                 }

@@ -76,9 +76,9 @@ pub(crate) fn run_setup(
 }
 
 /// Whether a trial may run through `kernel`: not when a stealthy attack reads the receivers'
-/// last values, on a proximity network, on a digraph with a one-way link, nor the
-/// pipeline's when links can be silent or late (loss, delays, denial of service) or the
-/// network switches. A switching network runs through the local kernels other than the
+/// last values, on a proximity network, nor the pipeline's when links can be silent or late
+/// (loss, delays, denial of service), the network switches or a digraph has one-way arcs.
+/// A switching network or one-way arcs run through the local kernels other than the
 /// oracle's when nothing else silences a link. The local kernels run every other network
 /// and both dynamics; the pipeline's runs both dynamics.
 fn kernel_allowed(
@@ -88,15 +88,12 @@ fn kernel_allowed(
 ) -> bool {
     use sosh_mitigate::Kernel;
     let delivers = attack.is_dos() || exp.network.lossy() || exp.network.delayed();
-    let switching = exp.switching.is_some();
+    let one_way = exp.directed.as_ref().is_some_and(|d| !d.is_symmetric());
+    let subgraphs = exp.switching.is_some() || one_way;
     attack.stealthy().is_none()
-        && exp
-            .directed
-            .as_ref()
-            .is_none_or(crate::directed::Directed::is_symmetric)
         && exp.network.proximity.is_none()
-        && !(switching && (delivers || matches!(kernel, Kernel::SoshOracle { .. })))
-        && !((delivers || switching) && matches!(kernel, Kernel::Pipeline { .. }))
+        && !(subgraphs && (delivers || matches!(kernel, Kernel::SoshOracle { .. })))
+        && !((delivers || subgraphs) && matches!(kernel, Kernel::Pipeline { .. }))
 }
 
 /// As [`simulate_with`] for `exp`'s own kind of method, through the pipeline kernel when the

@@ -356,7 +356,9 @@ pub struct ExperimentConfig {
     #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "Δt", "x-unit" = "time per step"))]
     pub dt: f64,
     /// A trial whose state leaves `[−divergence_bound, divergence_bound]` in some coordinate
-    /// (or becomes non-finite) is counted as diverged and stopped. Must also be small enough
+    /// (or becomes non-finite) is counted as diverged and stopped. It bounds the states, not
+    /// the formation error `V`, which can grow far beyond a held formation's while every
+    /// trial survives (tables say so beside the survivors). Must also be small enough
     /// that the formation error of such a state cannot overflow (the message states the
     /// largest allowed value for the config).
     #[serde(default = "default_divergence_bound")]
