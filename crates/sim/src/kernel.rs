@@ -1657,6 +1657,37 @@ mod tests {
         }
     }
 
+    /// Trial 0 of `mitigation` through its kernel (called directly, so not the rules) and
+    /// through its rules: the same curve to rounding (the kernels work in deviation
+    /// coordinates) and the same divergence. Returns the kernel's curve.
+    fn kernel_follows_rules(
+        exp: &Experiment,
+        mitigation: &dyn sosh_mitigate::Mitigation,
+        what: &str,
+    ) -> Vec<f64> {
+        let kernel = mitigation.kernel().expect("a built-in kernel");
+        let mut setup = trial_setup(exp, 0);
+        let fast =
+            simulate(exp, kernel, 0, 0, &mut setup, Parallelism::Serial).expect("a kernel layout");
+        let slow = crate::runner::simulate_with(
+            exp,
+            mitigation,
+            0,
+            0,
+            trial_setup(exp, 0),
+            &mut |_, _, _| {},
+        );
+        assert_eq!(fast.diverged_at, slow.diverged_at, "{what}");
+        assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
+        for (a, b) in fast.curve.iter().zip(&slow.curve) {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
+                "{what}: {a} vs {b}"
+            );
+        }
+        fast.curve
+    }
+
     /// Links that can be silent or late and double integrators through the kernels
     /// themselves (called here directly, so not the rules), against the rules of the same
     /// methods: the same curves to rounding (the kernels work in deviation coordinates).
@@ -1695,27 +1726,8 @@ mod tests {
             for graph in graphs {
                 let exp = experiment(graph, 2, attack, extra);
                 for mitigation in &methods {
-                    let kernel = mitigation.kernel().expect("a built-in kernel");
-                    let mut setup = trial_setup(&exp, 0);
-                    let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
-                        .expect("a kernel layout");
-                    let slow = crate::runner::simulate_with(
-                        &exp,
-                        mitigation.as_ref(),
-                        0,
-                        0,
-                        trial_setup(&exp, 0),
-                        &mut |_, _, _| {},
-                    );
                     let what = format!("{} / {attack} / {extra}", mitigation.name());
-                    assert_eq!(fast.diverged_at, slow.diverged_at, "{what}");
-                    assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
-                    for (a, b) in fast.curve.iter().zip(&slow.curve) {
-                        assert!(
-                            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
-                            "{what}: {a} vs {b}"
-                        );
-                    }
+                    kernel_follows_rules(&exp, mitigation.as_ref(), &what);
                 }
             }
         }
@@ -1756,30 +1768,9 @@ mod tests {
                 let mut setup = trial_setup(&fixed, 0);
                 let still = simulate(&fixed, kernel, 0, 0, &mut setup, Parallelism::Serial)
                     .expect("a kernel layout");
-                let kernel = mitigation.kernel().expect("a built-in kernel");
-                let mut setup = trial_setup(&exp, 0);
-                let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
-                    .expect("a kernel layout");
-                let slow = crate::runner::simulate_with(
-                    &exp,
-                    mitigation.as_ref(),
-                    0,
-                    0,
-                    trial_setup(&exp, 0),
-                    &mut |_, _, _| {},
-                );
                 let what = format!("{} / {attack} / {schedule}", mitigation.name());
-                assert_ne!(
-                    fast.curve, still.curve,
-                    "{what}: the switching changes the run"
-                );
-                assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
-                for (a, b) in fast.curve.iter().zip(&slow.curve) {
-                    assert!(
-                        (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
-                        "{what}: {a} vs {b}"
-                    );
-                }
+                let curve = kernel_follows_rules(&exp, mitigation.as_ref(), &what);
+                assert_ne!(curve, still.curve, "{what}: the switching changes the run");
             }
         }
     }
@@ -1807,26 +1798,8 @@ mod tests {
                 let exp = experiment(graph, 2, attack, "");
                 assert!(exp.directed.as_ref().is_some_and(|d| !d.is_symmetric()));
                 for mitigation in &methods {
-                    let kernel = mitigation.kernel().expect("a built-in kernel");
-                    let mut setup = trial_setup(&exp, 0);
-                    let fast = simulate(&exp, kernel, 0, 0, &mut setup, Parallelism::Serial)
-                        .expect("a kernel layout");
-                    let slow = crate::runner::simulate_with(
-                        &exp,
-                        mitigation.as_ref(),
-                        0,
-                        0,
-                        trial_setup(&exp, 0),
-                        &mut |_, _, _| {},
-                    );
                     let what = format!("{} / {graph} / {attack}", mitigation.name());
-                    assert_eq!(fast.curve.len(), slow.curve.len(), "{what}");
-                    for (a, b) in fast.curve.iter().zip(&slow.curve) {
-                        assert!(
-                            (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-13,
-                            "{what}: {a} vs {b}"
-                        );
-                    }
+                    kernel_follows_rules(&exp, mitigation.as_ref(), &what);
                 }
             }
         }
