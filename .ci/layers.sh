@@ -17,10 +17,11 @@ declare -A allowed=(
   [sosh-mitigate]="sosh-graph sosh-detect"
   [sosh-stability]="sosh-graph"
   [sosh-sim]="sosh-graph sosh-detect sosh-mitigate sosh-stability"
-  [sosh-study]="sosh-sim sosh-stability"
-  [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-sim sosh-study"
-  [sosh]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-study sosh-report"
-  [sosh-python]="sosh sosh-graph sosh-mitigate sosh-sim sosh-study sosh-report"
+  [sosh-config]="sosh-detect sosh-sim"
+  [sosh-study]="sosh-detect sosh-config sosh-sim sosh-stability"
+  [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-sim sosh-config sosh-study"
+  [sosh]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-config sosh-study sosh-report"
+  [sosh-python]="sosh sosh-graph sosh-mitigate sosh-sim sosh-config sosh-study sosh-report"
 )
 for crate in "${!allowed[@]}"; do
   for dep in $(direct "$crate"); do
@@ -36,7 +37,7 @@ for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability; do
     fail=1
   done
 done
-for crate in sosh-sim sosh-study; do
+for crate in sosh-sim sosh-config sosh-study; do
   for dep in $(everything "$crate" | grep -xE 'polars|plotters|gif|clap|anyhow' || true); do
     echo "layering: $crate pulls in $dep" >&2
     fail=1

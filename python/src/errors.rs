@@ -4,7 +4,8 @@
 
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use sosh_sim::{ConfigError, SweepError};
+use sosh_config::SweepError;
+use sosh_sim::ConfigError;
 
 /// The exception class `name` of `sosh._errors`, called with `args`.
 fn raise<'py, A>(py: Python<'py>, name: &str, args: A) -> PyErr

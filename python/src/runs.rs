@@ -18,6 +18,7 @@ use sosh_sim::config::TrajectoriesSpec;
 use sosh_sim::{
     Experiment, ExperimentBuilder, ExperimentConfig, MethodSummary, Trajectory, TrialOutcome,
 };
+use sosh_study::{DetectionStudy, RunResults};
 
 use crate::convert;
 use crate::errors;
@@ -392,14 +393,15 @@ impl Run {
     fn detection(&self, py: Python<'_>, dir: PathBuf) -> PyResult<bool> {
         self.shared.reset();
         let written = detached(py, &self.shared, None, || {
-            on_pool(self.threads, || {
-                sosh_report::detection::write_outputs(&self.exp, &self.outcomes, &dir)
+            on_pool(self.threads, || -> anyhow::Result<bool> {
+                let Some(study) = DetectionStudy::run(&self.exp, &self.outcomes, &|_| {})? else {
+                    return Ok(false);
+                };
+                sosh_report::detection::write_outputs(&self.exp, &study, &dir)?;
+                Ok(true)
             })
         })?;
-        let lines = written
-            .and_then(|r| r)
-            .map_err(|e| errors::anyhow(py, &e))?;
-        Ok(lines.is_some())
+        written.and_then(|r| r).map_err(|e| errors::anyhow(py, &e))
     }
 
     /// Writes the output folder `sosh run` writes into `dir`, staged: nothing of it appears
@@ -426,17 +428,13 @@ impl Run {
             let t0 = Instant::now();
             let read: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
             let staging = Staging::create_for(&dir, force, &read)?;
-            on_pool(self.threads, || {
-                write_run(
-                    staging.dir(),
-                    &self.exp,
-                    &self.outcomes,
-                    &self.summaries,
-                    RunOptions {
-                        paper: self.paper.as_ref(),
-                        no_trajectories: self.no_trajectories,
-                    },
-                )
+            on_pool(self.threads, || -> anyhow::Result<_> {
+                let results =
+                    RunResults::of(&self.exp, self.outcomes.clone(), !self.no_trajectories)?;
+                let options = RunOptions {
+                    paper: self.paper.as_ref(),
+                };
+                write_run(staging.dir(), &self.exp, &results, options)
             })??;
             let mut provenance = Provenance::run(
                 config_toml.clone(),

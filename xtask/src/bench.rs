@@ -12,7 +12,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with, workload_toml};
+use sosh_config::workload_toml;
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with};
 
 /// Arguments of `cargo xtask bench`.
 #[derive(Debug, clap::Args)]
@@ -798,7 +799,7 @@ fn row(spec: &str) -> Result<()> {
 /// paper.toml's 2000, and the share of the summaries (bootstrap, metrics, spreads), timed on
 /// the same records.
 fn sweep_rows(quick: bool) -> Result<()> {
-    use sosh_sim::sweep::TrialRecord;
+    use sosh_study::TrialRecord;
     header(
         "Sweeps: 200 points of configs/bench_sweep.toml (100 bias magnitudes × 2 Δt), 7 methods × 30 trials × 200 steps per point",
     );
@@ -822,7 +823,7 @@ fn sweep_rows(quick: bool) -> Result<()> {
         );
         let src = sosh_study::Source::from_texts("bench_sweep", &text, &base)?;
         let exps = src.validate(&|| {})?;
-        let slices = src.slices(&exps, sosh_sim::Shard::ALL);
+        let slices = src.slices(&exps, sosh_study::Shard::ALL);
         let points = exps.len();
         let t = median_time(reps, || {
             std::hint::black_box(sosh_study::run_summaries(&exps, &slices, &|| {}).expect("sweep"));

@@ -69,16 +69,9 @@ fn main() -> anyhow::Result<()> {
         .custom_method(MedianFilter)
         .build()?;
 
-    let outcomes = sosh_sim::run_all(&exp, &|| {});
-    let summaries = sosh_sim::summarize(&exp, &outcomes);
+    let results = sosh_study::RunResults::run(&exp, true, &|| {})?;
     let staging = sosh_report::export::Staging::create(&out, true)?;
-    let report = sosh_report::run::write_run(
-        staging.dir(),
-        &exp,
-        &outcomes,
-        &summaries,
-        Default::default(),
-    )?;
+    let report = sosh_report::run::write_run(staging.dir(), &exp, &results, Default::default())?;
     staging.commit()?;
     print!("{}", report.table);
     println!("wrote {}", out.display());

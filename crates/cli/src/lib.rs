@@ -155,7 +155,7 @@ const USAGE: u8 = 2;
 pub fn is_usage_error(err: &anyhow::Error) -> bool {
     err.chain().any(|c| {
         c.is::<sosh_sim::ConfigError>()
-            || c.is::<sosh_sim::SweepError>()
+            || c.is::<sosh_config::SweepError>()
             || c.is::<export::UsageError>()
             || c.is::<toml::de::Error>()
             || matches!(
@@ -220,7 +220,7 @@ pub fn error_line(err: &anyhow::Error) -> String {
     for c in err.chain() {
         line.push(c.to_string());
         let states_its_cause = c.is::<sosh_sim::ConfigError>()
-            || c.is::<sosh_sim::SweepError>()
+            || c.is::<sosh_config::SweepError>()
             || matches!(
                 c.downcast_ref::<sosh_sim::theory::TheoryError>(),
                 Some(sosh_sim::theory::TheoryError::Config(_))

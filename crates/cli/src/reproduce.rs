@@ -219,19 +219,12 @@ pub fn execute(
     let t_validate = t0.elapsed().as_secs_f64();
 
     let outcomes = run_with_progress(&exp);
-    let summaries = sosh_sim::summarize(&exp, &outcomes);
+    // The detection study's scenarios and κ sweep and the trajectories are simulated here too.
+    let results = sosh_study::RunResults::of(&exp, outcomes, !overrides.no_trajectories)?;
+    let summaries = &results.summaries;
     let t_simulate = t0.elapsed().as_secs_f64() - t_validate;
 
-    let report = write_run(
-        staging.dir(),
-        &exp,
-        &outcomes,
-        &summaries,
-        RunOptions {
-            paper,
-            no_trajectories: overrides.no_trajectories,
-        },
-    )?;
+    let report = write_run(staging.dir(), &exp, &results, RunOptions { paper })?;
     for name in ["curves.parquet", "trials.parquet", "summary.parquet"] {
         let (cols, rows) = parquet_columns(&staging.path(name))?;
         crate::tell!("{name}: {rows} rows, columns {}", cols.join(", "));
@@ -254,6 +247,9 @@ pub fn execute(
     ];
     provenance.write(staging.dir())?;
     let written = staging.commit()?;
+    if results.detection.is_some() && out.ends_with("results/detect") {
+        refresh_detection_doc(out)?;
+    }
     let methods: Vec<serde_json::Value> = summaries.iter().map(summary_json).collect();
     let summary = serde_json::json!({
         "out": out.display().to_string(),
@@ -265,7 +261,7 @@ pub fn execute(
     if let Some(lines) = &report.detection {
         crate::say_raw!("{lines}");
     }
-    for sm in &summaries {
+    for sm in summaries {
         let line = match &sm.on_mean {
             Some(m) => m
                 .values()
@@ -311,6 +307,21 @@ fn summary_json(sm: &sosh_sim::MethodSummary) -> serde_json::Value {
         "enough_survivors": sm.enough_survivors(),
         "metrics": metrics,
     })
+}
+
+/// Refreshes the generated block of `docs/detection.md` (when it exists) from the
+/// `detection.md` just written to `out`, so the page and the committed study agree.
+fn refresh_detection_doc(out: &Path) -> anyhow::Result<()> {
+    let doc = Path::new("docs/detection.md");
+    if !doc.exists() {
+        return Ok(());
+    }
+    let md = std::fs::read_to_string(out.join("detection.md"))
+        .with_context(|| format!("reading {}", out.join("detection.md").display()))?;
+    if report::sync_doc_block(doc, "detection", &sosh_report::detection::demote(&md))? {
+        crate::say!("refreshed the generated block of {}", doc.display());
+    }
+    Ok(())
 }
 
 /// Runs all trials, printing progress on stderr at most a few times a second.

@@ -3,7 +3,7 @@
 //! case; without one, runs an experiment sweep (`sweep_exp`).
 //!
 //! The sweep file syntax (base config, `[[axis]]` with `path`/`paths`, `values`, `range`,
-//! `logspace`, `labels`) is parsed by `sosh_sim::sweep`. `[theory]` holds the parameters of
+//! `logspace`, `labels`) is parsed by `sosh_config::sweep`. `[theory]` holds the parameters of
 //! the attacked theory dynamics (see [`Theory`]). The product is taken in axis order, first
 //! axis outermost, so rows are deterministic. Any path of the merged document (the experiment
 //! config plus `theory`) can be swept, and every point is validated by the experiment schema
@@ -13,12 +13,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use sosh_config::sweep::{Point, SweepFile, expand_axes, point_document, product};
 use sosh_report::export::{Staging, UsageError, parquet_columns};
 use sosh_report::stability_files;
 use sosh_sim::ConfigError;
 use sosh_sim::config::ExperimentConfig;
-use sosh_sim::sweep::{Point, Shard, SweepFile, expand_axes, point_document, product};
 use sosh_sim::theory::{Case, Theory};
+use sosh_study::Shard;
 use sosh_study::{Coordinates, StabilityPoint};
 
 use crate::progress::Progress;

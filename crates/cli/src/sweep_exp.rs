@@ -3,7 +3,7 @@
 //! the files an unsharded run writes.
 //!
 //! This module parses options, prints the plan and the summary, and calls the libraries: the
-//! plan and work split are `sosh_sim::sweep`'s, running the points, summarising records,
+//! plan and work split are `sosh_config::sweep`'s, running the points, summarising records,
 //! winners and findings `sosh_study`'s, and the files (tables, `summary.md`, `findings.md`,
 //! figures, shard folders) `sosh_report::sweep_files` and `sosh_report::shard`.
 
@@ -11,11 +11,12 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use sosh_config::sweep::SweepFile;
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{Shard, SweepFile, edge_updates};
 use sosh_study::{
     Metric, MetricRow, PlanEstimate, ShardEstimate, Source, StudyError, SweepResults,
 };
+use sosh_study::{Shard, edge_updates};
 
 use crate::progress::Progress;
 use sosh_report::export::{Provenance, Staging, UsageError, tracked_files};

@@ -139,22 +139,12 @@ fn custom_method_goes_through_every_output_like_a_built_in() {
     );
 
     let exp = paper_builder().custom_method(Plain).build().unwrap();
-    let outcomes = sosh_sim::run_all(&exp, &|| {});
-    let summaries = sosh_sim::summarize(&exp, &outcomes);
+    let results = sosh_study::RunResults::run(&exp, false, &|| {}).unwrap();
     // `write_run` creates its folder and the folders above it.
     let from_api = dir.join("new").join("api");
     assert!(!dir.join("new").exists());
-    let report = sosh_report::run::write_run(
-        &from_api,
-        &exp,
-        &outcomes,
-        &summaries,
-        sosh_report::run::RunOptions {
-            paper: None,
-            no_trajectories: true,
-        },
-    )
-    .unwrap();
+    let report =
+        sosh_report::run::write_run(&from_api, &exp, &results, Default::default()).unwrap();
 
     // Every built-in method's rows are the TOML run's, bit for bit.
     for file in ["curves.parquet", "trials.parquet", "summary.parquet"] {

@@ -221,14 +221,14 @@ fn nums(v: &toml::Value) -> Vec<f64> {
 }
 
 /// A committed sweep's plan, from the `sweep.toml` and `base.toml` beside its results.
-fn plan(name: &str) -> sosh_sim::sweep::Plan {
-    let file = sosh_sim::sweep::SweepFile::parse(&read(&format!("results/{name}/sweep.toml")))
+fn plan(name: &str) -> sosh_config::sweep::Plan {
+    let file = sosh_config::sweep::SweepFile::parse(&read(&format!("results/{name}/sweep.toml")))
         .expect("sweep.toml");
-    sosh_sim::sweep::Plan::new(&file, &toml_file(&format!("results/{name}/base.toml")))
+    sosh_config::sweep::Plan::new(&file, &toml_file(&format!("results/{name}/base.toml")))
         .expect("plan")
 }
 
-fn axis_values(plan: &sosh_sim::sweep::Plan, axis: usize) -> Vec<f64> {
+fn axis_values(plan: &sosh_config::sweep::Plan, axis: usize) -> Vec<f64> {
     plan.axes[axis].values.iter().map(|v| num(&v[0])).collect()
 }
 
@@ -440,10 +440,10 @@ fn detection_block_quotes_the_committed_detection_table() {
 
 #[test]
 fn sweeps_throughput_sizes_are_the_bench_sweep_config() {
-    let file = sosh_sim::sweep::SweepFile::parse(&read("configs/bench_sweep.toml")).unwrap();
+    let file = sosh_config::sweep::SweepFile::parse(&read("configs/bench_sweep.toml")).unwrap();
     assert_eq!(file.base, "paper.toml");
     let base = toml_file("configs/paper.toml");
-    let plan = sosh_sim::sweep::Plan::new(&file, &base).unwrap();
+    let plan = sosh_config::sweep::Plan::new(&file, &base).unwrap();
     // 10⁴ points: bias magnitude × Δt, 100 values each.
     assert_eq!(plan.points.len(), 10_000);
     assert_eq!(plan.axes.len(), 2);

@@ -308,7 +308,7 @@ fn sweep_file_paths_are_relative_to_the_file() {
                 continue;
             }
             let file =
-                sosh_sim::sweep::SweepFile::parse(&fs::read_to_string(&path).unwrap()).unwrap();
+                sosh_config::sweep::SweepFile::parse(&fs::read_to_string(&path).unwrap()).unwrap();
             assert_eq!(
                 file.output_path(Path::new("configs").join(&name).as_path()),
                 Some(PathBuf::from(format!("results/sweep_{stem}"))),

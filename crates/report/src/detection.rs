@@ -7,35 +7,31 @@
 //! `detection_events.parquet` (one row per trial × attacked agent × normal neighbour),
 //! `scenario_curves.parquet` (trial-mean `V[k]` and its interquartile range over trials per
 //! scenario × method), `roc.parquet`, `detection.md`, `formation_error_<scenario>.{svg,png}`,
-//! `roc.{svg,png}` and `detection_delay.{svg,png}`. When the output folder is
-//! `results/detect`, the generated block of `docs/detection.md` is refreshed.
+//! `roc.{svg,png}` and `detection_delay.{svg,png}`. The command line refreshes the generated
+//! block of `docs/detection.md` from `detection.md` ([`demote`]) when it writes
+//! `results/detect`.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
+use sosh_sim::Experiment;
 use sosh_sim::config::DetectionSpec;
-use sosh_sim::study::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario};
-use sosh_sim::{Experiment, TrialOutcome};
+use sosh_study::detection::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario};
 
 use crate::export::write_parquet;
 use crate::plot::{self, Bounds, Curve, Panel, PanelChart};
 
-/// Writes detection-specific outputs (detection delays, false alarms, ROC) for experiments
-/// that use detection and returns a one-line-per-row summary; does nothing (and returns
-/// `None`) otherwise.
+/// Writes the detection study's outputs (detection delays, false alarms, ROC) of `exp`, as
+/// `sosh_study::DetectionStudy::run` computed them, and returns a one-line-per-row summary.
 pub fn write_outputs(
     exp: &Experiment,
-    outcomes: &[TrialOutcome],
+    study: &DetectionStudy,
     out: &Path,
-) -> anyhow::Result<Option<String>> {
+) -> anyhow::Result<String> {
     let (Some(info), Some(spec)) = (&exp.detection, &exp.config.detection) else {
-        return Ok(None);
-    };
-    // Writing prints nothing (the command's `--quiet` and `--json` own the terminal).
-    let Some(study) = DetectionStudy::run(exp, outcomes, &|_| {})? else {
-        return Ok(None);
+        anyhow::bail!("a detection study of an experiment without [detection]");
     };
     let DetectionStudy {
         scenarios,
@@ -45,15 +41,15 @@ pub fn write_outputs(
         roc_method,
         calibration: cal,
     } = study;
-    write_detection_table(&out.join("detection.parquet"), &rows)?;
-    write_events(&out.join("detection_events.parquet"), &scenarios)?;
-    write_scenario_curves(&out.join("scenario_curves.parquet"), &scenarios)?;
+    write_detection_table(&out.join("detection.parquet"), rows)?;
+    write_events(&out.join("detection_events.parquet"), scenarios)?;
+    write_scenario_curves(&out.join("scenario_curves.parquet"), scenarios)?;
     let roc_method_name = roc_method
         .map(|m| exp.methods[m].name())
         .unwrap_or_default();
     write_roc(
         &out.join("roc.parquet"),
-        &roc,
+        roc,
         &roc_method_name,
         cal.as_ref(),
         spec,
@@ -68,18 +64,11 @@ pub fn write_outputs(
             &s.summaries,
         )?;
     }
-    plot_roc(&out.join("roc"), &roc, &roc_method_name)?;
-    plot_delays(&out.join("detection_delay"), &roc, &roc_method_name)?;
-    let md = render_markdown(exp, info, spec, &rows, &roc, &roc_method_name, cal.as_ref());
+    plot_roc(&out.join("roc"), roc, &roc_method_name)?;
+    plot_delays(&out.join("detection_delay"), roc, &roc_method_name)?;
+    let md = render_markdown(exp, info, spec, rows, roc, &roc_method_name, cal.as_ref());
     std::fs::write(out.join("detection.md"), &md).context("writing detection.md")?;
-    let dest_is_results_detect = out.parent().is_some_and(|p| p.ends_with("results/detect"));
-    if dest_is_results_detect {
-        let doc = Path::new("docs/detection.md");
-        if doc.exists() && crate::table::sync_doc_block(doc, "detection", &demote(&md))? {
-            eprintln!("refreshed the generated block of {}", doc.display());
-        }
-    }
-    Ok(Some(summary_lines(&rows)))
+    Ok(summary_lines(rows))
 }
 
 /// A detection.md as docs/detection.md quotes it in its `detection` block: every heading one

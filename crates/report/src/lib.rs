@@ -13,18 +13,18 @@
 //! - [`stability_files`]: a stability sweep's `sweep.parquet`, `boundaries.md` and figures
 //!   from `sosh-study`'s stability rows and boundaries.
 //!
-//! Architecture invariant: this crate formats and writes results that `sosh-sim` computed; it
-//! runs no simulation of its own beyond what [`detection`] asks the library to run, and the
-//! numeric crates never depend on it (polars and plotters stay out of them).
+//! Architecture invariant: this crate formats and writes results that `sosh-sim` and
+//! `sosh-study` computed; it runs no simulation (a run's detection study and trajectories
+//! come in `sosh_study::RunResults`), and the numeric crates never depend on it (polars and
+//! plotters stay out of them).
 //!
 //! ```no_run
 //! use sosh_sim::ExperimentConfig;
 //! # fn main() -> anyhow::Result<()> {
 //! let exp = ExperimentConfig::load("configs/paper.toml".as_ref())?.validate()?;
-//! let outcomes = sosh_sim::run_all(&exp, &|| {});
-//! let summaries = sosh_sim::summarize(&exp, &outcomes);
+//! let results = sosh_study::RunResults::run(&exp, true, &|| {})?;
 //! let staging = sosh_report::export::Staging::create("out/paper".as_ref(), true)?;
-//! sosh_report::run::write_run(staging.dir(), &exp, &outcomes, &summaries, Default::default())?;
+//! sosh_report::run::write_run(staging.dir(), &exp, &results, Default::default())?;
 //! staging.commit()?;
 //! # Ok(())
 //! # }

@@ -8,6 +8,7 @@ use std::path::Path;
 use anyhow::Context;
 use polars::prelude::Column;
 use sosh_sim::{Experiment, MethodSummary, Metric, TrialOutcome};
+use sosh_study::RunResults;
 
 use crate::export::write_parquet;
 use crate::{figures, table};
@@ -17,9 +18,6 @@ use crate::{figures, table};
 pub struct RunOptions<'a> {
     /// The paper's Table I (see [`table::load_paper_table`]), for the comparison columns.
     pub paper: Option<&'a BTreeMap<String, [f64; 4]>>,
-    /// Skip the experiment's `[trajectories]` outputs (the command line instead drops the
-    /// table from the config, so that the resolved config says what was run).
-    pub no_trajectories: bool,
 }
 
 /// What [`write_run`] produced besides the files.
@@ -33,16 +31,16 @@ pub struct RunReport {
 
 /// Writes every output of a run into `dir`, creating it (and its parents) if needed.
 ///
-/// `outcomes` and `summaries` are those of [`sosh_sim::run_all`] and
-/// [`sosh_sim::summarize`] on `exp`. A user's own method appears in every file exactly like a
-/// built-in one: files name methods by [`sosh_mitigate::Mitigation::name`].
+/// `results` are those of [`RunResults::run`] on `exp` (nothing is simulated here). A user's
+/// own method appears in every file exactly like a built-in one: files name methods by
+/// [`sosh_mitigate::Mitigation::name`].
 pub fn write_run(
     dir: &Path,
     exp: &Experiment,
-    outcomes: &[TrialOutcome],
-    summaries: &[MethodSummary],
+    results: &RunResults,
     opts: RunOptions<'_>,
 ) -> anyhow::Result<RunReport> {
+    let (outcomes, summaries) = (&results.outcomes[..], &results.summaries[..]);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     // Three independent groups of files, written concurrently (each file's bytes do not
     // depend on it): the tables, the figures, the trajectories with their animation.
@@ -52,7 +50,10 @@ pub fn write_run(
         write_summary(&dir.join("summary.parquet"), exp, summaries, opts.paper)?;
         let table = table::render_table(exp, summaries, opts.paper)?;
         std::fs::write(dir.join("table.md"), &table).context("writing table.md")?;
-        let detection = crate::detection::write_outputs(exp, outcomes, dir)?;
+        let detection = match &results.detection {
+            Some(study) => Some(crate::detection::write_outputs(exp, study, dir)?),
+            None => None,
+        };
         Ok((table, detection))
     };
     let figures = || -> anyhow::Result<()> {
@@ -64,8 +65,8 @@ pub fn write_run(
         figures::error_curves(&dir.join("error_curves"), &title, exp, outcomes, summaries)
     };
     let trajectories = || -> anyhow::Result<()> {
-        if let Some(rec) = exp.trajectories.as_ref().filter(|_| !opts.no_trajectories) {
-            crate::trajectory::write_outputs(exp, rec, dir)?;
+        if !results.trajectories.is_empty() {
+            crate::trajectory::write_outputs(exp, &results.trajectories, dir)?;
         }
         Ok(())
     };

@@ -12,8 +12,8 @@ use anyhow::{Context, Result};
 use polars::prelude::{Column, DataFrame};
 use serde::{Deserialize, Serialize};
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{DetectionCounts, Shard, TrialRecord};
 use sosh_study::Source;
+use sosh_study::{DetectionCounts, Shard, TrialRecord};
 
 use crate::export::{Staging, UsageError, read_parquet, write_parquet};
 

@@ -14,7 +14,7 @@ use sosh_study::{Boundary, BoundaryFindings, Coordinates, FirstGamma, StabilityR
 use crate::export::{Staging, sanitize, write_parquet};
 use crate::plot::{Bounds, Curve, HLine, Marker, Panel, PanelChart, panel_chart};
 use crate::sweep_files::tables::SweptColumns;
-use sosh_sim::sweep::{Axis, Point};
+use sosh_config::sweep::{Axis, Point};
 
 /// Writes `sweep.parquet`: one row per point, the swept values last as typed columns named
 /// as in an experiment sweep's tables (`theory.gamma`, `graph.kind`, `graph.n`,

@@ -23,29 +23,17 @@ use crate::export::write_parquet;
 
 pub use sosh_sim::{Trajectory, TrajectoryFrame, TrajectorySpec as Recording};
 
-/// Records `rec` for every method and writes the parquet table, the path figure and the
-/// animation into `dir`; returns the recorded trajectories.
+/// Writes the recorded `trajectories` (trial-major, every method per trial, as
+/// `sosh_study::RunResults` holds them) into `dir`: the parquet table, and the path figures
+/// and the animation of the first recorded trial.
 pub fn write_outputs(
     exp: &Experiment,
-    rec: &Recording,
+    trajectories: &[Trajectory],
     dir: &Path,
-) -> anyhow::Result<Vec<Trajectory>> {
-    anyhow::ensure!(rec.stride > 0, "trajectories.stride must be at least 1");
-    if let Some(&t) = rec.trials.iter().find(|&&t| t >= exp.config.trials) {
-        anyhow::bail!(
-            "trajectories.trials: trial {t} is not run (the experiment has {} trials)",
-            exp.config.trials
-        );
-    }
-    let mut trajectories = Vec::new();
-    for &trial in &rec.trials {
-        for method in 0..exp.methods.len() {
-            trajectories.push(sosh_sim::record_trajectory(exp, method, trial, rec.stride));
-        }
-    }
+) -> anyhow::Result<()> {
     let names: Vec<String> = exp.methods.iter().map(|m| m.name()).collect();
-    write_table(&dir.join("trajectories.parquet"), &names, &trajectories)?;
-    if let Some(&first) = rec.trials.first() {
+    write_table(&dir.join("trajectories.parquet"), &names, trajectories)?;
+    if let Some(first) = trajectories.first().map(|t| t.trial) {
         let shown: Vec<&Trajectory> = trajectories.iter().filter(|t| t.trial == first).collect();
         let scene = animate::Scene::new(exp, &names, &shown);
         animate::paths(&dir.join("paths"), &scene).context("drawing the path figure")?;
@@ -53,7 +41,7 @@ pub fn write_outputs(
             .context("drawing the zoomed path figure")?;
         animate::gif(&dir.join("formation.gif"), &scene).context("writing the animation")?;
     }
-    Ok(trajectories)
+    Ok(())
 }
 
 /// Column name of coordinate `c` with `prefix` (`x`, `y`, then `x2`, `x3`, …).
@@ -150,13 +138,11 @@ mod tests {
             .unwrap();
         let dir = std::env::temp_dir().join(format!("sosh-traj-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let rec = Recording {
-            stride: 20,
-            trials: vec![1],
-        };
-        let trajs = write_outputs(&exp, &rec, &dir).unwrap();
-        assert_eq!(trajs.len(), exp.methods.len());
+        let trajs: Vec<Trajectory> = (0..exp.methods.len())
+            .map(|m| sosh_sim::record_trajectory(&exp, m, 1, 20))
+            .collect();
         assert!(trajs.iter().all(|t| t.trial == 1 && t.frames.len() == 10));
+        write_outputs(&exp, &trajs, &dir).unwrap();
         let (cols, rows) =
             crate::export::parquet_columns(&dir.join("trajectories.parquet")).unwrap();
         assert_eq!(
@@ -187,12 +173,6 @@ mod tests {
         }
         assert_eq!(frames, 10);
         assert!(dir.join("paths.png").exists() && dir.join("paths.svg").exists());
-        // A trial the experiment does not run is refused before anything is recorded.
-        let bad = Recording {
-            stride: 1,
-            trials: vec![exp.config.trials],
-        };
-        assert!(write_outputs(&exp, &bad, &dir.join("bad")).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

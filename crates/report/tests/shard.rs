@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use sosh_report::export::Staging;
 use sosh_report::shard::{Manifest, Shards, read_shards, write_shard};
-use sosh_sim::Shard;
+use sosh_study::Shard;
 use sosh_study::{Source, run_records, run_summaries, summarize_all};
 
 const BASE: &str = r#"

@@ -5,7 +5,8 @@
 //! `pipeline/ring/n=100000/steps=50/<detector>`; the throughput is in link-steps.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with, workload_toml};
+use sosh_config::workload_toml;
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with};
 
 const DETECTORS: [(&str, &str); 6] = [
     ("paper_kappa_sigma", ""),

@@ -8,9 +8,8 @@
 //! `cargo bench -p sosh-sim --bench trial -- step/` runs one group.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use sosh_sim::{
-    Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with, workload_toml,
-};
+use sosh_config::workload_toml;
+use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
 
 const METHODS: [(&str, &str); 5] = [
     ("none", "[[method]]\nkind = \"none\""),

@@ -63,21 +63,17 @@ mod metrics;
 pub mod network;
 mod noise;
 pub mod proximity;
-pub mod reference;
 mod runner;
 mod spec;
 pub mod stats;
 mod stealth;
 mod step;
-pub mod study;
 mod summary;
-pub mod sweep;
 mod team;
 pub mod theory;
 pub mod topology;
 mod trajectory;
-mod trial;
-mod workload;
+pub mod trial;
 
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
@@ -91,11 +87,7 @@ pub use runner::{
 };
 pub use step::Parallelism;
 pub use summary::{MethodSummary, summarize};
-pub use sweep::{
-    Plan, Shard, SweepError, SweepErrorKind, SweepFile, TrialRecord, split_work, summarize_point,
-};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};
 pub use trial::{
     AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, trial_rng, trial_setup,
 };
-pub use workload::workload_toml;

@@ -29,7 +29,7 @@ pub enum TheoryError {
 /// base config's first `sosh_oracle` method (0.3 and 0.5 without one).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
-#[schemars(transform = crate::reference::gamma_and_m_from_the_base)]
+#[schemars(transform = gamma_and_m_from_the_base)]
 pub struct Theory {
     /// Linear gain γ of the hallucination f(x) = γx + Δ(x).
     #[schemars(
@@ -476,6 +476,17 @@ impl AtGamma {
     /// ρ(Γ − γP) < 1: the theory model's linearisation is stable at this γ.
     pub fn stable_linear(&self) -> bool {
         self.rho_linear < 1.0
+    }
+}
+
+/// `[theory]` of a stability sweep: `gamma` and `m` default to the base config's (the
+/// sweep fills them in before [`Theory`] is read), so they are not required.
+pub(crate) fn gamma_and_m_from_the_base(schema: &mut schemars::Schema) {
+    if let Some(serde_json::Value::Array(required)) = schema.get_mut("required") {
+        required.retain(|k| k != "gamma" && k != "m");
+        if required.is_empty() {
+            schema.remove("required");
+        }
     }
 }
 

@@ -7,9 +7,9 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sosh_config::sweep::{Plan, SweepFile, expand_axes, product};
 use sosh_sim::ExperimentConfig;
 use sosh_sim::config::{Limits, MAX_LIST_ENTRIES};
-use sosh_sim::sweep::{Plan, SweepFile, expand_axes, product};
 
 /// Longest error message accepted, in characters.
 const MAX_CHARS: usize = 400;
@@ -600,7 +600,7 @@ fn check_sweep(doc: &str, base: &toml::Table, what: &str) -> bool {
             // is only expanded: the documents of the first points are still built.
             let base = toml::Value::Table(base.clone());
             for p in product(&axes).iter().take(8) {
-                sosh_sim::sweep::point_document(&base, p).map_err(|e| (e.to_string(), e.key))?;
+                sosh_config::sweep::point_document(&base, p).map_err(|e| (e.to_string(), e.key))?;
             }
             return Ok(false);
         }

@@ -10,7 +10,8 @@
 
 use std::process::Command;
 
-use sosh_sim::{ExperimentConfig, record_trajectory, run_all, summarize, workload_toml};
+use sosh_config::workload_toml;
+use sosh_sim::{ExperimentConfig, record_trajectory, run_all, summarize};
 
 /// The variable that makes this binary a child running one workload.
 const CHILD: &str = "SOSH_MEMORY_CHILD";

@@ -281,7 +281,7 @@ fn the_paper_setup_in_closed_form() {
 /// its first two axes; the loop has no γ and no M), as the markdown table of the
 /// `pipeline-loop` block of docs/theory.md.
 fn pipeline_table() -> String {
-    use sosh_sim::sweep::{SweepFile, expand_axes, point_document, product};
+    use sosh_config::sweep::{SweepFile, expand_axes, point_document, product};
     use std::fmt::Write as _;
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../");
     let text = std::fs::read_to_string(format!("{root}configs/gamma_sweep.toml")).unwrap();

@@ -1,6 +1,7 @@
 //! The errors of a study: a bad sweep file or point, or a bad base config.
 
-use sosh_sim::{ConfigError, SweepError};
+use sosh_config::SweepError;
+use sosh_sim::ConfigError;
 
 /// Why a study could not be set up or summarised. Both variants are about the input; their
 /// messages name the key and already state the cause.

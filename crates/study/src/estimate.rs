@@ -4,8 +4,10 @@
 use std::collections::BTreeSet;
 use std::ops::Range;
 
+use sosh_config::sweep::Plan;
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{Plan, edge_updates, peak_memory_bytes};
+
+use crate::shard::{edge_updates, peak_memory_bytes};
 
 /// The smallest and largest value of a size over the points.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,7 +51,7 @@ pub struct PlanEstimate {
     pub agents: Span,
     /// (point, method, trial) runs in all.
     pub runs: u64,
-    /// Edge-updates in all (`sosh_sim::sweep::edge_updates` per trial).
+    /// Edge-updates in all (`crate::shard::edge_updates` per trial).
     pub edge_updates: u128,
     /// Peak memory estimate of one point on one thread, the largest over the points (bytes).
     pub peak_bytes_per_thread: u64,

@@ -2,8 +2,8 @@
 //! after the first, where the method starts and ends along the first axis, its range, trend
 //! and thresholds of change, and the best method per point with its ties.
 
+use sosh_config::sweep::Plan;
 use sosh_sim::Experiment;
-use sosh_sim::sweep::Plan;
 
 use crate::{Metric, MetricRow, Source, best_of, value_text};
 

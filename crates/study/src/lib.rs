@@ -1,8 +1,10 @@
 //! Studies as typed result tables: what a sweep command prints and writes is computed here
 //! and returned as data, never printed or written.
 //!
+//! - [`RunResults`]: one experiment's run, computed: outcomes, summaries, the
+//!   [`DetectionStudy`] (scenarios, κ sweep) and the recorded trajectories.
 //! - [`Source`]: a sweep file and its base config, as texts and as the expanded plan
-//!   (`sosh_sim::sweep::Plan`), its validation into experiments and its work split
+//!   (`sosh_config::sweep::Plan`), its validation into experiments and its work split
 //!   ([`Source::slices`]).
 //! - [`run_records`], [`run_summaries`], [`summarize_all`]: the `(point, trials)` slices run
 //!   in parallel on the rayon pool (progress through a callback), the records of a shard,
@@ -57,7 +59,7 @@
 //! "#;
 //! let src = Source::from_texts("demo", sweep, base).unwrap();
 //! let exps = src.validate(&|| {}).unwrap();
-//! let slices = src.slices(&exps, sosh_sim::Shard::ALL);
+//! let slices = src.slices(&exps, sosh_study::Shard::ALL);
 //! let results = run_summaries(&exps, &slices, &|| {}).unwrap();
 //! assert_eq!(results.rows.len(), 2);
 //! assert_eq!(results.trials.len(), 2 * 2 * 3);
@@ -70,26 +72,34 @@
 //! ```
 
 mod best;
+pub mod detection;
 mod error;
 mod estimate;
+mod experiment;
 mod findings;
 mod metric;
+mod records;
 mod run;
+mod shard;
 mod source;
 mod stability;
 
 pub use best::{Best, best_of};
+pub use detection::DetectionStudy;
 pub use error::StudyError;
 pub use estimate::{PlanEstimate, ShardEstimate, Span, points_with};
+pub use experiment::RunResults;
 pub use findings::{
     BestRun, Findings, Group, GroupFindings, MethodFindings, MetricFindings, Threshold, Trend,
     from_on, groups, thresholds,
 };
 pub use metric::Metric;
+pub use records::{DetectionCounts, TrialRecord, run_trials, summarize_point};
 pub use run::{
     MetricRow, SweepResults, TrialRow, run_records, run_summaries, summarize_all,
     summarize_records, threads,
 };
+pub use shard::{Shard, edge_updates, peak_memory_bytes, split_work, trial_work};
 pub use sosh_stability::Coordinates;
 pub use source::{Source, assignment_texts, value_text, work};
 pub use stability::{

@@ -4,14 +4,16 @@
 use std::ops::Range;
 
 use rayon::prelude::*;
+use sosh_config::SweepError;
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{DetectionCounts, SweepError, TrialRecord, run_trials, summarize_point};
+
+use crate::records::{DetectionCounts, TrialRecord, run_trials, summarize_point};
 
 use crate::Metric;
 
 /// One (method, metric) of a point: the headline value with its Monte Carlo interval (the
 /// engine's row, whose metric is a [`Metric`]).
-pub use sosh_sim::sweep::MetricRow;
+pub use crate::records::MetricRow;
 
 /// Per-trial metrics of one (point, method, trial).
 #[derive(Debug, Clone, PartialEq)]

@@ -3,8 +3,10 @@
 
 use std::ops::Range;
 
+use sosh_config::sweep::{Axis, Plan, Point, SweepFile};
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{Axis, Plan, Point, Shard, SweepFile, split_work, trial_work};
+
+use crate::shard::{Shard, split_work, trial_work};
 
 use crate::StudyError;
 
@@ -41,12 +43,12 @@ impl Source {
     pub fn validate(
         &self,
         progress: &(dyn Fn() + Sync),
-    ) -> Result<Vec<Experiment>, sosh_sim::SweepError> {
+    ) -> Result<Vec<Experiment>, sosh_config::SweepError> {
         self.plan.validate_with(progress)
     }
 
     /// The `(point, trials)` slices of `shard`, for the points' experiments `exps`: the work
-    /// split of `sosh_sim::sweep::split_work`, balanced by [`trial_work`].
+    /// split of `crate::shard::split_work`, balanced by [`trial_work`].
     pub fn slices(&self, exps: &[Experiment], shard: Shard) -> Vec<(usize, Range<usize>)> {
         split_work(&work(exps), &self.plan.trials(), shard)
     }

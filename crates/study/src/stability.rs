@@ -7,7 +7,7 @@
 //! [`StabilityPoint`]s); rendering the tables is sosh-report's.
 
 use rayon::prelude::*;
-use sosh_sim::sweep::Point;
+use sosh_config::sweep::Point;
 use sosh_sim::theory::{AtGamma, Case, LoopPoint, Theory, TheoryError, max_lyapunov_residual};
 use sosh_stability::{Analysis, Coordinates, LoopReport};
 

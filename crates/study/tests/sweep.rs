@@ -2,7 +2,7 @@
 //! the unsharded summaries, rows come in table order, and the best method and findings follow
 //! the rows.
 
-use sosh_sim::Shard;
+use sosh_study::Shard;
 use sosh_study::{
     Findings, Metric, Source, Threshold, best_of, run_records, run_summaries, summarize_all,
 };

@@ -9,9 +9,9 @@
 use std::collections::BTreeMap;
 
 use anyhow::Result;
+use sosh_config::SweepError;
+use sosh_config::sweep::{Plan, SweepErrorKind};
 use sosh_sim::Experiment;
-use sosh_sim::SweepError;
-use sosh_sim::sweep::{Plan, SweepErrorKind};
 use sosh_study::{Metric, MetricRow, Source, value_text};
 
 use super::labels::axis_names;

@@ -5,8 +5,9 @@ use std::collections::BTreeMap;
 
 use anyhow::Result;
 use polars::prelude::Column;
+use sosh_config::sweep::{Axis, Plan, Point};
 use sosh_sim::Experiment;
-use sosh_sim::sweep::{Axis, DetectionCounts, Plan, Point};
+use sosh_study::DetectionCounts;
 use sosh_study::{Metric, MetricRow, Source, SweepResults};
 
 use crate::export::{Staging, write_parquet};

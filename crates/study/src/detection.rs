@@ -5,8 +5,8 @@
 //! [`DetectionStudy::run`] computes everything `sosh-report` writes for such a run; the
 //! derived experiments are validated before any of them is run.
 
-use crate::config::{AttackSpec, ConfigError, MethodSpec};
-use crate::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
+use sosh_sim::config::{AttackSpec, ConfigError, MethodSpec};
+use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
 
 /// One evaluated scenario.
 pub struct Scenario {
@@ -93,7 +93,7 @@ fn median(v: &mut [f64]) -> f64 {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
-    crate::stats::quantile(v, 0.5)
+    sosh_sim::stats::quantile(v, 0.5)
 }
 
 /// Detection metrics per method of one scenario.
@@ -103,7 +103,7 @@ pub fn rows_of(s: &Scenario) -> Vec<Row> {
         .enumerate()
         .map(|(m, name)| {
             let mine: Vec<&TrialOutcome> = s.outcomes.iter().filter(|o| o.method == m).collect();
-            let mut counts = crate::AlarmCounts::default();
+            let mut counts = sosh_sim::AlarmCounts::default();
             mine.iter().for_each(|o| counts.add(&o.alarms));
             let dets: Vec<_> = mine.iter().flat_map(|o| o.detections.iter()).collect();
             let mut delays: Vec<f64> = dets
@@ -113,7 +113,7 @@ pub fn rows_of(s: &Scenario) -> Vec<Row> {
                 .collect();
             let sm = &s.summaries[m];
             let metric =
-                |f: fn(&crate::CurveMetrics) -> f64| sm.on_mean.as_ref().map_or(f64::NAN, f);
+                |f: fn(&sosh_sim::CurveMetrics) -> f64| sm.on_mean.as_ref().map_or(f64::NAN, f);
             Row {
                 scenario: s.label.clone(),
                 kind: s.kind.clone(),
@@ -160,7 +160,7 @@ pub struct AlarmsOrDelays {
 
 /// Alarms and delays of one κ-sweep run.
 pub fn roc_point(o: &[TrialOutcome]) -> AlarmsOrDelays {
-    let mut counts = crate::AlarmCounts::default();
+    let mut counts = sosh_sim::AlarmCounts::default();
     o.iter().for_each(|t| counts.add(&t.alarms));
     let delays: Vec<f64> = o
         .iter()
@@ -286,7 +286,7 @@ impl DetectionStudy {
         }
         let predictor = spec.predictor()?;
         let cal = (!spec.kappa_sweep.is_empty()).then(|| {
-            crate::calibrate(
+            sosh_sim::calibrate(
                 exp,
                 &predictor,
                 spec.warm_up_for(&predictor),

@@ -1,11 +1,11 @@
 //! The sweep engine against the runner: per-point summaries from trial records split over
 //! shards equal those of a run, and shared calibrations equal each point's own.
 
-use sosh_sim::sweep::{
-    MetricRow, Plan, Shard, SweepFile, TrialRecord, run_trials, split_work, summarize_point,
-    trial_work,
-};
+use sosh_config::sweep::{Plan, SweepFile};
 use sosh_sim::{Experiment, ExperimentConfig, Metric, run_all, summarize};
+use sosh_study::{
+    MetricRow, Shard, TrialRecord, run_trials, split_work, summarize_point, trial_work,
+};
 
 const BASE: &str = r#"
 name = "t"
@@ -57,7 +57,7 @@ values = [5, 6]
 "#;
 
 fn plan() -> Plan {
-    let base: toml::Table = BASE.parse().unwrap();
+    let base = sosh_sim::config::parse_table(BASE).unwrap();
     Plan::new(&SweepFile::parse(SWEEP).unwrap(), &base).unwrap()
 }
 
@@ -129,12 +129,12 @@ fn shared_calibration_equals_each_points_own() {
         assert_eq!(*th(&own), *th(e));
     }
     // κ does not enter the key; the graph does.
-    let key = |i: usize| sosh_sim::sweep::calibration_key(&plan.configs[i]);
+    let key = |i: usize| sosh_config::sweep::calibration_key(&plan.configs[i]);
     assert_eq!(key(0), key(2));
     assert_ne!(key(0), key(1));
     let cfg = ExperimentConfig::from_toml_str(
         &BASE.replace("[detection]", "[detection]\nthresholds = \"x.toml\""),
     )
     .unwrap();
-    assert_eq!(sosh_sim::sweep::calibration_key(&cfg), None);
+    assert_eq!(sosh_config::sweep::calibration_key(&cfg), None);
 }

@@ -23,7 +23,7 @@ use serde_json::{Map, Value};
 
 /// The command that rewrites every generated file.
 pub const REFRESH_COMMAND: &str =
-    "SOSH_REFRESH_DOCS=1 cargo test -p sosh-sim --test config_reference";
+    "SOSH_REFRESH_DOCS=1 cargo test -p sosh-config --test config_reference";
 
 /// The generated files, relative to the workspace root: the reference and the schemas.
 pub fn generated_files() -> Vec<(&'static str, String)> {
@@ -46,7 +46,7 @@ pub fn generated_files() -> Vec<(&'static str, String)> {
 
 /// JSON Schema of an experiment config (`configs/paper.toml`).
 pub fn config_schema() -> Value {
-    schema_for::<crate::config::ExperimentConfig>()
+    schema_for::<sosh_sim::ExperimentConfig>()
 }
 
 /// JSON Schema of a sweep file (`configs/sweep_kappa.toml`, `configs/gamma_sweep.toml`).
@@ -56,7 +56,7 @@ pub fn sweep_schema() -> Value {
 
 /// JSON Schema of a thresholds file (written by `cargo xtask calibrate`).
 pub fn thresholds_schema() -> Value {
-    schema_for::<crate::calibrate::ThresholdsFile>()
+    schema_for::<sosh_sim::ThresholdsFile>()
 }
 
 /// A schema as committed: pretty JSON with a trailing newline.
@@ -77,7 +77,7 @@ fn schema_for<T: schemars::JsonSchema>() -> Value {
         o.insert(
             "$comment".into(),
             Value::String(format!(
-                "Generated from the serde types of sosh-sim (docs/config.md is its reference); refresh with `{REFRESH_COMMAND}`."
+                "Generated from the serde types of sosh-sim and sosh-config (docs/config.md is its reference); refresh with `{REFRESH_COMMAND}`."
             )),
         );
     }
@@ -151,17 +151,6 @@ fn tidy(schema: &mut Value) {
     }
 }
 
-/// `[theory]` of a stability sweep: `gamma` and `m` default to the base config's (the
-/// sweep fills them in before [`crate::theory::Theory`] is read), so they are not required.
-pub(crate) fn gamma_and_m_from_the_base(schema: &mut Schema) {
-    if let Some(Value::Array(required)) = schema.get_mut("required") {
-        required.retain(|k| k != "gamma" && k != "m");
-        if required.is_empty() {
-            schema.remove("required");
-        }
-    }
-}
-
 /// `docs/config.md`: every key of the experiment config, the sweep file and the thresholds
 /// file, rendered from their schemas.
 pub fn config_markdown() -> String {
@@ -232,12 +221,12 @@ Every key of the three input files of sosh: the experiment config (`cargo xtask 
 configs/paper.toml`), the sweep file (`cargo xtask sweep configs/sweep_kappa.toml`) and the
 thresholds file (`cargo xtask calibrate` writes it, `[detection] thresholds = \"<path>\"` reads
 it). This page is generated from the JSON Schemas in [`docs/schema/`](schema/), which are
-generated from the serde types that read the files (`crates/sim/src/spec.rs`, `sweep.rs`,
-`theory.rs`, `calibrate.rs`), their doc comments becoming the descriptions. After changing
+generated from the serde types that read the files (`crates/sim/src/spec.rs`, `theory.rs`,
+`calibrate.rs`, `crates/config/src/sweep.rs`), their doc comments becoming the descriptions. After changing
 one of them, regenerate both with
 
 ```sh
-SOSH_REFRESH_DOCS=1 cargo test -p sosh-sim --test config_reference
+SOSH_REFRESH_DOCS=1 cargo test -p sosh-config --test config_reference
 ```
 
 (the test fails while a committed file is stale, and checks every file of `configs/` against

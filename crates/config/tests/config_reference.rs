@@ -1,5 +1,5 @@
 //! The config reference and the JSON Schemas: the committed `docs/config.md` and
-//! `docs/schema/*.schema.json` are what `sosh_sim::reference` generates (with
+//! `docs/schema/*.schema.json` are what `sosh_config::reference` generates (with
 //! `SOSH_REFRESH_DOCS=1` this test rewrites them), the schemas are valid draft-7 schemas,
 //! `.taplo.toml` associates every file of `configs/` with its schema, and every shipped file
 //! validates against it (checked with the `jsonschema` crate, the TOML converted to JSON).
@@ -9,11 +9,11 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use sosh_sim::ExperimentConfig;
-use sosh_sim::reference::{
+use sosh_config::reference::{
     REFRESH_COMMAND, config_schema, generated_files, sweep_schema, thresholds_schema,
 };
-use sosh_sim::sweep::SweepFile;
+use sosh_config::sweep::SweepFile;
+use sosh_sim::ExperimentConfig;
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -34,7 +34,7 @@ fn generated_files_are_up_to_date() {
     }
     assert!(
         stale.is_empty(),
-        "{} out of date with the serde types of sosh-sim: run `{REFRESH_COMMAND}` and commit the result",
+        "{} out of date with the serde types of sosh-sim and sosh-config: run `{REFRESH_COMMAND}` and commit the result",
         stale.join(", ")
     );
 }
@@ -84,7 +84,7 @@ fn schemas_are_draft7_and_describe_every_key() {
 
 #[test]
 fn the_reference_lists_every_key() {
-    let md = sosh_sim::reference::config_markdown();
+    let md = sosh_config::reference::config_markdown();
     for schema in [config_schema(), sweep_schema(), thresholds_schema()] {
         let text = schema.to_string();
         let props: Vec<String> = collect_keys(&schema);
@@ -349,7 +349,7 @@ fn the_sweep_schema_refuses_what_the_sweep_parser_refuses() {
         ("base = \"b.toml\"", "base = \"b.toml\"\nname = \".hidden\""),
     ] {
         let text = ok.replacen(from, to, 1);
-        let parsed = SweepFile::parse(&text).and_then(|f| sosh_sim::sweep::expand_axes(f.axis));
+        let parsed = SweepFile::parse(&text).and_then(|f| sosh_config::sweep::expand_axes(f.axis));
         assert!(parsed.is_err(), "the parser accepts {to:?}");
         assert!(
             !errors(&schema, &to_json(&text)).is_empty(),

@@ -43,7 +43,7 @@ bootstrap = 10
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ExperimentConfig;
+    use sosh_sim::ExperimentConfig;
 
     #[test]
     fn workloads_are_valid_configs_for_any_horizon() {
