@@ -597,7 +597,7 @@ impl ExperimentConfig {
         let held = net.loss > 0.0 && in_flight == 0.0 && !dos && net.missing == MissingSpec::Hold;
         let delivered = links * (2.0 + 8.0 * d);
         let network = if held {
-            delivered.max(crate::kernel_links::HeldLinks::<1>::bytes(n, links, net.loss, d))
+            delivered.max(crate::kernel::links::HeldLinks::<1>::bytes(n, links, net.loss, d))
         } else if silent {
             delivered
         } else {
@@ -690,7 +690,7 @@ impl ExperimentConfig {
         // own lists.
         let local = local
             + switching.map_or(0.0, |g| {
-                crate::kernel_links::SubgraphLinks::<1>::bytes(g, n, links)
+                crate::kernel::links::SubgraphLinks::<1>::bytes(g, n, links)
             });
         let method_trial = |m: &MethodSpec| -> (f64, bool) {
             match m {

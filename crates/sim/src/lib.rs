@@ -57,8 +57,6 @@ pub mod dynamics;
 mod experiment;
 mod false_alarm;
 mod kernel;
-mod kernel_links;
-mod kernel_pipeline;
 mod metrics;
 pub mod network;
 mod noise;

@@ -1,4 +1,4 @@
-//! What the kernels' trial loops share ([`crate::kernel`] and [`crate::kernel_pipeline`]):
+//! What the kernels' trial loops share ([`crate::kernel`] and [`crate::kernel::pipeline`]):
 //! how a step uses the thread pool, its fixed chunks, the chunked formation error `V[k]`,
 //! the attack memory's record of honest broadcasts, the read-only view of states
 //! ([`StateView`]) and flat-to-array conversion.

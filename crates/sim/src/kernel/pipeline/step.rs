@@ -1,405 +1,21 @@
-//! The SOSH pipeline (nominal predictor; nominal or oracle hallucination) over flat
-//! CSR-indexed per-link arrays, in deviation coordinates.
-//!
-//! It computes what the per-agent rules of [`sosh_mitigate::SoshPipeline`] compute (paper,
-//! "Response Mechanism": predict → residual → test → disconnect → hallucinate → control) and
-//! reports the same flags, detections and false-alarm counts, with two changes of layout:
-//! per-link state lives in arrays indexed by the link, and the neighbours of `j` that `i`
-//! sees (the terms of the nominal prediction) are a precomputed list per link, or its
-//! complement taken off the agent's total when that is shorter. Where `i` and `j` have the
-//! same closed neighbourhood (every link of a complete graph) the complement is `j` alone, so
-//! a complete graph costs `O(links)` per step and memory `O(links)`, not `O(links · degree)`.
+//! One step of the pipeline kernel: per agent its links' residuals against their thresholds,
+//! the flags they raise, the hallucinations that replace flagged neighbours, and the update.
 
-use std::sync::Arc;
-
-use sosh_mitigate::kernel::hallucinate_oracle_deviation;
-use sosh_mitigate::{DetectionSetup, LinkStatus};
-
-use crate::attack::AttackMemory;
-use crate::experiment::Experiment;
-use crate::step::{CHUNK, Parallelism, formation_error_chunked, record_memory, to_arrays};
-use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
-use sosh_detect::{AnyDetector, FlagRule, ResidualDetector, Stats};
-
-/// Entries of the per-link lists of seen neighbours beyond which the kernel declines (and
-/// the per-agent rules run): 2²⁶ entries, 256 MB.
-const COMMON_BUDGET: usize = 1 << 26;
-
-/// Deterministic 64-bit mix of a node index (splitmix64), for neighbourhood fingerprints.
-fn mix(i: usize) -> u64 {
-    let mut x = (i as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
-
-/// Sees every agent's link statuses after its step-`k` control, as in `simulate_with`.
-pub(crate) type Observer<'a> = &'a mut dyn FnMut(usize, usize, &[LinkStatus]);
-
-/// Runs one trial; `None` when the per-link lists would exceed [`COMMON_BUDGET`] or the
-/// thresholds do not cover the graph (the per-agent rules then run and report it).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn run<const D: usize>(
-    exp: &Experiment,
-    det: &Arc<DetectionSetup>,
-    oracle: Option<(f64, f64)>,
-    method: usize,
-    trial: usize,
-    setup: &TrialSetup,
-    par: Parallelism,
-    mut observer: Option<Observer<'_>>,
-) -> Option<TrialOutcome> {
-    let g = &exp.graph;
-    let n = g.n_nodes();
-    let (offsets, targets) = g.csr();
-    let links = targets.len();
-    if links >= u32::MAX as usize {
-        return None;
-    }
-    let dt = exp.config.dt;
-    let steps = exp.config.steps;
-    let bound = exp.config.divergence_bound;
-    let attack = &setup.attack;
-    let mut noise = setup.noise(exp);
-    let mut memory = AttackMemory::new(attack, D);
-
-    // Thresholds per link and agent (a monitor never fires).
-    let (mut delta, mut mean, mut std) = (
-        vec![f64::INFINITY; links],
-        vec![0.0; links],
-        vec![0.0; links],
-    );
-    let mut agent_delta = vec![f64::INFINITY; n];
-    let rule = match &det.thresholds {
-        None => FlagRule::Link,
-        Some(th) => {
-            for i in 0..n {
-                for l in offsets[i]..offsets[i + 1] {
-                    // Thresholds come sorted like the CSR lists; search only if they are not.
-                    let s = match th.links.get(l) {
-                        Some(e) if (e.agent, e.neighbor) == (i, targets[l]) => &e.stats,
-                        _ => th.link(i, targets[l])?,
-                    };
-                    delta[l] = s.threshold(det.kappa, det.floor);
-                    mean[l] = s.mean;
-                    std[l] = s.std;
-                }
-                agent_delta[i] = th.agents.get(i)?.threshold(det.kappa, det.floor);
-            }
-            det.rule
-        }
-    };
-    let delta_sq: Vec<f64> = delta.iter().map(|&d| square_threshold(d)).collect();
-    // A sequential detector per link (none for the paper's κσ test, or a monitor).
-    let mut seq: Vec<AnyDetector> = match (&det.sequential, &det.thresholds) {
-        (Some(proto), Some(_)) => vec![proto.clone(); links],
-        _ => Vec::new(),
-    };
-    // Neighbour indices as u32, list entries (slots) as u16: fewer bytes per link-step.
-    let Ok(tgt) = targets
-        .iter()
-        .map(|&j| u32::try_from(j))
-        .collect::<Result<Vec<u32>, _>>()
-    else {
-        return None;
-    };
-    if (0..n).any(|i| offsets[i + 1] - offsets[i] >= u16::MAX as usize) {
-        return None;
-    }
-    let warm_up = det.warm_up.max(1);
-
-    // Seen neighbours per link, as the shorter of two lists: the terms N_j ∩ (N_i ∪ {i}) to
-    // add, or (`subtract[l]`) the complement (N_i ∪ {i}) \ N_j to take off the agent's total.
-    // Where the closed neighbourhoods agree (fingerprints, so a complete graph never merges
-    // lists) the complement is j alone.
-    let print: Vec<u64> = (0..n)
-        .map(|i| {
-            targets[offsets[i]..offsets[i + 1]]
-                .iter()
-                .fold(mix(i), |h, &l| h.wrapping_add(mix(l)))
-        })
-        .collect();
-    let deg = |i: usize| offsets[i + 1] - offsets[i];
-    // `list_at[l]`: start of link l's entries, with bit 31 set when they are subtracted.
-    let mut list_at = vec![0u32; links + 1];
-    let mut list: Vec<u16> = Vec::new();
-    let (mut add, mut take) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        let mine = &targets[offsets[i]..offsets[i + 1]];
-        for l in offsets[i]..offsets[i + 1] {
-            let j = targets[l];
-            let theirs = &targets[offsets[j]..offsets[j + 1]];
-            let start = list.len() as u32;
-            if deg(i) == deg(j) && print[i] == print[j] {
-                list_at[l] = start | SUBTRACT;
-                list.push((l - offsets[i]) as u16);
-            } else {
-                add.clear();
-                take.clear();
-                // Entries are i's slots; slot `deg(i)` stands for i's own previous state.
-                // One merge of the two sorted lists gives both the seen terms and the rest.
-                let (mut a, mut b) = (0, 0);
-                while a < mine.len() || b < theirs.len() {
-                    let (m, t) = (mine.get(a), theirs.get(b));
-                    match (m, t) {
-                        (Some(&x), Some(&y)) if x == y => {
-                            add.push(a as u16);
-                            a += 1;
-                            b += 1;
-                        }
-                        (Some(&x), Some(&y)) if x < y => {
-                            take.push(a as u16);
-                            a += 1;
-                        }
-                        (Some(_), None) => {
-                            take.push(a as u16);
-                            a += 1;
-                        }
-                        (_, Some(&y)) => {
-                            if y == i {
-                                add.push(deg(i) as u16);
-                            }
-                            b += 1;
-                        }
-                        (None, None) => unreachable!("loop condition"),
-                    }
-                }
-                if take.len() < add.len() {
-                    list_at[l] = start | SUBTRACT;
-                    list.extend_from_slice(&take);
-                } else {
-                    list_at[l] = start;
-                    list.extend_from_slice(&add);
-                }
-                if list.len() > COMMON_BUDGET {
-                    return None;
-                }
-            }
-        }
-    }
-    list_at[links] = list.len() as u32;
-
-    let p: Vec<[f64; D]> = to_arrays(exp.formation.positions());
-    let mut z: Vec<[f64; D]> = to_arrays(&setup.x0);
-    for (zi, pi) in z.iter_mut().zip(&p) {
-        for c in 0..D {
-            zi[c] -= pi[c];
-        }
-    }
-    let mut z_prev = z.clone();
-    let mut next = z.clone();
-    // Double integrators: velocities, zero at k = 0, each updated by its own agent.
-    let (mut velocity, k_v) = match exp.dynamics {
-        crate::dynamics::Dynamics::Single => (Vec::new(), None),
-        crate::dynamics::Dynamics::Double { k_v } => (vec![[0.0; D]; n], Some(k_v)),
-    };
-    let noisy_broadcast = noise.broadcast().is_some();
-    let mut honest_buf: Vec<[f64; D]> = if noisy_broadcast {
-        z.clone()
-    } else {
-        Vec::new()
-    };
-
-    // Per-link state at k − 1 and k.
-    // What i received from j at k − 1 is the broadcast array of k − 1 (or the spoofed value
-    // of an attacked link), and what it held is that unless the link is flagged: only the
-    // hallucinations of flagged links are stored per link, so a step streams few bytes.
-    let mut honest_prev: Vec<[f64; D]> = if noisy_broadcast {
-        z.clone()
-    } else {
-        Vec::new()
-    };
-    let mut halluc = vec![[0.0; D]; links];
-    let mut flagged = vec![false; links];
-    let mut agree = vec![0u32; links];
-    // Flagged links per agent: an agent with none (the common case) takes the fast path.
-    let mut n_flagged = vec![0u32; n];
-
-    // Links out of attacked agents, whose received value is the attack's.
-    let attacked_set = attack.agents();
-    let mut abs_buf = vec![[0.0; D]; attacked_set.len()];
-    let mut spoof_at = vec![u32::MAX; links];
-    let mut spoofed_prev: Vec<[f64; D]> = Vec::new();
-    let mut spoofed: Vec<(usize, usize, [f64; D])> = Vec::new();
-    let mut near_attacked = vec![false; n];
-    for i in 0..n {
-        for l in offsets[i]..offsets[i + 1] {
-            if attacked_set.binary_search(&targets[l]).is_ok() {
-                spoof_at[l] = spoofed.len() as u32;
-                spoofed.push((i, l, [0.0; D]));
-                spoofed_prev.push([0.0; D]);
-                near_attacked[i] = true;
-            }
-        }
-    }
-
-    let mut detections = new_detections(exp, attack);
-    let mut det_at = vec![u32::MAX; links];
-    for (d_idx, d) in detections.iter().enumerate() {
-        let i = d.observer;
-        if let Ok(t) = targets[offsets[i]..offsets[i + 1]].binary_search(&d.attacker) {
-            det_at[offsets[i] + t] = d_idx as u32;
-        }
-    }
-    let mut flags = Vec::new();
-    let mut alarms = AlarmCounts::default();
-    let mut attacked_now = vec![false; n];
-
-    let chunks = n.div_ceil(CHUNK).max(1);
-    let mut partial = vec![0.0f64; chunks];
-    let mut partial_sums = vec![[0.0f64; D]; chunks];
-    let mut curve = Vec::with_capacity(steps + 1);
-    let mut diverged_at = None;
-    let (mut honest_abs, mut out_abs) = ([0.0; D], [0.0; D]);
-    let onset = attack.start();
-    let mut accs: Vec<Acc<D>> = (0..n.div_ceil(CHUNK).max(1))
-        .map(|_| Acc::default())
-        .collect();
-
-    for k in 0..=steps {
-        curve.push(formation_error_chunked(
-            &z,
-            &mut partial_sums,
-            &mut partial,
-            Parallelism::Serial,
-        ));
-        if k == steps {
-            break;
-        }
-        noise.draw_step();
-        if noisy_broadcast {
-            std::mem::swap(&mut honest_prev, &mut honest_buf);
-        }
-        if let Some(v) = noise.broadcast() {
-            for (j, yj) in honest_buf.iter_mut().enumerate() {
-                for c in 0..D {
-                    yj[c] = z[j][c] + v[j * D + c];
-                }
-            }
-        }
-        let honest: &[[f64; D]] = if noisy_broadcast { &honest_buf } else { &z };
-        let honest_prev: &[[f64; D]] = if noisy_broadcast {
-            &honest_prev
-        } else {
-            &z_prev
-        };
-        record_memory(&mut memory, k, attacked_set, honest, &p, &mut abs_buf);
-        for &a in attacked_set {
-            attacked_now[a] = attack.is_active(a, k);
-        }
-        for ((i, l, val), prev) in spoofed.iter_mut().zip(spoofed_prev.iter_mut()) {
-            *prev = *val;
-            let j = targets[*l];
-            for c in 0..D {
-                honest_abs[c] = honest[j][c] + p[j][c];
-            }
-            attack.received_in(
-                j,
-                *i,
-                k,
-                &honest_abs,
-                &memory,
-                noise.injected(j),
-                &mut out_abs,
-            );
-            *val = std::array::from_fn(|c| out_abs[c] - p[j][c]);
-        }
-        let step = Step {
-            k,
-            warm: k >= warm_up,
-            onset,
-            dt,
-            bound,
-            rule,
-            reconnect: det.reconnect,
-            oracle,
-            any_attacked: !attacked_set.is_empty(),
-            offsets,
-            tgt: &tgt,
-            list: &list,
-            list_at: &list_at,
-            delta: &delta,
-            delta_sq: &delta_sq,
-            near_attacked: &near_attacked,
-            mean: &mean,
-            std: &std,
-            agent_delta: &agent_delta,
-            honest,
-            z: &z,
-            z_prev: &z_prev,
-            p: &p,
-            honest_prev,
-            spoofed_prev: &spoofed_prev,
-            spoof_at: &spoof_at,
-            spoofed: &spoofed,
-            attacked_now: &attacked_now,
-            det_at: &det_at,
-            process: noise.process(),
-            k_v,
-        };
-        let whole = Links {
-            first: 0,
-            next: &mut next,
-            halluc: &mut halluc,
-            flagged: &mut flagged,
-            agree: &mut agree,
-            n_flagged: &mut n_flagged,
-            seq: &mut seq,
-            velocity: &mut velocity,
-        };
-        // Agents split into fixed chunks: each chunk's counts and events are kept apart and
-        // merged in chunk order, so the result is the same serial or parallel.
-        match (&mut observer, par) {
-            (Some(obs), _) => step.chunk(whole, &mut accs[0], Some(&mut **obs), n),
-            (None, Parallelism::Serial) => step.chunks(whole, &mut accs, false),
-            (None, Parallelism::Agents) => step.chunks(whole, &mut accs, true),
-        }
-        let mut diverged = false;
-        for acc in accs.iter_mut() {
-            alarms.add(&acc.alarms);
-            acc.alarms = AlarmCounts::default();
-            flags.append(&mut acc.flags);
-            for &h in &acc.hits {
-                let d = &mut detections[h as usize];
-                if d.detected_at.is_none() {
-                    d.detected_at = Some(k);
-                }
-            }
-            acc.hits.clear();
-            diverged |= std::mem::take(&mut acc.diverged);
-        }
-        std::mem::swap(&mut z_prev, &mut z);
-        std::mem::swap(&mut z, &mut next);
-        if diverged {
-            diverged_at = Some(k + 1);
-            break;
-        }
-    }
-    Some(TrialOutcome {
-        method,
-        trial,
-        curve,
-        diverged_at,
-        attackers: attack.agents().to_vec(),
-        flags,
-        detections,
-        alarms,
-    })
-}
+use super::*;
 
 /// Bit 31 of a `list_at` entry: the link's entries are the complement, taken off the total.
-const SUBTRACT: u32 = 1 << 31;
+pub(super) const SUBTRACT: u32 = 1 << 31;
 
 /// Largest degree whose held values the fast path gathers on the stack, in a buffer of
 /// 16 or 32 values (with the agent's own state; a power of two, so that a masked index needs
 /// no bounds check).
-const GATHER: usize = 31;
+pub(super) const GATHER: usize = 31;
 
 /// The largest `t` with `√t ≤ δ` (correctly rounded square root), so that `r = √(sq) > δ`
 /// exactly when `sq > t` and the fast path tests a link without the square root. The square
 /// root is monotone, so the exceedance set is `sq > t`; `δ²` is within an ulp of `t` and
 /// the two walks only fix that ulp.
-fn square_threshold(delta: f64) -> f64 {
+pub(super) fn square_threshold(delta: f64) -> f64 {
     if delta.is_nan() {
         return f64::NAN;
     }
@@ -424,60 +40,60 @@ fn square_threshold(delta: f64) -> f64 {
 }
 
 /// Read-only inputs of one step of the pipeline.
-struct Step<'a, const D: usize> {
-    k: usize,
-    warm: bool,
-    onset: usize,
-    dt: f64,
-    bound: f64,
-    rule: FlagRule,
-    reconnect: Option<usize>,
-    oracle: Option<(f64, f64)>,
-    any_attacked: bool,
-    offsets: &'a [usize],
-    tgt: &'a [u32],
-    list: &'a [u16],
-    list_at: &'a [u32],
-    delta: &'a [f64],
-    delta_sq: &'a [f64],
-    near_attacked: &'a [bool],
-    mean: &'a [f64],
-    std: &'a [f64],
-    agent_delta: &'a [f64],
-    honest: &'a [[f64; D]],
-    z: &'a [[f64; D]],
-    z_prev: &'a [[f64; D]],
-    p: &'a [[f64; D]],
-    honest_prev: &'a [[f64; D]],
-    spoofed_prev: &'a [[f64; D]],
-    spoof_at: &'a [u32],
-    spoofed: &'a [(usize, usize, [f64; D])],
-    attacked_now: &'a [bool],
-    det_at: &'a [u32],
-    process: Option<&'a [f64]>,
+pub(super) struct Step<'a, const D: usize> {
+    pub(super) k: usize,
+    pub(super) warm: bool,
+    pub(super) onset: usize,
+    pub(super) dt: f64,
+    pub(super) bound: f64,
+    pub(super) rule: FlagRule,
+    pub(super) reconnect: Option<usize>,
+    pub(super) oracle: Option<(f64, f64)>,
+    pub(super) any_attacked: bool,
+    pub(super) offsets: &'a [usize],
+    pub(super) tgt: &'a [u32],
+    pub(super) list: &'a [u16],
+    pub(super) list_at: &'a [u32],
+    pub(super) delta: &'a [f64],
+    pub(super) delta_sq: &'a [f64],
+    pub(super) near_attacked: &'a [bool],
+    pub(super) mean: &'a [f64],
+    pub(super) std: &'a [f64],
+    pub(super) agent_delta: &'a [f64],
+    pub(super) honest: &'a [[f64; D]],
+    pub(super) z: &'a [[f64; D]],
+    pub(super) z_prev: &'a [[f64; D]],
+    pub(super) p: &'a [[f64; D]],
+    pub(super) honest_prev: &'a [[f64; D]],
+    pub(super) spoofed_prev: &'a [[f64; D]],
+    pub(super) spoof_at: &'a [u32],
+    pub(super) spoofed: &'a [(usize, usize, [f64; D])],
+    pub(super) attacked_now: &'a [bool],
+    pub(super) det_at: &'a [u32],
+    pub(super) process: Option<&'a [f64]>,
     /// Double integrators' `k_v` (`None`: single integrators).
-    k_v: Option<f64>,
+    pub(super) k_v: Option<f64>,
 }
 
 /// The per-agent and per-link outputs of a run of consecutive agents from `first` on (link
 /// arrays start at that agent's first link).
-struct Links<'a, const D: usize> {
-    first: usize,
-    next: &'a mut [[f64; D]],
-    halluc: &'a mut [[f64; D]],
-    flagged: &'a mut [bool],
-    agree: &'a mut [u32],
-    n_flagged: &'a mut [u32],
+pub(super) struct Links<'a, const D: usize> {
+    pub(super) first: usize,
+    pub(super) next: &'a mut [[f64; D]],
+    pub(super) halluc: &'a mut [[f64; D]],
+    pub(super) flagged: &'a mut [bool],
+    pub(super) agree: &'a mut [u32],
+    pub(super) n_flagged: &'a mut [u32],
     /// Per-link sequential detectors (empty for the κσ test).
-    seq: &'a mut [AnyDetector],
+    pub(super) seq: &'a mut [AnyDetector],
     /// Double integrators: the agents' velocities (empty for single integrators).
-    velocity: &'a mut [[f64; D]],
+    pub(super) velocity: &'a mut [[f64; D]],
 }
 
 impl<'a, const D: usize> Links<'a, D> {
     /// Splits off the agents before `at` (absolute index), whose links end at `link_at`
     /// (relative to this run's first link).
-    fn split(self, at: usize, link_at: usize) -> (Links<'a, D>, Links<'a, D>) {
+    pub(super) fn split(self, at: usize, link_at: usize) -> (Links<'a, D>, Links<'a, D>) {
         let (n0, n1) = self.next.split_at_mut(at - self.first);
         let (c0, c1) = self.n_flagged.split_at_mut(at - self.first);
         let lo = link_at;
@@ -519,23 +135,23 @@ impl<'a, const D: usize> Links<'a, D> {
 
 /// One agent's per-link state: hallucinations, flags, agreeing-step counts and sequential
 /// detectors (empty for the κσ test) of its links.
-struct AgentLinks<'a, const D: usize> {
-    halluc: &'a mut [[f64; D]],
-    flagged: &'a mut [bool],
-    agree: &'a mut [u32],
-    seq: &'a mut [AnyDetector],
+pub(super) struct AgentLinks<'a, const D: usize> {
+    pub(super) halluc: &'a mut [[f64; D]],
+    pub(super) flagged: &'a mut [bool],
+    pub(super) agree: &'a mut [u32],
+    pub(super) seq: &'a mut [AnyDetector],
 }
 
 /// What a chunk of agents reports from one step, and its scratch.
-struct Acc<const D: usize> {
-    alarms: AlarmCounts,
-    flags: Vec<FlagEvent>,
-    hits: Vec<u32>,
-    diverged: bool,
-    vals: Vec<[f64; D]>,
-    ys: Vec<[f64; D]>,
-    res: Vec<f64>,
-    status: Vec<LinkStatus>,
+pub(super) struct Acc<const D: usize> {
+    pub(super) alarms: AlarmCounts,
+    pub(super) flags: Vec<FlagEvent>,
+    pub(super) hits: Vec<u32>,
+    pub(super) diverged: bool,
+    pub(super) vals: Vec<[f64; D]>,
+    pub(super) ys: Vec<[f64; D]>,
+    pub(super) res: Vec<f64>,
+    pub(super) status: Vec<LinkStatus>,
 }
 
 impl<const D: usize> Default for Acc<D> {
@@ -556,7 +172,7 @@ impl<const D: usize> Default for Acc<D> {
 impl<const D: usize> Step<'_, D> {
     /// Link `l`'s calibration statistics, for a sequential detector.
     #[inline(always)]
-    fn stats(&self, l: usize) -> Stats {
+    pub(super) fn stats(&self, l: usize) -> Stats {
         Stats {
             count: 0,
             mean: self.mean[l],
@@ -566,7 +182,7 @@ impl<const D: usize> Step<'_, D> {
 
     /// What link `l`'s receiver gets at this step.
     #[inline]
-    fn received(&self, l: usize) -> [f64; D] {
+    pub(super) fn received(&self, l: usize) -> [f64; D] {
         match self.spoof_at[l] {
             u32::MAX => self.honest[self.tgt[l] as usize],
             s => self.spoofed[s as usize].2,
@@ -575,7 +191,7 @@ impl<const D: usize> Step<'_, D> {
 
     /// What link `l`'s receiver got at the previous step.
     #[inline]
-    fn received_prev(&self, l: usize) -> [f64; D] {
+    pub(super) fn received_prev(&self, l: usize) -> [f64; D] {
         match self.spoof_at[l] {
             u32::MAX => self.honest_prev[self.tgt[l] as usize],
             s => self.spoofed_prev[s as usize],
@@ -585,7 +201,13 @@ impl<const D: usize> Step<'_, D> {
     /// Nominal update of `j` (link `l`) from `from` and i's held values at k − 1 (`vals`,
     /// own state last, summing to `total`): `from − Δt Σ_seen (from − b)`.
     #[inline(always)]
-    fn nominal(&self, l: usize, from: &[f64; D], vals: &[[f64; D]], total: &[f64; D]) -> [f64; D] {
+    pub(super) fn nominal(
+        &self,
+        l: usize,
+        from: &[f64; D],
+        vals: &[[f64; D]],
+        total: &[f64; D],
+    ) -> [f64; D] {
         let (at, end) = (self.list_at[l], self.list_at[l + 1] & !SUBTRACT);
         let start = at & !SUBTRACT;
         let terms = &self.list[start as usize..end as usize];
@@ -608,7 +230,7 @@ impl<const D: usize> Step<'_, D> {
     /// [`Step::nominal`] over the fast path's stack buffer (the entries are below its
     /// length, so masking them changes nothing and spares the bounds checks).
     #[inline(always)]
-    fn nominal_held<const B: usize>(
+    pub(super) fn nominal_held<const B: usize>(
         &self,
         l: usize,
         from: &[f64; D],
@@ -636,7 +258,7 @@ impl<const D: usize> Step<'_, D> {
     }
 
     /// Runs every chunk of `CHUNK` agents, in parallel halves when `parallel`.
-    fn chunks(&self, links: Links<'_, D>, accs: &mut [Acc<D>], parallel: bool) {
+    pub(super) fn chunks(&self, links: Links<'_, D>, accs: &mut [Acc<D>], parallel: bool) {
         let n = self.offsets.len() - 1;
         if accs.len() == 1 {
             self.chunk(links, &mut accs[0], None, n);
@@ -659,7 +281,7 @@ impl<const D: usize> Step<'_, D> {
     }
 
     /// One step of agents `links.first..` up to `links.next.len()` of them (at most `last`).
-    fn chunk(
+    pub(super) fn chunk(
         &self,
         links: Links<'_, D>,
         acc: &mut Acc<D>,
@@ -726,7 +348,7 @@ impl<const D: usize> Step<'_, D> {
     /// observer), with `was_flagged` of its links flagged before the step: its
     /// control input and how many links are flagged after.
     #[inline(always)]
-    fn unspoofed<const B: usize>(
+    pub(super) fn unspoofed<const B: usize>(
         &self,
         i: usize,
         own: AgentLinks<'_, D>,
@@ -874,7 +496,7 @@ impl<const D: usize> Step<'_, D> {
 
     /// Agent `i`'s update from its control input `u`.
     #[inline(always)]
-    fn finish(
+    pub(super) fn finish(
         &self,
         i: usize,
         u: [f64; D],
@@ -910,7 +532,7 @@ impl<const D: usize> Step<'_, D> {
 
     /// Agent `i` through every stage with its links' state (`halluc`, `flagged`, `agree`
     /// of its own links): its control input and how many of its links are flagged after.
-    fn general(
+    pub(super) fn general(
         &self,
         i: usize,
         own: AgentLinks<'_, D>,
@@ -1089,45 +711,5 @@ impl<const D: usize> Step<'_, D> {
             }
         }
         (u, n_flagged)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::square_threshold;
-
-    #[test]
-    fn squared_thresholds_test_exactly_like_the_square_root() {
-        // Deltas of every scale, and squares around their thresholds to the last ulp.
-        let mut x = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            x
-        };
-        let mut deltas = vec![0.0, 1.0, 0.041184, 2.0f64.sqrt(), 1e-300, 1e200, f64::MAX];
-        deltas.extend((0..2000).map(|_| f64::from_bits(next() >> 1)));
-        for d in deltas {
-            let t = square_threshold(d);
-            let mut sq = (d * d).min(f64::MAX);
-            // Squares are never negative.
-            for _ in 0..4 {
-                sq = sq.next_down().max(0.0);
-            }
-            for _ in 0..8 {
-                assert_eq!(sq.sqrt() > d, sq > t, "delta {d:e}, sq {sq:e}");
-                assert_eq!(sq.sqrt() <= d, sq <= t, "delta {d:e}, sq {sq:e}");
-                sq = sq.next_up();
-            }
-        }
-        let special = [0.0, 1.0, f64::MAX, f64::INFINITY, f64::NAN];
-        for d in [-1.0, 0.0, f64::MAX, f64::INFINITY, f64::NAN] {
-            let t = square_threshold(d);
-            for sq in special {
-                assert_eq!(sq.sqrt() > d, sq > t, "delta {d:e}, sq {sq:e}");
-                assert_eq!(sq.sqrt() <= d, sq <= t, "delta {d:e}, sq {sq:e}");
-            }
-        }
     }
 }
