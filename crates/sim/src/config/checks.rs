@@ -1,0 +1,291 @@
+//! The checks of a config's values that need more than one key, and the warnings of a
+//! valid config (step size, robustness, connectivity, defaults that clash).
+
+use super::*;
+
+impl ExperimentConfig {
+    /// Rejects a divergence bound under which the formation error, its time sum (AUC) or its
+    /// trial mean could overflow to ±inf: a state within `[−bound, bound]` bounds every
+    /// deviation by `bound + max|p|`, so `V <= ½ N² n (2(bound + max|p|))²`.
+    pub(super) fn check_divergence_bound(&self, formation: &Formation) -> Result<(), ConfigError> {
+        let n = formation.n_agents() as f64;
+        let dim = formation.dim() as f64;
+        let p = formation
+            .positions()
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        let horizon = ((self.steps as f64 + 1.0) * self.dt).max(1.0);
+        let factor = 2.0 * n * n * dim * horizon * self.trials as f64;
+        let max_bound = (1e300 / factor).sqrt() - p;
+        if max_bound.is_nan() || self.divergence_bound > max_bound {
+            return Err(ConfigError::new(
+                "divergence_bound",
+                format!(
+                    "{:e} lets the formation error overflow to infinity; must be <= {max_bound:.3e} for this config",
+                    self.divergence_bound
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Warnings about a valid config: W-MSR on a graph that does not support its `F`, and a
+    /// step size at which the attack-free update is unstable.
+    /// The key of a stealthy attack (the main one or a scenario's), if any.
+    pub(super) fn stealthy_attack_key(&self) -> Option<String> {
+        let stealthy = |a: &AttackSpec| a.kind == AttackKindSpec::Stealthy;
+        if self.attack.as_ref().is_some_and(stealthy) {
+            return Some("attack.kind".into());
+        }
+        let scenarios = self.detection.iter().flat_map(|d| d.scenario.iter());
+        scenarios
+            .enumerate()
+            .find(|(_, sc)| sc.attack.as_ref().is_some_and(stealthy))
+            .map(|(i, _)| format!("detection.scenario[{i}].attack.kind"))
+    }
+
+    /// On a digraph: W-MSR's in-degree and (2F+1)-robustness conditions (exact with a
+    /// witness pair of sets up to [`sosh_graph::robust::MAX_EXACT_DIGRAPH_NODES`] agents,
+    /// the necessary conditions beyond) and the stability of the attack-free update
+    /// `x ← (I − Δt L) x` with the directed Laplacian.
+    pub(super) fn digraph_warnings(&self, d: &Digraph) -> Vec<String> {
+        let mut out = Vec::new();
+        let n = d.n_nodes();
+        for (i, m) in self.method.iter().enumerate() {
+            let MethodSpec::Wmsr { f, .. } = m else {
+                continue;
+            };
+            let need = 2 * f + 1;
+            let starved: Vec<usize> = (0..n).filter(|&a| d.in_degree(a) <= 2 * f).collect();
+            if !starved.is_empty() && starved.len() == n {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} every agent receives from at most 2F = {} in-neighbours, so W-MSR may trim every link and the agents never move",
+                    2 * f
+                ));
+            } else if !starved.is_empty() {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} agents {starved:?} receive from at most 2F = {} in-neighbours, so W-MSR may trim all their links",
+                    2 * f
+                ));
+            }
+            match sosh_graph::wmsr_check(d, *f) {
+                Ok(check) => out.extend(check.warning().map(|w| format!("method[{i}].f: {w}"))),
+                Err(_) => {
+                    // Too large for the exact check: the necessary conditions.
+                    if let Some((a, b)) = sosh_graph::necessary_robustness_violation(d, need) {
+                        out.push(format!(
+                            "method[{i}].f: the digraph is not (2F+1) = {need}-robust (no node of {a:?} nor of {b:?} has {need} in-neighbours outside its set), so W-MSR is not guaranteed to tolerate F = {f} attackers"
+                        ));
+                    }
+                }
+            }
+        }
+        // (Double integrators on a digraph: no closed-form check is made.)
+        if self.dynamics.kind == DynamicsKindSpec::Double {
+            return out;
+        }
+        // Stable iff |1 − Δt λ| < 1 for every eigenvalue λ ≠ 0 of L = D_in − A (λ = 0 is
+        // the agreement). Eigenvalues for small digraphs; Gershgorin's discs (centre and
+        // radius d_i) make Δt·d_max ≤ 1 enough, and nothing is said beyond.
+        let dmax = d.max_in_degree() as f64;
+        if n <= 300 && self.dt * dmax > 1.0 {
+            let worst = d
+                .laplacian()
+                .eigenvalues()
+                .ok()
+                .into_iter()
+                .flatten()
+                .filter(|z| z.re.hypot(z.im) > 1e-9)
+                .map(|z| ((1.0 - self.dt * z.re).hypot(self.dt * z.im), z))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((rate, z)) = worst.filter(|w| w.0 >= 1.0) {
+                out.push(format!(
+                    "dt: Δt = {}: |1 − Δt λ| = {rate:.6} >= 1 for the eigenvalue λ = {:.6}{:+.6}i of the directed Laplacian: the attack-free update is unstable",
+                    self.dt, z.re, z.im
+                ));
+            }
+        }
+        out
+    }
+
+    pub(super) fn warnings(&self, graph: &Graph, digraph: Option<&Digraph>) -> Vec<String> {
+        match digraph {
+            Some(d) => self.digraph_warnings(d),
+            None => self.undirected_warnings(graph),
+        }
+    }
+
+    pub(super) fn undirected_warnings(&self, graph: &Graph) -> Vec<String> {
+        let mut out = Vec::new();
+        let n = graph.n_nodes();
+        let robustness = std::cell::OnceCell::new();
+        for (i, m) in self.method.iter().enumerate() {
+            let MethodSpec::Wmsr { f, .. } = m else {
+                continue;
+            };
+            let need = 2 * f + 1;
+            let starved: Vec<usize> = (0..n).filter(|&a| graph.degree(a) <= 2 * f).collect();
+            if !starved.is_empty() && starved.len() == n {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} every agent has at most 2F = {} neighbours, so W-MSR may trim every link and the agents never move",
+                    2 * f
+                ));
+            } else if !starved.is_empty() {
+                out.push(format!(
+                    "method[{i}].f: with F = {f} agents {starved:?} have at most 2F = {} neighbours, so W-MSR may trim all their links",
+                    2 * f
+                ));
+            }
+            match robustness.get_or_init(|| sosh_graph::robustness(graph)) {
+                Some(rob) if rob.r < need => {
+                    let (a, b) = rob.witness.clone().unwrap_or_default();
+                    out.push(format!(
+                        "method[{i}].f: the graph is {}-robust, not (2F+1) = {need}-robust, so W-MSR is not guaranteed to tolerate F = {f} attackers (no node of {a:?} nor of {b:?} has {need} neighbours outside its set); the largest F it supports is {}",
+                        rob.r,
+                        rob.max_wmsr_f()
+                    ));
+                }
+                Some(_) => {}
+                None => {
+                    // Too large for the exact check; (2F+1)-robust needs degree >= 2F+1.
+                    if let Some(a) = (0..n).find(|&a| graph.degree(a) < need) {
+                        out.push(format!(
+                            "method[{i}].f: agent {a} has {} < 2F+1 = {need} neighbours, so the graph is not {need}-robust and W-MSR is not guaranteed to tolerate F = {f} attackers",
+                            graph.degree(a)
+                        ));
+                    }
+                }
+            }
+        }
+        // Double integrators: the closed-form condition on λ_max (the eigenvalue for small
+        // graphs, the Gershgorin bound 2 d_max beyond).
+        let d = graph.max_degree() as f64;
+        if let Some(k_v) = self
+            .dynamics
+            .k_v
+            .filter(|_| self.dynamics.kind == DynamicsKindSpec::Double)
+        {
+            if d > 0.0 {
+                let lambda = (n <= 300)
+                    .then(|| graph.lambda_max().ok())
+                    .flatten()
+                    .unwrap_or(2.0 * d);
+                out.extend(crate::dynamics::double_integrator_warning(
+                    self.dt, k_v, lambda,
+                ));
+            }
+            return out;
+        }
+        // Attack-free update x ← (I − Δt L) x is stable iff Δt < 2/λ_max(L); Gershgorin
+        // bounds d_max + 1 <= λ_max <= 2 d_max spare the eigenvalues on large graphs.
+        if d > 0.0 && self.dt >= 1.0 / d {
+            // Should the eigensolver fail, the bound d_max + 1 decides.
+            let exact = (n <= 300).then(|| graph.lambda_max().ok()).flatten();
+            let lambda = if exact.is_some() {
+                exact
+            } else if self.dt >= 2.0 / (d + 1.0) {
+                Some(d + 1.0)
+            } else {
+                None
+            };
+            if let Some(l) = lambda.filter(|l| self.dt >= 2.0 / l) {
+                out.push(format!(
+                    "dt: Δt = {} >= 2/λ_max(L) = {:.6}: the attack-free update is unstable",
+                    self.dt,
+                    2.0 / l
+                ));
+            }
+        }
+        out
+    }
+}
+
+/// Before the listed graphs of `[network.switching]` are built: each has the agents of
+/// `[graph]`, building them all fits the work limit and their link masks the memory limit.
+pub(super) fn check_switching_size(
+    spec: &crate::topology::SwitchingSpec,
+    graph: &Graph,
+    limits: &Limits,
+) -> Result<(), ConfigError> {
+    let key = "network.switching.graphs";
+    let n = graph.n_nodes();
+    let mut pairs = 0.0;
+    for (i, g) in spec.graphs.iter().enumerate() {
+        let (nodes, _, build, _) = g.size();
+        if nodes != n as f64 {
+            return Err(ConfigError::new(
+                format!("{key}[{i}]"),
+                format!("every listed graph must have the agents of [graph], N = {n}, got {nodes}"),
+            ));
+        }
+        pairs += build;
+    }
+    let work = if limits.work.is_nan() {
+        Limits::default().work
+    } else {
+        limits.work
+    };
+    if pairs > work {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "building the listed graphs needs an estimated {pairs:.2e} pairs of work, above the limit of {work:.0e} (raise it with --max-work)"
+            ),
+        ));
+    }
+    let masks = spec.graphs.len() as f64 * graph.csr().1.len() as f64;
+    let memory = if limits.memory_bytes.is_nan() {
+        Limits::default().memory_bytes
+    } else {
+        limits.memory_bytes
+    };
+    if masks > memory {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "the link masks of {} graphs over {} links need {}, above the limit of {} (raise it with --max-memory-gb)",
+                spec.graphs.len(),
+                graph.csr().1.len(),
+                human_bytes(masks),
+                human_bytes(memory)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
+/// with a dot, so no name can reach outside its output folder.
+/// Longest label (config name, method name, scenario label, sweep label): labels become parts
+/// of file names, which most filesystems cap at 255 bytes.
+pub const MAX_LABEL_CHARS: usize = 100;
+
+/// Checks a label that becomes part of file names: letters, digits, `_ - .`, not starting
+/// with `.`, at most [`MAX_LABEL_CHARS`] characters.
+pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+    if value.chars().count() > MAX_LABEL_CHARS {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "is {} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)",
+                value.chars().count()
+            ),
+        ));
+    }
+    let ok = !value.is_empty()
+        && !value.starts_with('.')
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            key,
+            format!(
+                "\"{}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)",
+                shown(value)
+            ),
+        ))
+    }
+}
