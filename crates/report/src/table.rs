@@ -280,7 +280,7 @@ pub fn render_table(
     writeln!(s, "\n## Per-trial spread\n")?;
     writeln!(
         s,
-        "Each metric computed on every trial's own curve: median [IQR] and mean with its 95% confidence interval (Student t)."
+        "Each metric computed on every trial's own curve: median [IQR] and mean with its 95% confidence interval (Student t, clipped at 0: none of these metrics is negative)."
     )?;
     writeln!(s)?;
     writeln!(

@@ -174,6 +174,18 @@ impl Metric {
         self.is_curve() || self == Metric::Diverged
     }
 
+    /// The values the metric can take: `[0, 1]` for fractions and rates, `[0, ∞)` for the
+    /// formation error, its sums, times and delays. Confidence intervals are clipped to it
+    /// (a Student-t interval of a mean near a bound otherwise leaves it).
+    pub fn feasible(self) -> (f64, f64) {
+        match self {
+            Metric::Diverged | Metric::Detected | Metric::FalseAlarms => (0.0, 1.0),
+            Metric::V100 | Metric::Vinf | Metric::Auc | Metric::T1 | Metric::Delay => {
+                (0.0, f64::INFINITY)
+            }
+        }
+    }
+
     /// Whether a higher value is better (only the detected fraction).
     pub fn higher_is_better(self) -> bool {
         self == Metric::Detected

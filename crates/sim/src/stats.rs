@@ -68,6 +68,18 @@ pub struct Spread {
     pub ci_high: f64,
 }
 
+impl Spread {
+    /// The same spread with its confidence interval clipped to `[low, high]`, the values the
+    /// quantity can take (the mean and quantiles of values inside it are inside already).
+    pub fn within(self, low: f64, high: f64) -> Spread {
+        Spread {
+            ci_low: self.ci_low.clamp(low, high),
+            ci_high: self.ci_high.clamp(low, high),
+            ..self
+        }
+    }
+}
+
 /// Two-sided 97.5% Student-t quantile for `df` degrees of freedom.
 fn t975(df: usize) -> f64 {
     const TABLE: [f64; 30] = [
@@ -136,6 +148,25 @@ mod tests {
         assert!((sp.ci_high - 5.0 - half).abs() < 1e-12);
         assert!(spread(&[]).is_none());
         assert!(spread(&[1.0, f64::NAN]).is_none());
+    }
+
+    /// A fraction detected in one trial of four: the t interval of the mean 0.25 reaches below
+    /// 0 (half-width 3.182 · 0.5/2 = 0.796); clipped to [0, 1] it starts at 0 and keeps its
+    /// upper end, the rest of the spread untouched.
+    #[test]
+    fn intervals_are_clipped_to_the_feasible_range() {
+        let raw = spread(&[0.0, 0.0, 0.0, 1.0]).unwrap();
+        let half = 3.182 * 0.5 / 2.0;
+        assert!((raw.ci_low - (0.25 - half)).abs() < 1e-12 && raw.ci_low < 0.0);
+        let sp = raw.within(0.0, 1.0);
+        assert_eq!(sp.ci_low, 0.0);
+        assert_eq!(sp.ci_high.to_bits(), raw.ci_high.min(1.0).to_bits());
+        assert_eq!(
+            (sp.mean, sp.median, sp.q1, sp.q3),
+            (raw.mean, raw.median, raw.q1, raw.q3)
+        );
+        let high = spread(&[1.0, 1.0, 1.0, 0.0]).unwrap().within(0.0, 1.0);
+        assert_eq!(high.ci_high, 1.0);
     }
 
     #[test]

@@ -373,7 +373,12 @@ pub fn summarize(exp: &Experiment, outcomes: &[TrialOutcome]) -> Vec<MethodSumma
                 let boot = bootstrap(&curves, spec, &mut rng);
                 let cols: [Vec<f64>; 4] =
                     std::array::from_fn(|q| per_trial.iter().map(|(_, m)| m.values()[q]).collect());
-                let spreads = cols.map(|c| spread(&c).expect("finite or infinite metrics"));
+                let spreads = std::array::from_fn(|q| {
+                    let (low, high) = Metric::CURVE[q].feasible();
+                    spread(&cols[q])
+                        .expect("finite or infinite metrics")
+                        .within(low, high)
+                });
                 (mean, Some(on_mean), Some(boot), Some(spreads))
             };
             MethodSummary {

@@ -233,7 +233,8 @@ pub fn summarize_point(
         ];
         for (metric, f) in per_trial {
             let values: Vec<f64> = mine.iter().map(f).filter(|v| !v.is_nan()).collect();
-            let sp = spread(&values);
+            let (low, high) = metric.feasible();
+            let sp = spread(&values).map(|s| s.within(low, high));
             rows.push(MetricRow {
                 metric,
                 n: values.len(),

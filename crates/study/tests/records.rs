@@ -95,6 +95,13 @@ fn summaries_from_sharded_records_equal_the_run() {
                 assert_eq!(r.low.to_bits(), sm.bootstrap.unwrap()[q].0.to_bits());
                 assert_eq!(r.spread, Some(sm.spread.unwrap()[q]));
             }
+            // Every interval stays where its metric's values can be.
+            for r in &mine {
+                let (low, high) = r.metric.feasible();
+                for end in [r.low, r.high].into_iter().filter(|v| !v.is_nan()) {
+                    assert!((low..=high).contains(&end), "{:?} {end}", r.metric);
+                }
+            }
             // Detection metrics for the pipeline only.
             assert_eq!(
                 mine.iter().any(|r| Metric::DETECTION.contains(&r.metric)),

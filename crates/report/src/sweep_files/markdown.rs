@@ -62,7 +62,7 @@ pub fn render_markdown(src: &Source, exps: &[Experiment], rows: &[Vec<MetricRow>
             .collect::<Vec<_>>()
             .join(", ")
     ));
-    s.push_str("Values: V100, Vinf, AUC and T1 are the metrics of the trial-mean curve with a bootstrap 95% interval; `diverged` is the fraction of diverged trials (a trial diverges when a coordinate of an agent's state leaves ±`divergence_bound` or stops being finite; V itself is not bounded, so a large V∞ can come with no diverged trial); `detected`, `delay` (steps) and `false_alarms` (per agent-step) are trial means with a Student-t 95% interval. Oracles are marked †.\n\n");
+    s.push_str("Values: V100, Vinf, AUC and T1 are the metrics of the trial-mean curve with a bootstrap 95% interval; `diverged` is the fraction of diverged trials (a trial diverges when a coordinate of an agent's state leaves ±`divergence_bound` or stops being finite; V itself is not bounded, so a large V∞ can come with no diverged trial); `detected`, `delay` (steps) and `false_alarms` (per agent-step) are trial means with a Student-t 95% interval clipped to what the metric can take (fractions to [0, 1], delays to ≥ 0). Oracles are marked †.\n\n");
     let methods: Vec<String> = e0.methods.iter().map(|m| m.name()).collect();
     let same_methods = exps.iter().all(|e| {
         e.methods
