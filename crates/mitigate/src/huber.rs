@@ -1,7 +1,10 @@
 //! Huber-weighted consensus: residuals longer than `c` count with length `c`.
 
 use crate::error::MitigationError;
-use crate::rule::{AgentContext, AgentRule, LocalRule, Mitigation};
+use crate::kernel::Kernel;
+use crate::method::Mitigation;
+use crate::norm::norm;
+use crate::rule::{AgentContext, AgentRule, LocalRule};
 use crate::view::AgentView;
 
 /// Huber weights `w_ij = min(1, c/‖e_ij‖)` on every link error `e_ij = x_i − y_j − d_ij`.
@@ -64,13 +67,9 @@ impl Mitigation for Huber {
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
         AgentRule::Local(Box::new(*self))
     }
-    fn kernel(&self) -> Option<crate::Kernel> {
-        Some(crate::Kernel::Huber { c: self.c })
+    fn kernel(&self) -> Option<Kernel> {
+        Some(Kernel::Huber { c: self.c })
     }
-}
-
-pub(crate) fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 #[cfg(test)]

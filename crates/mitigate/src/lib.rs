@@ -37,24 +37,33 @@
 //! assert!((u[0] + 0.6).abs() < 1e-15 && (u[1] + 0.8).abs() < 1e-15);
 //! ```
 
+mod detection;
 mod error;
+mod hallucinate;
 mod huber;
 pub mod kernel;
+mod method;
 mod none;
+mod norm;
 mod pipeline;
 mod rule;
 mod sosh_oracle;
 pub mod step;
+mod trimming;
 mod view;
 mod wmsr;
 
+pub use detection::DetectionSetup;
 pub use error::MitigationError;
+pub use hallucinate::hallucinate_oracle;
 pub use huber::Huber;
 pub use kernel::Kernel;
+pub use method::Mitigation;
 pub use none::NoMitigation;
-pub use pipeline::{DetectionSetup, Hallucination, SoshPipeline};
-pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, Mitigation, OracleRule};
-pub use sosh_oracle::{SoshOracle, hallucinate_oracle};
+pub use pipeline::{Hallucination, SoshPipeline};
+pub use rule::{AgentContext, AgentRule, LinkStatus, LocalRule, OracleRule};
+pub use sosh_oracle::SoshOracle;
 pub use step::{LocalStepRule, OracleStepRule, StepContext, StepRule, StepView};
+pub use trimming::WmsrVariant;
 pub use view::{AgentView, Arrival, Truth};
-pub use wmsr::{Wmsr, WmsrVariant};
+pub use wmsr::Wmsr;

@@ -1,6 +1,8 @@
 //! No mitigation: every broadcast is used as received.
 
-use crate::rule::{AgentContext, AgentRule, LocalRule, Mitigation};
+use crate::kernel::Kernel;
+use crate::method::Mitigation;
+use crate::rule::{AgentContext, AgentRule, LocalRule};
 use crate::view::AgentView;
 
 /// Accepts every broadcast: `u_i = Σ_j (x_i − y_j − d_ij)`.
@@ -30,8 +32,8 @@ impl Mitigation for NoMitigation {
     fn agent_rule(&self, _ctx: &AgentContext<'_>) -> AgentRule {
         AgentRule::Local(Box::new(NoMitigation))
     }
-    fn kernel(&self) -> Option<crate::Kernel> {
-        Some(crate::Kernel::None)
+    fn kernel(&self) -> Option<Kernel> {
+        Some(Kernel::None)
     }
 }
 
