@@ -105,6 +105,7 @@ impl ResidualDetector for AdaptiveThreshold {
         "adaptive"
     }
 
+    #[inline]
     fn step(&mut self, residual: f64, stats: &Stats) -> bool {
         if self.seen == 0 {
             self.mean = stats.mean;

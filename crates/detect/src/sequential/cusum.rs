@@ -47,6 +47,7 @@ impl ResidualDetector for Cusum {
         "cusum"
     }
 
+    #[inline]
     fn step(&mut self, residual: f64, stats: &Stats) -> bool {
         self.s = (self.s + normalise(residual, stats) - self.drift).max(0.0);
         self.s > self.h

@@ -63,6 +63,7 @@ impl ResidualDetector for Ewma {
         "ewma"
     }
 
+    #[inline]
     fn step(&mut self, residual: f64, stats: &Stats) -> bool {
         self.e = self.lambda * normalise(residual, stats) + (1.0 - self.lambda) * self.e;
         self.e > self.level

@@ -48,6 +48,7 @@ impl ResidualDetector for KappaSigma {
         "kappa_sigma"
     }
 
+    #[inline]
     fn step(&mut self, residual: f64, stats: &Stats) -> bool {
         self.last = normalise(residual, stats);
         residual > stats.threshold(self.kappa, self.floor)

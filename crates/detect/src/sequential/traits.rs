@@ -14,6 +14,7 @@ pub const ZERO_SPREAD_GAIN: f64 = 1e12;
 /// z = (r − r̄) / σ        if σ > 0
 /// z = (r − r̄) · 10¹²     if σ = 0
 /// ```
+#[inline]
 pub fn normalise(residual: f64, stats: &Stats) -> f64 {
     let e = residual - stats.mean;
     if stats.std > 0.0 {

@@ -120,6 +120,7 @@ impl Tail {
         self.sum = Vec::new();
     }
 
+    #[inline]
     pub(super) fn record(&mut self, a: usize, agent: usize, row: &[Option<f64>], sum: f64) {
         self.links += row.len() as u64;
         self.steps += 1;

@@ -50,6 +50,7 @@ impl Exceedance {
         self.count_row(tally, agent, residuals.iter().flatten());
     }
 
+    #[inline]
     pub(super) fn count_row<'a>(
         &self,
         tally: &mut Tally,
