@@ -6,7 +6,7 @@
 //!   into [`Point`]s, each point's config written by [`set_dotted`] overrides into the
 //!   base, and the [`Plan`] of parsed experiment configs validated into
 //!   [`sosh_sim::Experiment`]s (inline calibration shared by points that calibrate alike).
-//! - [`reference`]: `docs/config.md` and `docs/schema/*.schema.json`, generated from the
+//! - [`reference`](mod@reference): `docs/config.md` and `docs/schema/*.schema.json`, generated from the
 //!   serde types of the experiment config, the sweep file and the thresholds file.
 //! - [`workload_toml`]: the synthetic workload the benchmarks time.
 //!

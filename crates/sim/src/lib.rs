@@ -71,7 +71,7 @@ mod team;
 pub mod theory;
 pub mod topology;
 mod trajectory;
-pub mod trial;
+mod trial;
 
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;

@@ -7,7 +7,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 use sosh_config::SweepError;
 use sosh_sim::stats::{Spread, spread};
-use sosh_sim::trial::{AlarmCounts, TrialOutcome};
+use sosh_sim::{AlarmCounts, TrialOutcome};
 use sosh_sim::{Experiment, Metric, run_trial, summarize};
 
 /// Runs every method of `exp` on the given trials, in parallel; outcomes ordered by

@@ -25,9 +25,9 @@ pub fn edge_updates(exp: &Experiment) -> u64 {
 }
 
 /// Estimated peak memory of running one point with at most `threads` trials at once: the
-/// sum of [`ExperimentConfig::memory_with`], the terms config validation checks (with
-/// [`crate::config::ESTIMATE_THREADS`] trials at once) and a sweep's held experiments
-/// ([`ExperimentConfig::resident_bytes`]) add up.
+/// sum of [`ExperimentConfig::memory_with`](sosh_sim::ExperimentConfig::memory_with), the terms config validation checks (with
+/// [`sosh_sim::config::ESTIMATE_THREADS`] trials at once) and a sweep's held experiments
+/// ([`ExperimentConfig::resident_bytes`](sosh_sim::ExperimentConfig::resident_bytes)) add up.
 pub fn peak_memory_bytes(exp: &Experiment, threads: usize) -> u64 {
     // Saturating: an estimate beyond u64 reads as u64::MAX.
     exp.config.memory_with(threads).total() as u64

@@ -1,7 +1,7 @@
 //! The terms of a resource estimate: bytes per buffer by phase, the factors that drive
 //! them, and the constants behind each.
 
-/// Bytes of a run, term by term: what [`ExperimentConfig::estimate`] checks against the
+/// Bytes of a run, term by term: what [`ExperimentConfig::estimate`](crate::ExperimentConfig::estimate) checks against the
 /// memory limit. Each term sums the buffers the engine allocates for it, from the config's
 /// sizes alone; `crates/sim/tests/memory_estimate.rs` runs workloads in fresh processes and
 /// compares the sum with their measured peak (`VmHWM`). The program itself (code, thread
@@ -54,7 +54,7 @@ pub struct Estimate {
     pub memory_bytes: f64,
     /// The key whose value drives the memory estimate, and that value.
     pub memory_key: (String, String),
-    /// Updates (see [`Limits::work`]).
+    /// Updates (see [`Limits::work`](super::Limits::work)).
     pub work: f64,
     /// The key whose value drives the work estimate, and that value.
     pub work_key: (String, String),

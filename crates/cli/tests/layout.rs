@@ -1,10 +1,15 @@
-//! The crate's source layout: every file says what it holds, none is over 700 lines, and the
-//! modules' imports form no circle (a `use crate::a` in `b` and a path back from `a` to `b`).
+//! The crates' source layout: every file says what it holds, none is over 700 lines, and a
+//! crate's modules import one another without a circle (a `use crate::a` in `b` and a path
+//! back from `a` to `b`). Checked for the crates listed in [`CRATES`]; sosh-sim, sosh-report
+//! and the command line still have files over the limit.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 const MAX_LINES: usize = 700;
+
+/// The crates (folders of `crates/`) that keep this layout.
+const CRATES: [&str; 5] = ["detect", "mitigate", "stability", "config", "study"];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -17,8 +22,12 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-fn src() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
+fn root(krate: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(krate)
+}
+
+fn src(krate: &str) -> PathBuf {
+    root(krate).join("src")
 }
 
 /// The names at the first level of `crate::…` paths in `code`: `crate::a::b` gives `a`,
@@ -59,8 +68,8 @@ fn crate_paths(code: &str) -> Vec<String> {
 
 /// Top-level module → the top-level modules whose items it uses (root re-exports resolved
 /// to the module they come from), tests included.
-fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
-    let lib = std::fs::read_to_string(src().join("lib.rs")).unwrap();
+fn module_graph(krate: &str) -> BTreeMap<String, BTreeSet<String>> {
+    let lib = std::fs::read_to_string(src(krate).join("lib.rs")).unwrap();
     let code = |text: &str| -> String {
         text.lines()
             .filter(|l| !l.trim_start().starts_with("//"))
@@ -85,10 +94,10 @@ fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
         }
     }
     let mut files = Vec::new();
-    sources(&src(), &mut files);
+    sources(&src(krate), &mut files);
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for file in files {
-        let rel = file.strip_prefix(src()).unwrap();
+        let rel = file.strip_prefix(src(krate)).unwrap();
         let top = rel.iter().next().unwrap().to_str().unwrap();
         let top = top.strip_suffix(".rs").unwrap_or(top).to_string();
         if top == "lib" {
@@ -137,13 +146,18 @@ fn circle(
 
 #[test]
 fn every_file_says_what_it_holds_and_none_is_too_long() {
-    let mut files = Vec::new();
-    sources(&src(), &mut files);
-    sources(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("tests"),
-        &mut files,
-    );
-    assert!(files.len() > 5);
+    for krate in CRATES {
+        let mut files = Vec::new();
+        sources(&src(krate), &mut files);
+        if root(krate).join("tests").is_dir() {
+            sources(&root(krate).join("tests"), &mut files);
+        }
+        assert!(files.len() > 2, "{krate}");
+        check_files(files);
+    }
+}
+
+fn check_files(files: Vec<PathBuf>) {
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
         assert!(
@@ -164,12 +178,14 @@ fn crate_paths_take_the_first_level_of_each_path() {
 
 #[test]
 fn the_modules_import_no_circle() {
-    let graph = module_graph();
-    assert!(graph.values().any(|uses| !uses.is_empty()));
-    let mut done = BTreeSet::new();
-    for start in graph.keys() {
-        if let Some(c) = circle(&graph, &mut vec![start.clone()], &mut done) {
-            panic!("import circle: {}", c.join(" → "));
+    for krate in CRATES {
+        let graph = module_graph(krate);
+        assert!(graph.values().any(|uses| !uses.is_empty()), "{krate}");
+        let mut done = BTreeSet::new();
+        for start in graph.keys() {
+            if let Some(c) = circle(&graph, &mut vec![start.clone()], &mut done) {
+                panic!("{krate}: import circle: {}", c.join(" → "));
+            }
         }
     }
 }

@@ -1,155 +1,7 @@
-//! The config reference: JSON Schemas of the experiment config, the sweep file and the
-//! thresholds file, generated from their serde types (doc comments become descriptions), and
-//! `docs/config.md` generated from those schemas.
-//!
-//! The schemas follow JSON Schema draft 7, the draft TOML editors support most widely
-//! (Taplo / Even Better TOML read them through `.taplo.toml` or a `#:schema` comment). TOML
-//! has no null, so an optional key is simply not required. Besides the standard keywords a
-//! property may carry annotations that validators ignore: `x-symbol` (the paper's symbol),
-//! `x-unit` and `x-default` (a default that is computed, not a constant).
-//!
-//! The schemas state what a file may contain on its own: types, names, enumerations and fixed
-//! ranges. What depends on other keys (a step at most `steps`, an agent below the number of
-//! agents, the resource estimate) is checked when a config is validated and said in the
-//! descriptions.
+//! `docs/config.md` rendered from the schemas: a section per file, a table per TOML table,
+//! each key's type, default, allowed values, unit and the paper's symbol.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
-
-use schemars::Schema;
-use schemars::generate::SchemaSettings;
-use schemars::transform::{RemoveRefSiblings, Transform};
-use serde_json::{Map, Value};
-
-/// The command that rewrites every generated file.
-pub const REFRESH_COMMAND: &str =
-    "SOSH_REFRESH_DOCS=1 cargo test -p sosh-config --test config_reference";
-
-/// The generated files, relative to the workspace root: the reference and the schemas.
-pub fn generated_files() -> Vec<(&'static str, String)> {
-    vec![
-        ("docs/config.md", config_markdown()),
-        (
-            "docs/schema/config.schema.json",
-            schema_text(&config_schema()),
-        ),
-        (
-            "docs/schema/sweep.schema.json",
-            schema_text(&sweep_schema()),
-        ),
-        (
-            "docs/schema/thresholds.schema.json",
-            schema_text(&thresholds_schema()),
-        ),
-    ]
-}
-
-/// JSON Schema of an experiment config (`configs/paper.toml`).
-pub fn config_schema() -> Value {
-    schema_for::<sosh_sim::ExperimentConfig>()
-}
-
-/// JSON Schema of a sweep file (`configs/sweep_kappa.toml`, `configs/gamma_sweep.toml`).
-pub fn sweep_schema() -> Value {
-    schema_for::<crate::sweep::SweepFile>()
-}
-
-/// JSON Schema of a thresholds file (written by `cargo xtask calibrate`).
-pub fn thresholds_schema() -> Value {
-    schema_for::<sosh_sim::ThresholdsFile>()
-}
-
-/// A schema as committed: pretty JSON with a trailing newline.
-pub fn schema_text(schema: &Value) -> String {
-    let mut text = serde_json::to_string_pretty(schema).expect("a schema serializes");
-    text.push('\n');
-    text
-}
-
-/// The draft-7 schema of `T`, without nulls and Rust number formats.
-fn schema_for<T: schemars::JsonSchema>() -> Value {
-    let root = SchemaSettings::draft07()
-        .into_generator()
-        .into_root_schema_for::<T>();
-    let mut value = root.to_value();
-    tidy(&mut value);
-    if let Value::Object(o) = &mut value {
-        o.insert(
-            "$comment".into(),
-            Value::String(format!(
-                "Generated from the serde types of sosh-sim and sosh-config (docs/config.md is its reference); refresh with `{REFRESH_COMMAND}`."
-            )),
-        );
-    }
-    // Merging an optional key's `$ref` into its property gives the `$ref` siblings, which
-    // draft 7 ignores: they move into an `allOf` as schemars does for required keys.
-    let mut schema = Schema::try_from(value).expect("an object schema");
-    RemoveRefSiblings::default().transform(&mut schema);
-    schema.to_value()
-}
-
-/// Number formats schemars writes for Rust integer and float types; TOML tools know none.
-const RUST_FORMATS: &[&str] = &[
-    "uint", "uint8", "uint16", "uint32", "uint64", "uint128", "int", "int8", "int16", "int32",
-    "int64", "int128", "float", "double",
-];
-
-/// Removes what TOML cannot write or tools cannot read, recursively through the subschemas:
-/// `null` in types, `anyOf: [X, null]` (an `Option`: X itself, not required), `default: null`
-/// and the Rust number formats.
-fn tidy(schema: &mut Value) {
-    let Value::Object(o) = schema else { return };
-    for (key, value) in o.iter_mut() {
-        match key.as_str() {
-            "properties" | "definitions" => {
-                if let Value::Object(map) = value {
-                    map.values_mut().for_each(tidy);
-                }
-            }
-            "allOf" | "anyOf" | "oneOf" => {
-                if let Value::Array(list) = value {
-                    list.iter_mut().for_each(tidy);
-                }
-            }
-            "items" | "additionalProperties" | "not" | "if" | "then" | "else" => tidy(value),
-            _ => {}
-        }
-    }
-    if let Some(Value::Array(types)) = o.get_mut("type") {
-        types.retain(|t| t != "null");
-        if types.len() == 1 {
-            let only = types.remove(0);
-            o.insert("type".into(), only);
-        }
-    }
-    let is_null = |v: &Value| v.get("type").is_some_and(|t| t == "null");
-    if let Some(Value::Array(any)) = o.get("anyOf")
-        && any.len() == 2
-        && any.iter().any(is_null)
-    {
-        let kept = any.iter().find(|v| !is_null(v)).cloned();
-        o.remove("anyOf");
-        if let Some(Value::Object(inner)) = kept {
-            for (k, v) in inner {
-                o.entry(k).or_insert(v);
-            }
-        }
-    }
-    // Doc comments' line breaks are not the text's: one line per paragraph.
-    if let Some(Value::String(d)) = o.get_mut("description") {
-        let paragraphs: Vec<String> = d.split("\n\n").map(|p| unlink(&paragraph(p))).collect();
-        *d = paragraphs.join("\n\n");
-    }
-    if o.get("default").is_some_and(Value::is_null) {
-        o.remove("default");
-    }
-    if o.get("format")
-        .and_then(Value::as_str)
-        .is_some_and(|f| RUST_FORMATS.contains(&f))
-    {
-        o.remove("format");
-    }
-}
+use super::*;
 
 /// `docs/config.md`: every key of the experiment config, the sweep file and the thresholds
 /// file, rendered from their schemas.
@@ -215,14 +67,14 @@ pub fn config_markdown() -> String {
     out
 }
 
-const INTRO: &str = "# Config reference
+pub(super) const INTRO: &str = "# Config reference
 
 Every key of the three input files of sosh: the experiment config (`cargo xtask run
 configs/paper.toml`), the sweep file (`cargo xtask sweep configs/sweep_kappa.toml`) and the
 thresholds file (`cargo xtask calibrate` writes it, `[detection] thresholds = \"<path>\"` reads
 it). This page is generated from the JSON Schemas in [`docs/schema/`](schema/), which are
-generated from the serde types that read the files (`crates/sim/src/spec.rs`, `theory.rs`,
-`calibrate.rs`, `crates/config/src/sweep.rs`), their doc comments becoming the descriptions. After changing
+generated from the serde types that read the files (`crates/sim/src/spec/`, `theory.rs`,
+`calibrate.rs`, `crates/config/src/sweep/`), their doc comments becoming the descriptions. After changing
 one of them, regenerate both with
 
 ```sh
@@ -251,7 +103,7 @@ paper's (`sosh-paper.tex`) where one applies. The paper gives no physical units:
 units* are those of the agents' states `x_i`, and `Δt` is the time of one step.
 ";
 
-const EXPERIMENT_TEXT: &str =
+pub(super) const EXPERIMENT_TEXT: &str =
     "An experiment config describes one experiment: the network, the formation,
 initial states, an optional attack, noise and residual detection, the metrics, and the methods
 compared on the same trials (`configs/paper.toml` is the paper's). The tables that choose a
@@ -259,14 +111,14 @@ family (`[graph]`, `[formation]`, `[[method]]`) have a `kind` key, and the other
 on it.
 ";
 
-const SWEEP_TEXT: &str =
+pub(super) const SWEEP_TEXT: &str =
     "A sweep file runs a base experiment config over the Cartesian product of its axes
 ([sweeps](sweeps.md)). With a `[theory]` table it is a stability sweep instead
 (`configs/gamma_sweep.toml`, see [theory](theory.md)): it sweeps the stability analysis of the
 base config's network, and its axes may also set `theory.*` keys.
 ";
 
-const THRESHOLDS_TEXT: &str =
+pub(super) const THRESHOLDS_TEXT: &str =
     "A thresholds file holds the residual statistics of an attack-free calibration
 ([detection](detection.md)): one `[[link]]` per directed link and one `[[agent]]` per agent.
 An experiment recomputes `δ = max(mean + κ·std, floor)` with its own `κ` and floor, so `delta`
@@ -274,7 +126,7 @@ is there for reading only.
 ";
 
 /// Renders the sections of one schema.
-struct Doc<'a> {
+pub(super) struct Doc<'a> {
     root: &'a Value,
     out: String,
     /// Definitions already given a section: the section's heading and anchor.
@@ -284,7 +136,7 @@ struct Doc<'a> {
 }
 
 /// A key of a table.
-struct Key<'a> {
+pub(super) struct Key<'a> {
     name: &'a str,
     /// Dotted path from the top level.
     path: String,
@@ -296,7 +148,7 @@ struct Key<'a> {
 }
 
 /// A subsection to render after the current table.
-struct Pending<'a> {
+pub(super) struct Pending<'a> {
     heading: String,
     path: String,
     array: bool,
@@ -576,7 +428,7 @@ impl<'a> Doc<'a> {
 }
 
 /// Ranges, lengths and patterns of a schema (not of its items).
-fn bounds(s: &Value) -> Vec<String> {
+pub(super) fn bounds(s: &Value) -> Vec<String> {
     let mut out = Vec::new();
     // Integers are non-negative unless a schema says otherwise: `≥ 0` goes without saying.
     let integer = s.get("type").and_then(Value::as_str) == Some("integer");
@@ -632,16 +484,16 @@ fn bounds(s: &Value) -> Vec<String> {
     out
 }
 
-fn entries(n: u64) -> &'static str {
+pub(super) fn entries(n: u64) -> &'static str {
     if n == 1 { "entry" } else { "entries" }
 }
 
-fn characters(n: u64) -> &'static str {
+pub(super) fn characters(n: u64) -> &'static str {
     if n == 1 { "character" } else { "characters" }
 }
 
 /// `integer` → `integers`, `[float, float]` → `[float, float] arrays`.
-fn plural(t: &str) -> String {
+pub(super) fn plural(t: &str) -> String {
     if t.starts_with('[') {
         format!("{t} pairs")
     } else if let Some(rest) = t.strip_prefix("array of ") {
@@ -654,7 +506,7 @@ fn plural(t: &str) -> String {
 }
 
 /// A number as written in TOML: integers plain, large ones with digit groups.
-fn number(v: f64) -> String {
+pub(super) fn number(v: f64) -> String {
     if v.fract() == 0.0 && v.abs() < 1e15 {
         let digits = format!("{}", v.abs() as u64);
         let grouped = if digits.len() > 4 {
@@ -680,7 +532,7 @@ fn number(v: f64) -> String {
 }
 
 /// A default value as TOML.
-fn default_text(v: &Value) -> String {
+pub(super) fn default_text(v: &Value) -> String {
     match v {
         Value::Object(o) if o.is_empty() => "`{}`".into(),
         Value::Object(_) => "*the defaults of its keys*".into(),
@@ -688,7 +540,7 @@ fn default_text(v: &Value) -> String {
     }
 }
 
-fn toml_value(v: &Value) -> String {
+pub(super) fn toml_value(v: &Value) -> String {
     match v {
         Value::Null => String::new(),
         Value::Bool(b) => b.to_string(),
@@ -715,7 +567,7 @@ fn toml_value(v: &Value) -> String {
 }
 
 /// The values of a string enum (`oneOf` of `const`s, or `enum`) with their descriptions.
-fn enum_values(s: &Value) -> Option<Vec<(String, String)>> {
+pub(super) fn enum_values(s: &Value) -> Option<Vec<(String, String)>> {
     if let Some(list) = s.get("enum").and_then(Value::as_array) {
         return list
             .iter()
@@ -737,14 +589,14 @@ fn enum_values(s: &Value) -> Option<Vec<(String, String)>> {
 }
 
 /// The variants of a table tagged by `kind` (a `oneOf` of objects with a constant `kind`).
-fn tagged_variants(s: &Value) -> Option<&Vec<Value>> {
+pub(super) fn tagged_variants(s: &Value) -> Option<&Vec<Value>> {
     let list = s.get("oneOf")?.as_array()?;
     list.iter()
         .all(|v| v.pointer("/properties/kind/const").is_some())
         .then_some(list)
 }
 
-fn kind_of(variant: &Value) -> &str {
+pub(super) fn kind_of(variant: &Value) -> &str {
     variant
         .pointer("/properties/kind/const")
         .and_then(Value::as_str)
@@ -752,7 +604,7 @@ fn kind_of(variant: &Value) -> &str {
 }
 
 /// `[path]` or `[[path]]`.
-fn table_name(path: &str, array: bool) -> String {
+pub(super) fn table_name(path: &str, array: bool) -> String {
     if array {
         format!("[[{path}]]")
     } else {
@@ -760,17 +612,17 @@ fn table_name(path: &str, array: bool) -> String {
     }
 }
 
-fn last_key(path: &str) -> &str {
+pub(super) fn last_key(path: &str) -> &str {
     path.rsplit('.').next().unwrap_or(path)
 }
 
 /// A doc comment as one line of Markdown.
-fn paragraph(text: &str) -> String {
+pub(super) fn paragraph(text: &str) -> String {
     text.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// A table's description without the `[table]: ` its heading already says.
-fn without_table_prefix(text: &str) -> String {
+pub(super) fn without_table_prefix(text: &str) -> String {
     match text.split_once("`: ") {
         Some((head, rest)) if head.starts_with("`[") && !head[1..].contains('`') => {
             let mut chars = rest.chars();
@@ -784,7 +636,7 @@ fn without_table_prefix(text: &str) -> String {
 }
 
 /// Rust doc links `[`Path`]` as plain code `Path`.
-fn unlink(text: &str) -> String {
+pub(super) fn unlink(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
     while let Some(at) = rest.find("[`") {
@@ -814,12 +666,12 @@ fn unlink(text: &str) -> String {
 }
 
 /// Text fit for a table cell.
-fn cell(text: &str) -> String {
+pub(super) fn cell(text: &str) -> String {
     text.replace('|', "\\|")
 }
 
 /// The anchor GitHub gives a heading: lower case, punctuation dropped, spaces as `-`.
-fn slug(heading: &str) -> String {
+pub(super) fn slug(heading: &str) -> String {
     heading
         .to_lowercase()
         .chars()
@@ -829,63 +681,4 @@ fn slug(heading: &str) -> String {
             _ => None,
         })
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn optional_keys_are_not_nullable() {
-        let s = config_schema();
-        let text = s.to_string();
-        assert!(!text.contains("\"null\""), "{text}");
-        assert!(!text.contains("\"format\""), "{text}");
-        assert_eq!(
-            s["properties"]["attack"]["allOf"][0]["$ref"],
-            "#/definitions/AttackSpec"
-        );
-    }
-
-    #[test]
-    fn theory_gamma_and_m_are_optional_in_a_sweep() {
-        let s = sweep_schema();
-        let required = &s["definitions"]["Theory"]["required"];
-        assert!(required.is_null(), "{required}");
-    }
-
-    #[test]
-    fn slugs_follow_github() {
-        assert_eq!(slug("`[attack.random]`"), "attackrandom");
-        assert_eq!(
-            slug("`[graph]` kind = \"complete\""),
-            "graph-kind--complete"
-        );
-        assert_eq!(slug("`[[method]]`"), "method");
-    }
-
-    #[test]
-    fn doc_links_become_code() {
-        assert_eq!(
-            unlink("drop ([`WmsrVariant::Standard`]) or [`x`](y) and `[a]`"),
-            "drop (`WmsrVariant::Standard`) or [`x`](y) and `[a]`"
-        );
-        assert_eq!(unlink("[`crate::A::b`]"), "`sosh_sim::A::b`");
-        assert_eq!(without_table_prefix("`[graph]`: the graph"), "The graph");
-        assert_eq!(
-            without_table_prefix("One `[[axis]]`: x"),
-            "One `[[axis]]`: x"
-        );
-    }
-
-    #[test]
-    fn numbers_read_as_toml() {
-        assert_eq!(number(10_000_000.0), "10_000_000");
-        assert_eq!(number(64.0), "64");
-        assert_eq!(number(0.5), "0.5");
-        assert_eq!(toml_value(&serde_json::json!(1e-9)), "1e-9");
-        assert_eq!(toml_value(&serde_json::json!(1e6)), "1e6");
-        assert_eq!(toml_value(&serde_json::json!(0.01)), "0.01");
-        assert_eq!(toml_value(&serde_json::json!([150, 199])), "[150, 199]");
-    }
 }
