@@ -9,7 +9,14 @@ use std::path::{Path, PathBuf};
 const MAX_LINES: usize = 700;
 
 /// The crates (folders of `crates/`) that keep this layout.
-const CRATES: [&str; 5] = ["detect", "mitigate", "stability", "config", "study"];
+const CRATES: [&str; 6] = [
+    "graph",
+    "detect",
+    "mitigate",
+    "stability",
+    "config",
+    "study",
+];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {

@@ -74,7 +74,7 @@ configs/paper.toml`), the sweep file (`cargo xtask sweep configs/sweep_kappa.tom
 thresholds file (`cargo xtask calibrate` writes it, `[detection] thresholds = \"<path>\"` reads
 it). This page is generated from the JSON Schemas in [`docs/schema/`](schema/), which are
 generated from the serde types that read the files (`crates/sim/src/spec/`, `theory.rs`,
-`calibrate.rs`, `crates/config/src/sweep/`), their doc comments becoming the descriptions. After changing
+`calibrate/`, `crates/config/src/sweep/`), their doc comments becoming the descriptions. After changing
 one of them, regenerate both with
 
 ```sh
