@@ -16,7 +16,7 @@ pub fn paths(stem: &Path, scene: &Scene) -> Result<()> {
     )
 }
 
-/// [`paths`] with each panel on its own (equal-aspect) axes, so methods that hold the
+/// [`paths`](fn@paths) with each panel on its own (equal-aspect) axes, so methods that hold the
 /// formation are not shrunk by one that drifts away.
 pub fn paths_zoomed(stem: &Path, scene: &Scene) -> Result<()> {
     plot::render(
