@@ -111,6 +111,22 @@ pub fn double_integrator_radius(dt: f64, k_v: f64, lambda: f64) -> f64 {
     }
 }
 
+/// Spectral radius of `M(λ)` for a complex eigenvalue `λ = re + i·im` (a digraph's
+/// Laplacian): the larger modulus of the roots of `μ² − tμ + d` with the complex trace
+/// `t = 2 − Δt k_v − Δt²λ` and the real determinant `d = 1 − Δt k_v`. Equals
+/// [`double_integrator_radius`] for `im = 0`.
+pub fn double_integrator_radius_complex(dt: f64, k_v: f64, re: f64, im: f64) -> f64 {
+    let t = (2.0 - dt * k_v - dt * dt * re, -dt * dt * im);
+    let d = 1.0 - dt * k_v;
+    // The discriminant t² − 4d and its principal square root.
+    let disc = (t.0 * t.0 - t.1 * t.1 - 4.0 * d, 2.0 * t.0 * t.1);
+    let modulus = disc.0.hypot(disc.1);
+    let s_re = ((modulus + disc.0) / 2.0).max(0.0).sqrt();
+    let s_im = ((modulus - disc.0) / 2.0).max(0.0).sqrt().copysign(disc.1);
+    let root = |sign: f64| ((t.0 + sign * s_re) / 2.0).hypot((t.1 + sign * s_im) / 2.0);
+    root(1.0).max(root(-1.0))
+}
+
 /// The warning for an unstable double-integrator update, if `Δt`, `k_v` and `λ_max(L)` make
 /// one (see the module's stability conditions).
 pub fn double_integrator_warning(dt: f64, k_v: f64, lambda_max: f64) -> Option<String> {
@@ -161,6 +177,56 @@ mod tests {
             let a = double_integrator_radius(dt, k_v, lambda);
             let b = radius_by_iteration(dt, k_v, lambda);
             assert!((a - b).abs() < 2e-3, "{dt} {k_v} {lambda}: {a} vs {b}");
+        }
+    }
+
+    /// The complex-eigenvalue radius by power iteration on the complex 2×2 matrix.
+    fn complex_radius_by_iteration(dt: f64, k_v: f64, lambda: (f64, f64)) -> f64 {
+        type C = (f64, f64);
+        let mul = |a: C, b: C| (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0);
+        let add = |a: C, b: C| (a.0 + b.0, a.1 + b.1);
+        let m = [
+            [
+                (1.0 - dt * dt * lambda.0, -dt * dt * lambda.1),
+                (dt * (1.0 - dt * k_v), 0.0),
+            ],
+            [(-dt * lambda.0, -dt * lambda.1), (1.0 - dt * k_v, 0.0)],
+        ];
+        let mut v: [C; 2] = [(1.0, 0.2), (0.3, -0.1)];
+        let steps = 4000;
+        let mut log_norm = 0.0;
+        for _ in 0..steps {
+            let w = [
+                add(mul(m[0][0], v[0]), mul(m[0][1], v[1])),
+                add(mul(m[1][0], v[0]), mul(m[1][1], v[1])),
+            ];
+            let norm = (w[0].0.powi(2) + w[0].1.powi(2) + w[1].0.powi(2) + w[1].1.powi(2)).sqrt();
+            log_norm += norm.ln();
+            v = [
+                (w[0].0 / norm, w[0].1 / norm),
+                (w[1].0 / norm, w[1].1 / norm),
+            ];
+        }
+        (log_norm / steps as f64).exp()
+    }
+
+    #[test]
+    fn the_complex_radius_matches_the_iterated_matrix_and_the_real_one() {
+        for (dt, k_v, lambda) in [
+            (0.05, 2.0, (5.0, 3.0)),
+            (0.1, 1.0, (1.5, -0.87)),
+            (0.3, 1.0, (1.0, 1.0)),
+            (0.5, 3.0, (10.0, 4.0)),
+            (0.4, 0.5, (2.0, -6.0)),
+        ] {
+            let a = double_integrator_radius_complex(dt, k_v, lambda.0, lambda.1);
+            let b = complex_radius_by_iteration(dt, k_v, lambda);
+            assert!((a - b).abs() < 2e-3, "{dt} {k_v} {lambda:?}: {a} vs {b}");
+        }
+        for (dt, k_v, lambda) in [(0.05, 2.0, 5.0), (0.5, 3.0, 10.0), (0.3, 1.0, 1.0)] {
+            let a = double_integrator_radius_complex(dt, k_v, lambda, 0.0);
+            let b = double_integrator_radius(dt, k_v, lambda);
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
         }
     }
 

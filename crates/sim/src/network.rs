@@ -349,39 +349,68 @@ impl DelayLine {
 }
 
 /// The draws whose byte is below `top`, and those whose byte equals it for which `tie()`
-/// says so (called in draw order), in order. Eight bytes at a time as one word: a per-byte
-/// comparison without borrows between bytes sets each byte's high bit when the byte is at
-/// most `top`, which a multiplication gathers into a byte of a 64-bit mask of 64 draws; the
-/// draws are then read off the mask's set bits.
+/// says so (called in draw order), in order.
 #[inline(always)]
-fn candidates(bytes: &[u8], top: u8, lost: &mut Vec<usize>, mut tie: impl FnMut() -> bool) {
+fn candidates(bytes: &[u8], top: u8, lost: &mut Vec<usize>, tie: impl FnMut() -> bool) {
+    lost_blocks(bytes, top, tie, |base, mut mask| {
+        while mask != 0 {
+            lost.push(base + mask.trailing_zeros() as usize);
+            mask &= mask - 1;
+        }
+    });
+}
+
+/// [`candidates`] a block of 64 draws at a time: `block(base, mask)` for every block in
+/// order (the last one shorter), bit `b` of `mask` set when draw `base + b` is lost, with the
+/// ties of the block resolved (in draw order) before the call. Eight bytes at a time as one
+/// word: a per-byte comparison without borrows between bytes sets each byte's high bit when
+/// the byte is at most `top`, which a multiplication gathers into a byte of the mask.
+#[inline(always)]
+fn lost_blocks(
+    bytes: &[u8],
+    top: u8,
+    mut tie: impl FnMut() -> bool,
+    mut block: impl FnMut(usize, u64),
+) {
     const HIGH: u64 = 0x8080_8080_8080_8080;
     const GATHER: u64 = 0x0102_0408_1020_4080;
     let low = u64::from_ne_bytes([(top & 0x7f) | 0x80; 8]);
+    let splat = u64::from_ne_bytes([top; 8]);
     let (blocks, rest) = bytes.as_chunks::<64>();
-    for (c, block) in blocks.iter().enumerate() {
-        let (words, _) = block.as_chunks::<8>();
-        let mut mask = 0u64;
+    for (c, bytes) in blocks.iter().enumerate() {
+        let (words, _) = bytes.as_chunks::<8>();
+        let (mut at_most, mut ties) = (0u64, 0u64);
         for (w, word) in words.iter().enumerate() {
             let x = u64::from_le_bytes(*word);
             // High bit of each byte: its low seven bits are at most `top`'s.
             let d = low - (x & !HIGH);
             let le = if top < 0x80 { d & !x } else { d | !x } & HIGH;
-            mask |= ((le >> 7).wrapping_mul(GATHER) >> 56) << (8 * w);
+            at_most |= ((le >> 7).wrapping_mul(GATHER) >> 56) << (8 * w);
+            // High bit of each byte equal to `top`'s (a zero byte of `x ^ splat`, exactly).
+            let e = x ^ splat;
+            let zero = !(((e & !HIGH) + !HIGH) | e) & HIGH;
+            ties |= ((zero >> 7).wrapping_mul(GATHER) >> 56) << (8 * w);
         }
-        while mask != 0 {
-            let i = mask.trailing_zeros() as usize;
-            if block[i] < top || tie() {
-                lost.push(c * 64 + i);
+        // Ties are rare (1/256 per draw): those that `tie` keeps out are dropped.
+        let mut mask = at_most;
+        let mut scan = ties;
+        while scan != 0 {
+            let i = scan.trailing_zeros() as usize;
+            if !tie() {
+                mask &= !(1u64 << i);
             }
-            mask &= mask - 1;
+            scan &= scan - 1;
         }
+        block(c * 64, mask);
     }
-    let base = blocks.len() * 64;
+    let mut mask = 0u64;
     for (i, &b) in rest.iter().enumerate() {
         if b < top || (b == top && tie()) {
-            lost.push(base + i);
+            mask |= 1 << i;
         }
+    }
+    if !rest.is_empty() {
+        block(blocks.len() * 64, mask);
     }
 }
 
@@ -457,6 +486,21 @@ impl Losses {
             pairs,
             lost: Vec::new(),
         })
+    }
+
+    /// Draws step `k >= 1`'s losses when they are per directed link and not certain, and
+    /// calls `block(base, mask)` for every block of 64 links in CSR order (bit `b`: link
+    /// `base + b` lost; the same draws, in the same order, as [`Self::draw`]); `false`, with
+    /// nothing drawn, for symmetric or certain losses (use [`Self::draw`] then).
+    #[inline(always)]
+    pub(crate) fn draw_blocks(&mut self, block: impl FnMut(usize, u64)) -> bool {
+        if self.all || self.pairs.is_some() {
+            return false;
+        }
+        self.rng.fill_bytes(&mut self.bytes);
+        let (top, low, rng) = (self.top, self.low, &mut self.rng);
+        lost_blocks(&self.bytes, top, || (rng.next_u64() >> 8) < low, block);
+        true
     }
 
     /// The links lost at step `k >= 1`, in ascending order when the losses are per directed

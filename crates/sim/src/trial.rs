@@ -164,7 +164,8 @@ impl TrialSetup {
     /// comes from the rest of the stream.
     pub fn draw(exp: &Experiment, template: &Attack, mut rng: ChaCha8Rng) -> Self {
         let x0 = initial_states(exp, &mut rng);
-        let attack = template.for_trial(&exp.graph, &mut rng);
+        let digraph = exp.directed.as_ref().map(|d| d.digraph());
+        let attack = template.for_trial(&exp.graph, digraph, &mut rng);
         Self { x0, attack, rng }
     }
 

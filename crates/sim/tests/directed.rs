@@ -295,6 +295,30 @@ fn the_step_size_warning_uses_the_directed_laplacian() {
 }
 
 #[test]
+fn the_double_integrator_warning_uses_the_complex_eigenvalues() {
+    // Directed ring of 3, k_v = 1: the modes λ = 3/2 ± i√3/2 have spectral radius 0.971 at
+    // Δt = 0.99 and 1.031 at Δt = 1.01, where the real part alone (λ = 3/2) gives 0.56 and
+    // the modulus (λ = √3) 0.79.
+    let at = |dt: f64| {
+        let t = text(
+            "kind = \"directed_ring\"\nn = 3",
+            "[dynamics]\nkind = \"double\"\nk_v = 1.0",
+        )
+        .replace("dt = 0.05", &format!("dt = {dt}"));
+        ExperimentConfig::from_toml_str(&t)
+            .unwrap()
+            .check()
+            .unwrap()
+    };
+    let unstable = |w: &[String]| {
+        w.iter()
+            .any(|w| w.starts_with("dynamics:") && w.contains("directed Laplacian"))
+    };
+    assert!(!unstable(&at(0.99)), "{:?}", at(0.99));
+    assert!(unstable(&at(1.01)), "{:?}", at(1.01));
+}
+
+#[test]
 fn an_agent_without_in_arcs_is_moved_by_no_neighbour() {
     // Agent 3 sends to 0 and 1 and receives from nobody; 0, 1 and 2 talk both ways.
     let graph = "kind = \"directed_edges\"\nn = 4\narcs = [[3, 0], [3, 1], [0, 1], [1, 0], [1, 2], [2, 1], [0, 2], [2, 0]]";

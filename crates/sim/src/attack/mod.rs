@@ -8,11 +8,12 @@
 //!
 //! The attacked set is a fixed list or drawn per trial from the trial's random stream
 //! ([`Attack::for_trial`]): `F`-total (`F` agents uniformly at random) or `F`-local (agents
-//! added in random order while every agent keeps at most `F` attacked neighbours).
+//! added in random order while every agent keeps at most `F` attacked neighbours, or
+//! in-neighbours on a digraph).
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use sosh_graph::Graph;
+use sosh_graph::{Digraph, Graph};
 
 use sosh_detect::StealthyAttack;
 
@@ -489,8 +490,15 @@ impl Attack {
     }
 
     /// The attack of one trial: a random set is drawn from `rng` (nothing is drawn for a fixed
-    /// set, so fixed-set configs consume no random numbers here).
-    pub fn for_trial(&self, graph: &Graph, rng: &mut ChaCha8Rng) -> Attack {
+    /// set, so fixed-set configs consume no random numbers here). On a digraph (`digraph`,
+    /// whose underlying undirected graph is `graph`) an `F`-local set bounds every agent's
+    /// attacked *in*-neighbours, the senders it receives from.
+    pub fn for_trial(
+        &self,
+        graph: &Graph,
+        digraph: Option<&Digraph>,
+        rng: &mut ChaCha8Rng,
+    ) -> Attack {
         let Some(random) = self.random else {
             return self.clone();
         };
@@ -506,10 +514,18 @@ impl Attack {
             RandomAttackers::Local(f) => {
                 let mut count = vec![0usize; n];
                 let mut chosen = Vec::new();
+                // Who receives from `a`: its neighbours, or its out-neighbours on a digraph.
+                let receivers = |a: usize| -> Vec<usize> {
+                    match digraph {
+                        Some(d) => d.out_neighbors(a).iter().map(|&v| v as usize).collect(),
+                        None => graph.neighbors(a).to_vec(),
+                    }
+                };
                 for &a in &order {
-                    if graph.neighbors(a).iter().all(|&v| count[v] < f) {
+                    let hears = receivers(a);
+                    if hears.iter().all(|&v| count[v] < f) {
                         chosen.push(a);
-                        for &v in graph.neighbors(a) {
+                        for v in hears {
                             count[v] += 1;
                         }
                     }

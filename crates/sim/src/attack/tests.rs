@@ -127,6 +127,33 @@ fn each_kind_requires_its_fields() {
     );
 }
 
+/// On a digraph an F-local set bounds in-neighbours only: on a directed ring (agent `a`
+/// sends to `a + 1` only) with F = 1 every agent can be attacked, and the set is never
+/// smaller than on the undirected ring, where no two neighbours of an agent may be.
+#[test]
+fn random_local_sets_on_a_digraph_count_in_neighbours() {
+    let d = sosh_graph::Digraph::ring(8).unwrap();
+    let g = Graph::cycle(8).unwrap();
+    let mut s = spec("bias");
+    s.agents = vec![];
+    s.random = Some(crate::spec::RandomAttackSpec {
+        model: RandomModelSpec::Local,
+        count: 1,
+    });
+    let a = Attack::from_spec(&s, 8, 2).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..20 {
+        let directed = a.for_trial(&g, Some(&d), &mut rng);
+        assert_eq!(
+            directed.agents().len(),
+            8,
+            "each agent has one in-neighbour"
+        );
+        let undirected = a.for_trial(&g, None, &mut rng);
+        assert!(undirected.agents().len() <= 4);
+    }
+}
+
 #[test]
 fn random_sets_are_f_total_or_f_local() {
     let g = Graph::cycle(8).unwrap();
@@ -138,7 +165,7 @@ fn random_sets_are_f_total_or_f_local() {
     });
     let a = Attack::from_spec(&s, 8, 2).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let t = a.for_trial(&g, &mut rng);
+    let t = a.for_trial(&g, None, &mut rng);
     assert_eq!(t.agents().len(), 3);
     s.random = Some(crate::spec::RandomAttackSpec {
         model: RandomModelSpec::Local,
@@ -146,7 +173,7 @@ fn random_sets_are_f_total_or_f_local() {
     });
     let a = Attack::from_spec(&s, 8, 2).unwrap();
     for _ in 0..20 {
-        let t = a.for_trial(&g, &mut rng);
+        let t = a.for_trial(&g, None, &mut rng);
         assert!(!t.agents().is_empty());
         for v in 0..8 {
             let hit = g

@@ -80,8 +80,31 @@ impl ExperimentConfig {
                 }
             }
         }
-        // (Double integrators on a digraph: no closed-form check is made.)
+        // Double integrators: the spectral radius of every mode's 2×2 update, for the
+        // eigenvalues of small digraphs (nothing is said beyond).
         if self.dynamics.kind == DynamicsKindSpec::Double {
+            if let Some(k_v) = self.dynamics.k_v.filter(|_| n <= 300) {
+                let worst = d
+                    .laplacian()
+                    .eigenvalues()
+                    .ok()
+                    .into_iter()
+                    .flatten()
+                    .filter(|z| z.re.hypot(z.im) > 1e-9)
+                    .map(|z| {
+                        let rho = crate::dynamics::double_integrator_radius_complex(
+                            self.dt, k_v, z.re, z.im,
+                        );
+                        (rho, z)
+                    })
+                    .max_by(|a, b| a.0.total_cmp(&b.0));
+                if let Some((rho, z)) = worst.filter(|w| w.0 >= 1.0) {
+                    out.push(format!(
+                        "dynamics: the attack-free double-integrator update is unstable (spectral radius {rho:.6} at the eigenvalue λ = {:.6}{:+.6}i of the directed Laplacian; every mode needs 0 < Δt·k_v < 2 and a root of μ² − (2 − Δt·k_v − Δt²λ)μ + 1 − Δt·k_v inside the unit circle)",
+                        z.re, z.im
+                    ));
+                }
+            }
             return out;
         }
         // Stable iff |1 − Δt λ| < 1 for every eigenvalue λ ≠ 0 of L = D_in − A (λ = 0 is

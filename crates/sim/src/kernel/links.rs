@@ -23,7 +23,8 @@ use crate::topology::{Switching, SwitchingState};
 /// carries a spoofed value. The tail is rebuilt each step in link order from the last
 /// step's values (two buffers), so it stays as short as the list of such links and the
 /// update reads it front to back. Positions are laid out alike. A step costs the static
-/// update, a copy of the broadcasts, and work per lost or spoofed link.
+/// update, a copy of the broadcasts and of the links' senders (in the same pass as the
+/// draws, when they are per directed link), and work per lost or spoofed link.
 pub(crate) struct HeldLinks<const D: usize> {
     losses: Losses,
     /// This step's values and the last step's.
@@ -34,6 +35,9 @@ pub(crate) struct HeldLinks<const D: usize> {
     /// This step's slot per link and the last step's.
     sources: [Vec<u32>; 2],
 }
+
+/// Links per block of the draws ([`Losses::draw_blocks`]).
+const BLOCK: usize = 64;
 
 impl<const D: usize> HeldLinks<D> {
     /// For `n` agents with positions `p` and CSR links `targets`, with the positions laid
@@ -80,21 +84,42 @@ impl<const D: usize> HeldLinks<D> {
         let [now, last] = sources;
         new.clear();
         new.extend_from_slice(honest);
-        // Every link reads its sender, except those set below (a copy streams, where undoing
-        // last step's slots one by one touched a cache line per link).
-        now.copy_from_slice(targets);
         let lay_out = !positions.is_empty();
         positions.truncate(n);
-        let lost: &[usize] = if k == 0 { &[] } else { losses.draw() };
         // A lost link holds what it read at step k − 1: its sender's broadcast then, or its
-        // tail slot (held, or spoofed).
-        for (m, &l) in lost.iter().enumerate() {
+        // tail slot (held, or spoofed). Slots in range of u32 (`n + e` fits, checked in
+        // `new`).
+        let mut hold = |l: usize, now: &mut [u32], new: &mut Vec<[f64; D]>| {
+            now[l] = new.len() as u32;
             new.push(old[last[l] as usize]);
-            // In range: `n + e` fits u32 (checked in `new`).
-            now[l] = (n + m) as u32;
-        }
-        if lay_out {
-            positions.extend(lost.iter().map(|&l| p[targets[l] as usize]));
+            if lay_out {
+                positions.push(p[targets[l] as usize]);
+            }
+        };
+        // Every link reads its sender but the lost ones. Per directed link in one pass with
+        // the draws, a block of links at a time (a copy streams, where undoing last step's
+        // slots one by one missed the cache once per link).
+        let drawn = k > 0
+            && losses.draw_blocks(|base, mut mask| {
+                match (
+                    now[base..].first_chunk_mut::<BLOCK>(),
+                    targets[base..].first_chunk::<BLOCK>(),
+                ) {
+                    (Some(to), Some(from)) => *to = *from,
+                    _ => now[base..].copy_from_slice(&targets[base..]),
+                }
+                while mask != 0 {
+                    hold(base + mask.trailing_zeros() as usize, now, new);
+                    mask &= mask - 1;
+                }
+            });
+        if !drawn {
+            now.copy_from_slice(targets);
+            if k > 0 {
+                for &l in losses.draw() {
+                    hold(l, now, new);
+                }
+            }
         }
         for (l, v) in spoofed {
             if (now[l] as usize) < n {

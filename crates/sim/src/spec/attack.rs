@@ -75,7 +75,8 @@ pub struct AttackSpec {
 }
 
 /// `[attack.random]`: an attacked set drawn per trial, `model = "total"` (`count` agents) or
-/// `"local"` (no agent with more than `count` attacked neighbours).
+/// `"local"` (no agent with more than `count` attacked neighbours; in-neighbours on a
+/// digraph).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RandomAttackSpec {
@@ -139,6 +140,6 @@ pub enum RandomModelSpec {
     /// F-total: `count` attackers drawn uniformly among all agents.
     Total,
     /// F-local: a maximal random set of attackers in which no agent has more than `count`
-    /// attacked neighbours.
+    /// attacked neighbours (on a digraph: attacked in-neighbours, the senders it hears).
     Local,
 }
