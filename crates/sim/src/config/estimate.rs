@@ -4,6 +4,33 @@
 use super::sizes::{replay_bytes, rows_bytes};
 use super::*;
 
+/// The sizes the memory terms are computed from: `n` agents, `links` directed links,
+/// dimension `d`, `steps` steps.
+#[derive(Debug, Clone, Copy)]
+struct Sizes {
+    n: f64,
+    links: f64,
+    d: f64,
+    steps: f64,
+}
+
+/// Bytes of one running trial in each loop that can run it.
+struct TrialLoops {
+    /// The pipeline kernel.
+    pipeline: f64,
+    /// The per-agent rules, without and with a detecting rule.
+    rules: [f64; 2],
+    /// Whether the kernels take the trials (dimension, attack, network), and whether the
+    /// detector's predictor is nominal.
+    kernels: bool,
+    nominal: bool,
+    /// The largest trial, and the largest on a team of threads (zero when no team runs).
+    trial: f64,
+    team_trial: f64,
+    /// Trials running at once.
+    at_once: f64,
+}
+
 impl ExperimentConfig {
     /// Bytes of the config's lists as a validated experiment holds them (the spec and its
     /// built copies), their number of entries, and the list that takes the most.
@@ -187,14 +214,7 @@ impl ExperimentConfig {
             ])
         };
 
-        // One running trial. Common to every loop: the initial states (8 n d), the curve
-        // (8 per step), this step's noise draws (8 n d per active term) and an attack's
-        // replayed window.
-        let noise_terms = [&self.noise.process, &self.noise.broadcast]
-            .iter()
-            .filter(|t| t.kind != NoiseKindSpec::None)
-            .count() as f64;
-        let noisy_broadcast = self.noise.broadcast.kind != NoiseKindSpec::None;
+        // An attack's replayed window, in every trial loop.
         let replay = self
             .attack
             .iter()
@@ -204,11 +224,49 @@ impl ExperimentConfig {
             )
             .map(|a| replay_bytes(a, n, steps, d))
             .fold(0.0, f64::max);
+        let sizes = Sizes { n, links, d, steps };
+        let loops = self.trial_loops(sizes, threads, replay);
+        let (trial, team_trial, at_once) = (loops.trial, loops.team_trial, loops.at_once);
+        let f_trial = if replay > trial - replay {
+            largest([f_steps.clone(), f_space.clone()])
+        } else {
+            f_space.clone()
+        };
+
+        let (calibration, f_calibration) =
+            self.calibration_bytes(sizes, threads, &loops, thresholds, &f_space);
+        let (trajectories, f_traj) = self.trajectory_bytes(sizes, &loops, &graph, &f_space);
+        let terms = MemoryTerms {
+            experiment: one,
+            derived: derived_bytes,
+            outcomes: curves + boot,
+            trial,
+            trials_at_once: at_once,
+            team_trial,
+            calibration,
+            trajectories,
+        };
+        let running = terms.running();
+        let f_phase = if calibration >= running && calibration >= trajectories {
+            f_calibration
+        } else if trajectories >= running {
+            f_traj
+        } else {
+            f_trial
+        };
+        (terms, [f_experiment, f_derived, f_outcomes, f_phase])
+    }
+
+    /// Bytes a trial's network adds (links that can be silent or late, double integrators'
+    /// velocities, a proximity network's grid) and whether links can be silent.
+    fn network_bytes(&self, z: Sizes) -> (f64, bool) {
+        let Sizes { n, links, d, .. } = z;
         // Links that can be silent or late: per link whether a message arrived, what the
         // receiver uses (1 + 1 bytes) and the last value received (8 d); with delays, the
         // messages in flight over `delay_max + 1` steps (8 d + 8 per link and step) and the
         // newest delivered (8). Double integrators keep velocities (8 n d).
         let net = &self.network;
+        let det = self.detection.as_ref();
         let dos = self
             .attack
             .iter()
@@ -248,6 +306,25 @@ impl ExperimentConfig {
             } else {
                 0.0
             };
+        (network, silent)
+    }
+
+    /// Bytes of one running trial in each loop that can run it, and of the largest (see
+    /// [`TrialLoops`]), with at most `threads` trials at once.
+    fn trial_loops(&self, z: Sizes, threads: usize, replay: f64) -> TrialLoops {
+        let Sizes { n, links, d, steps } = z;
+        let points = steps + 1.0;
+        let det = self.detection.as_ref();
+        let net = &self.network;
+        let (network, silent) = self.network_bytes(z);
+        // One running trial. Common to every loop: the initial states (8 n d), the curve
+        // (8 per step), this step's noise draws (8 n d per active term), an attack's
+        // replayed window (`replay`) and the network's buffers.
+        let noise_terms = [&self.noise.process, &self.noise.broadcast]
+            .iter()
+            .filter(|t| t.kind != NoiseKindSpec::None)
+            .count() as f64;
+        let noisy_broadcast = self.noise.broadcast.kind != NoiseKindSpec::None;
         let common = 8.0 * n * d + 8.0 * points + 8.0 * n * d * noise_terms + replay + network;
         // A local kernel (none, Huber, W-MSR, the oracle), one thread: the CSR offsets as
         // u32 (the neighbour indices and positions are read from the experiment's), the
@@ -263,41 +340,7 @@ impl ExperimentConfig {
         // parities of the blocks' states (in place of the states above) start from, and each
         // block's own CSR (4 per link and agent).
         let team = local + 8.0 * n * d + 4.0 * links + 4.0 * n;
-        // The pipeline kernel. Per link: thresholds, means and deviations (24), squared
-        // thresholds (8), neighbour (4), list start (4), the list of seen neighbours (2 per
-        // entry, at most half the degree plus one; one on a complete graph), the held
-        // hallucination (8 d), flag (1), agreement count (4), spoofed and detection slots
-        // (8). Per agent: its threshold and fingerprint (16), positions, states, previous
-        // and next states (32 d), counters (6), and two broadcast arrays under broadcast
-        // noise (16 d). The kernel reads the graph's wide CSR view.
-        let entries = match self.graph {
-            GraphSpec::Complete { .. } => 1.0,
-            _ => links / n.max(1.0) / 2.0 + 1.0,
-        };
-        let pipeline_kernel = common
-            + Graph::wide_view_bytes(n, links)
-            + links * (53.0 + 8.0 * d + 2.0 * entries)
-            + n * (22.0 + 32.0 * d + if noisy_broadcast { 16.0 * d } else { 0.0 });
-        // The trial loop through per-agent rules (dimensions above 3, other predictors and
-        // hallucinations, recorded trajectories): desired displacements and received values
-        // per link (16 d), a flag per link, four state arrays (32 n d), one rule per agent,
-        // and a detecting rule's per-link state: its seen neighbours' values (degree ×
-        // (40 + 8 d)) and two histories of `window` broadcasts.
-        let window = det.map_or(0, |dd| dd.window.unwrap_or(3)) as f64;
-        let detecting_rule_link =
-            links / n.max(1.0) * (40.0 + 8.0 * d) + 16.0 * d * (window + 1.0) + 64.0;
-        let rules = |detecting: bool| {
-            common
-                + Graph::wide_view_bytes(n, links)
-                + links * (16.0 * d + 1.0)
-                + 32.0 * n * d
-                + RULE_AGENT_BYTES * n
-                + if detecting {
-                    links * detecting_rule_link
-                } else {
-                    0.0
-                }
-        };
+        let (pipeline_kernel, rules) = self.pipeline_and_rules_bytes(z, common, noisy_broadcast);
         let nominal = det.is_some_and(|dd| dd.predictor == PredictorSpec::Nominal);
         // Trials the kernels decline run through the rules (see `runner::kernel_allowed`).
         let stealthy = self
@@ -336,16 +379,16 @@ impl ExperimentConfig {
                 {
                     (pipeline_kernel, false)
                 }
-                MethodSpec::Sosh { .. } => (rules(true), false),
-                MethodSpec::SoshOracle { .. } if switching.is_some() => (rules(false), false),
-                MethodSpec::Custom { .. } => (rules(false), false),
+                MethodSpec::Sosh { .. } => (rules[1], false),
+                MethodSpec::SoshOracle { .. } if switching.is_some() => (rules[0], false),
+                MethodSpec::Custom { .. } => (rules[0], false),
                 _ if kernels => (local, true),
-                _ => (rules(false), false),
+                _ => (rules[0], false),
             }
         };
         let per_method: Vec<(f64, bool)> = self.method.iter().map(method_trial).collect();
         let trial = per_method.iter().map(|t| t.0).fold(common, f64::max);
-        let jobs = methods * trials;
+        let jobs = self.method.len().max(1) as f64 * self.trials as f64;
         let at_once = jobs.min(threads as f64);
         // Fewer jobs than threads on a large graph: one trial at a time, split across agents.
         let team_trial = if n >= crate::runner::AGENT_PARALLEL_MIN as f64 && jobs < threads as f64 {
@@ -356,19 +399,87 @@ impl ExperimentConfig {
         } else {
             0.0
         };
-        let f_trial = if replay > trial - replay {
-            largest([f_steps.clone(), f_space.clone()])
-        } else {
-            f_space.clone()
-        };
+        TrialLoops {
+            pipeline: pipeline_kernel,
+            rules,
+            kernels,
+            nominal,
+            trial,
+            team_trial,
+            at_once,
+        }
+    }
 
+    /// Bytes of a trial in the pipeline kernel and through the per-agent rules (without and
+    /// with a detecting rule), on top of `common`.
+    fn pipeline_and_rules_bytes(
+        &self,
+        z: Sizes,
+        common: f64,
+        noisy_broadcast: bool,
+    ) -> (f64, [f64; 2]) {
+        let Sizes { n, links, d, .. } = z;
+        // The pipeline kernel. Per link: thresholds, means and deviations (24), squared
+        // thresholds (8), neighbour (4), list start (4), the list of seen neighbours (2 per
+        // entry, at most half the degree plus one; one on a complete graph), the held
+        // hallucination (8 d), flag (1), agreement count (4), spoofed and detection slots
+        // (8). Per agent: its threshold and fingerprint (16), positions, states, previous
+        // and next states (32 d), counters (6), and two broadcast arrays under broadcast
+        // noise (16 d). The kernel reads the graph's wide CSR view.
+        let entries = match self.graph {
+            GraphSpec::Complete { .. } => 1.0,
+            _ => links / n.max(1.0) / 2.0 + 1.0,
+        };
+        let pipeline_kernel = common
+            + Graph::wide_view_bytes(n, links)
+            + links * (53.0 + 8.0 * d + 2.0 * entries)
+            + n * (22.0 + 32.0 * d + if noisy_broadcast { 16.0 * d } else { 0.0 });
+        // The trial loop through per-agent rules (dimensions above 3, other predictors and
+        // hallucinations, recorded trajectories): desired displacements and received values
+        // per link (16 d), a flag per link, four state arrays (32 n d), one rule per agent,
+        // and a detecting rule's per-link state: its seen neighbours' values (degree ×
+        // (40 + 8 d)) and two histories of `window` broadcasts.
+        let window = self
+            .detection
+            .as_ref()
+            .map_or(0, |dd| dd.window.unwrap_or(3)) as f64;
+        let detecting_rule_link =
+            links / n.max(1.0) * (40.0 + 8.0 * d) + 16.0 * d * (window + 1.0) + 64.0;
+        let rules = |detecting: bool| {
+            common
+                + Graph::wide_view_bytes(n, links)
+                + links * (16.0 * d + 1.0)
+                + 32.0 * n * d
+                + RULE_AGENT_BYTES * n
+                + if detecting {
+                    links * detecting_rule_link
+                } else {
+                    0.0
+                }
+        };
+        (pipeline_kernel, [rules(false), rules(true)])
+    }
+
+    /// Bytes of inline calibration (none without it) and the key that drives them.
+    fn calibration_bytes(
+        &self,
+        z: Sizes,
+        threads: usize,
+        loops: &TrialLoops,
+        thresholds: f64,
+        f_space: &Factor,
+    ) -> (f64, Factor) {
+        let Sizes { n, links, d, steps } = z;
+        let inline = self
+            .detection
+            .as_ref()
+            .filter(|dd| dd.thresholds == "inline");
         // Inline calibration, before the run: the calibration experiment's copy of the graph
         // and formation, the kept residuals (at most 2²² of them) and the merged calibrator,
         // then the larger of two stages: the trials at once, each with its calibrator and
         // monitoring pipeline; or the finish, into the thresholds, with one trial replayed
         // when the residuals were not kept.
-        let inline = det.filter(|dd| dd.thresholds == "inline");
-        let (calibration, f_calibration) = inline.map_or_else(
+        inline.map_or_else(
             || (0.0, f_space.clone()),
             |dd| {
                 let cal_trials = dd.calibration_trials as f64;
@@ -376,10 +487,10 @@ impl ExperimentConfig {
                 let calibrator = CALIBRATOR_LINK_BYTES * links + CALIBRATOR_AGENT_BYTES * n;
                 let samples = links * steps * cal_trials;
                 let stored = samples.min(CALIBRATION_STORE);
-                let monitor = if kernels && nominal {
-                    pipeline_kernel
+                let monitor = if loops.kernels && loops.nominal {
+                    loops.pipeline
                 } else {
-                    rules(true)
+                    loops.rules[1]
                 };
                 let replayed = if samples > CALIBRATION_STORE {
                     monitor
@@ -399,11 +510,23 @@ impl ExperimentConfig {
                 ]);
                 (bytes, f)
             },
-        );
+        )
+    }
+
+    /// Bytes of recording the trajectories (none without them) and the key that drives them.
+    fn trajectory_bytes(
+        &self,
+        z: Sizes,
+        loops: &TrialLoops,
+        graph: &Factor,
+        f_space: &Factor,
+    ) -> (f64, Factor) {
+        let Sizes { n, links, d, steps } = z;
+        let methods = self.method.len().max(1) as f64;
         // Recorded trajectories, after the run: per (method, listed trial) and kept frame
         // the states (8 n d), received and used values (16 L d) and flags (L), its copy of
         // the CSR, and the trial that records it (through the rules).
-        let (trajectories, f_traj) = self.trajectories.as_ref().map_or_else(
+        self.trajectories.as_ref().map_or_else(
             || (0.0, f_space.clone()),
             |t| {
                 let stride = t.stride.max(1);
@@ -414,7 +537,7 @@ impl ExperimentConfig {
                 let recorder = self
                     .method
                     .iter()
-                    .map(|m| rules(matches!(m, MethodSpec::Sosh { .. })))
+                    .map(|m| loops.rules[usize::from(matches!(m, MethodSpec::Sosh { .. }))])
                     .fold(0.0, f64::max);
                 let f = largest([
                     graph.sized(n),
@@ -423,26 +546,7 @@ impl ExperimentConfig {
                 ]);
                 (recorded * each + recorder, f)
             },
-        );
-        let terms = MemoryTerms {
-            experiment: one,
-            derived: derived_bytes,
-            outcomes: curves + boot,
-            trial,
-            trials_at_once: at_once,
-            team_trial,
-            calibration,
-            trajectories,
-        };
-        let running = terms.running();
-        let f_phase = if calibration >= running && calibration >= trajectories {
-            f_calibration
-        } else if trajectories >= running {
-            f_traj
-        } else {
-            f_trial
-        };
-        (terms, [f_experiment, f_derived, f_outcomes, f_phase])
+        )
     }
 
     /// Estimates the peak memory and the work of running this config, from its sizes only:
