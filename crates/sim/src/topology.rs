@@ -85,6 +85,80 @@ pub fn switching_rng(seed: u64, trial: usize) -> ChaCha8Rng {
 
 const KEY: &str = "network.switching";
 
+/// The schedule of `[network.switching]` over its `len` graphs: exactly one of `period`,
+/// `at` or `markov` (with its `initial` graph), checked.
+fn schedule(spec: &SwitchingSpec, len: usize) -> Result<Schedule, ConfigError> {
+    let given = [
+        spec.period.is_some(),
+        spec.at.is_some(),
+        spec.markov.is_some(),
+    ];
+    if given.iter().filter(|&&g| g).count() != 1 {
+        let key = match given {
+            [true, true, _] => "at",
+            [_, _, true] => "markov",
+            _ => "period",
+        };
+        return Err(ConfigError::new(
+            format!("{KEY}.{key}"),
+            "give exactly one of period, at or markov",
+        ));
+    }
+    if spec.initial.is_some() && spec.markov.is_none() {
+        return Err(ConfigError::new(
+            format!("{KEY}.initial"),
+            "only with markov (a period or at schedule starts at graph 0)",
+        ));
+    }
+    Ok(if let Some(p) = spec.period {
+        if p == 0 {
+            return Err(ConfigError::new(
+                format!("{KEY}.period"),
+                "must be >= 1 step, got 0",
+            ));
+        }
+        Schedule::Period(p)
+    } else if let Some(at) = &spec.at {
+        if at.is_empty() {
+            return Err(ConfigError::new(
+                format!("{KEY}.at"),
+                "must list at least one switch step",
+            ));
+        }
+        if at[0] == 0 {
+            return Err(ConfigError::new(
+                format!("{KEY}.at[0]"),
+                "must be >= 1, got 0 (list the graph of step 0 first instead)",
+            ));
+        }
+        if let Some(i) = (1..at.len()).find(|&i| at[i] <= at[i - 1]) {
+            return Err(ConfigError::new(
+                format!("{KEY}.at[{i}]"),
+                format!(
+                    "switch steps must be strictly ascending, got {} after {}",
+                    at[i],
+                    at[i - 1]
+                ),
+            ));
+        }
+        Schedule::At(at.clone())
+    } else {
+        let rows = spec.markov.as_ref().expect("exactly one is given");
+        Schedule::Markov {
+            cumulative: check_markov(rows, len)?,
+            initial: match spec.initial {
+                Some(i) if i >= len => {
+                    return Err(ConfigError::new(
+                        format!("{KEY}.initial"),
+                        format!("must be a graph index in 0..={}, got {i}", len - 1),
+                    ));
+                }
+                i => i.unwrap_or(0),
+            },
+        }
+    })
+}
+
 impl Switching {
     /// Checks `[network.switching]` against the universe graph (the top-level `[graph]`).
     pub fn from_spec(spec: &SwitchingSpec, universe: &Graph) -> Result<Switching, ConfigError> {
@@ -95,75 +169,7 @@ impl Switching {
                 format!("must list 1..={MAX_GRAPHS} graphs, got {len}"),
             ));
         }
-        let given = [
-            spec.period.is_some(),
-            spec.at.is_some(),
-            spec.markov.is_some(),
-        ];
-        if given.iter().filter(|&&g| g).count() != 1 {
-            let key = match given {
-                [true, true, _] => "at",
-                [_, _, true] => "markov",
-                _ => "period",
-            };
-            return Err(ConfigError::new(
-                format!("{KEY}.{key}"),
-                "give exactly one of period, at or markov",
-            ));
-        }
-        if spec.initial.is_some() && spec.markov.is_none() {
-            return Err(ConfigError::new(
-                format!("{KEY}.initial"),
-                "only with markov (a period or at schedule starts at graph 0)",
-            ));
-        }
-        let schedule = if let Some(p) = spec.period {
-            if p == 0 {
-                return Err(ConfigError::new(
-                    format!("{KEY}.period"),
-                    "must be >= 1 step, got 0",
-                ));
-            }
-            Schedule::Period(p)
-        } else if let Some(at) = &spec.at {
-            if at.is_empty() {
-                return Err(ConfigError::new(
-                    format!("{KEY}.at"),
-                    "must list at least one switch step",
-                ));
-            }
-            if at[0] == 0 {
-                return Err(ConfigError::new(
-                    format!("{KEY}.at[0]"),
-                    "must be >= 1, got 0 (list the graph of step 0 first instead)",
-                ));
-            }
-            if let Some(i) = (1..at.len()).find(|&i| at[i] <= at[i - 1]) {
-                return Err(ConfigError::new(
-                    format!("{KEY}.at[{i}]"),
-                    format!(
-                        "switch steps must be strictly ascending, got {} after {}",
-                        at[i],
-                        at[i - 1]
-                    ),
-                ));
-            }
-            Schedule::At(at.clone())
-        } else {
-            let rows = spec.markov.as_ref().expect("exactly one is given");
-            Schedule::Markov {
-                cumulative: check_markov(rows, len)?,
-                initial: match spec.initial {
-                    Some(i) if i >= len => {
-                        return Err(ConfigError::new(
-                            format!("{KEY}.initial"),
-                            format!("must be a graph index in 0..={}, got {i}", len - 1),
-                        ));
-                    }
-                    i => i.unwrap_or(0),
-                },
-            }
-        };
+        let schedule = schedule(spec, len)?;
         let n = universe.n_nodes();
         let (offsets, targets) = universe.csr();
         let mut present = Vec::with_capacity(len);

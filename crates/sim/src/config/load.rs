@@ -132,65 +132,12 @@ impl ExperimentConfig {
         calibrate: bool,
         mut custom: Vec<Box<dyn Mitigation>>,
     ) -> Result<Experiment, ConfigError> {
-        if self.trials == 0 {
-            return Err(ConfigError::new("trials", "must be >= 1, got 0"));
-        }
-        if self.steps == 0 {
-            return Err(ConfigError::new("steps", "must be >= 1, got 0"));
-        }
-        if self.steps.checked_add(1).is_none() {
-            return Err(ConfigError::new(
-                "steps",
-                format!("{} is too large", self.steps),
-            ));
-        }
-        // Before anything is built: no size below can exhaust memory or time.
-        self.check_resources(&Limits::current())?;
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(ConfigError::new(
-                "dt",
-                format!("must be finite and > 0, got {}", shown_number(self.dt)),
-            ));
-        }
-        if !(self.divergence_bound.is_finite() && self.divergence_bound > 0.0) {
-            return Err(ConfigError::new(
-                "divergence_bound",
-                format!(
-                    "must be finite and > 0, got {}",
-                    shown_number(self.divergence_bound)
-                ),
-            ));
-        }
+        self.check_run_settings()?;
         check_file_stem("name", &self.name)?;
         let (graph, digraph) = self.graph.build_network()?;
         let formation = self.formation.build(graph.n_nodes())?;
         self.check_divergence_bound(&formation)?;
-        if let Some(det) = &self.detection {
-            let mut labels = std::collections::BTreeSet::new();
-            for (i, sc) in det.scenario.iter().enumerate() {
-                let key = format!("detection.scenario[{i}]");
-                check_file_stem(&format!("{key}.label"), &sc.label)?;
-                if !labels.insert(sc.label.as_str()) {
-                    return Err(ConfigError::new(
-                        format!("{key}.label"),
-                        format!("\"{}\" is used twice", sc.label),
-                    ));
-                }
-                if let Some(a) = &sc.attack {
-                    check_attack(a, self.steps).map_err(|e| e.within(&key))?;
-                    Attack::from_spec(a, graph.n_nodes(), formation.dim())
-                        .map_err(|e| e.within(&key))?;
-                }
-            }
-            for (i, &kappa) in det.kappa_sweep.iter().enumerate() {
-                if !(kappa.is_finite() && kappa >= 0.0) {
-                    return Err(ConfigError::new(
-                        format!("detection.kappa_sweep[{i}]"),
-                        format!("must be finite and >= 0, got {}", shown_number(kappa)),
-                    ));
-                }
-            }
-        }
+        self.check_detection_lists(&graph, &formation)?;
         let initial = self.initial.build(graph.n_nodes(), formation.dim())?;
         let attack = match &self.attack {
             None => Attack::none(graph.n_nodes()),
@@ -212,42 +159,8 @@ impl ExperimentConfig {
             process: self.noise.process.build("noise.process")?,
             broadcast: self.noise.broadcast.build("noise.broadcast")?,
         };
-        let trajectories = match &self.trajectories {
-            None => None,
-            Some(t) => {
-                if t.stride == 0 {
-                    return Err(ConfigError::new(
-                        "trajectories.stride",
-                        "must be >= 1, got 0",
-                    ));
-                }
-                if let Some(&bad) = t.trials.iter().find(|&&x| x >= self.trials) {
-                    return Err(ConfigError::new(
-                        "trajectories.trials",
-                        format!("trial {bad} out of range (allowed 0..={})", self.trials - 1),
-                    ));
-                }
-                Some(crate::trajectory::TrajectorySpec {
-                    stride: t.stride,
-                    trials: t.trials.clone(),
-                })
-            }
-        };
-        if self.method.is_empty() {
-            return Err(ConfigError::new(
-                "method",
-                "at least one [[method]] is required (kinds: none, sosh_oracle, wmsr, huber, sosh)",
-            ));
-        }
-        for (i, m) in self.method.iter().enumerate() {
-            if let MethodSpec::Sosh {
-                name: Some(name), ..
-            }
-            | MethodSpec::Custom { name } = m
-            {
-                check_file_stem(&format!("method[{i}].name"), name)?;
-            }
-        }
+        let trajectories = self.built_trajectories()?;
+        self.check_method_names()?;
         if digraph.is_some() && self.network.switching.is_some() {
             return Err(ConfigError::new(
                 "network.switching",
@@ -313,37 +226,158 @@ impl ExperimentConfig {
                 "\"stealthy\" needs a [detection] section (the thresholds it stays under)",
             ));
         }
-        let setup = exp.detection.as_ref().map(|d| &d.setup);
-        let mut methods = Vec::with_capacity(exp.config.method.len());
-        for (i, m) in exp.config.method.iter().enumerate() {
-            let key = format!("method[{i}]");
-            methods.push(match m {
-                MethodSpec::Custom { name } => {
-                    match custom.iter().position(|c| c.name() == *name) {
-                        Some(at) => custom.swap_remove(at),
-                        None => m.build_with(&key, setup)?,
-                    }
-                }
-                MethodSpec::Sosh {
-                    detector: Some(d), ..
-                } if !d.is_paper() && setup.is_some() => {
-                    let own = with_detector(&exp, setup.expect("checked"), d, &key)?;
-                    m.build_with(&key, Some(&own))?
-                }
-                _ => m.build_with(&key, setup)?,
-            });
-        }
-        let mut names: Vec<String> = methods.iter().map(|m| m.name()).collect();
-        names.sort();
-        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-            return Err(ConfigError::new(
-                "method",
-                format!("method \"{}\" is listed twice", w[0]),
-            ));
-        }
-        exp.methods = methods;
+        exp.methods = built_methods(&exp, &mut custom)?;
         Ok(exp)
     }
+
+    /// `trials`, `steps`, the resources, `dt` and `divergence_bound`, in that order.
+    fn check_run_settings(&self) -> Result<(), ConfigError> {
+        if self.trials == 0 {
+            return Err(ConfigError::new("trials", "must be >= 1, got 0"));
+        }
+        if self.steps == 0 {
+            return Err(ConfigError::new("steps", "must be >= 1, got 0"));
+        }
+        if self.steps.checked_add(1).is_none() {
+            return Err(ConfigError::new(
+                "steps",
+                format!("{} is too large", self.steps),
+            ));
+        }
+        // Before anything is built: no size below can exhaust memory or time.
+        self.check_resources(&Limits::current())?;
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(ConfigError::new(
+                "dt",
+                format!("must be finite and > 0, got {}", shown_number(self.dt)),
+            ));
+        }
+        if !(self.divergence_bound.is_finite() && self.divergence_bound > 0.0) {
+            return Err(ConfigError::new(
+                "divergence_bound",
+                format!(
+                    "must be finite and > 0, got {}",
+                    shown_number(self.divergence_bound)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The detection study's scenario labels and attacks and its κ sweep.
+    fn check_detection_lists(
+        &self,
+        graph: &Graph,
+        formation: &Formation,
+    ) -> Result<(), ConfigError> {
+        if let Some(det) = &self.detection {
+            let mut labels = std::collections::BTreeSet::new();
+            for (i, sc) in det.scenario.iter().enumerate() {
+                let key = format!("detection.scenario[{i}]");
+                check_file_stem(&format!("{key}.label"), &sc.label)?;
+                if !labels.insert(sc.label.as_str()) {
+                    return Err(ConfigError::new(
+                        format!("{key}.label"),
+                        format!("\"{}\" is used twice", sc.label),
+                    ));
+                }
+                if let Some(a) = &sc.attack {
+                    check_attack(a, self.steps).map_err(|e| e.within(&key))?;
+                    Attack::from_spec(a, graph.n_nodes(), formation.dim())
+                        .map_err(|e| e.within(&key))?;
+                }
+            }
+            for (i, &kappa) in det.kappa_sweep.iter().enumerate() {
+                if !(kappa.is_finite() && kappa >= 0.0) {
+                    return Err(ConfigError::new(
+                        format!("detection.kappa_sweep[{i}]"),
+                        format!("must be finite and >= 0, got {}", shown_number(kappa)),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `[trajectories]`, checked.
+    fn built_trajectories(&self) -> Result<Option<crate::trajectory::TrajectorySpec>, ConfigError> {
+        Ok(match &self.trajectories {
+            None => None,
+            Some(t) => {
+                if t.stride == 0 {
+                    return Err(ConfigError::new(
+                        "trajectories.stride",
+                        "must be >= 1, got 0",
+                    ));
+                }
+                if let Some(&bad) = t.trials.iter().find(|&&x| x >= self.trials) {
+                    return Err(ConfigError::new(
+                        "trajectories.trials",
+                        format!("trial {bad} out of range (allowed 0..={})", self.trials - 1),
+                    ));
+                }
+                Some(crate::trajectory::TrajectorySpec {
+                    stride: t.stride,
+                    trials: t.trials.clone(),
+                })
+            }
+        })
+    }
+
+    /// At least one method, each name usable as a file stem.
+    fn check_method_names(&self) -> Result<(), ConfigError> {
+        if self.method.is_empty() {
+            return Err(ConfigError::new(
+                "method",
+                "at least one [[method]] is required (kinds: none, sosh_oracle, wmsr, huber, sosh)",
+            ));
+        }
+        for (i, m) in self.method.iter().enumerate() {
+            if let MethodSpec::Sosh {
+                name: Some(name), ..
+            }
+            | MethodSpec::Custom { name } = m
+            {
+                check_file_stem(&format!("method[{i}].name"), name)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The methods of `exp`'s config in table order: `kind = "custom"` ones taken from `custom`
+/// by name, SOSH pipelines with a detector of their own set up for it; no name twice.
+fn built_methods(
+    exp: &Experiment,
+    custom: &mut Vec<Box<dyn Mitigation>>,
+) -> Result<Vec<Box<dyn Mitigation>>, ConfigError> {
+    let setup = exp.detection.as_ref().map(|d| &d.setup);
+    let mut methods = Vec::with_capacity(exp.config.method.len());
+    for (i, m) in exp.config.method.iter().enumerate() {
+        let key = format!("method[{i}]");
+        methods.push(match m {
+            MethodSpec::Custom { name } => match custom.iter().position(|c| c.name() == *name) {
+                Some(at) => custom.swap_remove(at),
+                None => m.build_with(&key, setup)?,
+            },
+            MethodSpec::Sosh {
+                detector: Some(d), ..
+            } if !d.is_paper() && setup.is_some() => {
+                let own = with_detector(exp, setup.expect("checked"), d, &key)?;
+                m.build_with(&key, Some(&own))?
+            }
+            _ => m.build_with(&key, setup)?,
+        });
+    }
+    let mut names: Vec<String> = methods.iter().map(|m| m.name()).collect();
+    names.sort();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(ConfigError::new(
+            "method",
+            format!("method \"{}\" is listed twice", w[0]),
+        ));
+    }
+    Ok(methods)
 }
 
 /// `hallucinate_missing` where no link is ever held: on a network where every message

@@ -7,18 +7,21 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 use sosh_mitigate::{
-    AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, StepContext, Truth,
+    AgentContext, AgentRule, AgentView, LinkStatus, Mitigation, StepContext, StepRule, Truth,
 };
 
-use crate::attack::AttackMemory;
+use crate::attack::{Attack, AttackMemory};
 use crate::dynamics::Dynamics;
 use crate::experiment::Experiment;
 use crate::kernel;
 use crate::metrics::formation_error;
 use crate::network::Delivery;
+use crate::noise::TrialNoise;
 use crate::stealth::Stealth;
 use crate::step::Parallelism;
-use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup};
+use crate::trial::{
+    AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, new_detections, trial_setup,
+};
 
 /// Runs trial `trial` of method `method` (an index into `exp.methods`).
 ///
@@ -169,351 +172,6 @@ pub(crate) fn simulate_rules(
     )
 }
 
-/// The trial loop through the rules; returns the outcome and the last state. It checks
-/// `stop` before every step and ends there once it is set (the outcome is then incomplete:
-/// the caller discards it).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn simulate_rules_until(
-    exp: &Experiment,
-    mitigation: &dyn Mitigation,
-    method: usize,
-    trial: usize,
-    setup: TrialSetup,
-    observer: &mut dyn FnMut(usize, usize, &[LinkStatus]),
-    recorder: &mut dyn FnMut(&StepView<'_>),
-    stop: Option<&AtomicBool>,
-) -> (TrialOutcome, Vec<f64>) {
-    let g = &exp.graph;
-    let f = &exp.formation;
-    let n = g.n_nodes();
-    let dim = f.dim();
-    let dt = exp.config.dt;
-    let steps = exp.config.steps;
-    let bound = exp.config.divergence_bound;
-    let (offsets, targets) = g.csr();
-    let mut noise = setup.noise(exp);
-    let attack = &setup.attack;
-    let mut x = setup.x0;
-    let mut memory = AttackMemory::new(attack, dim);
-    let mut stealth = Stealth::new(exp, attack);
-    // What the links deliver (loss, delays, denial of service).
-    let mut delivery = Delivery::new(exp, attack, trial);
-    // A switching network marks the links outside the current graph absent, over what the
-    // links delivered (all fresh without a `Delivery`).
-    let mut switching = exp
-        .switching
-        .as_deref()
-        .map(|s| s.trial(exp.config.seed, trial));
-    // A proximity network marks the links between agents too far apart.
-    let mut proximity = exp
-        .network
-        .proximity
-        .map(|rule| crate::proximity::ProximityTopology::new(rule, dim));
-    let marked_links = if switching.is_some() || proximity.is_some() {
-        targets.len()
-    } else {
-        0
-    };
-    let mut marked = vec![sosh_mitigate::Arrival::Fresh; marked_links];
-    // Per link, the last value that arrived while it was in the graph.
-    let mut in_last = vec![0.0; marked_links * dim];
-    let mut arrivals_buf = Vec::new();
-    // Double integrators: velocities, zero at k = 0.
-    let dynamics = exp.dynamics;
-    let mut velocity = match dynamics {
-        Dynamics::Single => Vec::new(),
-        Dynamics::Double { .. } => vec![0.0; n * dim],
-    };
-
-    // Desired displacements per directed link, laid out like the CSR neighbour lists: the
-    // public setup an `AgentView` carries.
-    let mut desired = vec![0.0; targets.len() * dim];
-    for i in 0..n {
-        for l in offsets[i]..offsets[i + 1] {
-            f.displacement_into(i, targets[l], &mut desired[l * dim..(l + 1) * dim]);
-        }
-    }
-    // A method's step rule, when it has one, replaces its per-agent rules.
-    let mut step_rule = mitigation.step_rule(&StepContext {
-        graph: g,
-        formation: f,
-        dt,
-        trial,
-    });
-    let mut rules: Vec<AgentRule> = if step_rule.is_some() {
-        Vec::new()
-    } else {
-        (0..n)
-            .map(|agent| {
-                mitigation.agent_rule(&AgentContext {
-                    agent,
-                    graph: g,
-                    digraph: exp
-                        .directed
-                        .as_ref()
-                        .map(crate::directed::Directed::digraph),
-                    formation: f,
-                    dt,
-                })
-            })
-            .collect()
-    };
-    let mut u_step = vec![0.0; if step_rule.is_some() { n * dim } else { 0 }];
-
-    let attackers = attack.agents().to_vec();
-    let mut detections = new_detections(exp, attack);
-    let mut flags = Vec::new();
-    let mut alarms = AlarmCounts::default();
-    let mut was_flagged = vec![false; targets.len()];
-
-    let mut received = vec![0.0; targets.len() * dim];
-    let mut honest = vec![0.0; n * dim];
-    let per_sender = !attack.depends_on_receiver() && dim > 0;
-    let mut sent = vec![0.0; if per_sender { n * dim } else { 0 }];
-    let mut next = vec![0.0; n * dim];
-    let mut attacked = vec![false; n];
-    let mut u = vec![0.0; dim];
-    let mut curve = Vec::with_capacity(steps + 1);
-    let mut diverged_at = None;
-
-    for k in 0..=steps {
-        let v = formation_error(&x, f);
-        curve.push(v);
-        if k == steps || stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            break;
-        }
-        noise.draw_step();
-        for (a, flag) in attacked.iter_mut().enumerate() {
-            *flag = attack.is_active(a, k);
-        }
-        // Honest broadcasts y_j = x_j + v_j (no addition at all when noise-free).
-        honest.copy_from_slice(&x);
-        if let Some(v) = noise.broadcast() {
-            for (h, e) in honest.iter_mut().zip(v) {
-                *h += e;
-            }
-        }
-        memory.record(k, |j| &honest[j * dim..(j + 1) * dim]);
-        if per_sender {
-            // What an agent sends does not depend on who receives it: the attacked agents'
-            // broadcasts once, then every link copies its sender's (the values of the
-            // per-link loop below, without a call per link).
-            sent.copy_from_slice(&honest);
-            for &j in &attackers {
-                attack.received_in(
-                    j,
-                    j,
-                    k,
-                    &honest[j * dim..(j + 1) * dim],
-                    &memory,
-                    noise.injected(j),
-                    &mut sent[j * dim..(j + 1) * dim],
-                );
-            }
-            match dim {
-                1 => gather::<1>(&mut received, &sent, targets),
-                2 => gather::<2>(&mut received, &sent, targets),
-                3 => gather::<3>(&mut received, &sent, targets),
-                _ => {
-                    for (r, &j) in received.chunks_exact_mut(dim).zip(targets) {
-                        r.copy_from_slice(&sent[j * dim..(j + 1) * dim]);
-                    }
-                }
-            }
-        } else {
-            for i in 0..n {
-                for l in offsets[i]..offsets[i + 1] {
-                    let j = targets[l];
-                    attack.received_in(
-                        j,
-                        i,
-                        k,
-                        &honest[j * dim..(j + 1) * dim],
-                        &memory,
-                        noise.injected(j),
-                        &mut received[l * dim..(l + 1) * dim],
-                    );
-                }
-            }
-        }
-        if let Some(st) = stealth.as_mut() {
-            st.apply(k, attack, dt, &honest, &mut received);
-        }
-        let delivered: &[sosh_mitigate::Arrival] = match delivery.as_mut() {
-            Some(d) => d.deliver(k, attack, offsets, targets, &mut received),
-            None => &[],
-        };
-        // A digraph's missing arcs are absent at every step.
-        let mut arrivals =
-            crate::directed::arrivals(exp.directed.as_ref(), delivered, &mut arrivals_buf);
-        if switching.is_some() || proximity.is_some() {
-            if arrivals.is_empty() {
-                marked.fill(sosh_mitigate::Arrival::Fresh);
-            } else {
-                marked.copy_from_slice(arrivals);
-            }
-            if let Some(sw) = switching.as_mut() {
-                sw.mark(k, &mut marked);
-            }
-            if let Some(p) = proximity.as_mut() {
-                p.apply(&x, offsets, targets, &mut marked);
-            }
-            arrivals = &marked;
-            // Where nothing arrived (a link out of the graph, or a lost message on one in
-            // it), the view holds the last value that arrived while the link was in.
-            if k == 0 {
-                in_last.copy_from_slice(&received);
-            }
-            for (l, a) in marked.iter().enumerate() {
-                let row = l * dim..(l + 1) * dim;
-                if *a == sosh_mitigate::Arrival::Fresh {
-                    in_last[row.clone()].copy_from_slice(&received[row]);
-                } else {
-                    received[row.clone()].copy_from_slice(&in_last[row]);
-                }
-            }
-        }
-        let truth = Truth {
-            states: &x,
-            attacked: &attacked,
-        };
-        if let Some(rule) = step_rule.as_mut() {
-            u_step.iter_mut().for_each(|v| *v = 0.0);
-            let view = sosh_mitigate::StepView {
-                k,
-                dim,
-                offsets,
-                neighbors: targets,
-                own: &x,
-                received: &received,
-                desired: &desired,
-                arrivals,
-            };
-            rule.control(&view, &truth, &mut u_step);
-            // The per-agent loop's update, x_i − Δt·u_i, coordinate by coordinate.
-            for (e, ((nx, xv), uv)) in next.iter_mut().zip(&x).zip(&u_step).enumerate() {
-                *nx = integrate(dynamics, dt, *xv, *uv, &mut velocity, e);
-            }
-        }
-        for (i, rule) in rules.iter_mut().enumerate() {
-            let links = offsets[i] * dim..offsets[i + 1] * dim;
-            let view = AgentView {
-                agent: i,
-                k,
-                own: &x[i * dim..(i + 1) * dim],
-                neighbors: &targets[offsets[i]..offsets[i + 1]],
-                received: &received[links.clone()],
-                desired: &desired[links],
-                arrivals: arrivals.get(offsets[i]..offsets[i + 1]).unwrap_or(&[]),
-            };
-            u.iter_mut().for_each(|v| *v = 0.0);
-            match rule {
-                AgentRule::Local(r) => r.control(&view, &mut u),
-                AgentRule::Oracle(r) => r.control(&view, &truth, &mut u),
-            }
-            for c in 0..dim {
-                let e = i * dim + c;
-                next[e] = integrate(dynamics, dt, x[e], u[c], &mut velocity, e);
-            }
-            let status = rule.links();
-            if !status.is_empty() {
-                observer(k, i, status);
-                let (mut tested, mut false_alarm) = (false, false);
-                for (s, st) in status.iter().enumerate() {
-                    let l = offsets[i] + s;
-                    let j = st.neighbor;
-                    if st.tested && !attacked[j] {
-                        tested = true;
-                        alarms.link_tests += 1;
-                        if st.alarm {
-                            false_alarm = true;
-                            alarms.false_alarms += 1;
-                        }
-                    }
-                    if st.flagged && !was_flagged[l] {
-                        flags.push(FlagEvent {
-                            step: k,
-                            agent: i,
-                            neighbor: j,
-                            attacked: attacked[j],
-                        });
-                    }
-                    was_flagged[l] = st.flagged;
-                    if st.flagged && k >= attack.start() {
-                        for d in detections.iter_mut() {
-                            if d.attacker == j && d.observer == i && d.detected_at.is_none() {
-                                d.detected_at = Some(k);
-                            }
-                        }
-                    }
-                }
-                alarms.agent_steps += u64::from(tested);
-                alarms.agent_false_alarm_steps += u64::from(false_alarm);
-                if !attackers.is_empty() && k < attack.start() {
-                    alarms.pre_onset_agent_steps += u64::from(tested);
-                    alarms.pre_onset_false_alarm_steps += u64::from(false_alarm);
-                }
-            }
-        }
-        recorder(&StepView {
-            k,
-            v,
-            states: &x,
-            received: &received,
-            rules: &rules,
-        });
-        if let Some(w) = noise.process() {
-            for (v, e) in next.iter_mut().zip(w) {
-                *v += e;
-            }
-        }
-        std::mem::swap(&mut x, &mut next);
-        if x.iter().any(|v| !v.is_finite() || v.abs() > bound) {
-            diverged_at = Some(k + 1);
-            break;
-        }
-    }
-    let detecting = rules.iter().any(|r| !r.links().is_empty());
-    if !detecting {
-        detections.clear();
-    }
-    let out = TrialOutcome {
-        method,
-        trial,
-        curve,
-        diverged_at,
-        attackers,
-        flags,
-        detections,
-        alarms,
-    };
-    (out, x)
-}
-
-/// The next value of state coordinate `e` from its input `u`: `x − Δt u` for single
-/// integrators; for double integrators `v ← v − Δt (u + k_v v)`, then `x + Δt v`.
-#[inline]
-fn integrate(dynamics: Dynamics, dt: f64, x: f64, u: f64, velocity: &mut [f64], e: usize) -> f64 {
-    match dynamics {
-        Dynamics::Single => x - dt * u,
-        Dynamics::Double { k_v } => {
-            let v = velocity[e] - dt * (u + k_v * velocity[e]);
-            velocity[e] = v;
-            x + dt * v
-        }
-    }
-}
-
-/// `received[l] = sent[targets[l]]` for rows of `D` values (a fixed-size copy per link, not
-/// a call).
-fn gather<const D: usize>(received: &mut [f64], sent: &[f64], targets: &[usize]) {
-    let (rows, _) = received.as_chunks_mut::<D>();
-    let (from, _) = sent.as_chunks::<D>();
-    for (r, &j) in rows.iter_mut().zip(targets) {
-        *r = from[j];
-    }
-}
-
 /// Running an experiment whose detection thresholds are unknown would flag nothing and report
 /// it as a result; it is a caller's bug instead.
 pub(crate) fn assert_calibrated(exp: &Experiment) {
@@ -616,6 +274,9 @@ pub fn run_trial_rules(exp: &Experiment, method: usize, trial: usize) -> TrialOu
         &mut |_, _, _| {},
     )
 }
+
+mod rules;
+pub(crate) use rules::simulate_rules_until;
 
 #[cfg(test)]
 mod tests;

@@ -169,59 +169,7 @@ impl MethodSpec {
                         "\"sosh\" needs a [detection] section",
                     )
                 })?;
-                let taylor = |order: usize| {
-                    TaylorFit::new(order, window.unwrap_or(order + 1))
-                        .map(|fit| Hallucination::Taylor {
-                            fit,
-                            horizon: *horizon,
-                        })
-                        .map_err(|e| ConfigError::detect(key, e))
-                };
-                let only = |field: &str, present: bool, what: &str| {
-                    if present {
-                        Err(ConfigError::new(
-                            format!("{key}.{field}"),
-                            format!("only used by hallucination = \"{what}\""),
-                        ))
-                    } else {
-                        Ok(())
-                    }
-                };
-                let h = match hallucination {
-                    HallucinationSpec::Taylor2 | HallucinationSpec::Taylor1 => {
-                        only("gamma", gamma.is_some(), "oracle")?;
-                        only("m", m.is_some(), "oracle")?;
-                        taylor(if *hallucination == HallucinationSpec::Taylor2 {
-                            2
-                        } else {
-                            1
-                        })?
-                    }
-                    HallucinationSpec::Nominal | HallucinationSpec::Oracle => {
-                        only("window", window.is_some(), "taylor1\" or \"taylor2")?;
-                        only("horizon", horizon.is_some(), "taylor1\" or \"taylor2")?;
-                        if *hallucination == HallucinationSpec::Nominal {
-                            only("gamma", gamma.is_some(), "oracle")?;
-                            only("m", m.is_some(), "oracle")?;
-                            Hallucination::Nominal
-                        } else {
-                            Hallucination::Oracle {
-                                gamma: gamma.ok_or_else(|| {
-                                    ConfigError::new(
-                                        format!("{key}.gamma"),
-                                        "required for hallucination = \"oracle\"",
-                                    )
-                                })?,
-                                m: m.ok_or_else(|| {
-                                    ConfigError::new(
-                                        format!("{key}.m"),
-                                        "required for hallucination = \"oracle\"",
-                                    )
-                                })?,
-                            }
-                        }
-                    }
-                };
+                let h = hallucination_of(key, *hallucination, *window, *horizon, *gamma, *m)?;
                 let detector = detector.as_ref().filter(|d| !d.is_paper());
                 let det = match detector {
                     // Built (and calibrated) by the experiment.
@@ -277,4 +225,65 @@ impl MethodSpec {
             }
         })
     }
+}
+
+/// The hallucination of a `kind = "sosh"` method `key`, each key it does not use refused.
+fn hallucination_of(
+    key: &str,
+    hallucination: HallucinationSpec,
+    window: Option<usize>,
+    horizon: Option<usize>,
+    gamma: Option<f64>,
+    m: Option<f64>,
+) -> Result<Hallucination, ConfigError> {
+    let taylor = |order: usize| {
+        TaylorFit::new(order, window.unwrap_or(order + 1))
+            .map(|fit| Hallucination::Taylor { fit, horizon })
+            .map_err(|e| ConfigError::detect(key, e))
+    };
+    let only = |field: &str, present: bool, what: &str| {
+        if present {
+            Err(ConfigError::new(
+                format!("{key}.{field}"),
+                format!("only used by hallucination = \"{what}\""),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    Ok(match hallucination {
+        HallucinationSpec::Taylor2 | HallucinationSpec::Taylor1 => {
+            only("gamma", gamma.is_some(), "oracle")?;
+            only("m", m.is_some(), "oracle")?;
+            taylor(if hallucination == HallucinationSpec::Taylor2 {
+                2
+            } else {
+                1
+            })?
+        }
+        HallucinationSpec::Nominal | HallucinationSpec::Oracle => {
+            only("window", window.is_some(), "taylor1\" or \"taylor2")?;
+            only("horizon", horizon.is_some(), "taylor1\" or \"taylor2")?;
+            if hallucination == HallucinationSpec::Nominal {
+                only("gamma", gamma.is_some(), "oracle")?;
+                only("m", m.is_some(), "oracle")?;
+                Hallucination::Nominal
+            } else {
+                Hallucination::Oracle {
+                    gamma: gamma.ok_or_else(|| {
+                        ConfigError::new(
+                            format!("{key}.gamma"),
+                            "required for hallucination = \"oracle\"",
+                        )
+                    })?,
+                    m: m.ok_or_else(|| {
+                        ConfigError::new(
+                            format!("{key}.m"),
+                            "required for hallucination = \"oracle\"",
+                        )
+                    })?,
+                }
+            }
+        }
+    })
 }
