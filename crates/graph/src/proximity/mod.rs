@@ -9,12 +9,16 @@
 //! (i, j) ∈ 𝒢[k]  ⇔  ‖p_i − p_j‖ ≤ r   or   (‖p_i − p_j‖ ≤ r(1 + h) and (i, j) ∈ 𝒢[k−1])
 //! ```
 //!
-//! The grid's cells have side at least `r(1 + h)`, so every pair within that distance lies
-//! in the same or an adjacent cell, and there are at most about `4N` of them, which keeps
-//! the memory at O(N) however far apart the agents are. A position that is not finite (a
-//! diverged agent) has no neighbours.
+//! The grid's cells have side at least about `r(1 + h)/2`, so every pair within that
+//! distance lies at most two cells apart along each axis, and there are at most about `4N`
+//! of them, which keeps the memory at O(N) however far apart the agents are. A position that
+//! is not finite (a diverged agent) has no neighbours.
 
 use crate::GraphError;
+
+mod grid;
+
+use grid::Grid;
 
 /// The linking rule of a proximity graph: radius and hysteresis, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,15 +112,27 @@ impl ProximityLinks {
 /// A reusable cell grid that rebuilds proximity graphs from positions (agent-major,
 /// `dim` coordinates per agent) without allocating once it has seen the largest graph.
 ///
-/// Agents are sorted by cell (a counting sort over a row-major grid of at most about `4N`
-/// cells of side at least `r(1 + h)`), each with its position and id copied into one
-/// contiguous entry, so the candidates of an agent are a few contiguous runs of the sorted
-/// entries: per row of cells (fixed coordinates on every axis but the first) that can hold
-/// a point within `r(1 + h)`, the cells along the first axis that the chord of the ball
-/// through that row meets. When the agents are spread so thinly that such cells would
-/// outnumber `4N` the grid covers the central 99% of the agents along each axis with larger
-/// cells and clamps the others into its border cells (clamping never separates two agents
-/// within `r(1 + h)`: the runs are bounds on cell coordinates, and clamping keeps their order).
+/// The rebuild makes four passes, each over arrays read in order but for one random access
+/// an agent:
+///
+/// 1. the agents are sorted by cell (a counting sort over a row-major grid of at most about
+///    `4N` cells), their positions copied into cell order;
+/// 2. the cells are taken in that order, and each agent tests only the candidates after it
+///    in cell order: per row of cells (fixed coordinates on every axis but the first) from
+///    its cell's on, the cells along the first axis that can hold an agent within `r(1 + h)`
+///    of one of the cell's, one contiguous run of entries (on its own row from the next
+///    entry on). So every pair is tested once, and the links found are kept per agent with
+///    the number of earlier agents linked with each, which places every agent's row, in cell
+///    order, as soon as its own turn comes;
+/// 3. every link is written into both agents' rows, all of them near the agent's own;
+/// 4. the rows are taken in agent order (loaded a batch at a time, so the random loads
+///    overlap), the ring's candidates checked against the previous graph's row, and each
+///    row put in ascending order by ranks counted branch-free.
+///
+/// When the agents are spread so thinly that the cells would outnumber `4N` the grid covers
+/// the central 99% of the agents along each axis with larger cells and clamps the others
+/// into its border cells (clamping never separates two agents within `r(1 + h)` by more
+/// cells than the runs reach: it keeps the order of cells, and does not widen gaps).
 #[derive(Debug, Clone, Default)]
 pub struct ProximityGrid {
     /// Per agent: its cell, `u32::MAX` when its position is not finite.
@@ -124,37 +140,71 @@ pub struct ProximityGrid {
     /// Per cell: where its agents start in the sorted order (one more entry than cells).
     start: Vec<u32>,
     next: Vec<u32>,
-    /// Per agent in cell order: its `dim` coordinates, then its id (as the bits of an
-    /// `f64`), `dim + 1` values an entry.
-    sorted: Vec<f64>,
+    /// Per agent in cell order: its `dim` coordinates, and its id.
+    coords: Vec<f64>,
+    ids: Vec<u32>,
     /// Scratch for the quantiles of one axis.
     axis: Vec<f64>,
-    /// Scratch of one agent: its links within `r`, and its candidates in the ring between
-    /// `r` and `r(1 + h)` (linked if they were before).
-    row: Vec<u32>,
-    ring: Vec<u32>,
-    /// The candidate runs of a batch of agents: first and last cells, then the ranges of
-    /// sorted entries they hold.
-    runs: Vec<[u32; 2]>,
+    /// Per agent in cell order, the later agents it is linked with (their places in cell
+    /// order): those within `r`, then those of the ring between `r` and `r(1 + h)`, which
+    /// are linked if they were before; with room to spare at the end.
+    later: Vec<u32>,
+    later_ring: Vec<u32>,
+    /// Per agent in cell order: how many of each of those two kinds it has.
+    n_later: Vec<[u32; 2]>,
+    /// Per agent in cell order: first the number of earlier agents linked with it of each
+    /// kind, then where the next link of each kind goes in `rows`.
+    cursor: Vec<[usize; 2]>,
+    /// The agents' rows in cell order: per agent its links within `r`, then the ring's
+    /// candidates, both in no order; with room to spare at the end.
+    rows: Vec<u32>,
+    /// Per agent: where its row is in `rows`.
+    span: Vec<Span>,
+    /// The length of the rows of the last scan.
+    placed: usize,
 }
 
 /// Cells of the grid per agent, at most.
 const CELLS_PER_AGENT: f64 = 4.0;
 
-/// Cells per outer radius along each axis, at most. Finer cells fit the runs closer to the
-/// ball but give more runs per agent, each a load from a random place: at 2 the benchmark
-/// (docs/performance.md) was slower.
-const CELLS_PER_RADIUS: f64 = 1.0;
+/// Cells per outer radius along each axis, at most: just under a whole number, so that the
+/// reach of a cell's agents ends just inside a cell rather than just past a border. Cells of
+/// half the radius test fewer candidates than cells of the radius; narrower ones (3 or 4 a
+/// radius, along the first axis or all) cost more per cell than they save (see
+/// docs/performance.md).
+const CELLS_PER_RADIUS: f64 = 1.99;
 
 /// Relative widening of the outer radius when choosing runs, far above the rounding of the
 /// squared-distance test, so that no pair the test would link is left out of the runs.
 const RUN_SLACK: f64 = 1e-9;
 
-/// Agents whose runs are found together before their candidates are tested.
+/// Agents whose rows are loaded together before they are put in order.
 const BATCH: usize = 16;
 
-/// How many agents ahead of the one being tested the first entries of the runs are loaded.
-const AHEAD: usize = 2;
+/// Values of a row loaded with the batch; longer rows are read again.
+const LANES: usize = 16;
+
+/// A row of cells relative to a cell's: `d1`, `d2` rows away on axes 1 and 2 (`step` cells
+/// in row-major order), and the cells on each side along axis 0 that can hold candidates.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowOffset {
+    d1: isize,
+    d2: usize,
+    within: usize,
+    step: isize,
+}
+
+/// Rows of cells an agent's candidates can lie in, at most (25, see `ProximityGrid::scan`).
+const MAX_ROWS: usize = 32;
+
+/// Where an agent's row lies in the scan's rows.
+#[derive(Debug, Clone, Copy, Default)]
+struct Span {
+    at: usize,
+    /// Its links within `r`, then its candidates of the ring.
+    links: u32,
+    ring: u32,
+}
 
 impl ProximityGrid {
     /// An empty grid.
@@ -199,140 +249,287 @@ impl ProximityGrid {
                 reason: format!("has {} agents, the positions {n}", p.n_nodes()),
             });
         }
-        let grid = self.sort_into_cells(rule.outer_radius(), positions, dim);
-        out.offsets.clear();
-        out.targets.clear();
-        out.offsets.reserve(n + 1);
-        out.offsets.push(0);
+        let outer = rule.outer_radius();
+        let grid = match dim {
+            1 => self.sort_into_cells::<1>(outer, positions),
+            2 => self.sort_into_cells::<2>(outer, positions),
+            _ => self.sort_into_cells::<3>(outer, positions),
+        };
+        let ring = previous.is_some();
         match dim {
-            1 => self.scan::<1, 2>(rule, &grid, positions, previous, out),
-            2 => self.scan::<2, 3>(rule, &grid, positions, previous, out),
-            _ => self.scan::<3, 4>(rule, &grid, positions, previous, out),
+            1 => self.scan::<1>(rule, &grid, ring),
+            2 => self.scan::<2>(rule, &grid, ring),
+            _ => self.scan::<3>(rule, &grid, ring),
         }
+        self.scatter();
+        self.in_agent_order(previous, out);
         Ok(())
     }
 
-    /// The neighbours of every agent, in agent order, into `out` (`S = D + 1` values per
-    /// sorted entry). An agent's runs lie at random places of the sorted entries, so agents
-    /// go in batches: the runs of a whole batch are found first (the cells' starts are
-    /// independent loads, which the processor overlaps), and the first entry of each run is
-    /// loaded `AHEAD` agents before its candidates are tested, so that it arrives meanwhile.
-    fn scan<const D: usize, const S: usize>(
-        &mut self,
-        rule: &Proximity,
-        grid: &Grid,
-        positions: &[f64],
-        previous: Option<&ProximityLinks>,
-        out: &mut ProximityLinks,
-    ) {
-        debug_assert_eq!(S, D + 1);
+    /// Pass 2: every agent's links with the agents after it in cell order (their places in
+    /// cell order) into `later` and `later_ring`, their numbers into `n_later`; counts the
+    /// earlier links of each agent in `cursor`, and turns them into where its row goes once
+    /// they are all counted (when the agent's own turn comes). `ring`: whether candidates
+    /// of the ring are wanted.
+    // Each pass is kept out of line: compiled apart, each loop keeps its own registers (the
+    // benchmark runs fewer instructions so).
+    #[inline(never)]
+    fn scan<const D: usize>(&mut self, rule: &Proximity, grid: &Grid, ring: bool) {
         // The same products as `Proximity::links`, so the test is the definition's.
         let r2 = rule.radius * rule.radius;
         let outer = rule.outer_radius();
-        let out2 = outer * outer;
+        // Without a ring the second bound is the first, and the ring always empty.
+        let out2 = if ring { outer * outer } else { r2 };
         let reach = outer * (1.0 + RUN_SLACK);
         let reach2 = reach * reach;
-        let ring_wanted = previous.is_some() && out2 > r2;
-        let sorted: &[[f64; S]] = as_points(&self.sorted);
-        let points: &[[f64; D]] = as_points(positions);
-        let (row, ring, runs) = (&mut self.row, &mut self.ring, &mut self.runs);
-        // The early loads, folded into a value that is kept so they are not optimised away.
-        let mut touched = 0u64;
-        for (batch, chunk) in points.chunks(BATCH).enumerate() {
-            let base = batch * BATCH;
-            // Each agent's runs: per row of cells within reach, the cells its chord meets
-            // (first and last cell), then where those cells start in the sorted entries.
-            runs.clear();
-            let mut ends = [0usize; BATCH];
-            for (b, pi) in chunk.iter().enumerate() {
-                if self.cell[base + b] != u32::MAX {
-                    grid.runs(pi, reach, reach2, runs);
+        // The rows of cells from a cell's own on that can hold an agent within reach of one
+        // of the cell's: their offsets on axes 1 and 2, and how many cells on each side along
+        // axis 0. `cells_away` is at most 3 for cells at least half the reach wide (2, but for
+        // the slack for rounding on grids of billions of cells), so there are at most 4 rows
+        // on the cell's own layer and 7 on each of 3 later layers.
+        let [nx, ny, nz] = grid.cells;
+        let rows_within = [1, 2].map(|a| grid.cells_away(a, reach).min(grid.cells[a] - 1) as isize);
+        let mut offsets = [RowOffset::default(); MAX_ROWS];
+        let mut n_offsets = 0;
+        for d2 in 0..=rows_within[1] {
+            let first = if d2 == 0 { 0 } else { -rows_within[0] };
+            for d1 in first..=rows_within[0] {
+                if let Some(within) = grid.cells_within(d1.unsigned_abs(), d2 as usize, reach2) {
+                    offsets[n_offsets] = RowOffset {
+                        d1,
+                        d2: d2 as usize,
+                        within,
+                        step: d1 * nx as isize + d2 * (nx * ny) as isize,
+                    };
+                    n_offsets += 1;
                 }
-                ends[b] = runs.len();
-            }
-            for run in runs.iter_mut() {
-                *run = [self.start[run[0] as usize], self.start[run[1] as usize + 1]];
-            }
-            for &[from, _] in &runs[..ends[AHEAD.min(chunk.len()) - 1]] {
-                touched ^= self
-                    .sorted
-                    .get(from as usize * S)
-                    .map_or(0, |v| v.to_bits());
-            }
-            let mut first = 0;
-            for (b, pi) in chunk.iter().enumerate() {
-                let i = base + b;
-                let me = i as u32;
-                // The first entries of the runs of the agent `AHEAD` places on.
-                if b + AHEAD < chunk.len() {
-                    for &[from, _] in &runs[ends[b + AHEAD - 1]..ends[b + AHEAD]] {
-                        touched ^= self
-                            .sorted
-                            .get(from as usize * S)
-                            .map_or(0, |v| v.to_bits());
-                    }
-                }
-                let mine = &runs[first..ends[b]];
-                let total: usize = mine.iter().map(|&[f, t]| (t - f) as usize).sum();
-                if total > row.len() {
-                    row.resize(total, 0);
-                    ring.resize(total, 0);
-                }
-                let (row, ring) = (&mut row[..], &mut ring[..]);
-                let (mut len, mut rings) = (0usize, 0usize);
-                for &[from, to] in mine {
-                    // Branch-free: every candidate is written to both lists, and each length
-                    // advances over the ones that belong there.
-                    for e in &sorted[from as usize..to as usize] {
-                        let j = e[D].to_bits() as u32;
-                        let mut d2 = 0.0;
-                        for a in 0..D {
-                            d2 += (pi[a] - e[a]) * (pi[a] - e[a]);
-                        }
-                        row[len] = j;
-                        len += usize::from((d2 <= r2) & (j != me));
-                        ring[rings] = j;
-                        rings += usize::from(ring_wanted & (d2 > r2) & (d2 <= out2));
-                    }
-                }
-                first = ends[b];
-                if rings > 0
-                    && let Some(before) = previous
-                {
-                    let before = before.neighbors(i);
-                    for &j in &ring[..rings] {
-                        row[len] = j;
-                        len += usize::from(before.binary_search(&j).is_ok());
-                    }
-                }
-                push_sorted(&row[..len], &mut out.targets);
-                out.offsets.push(out.targets.len());
             }
         }
-        std::hint::black_box(touched);
+        let offsets = &offsets[..n_offsets];
+        let mut runs = [[0usize; 2]; MAX_ROWS];
+        let coords: &[[f64; D]] = as_points(&self.coords);
+        let count = self.ids.len();
+        let start = &self.start[..];
+        let (later, later_ring) = (&mut self.later, &mut self.later_ring);
+        let (n_later, cursor) = (&mut self.n_later, &mut self.cursor);
+        n_later.clear();
+        n_later.resize(count, [0; 2]);
+        cursor.clear();
+        cursor.resize(count, [0; 2]);
+        let (mut used, mut used_ring, mut placed) = (0usize, 0usize, 0usize);
+        let mut c = 0;
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let (from, to) = (start[c] as usize, start[c + 1] as usize);
+                    c += 1;
+                    if from == to {
+                        continue;
+                    }
+                    // The runs of the cell's agents; the first is the cell's own row, which
+                    // each agent reads from the next entry on.
+                    let mut n_runs = 0;
+                    for o in offsets {
+                        let (v, w) = (y as isize + o.d1, z + o.d2);
+                        if v < 0 || v >= ny as isize || w >= nz {
+                            continue;
+                        }
+                        let first = x.saturating_sub(o.within);
+                        let last = x.saturating_add(o.within).min(nx - 1);
+                        let row = (c as isize - 1 + o.step) as usize - x;
+                        runs[n_runs] =
+                            [start[row + first] as usize, start[row + last + 1] as usize];
+                        n_runs += 1;
+                    }
+                    let runs = &mut runs[..n_runs];
+                    let total: usize = runs.iter().map(|&[f, l]| l - f).sum();
+                    for k in from..to {
+                        let p = coords[k];
+                        runs[0][0] = k + 1;
+                        if later.len() < used + total {
+                            later.resize((used + total).max(2 * later.len()), 0);
+                        }
+                        if later_ring.len() < used_ring + total {
+                            later_ring.resize((used_ring + total).max(2 * later_ring.len()), 0);
+                        }
+                        let row = &mut later[used..used + total];
+                        let ring = &mut later_ring[used_ring..used_ring + total];
+                        let (mut len, mut n_ring) = (0usize, 0usize);
+                        for &[first, last] in runs.iter() {
+                            // Branch-free: every candidate is written to both lists, and each
+                            // length advances over the ones that belong there.
+                            for (m, e) in (first as u32..).zip(&coords[first..last]) {
+                                let mut d2 = 0.0;
+                                for a in 0..D {
+                                    d2 += (p[a] - e[a]) * (p[a] - e[a]);
+                                }
+                                let (near, within) = (d2 <= r2, d2 <= out2);
+                                row[len] = m;
+                                len += usize::from(near);
+                                ring[n_ring] = m;
+                                n_ring += usize::from(within) - usize::from(near);
+                            }
+                        }
+                        for &m in &later[used..used + len] {
+                            cursor[m as usize][0] += 1;
+                        }
+                        for &m in &later_ring[used_ring..used_ring + n_ring] {
+                            cursor[m as usize][1] += 1;
+                        }
+                        used += len;
+                        used_ring += n_ring;
+                        n_later[k] = [len as u32, n_ring as u32];
+                        // Every earlier link is counted: the agent's row goes next.
+                        let [back, back_ring] = cursor[k];
+                        let links = placed + back + len;
+                        cursor[k] = [placed, links];
+                        placed = links + back_ring + n_ring;
+                    }
+                }
+            }
+        }
+        // Room for the rows, each of which can be read a whole batch lane long.
+        if self.rows.len() < placed + LANES {
+            self.rows.resize(placed + LANES, 0);
+        }
+        self.placed = placed;
     }
 
-    /// Lays the grid over the agents and sorts them by cell (`sorted`, `start`).
-    fn sort_into_cells(&mut self, outer: f64, positions: &[f64], dim: usize) -> Grid {
-        let n = positions.len() / dim;
-        let min_side = outer / CELLS_PER_RADIUS;
+    /// Pass 3: writes every link the scan found into both agents' rows, and notes by agent
+    /// where its row is.
+    #[inline(never)]
+    fn scatter(&mut self) {
+        let ids = &self.ids[..];
+        let (later, later_ring) = (&self.later[..], &self.later_ring[..]);
+        let (n_later, cursor) = (&self.n_later[..], &mut self.cursor[..]);
+        let (rows, span) = (&mut self.rows[..], &mut self.span[..]);
+        let id = |k: usize| ids[k];
+        let (mut used, mut used_ring, mut at) = (0usize, 0usize, 0usize);
+        for (k, &[len, n_ring]) in n_later.iter().enumerate() {
+            let (len, n_ring) = (len as usize, n_ring as usize);
+            let me = id(k);
+            let [mut mine, mut mine_ring] = cursor[k];
+            for &m in &later[used..used + len] {
+                let m = m as usize;
+                rows[cursor[m][0]] = me;
+                cursor[m][0] += 1;
+                rows[mine] = id(m);
+                mine += 1;
+            }
+            for &m in &later_ring[used_ring..used_ring + n_ring] {
+                let m = m as usize;
+                rows[cursor[m][1]] = me;
+                cursor[m][1] += 1;
+                rows[mine_ring] = id(m);
+                mine_ring += 1;
+            }
+            used += len;
+            used_ring += n_ring;
+            span[me as usize] = Span {
+                at,
+                links: (mine - at) as u32,
+                ring: (mine_ring - mine) as u32,
+            };
+            at = mine_ring;
+        }
+    }
+
+    /// Pass 4: `out` from the rows, agent after agent: the ring's candidates that were linked in
+    /// `previous` join the links, and each row is put in ascending order. The rows lie at
+    /// random places of `rows`, so those of a batch of agents are copied out first,
+    /// independent loads that the processor overlaps.
+    #[inline(never)]
+    fn in_agent_order(&mut self, previous: Option<&ProximityLinks>, out: &mut ProximityLinks) {
+        let n = self.cell.len();
+        let (rows, span) = (&self.rows[..], &self.span[..n]);
+        // Both written in place, then cut to length: only what the last graph did not reach
+        // is zero-filled.
+        let (offsets, targets) = (&mut out.offsets, &mut out.targets);
+        offsets.truncate(n + 1);
+        offsets.resize(n + 1, 0);
+        // Room for the lanes of the last row, which are all written.
+        if targets.len() < self.placed + 2 * LANES {
+            targets.resize(self.placed + 2 * LANES, 0);
+        }
+        // Ids below `i32::MAX` are ranked by differences (see `put_ranked`).
+        let small_ids = n <= i32::MAX as usize;
+        let mut at = 0;
+        let mut batch = [[0u32; LANES]; BATCH];
+        for (c, spans) in span.chunks(BATCH).enumerate() {
+            for (lanes, s) in batch.iter_mut().zip(spans) {
+                lanes.copy_from_slice(&rows[s.at..s.at + LANES]);
+            }
+            for (b, (s, lanes)) in spans.iter().zip(&batch).enumerate() {
+                let i = c * BATCH + b;
+                let (links, ring) = (s.links as usize, s.ring as usize);
+                let mut len = links;
+                if links + ring <= LANES && small_ids {
+                    // Every lane past the row is dropped, and so is every candidate of the ring
+                    // that was not linked before.
+                    let mut dropped = !0u32 << (links + ring);
+                    if ring > 0
+                        && let Some(before) = previous
+                    {
+                        let before = before.neighbors(i);
+                        for (l, &j) in (links..).zip(&lanes[links..links + ring]) {
+                            let kept = before.binary_search(&j).is_ok();
+                            len += usize::from(kept);
+                            dropped |= u32::from(!kept) << l;
+                        }
+                    } else {
+                        dropped |= !0u32 << links;
+                    }
+                    let out: &mut [u32; 2 * LANES] =
+                        (&mut targets[at..at + 2 * LANES]).try_into().unwrap();
+                    put_ranked(lanes, dropped, out);
+                } else {
+                    let row = &rows[s.at..s.at + links + ring];
+                    targets[at..at + links].copy_from_slice(&row[..links]);
+                    if let Some(before) = previous {
+                        let before = before.neighbors(i);
+                        for &j in &row[links..] {
+                            targets[at + len] = j;
+                            len += usize::from(before.binary_search(&j).is_ok());
+                        }
+                    }
+                    targets[at..at + len].sort_unstable();
+                }
+                at += len;
+                offsets[i + 1] = at;
+            }
+        }
+        targets.truncate(at);
+    }
+
+    /// Pass 1: lays the grid over the agents (`D` coordinates each) and sorts them by cell
+    /// (`coords`, `ids`, `start`); empties the spans of agents whose position is not finite
+    /// (the others are the scatter's).
+    #[inline(never)]
+    fn sort_into_cells<const D: usize>(&mut self, outer: f64, positions: &[f64]) -> Grid {
+        let dim = D;
+        let points: &[[f64; D]] = as_points(positions);
         let finite = |p: &[f64]| p.iter().all(|v| v.is_finite());
         let mut lo = [0.0f64; 3];
         let mut extent = [0.0f64; 3];
-        let count = positions.chunks_exact(dim).filter(|p| finite(p)).count();
-        for a in 0..dim {
-            let vals = positions
-                .chunks_exact(dim)
-                .filter(|p| finite(p))
-                .map(|p| p[a]);
-            let (mn, mx) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-                (l.min(v), h.max(v))
-            });
-            lo[a] = if mn.is_finite() { mn } else { 0.0 };
+        // One pass for the count of finite positions and their bounds.
+        let (mut mn, mut mx) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
+        let mut count = 0usize;
+        for p in points {
+            if finite(p) {
+                count += 1;
+                for a in 0..D {
+                    mn[a] = mn[a].min(p[a]);
+                    mx[a] = mx[a].max(p[a]);
+                }
+            }
+        }
+        for a in 0..D {
+            lo[a] = if mn[a].is_finite() { mn[a] } else { 0.0 };
             // Finite even for agents at ±f64::MAX, so the cells can always be counted.
-            extent[a] = (mx - mn).clamp(0.0, f64::MAX);
+            extent[a] = (mx[a] - mn[a]).clamp(0.0, f64::MAX);
         }
         let budget = (CELLS_PER_AGENT * count.max(1) as f64).max(1.0);
+        let min_side = outer / CELLS_PER_RADIUS;
         let cells_at = |side: f64, extent: &[f64; 3]| -> f64 {
             (0..dim).map(|a| (extent[a] / side).floor() + 1.0).product()
         };
@@ -371,77 +568,71 @@ impl ProximityGrid {
             per_side: 1.0 / side,
         };
         let total = cells[0] * cells[1] * cells[2];
-        self.cell.clear();
-        self.cell.extend(positions.chunks_exact(dim).map(|p| {
+        let (cell, start) = (&mut self.cell, &mut self.start);
+        start.clear();
+        start.resize(total + 1, 0);
+        cell.clear();
+        cell.extend(points.iter().map(|p| {
             if !finite(p) {
                 return u32::MAX;
             }
             let mut c = [0usize; 3];
-            for a in 0..dim {
+            for a in 0..D {
                 c[a] = grid.cell_of(a, p[a]);
             }
-            grid.linear(c) as u32
+            let c = grid.linear(c);
+            start[c + 1] += 1;
+            c as u32
         }));
-        self.start.clear();
-        self.start.resize(total + 1, 0);
-        for &c in &self.cell {
-            if c != u32::MAX {
-                self.start[c as usize + 1] += 1;
-            }
-        }
         for c in 0..total {
-            self.start[c + 1] += self.start[c];
+            start[c + 1] += start[c];
         }
         self.next.clear();
-        self.next.extend_from_slice(&self.start[..total]);
-        let stride = dim + 1;
-        self.sorted.clear();
-        self.sorted.resize(count * stride, 0.0);
-        for (i, &c) in self.cell.iter().enumerate() {
+        self.next.extend_from_slice(&start[..total]);
+        self.coords.clear();
+        self.coords.resize(count * D, 0.0);
+        self.ids.clear();
+        self.ids.resize(count, 0);
+        if self.span.len() < points.len() {
+            self.span.resize(points.len(), Span::default());
+        }
+        let coords = self.coords.as_chunks_mut::<D>().0;
+        for (i, (&c, p)) in cell.iter().zip(points).enumerate() {
             if c != u32::MAX {
-                let p = self.next[c as usize] as usize;
+                let at = self.next[c as usize] as usize;
                 self.next[c as usize] += 1;
-                let entry = &mut self.sorted[p * stride..(p + 1) * stride];
-                entry[..dim].copy_from_slice(&positions[i * dim..(i + 1) * dim]);
-                entry[dim] = f64::from_bits(i as u64);
+                coords[at] = *p;
+                self.ids[at] = i as u32;
+            } else {
+                self.span[i] = Span::default();
             }
         }
-        debug_assert_eq!(n, self.cell.len());
         grid
     }
 }
 
-/// Appends `row` (distinct values) to `out` in ascending order: small rows by rank (each
-/// value's count of smaller ones, compared branch-free), longer ones by a sort.
-#[inline]
-fn push_sorted(row: &[u32], out: &mut Vec<u32>) {
-    if row.len() <= 16 {
-        push_ranked::<16>(row, out);
-    } else if row.len() <= 32 {
-        push_ranked::<32>(row, out);
-    } else {
-        let at = out.len();
-        out.extend_from_slice(row);
-        out[at..].sort_unstable();
+/// Writes the lanes of `keys` (distinct values below `i32::MAX`) that `dropped` (a bit per
+/// lane) leaves in ascending order to the start of `out`, each at its rank: its count of
+/// smaller ones, compared branch-free over all lanes. The dropped lanes count as
+/// `i32::MAX`, smaller than none, and are all written just past the others.
+#[inline(always)]
+fn put_ranked(keys: &[u32; LANES], dropped: u32, out: &mut [u32; 2 * LANES]) {
+    let mut lanes = [0i32; LANES];
+    for (l, (lane, &k)) in lanes.iter_mut().zip(keys).enumerate() {
+        let pad = u32::from(dropped & (1 << l) != 0).wrapping_neg() >> 1;
+        *lane = (k | pad) as i32;
     }
-}
-
-/// [`push_sorted`] for `row.len() <= W`, `W` a power of two.
-#[inline]
-fn push_ranked<const W: usize>(row: &[u32], out: &mut Vec<u32>) {
-    let mut keys = [u32::MAX; W];
-    keys[..row.len()].copy_from_slice(row);
-    let mut rank = [0u32; W];
-    for &v in row {
-        for (r, &k) in rank.iter_mut().zip(&keys) {
-            *r += u32::from(k > v);
+    // `(v - k) >> 31` is `-1` when `k > v` and `0` otherwise (no overflow below `i32::MAX`):
+    // plain arithmetic, which the compiler keeps in vector registers.
+    let mut rank = [0i32; LANES];
+    for &v in &lanes {
+        for (r, &k) in rank.iter_mut().zip(&lanes) {
+            *r -= (v - k) >> 31;
         }
     }
-    let mut ranked = [0u32; W];
-    for (&r, &k) in rank.iter().zip(&keys).take(row.len()) {
-        ranked[r as usize & (W - 1)] = k;
+    for (&r, &k) in rank.iter().zip(&lanes) {
+        out[r as usize & (2 * LANES - 1)] = k as u32;
     }
-    out.extend_from_slice(&ranked[..row.len()]);
 }
 
 /// Coordinates as points of `D` values (`values.len()` a multiple of `D`).
@@ -449,108 +640,6 @@ fn as_points<const D: usize>(values: &[f64]) -> &[[f64; D]] {
     let (points, rest) = values.as_chunks::<D>();
     debug_assert!(rest.is_empty());
     points
-}
-
-/// A row-major grid of cells of side `side` from `lo` (unused axes have one cell); the
-/// cells on each axis's border also hold every agent beyond it.
-#[derive(Debug, Clone, Copy)]
-struct Grid {
-    cells: [usize; 3],
-    lo: [f64; 3],
-    side: f64,
-    /// `1 / side`.
-    per_side: f64,
-}
-
-impl Grid {
-    fn linear(&self, c: [usize; 3]) -> usize {
-        c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
-    }
-
-    /// Appends to `runs` the first and last cells of runs of cells that hold every agent
-    /// within `reach` of `p`: per row of cells (coordinates on axes 1..) within reach,
-    /// the cells along axis 0 that the chord of the ball (`reach2 = reach²`) through the row
-    /// meets.
-    fn runs<const D: usize>(
-        &self,
-        p: &[f64; D],
-        reach: f64,
-        reach2: f64,
-        runs: &mut Vec<[u32; 2]>,
-    ) {
-        let mut lo = [0usize; 3];
-        let mut hi = [0usize; 3];
-        let mut u = [0.0; 3];
-        for a in 1..D {
-            lo[a] = self.cell_of(a, p[a] - reach);
-            hi[a] = self.cell_of(a, p[a] + reach);
-            u[a] = self.unit(a, p[a]);
-        }
-        let mut w = lo;
-        loop {
-            let mut gap2 = 0.0;
-            for a in 1..D {
-                let g = self.gap(a, u[a], w[a]);
-                gap2 += g * g;
-            }
-            let rest = reach2 - gap2;
-            if rest >= 0.0 || rest.is_nan() {
-                // NaN only from an infinite reach: every cell of the row.
-                let half = if rest >= 0.0 {
-                    rest.sqrt()
-                } else {
-                    f64::INFINITY
-                };
-                w[0] = self.cell_of(0, p[0] - half);
-                let first = self.linear(w);
-                w[0] = self.cell_of(0, p[0] + half);
-                let last = self.linear(w);
-                runs.push([first as u32, last as u32]);
-            }
-            // The next row, axis 1 fastest.
-            let mut a = 1;
-            while a < D && w[a] == hi[a] {
-                w[a] = lo[a];
-                a += 1;
-            }
-            if a >= D {
-                return;
-            }
-            w[a] += 1;
-        }
-    }
-
-    /// The coordinate on axis `a` in cells from `lo`, unclamped.
-    fn unit(&self, a: usize, v: f64) -> f64 {
-        (v - self.lo[a]) * self.per_side
-    }
-
-    /// The cell on axis `a` of coordinate `v`, clamped into the grid; monotone in `v` (every
-    /// step rounds monotonically), so bounds on coordinates give bounds on cells.
-    fn cell_of(&self, a: usize, v: f64) -> usize {
-        // The floor of a value `>= 0` is its truncation; `as` saturates (and takes NaN to
-        // 0); clamping keeps outliers in the border cells.
-        (self.unit(a, v).max(0.0) as usize).min(self.cells[a] - 1)
-    }
-
-    /// A lower bound on the distance along axis `a` from the point at `u` (its [`Self::unit`])
-    /// to any agent in cell `w` of that
-    /// axis (border cells reach to infinity), widened for rounding: never more than the
-    /// distance, and `0` when that cannot be told.
-    fn gap(&self, a: usize, u: f64, w: usize) -> f64 {
-        let last = self.cells[a] - 1;
-        let below = if w == 0 { f64::NEG_INFINITY } else { w as f64 };
-        let above = if w == last {
-            f64::INFINITY
-        } else {
-            (w + 1) as f64
-        };
-        // The rounding of `u` and of the agents' own cell coordinates, in cells.
-        let slack = 1e-3 + 1e-12 * (u.abs() + last as f64);
-        // `f64::max` ignores a NaN operand; an infinite `u` leaves a NaN that ends as `0`.
-        let cells = ((below - u).max(u - above) - slack).max(0.0);
-        if cells > 0.0 { cells * self.side } else { 0.0 }
-    }
 }
 
 /// The proximity graph by the definition, comparing every pair: O(N²), for tests and

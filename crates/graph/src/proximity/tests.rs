@@ -135,3 +135,106 @@ fn bad_parameters_name_themselves() {
         .unwrap_err();
     assert!(e.to_string().starts_with("invalid parameter dim"), "{e}");
 }
+
+/// Rebuilds over `steps` random-walk steps from `x`, the grid with its own previous graph and
+/// the definition with its own, asserting that they agree; returns the longest row seen.
+fn agree_over_walk(
+    rule: &Proximity,
+    mut x: Vec<f64>,
+    dim: usize,
+    steps: usize,
+    seed: u64,
+) -> usize {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut grid = ProximityGrid::new();
+    let (mut fast, mut slow): (Option<ProximityLinks>, Option<ProximityLinks>) = (None, None);
+    let mut longest = 0;
+    for step in 0..steps {
+        let mut out = ProximityLinks::default();
+        grid.rebuild(rule, &x, dim, fast.as_ref(), &mut out)
+            .unwrap();
+        let want = proximity_brute_force(rule, &x, dim, slow.as_ref());
+        assert_eq!(out, want, "step {step}, dim {dim}");
+        assert!(symmetric(&out));
+        longest = (0..out.n_nodes())
+            .map(|i| out.neighbors(i).len())
+            .fold(longest, usize::max);
+        fast = Some(out);
+        slow = Some(want);
+        let jump = rule.outer_radius();
+        for v in x.iter_mut() {
+            *v += jump * (rng.random::<f64>() - 0.5);
+        }
+    }
+    longest
+}
+
+#[test]
+fn dense_rows_longer_than_the_lanes_equal_brute_force() {
+    // Degrees from about 10 to about 60, with a wide ring: rows that fit the 16 lanes of a
+    // batch, and rows sorted apart, with and without the previous graph.
+    for (n, r, seed) in [(400, 0.1, 21), (400, 0.2, 22), (300, 0.3, 23)] {
+        let rule = Proximity::new(r, 0.5).unwrap();
+        let longest = agree_over_walk(&rule, random_positions(n, 2, 1.0, seed), 2, 6, seed);
+        assert!(longest > 16, "longest row {longest}");
+    }
+}
+
+#[test]
+fn duplicate_positions_link_each_other() {
+    // 40 agents on one point and 30 on another within `r`: every pair linked, rows of 69.
+    let mut x = vec![0.5; 2 * 40];
+    x.extend(std::iter::repeat_n(0.55, 2 * 30));
+    x.extend(random_positions(50, 2, 1.0, 31));
+    let rule = Proximity::new(0.1, 0.2).unwrap();
+    let longest = agree_over_walk(&rule, x.clone(), 2, 1, 32);
+    assert!(longest >= 69);
+    let mut out = ProximityLinks::default();
+    ProximityGrid::new()
+        .rebuild(&rule, &x, 2, None, &mut out)
+        .unwrap();
+    assert_eq!(out.neighbors(0).len(), out.neighbors(39).len());
+    assert!(out.has_link(0, 39) && out.has_link(0, 40) && !out.has_link(0, 0));
+}
+
+#[test]
+fn thin_spreads_with_hysteresis_in_one_and_three_dimensions() {
+    // Clusters far apart on every axis, and a few agents near ±f64::MAX: larger, clamped
+    // cells, whose border cells hold the outliers.
+    for dim in [1, 3] {
+        let mut rng = ChaCha8Rng::seed_from_u64(40 + dim as u64);
+        let mut x = Vec::new();
+        for centre in [0.0, 1e5, -3e6] {
+            for _ in 0..150 * dim {
+                x.push(centre + rng.random::<f64>() * 0.2);
+            }
+        }
+        x.extend(std::iter::repeat_n(f64::MAX, dim));
+        x.extend(std::iter::repeat_n(-f64::MAX, dim));
+        x.extend(std::iter::repeat_n(f64::MAX, dim));
+        let rule = Proximity::new(0.02, 0.3).unwrap();
+        agree_over_walk(&rule, x, dim, 4, 50 + dim as u64);
+    }
+}
+
+#[test]
+fn many_agents_over_many_cells_equal_brute_force() {
+    // The benchmark's density at a size the definition can check: rows of every length
+    // near the mean degree of 10, many batches and cells, 1 to 3 dimensions.
+    for dim in 1..=3 {
+        let n = 2000;
+        let side = match dim {
+            1 => n as f64 / 5.0,
+            2 => (n as f64 * std::f64::consts::PI / 10.0).sqrt(),
+            _ => (n as f64 * 4.0 * std::f64::consts::PI / 30.0).cbrt(),
+        };
+        let rule = Proximity::new(1.0, 0.1).unwrap();
+        agree_over_walk(
+            &rule,
+            random_positions(n, dim, side, 60 + dim as u64),
+            dim,
+            3,
+            70,
+        );
+    }
+}
