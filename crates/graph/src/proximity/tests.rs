@@ -238,3 +238,22 @@ fn many_agents_over_many_cells_equal_brute_force() {
         );
     }
 }
+
+#[test]
+fn empty_single_and_all_non_finite_graphs_have_no_links() {
+    let rule = Proximity::new(1.0, 0.5).unwrap();
+    let mut grid = ProximityGrid::new();
+    for x in [
+        vec![],
+        vec![0.3, 0.4],
+        vec![f64::NAN, 1.0, f64::INFINITY, 0.0],
+    ] {
+        let mut out = ProximityLinks::default();
+        grid.rebuild(&rule, &x, 2, None, &mut out).unwrap();
+        assert_eq!(out, proximity_brute_force(&rule, &x, 2, None));
+        assert_eq!((out.n_nodes(), out.n_links()), (x.len() / 2, 0));
+        let prev = out.clone();
+        grid.rebuild(&rule, &x, 2, Some(&prev), &mut out).unwrap();
+        assert_eq!(out, prev);
+    }
+}
