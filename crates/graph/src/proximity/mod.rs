@@ -112,8 +112,8 @@ impl ProximityLinks {
 /// A reusable cell grid that rebuilds proximity graphs from positions (agent-major,
 /// `dim` coordinates per agent) without allocating once it has seen the largest graph.
 ///
-/// The rebuild makes four passes, each over arrays read in order but for one random access
-/// an agent:
+/// The rebuild makes four passes, each over arrays read in order but for one or two random
+/// accesses an agent:
 ///
 /// 1. the agents are sorted by cell (a counting sort over a row-major grid of at most about
 ///    `4N` cells), their positions copied into cell order;
@@ -158,8 +158,11 @@ pub struct ProximityGrid {
     /// The agents' rows in cell order: per agent its links within `r`, then the ring's
     /// candidates, both in no order; with room to spare at the end.
     rows: Vec<u32>,
-    /// Per agent: where its row is in `rows`.
+    /// Per agent in cell order (and one more, empty, for agents whose position is not
+    /// finite): where its row is in `rows`.
     span: Vec<Span>,
+    /// Per agent: its place in cell order (`span`'s last for a position not finite).
+    pos: Vec<u32>,
     /// The length of the rows of the last scan.
     placed: usize,
 }
@@ -395,8 +398,8 @@ impl ProximityGrid {
         self.placed = placed;
     }
 
-    /// Pass 3: writes every link the scan found into both agents' rows, and notes by agent
-    /// where its row is.
+    /// Pass 3: writes every link the scan found into both agents' rows, and notes in cell
+    /// order where each row is (in order: noted by agent, these were random stores).
     #[inline(never)]
     fn scatter(&mut self) {
         let ids = &self.ids[..];
@@ -425,23 +428,25 @@ impl ProximityGrid {
             }
             used += len;
             used_ring += n_ring;
-            span[me as usize] = Span {
+            span[k] = Span {
                 at,
                 links: (mine - at) as u32,
                 ring: (mine_ring - mine) as u32,
             };
             at = mine_ring;
         }
+        // The place of every agent whose position is not finite: an empty row.
+        span[n_later.len()] = Span::default();
     }
 
-    /// Pass 4: `out` from the rows, agent after agent: the ring's candidates that were linked in
-    /// `previous` join the links, and each row is put in ascending order. The rows lie at
-    /// random places of `rows`, so those of a batch of agents are copied out first,
+    /// Pass 4: `out` from the rows, agent after agent: the ring's candidates that were linked
+    /// in `previous` join the links, and each row is put in ascending order. The rows and
+    /// their places lie at random places, so those of a batch of agents are loaded first,
     /// independent loads that the processor overlaps.
     #[inline(never)]
     fn in_agent_order(&mut self, previous: Option<&ProximityLinks>, out: &mut ProximityLinks) {
         let n = self.cell.len();
-        let (rows, span) = (&self.rows[..], &self.span[..n]);
+        let (rows, span, pos) = (&self.rows[..], &self.span[..], &self.pos[..n]);
         // Both written in place, then cut to length: only what the last graph did not reach
         // is zero-filled.
         let (offsets, targets) = (&mut out.offsets, &mut out.targets);
@@ -455,8 +460,14 @@ impl ProximityGrid {
         let small_ids = n <= i32::MAX as usize;
         let mut at = 0;
         let mut batch = [[0u32; LANES]; BATCH];
-        for (c, spans) in span.chunks(BATCH).enumerate() {
-            for (lanes, s) in batch.iter_mut().zip(spans) {
+        let mut spans = [Span::default(); BATCH];
+        for (c, places) in pos.chunks(BATCH).enumerate() {
+            // Two rounds of independent loads: the rows' places, then the rows.
+            let spans = &mut spans[..places.len()];
+            for (s, &k) in spans.iter_mut().zip(places) {
+                *s = span[k as usize];
+            }
+            for (lanes, s) in batch.iter_mut().zip(spans.iter()) {
                 lanes.copy_from_slice(&rows[s.at..s.at + LANES]);
             }
             for (b, (s, lanes)) in spans.iter().zip(&batch).enumerate() {
@@ -501,9 +512,8 @@ impl ProximityGrid {
         targets.truncate(at);
     }
 
-    /// Pass 1: lays the grid over the agents (`D` coordinates each) and sorts them by cell
-    /// (`coords`, `ids`, `start`); empties the spans of agents whose position is not finite
-    /// (the others are the scatter's).
+    /// Pass 1: lays the grid over the agents (`D` coordinates each), sorts them by cell
+    /// (`coords`, `ids`, `start`) and notes each agent's place in cell order (`pos`).
     #[inline(never)]
     fn sort_into_cells<const D: usize>(&mut self, outer: f64, positions: &[f64]) -> Grid {
         let dim = D;
@@ -593,9 +603,11 @@ impl ProximityGrid {
         self.coords.resize(count * D, 0.0);
         self.ids.clear();
         self.ids.resize(count, 0);
-        if self.span.len() < points.len() {
-            self.span.resize(points.len(), Span::default());
+        if self.span.len() < count + 1 {
+            self.span.resize(count + 1, Span::default());
         }
+        self.pos.clear();
+        self.pos.resize(points.len(), count as u32);
         let coords = self.coords.as_chunks_mut::<D>().0;
         for (i, (&c, p)) in cell.iter().zip(points).enumerate() {
             if c != u32::MAX {
@@ -603,8 +615,7 @@ impl ProximityGrid {
                 self.next[c as usize] += 1;
                 coords[at] = *p;
                 self.ids[at] = i as u32;
-            } else {
-                self.span[i] = Span::default();
+                self.pos[i] = at as u32;
             }
         }
         grid
