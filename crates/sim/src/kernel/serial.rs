@@ -134,6 +134,174 @@ pub(super) fn held_links_for<const D: usize>(
     HeldLinks::new(losses, layout.p, layout.targets, positions)
 }
 
+/// What a trial's links need besides the static layout: lost links holding their last value
+/// (the static update on an extended broadcast array); other links that can be silent or
+/// late (every link's value kept, else none is); a switching network or one-way arcs (the
+/// static update on the current graph's lists).
+type TrialLinks<'a, const D: usize> = (
+    Option<HeldLinks<D>>,
+    Option<Delivered<'a, D>>,
+    Option<SubgraphLinks<'a, D>>,
+);
+
+/// The [`TrialLinks`] of trial `trial` (`held_links`: lossy links through [`HeldLinks`] where
+/// they can).
+fn trial_links<'a, const D: usize, K: LocalKernel>(
+    exp: &'a Experiment,
+    kernel: &K,
+    oracle: Option<(f64, f64)>,
+    trial: usize,
+    setup: &TrialSetup,
+    layout: &Layout<'_, D>,
+    held_links: bool,
+) -> TrialLinks<'a, D> {
+    let attack = &setup.attack;
+    let held = held_links
+        .then(|| held_links_for(exp, attack, oracle, trial, layout, kernel.reads_positions()))
+        .flatten();
+    let delivered = if held.is_some() {
+        None
+    } else {
+        Delivered::<D>::new(exp, attack, trial)
+    };
+    let switched = match (&exp.switching, &exp.directed) {
+        (Some(model), _) => Some(SubgraphLinks::<D>::switching(model, exp.config.seed, trial)),
+        (None, Some(d)) if !d.is_symmetric() => Some(SubgraphLinks::<D>::directed(d)),
+        _ => None,
+    };
+    (held, delivered, switched)
+}
+
+/// What the update of one step reads on the links: the CSR lists, the broadcasts and
+/// neighbours' positions through them, and the patched links.
+struct StepLinks<'a, const D: usize> {
+    offsets: &'a [u32],
+    targets: &'a [u32],
+    honest: &'a [[f64; D]],
+    p_neighbours: &'a [[f64; D]],
+    special: &'a [(usize, [f64; D])],
+    first_special: &'a [u32],
+}
+
+/// Step `k`'s [`StepLinks`]: the static layout with the spoofed links patched (when
+/// `patched`), or the held links' extended arrays, on the current graph of a switching
+/// network or the arcs of a digraph.
+fn step_links<'a, const D: usize>(
+    k: usize,
+    layout: &'a Layout<'_, D>,
+    honest: &'a [[f64; D]],
+    spoof: &'a Spoofing<D>,
+    patched: bool,
+    held: Option<&'a mut HeldLinks<D>>,
+    switched: Option<&'a mut SubgraphLinks<'_, D>>,
+) -> StepLinks<'a, D> {
+    let mut out = StepLinks {
+        offsets: &layout.offsets[..],
+        targets: layout.targets,
+        honest,
+        p_neighbours: layout.p,
+        special: if patched { &spoof.special[..] } else { &[][..] },
+        first_special: &spoof.first_special[..],
+    };
+    if let Some(h) = held {
+        let spoofed = out
+            .special
+            .iter()
+            .zip(&spoof.links)
+            .map(|(e, l)| (layout.offsets[l.i] as usize + e.0, e.1));
+        h.step(k, honest, spoofed, layout.targets);
+        (out.honest, out.p_neighbours, out.targets) = h.view();
+        out.special = &[];
+    }
+    if let Some(sw) = switched {
+        let at = spoof.links.iter().map(|l| (l.i, l.slot));
+        sw.advance(k, &layout.offsets, layout.targets, at);
+        let g = sw.view((!out.special.is_empty()).then_some(out.special));
+        (out.offsets, out.targets, out.special, out.first_special) =
+            (g.offsets, g.targets, g.special, g.first_special);
+    }
+    out
+}
+
+impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K, [[f64; D]]> {
+    /// Every agent's next state from `z` into `next`; on more than one chunk also each
+    /// chunk's [`chunk_sum`] of the new states (`sums`) and [`chunk_sq`] of the old ones
+    /// about `mean` (`partial`), the two passes of `V`. Whether an agent left the bound.
+    fn update_states(
+        &self,
+        z: &[[f64; D]],
+        next: &mut [[f64; D]],
+        mean: &[f64; D],
+        sums: &mut [[f64; D]],
+        partial: &mut [f64],
+        scratch: &mut KernelScratch,
+    ) -> bool {
+        if sums.len() == 1 {
+            // One chunk: `V[k]` reads the states from cache; adding them up here as well
+            // made the W-MSR loops slower.
+            return vectorized(|| {
+                if self.plain() {
+                    self.update::<false, true, _>(0, next.iter_mut(), scratch, &mut [0.0; D])
+                } else {
+                    self.update::<false, false, _>(0, next.iter_mut(), scratch, &mut [0.0; D])
+                }
+            });
+        }
+        let mut diverged = false;
+        for (c, ((out, sum), q)) in next
+            .chunks_mut(CHUNK)
+            .zip(sums.iter_mut())
+            .zip(partial.iter_mut())
+            .enumerate()
+        {
+            let first = c * CHUNK;
+            *q = chunk_sq(z[first..first + out.len()].iter().copied(), mean);
+            *sum = [0.0; D];
+            diverged |= self.update_chunk(first, out.iter_mut(), scratch, sum);
+        }
+        diverged
+    }
+}
+
+/// `V[k]` before step `k`'s update: of one chunk right here; of several, its second pass
+/// runs in the same pass over the chunks as the update, from the mean of the chunk sums the
+/// previous update left (returned), except after the `last` step, whose `V` is pushed here
+/// (and `None` returned).
+fn error_before_step<const D: usize>(
+    last: bool,
+    z: &[[f64; D]],
+    partial_sums: &mut [[f64; D]],
+    partial: &mut [f64],
+    curve: &mut Vec<f64>,
+) -> Option<[f64; D]> {
+    let chunks = partial_sums.len();
+    let mean = if chunks > 1 {
+        mean_from_sums(partial_sums, z.len())
+    } else {
+        [0.0; D]
+    };
+    if chunks == 1 {
+        curve.push(formation_error_chunked(
+            z,
+            partial_sums,
+            partial,
+            Parallelism::Serial,
+        ));
+    }
+    if last {
+        if chunks > 1 {
+            curve.push(formation_error_from_sums(
+                z,
+                partial_sums,
+                partial,
+                Parallelism::Serial,
+            ));
+        }
+        return None;
+    }
+    Some(mean)
+}
+
 /// The trial loop on the calling thread (`held_links`: lossy links through [`HeldLinks`]
 /// where they can, else all through [`Delivered`]).
 pub(super) fn run_serial<const D: usize, K: LocalKernel>(
@@ -163,32 +331,8 @@ pub(super) fn run_serial<const D: usize, K: LocalKernel>(
         Vec::new()
     };
 
-    // Lost links holding their last value: the static update on an extended broadcast
-    // array. Other links that can be silent or late: every link's value is kept (else none
-    // is). A switching network or one-way arcs: the static update on the current graph's
-    // lists.
-    let mut held = held_links
-        .then(|| {
-            held_links_for(
-                exp,
-                attack,
-                oracle,
-                trial,
-                &layout,
-                kernel.reads_positions(),
-            )
-        })
-        .flatten();
-    let mut delivered = if held.is_some() {
-        None
-    } else {
-        Delivered::<D>::new(exp, attack, trial)
-    };
-    let mut switched = match (&exp.switching, &exp.directed) {
-        (Some(model), _) => Some(SubgraphLinks::<D>::switching(model, exp.config.seed, trial)),
-        (None, Some(d)) if !d.is_symmetric() => Some(SubgraphLinks::<D>::directed(d)),
-        _ => None,
-    };
+    let (mut held, mut delivered, mut switched) =
+        trial_links(exp, kernel, oracle, trial, setup, &layout, held_links);
     // Double integrators: velocities, zero at k = 0, updated in place by their own agent.
     let (mut velocity, k_v) = match exp.dynamics {
         Dynamics::Single => (Vec::new(), None),
@@ -206,33 +350,11 @@ pub(super) fn run_serial<const D: usize, K: LocalKernel>(
     let mut diverged_at = None;
 
     for k in 0..=steps {
-        // `V[k]`: of one chunk right here; of several, its second pass runs in the same pass
-        // over the chunks as the update, from the mean of the chunk sums the previous
-        // update left.
-        let mean = if chunks > 1 {
-            mean_from_sums(&partial_sums, n)
-        } else {
-            [0.0; D]
-        };
-        if chunks == 1 {
-            curve.push(formation_error_chunked(
-                &z,
-                &mut partial_sums,
-                &mut partial,
-                Parallelism::Serial,
-            ));
-        }
-        if k == steps {
-            if chunks > 1 {
-                curve.push(formation_error_from_sums(
-                    &z,
-                    &partial_sums,
-                    &mut partial,
-                    Parallelism::Serial,
-                ));
-            }
+        let Some(mean) =
+            error_before_step(k == steps, &z, &mut partial_sums, &mut partial, &mut curve)
+        else {
             break;
-        }
+        };
         // Delivered links carry the attack's values; the oracle's substitutes come after.
         let reads = before_update(
             k,
@@ -250,29 +372,22 @@ pub(super) fn run_serial<const D: usize, K: LocalKernel>(
         if let Some(d) = delivered.as_mut() {
             d.step(k, attack, oracle, honest, &spoof, reads.patched, &z, p);
         }
-        let (mut offsets, mut targets, mut honest, mut p_neighbours) =
-            (&layout.offsets[..], layout.targets, honest, p);
-        let (mut special, mut first_special) = if reads.patched && delivered.is_none() {
-            (&spoof.special[..], &spoof.first_special[..])
-        } else {
-            (&[][..], &spoof.first_special[..])
-        };
-        if let Some(h) = held.as_mut() {
-            let spoofed = special
-                .iter()
-                .zip(&spoof.links)
-                .map(|(e, l)| (layout.offsets[l.i] as usize + e.0, e.1));
-            h.step(k, honest, spoofed, layout.targets);
-            (honest, p_neighbours, targets) = h.view();
-            special = &[];
-        }
-        if let Some(sw) = switched.as_mut() {
-            let at = spoof.links.iter().map(|l| (l.i, l.slot));
-            sw.advance(k, &layout.offsets, layout.targets, at);
-            let g = sw.view((!special.is_empty()).then_some(special));
-            (offsets, targets, special, first_special) =
-                (g.offsets, g.targets, g.special, g.first_special);
-        }
+        let StepLinks {
+            offsets,
+            targets,
+            honest,
+            p_neighbours,
+            special,
+            first_special,
+        } = step_links(
+            k,
+            &layout,
+            honest,
+            &spoof,
+            reads.patched && delivered.is_none(),
+            held.as_mut(),
+            switched.as_mut(),
+        );
         let ctx = StepCtx {
             kernel,
             offsets,
@@ -290,29 +405,15 @@ pub(super) fn run_serial<const D: usize, K: LocalKernel>(
             bound,
             p_max: layout.p_max,
         };
-        let mut diverged = false;
-        if chunks == 1 {
-            // One chunk: `V[k]` reads the states from cache; adding them up here as well
-            // made the W-MSR loops slower.
-            diverged = vectorized(|| {
-                if ctx.plain() {
-                    ctx.update::<false, true, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
-                } else {
-                    ctx.update::<false, false, _>(0, next.iter_mut(), &mut scratch, &mut [0.0; D])
-                }
-            });
-        } else {
-            for (c, ((out, sum), q)) in next
-                .chunks_mut(CHUNK)
-                .zip(partial_sums.iter_mut())
-                .zip(partial.iter_mut())
-                .enumerate()
-            {
-                let first = c * CHUNK;
-                *q = chunk_sq(z[first..first + out.len()].iter().copied(), &mean);
-                *sum = [0.0; D];
-                diverged |= ctx.update_chunk(first, out.iter_mut(), &mut scratch, sum);
-            }
+        let diverged = ctx.update_states(
+            &z,
+            &mut next,
+            &mean,
+            &mut partial_sums,
+            &mut partial,
+            &mut scratch,
+        );
+        if chunks > 1 {
             curve.push(formation_error_from_partials(n, &partial));
         }
         if let Some(d) = delivered.as_mut() {

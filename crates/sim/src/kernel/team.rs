@@ -49,6 +49,189 @@ impl<'a, const D: usize> Guards<'a, D> {
     }
 }
 
+/// A team's blocks of agents and what they share: each thread's CSR block, both parities
+/// of the block states, and per chunk what its thread left after a step.
+struct Team<'a, 'l, const D: usize> {
+    layout: &'a Layout<'l, D>,
+    blocks: Vec<Block>,
+    /// Each block's first agent, and per chunk its block.
+    starts: Vec<usize>,
+    block_of_chunk: Vec<u8>,
+    states: [BlockStates<D>; 2],
+    outs: Vec<Mutex<ChunkOut<D>>>,
+}
+
+impl<'a, 'l, const D: usize> Team<'a, 'l, D> {
+    /// The blocks of `layout` for `threads` threads, at the initial states.
+    fn new(layout: &'a Layout<'l, D>, threads: usize) -> Self {
+        let n = layout.n();
+        let chunks = layout.chunks();
+        let blocks: Vec<Block> = split_chunks(&layout.offsets, threads)
+            .into_iter()
+            .map(|r| Block::new(&layout.offsets, layout.targets, n, r))
+            .collect();
+        let starts: Vec<usize> = blocks.iter().map(|b| b.agents.start).collect();
+        let mut block_of_chunk = vec![0u8; chunks];
+        for (t, b) in blocks.iter().enumerate() {
+            for c in b.chunks.clone() {
+                block_of_chunk[c] = t as u8;
+            }
+        }
+        let new_states = || -> BlockStates<D> {
+            blocks
+                .iter()
+                .map(|b| RwLock::new(layout.z0[b.agents.clone()].to_vec()))
+                .collect()
+        };
+        let states = [new_states(), new_states()];
+        let chunk_range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
+        let outs: Vec<Mutex<ChunkOut<D>>> = (0..chunks)
+            .map(|c| {
+                Mutex::new(ChunkOut {
+                    sum: chunk_sum(&layout.z0[chunk_range(c)]),
+                    sq: 0.0,
+                    diverged: false,
+                })
+            })
+            .collect();
+        Self {
+            layout,
+            blocks,
+            starts,
+            block_of_chunk,
+            states,
+            outs,
+        }
+    }
+
+    /// What the threads left per chunk after a step, into the chunk sums and the second
+    /// pass's partials; whether an agent left the divergence bound.
+    fn collect(&self, partial_sums: &mut [[f64; D]], partial: &mut [f64]) -> bool {
+        let mut diverged = false;
+        for ((o, sum), q) in self.outs.iter().zip(partial_sums).zip(partial) {
+            let o = o.lock().expect("team chunk");
+            (*sum, *q) = (o.sum, o.sq);
+            diverged |= o.diverged;
+        }
+        diverged
+    }
+
+    /// `V[k]` of the last step's states (parity `k`), from their chunk means `mean`.
+    fn final_error(&self, k: usize, mean: &[f64; D], partial: &mut [f64]) -> f64 {
+        let cur = Guards::read(&self.states[k % 2]);
+        let z = cur.view(&self.starts, &self.block_of_chunk);
+        for (c, q) in partial.iter_mut().enumerate() {
+            *q = chunk_sq(z.states(self.chunk_range(c)), mean);
+        }
+        formation_error_from_partials(self.layout.n(), partial)
+    }
+
+    /// The leader's serial part of step `k`: the phase the threads read, with what `reads`
+    /// (the attack's and noise's setup) makes of the current states.
+    fn begin_step(
+        &self,
+        k: usize,
+        mean: [f64; D],
+        ph: &mut Phase<D>,
+        reads: impl FnOnce(&mut Phase<D>, &Blocks<'_, D>) -> Reads,
+    ) {
+        let cur = Guards::read(&self.states[k % 2]);
+        let z = cur.view(&self.starts, &self.block_of_chunk);
+        ph.k = k;
+        ph.mean = mean;
+        ph.reads = reads(ph, &z);
+    }
+
+    /// The agents of chunk `c`.
+    fn chunk_range(&self, c: usize) -> std::ops::Range<usize> {
+        c * CHUNK..((c + 1) * CHUNK).min(self.layout.n())
+    }
+
+    /// Thread `t`'s share of step `ph.k`: its block, with the step's `(Δt, bound)`. Every
+    /// guard is dropped before it returns (and so before the barrier).
+    fn update_block<K: LocalKernel>(
+        &self,
+        t: usize,
+        kernel: &K,
+        ph: &Phase<D>,
+        (dt, bound): (f64, f64),
+        scratch: &mut KernelScratch,
+    ) {
+        let block = &self.blocks[t];
+        let a = block.agents.clone();
+        let cur = Guards::read(&self.states[ph.k % 2]);
+        let all = cur.view(&self.starts, &self.block_of_chunk);
+        let own: &[[f64; D]] = cur.0[t].as_deref().expect("own block");
+        let mut next = self.states[(ph.k + 1) % 2][t].write().expect("team block");
+        let local = StepCtx {
+            kernel,
+            offsets: &block.offsets,
+            targets: &block.targets,
+            honest: if ph.reads.from_y {
+                &ph.y[a.clone()]
+            } else {
+                own
+            },
+            z: own,
+            p: &self.layout.p[a.clone()],
+            p_neighbours: &self.layout.p[a.clone()],
+            special: if ph.reads.patched {
+                &ph.spoof.special
+            } else {
+                &[]
+            },
+            first_special: &ph.spoof.first_special[a.start..=a.end],
+            delivered: None,
+            velocity: None,
+            process: ph.noise.process().map(|w| &w[a.start * D..a.end * D]),
+            dt,
+            bound,
+            p_max: self.layout.p_max,
+        };
+        let mut segments = block.segments.iter().peekable();
+        for c in block.chunks.clone() {
+            let range = self.chunk_range(c);
+            let (first, end) = (range.start - a.start, range.end - a.start);
+            let sq = chunk_sq(own[first..end].iter().copied(), &ph.mean);
+            let mut sum = [0.0; D];
+            let mut diverged = false;
+            while let Some((seg, interior)) = segments.next_if(|(r, _)| r.start < end) {
+                let out = next[seg.clone()].iter_mut();
+                diverged |= match (interior, ph.reads.from_y) {
+                    (true, _) => local.update_chunk(seg.start, out, scratch, &mut sum),
+                    (false, true) => local
+                        .reading(&ph.y[..], self.layout.p)
+                        .update_chunk(seg.start, out, scratch, &mut sum),
+                    (false, false) => local
+                        .reading(&all, self.layout.p)
+                        .update_chunk(seg.start, out, scratch, &mut sum),
+                };
+            }
+            *self.outs[c].lock().expect("team chunk") = ChunkOut { sum, sq, diverged };
+        }
+    }
+}
+
+/// Team thread `t`: between two barriers of each step its share of the update, until the
+/// leader sets `done`.
+fn helper_thread<const D: usize>(
+    t: usize,
+    barrier: &SpinBarrier,
+    phase: &RwLock<Phase<D>>,
+    update_block: &(impl Fn(usize, &mut KernelScratch) + Sync),
+) {
+    let _poison = PoisonOnPanic(barrier);
+    let mut scratch = KernelScratch::default();
+    loop {
+        barrier.wait();
+        if phase.read().expect("team phase").done {
+            break;
+        }
+        update_block(t, &mut scratch);
+        barrier.wait();
+    }
+}
+
 /// The trial loop on a [team](crate::team) of `threads` threads: the calling thread leads
 /// (the serial part of each step and the reductions) and updates the first block. Each
 /// step's arithmetic is that of [`run_serial`] on more than one chunk, so the same bits.
@@ -69,34 +252,8 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
     let attack = &setup.attack;
     let chunks = layout.chunks();
     let threads = threads.min(MAX_TEAM);
-    let blocks: Vec<Block> = split_chunks(&layout.offsets, threads)
-        .into_iter()
-        .map(|r| Block::new(&layout.offsets, layout.targets, n, r))
-        .collect();
-    let starts: Vec<usize> = blocks.iter().map(|b| b.agents.start).collect();
-    let mut block_of_chunk = vec![0u8; chunks];
-    for (t, b) in blocks.iter().enumerate() {
-        for c in b.chunks.clone() {
-            block_of_chunk[c] = t as u8;
-        }
-    }
-    let new_states = || -> BlockStates<D> {
-        blocks
-            .iter()
-            .map(|b| RwLock::new(layout.z0[b.agents.clone()].to_vec()))
-            .collect()
-    };
-    let states = [new_states(), new_states()];
-    let chunk_range = |c: usize| c * CHUNK..((c + 1) * CHUNK).min(n);
-    let outs: Vec<Mutex<ChunkOut<D>>> = (0..chunks)
-        .map(|c| {
-            Mutex::new(ChunkOut {
-                sum: chunk_sum(&layout.z0[chunk_range(c)]),
-                sq: 0.0,
-                diverged: false,
-            })
-        })
-        .collect();
+    let team = Team::new(layout, threads);
+    let outs = &team.outs;
     let noise = setup.noise(exp);
     let y = if noise.broadcast().is_some() {
         layout.z0.clone()
@@ -114,61 +271,15 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
     });
     let barrier = SpinBarrier::new(threads);
 
-    // Thread `t`'s share of a step: its block. Every guard is dropped before the barrier.
+    // Thread `t`'s share of a step: its block.
     let update_block = |t: usize, scratch: &mut KernelScratch| {
-        let ph = phase.read().expect("team phase");
-        let block = &blocks[t];
-        let a = block.agents.clone();
-        let cur = Guards::read(&states[ph.k % 2]);
-        let all = cur.view(&starts, &block_of_chunk);
-        let own: &[[f64; D]] = cur.0[t].as_deref().expect("own block");
-        let mut next = states[(ph.k + 1) % 2][t].write().expect("team block");
-        let local = StepCtx {
+        team.update_block(
+            t,
             kernel,
-            offsets: &block.offsets,
-            targets: &block.targets,
-            honest: if ph.reads.from_y {
-                &ph.y[a.clone()]
-            } else {
-                own
-            },
-            z: own,
-            p: &layout.p[a.clone()],
-            p_neighbours: &layout.p[a.clone()],
-            special: if ph.reads.patched {
-                &ph.spoof.special
-            } else {
-                &[]
-            },
-            first_special: &ph.spoof.first_special[a.start..=a.end],
-            delivered: None,
-            velocity: None,
-            process: ph.noise.process().map(|w| &w[a.start * D..a.end * D]),
-            dt,
-            bound,
-            p_max: layout.p_max,
-        };
-        let mut segments = block.segments.iter().peekable();
-        for c in block.chunks.clone() {
-            let range = chunk_range(c);
-            let (first, end) = (range.start - a.start, range.end - a.start);
-            let sq = chunk_sq(own[first..end].iter().copied(), &ph.mean);
-            let mut sum = [0.0; D];
-            let mut diverged = false;
-            while let Some((seg, interior)) = segments.next_if(|(r, _)| r.start < end) {
-                let out = next[seg.clone()].iter_mut();
-                diverged |= match (interior, ph.reads.from_y) {
-                    (true, _) => local.update_chunk(seg.start, out, scratch, &mut sum),
-                    (false, true) => local
-                        .reading(&ph.y[..], layout.p)
-                        .update_chunk(seg.start, out, scratch, &mut sum),
-                    (false, false) => local
-                        .reading(&all, layout.p)
-                        .update_chunk(seg.start, out, scratch, &mut sum),
-                };
-            }
-            *outs[c].lock().expect("team chunk") = ChunkOut { sum, sq, diverged };
-        }
+            &phase.read().expect("team phase"),
+            (dt, bound),
+            scratch,
+        );
     };
 
     std::thread::scope(|s| {
@@ -176,18 +287,7 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
         let spawn_helpers = || {
             for t in 1..threads {
                 let (barrier, update_block, phase) = (&barrier, &update_block, &phase);
-                s.spawn(move || {
-                    let _poison = PoisonOnPanic(barrier);
-                    let mut scratch = KernelScratch::default();
-                    loop {
-                        barrier.wait();
-                        if phase.read().expect("team phase").done {
-                            break;
-                        }
-                        update_block(t, &mut scratch);
-                        barrier.wait();
-                    }
-                });
+                s.spawn(move || helper_thread(t, barrier, phase, update_block));
             }
         };
         let mut helpers = false;
@@ -205,21 +305,12 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
         let mut diverged_at = None;
         for k in 0..=steps {
             let mean = mean_from_sums(&partial_sums, n);
-            {
-                let cur = Guards::read(&states[k % 2]);
-                let z = cur.view(&starts, &block_of_chunk);
-                if k == steps {
-                    for (c, q) in partial.iter_mut().enumerate() {
-                        *q = chunk_sq(z.states(chunk_range(c)), &mean);
-                    }
-                    curve.push(formation_error_from_partials(n, &partial));
-                    break;
-                }
-                let mut guard = phase.write().expect("team phase");
-                let ph = &mut *guard;
-                ph.k = k;
-                ph.mean = mean;
-                ph.reads = before_update(
+            if k == steps {
+                curve.push(team.final_error(k, &mean, &mut partial));
+                break;
+            }
+            team.begin_step(k, mean, &mut phase.write().expect("team phase"), |ph, z| {
+                before_update(
                     k,
                     attack,
                     oracle,
@@ -227,11 +318,11 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
                     &mut ph.noise,
                     &mut memory,
                     &mut ph.spoof,
-                    &z,
+                    z,
                     &mut ph.y,
                     layout.p,
-                );
-            }
+                )
+            });
             let split = match force {
                 Some(f) => f,
                 None => chooser.split(),
@@ -260,12 +351,7 @@ pub(super) fn run_team<const D: usize, K: LocalKernel>(
                 barrier.wait();
                 helpers = false;
             }
-            let mut diverged = false;
-            for ((o, sum), q) in outs.iter().zip(&mut partial_sums).zip(&mut partial) {
-                let o = o.lock().expect("team chunk");
-                (*sum, *q) = (o.sum, o.sq);
-                diverged |= o.diverged;
-            }
+            let diverged = team.collect(&mut partial_sums, &mut partial);
             curve.push(formation_error_from_partials(n, &partial));
             if diverged {
                 diverged_at = Some(k + 1);

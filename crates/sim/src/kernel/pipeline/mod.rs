@@ -21,6 +21,7 @@ use crate::step::{CHUNK, Parallelism, formation_error_chunked, record_memory, to
 use crate::trial::{AlarmCounts, FlagEvent, TrialOutcome, TrialSetup, new_detections};
 use sosh_detect::{AnyDetector, FlagRule, ResidualDetector, Stats};
 
+mod general;
 mod step;
 #[cfg(test)]
 mod tests;

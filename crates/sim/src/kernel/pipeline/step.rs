@@ -381,21 +381,7 @@ impl<const D: usize> Step<'_, D> {
         let halluc = &mut halluc[..deg];
         let agree = &mut agree[..deg];
         // i's values at k − 1 (held per slot, then its own state) and their sum.
-        let mut buf = [[0.0; D]; B];
-        if was_flagged == 0 {
-            for (b, &j) in buf.iter_mut().zip(tg) {
-                *b = self.honest_prev[j as usize];
-            }
-        } else {
-            for (q, (b, &j)) in buf.iter_mut().zip(tg).enumerate() {
-                *b = if flagged[q] {
-                    halluc[q]
-                } else {
-                    self.honest_prev[j as usize]
-                };
-            }
-        }
-        buf[deg] = self.z_prev[i];
+        let buf = self.held_buffer::<B>(i, tg, was_flagged != 0, flagged, halluc);
         let closed = (deg + 1) as f64;
         let mut total = [0.0; D];
         for v in &buf[..=deg] {
@@ -447,17 +433,7 @@ impl<const D: usize> Step<'_, D> {
                     } else {
                         !seq[q].step(sq.sqrt(), &self.stats(l))
                     };
-                    if agrees {
-                        agree[q] += 1;
-                        if agree[q] as usize >= m {
-                            flagged[q] = false;
-                            if let Some(d) = seq.get_mut(q) {
-                                d.reset();
-                            }
-                        }
-                    } else {
-                        agree[q] = 0;
-                    }
+                    vote_reconnect(agrees, m, q, flagged, agree, seq);
                 }
             }
             let b = if !flagged[q] {
@@ -483,15 +459,52 @@ impl<const D: usize> Step<'_, D> {
         acc.alarms.link_tests += tests;
         acc.alarms.false_alarms += alarms;
         if deg > 0 {
-            let (any_tested, any_false) = (u64::from(tests > 0), u64::from(alarms > 0));
-            acc.alarms.agent_steps += any_tested;
-            acc.alarms.agent_false_alarm_steps += any_false;
-            if self.any_attacked && k < self.onset {
-                acc.alarms.pre_onset_agent_steps += any_tested;
-                acc.alarms.pre_onset_false_alarm_steps += any_false;
-            }
+            self.count_agent_step(acc, tests > 0, alarms > 0);
         }
         (u, n_flagged)
+    }
+
+    /// Agent `i`'s values at k − 1 on the stack (its links `tg`, fewer than `B`): per slot
+    /// the held hallucination of a flagged link (`any_flagged`) or its sender's broadcast,
+    /// then its own state.
+    #[inline(always)]
+    fn held_buffer<const B: usize>(
+        &self,
+        i: usize,
+        tg: &[u32],
+        any_flagged: bool,
+        flagged: &[bool],
+        halluc: &[[f64; D]],
+    ) -> [[f64; D]; B] {
+        let mut buf = [[0.0; D]; B];
+        if !any_flagged {
+            for (b, &j) in buf.iter_mut().zip(tg) {
+                *b = self.honest_prev[j as usize];
+            }
+        } else {
+            for (q, (b, &j)) in buf.iter_mut().zip(tg).enumerate() {
+                *b = if flagged[q] {
+                    halluc[q]
+                } else {
+                    self.honest_prev[j as usize]
+                };
+            }
+        }
+        buf[tg.len()] = self.z_prev[i];
+        buf
+    }
+
+    /// An agent's step in the alarm counts: whether any of its links was tested, and whether
+    /// any raised a false alarm.
+    #[inline(always)]
+    pub(super) fn count_agent_step(&self, acc: &mut Acc<D>, any_tested: bool, any_false: bool) {
+        let (any_tested, any_false) = (u64::from(any_tested), u64::from(any_false));
+        acc.alarms.agent_steps += any_tested;
+        acc.alarms.agent_false_alarm_steps += any_false;
+        if self.any_attacked && self.k < self.onset {
+            acc.alarms.pre_onset_agent_steps += any_tested;
+            acc.alarms.pre_onset_false_alarm_steps += any_false;
+        }
     }
 
     /// Agent `i`'s update from its control input `u`.
@@ -529,187 +542,28 @@ impl<const D: usize> Step<'_, D> {
                 !(v + self.p[i][c]).is_finite() || (v + self.p[i][c]).abs() > self.bound;
         }
     }
+}
 
-    /// Agent `i` through every stage with its links' state (`halluc`, `flagged`, `agree`
-    /// of its own links): its control input and how many of its links are flagged after.
-    pub(super) fn general(
-        &self,
-        i: usize,
-        own: AgentLinks<'_, D>,
-        acc: &mut Acc<D>,
-        observer: Option<&mut Observer<'_>>,
-    ) -> ([f64; D], u32) {
-        let AgentLinks {
-            halluc,
-            flagged,
-            agree,
-            seq,
-        } = own;
-        let (k, warm) = (self.k, self.warm);
-        let range = self.offsets[i]..self.offsets[i + 1];
-        let zi = self.z[i];
-        // i's values at k − 1: held values per slot, then its own state; and their sum.
-        acc.vals.clear();
-        for (q, l) in range.clone().enumerate() {
-            acc.vals.push(if flagged[q] {
-                halluc[q]
-            } else {
-                self.received_prev(l)
-            });
-        }
-        acc.vals.push(self.z_prev[i]);
-        acc.res.clear();
-        let vals = &acc.vals;
-        let mut total = [0.0; D];
-        for v in vals {
-            for c in 0..D {
-                total[c] += v[c];
+/// A flagged link's vote to reconnect: `m` agreeing steps in a row clear its flag (and
+/// reset its sequential detector); a disagreeing one restarts the count.
+#[inline(always)]
+pub(super) fn vote_reconnect(
+    agrees: bool,
+    m: usize,
+    q: usize,
+    flagged: &mut [bool],
+    agree: &mut [u32],
+    seq: &mut [AnyDetector],
+) {
+    if agrees {
+        agree[q] += 1;
+        if agree[q] as usize >= m {
+            flagged[q] = false;
+            if let Some(d) = seq.get_mut(q) {
+                d.reset();
             }
         }
-        // 1–2. Predict and form residuals of every link.
-        let mut tested_sum = 0.0;
-        acc.ys.clear();
-        for (q, l) in range.clone().enumerate() {
-            let y = self.received(l);
-            acc.ys.push(y);
-            acc.res.push(if warm {
-                // A trusted link held what it received.
-                let prev = if flagged[q] {
-                    self.received_prev(l)
-                } else {
-                    vals[q]
-                };
-                let pred = self.nominal(l, &prev, vals, &total);
-                let mut sq = 0.0;
-                for c in 0..D {
-                    let e = y[c] - pred[c];
-                    sq += e * e;
-                }
-                sq.sqrt()
-            } else {
-                f64::NAN
-            });
-            if !flagged[q] && warm {
-                tested_sum += acc.res[q];
-            }
-        }
-        // Alarms on the trusted, warmed-up links (eq. residual_detect).
-        let agent_pick = if self.rule == FlagRule::Agent && warm && tested_sum > self.agent_delta[i]
-        {
-            let mut best: Option<(usize, f64)> = None;
-            for (q, l) in range.clone().enumerate() {
-                if flagged[q] {
-                    continue;
-                }
-                let e = acc.res[q] - self.mean[l];
-                let zs = if self.std[l] > 0.0 {
-                    e / self.std[l]
-                } else {
-                    e * 1e12
-                };
-                // Ties keep the lower slot, as the rules do.
-                if best.is_none_or(|(_, b)| zs.total_cmp(&b).is_gt()) {
-                    best = Some((l, zs));
-                }
-            }
-            best.map(|b| b.0)
-        } else {
-            None
-        };
-        // 3. Disconnect or reconnect; 4. control on the held values; accounting.
-        let mut u = [0.0; D];
-        let (mut any_tested, mut any_false) = (false, false);
-        let mut n_flagged = 0;
-        acc.status.clear();
-        for (q, l) in range.clone().enumerate() {
-            let j = self.tgt[l] as usize;
-            let r = acc.res[q];
-            let tested = warm && !flagged[q];
-            let alarm = match self.rule {
-                FlagRule::Link if !seq.is_empty() => tested && seq[q].step(r, &self.stats(l)),
-                FlagRule::Link => tested && r > self.delta[l],
-                FlagRule::Agent => agent_pick == Some(l),
-            };
-            let was = flagged[q];
-            if !was {
-                if alarm {
-                    flagged[q] = true;
-                    agree[q] = 0;
-                }
-            } else if let (Some(m), true) = (self.reconnect, warm) {
-                let agrees = if seq.is_empty() {
-                    r <= self.delta[l]
-                } else {
-                    !seq[q].step(r, &self.stats(l))
-                };
-                if agrees {
-                    agree[q] += 1;
-                    if agree[q] as usize >= m {
-                        flagged[q] = false;
-                        if let Some(d) = seq.get_mut(q) {
-                            d.reset();
-                        }
-                    }
-                } else {
-                    agree[q] = 0;
-                }
-            }
-            if observer.is_some() {
-                acc.status.push(LinkStatus {
-                    neighbor: j,
-                    residual: warm.then_some(r),
-                    tested,
-                    alarm,
-                    flagged: flagged[q],
-                });
-            }
-            let b = if !flagged[q] {
-                acc.ys[q]
-            } else {
-                let h = match self.oracle {
-                    None => self.nominal(l, &vals[q], vals, &total),
-                    Some((gamma, m)) => {
-                        hallucinate_oracle_deviation(gamma, m, &self.z[j], &self.p[j])
-                    }
-                };
-                halluc[q] = h;
-                h
-            };
-            for c in 0..D {
-                u[c] += zi[c] - b[c];
-            }
-            if tested && !self.attacked_now[j] {
-                any_tested = true;
-                acc.alarms.link_tests += 1;
-                if alarm {
-                    any_false = true;
-                    acc.alarms.false_alarms += 1;
-                }
-            }
-            if flagged[q] && !was {
-                acc.flags.push(FlagEvent {
-                    step: k,
-                    agent: i,
-                    neighbor: j,
-                    attacked: self.attacked_now[j],
-                });
-            }
-            if flagged[q] && k >= self.onset && self.det_at[l] != u32::MAX {
-                acc.hits.push(self.det_at[l]);
-            }
-            n_flagged += u32::from(flagged[q]);
-        }
-        if let Some(obs) = observer {
-            obs(k, i, &acc.status);
-        }
-        if !range.is_empty() {
-            acc.alarms.agent_steps += u64::from(any_tested);
-            acc.alarms.agent_false_alarm_steps += u64::from(any_false);
-            if self.any_attacked && k < self.onset {
-                acc.alarms.pre_onset_agent_steps += u64::from(any_tested);
-                acc.alarms.pre_onset_false_alarm_steps += u64::from(any_false);
-            }
-        }
-        (u, n_flagged)
+    } else {
+        agree[q] = 0;
     }
 }
