@@ -4,6 +4,7 @@
 //! absolute state) and under the SOSH pipeline with the nominal hallucination once the attacked
 //! agent is disconnected, each labelled with the system it is about.
 
+use std::fmt::{self, Write as _};
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -218,14 +219,23 @@ fn num(v: &Value) -> String {
 
 /// The human-readable report.
 fn render_text(r: &Value) -> String {
-    use std::fmt::Write as _;
     let mut s = String::new();
+    // Writing into a `String` cannot fail.
+    render_system(&mut s, r).unwrap();
+    render_coordinates(&mut s, r).unwrap();
+    render_theory_model(&mut s, r).unwrap();
+    render_simulated_loop(&mut s, r).unwrap();
+    render_pipeline_loop(&mut s, r).unwrap();
+    s
+}
+
+/// The config, graph, step-size limit and α lines, then a blank line.
+fn render_system(s: &mut String, r: &Value) -> fmt::Result {
     writeln!(
         s,
         "config                  {}",
         r["config"].as_str().unwrap_or("")
-    )
-    .unwrap();
+    )?;
     writeln!(
         s,
         "graph                   {} (N = {}, n = {}), dt = {}, attacked {}",
@@ -234,15 +244,13 @@ fn render_text(r: &Value) -> String {
         r["dim"],
         num(&r["dt"]),
         r["attacked"]
-    )
-    .unwrap();
+    )?;
     writeln!(
         s,
         "lambda_max(L)           {}   step-size limit 2/lambda_max(L) = {}",
         num(&r["lambda_max_l"]),
         num(&r["step_size_limit"])
-    )
-    .unwrap();
+    )?;
     let rho_full = r["rho_full_state"].as_f64().unwrap_or(f64::NAN);
     let why = if full_state_marginal(rho_full) {
         "(consensus mode, marginal)"
@@ -253,10 +261,14 @@ fn render_text(r: &Value) -> String {
         s,
         "rho(Gamma) full state   {}   {why}",
         num(&r["rho_full_state"])
-    )
-    .unwrap();
-    writeln!(s, "alpha                   {}", num(&r["alpha"])).unwrap();
-    writeln!(s).unwrap();
+    )?;
+    writeln!(s, "alpha                   {}", num(&r["alpha"]))?;
+    writeln!(s)?;
+    Ok(())
+}
+
+/// The certificate table, one row per error-coordinate choice, then a blank line.
+fn render_coordinates(s: &mut String, r: &Value) -> fmt::Result {
     writeln!(
         s,
         "{:<14}{:>5}{:>14}{:>14}{:>14}{:>14}{:>16}{:>12}",
@@ -268,8 +280,7 @@ fn render_text(r: &Value) -> String {
         "gamma_cert",
         "cert_cross_term",
         "residual"
-    )
-    .unwrap();
+    )?;
     for c in Coordinates::ALL {
         let e = &r["coordinates"][c.name()];
         if e["schur"].as_bool() == Some(true) {
@@ -287,8 +298,7 @@ fn render_text(r: &Value) -> String {
                     "{:.1e}",
                     e["lyapunov_residual"].as_f64().unwrap_or(f64::NAN)
                 ),
-            )
-            .unwrap();
+            )?;
         } else {
             writeln!(
                 s,
@@ -297,28 +307,29 @@ fn render_text(r: &Value) -> String {
                 e["error_dim"].to_string(),
                 num(&e["rho_nominal"]),
                 e["reason"].as_str().unwrap_or("")
-            )
-            .unwrap();
+            )?;
         }
     }
-    writeln!(s).unwrap();
+    writeln!(s)?;
+    Ok(())
+}
+
+/// The paper's linearised attack model at the config's γ and M.
+fn render_theory_model(s: &mut String, r: &Value) -> fmt::Result {
     writeln!(
         s,
         "theory model: the paper's z+ = Gamma z - P f(z) in deviation coordinates (not the loop sosh simulates)"
-    )
-    .unwrap();
+    )?;
     writeln!(
         s,
         "gamma_star              {}   (rho(Gamma - gamma P) reaches 1)",
         num(&r["gamma_star"])
-    )
-    .unwrap();
+    )?;
     writeln!(
         s,
         "gamma_star_error_model  {}   (rho(Gamma_e - gamma U^T P U) reaches 1)",
         num(&r["gamma_star_error_model"])
-    )
-    .unwrap();
+    )?;
     writeln!(
         s,
         "at gamma = {}, M = {}: rho_linear = {}, decay_rate_sim = {}, stable_sim = {}, certified = {}",
@@ -328,40 +339,40 @@ fn render_text(r: &Value) -> String {
         num(&r["decay_rate_sim"]),
         r["stable_sim"],
         r["certified"]
-    ).unwrap();
+    )?;
+    Ok(())
+}
+
+/// The simulated loop's section, when the report has one.
+fn render_simulated_loop(s: &mut String, r: &Value) -> fmt::Result {
     let l = &r["simulated_loop"];
     if l.is_object() {
-        writeln!(s).unwrap();
+        writeln!(s)?;
         writeln!(
             s,
             "simulated loop: the SOSH oracle as sosh runs it, X+ = X - dt[(D x I)X - (A x I)Y(X) - (L x I)p]"
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "loop gamma_star         {}   (rho(J(gamma)) reaches 1, J = Gamma + (gamma - 1)B)",
             num(&l["gamma_star"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "loop rho_disconnected   {}   (rho(J0), J0 = Gamma - B: neighbours ignore the attacked agent)   |B| = {}",
             num(&l["rho_disconnected"]),
             num(&l["injection_norm"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "loop paper-form bound   {}   (sqrt(alpha/lambda_max(Q0))/|B|, cross term dropped: not a proof)",
             num(&l["gamma_cert_paper_form"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "loop proven bound       {}   (cross term kept)",
             num(&l["gamma_cert_cross_term"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "at gamma = {}, M = {}: loop rho = {}, decay_rate_sim = {}, diverged_sim = {}, lyapunov lambda_max(Q) = {}",
@@ -371,52 +382,50 @@ fn render_text(r: &Value) -> String {
             num(&l["decay_rate_sim"]),
             l["diverged_sim"],
             num(&l["lyapunov_lambda_max_q"])
-        )
-        .unwrap();
+        )?;
     }
+    Ok(())
+}
+
+/// The pipeline loop's section, when the report has one.
+fn render_pipeline_loop(s: &mut String, r: &Value) -> fmt::Result {
     let p = &r["pipeline_loop"];
     if p.is_object() {
-        writeln!(s).unwrap();
+        writeln!(s)?;
         writeln!(
             s,
             "simulated loop, pipeline with nominal hallucination: every neighbour has flagged the attacked agent and holds a belief h following its nominal update (no gamma)"
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "pipeline rho            {}   (rho(R): formation error per step once flagged; rho(Gamma_e) = {}, beliefs rho(E) = {})",
             num(&p["rho"]),
             num(&p["rho_nominal"]),
             num(&p["rho_beliefs"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "pipeline marginal modes {}   (eigenvalues 1 of R, (c - 1)n when removing the attacked agents leaves c pieces)",
             p["marginal_modes"]
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "pipeline paper-form     {}   (bound on the belief errors' gain, sqrt(alpha/lambda_max(Q0))/|G|, cross term dropped: not a proof; the pipeline runs gain 1)   |G| = {}",
             num(&p["gain_cert_paper_form"]),
             num(&p["injection_norm"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "pipeline proven bound   {}   (cross term kept)",
             num(&p["gain_cert_cross_term"])
-        )
-        .unwrap();
+        )?;
         writeln!(
             s,
             "pipeline lyapunov lambda_max(Q) = {}   (R^T Q R - Q = -alpha I; none unless R is Schur)",
             num(&p["lyapunov_lambda_max_q"])
-        )
-        .unwrap();
+        )?;
     }
-    s
+    Ok(())
 }
 
 #[cfg(test)]
