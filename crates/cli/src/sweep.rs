@@ -11,16 +11,17 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use sosh_config::sweep::{Point, SweepFile, expand_axes, point_document, product};
+use sosh_config::sweep::{Axis, Point, SweepFile, expand_axes, point_document, product};
 use sosh_report::export::{Staging, UsageError, parquet_columns};
 use sosh_report::stability_files;
 use sosh_sim::ConfigError;
 use sosh_sim::config::ExperimentConfig;
 use sosh_sim::theory::{Case, Theory};
 use sosh_study::Shard;
-use sosh_study::{Coordinates, StabilityPoint};
+use sosh_study::{Coordinates, StabilityPoint, StabilityRow};
 
 use crate::progress::Progress;
 
@@ -97,7 +98,7 @@ fn resolve(doc: &toml::Value, point: Point, swept_paths: &[String]) -> Result<St
 /// Runs the subcommand: a stability sweep when the file has a `[theory]` table, else an
 /// experiment sweep (see `sweep_exp`).
 pub fn run(args: SweepArgs) -> Result<()> {
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     // Read once (a FIFO or process substitution works), at most 16 MiB.
     let text = sosh_sim::read_input(&args.config)?;
     let file = SweepFile::parse(&text).with_context(|| args.config.display().to_string())?;
@@ -125,17 +126,54 @@ pub fn run(args: SweepArgs) -> Result<()> {
         )
         .into());
     }
-    let base_path = SweepFile::resolve_path(&args.config, &file.base);
-    let base_text = sosh_sim::read_input(&base_path).map_err(|e| e.within("base"))?;
-    let mut doc: toml::Value = sosh_sim::config::parse_table(&base_text)
-        .map(toml::Value::Table)
-        .map_err(|e| ConfigError::with_kind(format!("base {}", base_path.display()), e.kind))?;
-    if let toml::Value::Table(t) = &mut doc {
-        t.insert(
-            "theory".into(),
-            toml::Value::Table(file.theory.clone().unwrap_or_default()),
-        );
+    run_stability(args, &text, file, started)
+}
+
+/// The base config of a stability sweep, read and merged with the sweep's `[theory]` table.
+struct Base {
+    /// Where the base config was read from.
+    path: PathBuf,
+    /// Its text, as read (for the provenance).
+    text: String,
+    /// The merged document every point overrides.
+    doc: toml::Value,
+}
+
+impl Base {
+    /// Reads the sweep file's base config and puts the `[theory]` table into it.
+    fn load(config: &Path, file: &SweepFile) -> Result<Self> {
+        let path = SweepFile::resolve_path(config, &file.base);
+        let text = sosh_sim::read_input(&path).map_err(|e| e.within("base"))?;
+        let mut doc: toml::Value = sosh_sim::config::parse_table(&text)
+            .map(toml::Value::Table)
+            .map_err(|e| ConfigError::with_kind(format!("base {}", path.display()), e.kind))?;
+        if let toml::Value::Table(t) = &mut doc {
+            t.insert(
+                "theory".into(),
+                toml::Value::Table(file.theory.clone().unwrap_or_default()),
+            );
+        }
+        Ok(Self { path, text, doc })
     }
+}
+
+/// What a stability sweep wrote, for its summary.
+struct Outcome {
+    /// The output folder.
+    out: PathBuf,
+    /// Every file written, as `Staging::commit` lists them.
+    written: Vec<PathBuf>,
+    /// One row per point, in plan order.
+    rows: Vec<StabilityRow>,
+    /// The text of `boundaries.md`.
+    boundaries: String,
+    /// Whether the block of [`THEORY_DOC`] quoting the boundaries was refreshed.
+    synced: bool,
+}
+
+/// The stability sweep: validates every point, then computes, writes and reports.
+fn run_stability(args: SweepArgs, text: &str, file: SweepFile, started: Instant) -> Result<()> {
+    let base = Base::load(&args.config, &file)?;
     let default_out = file.output_path(&args.config);
     let axes = expand_axes(file.axis)?;
     let swept_paths: Vec<String> = axes.iter().flat_map(|a| a.paths.clone()).collect();
@@ -146,7 +184,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
         .cloned()
         .map(|p| {
             let name = p.name();
-            resolve(&doc, p, &swept_paths).with_context(|| name)
+            resolve(&base.doc, p, &swept_paths).with_context(|| name)
         })
         .collect::<Result<_>>()?;
     stability_files::check_figure_names(
@@ -163,7 +201,7 @@ pub fn run(args: SweepArgs) -> Result<()> {
     // The committed γ sweep, run from the repository, refreshes the page that quotes it.
     let refresh_docs = !explicit_out && out == Path::new("results/gamma");
     // Checked before computing: the folder can be written.
-    let staging = Staging::create_for(&out, args.force, &[&args.config, &base_path])?;
+    let staging = Staging::create_for(&out, args.force, &[&args.config, &base.path])?;
     let name = file.name.clone().unwrap_or_else(|| {
         args.config
             .file_stem()
@@ -172,8 +210,8 @@ pub fn run(args: SweepArgs) -> Result<()> {
     });
     let mut prov = crate::sweep_exp::sweep_provenance(
         &name,
-        &text,
-        &base_text,
+        text,
+        &base.text,
         &args.config,
         resolved.iter().map(|r| r.theory.seed),
         std::iter::empty(),
@@ -181,26 +219,9 @@ pub fn run(args: SweepArgs) -> Result<()> {
     prov.extra
         .push(("points", serde_json::Value::from(resolved.len())));
     let t_validate = started.elapsed().as_secs_f64();
-
-    // Certificates and γ*, once per distinct system.
-    let systems = sosh_study::analyse_systems(&resolved)?;
-    crate::tell!(
-        "sweep: {} points, {} distinct systems",
-        resolved.len(),
-        systems.len()
-    );
-
-    let progress = Progress::new("sweep: points", resolved.len());
-    let rows = sosh_study::stability_rows(&resolved, &systems, &|| progress.tick())?;
-    progress.finish();
-
+    let rows = analyse(&resolved)?;
     let t_analyse = started.elapsed().as_secs_f64() - t_validate;
-    stability_files::write_table(&staging.path("sweep.parquet"), &rows, &axes, &points)?;
-    let bounds = sosh_study::boundaries(&rows);
-    let boundaries =
-        stability_files::boundaries_md(&bounds, &sosh_study::BoundaryFindings::new(&bounds));
-    std::fs::write(staging.path("boundaries.md"), &boundaries).context("writing boundaries.md")?;
-    stability_files::write_figures(&rows, &staging)?;
+    let boundaries = write_tables(&staging, &rows, &axes, &points)?;
     prov.timings = vec![
         ("validate", t_validate),
         ("analyse", t_analyse),
@@ -217,61 +238,106 @@ pub fn run(args: SweepArgs) -> Result<()> {
             "gamma-boundaries",
             boundaries.trim_end(),
         )?;
+    report(Outcome {
+        out,
+        written,
+        rows,
+        boundaries,
+        synced,
+    })
+}
+
+/// Every point's row: certificates and γ* once per distinct system, then each point.
+fn analyse(resolved: &[StabilityPoint]) -> Result<Vec<StabilityRow>> {
+    let systems = sosh_study::analyse_systems(resolved)?;
+    crate::tell!(
+        "sweep: {} points, {} distinct systems",
+        resolved.len(),
+        systems.len()
+    );
+    let progress = Progress::new("sweep: points", resolved.len());
+    let rows = sosh_study::stability_rows(resolved, &systems, &|| progress.tick())?;
+    progress.finish();
+    Ok(rows)
+}
+
+/// Stages `sweep.parquet`, `boundaries.md` and the figures; returns the boundaries' text.
+fn write_tables(
+    staging: &Staging,
+    rows: &[StabilityRow],
+    axes: &[Axis],
+    points: &[Point],
+) -> Result<String> {
+    stability_files::write_table(&staging.path("sweep.parquet"), rows, axes, points)?;
+    let bounds = sosh_study::boundaries(rows);
+    let boundaries =
+        stability_files::boundaries_md(&bounds, &sosh_study::BoundaryFindings::new(&bounds));
+    std::fs::write(staging.path("boundaries.md"), &boundaries).context("writing boundaries.md")?;
+    stability_files::write_figures(rows, staging)?;
+    Ok(boundaries)
+}
+
+/// Reports what was written: one JSON object with `--json`, else the files, the table read
+/// back and the boundaries.
+fn report(o: Outcome) -> Result<()> {
     if crate::output::json() {
-        let num = |v: f64| {
-            if v.is_finite() {
-                serde_json::json!(v)
-            } else {
-                serde_json::Value::Null
-            }
-        };
-        let points: Vec<serde_json::Value> = rows
-            .iter()
-            .map(|r| {
-                // In the order of the names, as ever.
-                let by_name: BTreeMap<&str, f64> = Coordinates::ALL
-                    .iter()
-                    .map(|&c| (c.name(), r.cert(c).gamma_cert))
-                    .collect();
-                let certs: serde_json::Map<String, serde_json::Value> = by_name
-                    .into_iter()
-                    .map(|(k, g)| (k.to_string(), num(g)))
-                    .collect();
-                serde_json::json!({
-                    "case": r.case, "graph": r.graph, "attacked": r.attacked, "dt": r.dt,
-                    "gamma": r.gamma, "m": r.m, "rho_linear": num(r.rho_linear),
-                    "stable_linear": r.stable_linear, "stable_sim": r.stable_sim,
-                    "gamma_star": num(r.gamma_star), "gamma_cert": certs,
-                })
-            })
-            .collect();
         let v = serde_json::json!({
             "command": "sweep",
             "kind": "stability",
-            "out": out.display().to_string(),
-            "files": written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-            "points": points,
-            "docs": if synced { serde_json::Value::from(THEORY_DOC) } else { serde_json::Value::Null },
+            "out": o.out.display().to_string(),
+            "files": o.written.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "points": points_json(&o.rows),
+            "docs": if o.synced { serde_json::Value::from(THEORY_DOC) } else { serde_json::Value::Null },
         });
         return crate::output::say_json(&v);
     }
-    for p in &written {
+    for p in &o.written {
         crate::say!("wrote {}", p.display());
     }
     // Read the table back so the summary below is known to describe what was written.
-    let (names, height) = parquet_columns(&out.join("sweep.parquet"))?;
+    let (names, height) = parquet_columns(&o.out.join("sweep.parquet"))?;
     anyhow::ensure!(
-        height == rows.len(),
+        height == o.rows.len(),
         "sweep.parquet: {height} rows read back, {} written",
-        rows.len()
+        o.rows.len()
     );
     crate::say!("sweep.parquet: {height} rows, {} columns", names.len());
     crate::say!();
-    crate::say_raw!("{boundaries}");
-    if synced {
+    crate::say_raw!("{}", o.boundaries);
+    if o.synced {
         crate::say!("the boundaries block of {THEORY_DOC} is up to date");
     }
     Ok(())
+}
+
+/// The `points` array of the JSON report: one object per row, non-finite numbers as null.
+fn points_json(rows: &[StabilityRow]) -> Vec<serde_json::Value> {
+    let num = |v: f64| {
+        if v.is_finite() {
+            serde_json::json!(v)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    rows.iter()
+        .map(|r| {
+            // In the order of the names, as ever.
+            let by_name: BTreeMap<&str, f64> = Coordinates::ALL
+                .iter()
+                .map(|&c| (c.name(), r.cert(c).gamma_cert))
+                .collect();
+            let certs: serde_json::Map<String, serde_json::Value> = by_name
+                .into_iter()
+                .map(|(k, g)| (k.to_string(), num(g)))
+                .collect();
+            serde_json::json!({
+                "case": r.case, "graph": r.graph, "attacked": r.attacked, "dt": r.dt,
+                "gamma": r.gamma, "m": r.m, "rho_linear": num(r.rho_linear),
+                "stable_linear": r.stable_linear, "stable_sim": r.stable_sim,
+                "gamma_star": num(r.gamma_star), "gamma_cert": certs,
+            })
+        })
+        .collect()
 }
 
 /// The page whose `gamma-boundaries` block is `boundaries.md` of the committed γ sweep.
