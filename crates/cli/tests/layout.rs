@@ -1,21 +1,23 @@
 //! The crates' source layout: every file says what it holds, none is over 700 lines, and a
 //! crate's modules import one another without a circle (a `use crate::a` in `b` and a path
-//! back from `a` to `b`). Checked for the crates listed in [`CRATES`]; sosh-sim, sosh-report
-//! and the command line still have files over the limit.
+//! back from `a` to `b`). Checked for every crate of `crates/`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 const MAX_LINES: usize = 700;
 
-/// The crates (folders of `crates/`) that keep this layout.
-const CRATES: [&str; 6] = [
+/// The crates (folders of `crates/`), every one of which keeps this layout.
+const CRATES: [&str; 9] = [
     "graph",
     "detect",
     "mitigate",
     "stability",
+    "sim",
     "config",
     "study",
+    "report",
+    "cli",
 ];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {

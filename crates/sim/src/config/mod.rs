@@ -23,6 +23,7 @@ pub use crate::spec::*;
 mod checks;
 mod estimate;
 mod limits;
+mod memory;
 mod load;
 mod parse;
 mod sizes;
