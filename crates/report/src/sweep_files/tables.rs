@@ -8,7 +8,7 @@ use polars::prelude::Column;
 use sosh_config::sweep::{Axis, Plan, Point};
 use sosh_sim::Experiment;
 use sosh_study::DetectionCounts;
-use sosh_study::{Metric, MetricRow, Source, SweepResults};
+use sosh_study::{Metric, MetricRow, Source, SweepResults, TrialRow};
 
 use crate::export::{Staging, write_parquet};
 
@@ -193,10 +193,25 @@ pub(super) fn write_tables(
     exps: &[Experiment],
     results: &SweepResults,
 ) -> Result<()> {
-    let (rows, trials) = (&results.rows[..], &results.trials[..]);
     let swept = SweptColumns::new(&src.plan);
+    write_parquet(
+        &staging.path("summary.parquet"),
+        summary_columns(exps, &swept, &results.rows),
+    )?;
+    write_parquet(
+        &staging.path("trials.parquet"),
+        trial_columns(exps, &swept, &results.trials),
+    )?;
+    Ok(())
+}
 
-    // summary.parquet
+/// The columns of `summary.parquet`: per point (in order) its metric rows, each with the
+/// point's columns, the swept ones, the method and the metric's estimate and spread.
+fn summary_columns(
+    exps: &[Experiment],
+    swept: &SweptColumns,
+    rows: &[Vec<MetricRow>],
+) -> Vec<Column> {
     let flat: Vec<(usize, &MetricRow)> = rows
         .iter()
         .enumerate()
@@ -205,11 +220,10 @@ pub(super) fn write_tables(
     let point_of: Vec<usize> = flat.iter().map(|(p, _)| *p).collect();
     let mut cols = point_columns(&point_of, exps);
     cols.extend(swept.columns(&point_of));
-    let name_of = |p: usize, m: usize| exps[p].methods[m].name();
     cols.push(Column::new(
         "method".into(),
         flat.iter()
-            .map(|(p, r)| name_of(*p, r.method))
+            .map(|(p, r)| exps[*p].methods[r.method].name())
             .collect::<Vec<_>>(),
     ));
     cols.push(Column::new(
@@ -249,9 +263,12 @@ pub(super) fn write_tables(
     cols.push(Column::new("median".into(), sp(|s| s.median)));
     cols.push(Column::new("q1".into(), sp(|s| s.q1)));
     cols.push(Column::new("q3".into(), sp(|s| s.q3)));
-    write_parquet(&staging.path("summary.parquet"), cols)?;
+    cols
+}
 
-    // trials.parquet
+/// The columns of `trials.parquet`: per trial the point's columns, the swept ones, the
+/// method, divergence, the curve metrics and the detection counts.
+fn trial_columns(exps: &[Experiment], swept: &SweptColumns, trials: &[TrialRow]) -> Vec<Column> {
     let point_of: Vec<usize> = trials.iter().map(|t| t.point).collect();
     let mut cols = point_columns(&point_of, exps);
     cols.extend(swept.columns(&point_of));
@@ -259,7 +276,7 @@ pub(super) fn write_tables(
         "method".into(),
         trials
             .iter()
-            .map(|t| name_of(t.point, t.method))
+            .map(|t| exps[t.point].methods[t.method].name())
             .collect::<Vec<_>>(),
     ));
     cols.push(Column::new(
@@ -280,45 +297,54 @@ pub(super) fn write_tables(
             .map(|t| t.diverged_at.map(|d| d as u32))
             .collect::<Vec<_>>(),
     ));
-    for metric in Metric::CURVE {
-        let values = trials.iter().map(|t| t.metric(metric).and_then(finite));
-        cols.push(if metric == Metric::T1 {
-            // A step index, UInt32 as in a run's trials.parquet (null where never reached).
-            Column::new(
-                metric.name().into(),
-                values.map(|v| v.map(|k| k as u32)).collect::<Vec<_>>(),
-            )
-        } else {
-            Column::new(metric.name().into(), values.collect::<Vec<_>>())
-        });
-    }
+    cols.extend(metric_columns(trials));
+    cols.extend(detection_columns(trials));
+    cols
+}
+
+/// A column per curve metric of `trials`, null where not finite.
+fn metric_columns(trials: &[TrialRow]) -> Vec<Column> {
+    Metric::CURVE
+        .into_iter()
+        .map(|metric| {
+            let values = trials.iter().map(|t| t.metric(metric).and_then(finite));
+            if metric == Metric::T1 {
+                // A step index, UInt32 as in a run's trials.parquet (null where never reached).
+                Column::new(
+                    metric.name().into(),
+                    values.map(|v| v.map(|k| k as u32)).collect::<Vec<_>>(),
+                )
+            } else {
+                Column::new(metric.name().into(), values.collect::<Vec<_>>())
+            }
+        })
+        .collect()
+}
+
+/// The detection columns of `trials`: attacked-neighbour pairs, detected fraction, mean
+/// delay and false-alarm rate (null without a detection study or where not finite).
+fn detection_columns(trials: &[TrialRow]) -> Vec<Column> {
     let det = |f: fn(&DetectionCounts) -> f64| {
         trials
             .iter()
             .map(|t| t.detection.as_ref().map(f).and_then(finite))
             .collect::<Vec<Option<f64>>>()
     };
-    cols.push(Column::new(
-        "detection_pairs".into(),
-        trials
-            .iter()
-            .map(|t| t.detection.map(|d| d.pairs as u32))
-            .collect::<Vec<_>>(),
-    ));
-    cols.push(Column::new(
-        "detected".into(),
-        det(DetectionCounts::detected_fraction),
-    ));
-    cols.push(Column::new(
-        "delay".into(),
-        det(DetectionCounts::delay_mean),
-    ));
-    cols.push(Column::new(
-        "false_alarms".into(),
-        det(DetectionCounts::false_alarm_rate),
-    ));
-    write_parquet(&staging.path("trials.parquet"), cols)?;
-    Ok(())
+    vec![
+        Column::new(
+            "detection_pairs".into(),
+            trials
+                .iter()
+                .map(|t| t.detection.map(|d| d.pairs as u32))
+                .collect::<Vec<_>>(),
+        ),
+        Column::new("detected".into(), det(DetectionCounts::detected_fraction)),
+        Column::new("delay".into(), det(DetectionCounts::delay_mean)),
+        Column::new(
+            "false_alarms".into(),
+            det(DetectionCounts::false_alarm_rate),
+        ),
+    ]
 }
 
 fn point_columns(point_of: &[usize], exps: &[Experiment]) -> Vec<Column> {
