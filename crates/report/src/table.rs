@@ -172,9 +172,21 @@ pub fn render_table(
     summaries: &[MethodSummary],
     paper: Option<&BTreeMap<String, [f64; 4]>>,
 ) -> anyhow::Result<String> {
+    let mut s = String::new();
+    write_intro(&mut s, exp)?;
+    if let Some(paper) = paper {
+        write_paper_comparison(&mut s, exp, summaries, paper)?;
+    }
+    write_trial_means(&mut s, exp.config.divergence_bound, summaries)?;
+    write_spread(&mut s, summaries)?;
+    Ok(s)
+}
+
+/// The title of `table.md` and how it was made: the config, its size and the metrics'
+/// definitions.
+fn write_intro(s: &mut String, exp: &Experiment) -> std::fmt::Result {
     let c = &exp.config;
     let m = &exp.metrics;
-    let mut s = String::new();
     writeln!(s, "# {}: results\n", c.name)?;
     writeln!(
         s,
@@ -192,62 +204,84 @@ pub fn render_table(
         m.window.1,
         m.auc_end,
         m.settle_fraction
+    )
+}
+
+/// The section setting our Table I beside the paper's, a verdict per cell.
+fn write_paper_comparison(
+    s: &mut String,
+    exp: &Experiment,
+    summaries: &[MethodSummary],
+    paper: &BTreeMap<String, [f64; 4]>,
+) -> std::fmt::Result {
+    writeln!(
+        s,
+        "The MC interval is the 95% bootstrap interval of each trial-mean metric ({} resamples of the trials). \
+         A paper value is *consistent* when it lies within √2 times that interval around our value \
+         (both tables are one Monte Carlo run each).\n",
+        exp.metrics.bootstrap
     )?;
-    if let Some(paper) = paper {
-        writeln!(
-            s,
-            "The MC interval is the 95% bootstrap interval of each trial-mean metric ({} resamples of the trials). \
-             A paper value is *consistent* when it lies within √2 times that interval around our value \
-             (both tables are one Monte Carlo run each).\n",
-            m.bootstrap
-        )?;
-        writeln!(s, "## Table I: ours beside the paper's\n")?;
-        writeln!(
-            s,
-            "| method | metric | ours | MC 95% interval | survivors | paper | verdict |"
-        )?;
-        writeln!(s, "|---|---|---|---|---|---|---|")?;
-        for (i, sm) in summaries.iter().enumerate() {
-            let row = c
-                .method
-                .get(i)
-                .and_then(paper_row_for)
-                .and_then(|r| paper.get(r).map(|v| (r, v)));
-            let label = method_label(sm);
-            match (&sm.on_mean, &sm.bootstrap) {
-                (Some(on), Some(boot)) => {
-                    for (q, name) in Metric::CURVE.into_iter().enumerate() {
-                        let est = on.values()[q];
-                        let (lo, hi) = boot[q];
-                        let (pv, vd) = match row {
-                            Some((_, vals)) => {
-                                let v = verdict(vals[q], est, (lo, hi));
-                                (fmt_value(name, vals[q]), format!("{v:?}").to_lowercase())
-                            }
-                            None => ("—".into(), "—".into()),
-                        };
-                        writeln!(
-                            s,
-                            "| {label} | {name} | {}{} | [{}, {}] | {} | {pv} | {vd} |",
-                            fmt_value(name, est),
-                            mark(sm),
-                            fmt_value(name, lo),
-                            fmt_value(name, hi),
-                            sm.survivors_label()
-                        )?;
-                    }
-                }
-                _ => writeln!(
-                    s,
-                    "| {label} | all | no data: all {} trials diverged | | {} | | |",
-                    sm.trials,
-                    sm.survivors_label()
-                )?,
-            }
-        }
-        footnote(&mut s, summaries)?;
-        writeln!(s)?;
+    writeln!(s, "## Table I: ours beside the paper's\n")?;
+    writeln!(
+        s,
+        "| method | metric | ours | MC 95% interval | survivors | paper | verdict |"
+    )?;
+    writeln!(s, "|---|---|---|---|---|---|---|")?;
+    for (i, sm) in summaries.iter().enumerate() {
+        let row = exp
+            .config
+            .method
+            .get(i)
+            .and_then(paper_row_for)
+            .and_then(|r| paper.get(r));
+        write_comparison_rows(s, sm, row)?;
     }
+    footnote(s, summaries)?;
+    writeln!(s)
+}
+
+/// The comparison rows of one method, one per metric beside the paper's `row` (if it has
+/// one), or a single row when every trial diverged.
+fn write_comparison_rows(
+    s: &mut String,
+    sm: &MethodSummary,
+    row: Option<&[f64; 4]>,
+) -> std::fmt::Result {
+    let label = method_label(sm);
+    let (Some(on), Some(boot)) = (&sm.on_mean, &sm.bootstrap) else {
+        return writeln!(
+            s,
+            "| {label} | all | no data: all {} trials diverged | | {} | | |",
+            sm.trials,
+            sm.survivors_label()
+        );
+    };
+    for (q, name) in Metric::CURVE.into_iter().enumerate() {
+        let est = on.values()[q];
+        let (lo, hi) = boot[q];
+        let (pv, vd) = match row {
+            Some(vals) => {
+                let v = verdict(vals[q], est, (lo, hi));
+                (fmt_value(name, vals[q]), format!("{v:?}").to_lowercase())
+            }
+            None => ("—".into(), "—".into()),
+        };
+        writeln!(
+            s,
+            "| {label} | {name} | {}{} | [{}, {}] | {} | {pv} | {vd} |",
+            fmt_value(name, est),
+            mark(sm),
+            fmt_value(name, lo),
+            fmt_value(name, hi),
+            sm.survivors_label()
+        )?;
+    }
+    Ok(())
+}
+
+/// The section of trial-mean metrics, one row per method; `bound` is the config's
+/// `divergence_bound`.
+fn write_trial_means(s: &mut String, bound: f64, summaries: &[MethodSummary]) -> std::fmt::Result {
     writeln!(s, "## Trial-mean metrics\n")?;
     writeln!(
         s,
@@ -255,7 +289,7 @@ pub fn render_table(
          is stopped and left out) when a coordinate of an agent's state leaves ±{} \
          (`divergence_bound`) or stops being finite; V itself is not bounded, so a large V∞ \
          can come with every trial surviving.\n",
-        shown_bound(c.divergence_bound)
+        shown_bound(bound)
     )?;
     writeln!(s, "| method | V100 | Vinf | AUC | T1 | survivors |")?;
     writeln!(s, "|---|---|---|---|---|---|")?;
@@ -276,7 +310,12 @@ pub fn render_table(
             sm.survivors_label()
         )?;
     }
-    footnote(&mut s, summaries)?;
+    footnote(s, summaries)
+}
+
+/// The section of per-trial spread: per method and metric the median, IQR, mean and its
+/// confidence interval.
+fn write_spread(s: &mut String, summaries: &[MethodSummary]) -> std::fmt::Result {
     writeln!(s, "\n## Per-trial spread\n")?;
     writeln!(
         s,
@@ -304,7 +343,7 @@ pub fn render_table(
             )?;
         }
     }
-    Ok(s)
+    Ok(())
 }
 
 /// The part of `table.md` quoted in the docs: from the first `## ` heading up to the
