@@ -399,6 +399,7 @@ fn link_thresholds_line(d: &[f64], kappa: f64) -> String {
     }
 }
 
+/// `detection.md`: the setup and calibration, a table per scenario, and the κ sweep.
 fn render_markdown(
     exp: &Experiment,
     info: &sosh_sim::config::DetectionInfo,
@@ -409,6 +410,21 @@ fn render_markdown(
     cal: Option<&sosh_detect::Calibration>,
 ) -> String {
     let mut s = String::new();
+    write_setup(&mut s, exp, info, spec);
+    write_scenarios(&mut s, rows);
+    if !roc.is_empty() {
+        write_kappa_sweep(&mut s, roc, roc_method, cal, spec);
+    }
+    s
+}
+
+/// The title, the run's setup line and the calibration section of `detection.md`.
+fn write_setup(
+    s: &mut String,
+    exp: &Experiment,
+    info: &sosh_sim::config::DetectionInfo,
+    spec: &DetectionSpec,
+) {
     let c = &exp.config;
     let _ = writeln!(s, "# Detection results: {}\n", c.name);
     let _ = writeln!(
@@ -447,6 +463,11 @@ fn render_markdown(
             .collect();
         let _ = writeln!(s, "{}\n", link_thresholds_line(&d, spec.kappa));
     }
+}
+
+/// The scenarios section of `detection.md`: per scenario (in order of first appearance) a
+/// table of its methods.
+fn write_scenarios(s: &mut String, rows: &[Row]) {
     let mut labels: Vec<&str> = Vec::new();
     for r in rows {
         if !labels.contains(&r.scenario.as_str()) {
@@ -466,83 +487,93 @@ fn render_markdown(
         );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
         for r in rows.iter().filter(|r| r.scenario == l) {
-            let name = if r.oracle {
-                format!("{} †", r.method)
-            } else {
-                r.method.clone()
-            };
-            let det = |x: String| if r.detecting { x } else { "—".into() };
-            let _ = writeln!(
-                s,
-                "| {name} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                fmt_v(r.v100),
-                fmt_v(r.vinf),
-                fmt_d(r.auc),
-                det(format!("{}/{}", r.detected, r.pairs)),
-                det(format!("{}/{}", r.within_one, r.pairs)),
-                det(fmt_d(r.delay_mean)),
-                det(fmt_d(r.delay_max)),
-                det(fmt_r(r.fa_pre_onset)),
-                det(fmt_r(r.fa_agent)),
-                det(fmt_r(r.fa_link)),
-                r.diverged
-            );
+            write_scenario_row(s, r);
         }
         let _ = writeln!(s);
     }
-    if !roc.is_empty() {
-        let _ = writeln!(s, "## κ sweep ({roc_method})\n");
-        let _ = writeln!(
-            s,
-            "Attack-free false alarms (in-sample calibration rate beside the observed one) and, per attack scenario, detected pairs and mean delay.\n"
-        );
-        let mut scen: Vec<&str> = Vec::new();
-        for r in roc {
-            if r.1 != ATTACK_FREE && !scen.contains(&r.1.as_str()) {
-                scen.push(&r.1);
-            }
-        }
+}
+
+/// One method's row of a scenario table; detection cells are `—` for a method that does
+/// not detect.
+fn write_scenario_row(s: &mut String, r: &Row) {
+    let name = if r.oracle {
+        format!("{} †", r.method)
+    } else {
+        r.method.clone()
+    };
+    let det = |x: String| if r.detecting { x } else { "—".into() };
+    let _ = writeln!(
+        s,
+        "| {name} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+        fmt_v(r.v100),
+        fmt_v(r.vinf),
+        fmt_d(r.auc),
+        det(format!("{}/{}", r.detected, r.pairs)),
+        det(format!("{}/{}", r.within_one, r.pairs)),
+        det(fmt_d(r.delay_mean)),
+        det(fmt_d(r.delay_max)),
+        det(fmt_r(r.fa_pre_onset)),
+        det(fmt_r(r.fa_agent)),
+        det(fmt_r(r.fa_link)),
+        r.diverged
+    );
+}
+
+/// The κ sweep section of `detection.md` (for a non-empty `roc`): per κ the attack-free
+/// false alarms beside the calibration's in-sample rate, and per attack scenario the
+/// detected pairs and mean delay.
+fn write_kappa_sweep(
+    s: &mut String,
+    roc: &[(f64, String, AlarmsOrDelays)],
+    roc_method: &str,
+    cal: Option<&sosh_detect::Calibration>,
+    spec: &DetectionSpec,
+) {
+    let _ = writeln!(s, "## κ sweep ({roc_method})\n");
+    let _ = writeln!(
+        s,
+        "Attack-free false alarms (in-sample calibration rate beside the observed one) and, per attack scenario, detected pairs and mean delay.\n"
+    );
+    let (scen, _) = sweep_axes(roc);
+    let _ = write!(
+        s,
+        "| κ | in-sample FA/link-step | FA/link-step | FA/agent-step |"
+    );
+    for l in &scen {
+        let _ = write!(s, " {l} |");
+    }
+    let _ = writeln!(s);
+    let _ = writeln!(s, "|{}", "---|".repeat(4 + scen.len()));
+    let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
+    kappas.dedup();
+    for k in kappas {
+        let free = roc.iter().find(|r| r.0 == k && r.1 == ATTACK_FREE);
+        let ins = cal.map_or(f64::NAN, |c| {
+            c.false_alarm_rates(k, spec.floor).per_link_step
+        });
         let _ = write!(
             s,
-            "| κ | in-sample FA/link-step | FA/link-step | FA/agent-step |"
+            "| {k} | {} | {} | {} |",
+            fmt_r(ins),
+            free.map_or("—".into(), |r| fmt_r(r.2.fa_link)),
+            free.map_or("—".into(), |r| fmt_r(r.2.fa_agent))
         );
         for l in &scen {
-            let _ = write!(s, " {l} |");
-        }
-        let _ = writeln!(s);
-        let _ = writeln!(s, "|{}", "---|".repeat(4 + scen.len()));
-        let mut kappas: Vec<f64> = roc.iter().map(|r| r.0).collect();
-        kappas.dedup();
-        for k in kappas {
-            let free = roc.iter().find(|r| r.0 == k && r.1 == ATTACK_FREE);
-            let ins = cal.map_or(f64::NAN, |c| {
-                c.false_alarm_rates(k, spec.floor).per_link_step
-            });
+            let p = roc.iter().find(|r| r.0 == k && r.1 == *l);
             let _ = write!(
                 s,
-                "| {k} | {} | {} | {} |",
-                fmt_r(ins),
-                free.map_or("—".into(), |r| fmt_r(r.2.fa_link)),
-                free.map_or("—".into(), |r| fmt_r(r.2.fa_agent))
+                " {} |",
+                p.map_or("—".into(), |r| format!(
+                    "{}/{}, {}",
+                    r.2.detected,
+                    r.2.pairs,
+                    fmt_d(r.2.delay_mean)
+                ))
             );
-            for l in &scen {
-                let p = roc.iter().find(|r| r.0 == k && r.1 == *l);
-                let _ = write!(
-                    s,
-                    " {} |",
-                    p.map_or("—".into(), |r| format!(
-                        "{}/{}, {}",
-                        r.2.detected,
-                        r.2.pairs,
-                        fmt_d(r.2.delay_mean)
-                    ))
-                );
-            }
-            let _ = writeln!(s);
         }
         let _ = writeln!(s);
     }
-    s
+    let _ = writeln!(s);
 }
 
 fn summary_lines(rows: &[Row]) -> String {
