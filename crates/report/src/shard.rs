@@ -9,13 +9,15 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use polars::prelude::{Column, DataFrame};
+use polars::prelude::Column;
 use serde::{Deserialize, Serialize};
 use sosh_sim::Experiment;
 use sosh_study::Source;
 use sosh_study::{DetectionCounts, Shard, TrialRecord};
 
-use crate::export::{Staging, UsageError, read_parquet, write_parquet};
+use crate::export::{Staging, UsageError, write_parquet};
+
+mod records;
 
 /// The `format` of `shard.json`.
 pub const MANIFEST_FORMAT: &str = "sosh-sweep-shard/1";
@@ -121,23 +123,6 @@ pub fn write_shard(staging: &Staging, manifest: &Manifest, records: &[TrialRecor
             Column::new("V".into(), v),
         ],
     )
-}
-
-/// A parquet file of a shard, read with [`read_parquet`]; a file that cannot be opened or read
-/// is bad input (exit code 2), named by its path.
-fn read_df(path: &Path) -> Result<DataFrame> {
-    read_parquet(path).map_err(|e| match e.downcast::<std::io::Error>() {
-        Ok(io) => sosh_sim::ConfigError::read(path, io).into(),
-        Err(e) => {
-            // The chain is `reading <path>: <polars error>`; the file is named by the key.
-            let reason = e.chain().nth(1).map_or(e.to_string(), ToString::to_string);
-            bad(
-                path,
-                "",
-                format!("not a readable parquet file: {}", reason.replace('\n', " ")),
-            )
-        }
-    })
 }
 
 /// An error about `field` of the shard file at `path`: `path: field: reason`, exit code 2
@@ -332,7 +317,7 @@ pub fn read_shards(
                 ),
             ));
         }
-        for r in read_shard_records(d, &exps, &expected)? {
+        for r in records::read_shard_records(d, &exps, &expected)? {
             let p = r.point;
             by_point[p].push(r);
         }
@@ -342,242 +327,4 @@ pub fn read_shards(
         exps,
         by_point,
     })
-}
-
-/// A column of `df` (read from `path`) as `u32` without nulls.
-fn u32_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<u32>> {
-    let c = df
-        .column(name)
-        .map_err(|_| bad(path, name, "missing column"))?;
-    let ca = c.u32().map_err(|_| {
-        bad(
-            path,
-            name,
-            format!("expected u32 values, got {}", c.dtype()),
-        )
-    })?;
-    ca.iter()
-        .enumerate()
-        .map(|(i, v)| v.ok_or_else(|| bad(path, format!("{name}[{i}]"), "null")))
-        .collect()
-}
-
-/// A column of `df` (read from `path`) as optional `u64`.
-fn u64_column(df: &DataFrame, path: &Path, name: &str) -> Result<Vec<Option<u64>>> {
-    let c = df
-        .column(name)
-        .map_err(|_| bad(path, name, "missing column"))?;
-    let ca = c.u64().map_err(|_| {
-        bad(
-            path,
-            name,
-            format!("expected u64 values, got {}", c.dtype()),
-        )
-    })?;
-    Ok(ca.iter().collect())
-}
-
-/// The records of the shard folder `dir`, whose slice is `units` (checked to be the split of
-/// the sweep): one row of `records.parquet` per (point, method, trial) of the slice in
-/// point, method, trial order, counts consistent with each other and the horizon, and in
-/// `curves.parquet` `steps + 1` finite values of `V` per trial that did not diverge (a
-/// diverged trial has none), record by record.
-fn read_shard_records(
-    dir: &Path,
-    exps: &[Experiment],
-    units: &[[usize; 3]],
-) -> Result<Vec<TrialRecord>> {
-    let keys = || {
-        units.iter().flat_map(|&[p, a, b]| {
-            (0..exps[p].methods.len()).flat_map(move |m| (a..b).map(move |t| (p, m, t)))
-        })
-    };
-    let expected: u128 = units
-        .iter()
-        .map(|&[p, a, b]| exps[p].methods.len() as u128 * (b - a) as u128)
-        .sum();
-    let rp = dir.join("records.parquet");
-    let df = read_df(&rp)?;
-    if df.height() as u128 != expected {
-        return Err(bad(
-            &rp,
-            "rows",
-            format!(
-                "expected {expected} (one per method and trial of the shard's units), got {}",
-                df.height()
-            ),
-        ));
-    }
-    let (point, method, trial) = (
-        u32_column(&df, &rp, "point")?,
-        u32_column(&df, &rp, "method")?,
-        u32_column(&df, &rp, "trial")?,
-    );
-    let diverged = u64_column(&df, &rp, "diverged_at")?;
-    const COUNTS: [&str; 5] = [
-        "pairs",
-        "detected",
-        "delay_sum",
-        "agent_steps",
-        "false_alarm_steps",
-    ];
-    let d: Vec<Vec<Option<u64>>> = COUNTS
-        .iter()
-        .map(|n| u64_column(&df, &rp, n))
-        .collect::<Result<_>>()?;
-    let mut records = Vec::with_capacity(df.height());
-    for (i, (p, m, t)) in keys().enumerate() {
-        for (name, want, got) in [
-            ("point", p, point[i]),
-            ("method", m, method[i]),
-            ("trial", t, trial[i]),
-        ] {
-            if want as u64 != u64::from(got) {
-                return Err(bad(
-                    &rp,
-                    format!("{name}[{i}]"),
-                    format!(
-                        "expected {want}, got {got} (rows list the shard's units by point, method, trial)"
-                    ),
-                ));
-            }
-        }
-        let steps = exps[p].config.steps;
-        let diverged_at = match diverged[i] {
-            Some(s) if s > steps as u64 => {
-                return Err(bad(
-                    &rp,
-                    format!("diverged_at[{i}]"),
-                    format!("must be <= steps = {steps}, got {s}"),
-                ));
-            }
-            s => s.map(|s| s as usize),
-        };
-        let c: Vec<Option<u64>> = d.iter().map(|col| col[i]).collect();
-        let detection = match c[..] {
-            [
-                Some(pairs),
-                Some(detected),
-                Some(delay_sum),
-                Some(agent_steps),
-                Some(false_alarm_steps),
-            ] => {
-                let check = |ok: bool, name: &str, reason: String| {
-                    if ok {
-                        Ok(())
-                    } else {
-                        Err(bad(&rp, format!("{name}[{i}]"), reason))
-                    }
-                };
-                check(
-                    detected <= pairs,
-                    "detected",
-                    format!("must be <= pairs = {pairs}, got {detected}"),
-                )?;
-                let most = u128::from(detected) * steps as u128;
-                check(
-                    u128::from(delay_sum) <= most,
-                    "delay_sum",
-                    format!(
-                        "must be <= detected × steps = {most} (a delay is at most the horizon), got {delay_sum}"
-                    ),
-                )?;
-                check(
-                    false_alarm_steps <= agent_steps,
-                    "false_alarm_steps",
-                    format!("must be <= agent_steps = {agent_steps}, got {false_alarm_steps}"),
-                )?;
-                Some(DetectionCounts {
-                    pairs,
-                    detected,
-                    delay_sum,
-                    agent_steps,
-                    false_alarm_steps,
-                })
-            }
-            [None, None, None, None, None] => None,
-            _ => {
-                let k = c.iter().position(Option::is_none).unwrap_or(0);
-                return Err(bad(
-                    &rp,
-                    format!("{}[{i}]", COUNTS[k]),
-                    "null while other detection counts of the row are set",
-                ));
-            }
-        };
-        records.push(TrialRecord {
-            point: p,
-            method: m,
-            trial: t,
-            diverged_at,
-            detection,
-            curve: Vec::new(),
-        });
-    }
-    // Curves are stored record by record in record order, `steps + 1` values each.
-    let cp = dir.join("curves.parquet");
-    let cf = read_df(&cp)?;
-    let expected: u128 = records
-        .iter()
-        .filter(|r| r.diverged_at.is_none())
-        .map(|r| exps[r.point].config.steps as u128 + 1)
-        .sum();
-    if cf.height() as u128 != expected {
-        return Err(bad(
-            &cp,
-            "rows",
-            format!(
-                "expected {expected} (steps + 1 values of V per trial that did not diverge), got {}",
-                cf.height()
-            ),
-        ));
-    }
-    let (cpt, cm, ct) = (
-        u32_column(&cf, &cp, "point")?,
-        u32_column(&cf, &cp, "method")?,
-        u32_column(&cf, &cp, "trial")?,
-    );
-    let v = cf
-        .column("V")
-        .map_err(|_| bad(&cp, "V", "missing column"))?;
-    let cv = v
-        .f64()
-        .map_err(|_| bad(&cp, "V", format!("expected f64 values, got {}", v.dtype())))?;
-    let mut k = 0usize;
-    for r in records.iter_mut().filter(|r| r.diverged_at.is_none()) {
-        let len = exps[r.point].config.steps + 1;
-        r.curve.reserve_exact(len);
-        for _ in 0..len {
-            for (name, want, got) in [
-                ("point", r.point, cpt[k]),
-                ("method", r.method, cm[k]),
-                ("trial", r.trial, ct[k]),
-            ] {
-                if want as u64 != u64::from(got) {
-                    return Err(bad(
-                        &cp,
-                        format!("{name}[{k}]"),
-                        format!(
-                            "expected {want}, got {got} (curves follow records.parquet, steps + 1 rows per trial that did not diverge)"
-                        ),
-                    ));
-                }
-            }
-            match cv.get(k) {
-                Some(x) if x.is_finite() && x >= 0.0 => r.curve.push(x),
-                x => {
-                    return Err(bad(
-                        &cp,
-                        format!("V[{k}]"),
-                        format!(
-                            "must be finite and >= 0 (a trial that did not diverge), got {}",
-                            x.map_or("null".to_string(), |x| x.to_string())
-                        ),
-                    ));
-                }
-            }
-            k += 1;
-        }
-    }
-    Ok(records)
 }
