@@ -51,7 +51,6 @@ mod builder;
 pub mod calibrate;
 pub mod config;
 pub mod density;
-mod detector_spec;
 pub mod directed;
 pub mod dynamics;
 mod experiment;

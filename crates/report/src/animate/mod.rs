@@ -18,7 +18,7 @@ use sosh_sim::Experiment;
 use crate::plot::{
     self, AxisSpec, Figure, Frame, LABEL_PX, MARKER, NOTE, PALETTE, Pen, TextSpec, VAlign, WIDTH,
 };
-use crate::trajectory::Trajectory;
+use sosh_sim::Trajectory;
 
 /// Normal agents, the attacked agent's true state, its broadcast as received (spoofed) and
 /// the value its neighbours used instead (the ghost).
@@ -217,7 +217,7 @@ fn span(v: &[f64]) -> (f64, f64) {
 // ---------------------------------------------------------------------------------------------
 // Path figure
 
-fn substituted(f: &crate::trajectory::TrajectoryFrame, l: usize, dim: usize) -> bool {
+fn substituted(f: &sosh_sim::TrajectoryFrame, l: usize, dim: usize) -> bool {
     (0..dim).any(|c| (f.used[l * dim + c] - f.received[l * dim + c]).abs() > SUBSTITUTED)
 }
 

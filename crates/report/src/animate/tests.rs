@@ -1,7 +1,7 @@
 //! Unit tests of `animate`.
 
 use super::*;
-use crate::trajectory::TrajectoryFrame;
+use sosh_sim::TrajectoryFrame;
 
 /// Three agents on a triangle, agent 2 spoofed by +[1, 0] from frame 3 on and replaced by
 /// a ghost from frame 5 on.

@@ -8,7 +8,7 @@
 
 use std::sync::Arc;
 
-pub use crate::detector_spec::DetectorSpec;
+pub use detector::DetectorSpec;
 pub use crate::dynamics::{DynamicsKindSpec, DynamicsSpec};
 pub use crate::network::{MissingSpec, NetworkSpec};
 use serde::{Deserialize, Serialize};
@@ -23,6 +23,7 @@ use sosh_mitigate::{
 
 mod attack;
 mod detection;
+mod detector;
 mod error;
 mod formation;
 mod graph;

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use sosh_detect::{AdaptiveThreshold, AnyDetector, Cusum, Ewma, KappaSigma, WindowedChiSquare};
 
-use crate::spec::ConfigError;
+use super::error::ConfigError;
 
 /// The residual test of a SOSH method's links (see `sosh_detect::sequential`).
 ///
