@@ -8,9 +8,9 @@
 
 use std::sync::Arc;
 
-pub use detector::DetectorSpec;
 pub use crate::dynamics::{DynamicsKindSpec, DynamicsSpec};
 pub use crate::network::{MissingSpec, NetworkSpec};
+pub use detector::DetectorSpec;
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
     DetectError, FalseAlarmRates, FlagRule, Noise, Predictor, TaylorFit, Thresholds,

@@ -346,7 +346,8 @@ impl<const D: usize> Step<'_, D> {
 
     /// The fast path of agent `i` (degree below `B`, no spoofed neighbour, per-link rule, no
     /// observer), with `was_flagged` of its links flagged before the step: its
-    /// control input and how many links are flagged after.
+    /// control input and how many links are flagged after. Kept whole: split into helpers
+    /// (the held values, the reconnect vote, the agent's counts) it ran about 5% slower.
     #[inline(always)]
     pub(super) fn unspoofed<const B: usize>(
         &self,
@@ -381,7 +382,21 @@ impl<const D: usize> Step<'_, D> {
         let halluc = &mut halluc[..deg];
         let agree = &mut agree[..deg];
         // i's values at k − 1 (held per slot, then its own state) and their sum.
-        let buf = self.held_buffer::<B>(i, tg, was_flagged != 0, flagged, halluc);
+        let mut buf = [[0.0; D]; B];
+        if was_flagged == 0 {
+            for (b, &j) in buf.iter_mut().zip(tg) {
+                *b = self.honest_prev[j as usize];
+            }
+        } else {
+            for (q, (b, &j)) in buf.iter_mut().zip(tg).enumerate() {
+                *b = if flagged[q] {
+                    halluc[q]
+                } else {
+                    self.honest_prev[j as usize]
+                };
+            }
+        }
+        buf[deg] = self.z_prev[i];
         let closed = (deg + 1) as f64;
         let mut total = [0.0; D];
         for v in &buf[..=deg] {
@@ -433,7 +448,17 @@ impl<const D: usize> Step<'_, D> {
                     } else {
                         !seq[q].step(sq.sqrt(), &self.stats(l))
                     };
-                    vote_reconnect(agrees, m, q, flagged, agree, seq);
+                    if agrees {
+                        agree[q] += 1;
+                        if agree[q] as usize >= m {
+                            flagged[q] = false;
+                            if let Some(d) = seq.get_mut(q) {
+                                d.reset();
+                            }
+                        }
+                    } else {
+                        agree[q] = 0;
+                    }
                 }
             }
             let b = if !flagged[q] {
@@ -459,39 +484,15 @@ impl<const D: usize> Step<'_, D> {
         acc.alarms.link_tests += tests;
         acc.alarms.false_alarms += alarms;
         if deg > 0 {
-            self.count_agent_step(acc, tests > 0, alarms > 0);
+            let (any_tested, any_false) = (u64::from(tests > 0), u64::from(alarms > 0));
+            acc.alarms.agent_steps += any_tested;
+            acc.alarms.agent_false_alarm_steps += any_false;
+            if self.any_attacked && k < self.onset {
+                acc.alarms.pre_onset_agent_steps += any_tested;
+                acc.alarms.pre_onset_false_alarm_steps += any_false;
+            }
         }
         (u, n_flagged)
-    }
-
-    /// Agent `i`'s values at k − 1 on the stack (its links `tg`, fewer than `B`): per slot
-    /// the held hallucination of a flagged link (`any_flagged`) or its sender's broadcast,
-    /// then its own state.
-    #[inline(always)]
-    fn held_buffer<const B: usize>(
-        &self,
-        i: usize,
-        tg: &[u32],
-        any_flagged: bool,
-        flagged: &[bool],
-        halluc: &[[f64; D]],
-    ) -> [[f64; D]; B] {
-        let mut buf = [[0.0; D]; B];
-        if !any_flagged {
-            for (b, &j) in buf.iter_mut().zip(tg) {
-                *b = self.honest_prev[j as usize];
-            }
-        } else {
-            for (q, (b, &j)) in buf.iter_mut().zip(tg).enumerate() {
-                *b = if flagged[q] {
-                    halluc[q]
-                } else {
-                    self.honest_prev[j as usize]
-                };
-            }
-        }
-        buf[tg.len()] = self.z_prev[i];
-        buf
     }
 
     /// An agent's step in the alarm counts: whether any of its links was tested, and whether
