@@ -267,6 +267,20 @@ fn a_directed_path_warns_and_a_robust_digraph_does_not() {
     }
     assert!(warnings("kind = \"directed_circulant\"\nn = 8\nk = 6").is_empty());
     assert!(warnings("kind = \"complete\"\nn = 5").is_empty());
+    // The undirected counterpart: on a cycle every agent has two neighbours.
+    let w = warnings("kind = \"cycle\"\nn = 6");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("every agent has at most 2F = 2 neighbours")),
+        "{w:?}"
+    );
+    // On a star only the leaves have that few.
+    let w = warnings("kind = \"star\"\nn = 6");
+    assert!(
+        w.iter()
+            .any(|w| w.contains("agents [1, 2, 3, 4, 5] have at most 2F = 2 neighbours")),
+        "{w:?}"
+    );
 }
 
 #[test]

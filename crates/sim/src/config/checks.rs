@@ -56,18 +56,13 @@ impl ExperimentConfig {
                 continue;
             };
             let need = 2 * f + 1;
-            let starved: Vec<usize> = (0..n).filter(|&a| d.in_degree(a) <= 2 * f).collect();
-            if !starved.is_empty() && starved.len() == n {
-                out.push(format!(
-                    "method[{i}].f: with F = {f} every agent receives from at most 2F = {} in-neighbours, so W-MSR may trim every link and the agents never move",
-                    2 * f
-                ));
-            } else if !starved.is_empty() {
-                out.push(format!(
-                    "method[{i}].f: with F = {f} agents {starved:?} receive from at most 2F = {} in-neighbours, so W-MSR may trim all their links",
-                    2 * f
-                ));
-            }
+            out.extend(starved_warning(
+                i,
+                *f,
+                n,
+                |a| d.in_degree(a),
+                DIRECTED_WORDS,
+            ));
             match sosh_graph::wmsr_check(d, *f) {
                 Ok(check) => out.extend(check.warning().map(|w| format!("method[{i}].f: {w}"))),
                 Err(_) => {
@@ -147,18 +142,13 @@ impl ExperimentConfig {
                 continue;
             };
             let need = 2 * f + 1;
-            let starved: Vec<usize> = (0..n).filter(|&a| graph.degree(a) <= 2 * f).collect();
-            if !starved.is_empty() && starved.len() == n {
-                out.push(format!(
-                    "method[{i}].f: with F = {f} every agent has at most 2F = {} neighbours, so W-MSR may trim every link and the agents never move",
-                    2 * f
-                ));
-            } else if !starved.is_empty() {
-                out.push(format!(
-                    "method[{i}].f: with F = {f} agents {starved:?} have at most 2F = {} neighbours, so W-MSR may trim all their links",
-                    2 * f
-                ));
-            }
+            out.extend(starved_warning(
+                i,
+                *f,
+                n,
+                |a| graph.degree(a),
+                UNDIRECTED_WORDS,
+            ));
             match robustness.get_or_init(|| sosh_graph::robustness(graph)) {
                 Some(rob) if rob.r < need => {
                     let (a, b) = rob.witness.clone().unwrap_or_default();
@@ -309,6 +299,37 @@ pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
                 "\"{}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)",
                 shown(value)
             ),
+        ))
+    }
+}
+
+/// How [`starved_warning`] speaks of an agent's senders: for one agent, for several, and
+/// the senders themselves.
+type SenderWords = (&'static str, &'static str, &'static str);
+const DIRECTED_WORDS: SenderWords = ("receives from", "receive from", "in-neighbours");
+const UNDIRECTED_WORDS: SenderWords = ("has", "have", "neighbours");
+
+/// W-MSR `method[i]` with `F = f` on `n` agents whose senders number `degree(a)`: the
+/// warning for agents with at most 2F of them, whose links W-MSR may all trim.
+fn starved_warning(
+    i: usize,
+    f: usize,
+    n: usize,
+    degree: impl Fn(usize) -> usize,
+    (one, several, senders): SenderWords,
+) -> Option<String> {
+    let starved: Vec<usize> = (0..n).filter(|&a| degree(a) <= 2 * f).collect();
+    if starved.is_empty() {
+        None
+    } else if starved.len() == n {
+        Some(format!(
+            "method[{i}].f: with F = {f} every agent {one} at most 2F = {} {senders}, so W-MSR may trim every link and the agents never move",
+            2 * f
+        ))
+    } else {
+        Some(format!(
+            "method[{i}].f: with F = {f} agents {starved:?} {several} at most 2F = {} {senders}, so W-MSR may trim all their links",
+            2 * f
         ))
     }
 }
