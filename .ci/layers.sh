@@ -43,4 +43,14 @@ for crate in sosh-sim sosh-config sosh-study; do
     fail=1
   done
 done
+# Serialization is the text side's: serde and TOML are direct dependencies of sosh-config
+# and of the binaries (the CLI, xtask, the Python module) only. sosh-sim still holds the
+# config schema (docs/architecture.md says so); any other crate that takes them on fails.
+direct_all() { cargo tree -p "$1" -e normal --depth 1 --prefix none --offline 2>/dev/null | tail -n +2 | awk '{print $1}' | sort -u || true; }
+for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-study sosh-report; do
+  for dep in $(direct_all "$crate" | grep -xE 'serde|serde_json|serde_path_to_error|toml|schemars' || true); do
+    echo "layering: $crate depends on $dep directly (serialization belongs to sosh-config)" >&2
+    fail=1
+  done
+done
 exit $fail

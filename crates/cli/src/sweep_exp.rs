@@ -167,7 +167,7 @@ pub fn run(path: &Path, sweep_text: &str, file: &SweepFile, opts: Options) -> Re
             let staging = Staging::create_for(&out, opts.force, &[path, &base_path])?;
             let records = sosh_study::run_records(&exps, &slices, &|| progress.tick());
             progress.finish();
-            let mut manifest = Manifest::new(&src, shard, &slices);
+            let mut manifest = shard::manifest(&src, shard, &slices);
             manifest.output = Some(default_out.display().to_string());
             let t_simulate = started.elapsed().as_secs_f64() - t_validate;
             shard::write_shard(&staging, &manifest, &records)?;

@@ -8,6 +8,8 @@
 //!   [`sosh_sim::Experiment`]s (inline calibration shared by points that calibrate alike).
 //! - [`reference`](mod@reference): `docs/config.md` and `docs/schema/*.schema.json`, generated from the
 //!   serde types of the experiment config, the sweep file and the thresholds file.
+//! - [`files`]: the project's own files besides configs (`run.json`, output and shard
+//!   manifests, the paper's reference table), typed, with their (de)serialization.
 //! - [`workload_toml`]: the synthetic workload the benchmarks time.
 //!
 //! Running the points and summarising them is sosh-study's business.
@@ -45,9 +47,10 @@
 //! assert_eq!(experiments[1].config.dt, 0.1);
 //! ```
 
+pub mod files;
 pub mod reference;
 pub mod sweep;
 mod workload;
 
-pub use sweep::{Plan, Point, SweepError, SweepErrorKind, SweepFile, set_dotted};
+pub use sweep::{Plan, Point, SweepError, SweepErrorKind, SweepFile, SweptValue, set_dotted};
 pub use workload::workload_toml;

@@ -14,6 +14,7 @@ use polars::prelude::{
     Column, DataFrame, DataType, Float64Chunked, IntoColumn, KeyValueMetadata, ParquetReader,
     ParquetWriter, PolarsResult, SerReader,
 };
+use sosh_config::files::{JsonValue, RunRecord};
 /// Writes `columns` as one parquet file. NaN and ±inf in a float column are written as null,
 /// so no reader ever sees a non-finite result (an undefined value is missing, not a number).
 pub fn write_parquet(path: &Path, columns: Vec<Column>) -> anyhow::Result<()> {
@@ -228,7 +229,7 @@ pub struct Provenance {
     /// Monte Carlo trials, if one count applies to everything in the folder.
     pub trials: Option<usize>,
     /// Further `run.json` entries (never in parquet metadata).
-    pub extra: Vec<(&'static str, serde_json::Value)>,
+    pub extra: Vec<(&'static str, JsonValue)>,
     /// Wall-clock seconds per phase, in order.
     pub timings: Vec<(&'static str, f64)>,
 }
@@ -267,39 +268,31 @@ impl Provenance {
         for (name, text) in &self.configs {
             fs::write(dir.join(name), text).with_context(|| format!("writing {name}"))?;
         }
-        let (commit, dirty) = match git_commit() {
-            Some((c, d)) => (serde_json::Value::from(c), serde_json::Value::from(d)),
-            None => (serde_json::Value::Null, serde_json::Value::Null),
-        };
-        let started = std::time::SystemTime::now()
+        let finished = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        let timings: serde_json::Map<String, serde_json::Value> = self
-            .timings
-            .iter()
-            .map(|(k, v)| ((*k).to_string(), serde_json::Value::from(*v)))
-            .collect();
-        let mut run = serde_json::json!({
-            "tool": "sosh",
-            "version": env!("CARGO_PKG_VERSION"),
-            "git_commit": commit,
-            "git_dirty": dirty,
-            "command": command_line(),
-            "config_path": self.config_path.display().to_string(),
-            "configs": self.configs.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
-            "seed": self.seed,
-            "trials": self.trials,
-            "threads": rayon::current_num_threads(),
-            "finished_unix_s": started,
-            "timings_s": timings,
-        });
-        if let Some(obj) = run.as_object_mut() {
-            for (k, v) in &self.extra {
-                obj.insert((*k).to_string(), v.clone());
-            }
-        }
-        let text = serde_json::to_string_pretty(&run).context("serializing run.json")?;
-        fs::write(dir.join("run.json"), text + "\n").context("writing run.json")?;
+        let record = RunRecord {
+            version: env!("CARGO_PKG_VERSION").into(),
+            git: git_commit(),
+            command: command_line(),
+            config_path: self.config_path.display().to_string(),
+            configs: self.configs.iter().map(|(n, _)| n.clone()).collect(),
+            seed: self.seed,
+            trials: self.trials,
+            threads: rayon::current_num_threads(),
+            finished_unix_s: finished,
+            timings: self
+                .timings
+                .iter()
+                .map(|(k, v)| ((*k).into(), *v))
+                .collect(),
+            extra: self
+                .extra
+                .iter()
+                .map(|(k, v)| ((*k).into(), v.clone()))
+                .collect(),
+        };
+        fs::write(dir.join("run.json"), record.to_json()).context("writing run.json")?;
         stamp_parquet_files(dir, &self.parquet_metadata())
     }
 }
@@ -385,7 +378,7 @@ mod tests {
             config_path: PathBuf::from("configs/s.toml"),
             seed: Some(3),
             trials: None,
-            extra: vec![("points", serde_json::Value::from(2))],
+            extra: vec![("points", JsonValue::from(2))],
             timings: vec![("simulate", 1.5)],
         };
         prov.write(&dir).unwrap();
@@ -403,10 +396,10 @@ mod tests {
             keys,
             ["sosh.version", "sosh.seed", "sosh.sweep", "sosh.base"]
         );
-        let run: serde_json::Value =
+        let run: JsonValue =
             serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
         assert_eq!(run["points"], 2);
-        assert_eq!(run["trials"], serde_json::Value::Null);
+        assert_eq!(run["trials"], JsonValue::Null);
         assert_eq!(run["timings_s"]["simulate"], 1.5);
         // Other timings, same parquet bytes.
         let once = std::fs::read(&path).unwrap();

@@ -28,7 +28,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use anyhow::Context;
 
 use lock::OutputLock;
-use manifest::{Contents, Manifest};
+use manifest::{Contents, Manifest, ManifestFile};
 
 /// A bad command-line value or output target (exit code 2, like a config error).
 #[derive(Debug)]

@@ -10,7 +10,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use polars::prelude::Column;
-use serde::{Deserialize, Serialize};
 use sosh_sim::Experiment;
 use sosh_study::Source;
 use sosh_study::{DetectionCounts, Shard, TrialRecord};
@@ -19,57 +18,29 @@ use crate::export::{Staging, UsageError, write_parquet};
 
 mod records;
 
-/// The `format` of `shard.json`.
-pub const MANIFEST_FORMAT: &str = "sosh-sweep-shard/1";
+pub use sosh_config::files::{SHARD_FORMAT as MANIFEST_FORMAT, ShardManifest as Manifest};
 
-/// `shard.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Manifest {
-    /// [`MANIFEST_FORMAT`].
-    pub format: String,
-    /// The sweep's name.
-    pub name: String,
-    /// Index of the shard.
-    pub shard: usize,
-    /// Number of shards.
-    pub count: usize,
-    /// Sweep file text.
-    pub sweep: String,
-    /// Base config text.
-    pub base: String,
-    /// `[point, first trial, end trial)` slices.
-    pub units: Vec<[usize; 3]>,
-    /// The sweep's default output folder as the sharded run resolved it (its `output`,
-    /// relative to the sweep file, else `results/<name>`), as seen from the folder it ran in:
-    /// a merge into it refreshes the pages that quote it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub output: Option<String>,
-}
-
-impl Manifest {
-    /// The manifest of shard `shard` of `src`, whose slices are `slices`.
-    pub fn new(src: &Source, shard: Shard, slices: &[(usize, std::ops::Range<usize>)]) -> Self {
-        Self {
-            format: MANIFEST_FORMAT.into(),
-            name: src.name.clone(),
-            shard: shard.index,
-            count: shard.count,
-            sweep: src.sweep_text.clone(),
-            base: src.base_text.clone(),
-            units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
-            output: None,
-        }
+/// The manifest of shard `shard` of `src`, whose slices are `slices`.
+pub fn manifest(
+    src: &Source,
+    shard: Shard,
+    slices: &[(usize, std::ops::Range<usize>)],
+) -> Manifest {
+    Manifest {
+        format: MANIFEST_FORMAT.into(),
+        name: src.name.clone(),
+        shard: shard.index,
+        count: shard.count,
+        sweep: src.sweep_text.clone(),
+        base: src.base_text.clone(),
+        units: slices.iter().map(|(p, r)| [*p, r.start, r.end]).collect(),
+        output: None,
     }
 }
 
 /// Writes `shard.json`, `records.parquet` and `curves.parquet` of a shard into `staging`.
 pub fn write_shard(staging: &Staging, manifest: &Manifest, records: &[TrialRecord]) -> Result<()> {
-    fs::write(
-        staging.path("shard.json"),
-        serde_json::to_string_pretty(manifest)?,
-    )
-    .context("writing shard.json")?;
+    fs::write(staging.path("shard.json"), manifest.to_json()).context("writing shard.json")?;
     let u32s = |f: &dyn Fn(&TrialRecord) -> usize| {
         records.iter().map(|r| f(r) as u32).collect::<Vec<u32>>()
     };
@@ -138,47 +109,11 @@ fn bad(path: &Path, field: impl std::fmt::Display, reason: impl Into<String>) ->
 }
 
 /// Reads `shard.json` of the shard folder `dir` (bounded, see [`sosh_sim::read_input`]) and
-/// checks the fields that do not need the sweep: the format, `count >= 1`, `shard < count`.
+/// checks the fields that do not need the sweep ([`Manifest::parse`]).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let p = dir.join("shard.json");
     let text = sosh_sim::read_input(&p)?;
-    let mut de = serde_json::Deserializer::from_str(&text);
-    let m: Manifest = serde_path_to_error::deserialize(&mut de)
-        .map_err(|e| {
-            let field = e.path().to_string();
-            let field = if field == "." { String::new() } else { field };
-            bad(
-                &p,
-                field,
-                sosh_sim::config::tidy_message(&e.inner().to_string()),
-            )
-        })
-        .and_then(|m| de.end().map_err(|e| bad(&p, "", e.to_string())).map(|()| m))?;
-    if m.format != MANIFEST_FORMAT {
-        return Err(bad(
-            &p,
-            "format",
-            format!("expected {MANIFEST_FORMAT:?}, got {:?}", m.format),
-        ));
-    }
-    if m.name.is_empty() || m.name.chars().any(char::is_control) {
-        return Err(bad(
-            &p,
-            "name",
-            format!("must be a non-empty line, got {:?}", m.name),
-        ));
-    }
-    if m.count == 0 {
-        return Err(bad(&p, "count", "must be >= 1, got 0"));
-    }
-    if m.shard >= m.count {
-        return Err(bad(
-            &p,
-            "shard",
-            format!("must be < count = {}, got {}", m.count, m.shard),
-        ));
-    }
-    Ok(m)
+    Ok(Manifest::parse(&text, &p.display().to_string())?)
 }
 
 /// `missing shards 1, 3-5 of 6` for the sorted distinct `given` indices (all `< count`),

@@ -5,35 +5,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
-use serde::Deserialize;
+use sosh_config::files::parse_paper_table as parse_paper_table_named;
 use sosh_sim::config::MethodSpec;
 use sosh_sim::{Experiment, MethodSummary, Metric};
-
-/// One row of the paper's Table I (`configs/table1.toml`).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PaperRow {
-    #[serde(rename = "V100")]
-    v100: f64,
-    #[serde(rename = "Vinf")]
-    vinf: f64,
-    #[serde(rename = "AUC")]
-    auc: f64,
-    #[serde(rename = "T1")]
-    t1: toml::Value,
-}
-
-impl PaperRow {
-    /// Values in [`Metric::CURVE`] order; `T1 = "none"` is +∞ (never reached).
-    pub fn values(&self) -> anyhow::Result<[f64; 4]> {
-        let t1 = match &self.t1 {
-            toml::Value::Integer(i) if *i >= 0 => *i as f64,
-            toml::Value::String(s) if s == "none" => f64::INFINITY,
-            other => anyhow::bail!("expected an integer >= 0 or \"none\", got {other}"),
-        };
-        Ok([self.v100, self.vinf, self.auc, t1])
-    }
-}
 
 /// The paper's Table I by row name (`none`, `sosh`, `wmsr`, `huber`), read from `path` (at
 /// most [`sosh_sim::MAX_INPUT_BYTES`], see [`sosh_sim::read_input`]). Errors are
@@ -41,45 +15,13 @@ impl PaperRow {
 /// `table1.toml: sosh.AUC: must be finite, got inf`.
 pub fn load_paper_table(path: &Path) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
     let text = sosh_sim::read_input(path)?;
-    Ok(parse_named(&text, &path.display().to_string())?)
+    Ok(parse_paper_table_named(&text, &path.display().to_string())?)
 }
 
 /// Parses a reference table in the format of `configs/table1.toml` (see [`PAPER_TABLE`]);
 /// errors as [`load_paper_table`]'s, naming `paper table`.
 pub fn parse_paper_table(text: &str) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
-    Ok(parse_named(text, "paper table")?)
-}
-
-/// [`parse_paper_table`] with errors naming `name`: TOML syntax errors with their line and
-/// column, then per row the schema of [`PaperRow`] and finite values.
-fn parse_named(
-    text: &str,
-    name: &str,
-) -> Result<BTreeMap<String, [f64; 4]>, sosh_sim::ConfigError> {
-    use sosh_sim::ConfigError;
-    let table = sosh_sim::config::parse_table(text)
-        .map_err(|e| ConfigError::with_kind(name, e.kind().clone()))?;
-    let mut rows = BTreeMap::new();
-    for (k, v) in table {
-        let key = |field: &str| format!("{name}: {k}{field}");
-        let row: PaperRow = v.try_into().map_err(|e: toml::de::Error| {
-            ConfigError::new(key(""), sosh_sim::config::tidy_message(e.message()))
-        })?;
-        let values = row
-            .values()
-            .map_err(|e| ConfigError::new(key(".T1"), e.to_string()))?;
-        for (metric, v) in Metric::CURVE.into_iter().zip(values) {
-            // T1 = "none" is the one infinity, and it is written as a string.
-            if !(v.is_finite() || (metric == Metric::T1 && v == f64::INFINITY)) {
-                return Err(ConfigError::new(
-                    key(&format!(".{metric}")),
-                    format!("must be finite, got {v}"),
-                ));
-            }
-        }
-        rows.insert(k, values);
-    }
-    Ok(rows)
+    Ok(parse_paper_table_named(text, "paper table")?)
 }
 
 /// The paper's Table I (`configs/table1.toml`), compiled in so that the comparison works

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use sosh_report::export::Staging;
-use sosh_report::shard::{Manifest, Shards, read_shards, write_shard};
+use sosh_report::shard::{self, Manifest, Shards, read_shards, write_shard};
 use sosh_study::Shard;
 use sosh_study::{Source, run_records, run_summaries, summarize_all};
 
@@ -55,7 +55,7 @@ fn shards_written_are_read_back_and_merge_to_the_unsharded_rows() {
         let records = run_records(&exps, &slices, &|| {});
         let out = dir.join(format!("shard{index}"));
         let staging = Staging::create(&out, false).unwrap();
-        write_shard(&staging, &Manifest::new(&src, shard, &slices), &records).unwrap();
+        write_shard(&staging, &shard::manifest(&src, shard, &slices), &records).unwrap();
         staging.commit().unwrap();
         dirs.push(out);
         written.extend(records);

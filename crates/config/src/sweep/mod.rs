@@ -27,3 +27,6 @@ pub use error::{SweepError, SweepErrorKind};
 pub use file::{AxisSpec, LogspaceSpec, MAX_POINTS, RangeSpec, SweepFile};
 pub use overrides::{point_document, set_dotted, with_set};
 pub use plan::{Plan, calibration_key};
+
+/// A swept value as the sweep file gives it (a point's values along its axes).
+pub use toml::Value as SweptValue;

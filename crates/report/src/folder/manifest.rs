@@ -6,44 +6,34 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
 
 use super::{MANIFEST_FILE, shorten};
 
-const MANIFEST_FORMAT: &str = "sosh-output/1";
+pub(super) use sosh_config::files::{FileSum, OutputManifest as Manifest};
 
-/// What sosh wrote into an output folder.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(super) struct Manifest {
-    format: String,
-    /// File name → accepted checksums (more than one only while files are being replaced
-    /// one by one beside user files, so an interrupted replacement still recognises both).
-    pub(super) files: BTreeMap<String, Vec<FileSum>>,
+/// The size and checksum of the file at `path`.
+pub(super) fn file_sum(path: &Path) -> std::io::Result<FileSum> {
+    let mut hasher = blake3::Hasher::new();
+    let mut file = fs::File::open(path)?;
+    let bytes = std::io::copy(&mut file, &mut hasher)?;
+    Ok(FileSum {
+        bytes,
+        blake3: hasher.finalize().to_hex().to_string(),
+    })
 }
 
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(super) struct FileSum {
-    bytes: u64,
-    blake3: String,
-}
-
-impl FileSum {
-    pub(super) fn of(path: &Path) -> std::io::Result<Self> {
-        let mut hasher = blake3::Hasher::new();
-        let mut file = fs::File::open(path)?;
-        let bytes = std::io::copy(&mut file, &mut hasher)?;
-        Ok(Self {
-            bytes,
-            blake3: hasher.finalize().to_hex().to_string(),
-        })
-    }
-}
-
-impl Manifest {
+/// Reading and writing an output folder's manifest.
+pub(super) trait ManifestFile: Sized {
     /// The manifest of `dir`, or an empty one when it has none that parses.
-    pub(super) fn read(dir: &Path) -> Self {
+    fn read(dir: &Path) -> Self;
+    /// The manifest of the regular files directly in `dir` (sub-folders are not outputs).
+    fn of_dir(dir: &Path) -> anyhow::Result<Self>;
+    /// Writes it to `path`.
+    fn write(&self, path: &Path) -> anyhow::Result<()>;
+}
+
+impl ManifestFile for Manifest {
+    fn read(dir: &Path) -> Self {
         let path = dir.join(MANIFEST_FILE);
         match fs::symlink_metadata(&path) {
             Ok(m) if m.is_file() && m.len() <= sosh_sim::MAX_INPUT_BYTES => {}
@@ -51,13 +41,11 @@ impl Manifest {
         }
         fs::read_to_string(&path)
             .ok()
-            .and_then(|t| serde_json::from_str::<Self>(&t).ok())
-            .filter(|m| m.format == MANIFEST_FORMAT)
+            .and_then(|t| Self::parse(&t))
             .unwrap_or_default()
     }
 
-    /// The manifest of the regular files directly in `dir` (sub-folders are not outputs).
-    pub(super) fn of_dir(dir: &Path) -> anyhow::Result<Self> {
+    fn of_dir(dir: &Path) -> anyhow::Result<Self> {
         let mut files = BTreeMap::new();
         for e in fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
             let e = e.with_context(|| format!("reading {}", dir.display()))?;
@@ -70,18 +58,14 @@ impl Manifest {
                 "{}: outputs are files, found {name}",
                 dir.display()
             );
-            let sum = FileSum::of(&e.path()).with_context(|| format!("reading {name}"))?;
+            let sum = file_sum(&e.path()).with_context(|| format!("reading {name}"))?;
             files.insert(name, vec![sum]);
         }
-        Ok(Self {
-            format: MANIFEST_FORMAT.into(),
-            files,
-        })
+        Ok(Self::new(files))
     }
 
-    pub(super) fn write(&self, path: &Path) -> anyhow::Result<()> {
-        let text = serde_json::to_string_pretty(self).context("serializing the manifest")?;
-        fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+    fn write(&self, path: &Path) -> anyhow::Result<()> {
+        fs::write(path, self.to_json()).with_context(|| format!("writing {}", path.display()))
     }
 }
 
@@ -122,7 +106,7 @@ impl Contents {
             let verdict = match manifest.files.get(&name) {
                 _ if !is_file => Some(Foreign::NotAFile),
                 None => Some(Foreign::Unlisted),
-                Some(sums) => match FileSum::of(&e.path()) {
+                Some(sums) => match file_sum(&e.path()) {
                     Ok(sum) if sums.contains(&sum) => None,
                     _ => Some(Foreign::Changed),
                 },

@@ -59,8 +59,8 @@ impl<'a> Layout<'a> {
             .values
             .iter()
             .map(|v| match &v[0] {
-                toml::Value::Integer(i) => Some(*i as f64),
-                toml::Value::Float(x) => Some(*x),
+                sosh_config::SweptValue::Integer(i) => Some(*i as f64),
+                sosh_config::SweptValue::Float(x) => Some(*x),
                 _ => None,
             })
             .collect();

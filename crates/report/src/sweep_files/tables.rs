@@ -21,19 +21,19 @@ enum Cell {
 }
 
 /// Swept values flattened to named scalar cells: tables by key, arrays by index.
-fn flatten(name: &str, v: &toml::Value, out: &mut Vec<(String, Cell)>) {
+fn flatten(name: &str, v: &sosh_config::SweptValue, out: &mut Vec<(String, Cell)>) {
     match v {
-        toml::Value::Integer(i) => out.push((name.into(), Cell::Int(*i))),
-        toml::Value::Float(x) => out.push((name.into(), Cell::Float(*x))),
-        toml::Value::String(s) => out.push((name.into(), Cell::Str(s.clone()))),
-        toml::Value::Boolean(b) => out.push((name.into(), Cell::Bool(*b))),
-        toml::Value::Datetime(d) => out.push((name.into(), Cell::Str(d.to_string()))),
-        toml::Value::Table(t) => {
+        sosh_config::SweptValue::Integer(i) => out.push((name.into(), Cell::Int(*i))),
+        sosh_config::SweptValue::Float(x) => out.push((name.into(), Cell::Float(*x))),
+        sosh_config::SweptValue::String(s) => out.push((name.into(), Cell::Str(s.clone()))),
+        sosh_config::SweptValue::Boolean(b) => out.push((name.into(), Cell::Bool(*b))),
+        sosh_config::SweptValue::Datetime(d) => out.push((name.into(), Cell::Str(d.to_string()))),
+        sosh_config::SweptValue::Table(t) => {
             for (k, x) in t {
                 flatten(&format!("{name}.{k}"), x, out);
             }
         }
-        toml::Value::Array(a) => {
+        sosh_config::SweptValue::Array(a) => {
             for (i, x) in a.iter().enumerate() {
                 flatten(&format!("{name}.{i}"), x, out);
             }
