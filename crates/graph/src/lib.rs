@@ -22,7 +22,9 @@
 //!   seeded [`Digraph::erdos_renyi`] and [`Digraph::random_k_in`]), the directed Laplacian
 //!   L = D_in − A ([`Digraph::laplacian`]), strong components and spanning-tree roots.
 //! * [`Proximity`] and [`ProximityGrid`] — the graph of agents at most a radius apart
-//!   (with hysteresis), rebuilt from positions with a cell grid into [`ProximityLinks`].
+//!   (with hysteresis), rebuilt from positions with a cell grid into [`ProximityLinks`];
+//!   [`ProximityTracker`] follows it step after step with candidate lists, the same graphs
+//!   at less work when agents move little.
 //! * [`Formation`] — desired positions p_i and displacements d_ij = p_i − p_j.
 //! * [`robustness`]: exact r-robustness of small graphs, the condition of W-MSR; for
 //!   digraphs [`digraph_robustness`], (r, s)-robustness ([`digraph_rs_violation`]) and the
@@ -92,7 +94,9 @@ pub use faer::{Mat, MatMut, MatRef};
 pub use formation::Formation;
 pub use graph::Graph;
 pub use matrices::{edge_incidence, kron, kron_identity, symmetric_eigenvalues};
-pub use proximity::{Proximity, ProximityGrid, ProximityLinks, proximity_brute_force};
+pub use proximity::{
+    Proximity, ProximityGrid, ProximityLinks, ProximityTracker, proximity_brute_force,
+};
 pub use robust::{
     Robustness, SetPair, WmsrCheck, digraph_robustness, digraph_rs_violation,
     necessary_robustness_violation, robustness, wmsr_check,

@@ -17,8 +17,10 @@
 use crate::GraphError;
 
 mod grid;
+mod track;
 
 use grid::Grid;
+pub use track::ProximityTracker;
 
 /// The linking rule of a proximity graph: radius and hysteresis, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,386 @@
+//! `ProximityTracker`: the proximity graph followed step after step with a candidate list
+//! (neighbour list with a skin, as in molecular dynamics), the same graphs as rebuilding
+//! every step, with a fallback to plain rebuilds for swarms that move too fast for lists.
+//!
+//! The candidate list holds every pair within `R = (r(1 + h) + s)(1 + 10⁻⁹)` at reference
+//! positions `q` (skin `s`). While every agent is at most `s/2` from its reference position
+//! no pair outside the list can come within `r(1 + h)`, so filtering the list with the
+//! linking rule gives the whole graph; the list is rebuilt only when an agent has moved
+//! farther.
+
+use super::{Proximity, ProximityGrid, ProximityLinks, as_points};
+use crate::GraphError;
+
+/// The default skin, as a fraction of the outer radius `r(1 + h)` (see docs/performance.md:
+/// 0.1 to 0.3 measured on the benchmark's swarm).
+const DEFAULT_SKIN: f64 = 0.2;
+
+/// The longest run of plain rebuilds after lists that kept failing at their next step.
+const MAX_BACKOFF: usize = 64;
+
+/// Relative widening of the candidates' radius, which covers rounding. Every computed
+/// squared distance, `Σ (p_a − q_a)²` of terms `≥ 0`, is the true one within a factor
+/// `1 ± 4ε` (ε = 2⁻⁵³: the difference, square and sum each round by a relative ε, as long as
+/// nothing underflows or overflows, which the radius checks rule out), and so are `r²`,
+/// `(s/2)²` and `R²`. A pair linked at `x` is then truly at most `r(1 + h)(1 + 4ε)` apart,
+/// each of its agents at most `(s/2)(1 + 4ε)` from its reference position, so the pair was
+/// at most `(r(1 + h) + s)(1 + 4ε)` apart at `q`, which computes to below `R²` by a factor
+/// of about `1 − 2·10⁻⁹`: it is in the list.
+const WIDENING: f64 = 1e-9;
+
+/// Outer radii whose squares lie below this are followed by plain rebuilds: the distances'
+/// terms could underflow, and the argument for lists speaks of relative errors only.
+const SMALLEST_SQUARE: f64 = 1e-280;
+
+/// Where the graph of the previous step is kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Previous {
+    /// There is none: the first step, after `reset`, or the number of agents changed.
+    None,
+    /// The candidates flagged in `linked`.
+    Flags,
+    /// `last`.
+    Graph,
+}
+
+/// Proximity graphs of a moving swarm, one a step, each exactly what
+/// [`ProximityGrid::rebuild`] gives with the previous step's graph (hysteresis), at a small
+/// fraction of its work when the agents move little between steps.
+///
+/// ```
+/// use sosh_graph::{Proximity, ProximityGrid, ProximityLinks, ProximityTracker};
+///
+/// let rule = Proximity::new(1.0, 0.2).unwrap();
+/// let mut tracker = ProximityTracker::new(rule, 2).unwrap();
+/// let mut x = vec![0.0, 0.0, 0.9, 0.0, 5.0, 5.0];
+/// let (mut out, mut prev) = (ProximityLinks::default(), None::<ProximityLinks>);
+/// for _ in 0..10 {
+///     tracker.step(&x, &mut out).unwrap();
+///     // The same graph as a rebuild from the previous one.
+///     let mut want = ProximityLinks::default();
+///     ProximityGrid::new().rebuild(&rule, &x, 2, prev.as_ref(), &mut want).unwrap();
+///     assert_eq!(out, want);
+///     prev = Some(want);
+///     x[2] += 0.03; // agent 1 drifts off: linked up to 1.2 (hysteresis)
+/// }
+/// assert!(out.has_link(0, 1));
+/// assert_eq!(tracker.rebuilds(), 1); // one candidate list served all ten steps
+/// ```
+#[derive(Debug, Clone)]
+pub struct ProximityTracker {
+    rule: Proximity,
+    dim: usize,
+    /// The skin, absolute, and `(skin/2)²`, the squared displacement a list tolerates.
+    skin: f64,
+    tolerance: f64,
+    /// The rule that finds the candidates: radius `R`, no hysteresis. `None` when lists
+    /// cannot be trusted at this radius (see `SMALLEST_SQUARE`): every step is a rebuild.
+    wide: Option<Proximity>,
+    grid: ProximityGrid,
+    /// The positions the candidate list was built at.
+    reference: Vec<f64>,
+    /// Every pair within `R` at `reference`, rows ascending; per candidate whether it was
+    /// linked at the previous step (when `previous` is `Flags`).
+    candidates: ProximityLinks,
+    linked: Vec<bool>,
+    /// Whether `candidates` is the list of `reference` and the current number of agents.
+    listed: bool,
+    /// Steps the current list has served.
+    age: usize,
+    previous: Previous,
+    /// The previous step's graph (when `previous` is `Graph`), and room for the next.
+    last: ProximityLinks,
+    spare: ProximityLinks,
+    n_agents: usize,
+    /// The fallback: plain rebuilds still to come, and the length of the last such run.
+    plain_left: usize,
+    backoff: usize,
+    rebuilds: usize,
+    plain_steps: usize,
+}
+
+impl ProximityTracker {
+    /// A tracker of graphs under `rule` of agents with `dim` coordinates (`1..=3`), with
+    /// the default skin (a fifth of `r(1 + h)`) and no previous graph.
+    ///
+    /// # Errors
+    /// `dim` outside `1..=3`.
+    pub fn new(rule: Proximity, dim: usize) -> Result<Self, GraphError> {
+        if !(1..=3).contains(&dim) {
+            return Err(GraphError::InvalidParameter {
+                name: "dim",
+                reason: format!("must be 1, 2 or 3, got {dim}"),
+            });
+        }
+        let mut tracker = Self {
+            rule,
+            dim,
+            skin: 0.0,
+            tolerance: 0.0,
+            wide: None,
+            grid: ProximityGrid::new(),
+            reference: Vec::new(),
+            candidates: ProximityLinks::default(),
+            linked: Vec::new(),
+            listed: false,
+            age: 0,
+            previous: Previous::None,
+            last: ProximityLinks::default(),
+            spare: ProximityLinks::default(),
+            n_agents: 0,
+            plain_left: 0,
+            backoff: 0,
+            rebuilds: 0,
+            plain_steps: 0,
+        };
+        tracker.set_skin(DEFAULT_SKIN);
+        Ok(tracker)
+    }
+
+    /// The same tracker with a skin of `fraction` (finite, `≥ 0`) of the outer radius
+    /// `r(1 + h)`: wider skins keep lists longer, at more candidates to filter every step.
+    ///
+    /// # Errors
+    /// `fraction` negative or not finite.
+    pub fn with_skin(mut self, fraction: f64) -> Result<Self, GraphError> {
+        if !(fraction.is_finite() && fraction >= 0.0) {
+            return Err(GraphError::InvalidParameter {
+                name: "skin",
+                reason: format!("must be finite and >= 0, got {fraction}"),
+            });
+        }
+        self.set_skin(fraction);
+        self.listed = false;
+        Ok(self)
+    }
+
+    fn set_skin(&mut self, fraction: f64) {
+        let outer = self.rule.outer_radius();
+        self.skin = fraction * outer;
+        self.tolerance = (0.5 * self.skin) * (0.5 * self.skin);
+        let radius = (outer + self.skin) * (1.0 + WIDENING);
+        // Squares far from both ends of the range, so that the errors stay relative.
+        let fits = outer * outer >= SMALLEST_SQUARE && radius * radius <= 0.25 * f64::MAX;
+        self.wide = Proximity::new(radius, 0.0).ok().filter(|_| fits);
+    }
+
+    /// The linking rule.
+    pub fn rule(&self) -> &Proximity {
+        &self.rule
+    }
+
+    /// The skin, absolute: lists are kept while no agent has moved more than half of it.
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// How many candidate lists were built since the tracker was made.
+    pub fn rebuilds(&self) -> usize {
+        self.rebuilds
+    }
+
+    /// How many steps were plain rebuilds (the fallback) since the tracker was made.
+    pub fn plain_steps(&self) -> usize {
+        self.plain_steps
+    }
+
+    /// Forgets the previous graph (the next step has none, as for a new trial), the
+    /// candidate list and the fallback's state; keeps the memory and the counts.
+    pub fn reset(&mut self) {
+        self.previous = Previous::None;
+        self.listed = false;
+        self.age = 0;
+        self.plain_left = 0;
+        self.backoff = 0;
+    }
+
+    /// The graph of `positions` (`n·dim` values, agent-major) into `out`: exactly what
+    /// `ProximityGrid::rebuild(rule, positions, dim, previous, out)` gives, `previous` the
+    /// graph of the previous call, or `None` on the first call, after [`Self::reset`] and
+    /// when the number of agents differs from the previous call's. `out`'s contents are not
+    /// read.
+    ///
+    /// # Errors
+    /// `positions` not a multiple of `dim`, or more than `u32::MAX - 1` agents.
+    pub fn step(&mut self, positions: &[f64], out: &mut ProximityLinks) -> Result<(), GraphError> {
+        let dim = self.dim;
+        if !positions.len().is_multiple_of(dim) {
+            return Err(GraphError::InvalidParameter {
+                name: "dim",
+                reason: format!("must divide the {} coordinates, got {dim}", positions.len()),
+            });
+        }
+        let n = positions.len() / dim;
+        if n >= u32::MAX as usize {
+            return Err(GraphError::InvalidParameter {
+                name: "positions",
+                reason: format!("fewer than {} agents, got {n}", u32::MAX),
+            });
+        }
+        if n != self.n_agents {
+            self.previous = Previous::None;
+            self.listed = false;
+            self.n_agents = n;
+        }
+        let Some(wide) = self.wide.filter(|_| self.plain_left == 0) else {
+            self.plain_left = self.plain_left.saturating_sub(1);
+            return self.plain(positions, out);
+        };
+        if self.listed && self.within_skin(positions) {
+            self.filter(positions, out);
+            return Ok(());
+        }
+        if self.listed && self.age == 1 {
+            // The list paid for itself over a single step: rebuild plainly for a while,
+            // longer each time this happens in a row.
+            self.backoff = (2 * self.backoff).clamp(1, MAX_BACKOFF);
+            self.plain_left = self.backoff - 1;
+            return self.plain(positions, out);
+        }
+        self.list(&wide, positions)?;
+        self.filter(positions, out);
+        Ok(())
+    }
+
+    /// Whether every agent is within half the skin of its reference position; not when a
+    /// position is not finite (NaN compares false), which a new list handles.
+    fn within_skin(&self, positions: &[f64]) -> bool {
+        match self.dim {
+            1 => self.displaced_within::<1>(positions),
+            2 => self.displaced_within::<2>(positions),
+            _ => self.displaced_within::<3>(positions),
+        }
+    }
+
+    fn displaced_within<const D: usize>(&self, positions: &[f64]) -> bool {
+        let lim = self.tolerance;
+        let (x, q) = (as_points::<D>(positions), as_points::<D>(&self.reference));
+        // Checked a block at a time without early exit inside it, which vectorises.
+        x.chunks(64).zip(q.chunks(64)).all(|(x, q)| {
+            x.iter().zip(q).fold(true, |ok, (p, e)| {
+                let mut disp2 = 0.0;
+                for a in 0..D {
+                    disp2 += (p[a] - e[a]) * (p[a] - e[a]);
+                }
+                ok & (disp2 <= lim)
+            })
+        })
+    }
+
+    /// The previous step's graph into `last`, if it is kept as flags.
+    fn keep_previous(&mut self) {
+        if self.previous != Previous::Flags {
+            return;
+        }
+        let (cand, last) = (&self.candidates, &mut self.last);
+        last.offsets.clear();
+        last.offsets.push(0);
+        last.targets.clear();
+        for i in 0..cand.n_nodes() {
+            let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
+            let row = cand.targets[from..to].iter().zip(&self.linked[from..to]);
+            last.targets.extend(row.filter(|(_, l)| **l).map(|(&j, _)| j));
+            last.offsets.push(last.targets.len());
+        }
+        self.previous = Previous::Graph;
+    }
+
+    /// A step by `ProximityGrid::rebuild` from the previous graph.
+    fn plain(&mut self, positions: &[f64], out: &mut ProximityLinks) -> Result<(), GraphError> {
+        self.keep_previous();
+        let previous = (self.previous == Previous::Graph).then_some(&self.last);
+        self.grid
+            .rebuild(&self.rule, positions, self.dim, previous, &mut self.spare)?;
+        std::mem::swap(&mut self.last, &mut self.spare);
+        out.clone_from(&self.last);
+        self.previous = Previous::Graph;
+        self.listed = false;
+        self.plain_steps += 1;
+        Ok(())
+    }
+
+    /// A new candidate list at `positions`, each candidate flagged as linked when it is in
+    /// the previous graph.
+    fn list(&mut self, wide: &Proximity, positions: &[f64]) -> Result<(), GraphError> {
+        self.keep_previous();
+        self.grid
+            .rebuild(wide, positions, self.dim, None, &mut self.candidates)?;
+        self.reference.clear();
+        self.reference.extend_from_slice(positions);
+        let cand = &self.candidates;
+        self.linked.clear();
+        self.linked.resize(cand.n_links(), false);
+        if self.previous == Previous::Graph {
+            // Both rows ascending: one merge each.
+            for i in 0..cand.n_nodes() {
+                let before = self.last.neighbors(i);
+                let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
+                let mut at = 0;
+                for (&j, l) in cand.targets[from..to].iter().zip(&mut self.linked[from..to]) {
+                    while at < before.len() && before[at] < j {
+                        at += 1;
+                    }
+                    *l = at < before.len() && before[at] == j;
+                }
+            }
+            self.previous = Previous::Flags;
+        }
+        self.listed = true;
+        self.age = 0;
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    /// The graph at `positions` from the candidate list, the flags updated to it.
+    fn filter(&mut self, positions: &[f64], out: &mut ProximityLinks) {
+        match self.dim {
+            1 => self.filter_in::<1>(positions, out),
+            2 => self.filter_in::<2>(positions, out),
+            _ => self.filter_in::<3>(positions, out),
+        }
+        self.previous = Previous::Flags;
+        self.age += 1;
+        if self.age >= 2 {
+            self.backoff = 0;
+        }
+    }
+
+    fn filter_in<const D: usize>(&mut self, positions: &[f64], out: &mut ProximityLinks) {
+        let points = as_points::<D>(positions);
+        let had_previous = self.previous == Previous::Flags;
+        // `Proximity::links`'s bounds, the same products.
+        let r2 = self.rule.radius * self.rule.radius;
+        let outer = self.rule.outer_radius();
+        let out2 = outer * outer;
+        let cand = &self.candidates;
+        let n = cand.n_nodes();
+        out.offsets.clear();
+        out.offsets.push(0);
+        // Written branch-free over room for every candidate, then cut to length: about a
+        // third of the candidates are dropped, at random.
+        out.targets.resize(cand.n_links(), 0);
+        let targets = &mut out.targets[..];
+        let mut len = 0;
+        for i in 0..n {
+            let p = points[i];
+            let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
+            for (&j, was) in cand.targets[from..to].iter().zip(&mut self.linked[from..to]) {
+                let e = points[j as usize];
+                let mut d2 = 0.0;
+                for a in 0..D {
+                    d2 += (p[a] - e[a]) * (p[a] - e[a]);
+                }
+                // `d2 <= r2 || (before && d2 <= out2)`, without branches.
+                let keep = (d2 <= r2) | (had_previous & *was & (d2 <= out2));
+                *was = keep;
+                targets[len] = j;
+                len += usize::from(keep);
+            }
+            out.offsets.push(len);
+        }
+        out.targets.truncate(len);
+    }
+}
+
+#[cfg(test)]
+mod tests;
