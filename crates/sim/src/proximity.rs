@@ -1,9 +1,12 @@
 //! `[network.proximity]`: links that exist only while two agents are within a radius of each
-//! other, from their true positions at every step (sosh-graph's cell grid), as `Absent`
-//! marks over the experiment's graph, which holds every pair that may ever be linked.
+//! other, from their true positions at every step (sosh-graph's tracker, candidate lists over
+//! its cell grid), as `Absent` marks over the experiment's graph, which holds every pair that
+//! may ever be linked.
 
 use serde::{Deserialize, Serialize};
-use sosh_graph::{Formation, GraphError, Proximity, ProximityGrid, ProximityLinks};
+use sosh_graph::{
+    Formation, GraphError, Proximity, ProximityGrid, ProximityLinks, ProximityTracker,
+};
 use sosh_mitigate::Arrival;
 
 use crate::spec::ConfigError;
@@ -69,31 +72,27 @@ pub(crate) fn formation_warning(rule: &Proximity, formation: &Formation) -> Opti
     })
 }
 
-/// One trial's proximity graph, rebuilt step after step.
+/// One trial's proximity graph, followed step after step (the graphs of a rebuild every
+/// step, from the previous step's graph).
 #[derive(Debug)]
 pub(crate) struct ProximityTopology {
-    rule: Proximity,
-    dim: usize,
-    grid: ProximityGrid,
+    tracker: ProximityTracker,
     now: ProximityLinks,
-    before: ProximityLinks,
-    started: bool,
 }
 
 impl ProximityTopology {
+    /// # Panics
+    /// If `dim` is outside `1..=3` (`ProximitySpec::check` rules it out).
     pub(crate) fn new(rule: Proximity, dim: usize) -> Self {
         Self {
-            rule,
-            dim,
-            grid: ProximityGrid::new(),
+            tracker: ProximityTracker::new(rule, dim).expect("a checked dimension"),
             now: ProximityLinks::default(),
-            before: ProximityLinks::default(),
-            started: false,
         }
     }
 
-    /// Rebuilds the graph from the true `positions` of this step and marks `Absent` every
-    /// link of the CSR (`offsets`, `targets`) that is not in it.
+    /// The graph of the true `positions` of this step (from the previous step's, for
+    /// hysteresis); marks `Absent` every link of the CSR (`offsets`, `targets`) that is not
+    /// in it.
     pub(crate) fn apply(
         &mut self,
         positions: &[f64],
@@ -101,12 +100,9 @@ impl ProximityTopology {
         targets: &[usize],
         arrivals: &mut [Arrival],
     ) {
-        std::mem::swap(&mut self.now, &mut self.before);
-        let previous = self.started.then_some(&self.before);
-        self.grid
-            .rebuild(&self.rule, positions, self.dim, previous, &mut self.now)
+        self.tracker
+            .step(positions, &mut self.now)
             .expect("positions of the checked dimension");
-        self.started = true;
         for i in 0..offsets.len() - 1 {
             // Both lists ascending: one merge pass.
             let near = self.now.neighbors(i);
