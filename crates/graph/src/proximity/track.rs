@@ -77,13 +77,24 @@ pub struct ProximityTracker {
     /// cannot be trusted at this radius (see `SMALLEST_SQUARE`): every step is a rebuild.
     wide: Option<Proximity>,
     grid: ProximityGrid,
-    /// The positions the candidate list was built at.
+    /// The agents in the cell order of the list's grid (finite at the reference positions
+    /// only), and per agent its place in that order (`order.len()` when not finite).
+    order: Vec<u32>,
+    place: Vec<u32>,
+    /// The reference positions the list was built at, and this step's, in cell order: the
+    /// filter reads the positions of an agent's candidates near its own.
     reference: Vec<f64>,
-    /// Every pair within `R` at `reference`, rows ascending; per candidate whether it was
-    /// linked at the previous step (when `previous` is `Flags`).
-    candidates: ProximityLinks,
+    now: Vec<f64>,
+    /// The candidates per agent in cell order (`rows[k]..rows[k + 1]` for place `k`): within
+    /// `R` at `reference`, ascending by agent; as agents and as places; and whether each
+    /// was linked at the previous step (when `previous` is `Flags`).
+    rows: Vec<usize>,
+    ids: Vec<u32>,
+    places: Vec<u32>,
     linked: Vec<bool>,
-    /// Whether `candidates` is the list of `reference` and the current number of agents.
+    /// The grid's candidates in agent order, as it builds them.
+    candidates: ProximityLinks,
+    /// Whether the list is that of `reference` and the current number of agents.
     listed: bool,
     /// Steps the current list has served.
     age: usize,
@@ -119,9 +130,15 @@ impl ProximityTracker {
             tolerance: 0.0,
             wide: None,
             grid: ProximityGrid::new(),
+            order: Vec::new(),
+            place: Vec::new(),
             reference: Vec::new(),
-            candidates: ProximityLinks::default(),
+            now: Vec::new(),
+            rows: Vec::new(),
+            ids: Vec::new(),
+            places: Vec::new(),
             linked: Vec::new(),
+            candidates: ProximityLinks::default(),
             listed: false,
             age: 0,
             previous: Previous::None,
@@ -227,7 +244,7 @@ impl ProximityTracker {
             return self.plain(positions, out);
         };
         if self.listed && self.within_skin(positions) {
-            self.filter(positions, out);
+            self.filter(out);
             return Ok(());
         }
         if self.listed && self.age == 1 {
@@ -238,51 +255,72 @@ impl ProximityTracker {
             return self.plain(positions, out);
         }
         self.list(&wide, positions)?;
-        self.filter(positions, out);
+        self.filter(out);
         Ok(())
     }
 
-    /// Whether every agent is within half the skin of its reference position; not when a
-    /// position is not finite (NaN compares false), which a new list handles.
-    fn within_skin(&self, positions: &[f64]) -> bool {
+    /// Whether every agent is within half the skin of its reference position (not when a
+    /// position is not finite: NaN compares false, and an agent not finite at the reference
+    /// is not in the list); the positions into `now`, in cell order, on the way.
+    fn within_skin(&mut self, positions: &[f64]) -> bool {
         match self.dim {
-            1 => self.displaced_within::<1>(positions),
-            2 => self.displaced_within::<2>(positions),
-            _ => self.displaced_within::<3>(positions),
+            1 => self.gather_within::<1>(positions),
+            2 => self.gather_within::<2>(positions),
+            _ => self.gather_within::<3>(positions),
         }
     }
 
-    fn displaced_within<const D: usize>(&self, positions: &[f64]) -> bool {
+    fn gather_within<const D: usize>(&mut self, positions: &[f64]) -> bool {
         let lim = self.tolerance;
-        let (x, q) = (as_points::<D>(positions), as_points::<D>(&self.reference));
-        // Checked a block at a time without early exit inside it, which vectorises.
-        x.chunks(64).zip(q.chunks(64)).all(|(x, q)| {
-            x.iter().zip(q).fold(true, |ok, (p, e)| {
-                let mut disp2 = 0.0;
-                for a in 0..D {
-                    disp2 += (p[a] - e[a]) * (p[a] - e[a]);
-                }
-                ok & (disp2 <= lim)
-            })
-        })
+        let x = as_points::<D>(positions);
+        let q = as_points::<D>(&self.reference);
+        let now = self.now.as_chunks_mut::<D>().0;
+        let mut ok = self.order.len() == x.len();
+        for ((&i, e), p) in self.order.iter().zip(q).zip(now.iter_mut()) {
+            *p = x[i as usize];
+            let mut disp2 = 0.0;
+            for a in 0..D {
+                disp2 += (p[a] - e[a]) * (p[a] - e[a]);
+            }
+            ok &= disp2 <= lim;
+        }
+        ok
     }
 
     /// The previous step's graph into `last`, if it is kept as flags.
     fn keep_previous(&mut self) {
-        if self.previous != Previous::Flags {
-            return;
+        if self.previous == Previous::Flags {
+            let mut last = std::mem::take(&mut self.last);
+            self.write_graph(&mut last);
+            self.last = last;
+            self.previous = Previous::Graph;
         }
-        let (cand, last) = (&self.candidates, &mut self.last);
-        last.offsets.clear();
-        last.offsets.push(0);
-        last.targets.clear();
-        for i in 0..cand.n_nodes() {
-            let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
-            let row = cand.targets[from..to].iter().zip(&self.linked[from..to]);
-            last.targets.extend(row.filter(|(_, l)| **l).map(|(&j, _)| j));
-            last.offsets.push(last.targets.len());
+    }
+
+    /// The graph of the flags into `out`, in agent order: per agent the candidates of its
+    /// row that are linked (ascending).
+    fn write_graph(&self, out: &mut ProximityLinks) {
+        let n = self.place.len();
+        out.offsets.clear();
+        out.offsets.push(0);
+        // Written branch-free over room for every candidate, then cut to length: about a
+        // third of the candidates are dropped, at random.
+        out.targets.resize(self.ids.len(), 0);
+        let targets = &mut out.targets[..];
+        let mut len = 0;
+        let empty = self.order.len();
+        for &k in &self.place[..n] {
+            let k = k as usize;
+            if k != empty {
+                let (from, to) = (self.rows[k], self.rows[k + 1]);
+                for (&j, &kept) in self.ids[from..to].iter().zip(&self.linked[from..to]) {
+                    targets[len] = j;
+                    len += usize::from(kept);
+                }
+            }
+            out.offsets.push(len);
         }
-        self.previous = Previous::Graph;
+        out.targets.truncate(len);
     }
 
     /// A step by `ProximityGrid::rebuild` from the previous graph.
@@ -305,24 +343,41 @@ impl ProximityTracker {
         self.keep_previous();
         self.grid
             .rebuild(wide, positions, self.dim, None, &mut self.candidates)?;
-        self.reference.clear();
-        self.reference.extend_from_slice(positions);
-        let cand = &self.candidates;
-        self.linked.clear();
-        self.linked.resize(cand.n_links(), false);
-        if self.previous == Previous::Graph {
-            // Both rows ascending: one merge each.
-            for i in 0..cand.n_nodes() {
-                let before = self.last.neighbors(i);
-                let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
+        // The grid's cell order and its positions in that order, and the list in it.
+        let grid = &self.grid;
+        self.order.clone_from(&grid.ids);
+        self.place.clone_from(&grid.pos);
+        self.reference.clone_from(&grid.coords);
+        self.now.clone_from(&grid.coords);
+        let (cand, place) = (&self.candidates, &self.place);
+        let had_previous = self.previous == Previous::Graph;
+        let (rows, ids, places) = (&mut self.rows, &mut self.ids, &mut self.places);
+        let linked = &mut self.linked;
+        rows.clear();
+        rows.push(0);
+        ids.clear();
+        places.clear();
+        linked.clear();
+        for &i in &self.order {
+            let row = cand.neighbors(i as usize);
+            ids.extend_from_slice(row);
+            places.extend(row.iter().map(|&j| place[j as usize]));
+            if had_previous {
+                // Both rows ascending: one merge.
+                let before = self.last.neighbors(i as usize);
                 let mut at = 0;
-                for (&j, l) in cand.targets[from..to].iter().zip(&mut self.linked[from..to]) {
+                linked.extend(row.iter().map(|&j| {
                     while at < before.len() && before[at] < j {
                         at += 1;
                     }
-                    *l = at < before.len() && before[at] == j;
-                }
+                    at < before.len() && before[at] == j
+                }));
+            } else {
+                linked.resize(ids.len(), false);
             }
+            rows.push(ids.len());
+        }
+        if had_previous {
             self.previous = Previous::Flags;
         }
         self.listed = true;
@@ -331,12 +386,12 @@ impl ProximityTracker {
         Ok(())
     }
 
-    /// The graph at `positions` from the candidate list, the flags updated to it.
-    fn filter(&mut self, positions: &[f64], out: &mut ProximityLinks) {
+    /// The graph at the positions in `now` from the candidate list, the flags updated to it.
+    fn filter(&mut self, out: &mut ProximityLinks) {
         match self.dim {
-            1 => self.filter_in::<1>(positions, out),
-            2 => self.filter_in::<2>(positions, out),
-            _ => self.filter_in::<3>(positions, out),
+            1 => self.filter_in::<1>(out),
+            2 => self.filter_in::<2>(out),
+            _ => self.filter_in::<3>(out),
         }
         self.previous = Previous::Flags;
         self.age += 1;
@@ -345,40 +400,27 @@ impl ProximityTracker {
         }
     }
 
-    fn filter_in<const D: usize>(&mut self, positions: &[f64], out: &mut ProximityLinks) {
-        let points = as_points::<D>(positions);
+    fn filter_in<const D: usize>(&mut self, out: &mut ProximityLinks) {
+        let points = as_points::<D>(&self.now);
         let had_previous = self.previous == Previous::Flags;
         // `Proximity::links`'s bounds, the same products.
         let r2 = self.rule.radius * self.rule.radius;
         let outer = self.rule.outer_radius();
         let out2 = outer * outer;
-        let cand = &self.candidates;
-        let n = cand.n_nodes();
-        out.offsets.clear();
-        out.offsets.push(0);
-        // Written branch-free over room for every candidate, then cut to length: about a
-        // third of the candidates are dropped, at random.
-        out.targets.resize(cand.n_links(), 0);
-        let targets = &mut out.targets[..];
-        let mut len = 0;
-        for i in 0..n {
-            let p = points[i];
-            let (from, to) = (cand.offsets[i], cand.offsets[i + 1]);
-            for (&j, was) in cand.targets[from..to].iter().zip(&mut self.linked[from..to]) {
-                let e = points[j as usize];
+        // In cell order: every read of a position is near the last ones.
+        for (k, p) in points.iter().enumerate() {
+            let (from, to) = (self.rows[k], self.rows[k + 1]);
+            for (&m, was) in self.places[from..to].iter().zip(&mut self.linked[from..to]) {
+                let e = points[m as usize];
                 let mut d2 = 0.0;
                 for a in 0..D {
                     d2 += (p[a] - e[a]) * (p[a] - e[a]);
                 }
                 // `d2 <= r2 || (before && d2 <= out2)`, without branches.
-                let keep = (d2 <= r2) | (had_previous & *was & (d2 <= out2));
-                *was = keep;
-                targets[len] = j;
-                len += usize::from(keep);
+                *was = (d2 <= r2) | (had_previous & *was & (d2 <= out2));
             }
-            out.offsets.push(len);
         }
-        out.targets.truncate(len);
+        self.write_graph(out);
     }
 }
 
