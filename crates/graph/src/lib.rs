@@ -95,7 +95,7 @@ pub use formation::Formation;
 pub use graph::Graph;
 pub use matrices::{edge_incidence, kron, kron_identity, symmetric_eigenvalues};
 pub use proximity::{
-    Proximity, ProximityGrid, ProximityLinks, ProximityTracker, proximity_brute_force,
+    Proximity, ProximityGrid, ProximityLinks, proximity_brute_force, track::ProximityTracker,
 };
 pub use robust::{
     Robustness, SetPair, WmsrCheck, digraph_robustness, digraph_rs_violation,

@@ -17,10 +17,10 @@
 use crate::GraphError;
 
 mod grid;
-mod track;
+// Uses this module's types; re-exported from the crate root, so no import leads back.
+pub(crate) mod track;
 
 use grid::Grid;
-pub use track::ProximityTracker;
 
 /// The linking rule of a proximity graph: radius and hysteresis, checked.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -12,11 +12,16 @@ use super::{Proximity, ProximityGrid, ProximityLinks, as_points};
 use crate::GraphError;
 
 /// The default skin, as a fraction of the outer radius `r(1 + h)` (see docs/performance.md:
-/// 0.1 to 0.3 measured on the benchmark's swarm).
+/// 0.1 to 0.3 measured on the benchmark's swarm: 0.1 rebuilds too often, 0.3 filters more).
 const DEFAULT_SKIN: f64 = 0.2;
 
-/// The longest run of plain rebuilds after lists that kept failing at their next step.
+/// The longest run of plain rebuilds after lists that kept expiring too soon.
 const MAX_BACKOFF: usize = 64;
+
+/// Steps a list must serve to pay for itself: building one costs about 2.5 rebuilds and
+/// filtering it about 0.4 of one a step (docs/performance.md), so shorter-lived lists are
+/// slower than rebuilding every step.
+const SHORTEST_LIST: usize = 5;
 
 /// Relative widening of the candidates' radius, which covers rounding. Every computed
 /// squared distance, `Σ (p_a − q_a)²` of terms `≥ 0`, is the true one within a factor
@@ -31,6 +36,9 @@ const WIDENING: f64 = 1e-9;
 /// Outer radii whose squares lie below this are followed by plain rebuilds: the distances'
 /// terms could underflow, and the argument for lists speaks of relative errors only.
 const SMALLEST_SQUARE: f64 = 1e-280;
+
+/// Rows whose places are loaded together before they are read.
+const BATCH: usize = 16;
 
 /// Where the graph of the previous step is kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -247,9 +255,9 @@ impl ProximityTracker {
             self.filter(out);
             return Ok(());
         }
-        if self.listed && self.age == 1 {
-            // The list paid for itself over a single step: rebuild plainly for a while,
-            // longer each time this happens in a row.
+        if self.listed && self.age < SHORTEST_LIST {
+            // The list did not pay for itself: rebuild plainly for a while, longer each time
+            // this happens in a row.
             self.backoff = (2 * self.backoff).clamp(1, MAX_BACKOFF);
             self.plain_left = self.backoff - 1;
             return self.plain(positions, out);
@@ -300,25 +308,37 @@ impl ProximityTracker {
     /// The graph of the flags into `out`, in agent order: per agent the candidates of its
     /// row that are linked (ascending).
     fn write_graph(&self, out: &mut ProximityLinks) {
-        let n = self.place.len();
+        let empty = self.order.len();
+        let (rows, ids, linked) = (&self.rows, &self.ids, &self.linked);
         out.offsets.clear();
         out.offsets.push(0);
         // Written branch-free over room for every candidate, then cut to length: about a
         // third of the candidates are dropped, at random.
-        out.targets.resize(self.ids.len(), 0);
+        out.targets.resize(ids.len(), 0);
         let targets = &mut out.targets[..];
         let mut len = 0;
-        let empty = self.order.len();
-        for &k in &self.place[..n] {
-            let k = k as usize;
-            if k != empty {
-                let (from, to) = (self.rows[k], self.rows[k + 1]);
-                for (&j, &kept) in self.ids[from..to].iter().zip(&self.linked[from..to]) {
+        let mut spans = [(0usize, 0usize); BATCH];
+        for places in self.place.chunks(BATCH) {
+            // The rows lie at random places: their ends are touched first, a batch at a
+            // time, independent loads that the processor overlaps (the row loops' exits,
+            // mispredicted, would otherwise wait for each row in turn).
+            let mut touched = 0u32;
+            for (s, &k) in spans.iter_mut().zip(places) {
+                let k = k as usize;
+                *s = if k == empty { (0, 0) } else { (rows[k], rows[k + 1]) };
+                if s.1 > s.0 {
+                    touched ^= ids[s.0] ^ ids[s.1 - 1];
+                    touched ^= u32::from(linked[s.0]) ^ u32::from(linked[s.1 - 1]);
+                }
+            }
+            std::hint::black_box(touched);
+            for &(from, to) in &spans[..places.len()] {
+                for (&j, &kept) in ids[from..to].iter().zip(&linked[from..to]) {
                     targets[len] = j;
                     len += usize::from(kept);
                 }
+                out.offsets.push(len);
             }
-            out.offsets.push(len);
         }
         out.targets.truncate(len);
     }
@@ -355,27 +375,49 @@ impl ProximityTracker {
         let linked = &mut self.linked;
         rows.clear();
         rows.push(0);
+        let total = cand.n_links();
         ids.clear();
+        ids.resize(total, 0);
         places.clear();
+        places.resize(total, 0);
         linked.clear();
-        for &i in &self.order {
-            let row = cand.neighbors(i as usize);
-            ids.extend_from_slice(row);
-            places.extend(row.iter().map(|&j| place[j as usize]));
-            if had_previous {
-                // Both rows ascending: one merge.
-                let before = self.last.neighbors(i as usize);
-                let mut at = 0;
-                linked.extend(row.iter().map(|&j| {
-                    while at < before.len() && before[at] < j {
-                        at += 1;
-                    }
-                    at < before.len() && before[at] == j
-                }));
-            } else {
-                linked.resize(ids.len(), false);
+        linked.resize(total, false);
+        let last = &self.last;
+        let mut at = 0;
+        for batch in self.order.chunks(BATCH) {
+            // The rows of a batch, at random places, touched first (see `write_graph`).
+            let mut touched = 0u32;
+            for &i in batch {
+                let row = cand.neighbors(i as usize);
+                if let (Some(a), Some(b)) = (row.first(), row.last()) {
+                    touched ^= a ^ b;
+                }
+                if had_previous {
+                    touched ^= last.neighbors(i as usize).first().copied().unwrap_or(0);
+                }
             }
-            rows.push(ids.len());
+            std::hint::black_box(touched);
+            for &i in batch {
+                let row = cand.neighbors(i as usize);
+                let to = at + row.len();
+                for ((&j, id), p) in row.iter().zip(&mut ids[at..to]).zip(&mut places[at..to]) {
+                    *id = j;
+                    *p = place[j as usize];
+                }
+                if had_previous {
+                    // Both rows ascending: one merge.
+                    let before = last.neighbors(i as usize);
+                    let mut b = 0;
+                    for (&j, l) in row.iter().zip(&mut linked[at..to]) {
+                        while b < before.len() && before[b] < j {
+                            b += 1;
+                        }
+                        *l = b < before.len() && before[b] == j;
+                    }
+                }
+                at = to;
+                rows.push(at);
+            }
         }
         if had_previous {
             self.previous = Previous::Flags;
@@ -395,7 +437,7 @@ impl ProximityTracker {
         }
         self.previous = Previous::Flags;
         self.age += 1;
-        if self.age >= 2 {
+        if self.age >= SHORTEST_LIST {
             self.backoff = 0;
         }
     }
@@ -410,6 +452,7 @@ impl ProximityTracker {
         // In cell order: every read of a position is near the last ones.
         for (k, p) in points.iter().enumerate() {
             let (from, to) = (self.rows[k], self.rows[k + 1]);
+
             for (&m, was) in self.places[from..to].iter().zip(&mut self.linked[from..to]) {
                 let e = points[m as usize];
                 let mut d2 = 0.0;
