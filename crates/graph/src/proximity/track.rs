@@ -52,8 +52,9 @@ enum Previous {
 }
 
 /// Proximity graphs of a moving swarm, one a step, each exactly what
-/// [`ProximityGrid::rebuild`] gives with the previous step's graph (hysteresis), at a small
-/// fraction of its work when the agents move little between steps.
+/// [`ProximityGrid::rebuild`] gives with the previous step's graph (hysteresis), at about
+/// half its work when the agents move little between steps (a hundredth of the radius a
+/// step: docs/performance.md), and about its work when they move too fast for lists.
 ///
 /// ```
 /// use sosh_graph::{Proximity, ProximityGrid, ProximityLinks, ProximityTracker};
@@ -325,7 +326,11 @@ impl ProximityTracker {
             let mut touched = 0u32;
             for (s, &k) in spans.iter_mut().zip(places) {
                 let k = k as usize;
-                *s = if k == empty { (0, 0) } else { (rows[k], rows[k + 1]) };
+                *s = if k == empty {
+                    (0, 0)
+                } else {
+                    (rows[k], rows[k + 1])
+                };
                 if s.1 > s.0 {
                     touched ^= ids[s.0] ^ ids[s.1 - 1];
                     touched ^= u32::from(linked[s.0]) ^ u32::from(linked[s.1 - 1]);

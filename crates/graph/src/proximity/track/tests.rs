@@ -104,7 +104,11 @@ fn small_moves_keep_lists_and_equal_the_chain_in_one_to_three_dimensions() {
             let x = random_positions(500, dim, side_for(500, dim), 10 + dim as u64);
             let steps = 60;
             let tracker = walk(rule, dim, x, 0.01, steps, 0.2, 20 + dim as u64);
-            assert!(tracker.rebuilds() < steps / 4, "dim {dim}: {}", tracker.rebuilds());
+            assert!(
+                tracker.rebuilds() < steps / 4,
+                "dim {dim}: {}",
+                tracker.rebuilds()
+            );
             assert!(tracker.rebuilds() > 1, "dim {dim}: the lists did expire");
             assert_eq!(tracker.plain_steps(), 0);
         }
@@ -160,7 +164,11 @@ fn skins_from_none_to_wide_give_the_same_graphs() {
         let x = random_positions(400, 2, 1.0, 60);
         let tracker = walk(rule, 2, x, 0.002, 25, skin, 61);
         if skin > 0.1 {
-            assert!(tracker.rebuilds() < 10, "skin {skin}: {}", tracker.rebuilds());
+            assert!(
+                tracker.rebuilds() < 10,
+                "skin {skin}: {}",
+                tracker.rebuilds()
+            );
         }
     }
 }
@@ -204,7 +212,11 @@ fn agents_that_diverge_and_come_back_equal_the_chain() {
         let mut now = x.clone();
         if (5..10).contains(&step) {
             now[6] = f64::NAN;
-            now[14] = if step % 2 == 0 { f64::INFINITY } else { f64::NEG_INFINITY };
+            now[14] = if step % 2 == 0 {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
         }
         if step == 20 {
             now[23] = f64::INFINITY;
@@ -271,12 +283,28 @@ fn the_walks_of_the_rebuild_tests_equal_the_chain() {
     // Wide rings and dense rows (longer than the rebuild's 16 lanes).
     for (n, r, seed) in [(400, 0.1, 100), (300, 0.3, 101)] {
         let rule = Proximity::new(r, 0.5).unwrap();
-        walk(rule, 2, random_positions(n, 2, 1.0, seed), 0.004, 20, 0.2, seed);
+        walk(
+            rule,
+            2,
+            random_positions(n, 2, 1.0, seed),
+            0.004,
+            20,
+            0.2,
+            seed,
+        );
     }
     // A larger swarm against the rebuild alone.
     let rule = Proximity::new(1.0, 0.1).unwrap();
     let n = 5000;
-    let tracker = walk(rule, 2, random_positions(n, 2, side_for(n, 2), 102), 0.01, 50, 0.2, 103);
+    let tracker = walk(
+        rule,
+        2,
+        random_positions(n, 2, side_for(n, 2), 102),
+        0.01,
+        50,
+        0.2,
+        103,
+    );
     assert!(tracker.rebuilds() < 10, "{}", tracker.rebuilds());
 }
 
