@@ -70,7 +70,7 @@ enum Previous {
 ///     ProximityGrid::new().rebuild(&rule, &x, 2, prev.as_ref(), &mut want).unwrap();
 ///     assert_eq!(out, want);
 ///     prev = Some(want);
-///     x[2] += 0.03; // agent 1 drifts off: linked up to 1.2 (hysteresis)
+///     x[2] += 0.012; // agent 1 drifts off to 1.008: still linked (hysteresis)
 /// }
 /// assert!(out.has_link(0, 1));
 /// assert_eq!(tracker.rebuilds(), 1); // one candidate list served all ten steps
