@@ -18,7 +18,7 @@ const DEFAULT_SKIN: f64 = 0.2;
 /// The longest run of plain rebuilds after lists that kept expiring too soon.
 const MAX_BACKOFF: usize = 64;
 
-/// Steps a list must serve to pay for itself: building one costs about 2.5 rebuilds and
+/// Steps a list must serve to pay for itself: building one costs about 2.7 rebuilds and
 /// filtering it about 0.4 of one a step (docs/performance.md), so shorter-lived lists are
 /// slower than rebuilding every step.
 const SHORTEST_LIST: usize = 5;
