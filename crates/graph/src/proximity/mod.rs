@@ -17,6 +17,8 @@
 use crate::GraphError;
 
 mod grid;
+// Uses this module's types; re-exported from the crate root, so no import leads back.
+pub(crate) mod track;
 
 use grid::Grid;
 
