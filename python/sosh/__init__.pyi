@@ -70,6 +70,8 @@ class Step:
     k: int
     own: npt.NDArray[np.float64]
     received: npt.NDArray[np.float64]
+    in_use: npt.NDArray[np.bool_]
+    fresh: npt.NDArray[np.bool_]
     context: RuleContext
     n: int
     dim: int
@@ -82,7 +84,7 @@ class Step:
     desired: npt.NDArray[np.float64]
     positions: npt.NDArray[np.float64]
     def __init__(self, k: int, own: np.ndarray, received: np.ndarray,
-                 context: RuleContext) -> None: ...
+                 context: RuleContext, arrivals: Optional[np.ndarray] = ...) -> None: ...
     def link_errors(self) -> npt.NDArray[np.float64]: ...
 
 class Truth:

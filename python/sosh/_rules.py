@@ -58,19 +58,32 @@ class Step:
 
     Attributes: ``k`` (the step), ``own`` (N x dim: row ``i`` is agent ``i``'s own state),
     ``received`` (links x dim: the broadcast of ``neighbors[l]`` as its receiver got it,
-    spoofed when the sender is attacked), and from the trial's :class:`RuleContext`
-    ``offsets``, ``neighbors``, ``agent``, ``degree``, ``desired``, ``n``, ``dim``, ``dt``
-    and ``context`` itself.
+    spoofed when the sender is attacked), ``in_use`` (links bools: ``False`` where the link
+    carries nothing a rule may use at this step: a message lost under
+    ``network.missing = "absent"``, a link outside the current switching or proximity graph,
+    a slot of a digraph whose arc is missing; leave such rows out, as every built-in method
+    does), ``fresh`` (links bools: a message sent at this step arrived; ``False`` also on a
+    link that holds its last value under ``missing = "hold"`` or is delayed), and from the
+    trial's :class:`RuleContext` ``offsets``, ``neighbors``, ``agent``, ``degree``,
+    ``desired``, ``n``, ``dim``, ``dt`` and ``context`` itself. On a static network with
+    every message delivered at once both masks are all ``True``.
     """
 
-    __slots__ = ("k", "own", "received", "context")
+    __slots__ = ("k", "own", "received", "in_use", "fresh", "context")
 
     def __init__(self, k: int, own: np.ndarray, received: np.ndarray,
-                 context: RuleContext) -> None:
+                 context: RuleContext, arrivals: Optional[np.ndarray] = None) -> None:
         self.k = k
         self.own = own
         self.received = received
         self.context = context
+        if arrivals is None:
+            every = _readonly(np.ones(len(context.neighbors), dtype=bool))
+            self.in_use, self.fresh = every, every
+        else:
+            # The simulator's codes per link: 0 arrived, 1 held, 2 absent.
+            self.in_use = _readonly(arrivals != 2)
+            self.fresh = _readonly(arrivals == 0)
 
     def __getattr__(self, name: str) -> Any:
         if name in RuleContext.__slots__:
@@ -129,8 +142,9 @@ class Rule:
                                          positions)
         self.reset(self._sosh_context)
 
-    def _sosh_step(self, k: int, own: np.ndarray, received: np.ndarray) -> np.ndarray:
-        step = Step(k, _readonly(own), _readonly(received), self._sosh_context)
+    def _sosh_step(self, k: int, own: np.ndarray, received: np.ndarray,
+                   arrivals: Optional[np.ndarray] = None) -> np.ndarray:
+        step = Step(k, _readonly(own), _readonly(received), self._sosh_context, arrivals)
         return np.ascontiguousarray(self.control(step), dtype=np.float64)
 
 
@@ -146,9 +160,10 @@ class OracleRule(Rule):
         raise NotImplementedError(f"{type(self).__name__}.control")
 
     def _sosh_step(self, k: int, own: np.ndarray, received: np.ndarray,  # type: ignore[override]
-                   attacked: Optional[np.ndarray] = None) -> np.ndarray:
+                   attacked: Optional[np.ndarray] = None,
+                   arrivals: Optional[np.ndarray] = None) -> np.ndarray:
         own = _readonly(own)
-        step = Step(k, own, _readonly(received), self._sosh_context)
+        step = Step(k, own, _readonly(received), self._sosh_context, arrivals)
         truth = Truth(own, _readonly(attacked if attacked is not None else np.zeros(0, bool)))
         return np.ascontiguousarray(self.control(step, truth), dtype=np.float64)
 

@@ -10,8 +10,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::intern;
 use pyo3::prelude::*;
 use sosh_mitigate::{
-    AgentContext, AgentRule, LocalStepRule, Mitigation, OracleStepRule, StepContext, StepRule,
-    StepView, Truth,
+    AgentContext, AgentRule, Arrival, LocalStepRule, Mitigation, OracleStepRule, StepContext,
+    StepRule, StepView, Truth,
 };
 
 /// Work for the thread that called into the module (the Python main thread, usually):
@@ -200,7 +200,18 @@ struct Buffers {
     own: Vec<f64>,
     received: Vec<f64>,
     attacked: Vec<bool>,
+    /// Per link what arrived ([`arrival_code`]); empty when every message arrived.
+    arrivals: Vec<u8>,
     u: Vec<f64>,
+}
+
+/// `Step.in_use` and `Step.fresh` come from these codes (`_rules.py`).
+fn arrival_code(a: Arrival) -> u8 {
+    match a {
+        Arrival::Fresh => 0,
+        Arrival::Held => 1,
+        Arrival::Absent => 2,
+    }
 }
 
 /// One step's call of a rule.
@@ -241,11 +252,13 @@ impl Call {
         let own = PyArray1::from_slice(py, &b.own).reshape([n, dim])?;
         let links = b.received.len() / dim.max(1);
         let received = PyArray1::from_slice(py, &b.received).reshape([links, dim])?;
+        let arrivals = (!b.arrivals.is_empty()).then(|| PyArray1::from_slice(py, &b.arrivals));
         let out = if self.oracle {
             let attacked = PyArray1::from_slice(py, &b.attacked);
-            obj.call_method1(intern!(py, "_sosh_step"), (self.k, own, received, attacked))?
+            let args = (self.k, own, received, attacked, arrivals);
+            obj.call_method1(intern!(py, "_sosh_step"), args)?
         } else {
-            obj.call_method1(intern!(py, "_sosh_step"), (self.k, own, received))?
+            obj.call_method1(intern!(py, "_sosh_step"), (self.k, own, received, arrivals))?
         };
         let wrong = |shape: String| {
             PyValueError::new_err(format!(
@@ -297,6 +310,9 @@ impl PyStepRule {
             b.received.extend_from_slice(view.received);
             b.attacked.clear();
             b.attacked.extend_from_slice(attacked.unwrap_or(&[]));
+            b.arrivals.clear();
+            b.arrivals
+                .extend(view.arrivals.iter().map(|&a| arrival_code(a)));
         }
         let call = Call {
             name: self.name.clone(),

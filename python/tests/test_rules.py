@@ -96,6 +96,72 @@ def test_each_trial_gets_a_fresh_copy_and_its_context():
     assert template.calls == 0, "the object passed in is a template, never run itself"
 
 
+class Masks(sosh.Rule):
+    """Records what every step says of its links (class-level: the trials' copies share it)."""
+
+    name = "masks"
+    seen: list = []
+
+    def control(self, step):
+        assert not step.in_use.flags.writeable and not step.fresh.flags.writeable
+        Masks.seen.append((step.k, step.in_use.copy(), step.fresh.copy()))
+        return np.zeros((step.n, step.dim))
+
+
+def masks_of(exp):
+    Masks.seen = []
+    sosh.run(exp.replace(method=[], trajectories=None).with_rules(Masks()), trials=1,
+             quiet=True)
+    return Masks.seen
+
+
+def test_rules_see_which_links_are_in_use_and_which_are_fresh():
+    paper = sosh.Experiment.paper()
+    static = masks_of(paper)
+    assert len(static) == 200 and all(u.all() and f.all() for _, u, f in static)
+    for missing in ("absent", "hold"):
+        seen = masks_of(paper.replace(network={"loss": 0.5, "missing": missing}))
+        assert seen[0][1].all() and seen[0][2].all(), "every link delivers step 0"
+        in_use = np.array([u for _, u, _ in seen[1:]])
+        fresh = np.array([f for _, _, f in seen[1:]])
+        # 199 steps x 20 links lost with probability 0.5 each.
+        assert abs(fresh.mean() - 0.5) < 0.05, missing
+        if missing == "absent":
+            assert np.array_equal(in_use, fresh)
+        else:
+            assert in_use.all()
+
+
+class MaskedNone(sosh.Rule):
+    """No mitigation on the links in use: u_i = sum of e_ij over them."""
+
+    name = "masked_none"
+    masked = True
+
+    def control(self, step):
+        e = step.link_errors()
+        if self.masked:
+            e = np.where(step.in_use[:, None], e, 0.0)
+        u = np.zeros((step.n, step.dim))
+        np.add.at(u, step.agent, e)
+        return u
+
+
+def test_a_rule_that_leaves_out_absent_links_follows_the_built_in_none():
+    exp = sosh.Experiment.paper().replace(
+        method=[{"kind": "none"}], trajectories=None,
+        network={"loss": 0.3, "missing": "absent"})
+    unmasked = MaskedNone()
+    unmasked.masked = False
+    unmasked.name = "unmasked_none"
+    result = sosh.run(exp.with_rules(MaskedNone(), unmasked), trials=4, quiet=True)
+    v = {m: result.curves.filter(pl.col("method") == m)["V"].to_numpy()
+         for m in ("none", "masked_none", "unmasked_none")}
+    assert np.allclose(v["masked_none"], v["none"], rtol=1e-12, atol=1e-15)
+    # Reading the rows of absent links as if they were messages is another run.
+    assert not np.allclose(v["unmasked_none"], v["none"], rtol=1e-6)
+
+
 def test_oracle_rules_see_the_truth_and_are_marked_as_oracles():
     class TrueConsensus(sosh.OracleRule):
         """Plain consensus on the true states: the attack does nothing to it."""
