@@ -55,6 +55,14 @@ pub trait LocalKernel: Sync {
         false
     }
 
+    /// Whether the kernel's loops run faster compiled for the machine's widest vector
+    /// instructions, which a simulator may choose at run time (the same IEEE operations, so
+    /// the same bits). W-MSR's selection vectorises; plain sums over gathered neighbours ran
+    /// slower so (see docs/performance.md).
+    fn vectorizes(&self) -> bool {
+        false
+    }
+
     /// Whether the kernel reads its neighbours' desired positions
     /// ([`Received::position`]); a simulator may then leave them out of its layout.
     fn reads_positions(&self) -> bool {

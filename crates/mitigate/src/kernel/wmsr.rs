@@ -220,6 +220,11 @@ impl LocalKernel for WmsrKernel {
         self.variant == WmsrVariant::Distance
     }
 
+    /// Its min/max networks and comparisons run side by side in wide registers.
+    fn vectorizes(&self) -> bool {
+        true
+    }
+
     fn control<const D: usize, R: Received<D>>(
         &self,
         z: &[f64; D],

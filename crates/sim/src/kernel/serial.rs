@@ -239,13 +239,13 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K, [[f64; D]]> {
         if sums.len() == 1 {
             // One chunk: `V[k]` reads the states from cache; adding them up here as well
             // made the W-MSR loops slower.
-            return vectorized(|| {
-                if self.plain() {
-                    self.update::<false, true, _>(0, next.iter_mut(), scratch, &mut [0.0; D])
-                } else {
-                    self.update::<false, false, _>(0, next.iter_mut(), scratch, &mut [0.0; D])
-                }
-            });
+            let (out, sum) = (next.iter_mut(), &mut [0.0; D]);
+            let wide = self.kernel.vectorizes();
+            return if self.plain() {
+                Update::<D, K, _, _, false, true>::new(self, 0, out, scratch, sum).run(wide)
+            } else {
+                Update::<D, K, _, _, false, false>::new(self, 0, out, scratch, sum).run(wide)
+            };
         }
         let mut diverged = false;
         for (c, ((out, sum), q)) in next

@@ -236,10 +236,11 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
+        let wide = self.kernel.vectorizes();
         if self.plain() {
-            vectorized(|| self.update::<true, true, O>(first, out, scratch, sum))
+            Update::<D, K, H, _, true, true>::new(self, first, out, scratch, sum).run(wide)
         } else {
-            vectorized(|| self.update::<true, false, O>(first, out, scratch, sum))
+            Update::<D, K, H, _, true, false>::new(self, first, out, scratch, sum).run(wide)
         }
     }
 
@@ -392,5 +393,87 @@ where
             let patched = Patched { direct, special };
             self.kernel.control(zi, pi, &patched, scratch)
         }
+    }
+}
+
+/// One call of [`StepCtx::update`] as a pulp operation ([`vectorized`]): pulp runs it inside
+/// a function compiled for the widest vector instructions the machine has, and every call
+/// from there down to the kernels' loops is `#[inline(always)]`, so the loops are compiled for
+/// those instructions. (A closure's body is not inlined there: it was compiled for baseline
+/// x86-64, SSE2, whatever the dispatch chose.)
+pub(super) struct Update<
+    's,
+    'a,
+    const D: usize,
+    K,
+    H: ?Sized,
+    I,
+    const SUM: bool,
+    const PLAIN: bool,
+> {
+    ctx: &'s StepCtx<'a, D, K, H>,
+    first: usize,
+    out: I,
+    scratch: &'s mut KernelScratch,
+    sum: &'s mut [f64; D],
+}
+
+impl<'s, 'a, const D: usize, K, H: ?Sized, I, const SUM: bool, const PLAIN: bool>
+    Update<'s, 'a, D, K, H, I, SUM, PLAIN>
+{
+    /// `ctx.update::<SUM, PLAIN>(first, out, scratch, sum)`, to be run.
+    pub(super) fn new(
+        ctx: &'s StepCtx<'a, D, K, H>,
+        first: usize,
+        out: I,
+        scratch: &'s mut KernelScratch,
+        sum: &'s mut [f64; D],
+    ) -> Self {
+        Self {
+            ctx,
+            first,
+            out,
+            scratch,
+            sum,
+        }
+    }
+}
+
+impl<const D: usize, K, H, I, O, const SUM: bool, const PLAIN: bool>
+    Update<'_, '_, D, K, H, I, SUM, PLAIN>
+where
+    K: LocalKernel,
+    H: StateView<D> + ?Sized,
+    I: ExactSizeIterator<Item = O>,
+    O: Put<D>,
+{
+    /// Runs the update, compiled for the machine's widest vector instructions when `wide`
+    /// ([`LocalKernel::vectorizes`]), else for the baseline (the no-mitigation and Huber
+    /// loops ran 17% and 7% slower compiled for AVX2).
+    #[inline(always)]
+    pub(super) fn run(self, wide: bool) -> bool {
+        if wide {
+            vectorized(self)
+        } else {
+            self.ctx
+                .update::<SUM, PLAIN, O>(self.first, self.out, self.scratch, self.sum)
+        }
+    }
+}
+
+impl<const D: usize, K, H, I, O, const SUM: bool, const PLAIN: bool> pulp::WithSimd
+    for Update<'_, '_, D, K, H, I, SUM, PLAIN>
+where
+    K: LocalKernel,
+    H: StateView<D> + ?Sized,
+    I: ExactSizeIterator<Item = O>,
+    O: Put<D>,
+{
+    type Output = bool;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> bool {
+        self.ctx
+            .update::<SUM, PLAIN, O>(self.first, self.out, self.scratch, self.sum)
     }
 }
