@@ -448,11 +448,12 @@ where
     O: Put<D>,
 {
     /// Runs the update, compiled for the machine's widest vector instructions when `wide`
-    /// ([`LocalKernel::vectorizes`]), else for the baseline (the no-mitigation and Huber
-    /// loops ran 17% and 7% slower compiled for AVX2).
+    /// ([`LocalKernel::vectorizes`]) and the step is `PLAIN`, else for the baseline: the
+    /// no-mitigation and Huber loops ran 17% and 7% slower compiled for AVX2, and W-MSR's
+    /// with double integrators 1.8 times slower.
     #[inline(always)]
     pub(super) fn run(self, wide: bool) -> bool {
-        if wide {
+        if wide && PLAIN {
             vectorized(self)
         } else {
             self.ctx
