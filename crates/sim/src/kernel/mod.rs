@@ -115,8 +115,8 @@ pub(crate) fn pipeline_observed<const D: usize>(
     )
 }
 
-/// Runs `op` compiled for the widest vector instructions this machine has (AVX2 or AVX-512 on
-/// x86-64; the whole of `op` must be `#[inline(always)]`, see [`Update`]),
+/// Runs `op` compiled for the widest vector instructions this machine has (AVX2 on x86-64;
+/// the whole of `op` must be `#[inline(always)]`, see [`Update`]),
 /// chosen at run time: the lanes' loops then work on 4 doubles per instruction. The
 /// operations are the same IEEE ones (no contraction into fused multiply-adds), so the
 /// same bits on any machine.

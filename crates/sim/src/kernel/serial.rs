@@ -240,11 +240,10 @@ impl<const D: usize, K: LocalKernel> StepCtx<'_, D, K, [[f64; D]]> {
             // One chunk: `V[k]` reads the states from cache; adding them up here as well
             // made the W-MSR loops slower.
             let (out, sum) = (next.iter_mut(), &mut [0.0; D]);
-            let wide = self.kernel.vectorizes();
             return if self.plain() {
-                Update::<D, K, _, _, false, true>::new(self, 0, out, scratch, sum).run(wide)
+                Update::<D, K, _, _, false, true>::new(self, 0, out, scratch, sum).run()
             } else {
-                Update::<D, K, _, _, false, false>::new(self, 0, out, scratch, sum).run(wide)
+                Update::<D, K, _, _, false, false>::new(self, 0, out, scratch, sum).run()
             };
         }
         let mut diverged = false;

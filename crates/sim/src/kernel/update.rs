@@ -236,11 +236,10 @@ where
         scratch: &mut KernelScratch,
         sum: &mut [f64; D],
     ) -> bool {
-        let wide = self.kernel.vectorizes();
         if self.plain() {
-            Update::<D, K, H, _, true, true>::new(self, first, out, scratch, sum).run(wide)
+            Update::<D, K, H, _, true, true>::new(self, first, out, scratch, sum).run()
         } else {
-            Update::<D, K, H, _, true, false>::new(self, first, out, scratch, sum).run(wide)
+            Update::<D, K, H, _, true, false>::new(self, first, out, scratch, sum).run()
         }
     }
 
@@ -447,13 +446,13 @@ where
     I: ExactSizeIterator<Item = O>,
     O: Put<D>,
 {
-    /// Runs the update, compiled for the machine's widest vector instructions when `wide`
-    /// ([`LocalKernel::vectorizes`]) and the step is `PLAIN`, else for the baseline: the
+    /// Runs the update, compiled for the machine's widest vector instructions when the kernel
+    /// [`vectorizes`](LocalKernel::vectorizes) and the step is `PLAIN`, else for the baseline: the
     /// no-mitigation and Huber loops ran 17% and 7% slower compiled for AVX2, and W-MSR's
     /// with double integrators 1.8 times slower.
     #[inline(always)]
-    pub(super) fn run(self, wide: bool) -> bool {
-        if wide && PLAIN {
+    pub(super) fn run(self) -> bool {
+        if PLAIN && self.ctx.kernel.vectorizes() {
             vectorized(self)
         } else {
             self.ctx
