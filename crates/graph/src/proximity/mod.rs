@@ -254,21 +254,35 @@ impl ProximityGrid {
                 reason: format!("has {} agents, the positions {n}", p.n_nodes()),
             });
         }
+        self.cell_rows(rule, positions, dim, previous.is_some());
+        self.in_agent_order(previous, out);
+        Ok(())
+    }
+
+    /// Passes 1 to 3 (`dim` in `1..=3`, checked by the caller): the agents in cell order
+    /// (`ids`, `coords`, `pos`) and each one's row of links in `rows` at `span`, as agent ids
+    /// in no order; with `ring`, followed by the candidates of the ring.
+    fn cell_rows(&mut self, rule: &Proximity, positions: &[f64], dim: usize, ring: bool) {
         let outer = rule.outer_radius();
         let grid = match dim {
             1 => self.sort_into_cells::<1>(outer, positions),
             2 => self.sort_into_cells::<2>(outer, positions),
             _ => self.sort_into_cells::<3>(outer, positions),
         };
-        let ring = previous.is_some();
         match dim {
             1 => self.scan::<1>(rule, &grid, ring),
             2 => self.scan::<2>(rule, &grid, ring),
             _ => self.scan::<3>(rule, &grid, ring),
         }
         self.scatter();
-        self.in_agent_order(previous, out);
-        Ok(())
+    }
+
+    /// The links within `rule`'s radius of the agent at place `k` of the last
+    /// [`Self::cell_rows`] without a ring, as agent ids in no order (none for the place
+    /// past the last, that of every agent whose position is not finite).
+    fn links_at(&self, k: usize) -> &[u32] {
+        let s = self.span[k];
+        &self.rows[s.at..s.at + s.links as usize]
     }
 
     /// Pass 2: every agent's links with the agents after it in cell order (their places in
@@ -494,7 +508,7 @@ impl ProximityGrid {
                     }
                     let out: &mut [u32; 2 * LANES] =
                         (&mut targets[at..at + 2 * LANES]).try_into().unwrap();
-                    put_ranked(lanes, dropped, out);
+                    put_ranked(lanes, u64::from(dropped), out);
                 } else {
                     let row = &rows[s.at..s.at + links + ring];
                     targets[at..at + links].copy_from_slice(&row[..links]);
@@ -625,26 +639,48 @@ impl ProximityGrid {
 }
 
 /// Writes the lanes of `keys` (distinct values below `i32::MAX`) that `dropped` (a bit per
-/// lane) leaves in ascending order to the start of `out`, each at its rank: its count of
-/// smaller ones, compared branch-free over all lanes. The dropped lanes count as
+/// lane) leaves in ascending order to the start of `out` (`M = 2N` values), each at its rank:
+/// its count of smaller ones, compared branch-free over all lanes. The dropped lanes count as
 /// `i32::MAX`, smaller than none, and are all written just past the others.
 #[inline(always)]
-fn put_ranked(keys: &[u32; LANES], dropped: u32, out: &mut [u32; 2 * LANES]) {
-    let mut lanes = [0i32; LANES];
+fn put_ranked<const N: usize, const M: usize>(keys: &[u32; N], dropped: u64, out: &mut [u32; M]) {
+    debug_assert!(N <= 32 && M == 2 * N);
+    let mut lanes = [0i32; N];
     for (l, (lane, &k)) in lanes.iter_mut().zip(keys).enumerate() {
         let pad = u32::from(dropped & (1 << l) != 0).wrapping_neg() >> 1;
         *lane = (k | pad) as i32;
     }
     // `(v - k) >> 31` is `-1` when `k > v` and `0` otherwise (no overflow below `i32::MAX`):
     // plain arithmetic, which the compiler keeps in vector registers.
-    let mut rank = [0i32; LANES];
+    let mut rank = [0i32; N];
     for &v in &lanes {
         for (r, &k) in rank.iter_mut().zip(&lanes) {
             *r -= (v - k) >> 31;
         }
     }
     for (&r, &k) in rank.iter().zip(&lanes) {
-        out[r as usize & (2 * LANES - 1)] = k as u32;
+        out[r as usize & (M - 1)] = k as u32;
+    }
+}
+
+/// Appends `row` (distinct agent ids) to `out` in ascending order: ranked branch-free when
+/// it is at most 32 long and `small_ids` (every id below `i32::MAX`), sorted otherwise.
+fn extend_sorted(out: &mut Vec<u32>, row: &[u32], small_ids: bool) {
+    fn ranked<const N: usize, const M: usize>(out: &mut Vec<u32>, row: &[u32]) {
+        let mut lanes = [0u32; N];
+        lanes[..row.len()].copy_from_slice(row);
+        let mut sorted = [0u32; M];
+        put_ranked(&lanes, !0u64 << row.len(), &mut sorted);
+        out.extend_from_slice(&sorted[..row.len()]);
+    }
+    match row.len() {
+        0..=16 if small_ids => ranked::<16, 32>(out, row),
+        17..=32 if small_ids => ranked::<32, 64>(out, row),
+        _ => {
+            let at = out.len();
+            out.extend_from_slice(row);
+            out[at..].sort_unstable();
+        }
     }
 }
 

@@ -8,19 +8,20 @@
 //! linking rule gives the whole graph; the list is rebuilt only when an agent has moved
 //! farther.
 
-use super::{Proximity, ProximityGrid, ProximityLinks, as_points};
+use super::{Proximity, ProximityGrid, ProximityLinks, as_points, extend_sorted};
 use crate::GraphError;
 
 /// The default skin, as a fraction of the outer radius `r(1 + h)` (see docs/performance.md:
-/// 0.1 to 0.3 measured on the benchmark's swarm: 0.1 rebuilds too often, 0.3 filters more).
-const DEFAULT_SKIN: f64 = 0.2;
+/// 0.2, 0.25 and 0.3 measured on the benchmark's swarm; lists last about `(s/0.2)²` times as
+/// long as at 0.2 for about `((1.1 + s)/1.3)²` times the candidates at h = 0.1).
+const DEFAULT_SKIN: f64 = 0.25;
 
 /// The longest run of plain rebuilds after lists that kept expiring too soon.
 const MAX_BACKOFF: usize = 64;
 
 /// Steps a list must serve to pay for itself: building one costs about 2.7 rebuilds and
-/// filtering it about 0.4 of one a step (docs/performance.md), so shorter-lived lists are
-/// slower than rebuilding every step.
+/// filtering it about a quarter of one a step (docs/performance.md), so lists that serve
+/// fewer than about 4 steps are slower than rebuilding every step; 5 leaves a margin.
 const SHORTEST_LIST: usize = 5;
 
 /// Relative widening of the candidates' radius, which covers rounding. Every computed
@@ -39,6 +40,10 @@ const SMALLEST_SQUARE: f64 = 1e-280;
 
 /// Rows whose places are loaded together before they are read.
 const BATCH: usize = 16;
+
+/// Values a row is copied by at once, past its end into room that is written again or cut
+/// (longer rows are copied by length).
+const LANES: usize = 16;
 
 /// Where the graph of the previous step is kept.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,8 +95,9 @@ pub struct ProximityTracker {
     /// only), and per agent its place in that order (`order.len()` when not finite).
     order: Vec<u32>,
     place: Vec<u32>,
-    /// The reference positions the list was built at, and this step's, in cell order: the
-    /// filter reads the positions of an agent's candidates near its own.
+    /// The reference positions the list was built at, in agent order, and this step's in
+    /// cell order (finite agents only): the filter reads the positions of an agent's
+    /// candidates near its own.
     reference: Vec<f64>,
     now: Vec<f64>,
     /// The candidates per agent in cell order (`rows[k]..rows[k + 1]` for place `k`): within
@@ -101,8 +107,11 @@ pub struct ProximityTracker {
     ids: Vec<u32>,
     places: Vec<u32>,
     linked: Vec<bool>,
-    /// The grid's candidates in agent order, as it builds them.
-    candidates: ProximityLinks,
+    /// The graph of the last filter in cell order: per place its linked candidates
+    /// (`staged[starts[k]..starts[k + 1]]`, and one empty row past the last place), with
+    /// `LANES` values of room at the end.
+    staged: Vec<u32>,
+    starts: Vec<usize>,
     /// Whether the list is that of `reference` and the current number of agents.
     listed: bool,
     /// Steps the current list has served.
@@ -121,7 +130,7 @@ pub struct ProximityTracker {
 
 impl ProximityTracker {
     /// A tracker of graphs under `rule` of agents with `dim` coordinates (`1..=3`), with
-    /// the default skin (a fifth of `r(1 + h)`) and no previous graph.
+    /// the default skin (a quarter of `r(1 + h)`) and no previous graph.
     ///
     /// # Errors
     /// `dim` outside `1..=3`.
@@ -147,7 +156,8 @@ impl ProximityTracker {
             ids: Vec::new(),
             places: Vec::new(),
             linked: Vec::new(),
-            candidates: ProximityLinks::default(),
+            staged: Vec::new(),
+            starts: Vec::new(),
             listed: false,
             age: 0,
             previous: Previous::None,
@@ -263,7 +273,7 @@ impl ProximityTracker {
             self.plain_left = self.backoff - 1;
             return self.plain(positions, out);
         }
-        self.list(&wide, positions)?;
+        self.list(&wide, positions);
         self.filter(out);
         Ok(())
     }
@@ -280,18 +290,24 @@ impl ProximityTracker {
     }
 
     fn gather_within<const D: usize>(&mut self, positions: &[f64]) -> bool {
+        // Every agent was finite at the reference, so each has a place in `now`.
+        if self.now.len() != positions.len() || self.reference.len() != positions.len() {
+            return false;
+        }
         let lim = self.tolerance;
         let x = as_points::<D>(positions);
         let q = as_points::<D>(&self.reference);
         let now = self.now.as_chunks_mut::<D>().0;
-        let mut ok = self.order.len() == x.len();
-        for ((&i, e), p) in self.order.iter().zip(q).zip(now.iter_mut()) {
-            *p = x[i as usize];
+        let mut ok = true;
+        // In agent order: the reads stream, and the positions are scattered to their places
+        // (stores that do not wait, where gathering them waited on a load each).
+        for ((p, e), &k) in x.iter().zip(q).zip(&self.place) {
             let mut disp2 = 0.0;
             for a in 0..D {
                 disp2 += (p[a] - e[a]) * (p[a] - e[a]);
             }
             ok &= disp2 <= lim;
+            now[k as usize] = *p;
         }
         ok
     }
@@ -364,65 +380,46 @@ impl ProximityTracker {
 
     /// A new candidate list at `positions`, each candidate flagged as linked when it is in
     /// the previous graph.
-    fn list(&mut self, wide: &Proximity, positions: &[f64]) -> Result<(), GraphError> {
+    fn list(&mut self, wide: &Proximity, positions: &[f64]) {
         self.keep_previous();
-        self.grid
-            .rebuild(wide, positions, self.dim, None, &mut self.candidates)?;
-        // The grid's cell order and its positions in that order, and the list in it.
+        // `step` checked the dimension and the number of agents, as `rebuild` would.
+        self.grid.cell_rows(wide, positions, self.dim, false);
+        // The grid's cell order and its positions in that order, and the list in it, read
+        // from the grid's rows in the same order.
         let grid = &self.grid;
         self.order.clone_from(&grid.ids);
         self.place.clone_from(&grid.pos);
-        self.reference.clone_from(&grid.coords);
+        self.reference.clear();
+        self.reference.extend_from_slice(positions);
         self.now.clone_from(&grid.coords);
-        let (cand, place) = (&self.candidates, &self.place);
         let had_previous = self.previous == Previous::Graph;
         let (rows, ids, places) = (&mut self.rows, &mut self.ids, &mut self.places);
-        let linked = &mut self.linked;
+        let (linked, place, last) = (&mut self.linked, &self.place, &self.last);
         rows.clear();
         rows.push(0);
-        let total = cand.n_links();
         ids.clear();
-        ids.resize(total, 0);
         places.clear();
-        places.resize(total, 0);
         linked.clear();
-        linked.resize(total, false);
-        let last = &self.last;
-        let mut at = 0;
-        for batch in self.order.chunks(BATCH) {
-            // The rows of a batch, at random places, touched first (see `write_graph`).
-            let mut touched = 0u32;
-            for &i in batch {
-                let row = cand.neighbors(i as usize);
-                if let (Some(a), Some(b)) = (row.first(), row.last()) {
-                    touched ^= a ^ b;
-                }
-                if had_previous {
-                    touched ^= last.neighbors(i as usize).first().copied().unwrap_or(0);
-                }
-            }
-            std::hint::black_box(touched);
-            for &i in batch {
-                let row = cand.neighbors(i as usize);
-                let to = at + row.len();
-                for ((&j, id), p) in row.iter().zip(&mut ids[at..to]).zip(&mut places[at..to]) {
-                    *id = j;
-                    *p = place[j as usize];
-                }
-                if had_previous {
-                    // Both rows ascending: one merge.
-                    let before = last.neighbors(i as usize);
-                    let mut b = 0;
-                    for (&j, l) in row.iter().zip(&mut linked[at..to]) {
-                        while b < before.len() && before[b] < j {
-                            b += 1;
-                        }
-                        *l = b < before.len() && before[b] == j;
+        let small_ids = positions.len() / self.dim <= i32::MAX as usize;
+        for (k, &i) in self.order.iter().enumerate() {
+            let at = ids.len();
+            extend_sorted(ids, grid.links_at(k), small_ids);
+            let row = &ids[at..];
+            places.extend(row.iter().map(|&j| place[j as usize]));
+            if had_previous {
+                // Both rows ascending: one merge.
+                let before = last.neighbors(i as usize);
+                let mut b = 0;
+                linked.extend(row.iter().map(|&j| {
+                    while b < before.len() && before[b] < j {
+                        b += 1;
                     }
-                }
-                at = to;
-                rows.push(at);
+                    b < before.len() && before[b] == j
+                }));
+            } else {
+                linked.resize(ids.len(), false);
             }
+            rows.push(ids.len());
         }
         if had_previous {
             self.previous = Previous::Flags;
@@ -430,7 +427,6 @@ impl ProximityTracker {
         self.listed = true;
         self.age = 0;
         self.rebuilds += 1;
-        Ok(())
     }
 
     /// The graph at the positions in `now` from the candidate list, the flags updated to it.
@@ -454,21 +450,60 @@ impl ProximityTracker {
         let r2 = self.rule.radius * self.rule.radius;
         let outer = self.rule.outer_radius();
         let out2 = outer * outer;
-        // In cell order: every read of a position is near the last ones.
+        // In cell order: every read of a position is near the last ones. The linked
+        // candidates are staged in the same order, and copied into agent order after.
+        self.staged.resize(self.ids.len() + LANES, 0);
+        // Slices, not the vectors: the stores of the loop cannot then move their headers.
+        let (staged, starts) = (&mut self.staged[..], &mut self.starts);
+        let (rows, places, ids) = (&self.rows[..], &self.places[..], &self.ids[..]);
+        let linked = &mut self.linked[..];
+        starts.clear();
+        starts.push(0);
+        let mut len = 0;
         for (k, p) in points.iter().enumerate() {
-            let (from, to) = (self.rows[k], self.rows[k + 1]);
-
-            for (&m, was) in self.places[from..to].iter().zip(&mut self.linked[from..to]) {
+            let (from, to) = (rows[k], rows[k + 1]);
+            let row = places[from..to].iter().zip(&ids[from..to]);
+            for ((&m, &j), was) in row.zip(&mut linked[from..to]) {
                 let e = points[m as usize];
                 let mut d2 = 0.0;
                 for a in 0..D {
                     d2 += (p[a] - e[a]) * (p[a] - e[a]);
                 }
                 // `d2 <= r2 || (before && d2 <= out2)`, without branches.
-                *was = (d2 <= r2) | (had_previous & *was & (d2 <= out2));
+                let kept = (d2 <= r2) | (had_previous & *was & (d2 <= out2));
+                *was = kept;
+                staged[len] = j;
+                len += usize::from(kept);
             }
+            starts.push(len);
         }
-        self.write_graph(out);
+        starts.push(len);
+        self.write_staged(out);
+    }
+
+    /// The staged rows into `out` in agent order. Each row is read at its place, a copy of
+    /// `LANES` values whatever its length, so that no branch waits on a row's length.
+    fn write_staged(&self, out: &mut ProximityLinks) {
+        let (staged, starts) = (&self.staged, &self.starts);
+        let total = starts[starts.len() - 1];
+        out.offsets.clear();
+        out.offsets.push(0);
+        if out.targets.len() < total + LANES {
+            out.targets.resize(total + LANES, 0);
+        }
+        let mut len = 0;
+        for &k in &self.place {
+            let (from, to) = (starts[k as usize], starts[k as usize + 1]);
+            let n = to - from;
+            if n <= LANES {
+                out.targets[len..len + LANES].copy_from_slice(&staged[from..from + LANES]);
+            } else {
+                out.targets[len..len + n].copy_from_slice(&staged[from..to]);
+            }
+            len += n;
+            out.offsets.push(len);
+        }
+        out.targets.truncate(len);
     }
 }
 

@@ -75,12 +75,12 @@ impl ExperimentConfig {
             // A proximity network: the marks per link (1), and the cell grid's agents, cells
             // and sorted positions (4 + 16 + 4 + 8 d per agent) with this and the last
             // step's graphs (at most the graph's links, 8 per link, and 16 per agent); the
-            // tracker's candidates, within a radius a fifth wider (1.2^d as many as links,
-            // 9 bytes each in cell order, 4 as the grid builds them and 8 in its scan), a
-            // third graph (4 per link), its offsets, cell order and positions (24 + 16 d per
-            // agent).
+            // tracker's candidates, within a radius a quarter wider (1.25^d as many as
+            // links, 13 bytes each in cell order with the staged graph, 4 as the grid builds
+            // them and 8 in its scan), a third graph (4 per link), its offsets, cell order
+            // and positions (24 + 16 d per agent).
             + if net.proximity.is_some() {
-                links * (13.0 + 21.0 * 1.2f64.powf(d)) + n * (64.0 + 24.0 * d)
+                links * (13.0 + 25.0 * 1.25f64.powf(d)) + n * (64.0 + 24.0 * d)
             } else {
                 0.0
             };
