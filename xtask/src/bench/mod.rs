@@ -1,6 +1,6 @@
 //! `cargo xtask bench`: the simulator against the NumPy peer (`bench/numpy_peer.py`) on
-//! identical work in one invocation, per-core throughput at 10⁵ agents, parallel efficiency
-//! and peak memory.
+//! identical work in one invocation, per-core throughput at 10⁵ agents, parallel efficiency,
+//! peak memory, proximity graphs and sweeps.
 //!
 //! Work is counted in edge-updates: one per directed link and step (agent `i` using
 //! neighbour `j`'s value once), so `trials × steps × links` per method; for the SOSH pipeline
@@ -15,11 +15,13 @@ use sosh_config::workload_toml;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_all, run_trial_with};
 
 mod peer;
+mod proximity;
 mod rows;
 mod tables;
 mod workloads;
 
 use peer::*;
+use proximity::*;
 use rows::*;
 use workloads::*;
 
@@ -37,7 +39,8 @@ pub struct BenchArgs {
     child: Option<String>,
     /// Internal: time one per-core row `graph:n:steps:method` (graph `ring`, `rgg` or
     /// `paper`, which runs configs/paper.toml; the method may end in `+loss`, 10% packet
-    /// loss, or `+double`, double integrators) and print it; `sweep` prints the sweep rows.
+    /// loss, or `+double`, double integrators) and print it; `sweep` prints the sweep rows,
+    /// `proximity` the proximity table.
     #[arg(long, hide = true)]
     row: Option<String>,
 }
@@ -74,6 +77,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     // 3a'. Networks and dynamics: lossy links and double integrators against the static
     // single-integrator row of the same method, timed alternately in this run.
     networks_and_dynamics(&one, steps, quick)?;
+    proximity_rows(quick)?;
     tables::time_against_size(&one, quick)?;
     tables::parallel_efficiency(&one, threads, quick)?;
     tables::bandwidth_limit(&one, steps, none_rate, quick)?;

@@ -126,6 +126,9 @@ pub(super) fn row(spec: &str) -> Result<()> {
     if spec == "sweep" {
         return sweep_rows(false);
     }
+    if spec == "proximity" {
+        return proximity_rows(false);
+    }
     let parts: Vec<&str> = spec.split(':').collect();
     let [graph, n, steps, method] = parts[..] else {
         bail!("--row: expected graph:n:steps:method, got {spec}");

@@ -38,9 +38,6 @@ const WIDENING: f64 = 1e-9;
 /// terms could underflow, and the argument for lists speaks of relative errors only.
 const SMALLEST_SQUARE: f64 = 1e-280;
 
-/// Rows whose places are loaded together before they are read.
-const BATCH: usize = 16;
-
 /// Values a row is copied by at once, past its end into room that is written again or cut
 /// (longer rows are copied by length).
 const LANES: usize = 16;
@@ -50,9 +47,9 @@ const LANES: usize = 16;
 enum Previous {
     /// There is none: the first step, after `reset`, or the number of agents changed.
     None,
-    /// The candidates flagged in `linked`.
+    /// The graph of the last filter: the candidates flagged in `linked`, staged in `staged`.
     Flags,
-    /// `last`.
+    /// `last` (and, right after a list is built, the candidates flagged in `linked`).
     Graph,
 }
 
@@ -312,56 +309,14 @@ impl ProximityTracker {
         ok
     }
 
-    /// The previous step's graph into `last`, if it is kept as flags.
+    /// The previous step's graph into `last`, if it is kept as the last filter's.
     fn keep_previous(&mut self) {
         if self.previous == Previous::Flags {
             let mut last = std::mem::take(&mut self.last);
-            self.write_graph(&mut last);
+            self.write_staged(&mut last);
             self.last = last;
             self.previous = Previous::Graph;
         }
-    }
-
-    /// The graph of the flags into `out`, in agent order: per agent the candidates of its
-    /// row that are linked (ascending).
-    fn write_graph(&self, out: &mut ProximityLinks) {
-        let empty = self.order.len();
-        let (rows, ids, linked) = (&self.rows, &self.ids, &self.linked);
-        out.offsets.clear();
-        out.offsets.push(0);
-        // Written branch-free over room for every candidate, then cut to length: about a
-        // third of the candidates are dropped, at random.
-        out.targets.resize(ids.len(), 0);
-        let targets = &mut out.targets[..];
-        let mut len = 0;
-        let mut spans = [(0usize, 0usize); BATCH];
-        for places in self.place.chunks(BATCH) {
-            // The rows lie at random places: their ends are touched first, a batch at a
-            // time, independent loads that the processor overlaps (the row loops' exits,
-            // mispredicted, would otherwise wait for each row in turn).
-            let mut touched = 0u32;
-            for (s, &k) in spans.iter_mut().zip(places) {
-                let k = k as usize;
-                *s = if k == empty {
-                    (0, 0)
-                } else {
-                    (rows[k], rows[k + 1])
-                };
-                if s.1 > s.0 {
-                    touched ^= ids[s.0] ^ ids[s.1 - 1];
-                    touched ^= u32::from(linked[s.0]) ^ u32::from(linked[s.1 - 1]);
-                }
-            }
-            std::hint::black_box(touched);
-            for &(from, to) in &spans[..places.len()] {
-                for (&j, &kept) in ids[from..to].iter().zip(&linked[from..to]) {
-                    targets[len] = j;
-                    len += usize::from(kept);
-                }
-                out.offsets.push(len);
-            }
-        }
-        out.targets.truncate(len);
     }
 
     /// A step by `ProximityGrid::rebuild` from the previous graph.
@@ -421,9 +376,6 @@ impl ProximityTracker {
             }
             rows.push(ids.len());
         }
-        if had_previous {
-            self.previous = Previous::Flags;
-        }
         self.listed = true;
         self.age = 0;
         self.rebuilds += 1;
@@ -445,7 +397,8 @@ impl ProximityTracker {
 
     fn filter_in<const D: usize>(&mut self, out: &mut ProximityLinks) {
         let points = as_points::<D>(&self.now);
-        let had_previous = self.previous == Previous::Flags;
+        // The flags hold the previous graph: the last filter's, or `last`'s from the list.
+        let had_previous = self.previous != Previous::None;
         // `Proximity::links`'s bounds, the same products.
         let r2 = self.rule.radius * self.rule.radius;
         let outer = self.rule.outer_radius();
