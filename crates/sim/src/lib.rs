@@ -74,7 +74,7 @@ mod trial;
 
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
-pub use calibrate::{ThresholdsFile, calibrate, calibration_rng};
+pub use calibrate::{calibrate, calibration_rng};
 pub use config::{
     ConfigError, ConfigErrorKind, Experiment, ExperimentConfig, MAX_INPUT_BYTES, read_input,
 };
@@ -82,6 +82,7 @@ pub use metrics::{CurveMetrics, METRIC_NAMES, Metric, MetricSpec, formation_erro
 pub use runner::{
     run_all, run_all_until, run_trial, run_trial_rules, run_trial_with, simulate, simulate_with,
 };
+pub use spec::ThresholdsFile;
 pub use step::Parallelism;
 pub use summary::{MethodSummary, summarize};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};

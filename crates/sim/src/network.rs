@@ -4,67 +4,9 @@
 
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use sosh_mitigate::Arrival;
 
-use crate::spec::ConfigError;
-
-/// `[network]` as written in TOML.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct NetworkSpec {
-    /// What a receiver uses for a link on which nothing arrived at a step: the last value
-    /// received on it (`hold`), or nothing (`absent`: the link is left out of that step's
-    /// control). Detectors skip the step either way.
-    #[serde(default)]
-    pub missing: MissingSpec,
-    /// Probability that a message is lost, per directed link and step (from step 1 on; every
-    /// link delivers the broadcasts of step 0).
-    #[serde(default)]
-    #[schemars(range(min = 0, max = 1), extend("x-symbol" = "p"))]
-    pub loss: f64,
-    /// Lose both directions of a link together (one draw per undirected link and step).
-    #[serde(default)]
-    pub loss_symmetric: bool,
-    /// Steps every message takes to arrive (0: at once). Receivers know their neighbours'
-    /// broadcasts of step 0 from the start.
-    #[serde(default)]
-    #[schemars(range(max = 1000), extend("x-symbol" = "τ", "x-unit" = "steps"))]
-    pub delay: usize,
-    /// With it, each message's delay is drawn uniformly from `delay..=delay_max` (its own
-    /// stream); a receiver uses the newest message that has arrived.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schemars(range(max = 1000), extend("x-unit" = "steps"))]
-    pub delay_max: Option<usize>,
-    /// A network that switches among listed graphs (absent: the top-level `[graph]` at every
-    /// step).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub switching: Option<crate::topology::SwitchingSpec>,
-    /// A proximity network: a link of `[graph]` exists at a step only while its two agents'
-    /// true positions are within `radius` (absent: every link of the graph exists).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub proximity: Option<crate::proximity::ProximitySpec>,
-}
-
-impl NetworkSpec {
-    /// Whether every message arrives (the section can be left out).
-    pub fn is_reliable(&self) -> bool {
-        *self == NetworkSpec::default()
-    }
-}
-
-/// `network.missing`.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize, schemars::JsonSchema,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum MissingSpec {
-    /// Use the last value received on the link.
-    #[default]
-    Hold,
-    /// Leave the link out of the step.
-    Absent,
-}
+use crate::spec::{ConfigError, MissingSpec, NetworkSpec};
 
 /// Longest message delay, in steps.
 pub const MAX_DELAY: usize = 1000;

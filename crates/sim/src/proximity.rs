@@ -3,46 +3,8 @@
 //! its cell grid), as `Absent` marks over the experiment's graph, which holds every pair that
 //! may ever be linked.
 
-use serde::{Deserialize, Serialize};
-use sosh_graph::{
-    Formation, GraphError, Proximity, ProximityGrid, ProximityLinks, ProximityTracker,
-};
+use sosh_graph::{Formation, Proximity, ProximityGrid, ProximityLinks, ProximityTracker};
 use sosh_mitigate::Arrival;
-
-use crate::spec::ConfigError;
-
-/// `[network.proximity]` as written in TOML.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ProximitySpec {
-    /// Two agents are linked at a step when their true positions are at most this far
-    /// apart (and the pair is an edge of `[graph]`, the pairs that may ever be linked).
-    #[schemars(extend("exclusiveMinimum" = 0, "x-symbol" = "r", "x-unit" = "state units"))]
-    pub radius: f64,
-    /// A link, once formed, breaks only beyond `radius·(1 + hysteresis)`.
-    #[serde(default)]
-    #[schemars(range(min = 0), extend("x-symbol" = "h"))]
-    pub hysteresis: f64,
-}
-
-impl ProximitySpec {
-    /// Checks the radius and hysteresis, and that the formation has 1 to 3 coordinates.
-    pub(crate) fn check(&self, dim: usize) -> Result<Proximity, ConfigError> {
-        let rule = Proximity::new(self.radius, self.hysteresis).map_err(|e| match e {
-            GraphError::InvalidParameter { name, reason } => {
-                ConfigError::new(format!("network.proximity.{name}"), reason)
-            }
-            other => ConfigError::new("network.proximity", other.to_string()),
-        })?;
-        if !(1..=3).contains(&dim) {
-            return Err(ConfigError::new(
-                "network.proximity",
-                format!("needs positions of 1 to 3 coordinates, the formation has {dim}"),
-            ));
-        }
-        Ok(rule)
-    }
-}
 
 /// The warning when the desired formation itself is not connected at the radius: agents
 /// in formation could not all hear each other.

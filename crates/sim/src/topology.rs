@@ -8,48 +8,16 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use sosh_graph::Graph;
 use sosh_mitigate::Arrival;
 
-use crate::spec::{ConfigError, GraphSpec};
+use crate::spec::{ConfigError, SwitchingSpec};
 
 /// Largest number of listed graphs.
 pub const MAX_GRAPHS: usize = 1000;
 
 /// Tolerance on a Markov row's sum.
 const ROW_SUM_TOLERANCE: f64 = 1e-9;
-
-/// `[network.switching]` as written in TOML: the graphs and exactly one of `period`, `at`
-/// or `markov`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-pub struct SwitchingSpec {
-    /// The graphs the network switches among (`{ kind = ..., ... }` as `[graph]`), all on the
-    /// same agents. The top-level `[graph]` must be their union: it fixes the links every
-    /// method and detector keeps a slot for, and the formation error `V[k]` is taken over its
-    /// edges at every step (so that it is comparable across switches). A link not in the
-    /// current graph is out of that step's control and detection, whatever `network.missing`
-    /// says (that rule is about lost messages on present links).
-    #[schemars(length(min = 1, max = 1000))]
-    pub graphs: Vec<GraphSpec>,
-    /// Graph `(k / period) mod len` at step `k`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schemars(range(min = 1), extend("x-unit" = "steps"))]
-    pub period: Option<usize>,
-    /// Switch steps, strictly ascending and `>= 1`: graph 0 before the first, then the next
-    /// listed graph at each (cycling through the list).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub at: Option<Vec<usize>>,
-    /// Row-stochastic `len × len` transition matrix: at every step `k >= 1` the graph moves
-    /// from `i` to `j` with probability `markov[i][j]`, one uniform draw per step from the
-    /// trial's own ChaCha stream (`2⁶² + trial` of the experiment's seed).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub markov: Option<Vec<Vec<f64>>>,
-    /// The Markov chain's graph at step 0 (default 0; only with `markov`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial: Option<usize>,
-}
 
 /// When the graph changes.
 #[derive(Debug, Clone, PartialEq)]

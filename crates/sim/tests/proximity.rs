@@ -45,7 +45,7 @@ fn a_radius_beyond_every_distance_gives_the_static_bits_for_every_paper_method()
     let base = paper(4).validate().unwrap();
     let expected = static_rules(&base);
     let mut c = paper(4);
-    c.network.proximity = Some(sosh_sim::proximity::ProximitySpec {
+    c.network.proximity = Some(sosh_sim::config::ProximitySpec {
         radius: 1e9,
         hysteresis: 0.5,
     });

@@ -9,7 +9,8 @@ use rand::Rng;
 use sosh_config::sweep::{Plan, SweepFile};
 use sosh_mitigate::{AgentContext, AgentRule, AgentView, Arrival, LocalRule, Mitigation};
 use sosh_sim::config::GraphSpec;
-use sosh_sim::topology::{SwitchingSpec, switching_rng};
+use sosh_sim::config::SwitchingSpec;
+use sosh_sim::topology::switching_rng;
 use sosh_sim::{
     Experiment, ExperimentBuilder, ExperimentConfig, TrialOutcome, run_all, run_trial,
     run_trial_rules,

@@ -216,7 +216,7 @@ impl ExperimentConfig {
 /// Before the listed graphs of `[network.switching]` are built: each has the agents of
 /// `[graph]`, building them all fits the work limit and their link masks the memory limit.
 pub(super) fn check_switching_size(
-    spec: &crate::topology::SwitchingSpec,
+    spec: &crate::spec::SwitchingSpec,
     graph: &Graph,
     limits: &Limits,
 ) -> Result<(), ConfigError> {

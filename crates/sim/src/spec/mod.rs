@@ -8,8 +8,6 @@
 
 use std::sync::Arc;
 
-pub use crate::dynamics::{DynamicsKindSpec, DynamicsSpec};
-pub use crate::network::{MissingSpec, NetworkSpec};
 pub use detector::DetectorSpec;
 use serde::{Deserialize, Serialize};
 use sosh_detect::{
@@ -24,19 +22,27 @@ use sosh_mitigate::{
 mod attack;
 mod detection;
 mod detector;
+mod dynamics;
 mod error;
 mod formation;
 mod graph;
 mod method;
 mod metrics;
+mod network;
+mod theory;
+mod thresholds;
 
 pub use attack::*;
 pub use detection::*;
+pub use dynamics::*;
 pub use error::*;
 pub use formation::*;
 pub use graph::*;
 pub use method::*;
 pub use metrics::*;
+pub use network::*;
+pub use theory::Theory;
+pub use thresholds::*;
 
 /// `as_str` (the value as written in TOML) and `Display` for the kind enums of the config.
 macro_rules! toml_names {
