@@ -16,8 +16,8 @@ declare -A allowed=(
   [sosh-detect]="sosh-graph"
   [sosh-mitigate]="sosh-graph sosh-detect"
   [sosh-stability]="sosh-graph"
-  [sosh-sim]="sosh-graph sosh-detect sosh-mitigate sosh-stability"
-  [sosh-config]="sosh-detect sosh-sim"
+  [sosh-config]="sosh-graph sosh-detect sosh-mitigate"
+  [sosh-sim]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-config"
   [sosh-study]="sosh-detect sosh-config sosh-sim sosh-stability"
   [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-sim sosh-config sosh-study"
   [sosh]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-config sosh-study sosh-report"
@@ -44,10 +44,10 @@ for crate in sosh-sim sosh-config sosh-study; do
   done
 done
 # Serialization is the text side's: serde and TOML are direct dependencies of sosh-config
-# and of the binaries (the CLI, xtask, the Python module) only. sosh-sim still holds the
-# config schema (docs/architecture.md says so); any other crate that takes them on fails.
+# and of the binaries (the CLI, xtask, the Python module) only; any other crate that takes
+# them on fails.
 direct_all() { cargo tree -p "$1" -e normal --depth 1 --prefix none --offline 2>/dev/null | tail -n +2 | awk '{print $1}' | sort -u || true; }
-for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-study sosh-report; do
+for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-study sosh-report; do
   for dep in $(direct_all "$crate" | grep -xE 'serde|serde_json|serde_path_to_error|toml|schemars' || true); do
     echo "layering: $crate depends on $dep directly (serialization belongs to sosh-config)" >&2
     fail=1

@@ -2,6 +2,7 @@
 //! method on every trial, with the GIL released) and [`Run`] (its outcomes, turned into the
 //! tables `sosh run` writes, or written as its output folder).
 
+use sosh_sim::Validate;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

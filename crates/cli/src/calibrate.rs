@@ -3,6 +3,7 @@
 //! "Threshold Selection"), written as a readable TOML file that a config names with
 //! `[detection] thresholds = "<file>"`.
 
+use sosh_sim::{Resources, Validate};
 use std::path::PathBuf;
 
 use sosh_report::export::{StagedFile, UsageError};

@@ -1,5 +1,6 @@
 //! `sosh reproduce` (the paper's Table I) and `sosh run` (any experiment config).
 
+use sosh_sim::Validate;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

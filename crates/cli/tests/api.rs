@@ -2,6 +2,7 @@
 //! written by the same writers as the command line, against a `sosh run` of the same
 //! experiment from TOML.
 
+use sosh_sim::Validate;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

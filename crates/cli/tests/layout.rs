@@ -1,7 +1,7 @@
 //! The crates' source layout: every file says what it holds, none is over 700 lines, and a
 //! crate's modules import one another without a circle (a `use crate::a` in `b` and a path
-//! back from `a` to `b`). Files are checked in every crate of `crates/`, circles in all but
-//! sosh-sim ([`NO_CIRCLE`]).
+//! back from `a` to `b`). Files and circles are checked in every crate of `crates/`
+//! ([`NO_CIRCLE`]).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -22,14 +22,13 @@ const CRATES: [&str; 9] = [
     "cli",
 ];
 
-/// The crates whose modules import one another without a circle: all but sosh-sim, whose
-/// config types still live beside the engine types they build (`network`, `topology`,
-/// `dynamics` and `proximity` define both, and `spec` gathers them).
-const NO_CIRCLE: [&str; 8] = [
+/// The crates whose modules import one another without a circle: all of them.
+const NO_CIRCLE: [&str; 9] = [
     "graph",
     "detect",
     "mitigate",
     "stability",
+    "sim",
     "config",
     "study",
     "report",
@@ -92,7 +91,7 @@ fn crate_paths(code: &str) -> Vec<String> {
 }
 
 /// Top-level module → the top-level modules whose items it uses (root re-exports resolved
-/// to the module they come from), tests included.
+/// to the module they come from), unit tests left out.
 fn module_graph(krate: &str) -> BTreeMap<String, BTreeSet<String>> {
     let lib = std::fs::read_to_string(src(krate).join("lib.rs")).unwrap();
     let code = |text: &str| -> String {
@@ -125,7 +124,9 @@ fn module_graph(krate: &str) -> BTreeMap<String, BTreeSet<String>> {
         let rel = file.strip_prefix(src(krate)).unwrap();
         let top = rel.iter().next().unwrap().to_str().unwrap();
         let top = top.strip_suffix(".rs").unwrap_or(top).to_string();
-        if top == "lib" {
+        // Unit tests build experiments through the crate's own API, as a user would: they
+        // are not part of the module structure.
+        if top == "lib" || rel.iter().any(|p| p == "tests.rs" || p == "tests") {
             continue;
         }
         let text = code(&std::fs::read_to_string(&file).unwrap());

@@ -6,6 +6,7 @@
 //! The schemas also refuse what the config loader refuses on its own, and accept what it
 //! accepts.
 
+use sosh_sim::Validate;
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
@@ -34,7 +35,7 @@ fn generated_files_are_up_to_date() {
     }
     assert!(
         stale.is_empty(),
-        "{} out of date with the serde types of sosh-sim and sosh-config: run `{REFRESH_COMMAND}` and commit the result",
+        "{} out of date with the serde types of sosh-config: run `{REFRESH_COMMAND}` and commit the result",
         stale.join(", ")
     );
 }

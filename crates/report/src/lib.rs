@@ -19,7 +19,7 @@
 //! plotters stay out of them).
 //!
 //! ```no_run
-//! use sosh_sim::ExperimentConfig;
+//! use sosh_sim::{ExperimentConfig, Validate};
 //! # fn main() -> anyhow::Result<()> {
 //! let exp = ExperimentConfig::load("configs/paper.toml".as_ref())?.validate()?;
 //! let results = sosh_study::RunResults::run(&exp, true, &|| {})?;

@@ -126,6 +126,7 @@ pub fn table_columns(names: &[String], trajs: &[Trajectory]) -> Vec<Column> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sosh_sim::Validate;
 
     /// The paper's setup, recorded every 20 steps: one table row per agent and link per
     /// frame, the documented columns, and an animation with one frame per recorded step.

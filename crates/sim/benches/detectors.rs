@@ -6,6 +6,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use sosh_config::workload_toml;
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with};
 
 const DETECTORS: [(&str, &str); 6] = [

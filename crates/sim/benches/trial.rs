@@ -9,6 +9,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use sosh_config::workload_toml;
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
 
 const METHODS: [(&str, &str); 5] = [

@@ -8,8 +8,8 @@
 use sosh_mitigate::Mitigation;
 
 use crate::config::{
-    AttackSpec, ConfigError, DetectionSpec, Experiment, ExperimentConfig, FormationSpec, GraphSpec,
-    InitialSpec, MethodSpec, MetricsSpec, NoiseSpec, TrajectoriesSpec,
+    AttackSpec, Build, ConfigError, DetectionSpec, Experiment, ExperimentConfig, FormationSpec,
+    GraphSpec, InitialSpec, MethodSpec, MetricsSpec, NoiseSpec, TrajectoriesSpec,
 };
 
 /// Builds an [`Experiment`] step by step; [`ExperimentBuilder::build`] validates it once.
@@ -186,7 +186,7 @@ impl ExperimentBuilder {
         &self.config
     }
 
-    /// Validates everything, as [`ExperimentConfig::validate`] does for a TOML config. With
+    /// Validates everything, as [`Validate::validate`](crate::Validate::validate) does for a TOML config. With
     /// [`ExperimentBuilder::detection`], call [`Experiment::calibrate`] on the result before
     /// running it.
     ///

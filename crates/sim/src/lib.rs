@@ -1,6 +1,6 @@
 //! The trial runner: Monte Carlo experiments of formation control under attack.
 //!
-//! - [`ExperimentConfig`] is the TOML config; [`ExperimentConfig::validate`] checks it once
+//! - [`ExperimentConfig`] is the TOML config (sosh-config's schema); [`Validate::validate`] checks it once
 //!   and builds an [`Experiment`] (graph, formation, attack, metric spec, methods).
 //! - [`run_trial`] simulates one method on one trial; [`run_all`] runs every method on every
 //!   trial in parallel, bit-identically for any thread count.
@@ -15,7 +15,7 @@
 //! with `y_j` the broadcast `i` receives from `j`; the mitigation picks `y_j` and `w_ij`.
 //!
 //! ```
-//! use sosh_sim::{ExperimentConfig, run_all, summarize};
+//! use sosh_sim::{ExperimentConfig, Validate, run_all, summarize};
 //!
 //! let config = ExperimentConfig::from_toml_str(r#"
 //!     name = "demo"
@@ -61,7 +61,6 @@ pub mod network;
 mod noise;
 pub mod proximity;
 mod runner;
-mod spec;
 pub mod stats;
 mod stealth;
 mod step;
@@ -75,14 +74,19 @@ mod trial;
 pub use attack::{Attack, AttackKind};
 pub use builder::ExperimentBuilder;
 pub use calibrate::{calibrate, calibration_rng};
-pub use config::{
-    ConfigError, ConfigErrorKind, Experiment, ExperimentConfig, MAX_INPUT_BYTES, read_input,
-};
-pub use metrics::{CurveMetrics, METRIC_NAMES, Metric, MetricSpec, formation_error};
+pub use config::{Resources, Validate};
+pub use experiment::Experiment;
+pub use metrics::{CurveMetrics, MetricSpec, formation_error};
 pub use runner::{
     run_all, run_all_until, run_trial, run_trial_rules, run_trial_with, simulate, simulate_with,
 };
-pub use spec::ThresholdsFile;
+pub use sosh_config::spec::ThresholdsFile;
+pub use sosh_config::spec::{METRIC_NAMES, Metric};
+pub use sosh_config::{
+    ConfigError, ConfigErrorKind, ExperimentConfig, MAX_INPUT_BYTES, read_input,
+};
+// The config schema is sosh-config's; the engine reads its types by these paths.
+use sosh_config::spec;
 pub use step::Parallelism;
 pub use summary::{MethodSummary, summarize};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};

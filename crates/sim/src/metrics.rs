@@ -2,7 +2,7 @@
 
 use sosh_graph::Formation;
 
-use crate::spec::{ConfigError, MetricsSpec};
+use crate::spec::{ConfigError, Metric, MetricsSpec};
 
 /// Formation error over all formation pairs, `V = ½ Σ_{i<j} ‖x_i − x_j − d_ij‖²`.
 ///
@@ -71,131 +71,6 @@ pub struct CurveMetrics {
     pub auc: f64,
     /// `T_1%`, `None` when the curve never gets there.
     pub t_settle: Option<usize>,
-}
-
-/// Names of the curve metrics in [`Metric::CURVE`] order (the names of those variants).
-pub const METRIC_NAMES: [&str; 4] = [
-    Metric::V100.name(),
-    Metric::Vinf.name(),
-    Metric::Auc.name(),
-    Metric::T1.name(),
-];
-
-/// One metric of a summary: the paper's four curve metrics, the diverged fraction and the
-/// detection metrics. The order of [`Metric::ALL`] is the order of the tables.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Metric {
-    /// `V_100` of the trial-mean curve.
-    V100,
-    /// `V_∞` of the trial-mean curve.
-    Vinf,
-    /// `AUC_0–100` of the trial-mean curve.
-    Auc,
-    /// `T_1%` (steps) of the trial-mean curve.
-    T1,
-    /// Fraction of trials diverged.
-    Diverged,
-    /// Fraction of attacker links detected (detecting methods).
-    Detected,
-    /// Mean detection delay in steps (detecting methods).
-    Delay,
-    /// False alarms per agent-step (detecting methods).
-    FalseAlarms,
-}
-
-impl Metric {
-    /// Every metric in table order.
-    pub const ALL: [Metric; 8] = [
-        Metric::V100,
-        Metric::Vinf,
-        Metric::Auc,
-        Metric::T1,
-        Metric::Diverged,
-        Metric::Detected,
-        Metric::Delay,
-        Metric::FalseAlarms,
-    ];
-
-    /// The paper's metrics of a curve, in the order of [`CurveMetrics::values`] (and of the
-    /// summaries' bootstrap and spread arrays).
-    pub const CURVE: [Metric; 4] = [Metric::V100, Metric::Vinf, Metric::Auc, Metric::T1];
-
-    /// The detection metrics, in table order.
-    pub const DETECTION: [Metric; 3] = [Metric::Detected, Metric::Delay, Metric::FalseAlarms];
-
-    /// Position in table order.
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Position in [`Metric::CURVE`] (the arrays of [`CurveMetrics::values`], bootstrap
-    /// intervals and spreads), `None` for a metric that is not of a curve.
-    pub fn curve_index(self) -> Option<usize> {
-        Metric::CURVE.iter().position(|&m| m == self)
-    }
-
-    /// Column and heading name (`V100`, `diverged`, `false_alarms`, …).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Metric::V100 => "V100",
-            Metric::Vinf => "Vinf",
-            Metric::Auc => "AUC",
-            Metric::T1 => "T1",
-            Metric::Diverged => "diverged",
-            Metric::Detected => "detected",
-            Metric::Delay => "delay",
-            Metric::FalseAlarms => "false_alarms",
-        }
-    }
-
-    /// What the value is, as an axis label or a sentence's subject.
-    pub fn label(self) -> &'static str {
-        match self {
-            Metric::V100 => "V100 of the trial-mean curve",
-            Metric::Vinf => "Vinf of the trial-mean curve",
-            Metric::Auc => "AUC of the trial-mean curve",
-            Metric::T1 => "T1 (steps) of the trial-mean curve",
-            Metric::Diverged => "fraction of trials diverged",
-            Metric::Detected => "fraction of attacker links detected",
-            Metric::Delay => "mean detection delay (steps)",
-            Metric::FalseAlarms => "false alarms per agent-step",
-        }
-    }
-
-    /// Whether it is a metric of the trial-mean curve (taken over the trials that did not
-    /// diverge).
-    pub fn is_curve(self) -> bool {
-        matches!(self, Metric::V100 | Metric::Vinf | Metric::Auc | Metric::T1)
-    }
-
-    /// Whether summary.md names the best method of a point for it (the curve metrics and the
-    /// diverged fraction).
-    pub fn ranks_methods(self) -> bool {
-        self.is_curve() || self == Metric::Diverged
-    }
-
-    /// The values the metric can take: `[0, 1]` for fractions and rates, `[0, ∞)` for the
-    /// formation error, its sums, times and delays. Confidence intervals are clipped to it
-    /// (a Student-t interval of a mean near a bound otherwise leaves it).
-    pub fn feasible(self) -> (f64, f64) {
-        match self {
-            Metric::Diverged | Metric::Detected | Metric::FalseAlarms => (0.0, 1.0),
-            Metric::V100 | Metric::Vinf | Metric::Auc | Metric::T1 | Metric::Delay => {
-                (0.0, f64::INFINITY)
-            }
-        }
-    }
-
-    /// Whether a higher value is better (only the detected fraction).
-    pub fn higher_is_better(self) -> bool {
-        self == Metric::Detected
-    }
-}
-
-impl std::fmt::Display for Metric {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
 }
 
 impl CurveMetrics {

@@ -104,19 +104,21 @@ pub(crate) struct Delivery {
 }
 
 impl Delivery {
-    /// `None` when every message arrives at once (no loss, delay or denial of service).
+    /// The delivery of trial `trial` (of the experiment's `seed`) on `graph` for agents of
+    /// `dim` coordinates; `None` when every message arrives at once (no loss, delay or
+    /// denial of service).
     pub(crate) fn new(
-        exp: &crate::Experiment,
+        net: Network,
+        graph: &sosh_graph::Graph,
+        (dim, seed): (usize, u64),
         attack: &crate::Attack,
         trial: usize,
     ) -> Option<Self> {
-        let net = exp.network;
         if !(net.lossy() || net.delayed() || attack.is_dos()) {
             return None;
         }
-        let (offsets, targets) = exp.graph.csr();
-        let (links, dim) = (targets.len(), exp.formation.dim());
-        let seed = exp.config.seed;
+        let (offsets, targets) = graph.csr();
+        let links = targets.len();
         Some(Delivery {
             net,
             dim,

@@ -7,7 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::experiment::Experiment;
-use crate::metrics::{CurveMetrics, Metric, MetricSpec};
+use crate::metrics::{CurveMetrics, MetricSpec};
+use crate::spec::Metric;
 use crate::stats::{Spread, interpolate, quantile, quantile_select, ranks, spread};
 use crate::trial::TrialOutcome;
 

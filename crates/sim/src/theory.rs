@@ -10,7 +10,7 @@ use sosh_stability::{
     SearchOptions, SimulationOptions, StabilityError, analyse,
 };
 
-use crate::config::{ConfigError, ExperimentConfig, GraphSpec, Limits, human_bytes};
+use crate::config::{ConfigError, ExperimentConfig, GraphSpec, Limits, Validate, human_bytes};
 pub use crate::spec::Theory;
 
 /// A stability case that cannot be built or analysed.

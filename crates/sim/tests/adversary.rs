@@ -1,6 +1,7 @@
 //! Attacks that know the detector or act together: the stealthy attacker against the κσ
 //! test it was built for, and coordinated attackers against W-MSR.
 
+use sosh_sim::Validate;
 use sosh_sim::{
     Experiment, ExperimentConfig, Parallelism, record_trajectory, run_trial_rules, run_trial_with,
 };

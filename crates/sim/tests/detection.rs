@@ -1,6 +1,7 @@
 //! The detection pipeline end to end: calibration consistency, detection at onset, the
 //! pipeline holding the formation, translation equivariance and determinism.
 
+use sosh_sim::Validate;
 use sosh_sim::config::FormationSpec;
 use sosh_sim::{
     Experiment, ExperimentConfig, ThresholdsFile, run_all, simulate, summarize, trial_setup,

@@ -2,6 +2,7 @@
 //! paper's test recovered through the sequential path, and calibration to a false-alarm
 //! rate.
 
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
 
 fn text(graph: &str, attack: &str, detector: &str, reconnect: &str) -> String {

@@ -4,6 +4,7 @@
 //! predictor over the in-neighbours its agent hears; and the graph kinds' one-line errors.
 
 use sosh_graph::{Digraph, Graph};
+use sosh_sim::Validate;
 use sosh_sim::theory::{Case, Theory};
 use sosh_sim::{
     Experiment, ExperimentConfig, TrialOutcome, record_trajectory, run_all, run_trial_rules,

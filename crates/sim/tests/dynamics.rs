@@ -1,6 +1,7 @@
 //! Double integrators: the paper's equilibria under a constant bias, the same bits as
 //! single integrators where the model says so, and the step-size warning.
 
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_with};
 
 fn paper(dynamics: &str, steps: usize) -> String {

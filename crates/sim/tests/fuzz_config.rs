@@ -3,6 +3,7 @@
 //! limits, long keys and values with control characters. None may panic; each either loads
 //! with finite estimates or fails with a one-line error of bounded length that names a key.
 
+use sosh_sim::{Resources, Validate};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 use rand::{Rng, SeedableRng};

@@ -1,6 +1,7 @@
 //! `hallucinate_missing`: the pipeline controls a link on which nothing arrived on its
 //! hallucination instead of the held value.
 
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Parallelism, run_trial_rules, run_trial_with};
 
 fn build(network: &str, attack: &str) -> Experiment {

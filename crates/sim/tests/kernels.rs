@@ -1,6 +1,7 @@
 //! The monomorphised kernels against the per-agent rules of the same methods, and the
 //! independence of the output from thread count and agent-parallel splitting.
 
+use sosh_sim::Validate;
 use sosh_sim::{
     Experiment, ExperimentConfig, Parallelism, TrialOutcome, run_all, run_trial_rules,
     run_trial_with,

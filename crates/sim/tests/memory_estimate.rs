@@ -2,12 +2,13 @@
 //! test binary again, with `SOSH_MEMORY_CHILD` naming the workload), which validates,
 //! calibrates and runs it, summarises the outcomes and records the config's trajectories,
 //! then reads its own peak resident set (`VmHWM` in `/proc/self/status`). The estimate that
-//! validation checks ([`ExperimentConfig::estimate`]), plus the process's resident set
+//! validation checks ([`Resources::estimate`](sosh_sim::Resources::estimate)), plus the process's resident set
 //! before the workload (the program itself and its started thread pool, which the estimate
 //! does not count), must lie within a factor of 2 of that peak.
 //!
 //! `cargo test -p sosh-sim --test memory_estimate -- --nocapture` prints the table.
 
+use sosh_sim::{Resources, Validate};
 use std::process::Command;
 
 use sosh_config::workload_toml;

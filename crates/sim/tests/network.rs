@@ -1,6 +1,7 @@
 //! Links that deliver nothing: packet loss (`[network]`) and denial of service, with the
 //! missing-message rule (`hold` or `absent`).
 
+use sosh_sim::Validate;
 use sosh_sim::{
     Experiment, ExperimentConfig, Parallelism, record_trajectory, run_all, run_trial_rules,
     run_trial_with,

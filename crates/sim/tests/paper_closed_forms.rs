@@ -1,5 +1,6 @@
 //! Closed-form steady states of the paper's setup, asserted against the simulator.
 
+use sosh_sim::Validate;
 use sosh_sim::{ExperimentConfig, run_all, summarize};
 
 fn paper_with(methods: &str, steps: usize, trials: usize) -> sosh_sim::Experiment {

@@ -3,6 +3,7 @@
 //! pipeline's true states and beliefs once the flags have settled, and its radius ρ(R) is the
 //! decay rate of the simulated formation error after detection.
 
+use sosh_sim::Validate;
 use sosh_sim::theory::{Case, Theory};
 use sosh_sim::{Experiment, ExperimentConfig, record_trajectory, run_trial};
 use sosh_stability::{Network, PipelineLoop};

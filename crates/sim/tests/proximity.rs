@@ -2,6 +2,7 @@
 //! run, a link is in use exactly while its agents' true positions are within the radius
 //! (with hysteresis, until they leave the outer radius), and the warnings and key checks.
 
+use sosh_sim::Validate;
 use std::sync::{Arc, Mutex};
 
 use sosh_mitigate::{AgentContext, AgentRule, AgentView, Mitigation, OracleRule, Truth};

@@ -2,6 +2,7 @@
 //! theory model's counterexample converges as simulated, γ = 1 is the simulated boundary at
 //! Δt = 0.05, and the simulated loop's radius is the decay rate of simulated curves.
 
+use sosh_sim::Validate;
 use sosh_sim::theory::{Case, Theory};
 use sosh_sim::{ExperimentConfig, run_trial};
 

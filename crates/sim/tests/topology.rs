@@ -3,6 +3,7 @@
 //! the schedule says, Markov switching follows the trial's own stream on any thread count,
 //! the union warnings, the key checks and the dotted sweep paths.
 
+use sosh_sim::Validate;
 use std::sync::{Arc, Mutex};
 
 use rand::Rng;
@@ -541,13 +542,14 @@ fn the_period_and_the_markov_matrix_are_sweepable_by_dotted_paths() {
     for c in &plan.configs {
         c.clone().validate().unwrap();
     }
-    // A non-stochastic point is rejected by the plan, naming the key.
+    // A non-stochastic point is rejected, naming the key.
     let sweep = SweepFile::parse(
         "base = \"b.toml\"\n[[axis]]\npath = \"network.switching.markov\"\nvalues = [[[0.9, 0.2], [0.1, 0.9]]]",
     )
     .unwrap();
-    let e = Plan::new(&sweep, &base("markov = [[1.0, 0.0], [0.0, 1.0]]"))
-        .unwrap()
+    let plan = Plan::new(&sweep, &base("markov = [[1.0, 0.0], [0.0, 1.0]]")).unwrap();
+    let e = plan.configs[0]
+        .clone()
         .validate()
         .err()
         .map(|e| e.to_string());

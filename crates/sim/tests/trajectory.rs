@@ -1,6 +1,7 @@
 //! Recorded trajectories: frame count, the spoofed broadcast, the oracle's substitute, and
 //! agreement with the trial's curve.
 
+use sosh_sim::Validate;
 use sosh_sim::{ExperimentConfig, record_trajectory, run_trial};
 
 #[test]

@@ -2,6 +2,7 @@
 //! summaries report survivors.
 
 use sosh_sim::{ConfigError, ExperimentConfig, Metric, run_all, summarize};
+use sosh_sim::{Resources, Validate};
 
 const BASE: &str = r#"
 name = "v"

@@ -5,6 +5,7 @@
 //! [`DetectionStudy::run`] computes everything `sosh-report` writes for such a run; the
 //! derived experiments are validated before any of them is run.
 
+use sosh_sim::Validate;
 use sosh_sim::config::{AttackSpec, ConfigError, MethodSpec};
 use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
 

@@ -97,6 +97,7 @@ fn record(exp: &Experiment) -> Result<Vec<Trajectory>, ConfigError> {
 mod tests {
     use super::*;
     use sosh_sim::ExperimentConfig;
+    use sosh_sim::Validate;
     use sosh_sim::config::TrajectoriesSpec;
 
     /// The paper's setup with three trials, recording `trials` every 20 steps.

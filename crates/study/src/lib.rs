@@ -83,6 +83,7 @@ mod run;
 mod shard;
 mod source;
 mod stability;
+mod validate;
 
 pub use best::{Best, best_of};
 pub use detection::DetectionStudy;
@@ -106,3 +107,4 @@ pub use stability::{
     Boundary, BoundaryFindings, Certificate, FirstGamma, PointError, StabilityPoint, StabilityRow,
     Systems, analyse_systems, boundaries, stability_rows,
 };
+pub use validate::validate_plan;

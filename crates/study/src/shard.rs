@@ -1,6 +1,7 @@
 //! The deterministic split of a sweep's (point × trial) work into shards, and what a point
 //! costs: its work, edge-updates and peak memory.
 
+use sosh_sim::Resources;
 use std::ops::Range;
 use std::str::FromStr;
 
@@ -25,9 +26,9 @@ pub fn edge_updates(exp: &Experiment) -> u64 {
 }
 
 /// Estimated peak memory of running one point with at most `threads` trials at once: the
-/// sum of [`ExperimentConfig::memory_with`](sosh_sim::ExperimentConfig::memory_with), the terms config validation checks (with
+/// sum of [`Resources::memory_with`], the terms config validation checks (with
 /// [`sosh_sim::config::ESTIMATE_THREADS`] trials at once) and a sweep's held experiments
-/// ([`ExperimentConfig::resident_bytes`](sosh_sim::ExperimentConfig::resident_bytes)) add up.
+/// ([`Resources::resident_bytes`]) add up.
 pub fn peak_memory_bytes(exp: &Experiment, threads: usize) -> u64 {
     // Saturating: an estimate beyond u64 reads as u64::MAX.
     exp.config.memory_with(threads).total() as u64

@@ -44,7 +44,7 @@ impl Source {
         &self,
         progress: &(dyn Fn() + Sync),
     ) -> Result<Vec<Experiment>, sosh_config::SweepError> {
-        self.plan.validate_with(progress)
+        crate::validate_plan(&self.plan, progress)
     }
 
     /// The `(point, trials)` slices of `shard`, for the points' experiments `exps`: the work

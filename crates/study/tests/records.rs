@@ -2,6 +2,7 @@
 //! shards equal those of a run, and shared calibrations equal each point's own.
 
 use sosh_config::sweep::{Plan, SweepFile};
+use sosh_sim::Validate;
 use sosh_sim::{Experiment, ExperimentConfig, Metric, run_all, summarize};
 use sosh_study::{
     MetricRow, Shard, TrialRecord, run_trials, split_work, summarize_point, trial_work,
@@ -64,7 +65,7 @@ fn plan() -> Plan {
 #[test]
 fn summaries_from_sharded_records_equal_the_run() {
     let plan = plan();
-    let exps = plan.validate().unwrap();
+    let exps = sosh_study::validate_plan(&plan, &|| {}).unwrap();
     let work: Vec<u64> = exps.iter().map(trial_work).collect();
     // 4 points × 5 trials in 3 shards: points are split between shards.
     let mut records: Vec<Vec<TrialRecord>> = vec![Vec::new(); exps.len()];
@@ -117,7 +118,7 @@ fn summaries_from_sharded_records_equal_the_run() {
 #[test]
 fn shared_calibration_equals_each_points_own() {
     let plan = plan();
-    let exps = plan.validate().unwrap();
+    let exps = sosh_study::validate_plan(&plan, &|| {}).unwrap();
     for (c, e) in plan.configs.iter().zip(&exps) {
         let own = c
             .clone()

@@ -2,6 +2,7 @@
 //! dynamics table, and the sweep rows.
 
 use super::*;
+use sosh_sim::{Resources, Validate};
 
 /// A `kB` field of `/proc/self/status`, in bytes.
 pub(super) fn status_bytes(key: &str) -> Result<f64> {

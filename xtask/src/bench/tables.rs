@@ -1,5 +1,6 @@
 //! The report's tables, one function per section: each prints its header and its rows.
 
+use sosh_sim::Validate;
 use std::io::Write as _;
 use std::path::Path;
 use std::process::Command;

@@ -2,6 +2,7 @@
 //! pools, medians of repeated runs, and how rows are labelled.
 
 use super::*;
+use sosh_sim::Validate;
 
 pub(super) fn method_table(name: &str) -> &'static str {
     match name {

@@ -1,6 +1,7 @@
 //! A seeded fuzz of `shard.json` and of thresholds files: `merge` and the calibration step,
 //! in-process, merge or load or fail with a usage or config error, never a panic.
 
+use sosh_sim::Validate;
 use std::fs;
 use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;

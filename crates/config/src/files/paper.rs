@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::spec::{ConfigError, Metric};
 use serde::Deserialize;
-use sosh_sim::{ConfigError, Metric};
 
 /// One row of the paper's Table I.
 #[derive(Debug, Clone, Deserialize)]
@@ -39,13 +39,13 @@ pub fn parse_paper_table(
     text: &str,
     name: &str,
 ) -> Result<BTreeMap<String, [f64; 4]>, ConfigError> {
-    let table = sosh_sim::config::parse_table(text)
+    let table = crate::experiment::parse_table(text)
         .map_err(|e| ConfigError::with_kind(name, e.kind().clone()))?;
     let mut rows = BTreeMap::new();
     for (k, v) in table {
         let key = |field: &str| format!("{name}: {k}{field}");
         let row: PaperRow = v.try_into().map_err(|e: toml::de::Error| {
-            ConfigError::new(key(""), sosh_sim::config::tidy_message(e.message()))
+            ConfigError::new(key(""), crate::experiment::tidy_message(e.message()))
         })?;
         let values = row.values().map_err(|e| ConfigError::new(key(".T1"), e))?;
         for (metric, v) in Metric::CURVE.into_iter().zip(values) {

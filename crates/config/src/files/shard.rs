@@ -1,8 +1,8 @@
 //! `shard.json`: what a shard of an experiment sweep holds (the sweep and base texts and its
 //! slices of the plan), read with errors that name the file and the field.
 
+use crate::spec::ConfigError;
 use serde::{Deserialize, Serialize};
-use sosh_sim::ConfigError;
 
 /// The `format` of `shard.json`.
 pub const SHARD_FORMAT: &str = "sosh-sweep-shard/1";
@@ -58,7 +58,7 @@ impl ShardManifest {
                 bad(
                     file,
                     field,
-                    sosh_sim::config::tidy_message(&e.inner().to_string()),
+                    crate::experiment::tidy_message(&e.inner().to_string()),
                 )
             })
             .and_then(|m| {

@@ -650,7 +650,7 @@ pub(super) fn unlink(text: &str) -> String {
                 // Paths of this crate as its users write them.
                 let code = &after[..end + 1];
                 match code.strip_prefix("`crate::") {
-                    Some(tail) => out.push_str(&format!("`sosh_sim::{tail}")),
+                    Some(tail) => out.push_str(&format!("`sosh_config::{tail}")),
                     None => out.push_str(code),
                 }
                 rest = &after[end + 2..];

@@ -55,7 +55,7 @@ pub fn generated_files() -> Vec<(&'static str, String)> {
 
 /// JSON Schema of an experiment config (`configs/paper.toml`).
 pub fn config_schema() -> Value {
-    schema_for::<sosh_sim::ExperimentConfig>()
+    schema_for::<crate::ExperimentConfig>()
 }
 
 /// JSON Schema of a sweep file (`configs/sweep_kappa.toml`, `configs/gamma_sweep.toml`).
@@ -65,7 +65,7 @@ pub fn sweep_schema() -> Value {
 
 /// JSON Schema of a thresholds file (written by `cargo xtask calibrate`).
 pub fn thresholds_schema() -> Value {
-    schema_for::<sosh_sim::ThresholdsFile>()
+    schema_for::<crate::spec::ThresholdsFile>()
 }
 
 /// A schema as committed: pretty JSON with a trailing newline.

@@ -37,7 +37,7 @@ fn doc_links_become_code() {
         unlink("drop ([`WmsrVariant::Standard`]) or [`x`](y) and `[a]`"),
         "drop (`WmsrVariant::Standard`) or [`x`](y) and `[a]`"
     );
-    assert_eq!(unlink("[`crate::A::b`]"), "`sosh_sim::A::b`");
+    assert_eq!(unlink("[`crate::A::b`]"), "`sosh_config::A::b`");
     assert_eq!(without_table_prefix("`[graph]`: the graph"), "The graph");
     assert_eq!(
         without_table_prefix("One `[[axis]]`: x"),

@@ -1,6 +1,6 @@
 //! Axes expanded into their values, and the points of their Cartesian product.
 
-use sosh_sim::config::{MAX_LABEL_CHARS, shown, shown_number};
+use crate::spec::{MAX_LABEL_CHARS, shown, shown_number};
 
 use super::error::SweepError;
 use super::file::{AxisSpec, LogspaceSpec, MAX_POINTS, RangeSpec};

@@ -1,6 +1,6 @@
 //! The error of a sweep file or one of its points.
 
-use sosh_sim::config::{ConfigError, key_and_reason};
+use crate::spec::{ConfigError, key_and_reason};
 
 /// A sweep error: the key of the sweep file (or the point) it concerns and what is wrong.
 ///
@@ -55,6 +55,6 @@ impl SweepError {
             SweepErrorKind::Invalid(message) => message.clone(),
             SweepErrorKind::Config(e) => e.to_string(),
         };
-        sosh_sim::config::one_line(&message, sosh_sim::config::MAX_MESSAGE_CHARS)
+        crate::spec::one_line(&message, crate::spec::MAX_MESSAGE_CHARS)
     }
 }

@@ -2,7 +2,7 @@
 
 use serde::Deserialize;
 
-use sosh_sim::config::check_file_stem;
+use crate::spec::check_file_stem;
 
 use super::error::SweepError;
 
@@ -35,7 +35,7 @@ pub struct SweepFile {
     /// Parameters of the attacked theory dynamics: with this table the file is a stability
     /// sweep (the analysis is swept, nothing is simulated) and axes may set `theory.*` keys.
     #[serde(default)]
-    #[schemars(with = "Option<sosh_sim::theory::Theory>")]
+    #[schemars(with = "Option<crate::spec::Theory>")]
     pub theory: Option<toml::Table>,
     /// Fixed overrides of the base for every point, `"dotted.path" = value`, written before
     /// the axes (experiment sweeps only).
@@ -85,12 +85,12 @@ impl SweepFile {
     /// Syntax errors name their line and column, schema errors the key path (e.g.
     /// `axis[1].bogus`).
     pub fn parse(text: &str) -> Result<Self, SweepError> {
-        let table = sosh_sim::config::parse_table(text)
+        let table = crate::experiment::parse_table(text)
             .map_err(|e| SweepError::new("sweep file", e.message()))?;
         serde_path_to_error::deserialize(toml::Value::Table(table))
             .map_err(|e| {
                 let path = e.path().to_string();
-                let message = sosh_sim::config::tidy_message(&e.inner().to_string());
+                let message = crate::experiment::tidy_message(&e.inner().to_string());
                 let key = if path == "." {
                     "sweep file".to_string()
                 } else {

@@ -26,7 +26,7 @@ pub use axis::{Axis, Point, expand_axes, expand_axis, product};
 pub use error::{SweepError, SweepErrorKind};
 pub use file::{AxisSpec, LogspaceSpec, MAX_POINTS, RangeSpec, SweepFile};
 pub use overrides::{point_document, set_dotted, with_set};
-pub use plan::{Plan, calibration_key};
+pub use plan::{Plan, calibration_key, memory_limit, point_config};
 
 /// A swept value as the sweep file gives it (a point's values along its axes).
 pub use toml::Value as SweptValue;

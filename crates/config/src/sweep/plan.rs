@@ -1,12 +1,8 @@
-//! An experiment sweep expanded into points, each a parsed config, and their validation
-//! into experiments with shared inline calibrations.
+//! An experiment sweep expanded into points, each a parsed config (their validation into
+//! experiments, with shared inline calibrations, is sosh-study's).
 
-use rayon::prelude::*;
-use sosh_detect::Thresholds;
-
-use sosh_sim::config::{
-    ConfigError, Experiment, ExperimentConfig, Limits, MAX_ADDRESSABLE_BYTES, human_bytes,
-};
+use crate::experiment::{Limits, MAX_ADDRESSABLE_BYTES, human_bytes};
+use crate::spec::{ConfigError, ExperimentConfig};
 
 use super::axis::{Axis, Point, expand_axes, product};
 use super::error::{SweepError, SweepErrorKind};
@@ -26,7 +22,7 @@ pub struct Plan {
 
 impl Plan {
     /// Expands an experiment sweep over `base` (the base config as a TOML table). Every point
-    /// is parsed by the experiment schema; [`Plan::validate`] then checks values.
+    /// is parsed by the experiment schema; sosh-study's `validate_plan` then checks values.
     pub fn new(file: &SweepFile, base: &toml::Table) -> Result<Plan, SweepError> {
         if file.theory.is_some() {
             return Err(SweepError::new(
@@ -52,75 +48,6 @@ impl Plan {
         })
     }
 
-    /// Validates every point like a run (inline calibration included), in parallel. The
-    /// error reported is that of the first failing point in plan order.
-    pub fn validate(&self) -> Result<Vec<Experiment>, SweepError> {
-        self.validate_with(&|| {})
-    }
-
-    /// As [`Plan::validate`], calling `progress` once per validated point.
-    ///
-    /// Inline calibration runs once per distinct calibration scenario ([`calibration_key`]):
-    /// points that differ only in κ, the attack, the methods or the metrics reuse the
-    /// thresholds of the first such point, which is what their own calibration would give.
-    pub fn validate_with(
-        &self,
-        progress: &(dyn Fn() + Sync),
-    ) -> Result<Vec<Experiment>, SweepError> {
-        // Every point's experiment is held at once: together they must fit the limit.
-        let held: f64 = self.configs.iter().map(|c| c.resident_bytes()).sum();
-        let limit = memory_limit();
-        if held.is_nan() || held > limit {
-            return Err(SweepError::new(
-                "axis",
-                format!(
-                    "{} points need an estimated {} of memory for their experiments, above the limit of {} (raise it with --max-memory-gb)",
-                    self.configs.len(),
-                    human_bytes(held),
-                    human_bytes(limit)
-                ),
-            ));
-        }
-        let keys: Vec<Option<String>> = self.configs.iter().map(calibration_key).collect();
-        // The first point of each calibration key, in plan order.
-        let mut first: Vec<usize> = Vec::new();
-        let mut first_of: std::collections::HashMap<&str, usize> = Default::default();
-        for (i, k) in keys.iter().enumerate() {
-            if let Some(k) = k
-                && !first_of.contains_key(k.as_str())
-            {
-                first_of.insert(k, first.len());
-                first.push(i);
-            }
-        }
-        let is_first: std::collections::HashSet<usize> = first.iter().copied().collect();
-        let check = |i: usize, thresholds: Option<Thresholds>| {
-            let r = self.configs[i]
-                .clone()
-                .validate_with_thresholds(thresholds)
-                .map_err(|e| point_config(&self.points[i], e));
-            progress();
-            r
-        };
-        let calibrated: Vec<Result<Experiment, SweepError>> =
-            first.par_iter().map(|&i| check(i, None)).collect();
-        let thresholds = |i: usize| -> Option<Thresholds> {
-            let j = *first_of.get(keys[i].as_deref()?)?;
-            let exp = calibrated[j].as_ref().ok()?;
-            let th = exp.detection.as_ref()?.setup.thresholds.as_ref()?;
-            Some((**th).clone())
-        };
-        let mut results: Vec<Option<Result<Experiment, SweepError>>> = (0..self.configs.len())
-            .into_par_iter()
-            .map(|i| (!is_first.contains(&i)).then(|| check(i, thresholds(i))))
-            .collect();
-        for (j, r) in first.iter().zip(calibrated) {
-            results[*j] = Some(r);
-        }
-        // The first failing point in plan order is reported.
-        results.into_iter().flatten().collect()
-    }
-
     /// Trials of each point.
     pub fn trials(&self) -> Vec<usize> {
         self.configs.iter().map(|c| c.trials).collect()
@@ -141,7 +68,7 @@ fn toml_values(v: &toml::Value) -> f64 {
 }
 
 /// The memory limit of this process, never beyond [`MAX_ADDRESSABLE_BYTES`].
-fn memory_limit() -> f64 {
+pub fn memory_limit() -> f64 {
     let limit = Limits::current().memory_bytes;
     if limit.is_nan() {
         Limits::default().memory_bytes
@@ -210,7 +137,7 @@ fn in_point(p: &Point, message: String) -> SweepError {
 }
 
 /// Point `p` is not a valid experiment.
-fn point_config(p: &Point, e: ConfigError) -> SweepError {
+pub fn point_config(p: &Point, e: ConfigError) -> SweepError {
     SweepError {
         key: p.name(),
         kind: SweepErrorKind::Config(e),

@@ -1,7 +1,7 @@
 //! Unit tests of sweep files, axes, overrides and plans.
 
 use super::*;
-use sosh_sim::config::MAX_LABEL_CHARS;
+use crate::spec::MAX_LABEL_CHARS;
 
 #[test]
 fn paths_in_a_sweep_file_are_relative_to_it() {

@@ -2,6 +2,7 @@
 
 use super::*;
 use sosh_sim::TrajectoryFrame;
+use sosh_sim::Validate;
 
 /// Three agents on a triangle, agent 2 spoofed by +[1, 0] from frame 3 on and replaced by
 /// a ghost from frame 5 on.

@@ -6,7 +6,10 @@ use rand::SeedableRng;
 fn spec(kind: &str) -> AttackSpec {
     AttackSpec {
         agents: vec![1],
-        kind: toml::Value::String(kind.into()).try_into().unwrap(),
+        kind: *AttackKindSpec::ALL
+            .iter()
+            .find(|k| k.as_str() == kind)
+            .unwrap(),
         vector: Some(vec![3.0, -1.0]),
         start: 2,
         end: Some(4),

@@ -135,7 +135,7 @@ pub fn calibrate(
 }
 
 /// [`calibrate`], keeping the samples when there are at most `budget` of them.
-fn calibrate_within(
+pub(crate) fn calibrate_within(
     exp: &Experiment,
     predictor: &Predictor,
     warm_up: usize,
@@ -265,6 +265,3 @@ pub(crate) fn detection_info(
         in_sample,
     })
 }
-
-#[cfg(test)]
-mod tests;

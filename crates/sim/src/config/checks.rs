@@ -3,11 +3,31 @@
 
 use super::*;
 
-impl ExperimentConfig {
+/// The checks of a config that know the engine's models (step sizes, directed graphs, warnings).
+pub(crate) trait Checks {
     /// Rejects a divergence bound under which the formation error, its time sum (AUC) or its
     /// trial mean could overflow to ±inf: a state within `[−bound, bound]` bounds every
     /// deviation by `bound + max|p|`, so `V <= ½ N² n (2(bound + max|p|))²`.
-    pub(super) fn check_divergence_bound(&self, formation: &Formation) -> Result<(), ConfigError> {
+    fn check_divergence_bound(&self, formation: &Formation) -> Result<(), ConfigError>;
+
+    /// Warnings about a valid config: W-MSR on a graph that does not support its `F`, and a
+    /// step size at which the attack-free update is unstable.
+    /// The key of a stealthy attack (the main one or a scenario's), if any.
+    fn stealthy_attack_key(&self) -> Option<String>;
+
+    /// On a digraph: W-MSR's in-degree and (2F+1)-robustness conditions (exact with a
+    /// witness pair of sets up to [`sosh_graph::robust::MAX_EXACT_DIGRAPH_NODES`] agents,
+    /// the necessary conditions beyond) and the stability of the attack-free update
+    /// `x ← (I − Δt L) x` with the directed Laplacian.
+    fn digraph_warnings(&self, d: &Digraph) -> Vec<String>;
+
+    fn warnings(&self, graph: &Graph, digraph: Option<&Digraph>) -> Vec<String>;
+
+    fn undirected_warnings(&self, graph: &Graph) -> Vec<String>;
+}
+
+impl Checks for ExperimentConfig {
+    fn check_divergence_bound(&self, formation: &Formation) -> Result<(), ConfigError> {
         let n = formation.n_agents() as f64;
         let dim = formation.dim() as f64;
         let p = formation
@@ -29,10 +49,7 @@ impl ExperimentConfig {
         Ok(())
     }
 
-    /// Warnings about a valid config: W-MSR on a graph that does not support its `F`, and a
-    /// step size at which the attack-free update is unstable.
-    /// The key of a stealthy attack (the main one or a scenario's), if any.
-    pub(super) fn stealthy_attack_key(&self) -> Option<String> {
+    fn stealthy_attack_key(&self) -> Option<String> {
         let stealthy = |a: &AttackSpec| a.kind == AttackKindSpec::Stealthy;
         if self.attack.as_ref().is_some_and(stealthy) {
             return Some("attack.kind".into());
@@ -44,11 +61,7 @@ impl ExperimentConfig {
             .map(|(i, _)| format!("detection.scenario[{i}].attack.kind"))
     }
 
-    /// On a digraph: W-MSR's in-degree and (2F+1)-robustness conditions (exact with a
-    /// witness pair of sets up to [`sosh_graph::robust::MAX_EXACT_DIGRAPH_NODES`] agents,
-    /// the necessary conditions beyond) and the stability of the attack-free update
-    /// `x ← (I − Δt L) x` with the directed Laplacian.
-    pub(super) fn digraph_warnings(&self, d: &Digraph) -> Vec<String> {
+    fn digraph_warnings(&self, d: &Digraph) -> Vec<String> {
         let mut out = Vec::new();
         let n = d.n_nodes();
         for (i, m) in self.method.iter().enumerate() {
@@ -126,14 +139,14 @@ impl ExperimentConfig {
         out
     }
 
-    pub(super) fn warnings(&self, graph: &Graph, digraph: Option<&Digraph>) -> Vec<String> {
+    fn warnings(&self, graph: &Graph, digraph: Option<&Digraph>) -> Vec<String> {
         match digraph {
             Some(d) => self.digraph_warnings(d),
             None => self.undirected_warnings(graph),
         }
     }
 
-    pub(super) fn undirected_warnings(&self, graph: &Graph) -> Vec<String> {
+    fn undirected_warnings(&self, graph: &Graph) -> Vec<String> {
         let mut out = Vec::new();
         let n = graph.n_nodes();
         let robustness = std::cell::OnceCell::new();
@@ -215,7 +228,7 @@ impl ExperimentConfig {
 
 /// Before the listed graphs of `[network.switching]` are built: each has the agents of
 /// `[graph]`, building them all fits the work limit and their link masks the memory limit.
-pub(super) fn check_switching_size(
+pub(crate) fn check_switching_size(
     spec: &crate::spec::SwitchingSpec,
     graph: &Graph,
     limits: &Limits,
@@ -265,42 +278,6 @@ pub(super) fn check_switching_size(
         ));
     }
     Ok(())
-}
-
-/// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
-/// with a dot, so no name can reach outside its output folder.
-/// Longest label (config name, method name, scenario label, sweep label): labels become parts
-/// of file names, which most filesystems cap at 255 bytes.
-pub const MAX_LABEL_CHARS: usize = 100;
-
-/// Checks a label that becomes part of file names: letters, digits, `_ - .`, not starting
-/// with `.`, at most [`MAX_LABEL_CHARS`] characters.
-pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
-    if value.chars().count() > MAX_LABEL_CHARS {
-        return Err(ConfigError::new(
-            key,
-            format!(
-                "is {} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)",
-                value.chars().count()
-            ),
-        ));
-    }
-    let ok = !value.is_empty()
-        && !value.starts_with('.')
-        && value
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::new(
-            key,
-            format!(
-                "\"{}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)",
-                shown(value)
-            ),
-        ))
-    }
 }
 
 /// How [`starved_warning`] speaks of an agent's senders: for one agent, for several, and

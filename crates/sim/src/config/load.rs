@@ -3,130 +3,77 @@
 
 use super::*;
 
-impl ExperimentConfig {
-    /// Parses TOML text.
-    pub fn from_toml_str(s: &str) -> Result<ExperimentConfig, ConfigError> {
-        let value = parse_table(s).map(toml::Value::Table)?;
-        // No copy of the parsed text is kept: an error parses it again to find its key.
-        Self::deserialize(value, || {
-            parse_table(s).map_or(toml::Value::Boolean(false), toml::Value::Table)
-        })
-    }
-
-    /// Deserializes an already parsed TOML value (used by sweeps that edit the value).
-    pub fn from_value(value: toml::Value) -> Result<ExperimentConfig, ConfigError> {
-        let copy = value.clone();
-        Self::deserialize(value, || copy)
-    }
-
-    /// Deserializes `value`; `again` gives the same value to name the key of an error.
-    pub(super) fn deserialize(
-        value: toml::Value,
-        again: impl FnOnce() -> toml::Value,
-    ) -> Result<ExperimentConfig, ConfigError> {
-        reject_keys_of_bare_kinds(&value)?;
-        serde_path_to_error::deserialize(value).map_err(|e| {
-            let value = again();
-            let path = e.path().to_string();
-            let message = tidy_serde_message(&e.inner().to_string());
-            let key =
-                if message.starts_with("unknown variant") && path != "." && !path.ends_with("kind")
-                {
-                    // Inside a tagged table the path stops at the table: the unknown value is
-                    // the one field holding it (e.g. `variant`), else the tag.
-                    if node_at(&value, &path).is_some_and(|v| v.is_str()) {
-                        path
-                    } else {
-                        let field = unknown_variant_field(&value, &path, &message);
-                        format!("{path}.{}", field.as_deref().unwrap_or("kind"))
-                    }
-                } else if path == "." {
-                    "config".to_string()
-                } else if let Some(field) = mistyped_field(&value, &path, &message) {
-                    format!("{path}.{field}")
-                } else {
-                    path
-                };
-            ConfigError::with_kind(
-                key,
-                ConfigErrorKind::Syntax {
-                    line: None,
-                    column: None,
-                    message,
-                },
-            )
-        })
-    }
-
-    /// Reads and parses a TOML file.
-    ///
-    /// Paths inside the config (`detection.thresholds`) are relative to the config file's
-    /// folder, so a config runs the same from any working directory.
-    pub fn load(path: &Path) -> Result<ExperimentConfig, ConfigError> {
-        let text = read_input(path)?;
-        let mut config = Self::from_toml_str(&text)?;
-        config.resolve_paths(path.parent().unwrap_or(Path::new("")));
-        Ok(config)
-    }
-
-    /// Makes the relative paths inside the config relative to `dir` instead.
-    pub fn resolve_paths(&mut self, dir: &Path) {
-        if let Some(det) = self.detection.as_mut()
-            && det.thresholds != "inline"
-            && Path::new(&det.thresholds).is_relative()
-            && !dir.as_os_str().is_empty()
-        {
-            det.thresholds = dir.join(&det.thresholds).display().to_string();
-        }
-    }
-
-    /// This config with the defaults that depend on other keys written out, so that the
-    /// resolved `config.toml` of a run says what ran: the metric steps (which follow
-    /// `steps`), the detector's warm-up (raised to the predictor's history length) and a
-    /// Taylor predictor's window. Validating it again gives the same experiment.
-    pub(super) fn with_defaults_written(mut self) -> Self {
-        self.metrics = self.metrics.resolved(self.steps);
-        if let Some(d) = self.detection.as_mut()
-            && let Ok(predictor) = d.predictor()
-        {
-            d.warm_up = Some(d.warm_up_for(&predictor));
-            if let sosh_detect::Predictor::Taylor(fit) = &predictor {
-                d.window = Some(fit.window());
-            }
-        }
-        self
-    }
-
+/// Validation of a config into the engine's checked [`Experiment`].
+pub trait Validate {
     /// Checks every value and builds the [`Experiment`]: cheap, and free of I/O. With
     /// `[detection]` its thresholds are not known yet: [`Experiment::calibrate`] is the
     /// explicit step that reads the thresholds file or runs the inline calibration.
-    pub fn validate(self) -> Result<Experiment, ConfigError> {
+    fn validate(self) -> Result<Experiment, ConfigError>;
+
+    /// As [`Validate::validate`] followed by [`Experiment::calibrate`], but with given
+    /// thresholds instead of those named by `detection.thresholds` (e.g. to run variants of a
+    /// config on one calibration); nothing is read or simulated.
+    fn validate_with_thresholds(
+        self,
+        thresholds: Option<Thresholds>,
+    ) -> Result<Experiment, ConfigError>;
+
+    /// Checks every value as [`Validate::validate`] does, without the inline
+    /// threshold calibration (nothing is simulated); returns the warnings.
+    fn check(&self) -> Result<Vec<String>, ConfigError>;
+}
+
+impl Validate for ExperimentConfig {
+    fn validate(self) -> Result<Experiment, ConfigError> {
         self.build(None, false, Vec::new())
     }
 
-    /// As [`ExperimentConfig::validate`] followed by [`Experiment::calibrate`], but with given
-    /// thresholds instead of those named by `detection.thresholds` (e.g. to run variants of a
-    /// config on one calibration); nothing is read or simulated.
-    pub fn validate_with_thresholds(
+    fn validate_with_thresholds(
         self,
         thresholds: Option<Thresholds>,
     ) -> Result<Experiment, ConfigError> {
         self.build(thresholds, true, Vec::new())
     }
 
-    /// Checks every value as [`ExperimentConfig::validate`] does, without the inline
-    /// threshold calibration (nothing is simulated); returns the warnings.
-    pub fn check(&self) -> Result<Vec<String>, ConfigError> {
+    fn check(&self) -> Result<Vec<String>, ConfigError> {
         // Before the copy: nothing proportional to a list is allocated unless it fits.
         self.check_resources(&Limits::current())?;
         self.clone()
             .build(None, false, Vec::new())
             .map(|e| e.warnings)
     }
+}
 
+/// The build of an experiment from a config, and the checks it makes on the way.
+pub(crate) trait Build {
     /// Builds the experiment; `custom` holds the objects of the `kind = "custom"` methods,
     /// matched by name.
-    pub(crate) fn build(
+    fn build(
+        self,
+        thresholds: Option<Thresholds>,
+        calibrate: bool,
+        custom: Vec<Box<dyn Mitigation>>,
+    ) -> Result<Experiment, ConfigError>;
+
+    /// `trials`, `steps`, the resources, `dt` and `divergence_bound`, in that order.
+    fn check_run_settings(&self) -> Result<(), ConfigError>;
+
+    /// The detection study's scenario labels and attacks and its κ sweep.
+    fn check_detection_lists(
+        &self,
+        graph: &Graph,
+        formation: &Formation,
+    ) -> Result<(), ConfigError>;
+
+    /// `[trajectories]`, checked.
+    fn built_trajectories(&self) -> Result<Option<crate::trajectory::TrajectorySpec>, ConfigError>;
+
+    /// At least one method, each name usable as a file stem.
+    fn check_method_names(&self) -> Result<(), ConfigError>;
+}
+
+impl Build for ExperimentConfig {
+    fn build(
         self,
         thresholds: Option<Thresholds>,
         calibrate: bool,
@@ -230,7 +177,6 @@ impl ExperimentConfig {
         Ok(exp)
     }
 
-    /// `trials`, `steps`, the resources, `dt` and `divergence_bound`, in that order.
     fn check_run_settings(&self) -> Result<(), ConfigError> {
         if self.trials == 0 {
             return Err(ConfigError::new("trials", "must be >= 1, got 0"));
@@ -264,7 +210,6 @@ impl ExperimentConfig {
         Ok(())
     }
 
-    /// The detection study's scenario labels and attacks and its κ sweep.
     fn check_detection_lists(
         &self,
         graph: &Graph,
@@ -299,7 +244,6 @@ impl ExperimentConfig {
         Ok(())
     }
 
-    /// `[trajectories]`, checked.
     fn built_trajectories(&self) -> Result<Option<crate::trajectory::TrajectorySpec>, ConfigError> {
         Ok(match &self.trajectories {
             None => None,
@@ -324,7 +268,6 @@ impl ExperimentConfig {
         })
     }
 
-    /// At least one method, each name usable as a file stem.
     fn check_method_names(&self) -> Result<(), ConfigError> {
         if self.method.is_empty() {
             return Err(ConfigError::new(

@@ -6,7 +6,7 @@ use super::*;
 /// The sizes the memory terms are computed from: `n` agents, `links` directed links,
 /// dimension `d`, `steps` steps.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Sizes {
+pub(crate) struct Sizes {
     pub(super) n: f64,
     pub(super) links: f64,
     pub(super) d: f64,
@@ -14,7 +14,7 @@ pub(super) struct Sizes {
 }
 
 /// Bytes of one running trial in each loop that can run it.
-pub(super) struct TrialLoops {
+pub(crate) struct TrialLoops {
     /// The pipeline kernel.
     pub(super) pipeline: f64,
     /// The per-agent rules, without and with a detecting rule.
@@ -30,10 +30,47 @@ pub(super) struct TrialLoops {
     pub(super) at_once: f64,
 }
 
-impl ExperimentConfig {
+/// Bytes of a running trial in each of the engine's layouts.
+pub(crate) trait MemoryParts {
     /// Bytes a trial's network adds (links that can be silent or late, double integrators'
     /// velocities, a proximity network's grid) and whether links can be silent.
-    pub(super) fn network_bytes(&self, z: Sizes) -> (f64, bool) {
+    fn network_bytes(&self, z: Sizes) -> (f64, bool);
+
+    /// Bytes of one running trial in each loop that can run it, and of the largest (see
+    /// [`TrialLoops`]), with at most `threads` trials at once.
+    fn trial_loops(&self, z: Sizes, threads: usize, replay: f64) -> TrialLoops;
+
+    /// Bytes of a trial in the pipeline kernel and through the per-agent rules (without and
+    /// with a detecting rule), on top of `common`.
+    fn pipeline_and_rules_bytes(
+        &self,
+        z: Sizes,
+        common: f64,
+        noisy_broadcast: bool,
+    ) -> (f64, [f64; 2]);
+
+    /// Bytes of inline calibration (none without it) and the key that drives them.
+    fn calibration_bytes(
+        &self,
+        z: Sizes,
+        threads: usize,
+        loops: &TrialLoops,
+        thresholds: f64,
+        f_space: &Factor,
+    ) -> (f64, Factor);
+
+    /// Bytes of recording the trajectories (none without them) and the key that drives them.
+    fn trajectory_bytes(
+        &self,
+        z: Sizes,
+        loops: &TrialLoops,
+        graph: &Factor,
+        f_space: &Factor,
+    ) -> (f64, Factor);
+}
+
+impl MemoryParts for ExperimentConfig {
+    fn network_bytes(&self, z: Sizes) -> (f64, bool) {
         let Sizes { n, links, d, .. } = z;
         // Links that can be silent or late: per link whether a message arrived, what the
         // receiver uses (1 + 1 bytes) and the last value received (8 d); with delays, the
@@ -87,9 +124,7 @@ impl ExperimentConfig {
         (network, silent)
     }
 
-    /// Bytes of one running trial in each loop that can run it, and of the largest (see
-    /// [`TrialLoops`]), with at most `threads` trials at once.
-    pub(super) fn trial_loops(&self, z: Sizes, threads: usize, replay: f64) -> TrialLoops {
+    fn trial_loops(&self, z: Sizes, threads: usize, replay: f64) -> TrialLoops {
         let Sizes { n, links, d, steps } = z;
         let points = steps + 1.0;
         let det = self.detection.as_ref();
@@ -188,9 +223,7 @@ impl ExperimentConfig {
         }
     }
 
-    /// Bytes of a trial in the pipeline kernel and through the per-agent rules (without and
-    /// with a detecting rule), on top of `common`.
-    pub(super) fn pipeline_and_rules_bytes(
+    fn pipeline_and_rules_bytes(
         &self,
         z: Sizes,
         common: f64,
@@ -238,8 +271,7 @@ impl ExperimentConfig {
         (pipeline_kernel, [rules(false), rules(true)])
     }
 
-    /// Bytes of inline calibration (none without it) and the key that drives them.
-    pub(super) fn calibration_bytes(
+    fn calibration_bytes(
         &self,
         z: Sizes,
         threads: usize,
@@ -291,8 +323,7 @@ impl ExperimentConfig {
         )
     }
 
-    /// Bytes of recording the trajectories (none without them) and the key that drives them.
-    pub(super) fn trajectory_bytes(
+    fn trajectory_bytes(
         &self,
         z: Sizes,
         loops: &TrialLoops,

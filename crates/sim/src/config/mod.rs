@@ -1,11 +1,11 @@
-//! Experiment configs: TOML read into the spec types, validated once into an
-//! [`Experiment`], with the resource estimate checked first and calibration as its own step.
+//! Experiment configs validated once into an [`Experiment`] ([`Validate`]), with the
+//! resource estimate from the engine's layouts checked first ([`Resources`]) and calibration
+//! as its own step.
 //!
-//! Every table rejects unknown keys. Errors are one line naming the config key, e.g.
+//! The config types and their reading from TOML are sosh-config's (`sosh_config::spec`,
+//! `sosh_config::experiment`); both are re-exported here, so `sosh_sim::config::GraphSpec`
+//! still names the type. Errors are one line naming the config key, e.g.
 //! `graph.kind: unknown variant "ring", expected one of complete, cycle, ...`.
-//!
-//! The spec types live in `spec.rs` and [`Experiment`] in `experiment.rs`; both are
-//! re-exported here, so `sosh_sim::config::GraphSpec` is the public path.
 
 use std::path::Path;
 
@@ -22,16 +22,14 @@ pub use crate::spec::*;
 
 mod checks;
 mod estimate;
-mod limits;
 mod load;
 mod memory;
-mod parse;
-mod sizes;
-mod terms;
 #[cfg(test)]
 mod tests;
 
-pub use checks::*;
-pub use limits::*;
-pub use parse::*;
-pub use terms::*;
+pub(crate) use checks::{Checks, check_switching_size};
+pub use estimate::Resources;
+pub(crate) use load::Build;
+pub use load::Validate;
+pub(crate) use memory::MemoryParts;
+pub use sosh_config::experiment::*;

@@ -215,3 +215,94 @@ fn messages_are_one_line() {
     let e = err_of("name = \n");
     assert!(!e.to_string().contains('\n'), "{e}");
 }
+
+#[test]
+fn replayed_rates_equal_the_rates_of_the_kept_samples() {
+    let exp = ExperimentConfig::from_toml_str(
+        r#"
+name = "replay"
+seed = 3
+trials = 1
+steps = 40
+dt = 0.05
+[graph]
+kind = "circulant"
+n = 12
+k = 2
+[formation]
+kind = "polygon"
+[initial]
+low = -0.5
+high = 1.5
+[noise]
+process = { kind = "gaussian", scale = 0.001 }
+broadcast = { kind = "gaussian", scale = 0.01 }
+[metrics]
+v_at = 10
+steady_window = [30, 39]
+auc_end = 10
+bootstrap = 10
+[[method]]
+kind = "none"
+"#,
+    )
+    .unwrap()
+    .validate()
+    .unwrap();
+    let (warm_up, trials) = (4, 40);
+    let kept = crate::calibrate::calibrate_within(
+        &exp,
+        &sosh_detect::Predictor::Nominal,
+        warm_up,
+        trials,
+        usize::MAX,
+    );
+    let replayed = crate::calibrate::calibrate_within(
+        &exp,
+        &sosh_detect::Predictor::Nominal,
+        warm_up,
+        trials,
+        0,
+    );
+    assert_eq!(kept.thresholds, replayed.thresholds);
+    assert!(format!("{replayed:?}").contains("Replay"), "{replayed:?}");
+    // 69120 samples: budgets that keep a tail (the cuts raised from the statistics of
+    // more or fewer trials), and smaller ones that give it up.
+    let tails: Vec<sosh_detect::Calibration> = [60_000, 40_000, 20_000, 5000, 1000]
+        .iter()
+        .map(|&b| {
+            crate::calibrate::calibrate_within(
+                &exp,
+                &sosh_detect::Predictor::Nominal,
+                warm_up,
+                trials,
+                b,
+            )
+        })
+        .collect();
+    for t in &tails[..2] {
+        assert!(format!("{t:?}").contains("samples: Tail"), "{t:?}");
+    }
+    for kappa in [0.0, 1.0, 2.0, 2.5, 3.0, 4.0] {
+        for floor in [0.0, 0.02] {
+            let a = kept.false_alarm_rates(kappa, floor);
+            assert_eq!(a, replayed.false_alarm_rates(kappa, floor), "kappa {kappa}");
+            assert!(a.link_steps > 0);
+            if floor == 0.0 && kappa <= 3.0 {
+                assert!(a.per_link_step > 0.0);
+            }
+            for (b, t) in tails.iter().enumerate() {
+                assert_eq!(t.thresholds, kept.thresholds);
+                assert_eq!(a, t.false_alarm_rates(kappa, floor), "kappa {kappa}");
+                // The kept tails answer κ = 3 and 4 themselves (the cuts aim at 2σ
+                // without a [detection] κ), the replay the thresholds below their cuts.
+                if b < 2 && kappa >= 3.0 {
+                    assert!(t.tail_counts(kappa, floor), "{b} {kappa} {floor}");
+                }
+                if kappa == 0.0 {
+                    assert!(!t.tail_counts(kappa, floor));
+                }
+            }
+        }
+    }
+}

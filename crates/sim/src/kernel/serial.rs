@@ -30,7 +30,13 @@ impl<'a, const D: usize> Delivered<'a, D> {
 
     /// `None` when every message arrives at once.
     pub(super) fn new(exp: &'a Experiment, attack: &crate::Attack, trial: usize) -> Option<Self> {
-        let delivery = Delivery::new(exp, attack, trial)?;
+        let delivery = Delivery::new(
+            exp.network,
+            &exp.graph,
+            (exp.formation.dim(), exp.config.seed),
+            attack,
+            trial,
+        )?;
         let (offsets, targets) = exp.graph.csr();
         Some(Self {
             delivery,

@@ -2,6 +2,7 @@
 
 //! The lanes and the team's splits against the agent-by-agent loop, bit for bit.
 
+use crate::Validate;
 use sosh_mitigate::WmsrVariant;
 
 use super::*;

@@ -31,7 +31,13 @@ pub(crate) fn simulate_rules_until(
     let mut wire = Wire::new(exp, attack);
     let mut arrival = Arrivals {
         // What the links deliver (loss, delays, denial of service).
-        delivery: Delivery::new(exp, attack, trial),
+        delivery: Delivery::new(
+            exp.network,
+            &exp.graph,
+            (exp.formation.dim(), exp.config.seed),
+            attack,
+            trial,
+        ),
         // A switching or proximity network marks links absent, over what was delivered.
         marks: Marks::new(exp, trial, dim),
         buf: Vec::new(),

@@ -1,6 +1,7 @@
 //! Unit tests of `runner`.
 
 use super::*;
+use crate::Validate;
 use crate::{ExperimentBuilder, ExperimentConfig};
 use sosh_mitigate::{LocalRule, LocalStepRule, OracleStepRule, StepRule, StepView};
 

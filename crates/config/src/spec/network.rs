@@ -79,7 +79,7 @@ pub struct ProximitySpec {
 
 impl ProximitySpec {
     /// Checks the radius and hysteresis, and that the formation has 1 to 3 coordinates.
-    pub(crate) fn check(&self, dim: usize) -> Result<Proximity, ConfigError> {
+    pub fn check(&self, dim: usize) -> Result<Proximity, ConfigError> {
         let rule = Proximity::new(self.radius, self.hysteresis).map_err(|e| match e {
             GraphError::InvalidParameter { name, reason } => {
                 ConfigError::new(format!("network.proximity.{name}"), reason)

@@ -270,3 +270,39 @@ impl ConfigError {
         one_line(&self.kind.to_string(), MAX_MESSAGE_CHARS)
     }
 }
+
+/// Names that become file or folder names: letters, digits, `_`, `-` and `.`, not starting
+/// with a dot, so no name can reach outside its output folder.
+/// Longest label (config name, method name, scenario label, sweep label): labels become parts
+/// of file names, which most filesystems cap at 255 bytes.
+pub const MAX_LABEL_CHARS: usize = 100;
+
+/// Checks a label that becomes part of file names: letters, digits, `_ - .`, not starting
+/// with `.`, at most [`MAX_LABEL_CHARS`] characters.
+pub fn check_file_stem(key: &str, value: &str) -> Result<(), ConfigError> {
+    if value.chars().count() > MAX_LABEL_CHARS {
+        return Err(ConfigError::new(
+            key,
+            format!(
+                "is {} characters long, at most {MAX_LABEL_CHARS} (it becomes part of file names)",
+                value.chars().count()
+            ),
+        ));
+    }
+    let ok = !value.is_empty()
+        && !value.starts_with('.')
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            key,
+            format!(
+                "\"{}\" is not usable in file names (allowed: letters, digits, _ - ., not starting with .)",
+                shown(value)
+            ),
+        ))
+    }
+}

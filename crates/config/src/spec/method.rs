@@ -85,7 +85,7 @@ pub enum MethodSpec {
         name: Option<String>,
     },
     /// A method written in Rust ([`sosh_mitigate::Mitigation`]) and added to the experiment
-    /// with [`crate::ExperimentBuilder::custom_method`]; a config file can name one (e.g. the
+    /// with `sosh_sim::ExperimentBuilder::custom_method`; a config file can name one (e.g. the
     /// resolved `config.toml` of such a run) but cannot supply its code.
     Custom {
         /// The method's [`Mitigation::name`].

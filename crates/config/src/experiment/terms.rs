@@ -1,7 +1,7 @@
 //! The terms of a resource estimate: bytes per buffer by phase, the factors that drive
 //! them, and the constants behind each.
 
-/// Bytes of a run, term by term: what [`ExperimentConfig::estimate`](crate::ExperimentConfig::estimate) checks against the
+/// Bytes of a run, term by term: what sosh-sim's `Resources::estimate` checks against the
 /// memory limit. Each term sums the buffers the engine allocates for it, from the config's
 /// sizes alone; `crates/sim/tests/memory_estimate.rs` runs workloads in fresh processes and
 /// compares the sum with their measured peak (`VmHWM`). The program itself (code, thread
@@ -79,55 +79,61 @@ pub const MAX_LIST_ENTRIES: usize = 10_000;
 
 /// Bytes of a validated experiment besides its graph and lists (about 3.5 kB for the paper's
 /// pentagon), with margin: every scenario and κ-sweep run validates its own.
-pub(super) const EXPERIMENT_BYTES: f64 = 8192.0;
+pub const EXPERIMENT_BYTES: f64 = 8192.0;
 /// Bytes per `[[method]]`: its spec, built rule and name, per experiment that holds it.
-pub(super) const METHOD_BYTES: f64 = 1024.0;
+pub const METHOD_BYTES: f64 = 1024.0;
 /// Bytes per directed link of detection thresholds ([`sosh_detect::LinkStats`]: agent,
 /// neighbour, count, mean, std).
-pub(super) const THRESHOLD_LINK_BYTES: f64 = 40.0;
+pub const THRESHOLD_LINK_BYTES: f64 = 40.0;
 /// Bytes per agent of detection thresholds ([`sosh_detect::Stats`]).
-pub(super) const THRESHOLD_AGENT_BYTES: f64 = 24.0;
+pub const THRESHOLD_AGENT_BYTES: f64 = 24.0;
 /// Bytes per recorded `V[k]` of a (method, trial): the curve, its copies in the summary
 /// and its row of `curves.parquet`.
-pub(super) const CURVE_BYTES: f64 = 48.0;
+pub const CURVE_BYTES: f64 = 48.0;
 /// Bytes of a trial's outcome besides its curve (the record, its attacked set, flags and
 /// detections of a few entries).
-pub(super) const OUTCOME_BYTES: f64 = 256.0;
+pub const OUTCOME_BYTES: f64 = 256.0;
 /// Bytes per directed link of a per-agent calibrator ([`sosh_detect::Calibrator`]): its copy
 /// of the neighbour index (8) and the running statistics (24).
-pub(super) const CALIBRATOR_LINK_BYTES: f64 = 32.0;
+pub const CALIBRATOR_LINK_BYTES: f64 = 32.0;
 /// Bytes per agent of a calibrator: its CSR offset (8) and the agent's running statistics.
-pub(super) const CALIBRATOR_AGENT_BYTES: f64 = 32.0;
+pub const CALIBRATOR_AGENT_BYTES: f64 = 32.0;
 /// Residuals inline calibration keeps at most (beyond, it streams), 8 bytes each.
-pub(super) const CALIBRATION_STORE: f64 = (1u64 << 22) as f64;
+pub const CALIBRATION_STORE: f64 = (1u64 << 22) as f64;
 /// Bytes per agent of a per-agent rule of the trial loop through the rules (the boxed rule
 /// and its small buffers).
-pub(super) const RULE_AGENT_BYTES: f64 = 96.0;
+pub const RULE_AGENT_BYTES: f64 = 96.0;
 
 /// A factor of an estimate: its size and the config key (with its value as shown) it comes
 /// from.
 #[derive(Debug, Clone)]
-pub(super) struct Factor {
-    pub(super) size: f64,
-    pub(super) key: &'static str,
-    pub(super) value: String,
+pub struct Factor {
+    /// How large it is (what the estimate compares).
+    pub size: f64,
+    /// The config key it comes from.
+    pub key: &'static str,
+    /// The key's value as shown.
+    pub value: String,
 }
 
 impl Factor {
-    pub(super) fn new(key: &'static str, value: String, size: f64) -> Factor {
+    /// A factor of `size` from `key` with value `value`.
+    pub fn new(key: &'static str, value: String, size: f64) -> Factor {
         Factor { size, key, value }
     }
 
-    pub(super) fn scalar(key: &'static str, v: usize) -> Factor {
+    /// A count `v` from `key`.
+    pub fn scalar(key: &'static str, v: usize) -> Factor {
         Factor::new(key, v.to_string(), v as f64)
     }
 
-    pub(super) fn list(key: &'static str, len: usize) -> Factor {
+    /// A list of `len` entries at `key`.
+    pub fn list(key: &'static str, len: usize) -> Factor {
         Factor::new(key, format!("a list of {len} entries"), len as f64)
     }
 
     /// The same key and value, compared by `size`.
-    pub(super) fn sized(&self, size: f64) -> Factor {
+    pub fn sized(&self, size: f64) -> Factor {
         Factor {
             size,
             ..self.clone()
@@ -136,7 +142,7 @@ impl Factor {
 }
 
 /// The largest factor, the first of equals.
-pub(super) fn largest<const N: usize>(factors: [Factor; N]) -> Factor {
+pub fn largest<const N: usize>(factors: [Factor; N]) -> Factor {
     factors
         .into_iter()
         .reduce(|a, b| if b.size > a.size { b } else { a })
@@ -145,7 +151,7 @@ pub(super) fn largest<const N: usize>(factors: [Factor; N]) -> Factor {
 
 /// The sum of `terms` (amount, driving factor) and the factor of the largest, the first of
 /// equals.
-pub(super) fn total<const N: usize>(terms: [(f64, Factor); N]) -> (f64, Factor) {
+pub fn total<const N: usize>(terms: [(f64, Factor); N]) -> (f64, Factor) {
     let sum = terms.iter().map(|t| t.0).sum();
     let top = terms
         .into_iter()

@@ -5,7 +5,7 @@ use super::*;
 impl GraphSpec {
     /// Nodes, an upper bound on edges and the pairs looked at while building, computed
     /// without building (in `f64`, so no size can overflow), and the key that sizes them.
-    pub(super) fn size(&self) -> (f64, f64, f64, Factor) {
+    pub fn size(&self) -> (f64, f64, f64, Factor) {
         let pairs = |n: usize| n as f64 * (n as f64 - 1.0) / 2.0;
         let key_n = |n: &usize| Factor::scalar("graph.n", *n);
         match self {
@@ -112,7 +112,7 @@ impl GraphSpec {
 
 impl FormationSpec {
     /// State dimension without building, and its key.
-    pub(super) fn dim(&self) -> (f64, Factor) {
+    pub fn dim(&self) -> (f64, Factor) {
         match self {
             FormationSpec::Polygon { .. } | FormationSpec::Grid { .. } => {
                 (2.0, Factor::scalar("formation.dim", 2))
@@ -134,13 +134,13 @@ impl FormationSpec {
 }
 
 /// Bytes of a list of rows as parsed (a `Vec` header per row and 8 bytes per value).
-pub(super) fn rows_bytes(rows: &[Vec<f64>]) -> f64 {
+pub fn rows_bytes(rows: &[Vec<f64>]) -> f64 {
     rows.iter().map(|r| 24.0 + 8.0 * r.len() as f64).sum()
 }
 
 /// Bytes one running trial keeps of an attack's replayed window: 8 per step, attacked agent
 /// and coordinate.
-pub(super) fn replay_bytes(a: &AttackSpec, n: f64, steps: f64, dim: f64) -> f64 {
+pub fn replay_bytes(a: &AttackSpec, n: f64, steps: f64, dim: f64) -> f64 {
     match (a.kind, a.window) {
         (AttackKindSpec::Replay, Some([from, to])) if to >= from => {
             let len = ((to - from) as f64 + 1.0).min(steps + 1.0);

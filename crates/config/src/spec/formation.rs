@@ -130,7 +130,7 @@ impl InitialSpec {
     }
 
     /// Checks the spec against the formation's shape and builds it.
-    pub(crate) fn build(&self, n_agents: usize, dim: usize) -> Result<InitialStates, ConfigError> {
+    pub fn build(&self, n_agents: usize, dim: usize) -> Result<InitialStates, ConfigError> {
         match (self.low, self.high, &self.states) {
             (Some(low), Some(high), None) => {
                 if !(low.is_finite() && high.is_finite() && low <= high) {
@@ -181,7 +181,7 @@ impl InitialSpec {
     }
 }
 
-/// Validated initial states of an [`Experiment`](crate::Experiment).
+/// Validated initial states of an experiment (sosh-sim's `Experiment`).
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitialStates {
     /// `x_i[0] ~ U([low, high]^n)`, drawn from each trial's stream.

@@ -303,7 +303,7 @@ pub(super) fn check_arcs(n: usize, arcs: &[[usize; 2]]) -> Result<(), ConfigErro
 
 /// The underlying undirected graph of `d`: an edge `{i, j}` wherever `i → j` or `j → i` is
 /// an arc.
-pub(crate) fn underlying_graph(d: &Digraph) -> Result<Graph, GraphError> {
+pub fn underlying_graph(d: &Digraph) -> Result<Graph, GraphError> {
     let mut edges: Vec<(usize, usize)> = d
         .arcs()
         .iter()

@@ -2,9 +2,8 @@
 //! unknown keys), [`ConfigError`], and the checks that each spec makes of itself when it is
 //! built into a graph, a formation, a method or detection settings.
 //!
-//! This module is the bottom of sosh-sim: it depends on the other crates only, never on the
-//! simulator's modules, so attacks, metrics and the runner can read their specs without a
-//! cycle through validation (`config.rs`).
+//! It depends on the numeric crates only (sosh-graph, sosh-detect, sosh-mitigate); sosh-sim
+//! reads these types and validates them into an experiment.
 
 use std::sync::Arc;
 
@@ -44,10 +43,14 @@ pub use network::*;
 pub use theory::Theory;
 pub use thresholds::*;
 
-/// `as_str` (the value as written in TOML) and `Display` for the kind enums of the config.
+/// `ALL`, `as_str` (the value as written in TOML) and `Display` for the kind enums of the
+/// config.
 macro_rules! toml_names {
     ($($ty:ident { $($variant:ident => $name:literal),+ $(,)? })+) => {$(
         impl $ty {
+            /// Every value, in the order of the schema.
+            pub const ALL: &'static [$ty] = &[$($ty::$variant,)+];
+
             /// The value as written in TOML.
             pub fn as_str(self) -> &'static str {
                 match self {

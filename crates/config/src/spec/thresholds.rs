@@ -2,8 +2,6 @@
 //! thresholds = "<path>"` reads it): provenance, then the residual statistics per directed
 //! link and per agent.
 
-use std::path::Path;
-
 use serde::{Deserialize, Serialize};
 use sosh_detect::{Calibration, FalseAlarmRates, LinkStats, Stats, Thresholds};
 
@@ -66,7 +64,8 @@ pub struct FalseAlarmRatesSpec {
 }
 
 impl FalseAlarmRatesSpec {
-    pub(crate) fn into_rates(self) -> FalseAlarmRates {
+    /// The rates as sosh-detect holds them.
+    pub fn into_rates(self) -> FalseAlarmRates {
         FalseAlarmRates {
             per_link_step: self.per_link_step,
             per_agent_step: self.per_agent_step,
@@ -181,32 +180,6 @@ impl ThresholdsFile {
              # neighbor), one [[agent]] per agent for r_i = Σ_j r_ij. delta is at the κ below; an\n\
              # experiment recomputes it with its own [detection] kappa.\n{body}"
         )
-    }
-
-    /// Reads and checks a thresholds file (at most [`crate::MAX_INPUT_BYTES`], see
-    /// [`crate::read_input`]). A file that cannot be read is an error of
-    /// `detection.thresholds`; a bad value names the file and its field, e.g.
-    /// `th.toml: link[3].std`, and so does TOML that does not parse (with its line and
-    /// column) or does not fit the schema.
-    pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let file = path.display().to_string();
-        let text = crate::read_input(path).map_err(|e| {
-            ConfigError::new("detection.thresholds", format!("{file}: {}", e.message()))
-        })?;
-        let table = crate::config::parse_table(&text)
-            .map_err(|e| ConfigError::with_kind(file.clone(), e.kind().clone()))?;
-        let parsed: Self =
-            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-                let at = e.path().to_string();
-                let key = if at == "." {
-                    file.clone()
-                } else {
-                    format!("{file}: {at}")
-                };
-                ConfigError::new(key, crate::config::tidy_message(&e.inner().to_string()))
-            })?;
-        parsed.check(&file)?;
-        Ok(parsed)
     }
 
     /// Checks every value of the file: κ, the floor, means, standard deviations and `delta`

@@ -23,7 +23,7 @@ impl Default for Limits {
 pub(super) static LIMITS: std::sync::RwLock<Option<Limits>> = std::sync::RwLock::new(None);
 
 impl Limits {
-    /// The limits [`ExperimentConfig::validate`](crate::ExperimentConfig::validate) applies in this process.
+    /// The limits sosh-sim's `Validate::validate` applies in this process.
     pub fn current() -> Limits {
         LIMITS
             .read()

@@ -70,7 +70,8 @@ impl Default for NoiseTermSpec {
 }
 
 impl NoiseTermSpec {
-    pub(crate) fn build(&self, key: &str) -> Result<Noise, ConfigError> {
+    /// The checked noise term, errors naming `key`.
+    pub fn build(&self, key: &str) -> Result<Noise, ConfigError> {
         let r = match self.kind {
             NoiseKindSpec::None if self.scale != 0.0 => {
                 return Err(ConfigError::new(

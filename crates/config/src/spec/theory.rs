@@ -151,7 +151,7 @@ impl Theory {
 
 /// `[theory]` of a stability sweep: `gamma` and `m` default to the base config's (the
 /// sweep fills them in before [`Theory`] is read), so they are not required.
-pub(crate) fn gamma_and_m_from_the_base(schema: &mut schemars::Schema) {
+pub fn gamma_and_m_from_the_base(schema: &mut schemars::Schema) {
     if let Some(serde_json::Value::Array(required)) = schema.get_mut("required") {
         required.retain(|k| k != "gamma" && k != "m");
         if required.is_empty() {
