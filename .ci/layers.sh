@@ -19,7 +19,7 @@ declare -A allowed=(
   [sosh-config]="sosh-graph sosh-detect sosh-mitigate"
   [sosh-sim]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-config"
   [sosh-study]="sosh-detect sosh-config sosh-sim sosh-stability"
-  [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-sim sosh-config sosh-study"
+  [sosh-report]="sosh-graph sosh-detect sosh-mitigate sosh-config sosh-study"
   [sosh]="sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-config sosh-study sosh-report"
   [sosh-python]="sosh sosh-graph sosh-mitigate sosh-sim sosh-config sosh-study sosh-report"
 )
@@ -53,4 +53,13 @@ for crate in sosh-graph sosh-detect sosh-mitigate sosh-stability sosh-sim sosh-s
     fail=1
   done
 done
+# sosh-report writes what sosh-study computed: it depends on the engine only for its tests,
+# and no source of it outside tests (and the unit tests of trajectory.rs) calls a function
+# that runs or summarises trials.
+if grep -rnE 'RunResults::run|run_trials\(|summarize_point\(|DetectionStudy::run|\.calibrate\(\)|run_all\(|record_trajectory\(|simulate\(' crates/report/src --include=*.rs \
+  | grep -vE '/tests\.rs:|/tests/|^[^:]*:[0-9]+:\s*//' \
+  | grep -vE 'crates/report/src/trajectory\.rs:.*record_trajectory'; then
+  echo "layering: sosh-report runs trials (above)" >&2
+  fail=1
+fi
 exit $fail

@@ -16,9 +16,8 @@ use sosh_report::export::{Provenance, Staging};
 use sosh_report::run::{RunOptions, curves_columns, summary_columns, trials_columns, write_run};
 use sosh_report::table;
 use sosh_sim::config::TrajectoriesSpec;
-use sosh_sim::{
-    Experiment, ExperimentBuilder, ExperimentConfig, MethodSummary, Trajectory, TrialOutcome,
-};
+use sosh_sim::{Experiment, ExperimentBuilder, ExperimentConfig, Trajectory, TrialOutcome};
+use sosh_study::MethodSummary;
 use sosh_study::{DetectionStudy, RunResults};
 
 use crate::convert;
@@ -302,7 +301,7 @@ pub fn run(
                 },
                 &shared.stop,
             )?;
-            let summaries = sosh_sim::summarize(&exp, &outcomes);
+            let summaries = sosh_study::summarize(&exp, &outcomes);
             let trajs = exp.trajectories.as_ref().map(|rec| {
                 let mut out = Vec::new();
                 for &trial in &rec.trials {

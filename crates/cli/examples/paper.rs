@@ -8,7 +8,8 @@
 use sosh_sim::config::{
     AttackSpec, FormationSpec, GraphSpec, InitialSpec, MethodSpec, MetricsSpec, WmsrVariantSpec,
 };
-use sosh_sim::{Experiment, run_all, summarize};
+use sosh_sim::{Experiment, run_all};
+use sosh_study::summarize;
 
 fn main() -> anyhow::Result<()> {
     let mut builder = Experiment::builder("paper")

@@ -6,7 +6,8 @@
 //! ```
 
 use sosh_sim::config::MethodSpec;
-use sosh_sim::{ExperimentBuilder, ExperimentConfig, run_all, summarize};
+use sosh_sim::{ExperimentBuilder, ExperimentConfig, run_all};
+use sosh_study::summarize;
 
 fn main() -> anyhow::Result<()> {
     let mut paper = ExperimentConfig::from_toml_str(sosh_cli::PAPER_CONFIG)?;

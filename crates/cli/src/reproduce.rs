@@ -286,7 +286,7 @@ pub fn execute(
 
 /// One method's summary for `--json`: trial-mean metrics (null where never reached or no
 /// trial survived) and the survivors they are taken over.
-fn summary_json(sm: &sosh_sim::MethodSummary) -> serde_json::Value {
+fn summary_json(sm: &sosh_study::MethodSummary) -> serde_json::Value {
     let metrics = sm.on_mean.map(|m| {
         let mut map = serde_json::Map::new();
         for (v, metric) in m.values().iter().zip(Metric::CURVE) {

@@ -16,8 +16,8 @@ use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
-use sosh_sim::Experiment;
-use sosh_sim::config::DetectionSpec;
+use sosh_config::spec::DetectionSpec;
+use sosh_study::Experiment;
 use sosh_study::detection::{ATTACK_FREE, AlarmsOrDelays, DetectionStudy, Row, Scenario};
 
 use crate::export::write_parquet;
@@ -402,7 +402,7 @@ fn link_thresholds_line(d: &[f64], kappa: f64) -> String {
 /// `detection.md`: the setup and calibration, a table per scenario, and the κ sweep.
 fn render_markdown(
     exp: &Experiment,
-    info: &sosh_sim::config::DetectionInfo,
+    info: &sosh_config::spec::DetectionInfo,
     spec: &DetectionSpec,
     rows: &[Row],
     roc: &[(f64, String, AlarmsOrDelays)],
@@ -422,7 +422,7 @@ fn render_markdown(
 fn write_setup(
     s: &mut String,
     exp: &Experiment,
-    info: &sosh_sim::config::DetectionInfo,
+    info: &sosh_config::spec::DetectionInfo,
     spec: &DetectionSpec,
 ) {
     let c = &exp.config;

@@ -5,9 +5,10 @@
 use std::path::Path;
 
 use anyhow::Context;
-use sosh_sim::config::{HallucinationSpec, MethodSpec};
-use sosh_sim::stats::quantile;
-use sosh_sim::{Experiment, MethodSummary, TrialOutcome};
+use sosh_config::spec::{HallucinationSpec, MethodSpec};
+use sosh_study::MethodSummary;
+use sosh_study::stats::quantile;
+use sosh_study::{Experiment, TrialOutcome};
 
 use crate::plot::{self, Bounds, Curve, Marker, Panel, PanelChart, ViolinGroup};
 

@@ -7,8 +7,8 @@ use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
-use sosh_sim::{Experiment, MethodSummary, Metric, TrialOutcome};
-use sosh_study::RunResults;
+use sosh_config::spec::Metric;
+use sosh_study::{Experiment, MethodSummary, RunResults, TrialOutcome};
 
 use crate::export::write_parquet;
 use crate::{figures, table};

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use polars::prelude::Column;
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 use sosh_study::Source;
 use sosh_study::{DetectionCounts, Shard, TrialRecord};
 
@@ -105,14 +105,14 @@ fn bad(path: &Path, field: impl std::fmt::Display, reason: impl Into<String>) ->
     } else {
         format!("{}: {field}", path.display())
     };
-    sosh_sim::ConfigError::new(key, reason).into()
+    sosh_config::ConfigError::new(key, reason).into()
 }
 
-/// Reads `shard.json` of the shard folder `dir` (bounded, see [`sosh_sim::read_input`]) and
+/// Reads `shard.json` of the shard folder `dir` (bounded, see [`sosh_config::read_input`]) and
 /// checks the fields that do not need the sweep ([`Manifest::parse`]).
 pub fn read_manifest(dir: &Path) -> Result<Manifest> {
     let p = dir.join("shard.json");
-    let text = sosh_sim::read_input(&p)?;
+    let text = sosh_config::read_input(&p)?;
     Ok(Manifest::parse(&text, &p.display().to_string())?)
 }
 

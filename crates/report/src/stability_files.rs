@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use polars::prelude::Column;
-use sosh_sim::ConfigError;
+use sosh_config::ConfigError;
 use sosh_study::{Boundary, BoundaryFindings, Coordinates, FirstGamma, StabilityRow};
 
 use crate::export::{Staging, sanitize, write_parquet};

@@ -6,15 +6,17 @@ use std::path::Path;
 
 use anyhow::Context;
 use sosh_config::files::parse_paper_table as parse_paper_table_named;
-use sosh_sim::config::MethodSpec;
-use sosh_sim::{Experiment, MethodSummary, Metric};
+use sosh_config::spec::MethodSpec;
+use sosh_config::spec::Metric;
+use sosh_study::Experiment;
+use sosh_study::MethodSummary;
 
 /// The paper's Table I by row name (`none`, `sosh`, `wmsr`, `huber`), read from `path` (at
-/// most [`sosh_sim::MAX_INPUT_BYTES`], see [`sosh_sim::read_input`]). Errors are
-/// [`sosh_sim::ConfigError`]s on one line naming the file and the key, e.g.
+/// most [`sosh_config::MAX_INPUT_BYTES`], see [`sosh_config::read_input`]). Errors are
+/// [`sosh_config::ConfigError`]s on one line naming the file and the key, e.g.
 /// `table1.toml: sosh.AUC: must be finite, got inf`.
 pub fn load_paper_table(path: &Path) -> anyhow::Result<BTreeMap<String, [f64; 4]>> {
-    let text = sosh_sim::read_input(path)?;
+    let text = sosh_config::read_input(path)?;
     Ok(parse_paper_table_named(&text, &path.display().to_string())?)
 }
 
@@ -525,7 +527,7 @@ mod tests {
         ] {
             let e = parse_paper_table(&text).unwrap_err();
             let c = e
-                .downcast_ref::<sosh_sim::ConfigError>()
+                .downcast_ref::<sosh_config::ConfigError>()
                 .expect("a config error");
             assert_eq!(c.key, key, "{e}");
             assert!(c.to_string().contains(says), "{e}");

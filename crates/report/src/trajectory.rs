@@ -16,12 +16,12 @@ use std::path::Path;
 
 use anyhow::Context;
 use polars::prelude::Column;
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 
 use crate::animate;
 use crate::export::write_parquet;
 
-pub use sosh_sim::{Trajectory, TrajectoryFrame, TrajectorySpec as Recording};
+pub use sosh_study::{Trajectory, TrajectoryFrame, TrajectorySpec as Recording};
 
 /// Writes the recorded `trajectories` (trial-major, every method per trial, as
 /// `sosh_study::RunResults` holds them) into `dir`: the parquet table, and the path figures

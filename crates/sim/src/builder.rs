@@ -19,7 +19,7 @@ use crate::config::{
 /// metrics. Graph and at least one method are required.
 ///
 /// ```
-/// use sosh_sim::{ExperimentBuilder, run_all, summarize};
+/// use sosh_sim::{ExperimentBuilder, run_all};
 /// use sosh_sim::config::{AttackSpec, GraphSpec, InitialSpec, MethodSpec};
 ///
 /// let exp = ExperimentBuilder::new("demo")
@@ -30,9 +30,10 @@ use crate::config::{
 ///     .method(MethodSpec::None)
 ///     .build()
 ///     .unwrap();
-/// let summary = summarize(&exp, &run_all(&exp, &|| {}));
 /// // Without mitigation the spoofed agent ends offset by b/N: V = ½ (N−1) ‖b/N‖² = 1.44.
-/// assert!((summary[0].on_mean.unwrap().v_inf - 1.44).abs() < 1e-9);
+/// for outcome in run_all(&exp, &|| {}) {
+///     assert!((exp.metrics.evaluate(&outcome.curve).v_inf - 1.44).abs() < 1e-9);
+/// }
 /// ```
 pub struct ExperimentBuilder {
     config: ExperimentConfig,

@@ -8,14 +8,14 @@
 //!   [`calibrate()`] for `δ = r̄ + κσ` and [`ThresholdsFile`]) extend the paper's setup; the
 //!   SOSH pipeline is `kind = "sosh"` and reports flags in [`TrialOutcome`].
 //! - [`formation_error`] is the paper's `V[k]`; [`MetricSpec`] reads `V_100`, `V_∞`,
-//!   `AUC_0–100` and `T_1%` off a curve; [`summarize`] gives the trial-mean metrics (the
-//!   paper's Table I), per-trial spreads and bootstrap intervals.
+//!   `AUC_0–100` and `T_1%` off a curve; the summaries over trials (the paper's Table I,
+//!   spreads, bootstrap intervals) are sosh-study's `summarize`.
 //!
 //! Dynamics (paper, Simulation Setup): `x_i[k+1] = x_i[k] − Δt Σ_{j∈N_i} w_ij (x_i[k] − y_j[k] − d_ij)`
 //! with `y_j` the broadcast `i` receives from `j`; the mitigation picks `y_j` and `w_ij`.
 //!
 //! ```
-//! use sosh_sim::{ExperimentConfig, Validate, run_all, summarize};
+//! use sosh_sim::{ExperimentConfig, Validate, run_all};
 //!
 //! let config = ExperimentConfig::from_toml_str(r#"
 //!     name = "demo"
@@ -39,18 +39,19 @@
 //!     kind = "none"
 //! "#).unwrap();
 //! let exp = config.validate().unwrap();
-//! let summary = summarize(&exp, &run_all(&exp, &|| {}));
+//! let outcomes = run_all(&exp, &|| {});
 //! // Without mitigation the formation settles with the spoofed agent offset by b/N:
-//! // V = ½ (N−1) ‖b/N‖² = 1.44.
-//! let v = summary[0].on_mean.unwrap().v_inf;
-//! assert!((v - 1.44).abs() < 1e-9);
+//! // V = ½ (N−1) ‖b/N‖² = 1.44, in every trial.
+//! for outcome in &outcomes {
+//!     let v = exp.metrics.evaluate(&outcome.curve).v_inf;
+//!     assert!((v - 1.44).abs() < 1e-9);
+//! }
 //! ```
 
 pub mod attack;
 mod builder;
 pub mod calibrate;
 pub mod config;
-pub mod density;
 pub mod directed;
 pub mod dynamics;
 mod experiment;
@@ -61,10 +62,8 @@ pub mod network;
 mod noise;
 pub mod proximity;
 mod runner;
-pub mod stats;
 mod stealth;
 mod step;
-mod summary;
 mod team;
 pub mod theory;
 pub mod topology;
@@ -88,7 +87,6 @@ pub use sosh_config::{
 // The config schema is sosh-config's; the engine reads its types by these paths.
 use sosh_config::spec;
 pub use step::Parallelism;
-pub use summary::{MethodSummary, summarize};
 pub use trajectory::{Trajectory, TrajectoryFrame, TrajectorySpec, record_trajectory};
 pub use trial::{
     AlarmCounts, Detection, FlagEvent, TrialOutcome, TrialSetup, trial_rng, trial_setup,

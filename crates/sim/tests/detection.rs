@@ -3,9 +3,8 @@
 
 use sosh_sim::Validate;
 use sosh_sim::config::FormationSpec;
-use sosh_sim::{
-    Experiment, ExperimentConfig, ThresholdsFile, run_all, simulate, summarize, trial_setup,
-};
+use sosh_sim::{Experiment, ExperimentConfig, ThresholdsFile, run_all, simulate, trial_setup};
+use sosh_study::summarize;
 
 /// configs/detect.toml's scenario (pentagon, noise, bias [3, 3] on agent 2) at test size.
 fn config(attack: &str, trials: usize, methods: &str) -> ExperimentConfig {

@@ -12,7 +12,8 @@ use sosh_sim::{Resources, Validate};
 use std::process::Command;
 
 use sosh_config::workload_toml;
-use sosh_sim::{ExperimentConfig, record_trajectory, run_all, summarize};
+use sosh_sim::{ExperimentConfig, record_trajectory, run_all};
+use sosh_study::summarize;
 
 /// The variable that makes this binary a child running one workload.
 const CHILD: &str = "SOSH_MEMORY_CHILD";

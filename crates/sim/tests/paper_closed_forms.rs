@@ -1,7 +1,8 @@
 //! Closed-form steady states of the paper's setup, asserted against the simulator.
 
 use sosh_sim::Validate;
-use sosh_sim::{ExperimentConfig, run_all, summarize};
+use sosh_sim::{ExperimentConfig, run_all};
+use sosh_study::summarize;
 
 fn paper_with(methods: &str, steps: usize, trials: usize) -> sosh_sim::Experiment {
     let text = std::fs::read_to_string(concat!(

@@ -1,8 +1,9 @@
 //! Validation of configs beyond their types: sizes, silent acceptances, warnings, and how
 //! summaries report survivors.
 
-use sosh_sim::{ConfigError, ExperimentConfig, Metric, run_all, summarize};
+use sosh_sim::{ConfigError, ExperimentConfig, Metric, run_all};
 use sosh_sim::{Resources, Validate};
+use sosh_study::summarize;
 
 const BASE: &str = r#"
 name = "v"

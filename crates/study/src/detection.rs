@@ -5,9 +5,10 @@
 //! [`DetectionStudy::run`] computes everything `sosh-report` writes for such a run; the
 //! derived experiments are validated before any of them is run.
 
+use crate::{MethodSummary, summarize};
 use sosh_sim::Validate;
 use sosh_sim::config::{AttackSpec, ConfigError, MethodSpec};
-use sosh_sim::{Experiment, ExperimentConfig, MethodSummary, TrialOutcome, run_all, summarize};
+use sosh_sim::{Experiment, ExperimentConfig, TrialOutcome, run_all};
 
 /// One evaluated scenario.
 pub struct Scenario {
@@ -94,7 +95,7 @@ fn median(v: &mut [f64]) -> f64 {
         return f64::NAN;
     }
     v.sort_by(f64::total_cmp);
-    sosh_sim::stats::quantile(v, 0.5)
+    crate::stats::quantile(v, 0.5)
 }
 
 /// Detection metrics per method of one scenario.

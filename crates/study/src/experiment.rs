@@ -2,10 +2,8 @@
 //! detection study and the recorded trajectories, which is everything `sosh run` writes,
 //! computed before any file is written.
 
-use sosh_sim::{
-    ConfigError, Experiment, MethodSummary, Trajectory, TrialOutcome, record_trajectory, run_all,
-    summarize,
-};
+use crate::{MethodSummary, summarize};
+use sosh_sim::{ConfigError, Experiment, Trajectory, TrialOutcome, record_trajectory, run_all};
 
 use crate::detection::DetectionStudy;
 

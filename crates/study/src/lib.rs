@@ -72,6 +72,7 @@
 //! ```
 
 mod best;
+pub mod density;
 pub mod detection;
 mod error;
 mod estimate;
@@ -83,6 +84,8 @@ mod run;
 mod shard;
 mod source;
 mod stability;
+pub mod stats;
+mod summary;
 mod validate;
 
 pub use best::{Best, best_of};
@@ -101,10 +104,14 @@ pub use run::{
     summarize_records, threads,
 };
 pub use shard::{Shard, edge_updates, peak_memory_bytes, split_work, trial_work};
+/// The engine's types that study results carry, for the crates above (sosh-report reads
+/// them without depending on the engine).
+pub use sosh_sim::{Experiment, Trajectory, TrajectoryFrame, TrajectorySpec, TrialOutcome};
 pub use sosh_stability::Coordinates;
 pub use source::{Source, assignment_texts, value_text, work};
 pub use stability::{
     Boundary, BoundaryFindings, Certificate, FirstGamma, PointError, StabilityPoint, StabilityRow,
     Systems, analyse_systems, boundaries, stability_rows,
 };
+pub use summary::{MethodSummary, summarize};
 pub use validate::validate_plan;

@@ -4,11 +4,12 @@
 
 use std::ops::Range;
 
+use crate::stats::{Spread, spread};
+use crate::summarize;
 use rayon::prelude::*;
 use sosh_config::SweepError;
-use sosh_sim::stats::{Spread, spread};
 use sosh_sim::{AlarmCounts, TrialOutcome};
-use sosh_sim::{Experiment, Metric, run_trial, summarize};
+use sosh_sim::{Experiment, Metric, run_trial};
 
 /// Runs every method of `exp` on the given trials, in parallel; outcomes ordered by
 /// (method, trial), bit-identical for any thread count. `progress` is called per outcome.

@@ -3,7 +3,8 @@
 
 use sosh_config::sweep::{Plan, SweepFile};
 use sosh_sim::Validate;
-use sosh_sim::{Experiment, ExperimentConfig, Metric, run_all, summarize};
+use sosh_sim::{Experiment, ExperimentConfig, Metric, run_all};
+use sosh_study::summarize;
 use sosh_study::{
     MetricRow, Shard, TrialRecord, run_trials, split_work, summarize_point, trial_work,
 };

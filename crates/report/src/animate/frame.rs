@@ -5,7 +5,7 @@
 use plotters::coord::types::RangedCoordf64;
 
 use super::*;
-use sosh_sim::TrajectoryFrame;
+use sosh_study::TrajectoryFrame;
 
 /// A panel's chart: plain axes, since the animation draws no ticks.
 type PanelChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;

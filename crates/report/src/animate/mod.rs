@@ -13,12 +13,12 @@ use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::HPos;
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 
 use crate::plot::{
     self, AxisSpec, Figure, Frame, LABEL_PX, MARKER, NOTE, PALETTE, Pen, TextSpec, VAlign, WIDTH,
 };
-use sosh_sim::Trajectory;
+use sosh_study::Trajectory;
 
 /// Normal agents, the attacked agent's true state, its broadcast as received (spoofed) and
 /// the value its neighbours used instead (the ghost).
@@ -217,7 +217,7 @@ fn span(v: &[f64]) -> (f64, f64) {
 // ---------------------------------------------------------------------------------------------
 // Path figure
 
-fn substituted(f: &sosh_sim::TrajectoryFrame, l: usize, dim: usize) -> bool {
+fn substituted(f: &sosh_study::TrajectoryFrame, l: usize, dim: usize) -> bool {
     (0..dim).any(|c| (f.used[l * dim + c] - f.received[l * dim + c]).abs() > SUBSTITUTED)
 }
 

@@ -1,8 +1,8 @@
 //! Unit tests of `animate`.
 
 use super::*;
-use sosh_sim::TrajectoryFrame;
 use sosh_sim::Validate;
+use sosh_study::TrajectoryFrame;
 
 /// Three agents on a triangle, agent 2 spoofed by +[1, 0] from frame 3 on and replaced by
 /// a ghost from frame 5 on.

@@ -36,7 +36,7 @@ impl ManifestFile for Manifest {
     fn read(dir: &Path) -> Self {
         let path = dir.join(MANIFEST_FILE);
         match fs::symlink_metadata(&path) {
-            Ok(m) if m.is_file() && m.len() <= sosh_sim::MAX_INPUT_BYTES => {}
+            Ok(m) if m.is_file() && m.len() <= sosh_config::MAX_INPUT_BYTES => {}
             _ => return Self::default(),
         }
         fs::read_to_string(&path)

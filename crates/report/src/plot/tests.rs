@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::IntoDrawingArea;
-use sosh_sim::stats::quantile;
+use sosh_study::stats::quantile;
 
 use super::axis::*;
 use super::render::*;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use polars::prelude::DataFrame;
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 use sosh_study::{DetectionCounts, TrialRecord};
 
 use super::bad;
@@ -16,7 +16,7 @@ use crate::export::read_parquet;
 /// is bad input (exit code 2), named by its path.
 fn read_df(path: &Path) -> Result<DataFrame> {
     read_parquet(path).map_err(|e| match e.downcast::<std::io::Error>() {
-        Ok(io) => sosh_sim::ConfigError::read(path, io).into(),
+        Ok(io) => sosh_config::ConfigError::read(path, io).into(),
         Err(e) => {
             // The chain is `reading <path>: <polars error>`; the file is named by the key.
             let reason = e.chain().nth(1).map_or(e.to_string(), ToString::to_string);

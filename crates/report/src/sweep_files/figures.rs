@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use anyhow::Result;
 use sosh_config::SweepError;
 use sosh_config::sweep::{Plan, SweepErrorKind};
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 use sosh_study::{Metric, MetricRow, Source, value_text};
 
 use super::labels::axis_names;

@@ -2,7 +2,7 @@
 //! titles (`γ`, `κ`, `graph`) and an axis title with its meaning (`γ (hallucination gain)`),
 //! instead of raw paths such as `method.3.gamma + method.6.gamma`.
 
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 
 /// What a swept path is called.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -1,6 +1,6 @@
 //! `summary.md` of a sweep: per metric a table of points by method, with the best method.
 
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 use sosh_study::{Metric, MetricRow, Source, best_of};
 
 /// Short number text: 3 significant digits, scientific outside [1e-3, 1e4).

@@ -8,7 +8,7 @@ use std::fs;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use sosh_sim::Experiment;
+use sosh_study::Experiment;
 use sosh_study::{Findings, Source, SweepResults};
 
 use crate::export::{Provenance, Staging};

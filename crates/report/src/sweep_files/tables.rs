@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use anyhow::Result;
 use polars::prelude::Column;
 use sosh_config::sweep::{Axis, Plan, Point};
-use sosh_sim::Experiment;
 use sosh_study::DetectionCounts;
+use sosh_study::Experiment;
 use sosh_study::{Metric, MetricRow, Source, SweepResults, TrialRow};
 
 use crate::export::{Staging, write_parquet};
@@ -249,7 +249,7 @@ fn summary_columns(
             .map(|(_, r)| finite(f(r)))
             .collect::<Vec<Option<f64>>>()
     };
-    let sp = |g: fn(&sosh_sim::stats::Spread) -> f64| {
+    let sp = |g: fn(&sosh_study::stats::Spread) -> f64| {
         flat.iter()
             .map(|(_, r)| r.spread.as_ref().map(g).and_then(finite))
             .collect::<Vec<Option<f64>>>()

@@ -7,8 +7,8 @@ pub(crate) mod scale;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use sosh_sim::density::{gaussian_kde_grid, silverman_bandwidth};
-use sosh_sim::stats::quantile;
+use sosh_study::density::{gaussian_kde_grid, silverman_bandwidth};
+use sosh_study::stats::quantile;
 
 use super::ViolinGroup;
 use super::render::render;

@@ -1,7 +1,7 @@
 //! The y scale of a violin plot, chosen by its typical groups so that one outlying method (or
 //! a few extreme trials) does not set the axis, linear or logarithmic, for all the others.
 
-use sosh_sim::stats::quantile;
+use sosh_study::stats::quantile;
 
 use super::finite_sorted;
 use crate::plot::ViolinGroup;

@@ -6,11 +6,10 @@ use std::ops::Range;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::experiment::Experiment;
-use crate::metrics::{CurveMetrics, MetricSpec};
-use crate::spec::Metric;
+use sosh_config::spec::Metric;
+use sosh_sim::{CurveMetrics, Experiment, MetricSpec, TrialOutcome};
+
 use crate::stats::{Spread, interpolate, quantile, quantile_select, ranks, spread};
-use crate::trial::TrialOutcome;
 
 /// Everything reported about one method.
 #[derive(Debug, Clone, PartialEq)]
@@ -349,7 +348,7 @@ fn order_statistic(
         .1
 }
 
-/// Summarizes the outcomes of [`crate::run_all`] per method.
+/// Summarizes the outcomes of [`sosh_sim::run_all`] per method.
 pub fn summarize(exp: &Experiment, outcomes: &[TrialOutcome]) -> Vec<MethodSummary> {
     let spec = &exp.metrics;
     exp.methods
@@ -402,7 +401,7 @@ pub fn summarize(exp: &Experiment, outcomes: &[TrialOutcome]) -> Vec<MethodSumma
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::spec::MetricsSpec;
+    use sosh_config::spec::MetricsSpec;
 
     fn spec(steps: usize, v_at: usize, window: [usize; 2], auc_end: usize, b: usize) -> MetricSpec {
         let m = MetricsSpec {
